@@ -1,0 +1,1 @@
+collect_ignore = ["src/rabc/__main__.py"]

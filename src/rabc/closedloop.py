@@ -1,0 +1,152 @@
+"""Plant and controller assembled into one CasADi Function ``f(t, state, params)``."""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+
+import casadi as ca
+import numpy as np
+
+from . import deadzone as _dz
+from .law import ControllerLaw
+from .params import ParamLayout
+from .reference import Reference
+from .system import Plant
+
+__all__ = ["ClosedLoop"]
+
+
+class ClosedLoop:
+    """One symbolic closed loop, many numeric runs.
+
+    The state is ``[x (n); ξ (controller states)]``. Every numeric value is an input: the
+    true plant values (``theta``, ``mr``, ``ml``, ``br``, ``bl``, the disturbance constants),
+    the controller's gains, rates and boxes. :meth:`simulate` takes overrides by name, so one
+    built loop serves any number of runs.
+
+    Parameters
+    ----------
+    plant : Plant
+        The true plant (the only place its values are read).
+    law : ControllerLaw
+        A controller synthesised from ``plant.system``.
+    reference : Reference
+    expand : bool
+        Expand the MX graph to SX for fast evaluation (default ``True``).
+
+    Examples
+    --------
+    >>> from rabc.paper import example1
+    >>> loop = example1.loop("rabc")
+    >>> res = loop.simulate(t_final=2.0)
+    >>> res.success, res.signals["v"].shape
+    (True, (201,))
+    """
+
+    def __init__(self, plant: Plant, law: ControllerLaw, reference: Reference,
+                 *, expand: bool = True) -> None:
+        if not isinstance(plant, Plant):
+            raise ValueError("plant must be a Plant (structure and true values)")
+        if not isinstance(law, ControllerLaw):
+            raise ValueError("law must be a ControllerLaw (from a controller's synthesize())")
+        if not isinstance(reference, Reference):
+            raise ValueError("reference must be a Reference")
+        sysk = plant.system
+        if law.system is not sysk and (law.system.n, law.system.p) != (sysk.n, sysk.p):
+            raise ValueError("the controller was synthesised for a different system")
+        self.plant, self.law, self.reference = plant, law, reference
+        n, p = sysk.n, sysk.p
+
+        plant_params = ParamLayout()
+        plant_params.add("theta", plant.theta)
+        dz = plant.deadzone
+        plant_params.add("mr", dz.mr, "positive")
+        plant_params.add("ml", dz.ml, "positive")
+        plant_params.add("br", dz.br, "nonnegative")
+        plant_params.add("bl", dz.bl)
+        for nm, val in plant.constants.items():
+            plant_params.add(nm, val)
+        self.plant_params = plant_params
+        self.ctrl_params = law.params
+        clash = set(plant_params.names) & set(law.params.names)
+        if clash:
+            raise ValueError(f"plant constants clash with controller parameters: {sorted(clash)}")
+
+        # symbols: τ is the time within a chunk, t = t0 + τ
+        tau = ca.SX.sym("tau")
+        t0 = ca.SX.sym("t0")
+        t = t0 + tau
+        ns = n + law.n_states
+        s = ca.SX.sym("s", ns)
+        Pp = ca.SX.sym("pp", plant_params.size)
+        Pc = ca.SX.sym("pc", law.params.size)
+        pp = plant_params.split(Pp)
+        x = [s[i] for i in range(n)]
+        xi = s[n:]
+        r = ca.vertcat(*reference.expressions(n, t))
+        ctrl = law.function.expand() if expand else law.function
+        v, xi_dot, csig = ctrl(t, ca.vertcat(*x), xi, r, Pc)
+        u = _dz.evaluate(v, pp["mr"][0], pp["ml"][0], pp["br"][0], pp["bl"][0])  # (2)
+        phi = sysk.regressors(x, t)
+        theta = pp["theta"]
+        d = plant.disturbances(x, t, {nm: pp[nm][0] for nm in plant.constants})
+        xdot = []
+        for i in range(n):  # (1)
+            drive = x[i + 1] if i < n - 1 else u
+            xdot.append(drive + sum(theta[m] * phi[i][m] for m in range(p)) + d[i])
+        ode = ca.vertcat(*xdot, xi_dot)
+        P = ca.vertcat(t0, Pp, Pc)
+        self.n_params = 1 + plant_params.size + law.params.size
+        self.state_names = [f"x{i + 1}" for i in range(n)] + list(law.state_names)
+        self.signal_names = (
+            [f"x{i + 1}" for i in range(n)] + ["yd"] + [f"yd_d{k}" for k in range(1, n + 1)]
+            + ["v", "u"] + [f"d{i + 1}" for i in range(n)] + list(law.signal_names)
+        )
+        signals = ca.vertcat(*x, r, v, u, *[ca.SX(di) for di in d], csig)
+        self._tau, self._s, self._P, self._ode = tau, s, P, ode
+        self.rhs = ca.Function("closed_loop", [tau, s, P], [ode], ["t", "s", "p"], ["sdot"])
+        self.signals_fn = ca.Function("signals", [tau, s, P], [signals], ["t", "s", "p"],
+                                      ["signals"])
+        self._integrators: dict[tuple, ca.Function] = {}
+
+    # -- numeric inputs -------------------------------------------------------------------
+    def pack(self, params: Mapping[str, object] | None = None, t0: float = 0.0) -> np.ndarray:
+        """The flat parameter vector: defaults overridden by ``params`` (plant or controller)."""
+        params = dict(params or {})
+        pp = {k: v for k, v in params.items() if k in self.plant_params.sizes}
+        pc = {k: v for k, v in params.items() if k not in self.plant_params.sizes}
+        try:
+            return np.concatenate([[t0], self.plant_params.pack(pp), self.ctrl_params.pack(pc)])
+        except ValueError as exc:
+            if "unknown parameter" in str(exc):
+                known = self.plant_params.names + self.ctrl_params.names
+                bad = sorted(set(params) - set(known))
+                raise ValueError(f"unknown parameter(s) {', '.join(bad)}; known: "
+                                 f"{', '.join(known)}") from None
+            raise
+
+    def initial_state(self, x0=None, xi0=None) -> np.ndarray:
+        """``[x(0); ξ(0)]``: the plant's and controller's defaults unless given."""
+        from . import _validate as V
+
+        n = self.plant.system.n
+        x0 = self.plant.x0 if x0 is None else V.vector("x0", x0, n)
+        xi0 = self.law.xi0 if xi0 is None else V.vector("xi0", xi0, self.law.n_states)
+        return np.concatenate([x0, xi0])
+
+    def integrator(self, grid: np.ndarray, rtol: float, atol: float,
+                   max_steps: int) -> ca.Function:
+        """A cached CVODES integrator over the relative time grid ``grid``."""
+        key = (grid.size, float(grid[-1]), rtol, atol, max_steps)
+        if key not in self._integrators:
+            dae = {"x": self._s, "t": self._tau, "p": self._P, "ode": self._ode}
+            opts = {"abstol": atol, "reltol": rtol, "max_num_steps": int(max_steps),
+                    "print_stats": False}
+            self._integrators[key] = ca.integrator("cl", "cvodes", dae, 0.0, grid[1:], opts)
+        return self._integrators[key]
+
+    def simulate(self, t_final: float = 80.0, **kwargs):
+        """Simulate the closed loop; see :func:`rabc.simulate.simulate`."""
+        from .simulate import simulate
+
+        return simulate(self, t_final, **kwargs)
