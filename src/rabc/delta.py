@@ -24,7 +24,7 @@ class Delta:
     Examples
     --------
     >>> d = Delta(5000.0)
-    >>> d(0.0), round(d.integral(np.inf), 1)
+    >>> d(0.0), round(float(d.integral(np.inf)), 1)
     (5000.0, 7854.0)
     """
 

@@ -3,7 +3,8 @@
 ``π(s) = s`` on ``[lo, hi]``; above the box ``π(s) = hi + w g((s - hi)/w)`` and the mirror
 image below it, with ``g(r) = tanh(r + r³/3 + … + r^{2K+1}/(2K+1))``. The odd polynomial is the
 Taylor series of ``atanh``, so ``g(r) = r + O(r^{2K+3})``: ``π`` is ``C^{2K+2}`` at the joins,
-strictly increasing, and ``π(R) ⊂ (lo - w, hi + w)``. **[resolved]** The paper leaves the formula
+nondecreasing (strictly increasing until ``g`` saturates in floating point), and
+``π(R) ⊂ [lo - w, hi + w]``. **[resolved]** The paper leaves the formula
 to its reference [14]; any function with these properties satisfies the design.
 """
 
@@ -56,7 +57,7 @@ def project(s, lo, hi, width, K: int):
     --------
     >>> float(project(0.3, 0.0, 1.0, 0.1, 2))
     0.3
-    >>> 1.0 < float(project(50.0, 0.0, 1.0, 0.1, 2)) < 1.1
+    >>> 1.0 < float(project(50.0, 0.0, 1.0, 0.1, 2)) <= 1.1
     True
     """
     if isinstance(s, (ca.SX, ca.MX)) or any(isinstance(q, (ca.SX, ca.MX)) for q in (lo, hi, width)):

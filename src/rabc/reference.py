@@ -52,7 +52,7 @@ class Reference:
     >>> ref = Reference(lambda t: ca.atan(ca.sin(t)) * (1 - ca.exp(-0.01 * t**3)))
     >>> d = ref.derivatives(2)
     >>> d(0.0).shape
-    (3,)
+    (3, 1)
     """
 
     def __init__(self, expr: Callable[[ca.SX], ca.SX], text: str | None = None) -> None:

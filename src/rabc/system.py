@@ -158,7 +158,7 @@ class Plant:
     ...                             DeadZoneModel.symmetric(1.0))
     >>> plant = Plant(sys1, theta=[1.0], deadzone=DeadZone(1.0, 1.0, 1.0, -1.0), x0=[0.0],
     ...               disturbance=lambda x, t, c: [c["A"] * ca.sin(t)], constants={"A": 0.6})
-    >>> plant.eta.tolist()
+    >>> plant.eta.round(12).tolist()
     [1.0]
     """
 
