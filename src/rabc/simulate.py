@@ -11,6 +11,7 @@ import numpy as np
 
 from . import _validate as V
 from .closedloop import ClosedLoop
+from .design.gains import gain_condition
 from .result import Result
 
 __all__ = ["simulate"]
@@ -144,6 +145,11 @@ def simulate(
                 break
     values = loop.plant_params.unpack(P[1:1 + loop.plant_params.size])
     values.update(loop.ctrl_params.unpack(P[1 + loop.plant_params.size:]))
+    extra = {}
+    if "gain_condition" in loop.law.info:  # (53), with this run's gains
+        gc = gain_condition(values["k"], values["c"])
+        extra["gain_condition"] = gc
+        extra["metrics"] = {"gain_lambda_min": gc.lambda_min}
     return Result(
         time=time,
         signals=sig,
@@ -154,6 +160,7 @@ def simulate(
         params={k: v.tolist() for k, v in values.items()},
         controller=loop.law.name,
         example=example,
+        extra=extra,
     )
 
 
