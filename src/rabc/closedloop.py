@@ -141,7 +141,9 @@ class ClosedLoop:
         if key not in self._integrators:
             dae = {"x": self._s, "t": self._tau, "p": self._P, "ode": self._ode}
             opts = {"abstol": atol, "reltol": rtol, "max_num_steps": int(max_steps),
-                    "print_stats": False}
+                    "print_stats": False,
+                    # failures are reported in the Result's message instead
+                    "disable_internal_warnings": True, "show_eval_warnings": False}
             self._integrators[key] = ca.integrator("cl", "cvodes", dae, 0.0, grid[1:], opts)
         return self._integrators[key]
 

@@ -38,6 +38,11 @@ def _tanh(x):
     return ca.tanh(x) if _is_symbolic(x) else np.tanh(x)
 
 
+def _eps(eps):
+    """``ε`` checked when it is a number (a symbol is checked where its value is set)."""
+    return eps if _is_symbolic(eps) else V.positive("eps", eps)
+
+
 def phi_r(s, eps: float):
     """Smooth right indicator ``Φ_r(s) = e^{s/ε} / (e^{s/ε} + e^{-s/ε})`` (3).
 
@@ -48,12 +53,12 @@ def phi_r(s, eps: float):
     >>> float(phi_r(0.0, 0.1))
     0.5
     """
-    return 0.5 * (1 + _tanh(s / eps))
+    return 0.5 * (1 + _tanh(s / _eps(eps)))
 
 
 def phi_l(s, eps: float):
     """Smooth left indicator ``Φ_l(s) = 1 - Φ_r(s)`` (4)."""
-    return 0.5 * (1 - _tanh(s / eps))
+    return 0.5 * (1 - _tanh(s / _eps(eps)))
 
 
 def omega_hat(v, eps: float):
@@ -74,7 +79,13 @@ def smooth_inverse(u_d, theta_d_hat, eps: float):
     >>> round(float(dz(smooth_inverse(2.0, dz.theta_d, 1e-3))), 9)
     2.0
     """
+    eps = _eps(eps)
     t1, t2, t3, t4 = (theta_d_hat[k] for k in range(4))
+    for k, nm in ((0, "m̂_r"), (2, "m̂_l")):
+        tk = theta_d_hat[k]
+        if not _is_symbolic(tk) and not float(tk) > 0:
+            raise ValueError(f"theta_d_hat[{k}] (the slope estimate {nm}) must be > 0: the "
+                             f"inverse divides by it; got {float(tk):g}")
     return (u_d + t2) / t1 * phi_r(u_d, eps) + (u_d + t4) / t3 * phi_l(u_d, eps)
 
 

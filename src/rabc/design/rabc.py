@@ -294,7 +294,7 @@ def _build(system, spec: RABC, params: ParamLayout, n, p, q, nk, comp):
     sig_names += ["u_d"] + [f"theta_hat[{j}]" for j in range(p)]
     sig += [u_d] + theta_hat
     if nk:
-        sig_names += [f"kappa[{i}]" for i in range(n)] + [f"delta{i + 1}" for i in range(n)]
+        sig_names += [f"Theta_hat[{i}]" for i in range(n)] + [f"delta{i + 1}" for i in range(n)]
         sig += Theta_hat + delta
     eta_dot = []
     dzm = system.deadzone
@@ -309,7 +309,7 @@ def _build(system, spec: RABC, params: ParamLayout, n, p, q, nk, comp):
         v = smooth_inverse(u_d, thd_hat, eps)  # (9)
         reg = dzm.regressor(v, eps)
         eta_dot = [c[n - 1] * pr["M"][j] * reg[j] * z[-1] for j in range(q)]  # (52)
-        sig_names += [f"eta[{j}]" for j in range(q)] + [f"theta_d_hat[{j}]" for j in range(4)]
+        sig_names += [f"eta_hat[{j}]" for j in range(q)] + [f"theta_d_hat[{j}]" for j in range(4)]
         sig += eta_hat + [ca.MX(e) for e in thd_hat]
         sig_names += [f"omega_reg[{j}]" for j in range(q)]
         sig += reg
