@@ -336,8 +336,8 @@ def _certify(loop: ClosedLoop, result: Result) -> Certificate:
     n, p = sysk.n, sysk.p
     dzm = sysk.deadzone
     q = dzm.q
-    if set(loop.state_names) - set(result.signals):
-        missing = sorted(set(loop.state_names) - set(result.signals))
+    missing = [nm for nm in loop.state_names if nm not in result.signals]
+    if missing:
         raise ValueError(f"the result does not come from this loop: it has no signal "
                          f"{missing[0]!r}")
     known = set(loop.plant_params.names) | set(law.params.names)

@@ -143,7 +143,9 @@ class ClosedLoop:
             opts = {"abstol": atol, "reltol": rtol, "max_num_steps": int(max_steps),
                     "print_stats": False,
                     # failures are reported in the Result's message instead
-                    "disable_internal_warnings": True, "show_eval_warnings": False}
+                    "disable_internal_warnings": True, "show_eval_warnings": False,
+                    # below this the step no longer advances t (a stall): fail at once
+                    "min_step_size": 1e-13}
             self._integrators[key] = ca.integrator("cl", "cvodes", dae, 0.0, grid[1:], opts)
         return self._integrators[key]
 

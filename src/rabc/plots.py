@@ -130,3 +130,86 @@ def fig_control(result: Result, title: str = "Control input of RABC") -> Figure:
     ax.legend(loc="best")
     fig.tight_layout()
     return fig
+
+
+# -- Lyapunov certificate (Theorem 1) ---------------------------------------------------------
+
+__all__ += ["fig_certificate"]
+
+
+def fig_certificate(result: Result, cert, title: str | None = None) -> Figure:
+    """The Lyapunov certificate of a run (see :func:`rabc.certificate.certify`).
+
+    Three panels, one time axis:
+
+    1. ``V_n(t)`` of (54) and the cumulative bound (58) (log scale): the solid line must stay
+       below the dashed one.
+    2. ``V̇_n(t)`` and the pointwise bound (57) (symmetric log scale): again solid below dashed.
+    3. The margin of (57), ``bound - V̇``, divided by the scale ``S(t)`` of the terms that
+       cancel in ``V̇``. It must stay above the dotted line at ``-tol``; points below it are
+       violations and are marked with red crosses.
+
+    Examples
+    --------
+    >>> from rabc.paper import example1
+    >>> from rabc.certificate import certify
+    >>> loop = example1.loop("rabc")
+    >>> res = loop.simulate(1.0)
+    >>> fig = fig_certificate(res, certify(loop, res))
+    >>> len(fig.axes)
+    3
+    """
+    if not cert.applies:
+        raise ValueError(cert.message)
+    t = cert.time
+    fig, axes = _figure(3, 1, height=2.3, sharex=True)
+    ax1, ax2, ax3 = axes[:, 0]
+    tiny = np.finfo(float).tiny
+    ax1.semilogy(t, np.maximum(cert.V, tiny), color="C0", lw=1.2, label=r"$V_n(t)$ (54)")
+    ax1.semilogy(t, np.maximum(cert.bound_58, tiny), color="C3", ls="--", lw=1.0,
+                 label="bound (58)")
+    ax1.set_ylabel(r"$V_n$")
+    ax1.legend(loc="best", fontsize="small")
+
+    scale_ref = float(np.nanmax(np.abs(cert.bound_57))) if t.size else 1.0
+    ax2.plot(t, cert.V_dot, color="C0", lw=1.0, label=r"$\dot V_n(t)$")
+    ax2.plot(t, cert.bound_57, color="C3", ls="--", lw=1.0, label="bound (57)")
+    ax2.set_yscale("symlog", linthresh=max(1e-6 * scale_ref, 1e-300))
+    _thin_symlog(ax2)
+    ax2.set_ylabel(r"$\dot V_n$")
+    ax2.legend(loc="best", fontsize="small")
+
+    from .certificate import ROUNDING_TOLERANCE
+
+    with np.errstate(divide="ignore", invalid="ignore"):
+        rel = cert.margin_57 / np.where(cert.scale > 0, cert.scale, np.nan)
+    ax3.plot(t, rel, color="C2", lw=1.0, label="(bound − $\\dot V_n$) / S")
+    ax3.axhline(-ROUNDING_TOLERANCE, color="k", ls=":", lw=1.0, label="−tol")
+    bad = cert.margin_57 < -cert.tol_57
+    if bad.any():
+        ax3.plot(t[bad], rel[bad], "x", color="C3", ms=5, label="violation")
+    ax3.set_yscale("symlog", linthresh=ROUNDING_TOLERANCE)
+    _thin_symlog(ax3)
+    ax3.set_ylabel("margin of (57)")
+    ax3.set_xlabel("time (s)")
+    ax3.legend(loc="best", fontsize="small")
+    for ax in (ax1, ax2, ax3):
+        ax.grid(alpha=0.3)
+    if t.size:
+        ax3.set_xlim(t[0], t[-1])
+    verdict = "holds" if cert.ok else "fails"
+    label = " ".join(s for s in (result.example, result.controller.upper()) if s)
+    ax1.set_title(title or f"Lyapunov certificate{' of ' + label if label else ''}: {verdict} "
+                  f"(worst margin {cert.worst_margin:.3g} at t = {cert.worst_time:.4g} s)")
+    fig.tight_layout()
+    return fig
+
+
+def _thin_symlog(ax, numticks: int = 7) -> None:
+    """At most ``numticks`` labelled decades on a symlog axis (the default labels every one)."""
+    from matplotlib.ticker import NullLocator, SymmetricalLogLocator
+
+    loc = SymmetricalLogLocator(ax.yaxis.get_transform())
+    loc.set_params(numticks=numticks)
+    ax.yaxis.set_major_locator(loc)
+    ax.yaxis.set_minor_locator(NullLocator())

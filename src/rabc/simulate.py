@@ -27,7 +27,7 @@ def simulate(
     x0=None,
     xi0=None,
     max_steps: int = 2_000_000,
-    state_bound: float = 1e8,
+    state_bound: float | Mapping[str, float] = 1e8,
     chunks: int = 16,
     example: str = "",
     **kwargs,
@@ -55,8 +55,10 @@ def simulate(
         Initial plant and controller states.
     max_steps : int
         Budget of integrator steps for the whole run.
-    state_bound : float
-        A run stops when any state exceeds this in magnitude.
+    state_bound : float or mapping of str to float
+        A run stops when a state exceeds its bound in magnitude. A number bounds every state;
+        a mapping bounds the states it names (e.g. ``{"x1": 5.0}``), the others keep
+        ``1e8``.
     chunks : int
         Number of integration pieces (checks happen between them).
 
@@ -69,7 +71,7 @@ def simulate(
     dt = V.positive("dt", dt)
     rtol = V.positive("rtol", rtol)
     atol = V.positive("atol", atol)
-    state_bound = V.positive("state_bound", state_bound)
+    bound = _state_bounds(loop, state_bound)
     if int(max_steps) < 1:
         raise ValueError(f"max_steps must be >= 1, got {max_steps}")
     if int(chunks) < 1:
@@ -85,7 +87,7 @@ def simulate(
     times, states = [0.0], [s0]
     total_steps, success, message = 0, True, "ok"
     wall = _time.perf_counter()
-    bad0 = _check_states(s0.reshape(-1, 1), names, state_bound)
+    bad0 = _check_states(s0.reshape(-1, 1), names, bound)
     if bad0 is not None:
         success = False
         message = f"{bad0[1]} at t = 0 s (the initial state)"
@@ -97,7 +99,7 @@ def simulate(
         F = loop.integrator(grid, rtol, atol, _step_limit(max_steps - total_steps, max_steps))
         xs, nst, err = _call(F, s, P)
         if err is None and total_steps + nst <= max_steps:
-            bad = _check_states(xs, names, state_bound)
+            bad = _check_states(xs, names, bound)
             if bad is None:
                 times += list(P[0] + grid[1:])
                 states += [xs[:, j] for j in range(m)]
@@ -115,8 +117,14 @@ def simulate(
             break
         # the piece failed or used up the budget: redo it one output step at a time, to keep
         # every point before the failure and to say exactly when and why it happened
+        failure = None
+        if err is not None:
+            flag, stats = err
+            failure = (P[0] + float(stats.get("tcur", 0.0)), flag, stats,
+                       _step_limit(max_steps - total_steps, max_steps))
         t_part, s_part, total_steps, fail = _pinpoint(
-            loop, s, P.copy(), k0, m, dt, rtol, atol, total_steps, max_steps, state_bound)
+            loop, s, P.copy(), k0, m, dt, rtol, atol, total_steps, max_steps, bound,
+            failure)
         times += t_part
         states += s_part
         if fail is not None:
@@ -182,11 +190,27 @@ def _call(F, s: np.ndarray, P: np.ndarray):
     return np.asarray(out["xf"]), int(F.stats().get("nsteps", 0)), None
 
 
-def _check_states(xs: np.ndarray, names, bound: float):
+def _state_bounds(loop: ClosedLoop, state_bound) -> np.ndarray:
+    """One bound per state from a number or a name → bound mapping."""
+    names = loop.state_names
+    if isinstance(state_bound, Mapping):
+        unknown = [k for k in state_bound if k not in names]
+        if unknown:
+            raise ValueError("state_bound names unknown state(s) "
+                             f"{', '.join(map(repr, unknown))}; the states are "
+                             f"{', '.join(names)}")
+        out = np.full(len(names), 1e8)
+        for k, v in state_bound.items():
+            out[names.index(k)] = V.positive(f"state_bound[{k!r}]", v)
+        return out
+    return np.full(len(names), V.positive("state_bound", state_bound))
+
+
+def _check_states(xs: np.ndarray, names, bound: np.ndarray):
     """``(column, description)`` of the first non-finite or out-of-bound state, or ``None``."""
     bad = ~np.isfinite(xs)
     with np.errstate(invalid="ignore"):
-        big = np.abs(xs) > bound
+        big = np.abs(xs) > bound.reshape(-1, 1)
     hit = bad | big
     if not hit.any():
         return None
@@ -194,42 +218,46 @@ def _check_states(xs: np.ndarray, names, bound: float):
     row = int(np.flatnonzero(hit[:, col])[0])
     if bad[row, col]:
         return col, f"state {names[row]} became NaN or Inf"
-    return col, (f"state {names[row]} left the bound ±{bound:g} "
+    return col, (f"state {names[row]} left the bound ±{bound[row]:g} "
                  f"(state_bound; value {xs[row, col]:.4g})")
 
 
 def _pinpoint(loop: ClosedLoop, s: np.ndarray, P: np.ndarray, k0: int, m: int, dt: float,
-              rtol: float, atol: float, total_steps: int, max_steps: int, bound: float):
+              rtol: float, atol: float, total_steps: int, max_steps: int, bound,
+              failure=None):
     """Integrate one output step at a time from grid point ``k0`` until the run fails.
 
-    Returns the times and states reached, the step count and the failure message (``None``
-    when the piece goes through this way).
+    ``failure = (t_fail, flag, stats, limit)`` is how the whole piece failed, if it did: the
+    output step that contains ``t_fail`` is then not integrated again (it could cost the whole
+    step budget a second time). Returns the times and states reached, the step count and the
+    failure message (``None`` when the piece goes through this way).
     """
     names = loop.state_names
-    F = loop.integrator(np.array([0.0, dt]), rtol, atol,
-                        _step_limit(max_steps - total_steps, max_steps))
+    limit = _step_limit(max_steps - total_steps, max_steps)
+    F = loop.integrator(np.array([0.0, dt]), rtol, atol, limit)
     times: list[float] = []
     states: list[np.ndarray] = []
     t_last = k0 * dt
     for j in range(m):
         P[0] = (k0 + j) * dt
+        if failure is not None and P[0] + dt > failure[0] + 1e-12 * max(1.0, failure[0]):
+            t_fail, flag, stats, lim = failure
+            msg, used = _failure(loop, t_fail, t_last, s, P, flag, stats, lim, total_steps,
+                                 max_steps, dt)
+            return times, states, used, msg
         xs, nst, err = _call(F, s, P)
-        total_steps += nst
         if err is not None:
             flag, stats = err
             t_fail = P[0] + float(stats.get("tcur", 0.0))
-            if total_steps >= max_steps:
-                msg = (f"step budget exhausted at t = {t_fail:.6g} s after {total_steps} steps "
-                       f"(max_steps = {max_steps}); raise max_steps, or the loop is too stiff "
-                       "for these gains")
-            else:
-                msg = _diagnose(loop, t_fail, t_last, s, P, flag, stats)
-            return times, states, total_steps, msg
-        if total_steps > max_steps:
+            msg, used = _failure(loop, t_fail, t_last, s, P, flag, stats, limit,
+                                 total_steps + nst, max_steps, dt)
+            return times, states, used, msg
+        if total_steps + nst > max_steps:
             msg = (f"step budget exhausted at t = {P[0]:.6g} s: the next output step would "
-                   f"bring the count to {total_steps} (max_steps = {max_steps}); raise "
+                   f"bring the count to {total_steps + nst} (max_steps = {max_steps}); raise "
                    "max_steps, or the loop is too stiff for these gains")
-            return times, states, total_steps - nst, msg
+            return times, states, total_steps, msg
+        total_steps += nst
         bad = _check_states(xs, names, bound)
         if bad is not None:
             return times, states, total_steps, f"{bad[1]} at t = {P[0] + dt:.6g} s"
@@ -240,30 +268,61 @@ def _pinpoint(loop: ClosedLoop, s: np.ndarray, P: np.ndarray, k0: int, m: int, d
     return times, states, total_steps, None
 
 
-def _diagnose(loop: ClosedLoop, t_fail: float, t_last: float, s: np.ndarray, P: np.ndarray,
-              flag: str, stats: dict) -> str:
-    """Name the signal behind an integrator failure at ``t_fail`` (last good state ``s``)."""
+def _failure(loop: ClosedLoop, t_fail: float, t_last: float, s: np.ndarray, P: np.ndarray,
+             flag: str, stats: dict, limit: int, total_steps: int, max_steps: int, dt: float):
+    """The message for an integrator failure at ``t_fail`` (last good state ``s`` at
+    ``t_last``, output step ``dt``), and the step count to report."""
     P0 = P.copy()
     P0[0] = 0.0
-    h = float(stats.get("hcur", float("nan")))
-    # the failure is at or just after t_fail; probe there, then at the last good point
-    probes = [t_fail + e * max(1.0, abs(t_fail)) for e in (0.0, 1e-12, 1e-9, 1e-6)] + [t_last]
-    for t_probe in probes:
-        sig = np.asarray(loop.signals_fn(t_probe, s, P0)).ravel()
-        rhs = np.asarray(loop.rhs(t_probe, s, P0)).ravel()
+
+    def first_bad(t: float):
+        sig = np.asarray(loop.signals_fn(t, s, P0)).ravel()
         bad = np.flatnonzero(~np.isfinite(sig))
         if bad.size:
-            return (f"signal {loop.signal_names[bad[0]]} became NaN or Inf at t = "
-                    f"{t_probe:.6g} s; the integrator stopped at t = {t_fail:.6g} s ({flag})")
+            return f"signal {loop.signal_names[bad[0]]}"
+        rhs = np.asarray(loop.rhs(t, s, P0)).ravel()
         bad = np.flatnonzero(~np.isfinite(rhs))
-        if bad.size:
-            return (f"the derivative of state {loop.state_names[bad[0]]} became NaN or Inf at "
-                    f"t = {t_probe:.6g} s; the integrator stopped at t = {t_fail:.6g} s ({flag})")
+        return f"the derivative of state {loop.state_names[bad[0]]}" if bad.size else None
+
+    # a value that turns NaN or Inf in time, with the last good state? probe from t_fail to
+    # two output steps on, then bisect for the time it starts
+    span = max(t_fail - t_last, 0.0) + 2.0 * dt
+    probes = [t_fail + span * f for f in (0, 1e-12, 1e-9, 1e-6, 1e-3, 1e-2, 0.1, 0.25, 0.5, 1)]
+    good = t_last
+    for tp in probes:
+        what = first_bad(tp)
+        if what is None:
+            good = tp
+            continue
+        lo, hi = good, tp
+        if first_bad(lo) is None:
+            for _ in range(60):
+                mid = 0.5 * (lo + hi)
+                if first_bad(mid) is None:
+                    lo = mid
+                else:
+                    hi = mid
+        what = first_bad(hi)
+        return (f"{what} became NaN or Inf at t = {hi:.6g} s; the integrator stopped at "
+                f"t = {t_fail:.6g} s ({flag})"), total_steps
     j = int(np.argmax(np.abs(s)))
+    largest = (f"the largest state at t = {t_last:.6g} s was {loop.state_names[j]} = "
+               f"{s[j]:.4g}")
+    if "TOO_MUCH_WORK" in flag:
+        # CVODES used its whole per-output-step allowance, i.e. the rest of the budget
+        used = max(total_steps, min(max_steps, total_steps + limit))
+        return (f"step budget exhausted at t = {t_fail:.6g} s: the remaining steps of "
+                f"max_steps = {max_steps} did not reach the next output point after "
+                f"t = {t_last:.6g} s; {largest}; the loop is likely unstable there, or too "
+                "stiff for these gains (then raise max_steps)"), used
+    if "RHSFUNC" in flag:
+        return (f"the closed-loop right-hand side (or its Jacobian) became NaN or Inf at "
+                f"t = {t_fail:.6g} s ({flag}); {largest}; the state may be escaping to "
+                "infinity there"), total_steps
+    h = float(stats.get("hcur", float("nan")))
     step = f", step size {h:.3g}" if math.isfinite(h) else ""
-    return (f"integrator failed at t = {t_fail:.6g} s ({flag}{step}); the largest "
-            f"state at t = {t_last:.6g} s was {loop.state_names[j]} = {s[j]:.4g}; the closed "
-            "loop is likely unstable or ill-conditioned there")
+    return (f"integrator failed at t = {t_fail:.6g} s ({flag}{step}); {largest}; the closed "
+            "loop is likely unstable or ill-conditioned there"), total_steps
 
 
 def _cvodes_flag(text: str) -> str:

@@ -1,0 +1,285 @@
+"""The Lyapunov certificate of Theorem 1: it holds for RABC, and it catches a broken design."""
+
+import csv
+import dataclasses
+import re
+import warnings
+
+import casadi as ca
+import numpy as np
+import pytest
+
+from rabc import RABC, ClosedLoop, DeadZone, DeadZoneModel, Delta, Plant, Reference
+from rabc import StrictFeedbackSystem, write_metrics_csv
+from rabc.certificate import ROUNDING_TOLERANCE, certify
+from rabc.design.rabc import GainConditionWarning
+from rabc.paper import example1, example2
+from rabc.plots import fig_certificate
+from rabc.reproduce import SIM_OPTIONS
+
+EPS = np.finfo(float).eps
+
+
+# -- helpers ------------------------------------------------------------------------------
+def chain_loop(n, *, tuning_correction=True, a3=1.0, k=5.0, d_amp=0.1, theta=0.5,
+               Theta_max=10.0, force_certificate=False, **spec):
+    """A chain of integrators with ``φ_i = tanh(x_i)`` and a small ``δ``, so (57) is tight."""
+    system = StrictFeedbackSystem(
+        n=n, phi=lambda x, t: [[ca.tanh(x[i])] for i in range(n)],
+        theta_min=[0.0], theta_max=[2.0], deadzone=DeadZoneModel.known_slopes(1.0, 1.0))
+    plant = Plant(system, theta=[theta], deadzone=DeadZone(1.0, 1.0, 0.2, -0.1), x0=[0.0] * n,
+                  disturbance=lambda x, t, c: [c["A"] * ca.sin(t)] * n, constants={"A": d_amp})
+    law = RABC(k=k, c=1.0, k_s=1.0, Gamma=2.0, gamma=1.0, M=1.0, eps=0.05,
+               delta=Delta(a3, 1.0, 1.0), Theta_max=Theta_max,
+               tuning_correction=tuning_correction, **spec).synthesize(system)
+    if force_certificate:
+        law = dataclasses.replace(law, certificate=True)
+    return ClosedLoop(plant, law, Reference(lambda t: 0.5 * ca.sin(t)))
+
+
+def flip_adaptation(loop, state):
+    """The same loop with the sign of one adaptation law flipped (a broken controller)."""
+    law = loop.law
+    f = law.function
+    args = [ca.MX.sym(nm, f.size1_in(i)) for i, nm in enumerate(f.name_in())]
+    v, xi_dot, sig = f(*args)
+    sign = np.ones(law.n_states)
+    sign[law.state_names.index(state)] = -1.0
+    g = ca.Function(f.name(), args, [v, xi_dot * ca.DM(sign), sig], f.name_in(), f.name_out())
+    return ClosedLoop(loop.plant, dataclasses.replace(law, function=g), loop.reference)
+
+
+def proof_identity(result, cert):
+    """``V̇`` as the proof of Theorem 1 writes it once every cancellation has been made:
+    ``-ZᵀΛZ + Σ c_i z_i (Δ_i - α_is2,i) + Σ c_i Θ̃_i κ̇_i/(γ_i c_i)`` (hand-derived, independent
+    of the certificate's chain rule)."""
+    p = result.params
+    n = len(p["k"])
+    z = np.array([result[f"z{i + 1}"] for i in range(n)])
+    Th = np.array([result[f"Theta_hat[{i}]"] for i in range(n)])
+    dl = np.array([result[f"delta{i + 1}"] for i in range(n)])
+    k, c, ks = (np.array(p[nm])[:, None] for nm in ("k", "c", "k_s"))
+    ZLZ = np.sum(k * c * z**2, 0) - np.sum(c[:-1] * z[:-1] * z[1:], 0)
+    robust = ks * z * Th**2 / (ks * z * np.tanh(z / dl) * Th + dl)
+    smooth = np.arange(n)[:, None] <= n - 3
+    kappa_rate = np.where(smooth, z * np.tanh(z / dl), np.abs(z))
+    return (-ZLZ + np.sum(c * z * (cert.Delta - robust), 0)
+            + np.sum((Th - cert.Theta[:, None]) * c * kappa_rate, 0))
+
+
+# -- the paper's examples -----------------------------------------------------------------
+@pytest.fixture(scope="module")
+def paper_runs():
+    out = {}
+    for ex, mod in ((1, example1), (2, example2)):
+        loop = mod.loop("rabc")
+        res = loop.simulate(mod.T_FINAL, example=f"example{ex}", **SIM_OPTIONS)
+        out[ex] = (loop, res, certify(loop, res))
+    return out
+
+
+@pytest.mark.parametrize("ex", [1, 2])
+def test_certificate_holds_for_the_paper_examples(paper_runs, ex):
+    loop, res, cert = paper_runs[ex]
+    assert res.success, res.message
+    assert cert.applies and cert.ok, cert.message
+    assert cert.violations == []
+    assert np.all(cert.margin_57 >= -cert.tol_57) and np.all(cert.margin_58 >= -cert.tol_58)
+    row = res.metrics()
+    assert row["certificate_ok"] is True
+    assert row["certificate_worst_margin"] == cert.worst_margin > 0
+    assert row["assumption_violations"] == ""
+    print(f"Example {ex}: worst margin of (57) {cert.worst_margin:.4g} at "
+          f"t = {cert.worst_time:.4g} s; of (58) {cert.worst_margin_58:.4g}; "
+          f"Θ = {cert.Theta.round(4).tolist()}; V(0) = {cert.V[0]:.4g}, V(80) = {cert.V[-1]:.4g}")
+
+
+@pytest.mark.parametrize("ex", [1, 2])
+def test_chain_rule_equals_the_proofs_identity(paper_runs, ex):
+    # every cancellation of the proof happens in the implementation, to rounding
+    _, res, cert = paper_runs[ex]
+    dev = np.abs(cert.V_dot - proof_identity(res, cert))
+    assert np.all(dev <= 64 * EPS * cert.scale), np.max(dev / cert.scale)
+
+
+def test_certificate_columns_reach_metrics_csv(paper_runs, tmp_path):
+    _, res, _ = paper_runs[2]
+    write_metrics_csv(tmp_path / "metrics.csv", [res])
+    with open(tmp_path / "metrics.csv", newline="") as fh:
+        row = next(csv.DictReader(fh))
+    assert row["certificate_ok"] == "True"
+    assert float(row["certificate_worst_margin"]) > 0
+    assert 0 <= float(row["certificate_worst_time"]) <= 80
+    assert row["assumption_violations"] == ""
+
+
+def test_V_dot_integrates_to_the_change_of_V():
+    # V̇ comes from the chain rule, V from its definition: ∫V̇ must converge to ΔV with the
+    # grid (trapezoid rule, second order; a factor 2 is left for the kinks of |z|)
+    loop = example2.loop("rabc")
+    errors = []
+    for dt in (4e-3, 1e-3):
+        res = loop.simulate(2.0, dt=dt, rtol=1e-10, atol=1e-12)
+        cert = certify(loop, res)
+        integral = np.concatenate([[0.0], np.cumsum(0.5 * (cert.V_dot[1:] + cert.V_dot[:-1])
+                                                     * np.diff(cert.time))])
+        errors.append(np.max(np.abs(cert.V - cert.V[0] - integral)))
+    assert errors[1] < errors[0] / 8, errors
+    assert errors[1] < 1e-5 * np.max(cert.V), errors
+
+
+# -- a broken design is caught ------------------------------------------------------------
+def test_third_order_with_tuning_correction_holds():
+    loop = chain_loop(3)
+    res = loop.simulate(5.0)
+    cert = certify(loop, res)
+    assert res.success and cert.ok, cert.message
+    dev = np.abs(cert.V_dot - proof_identity(res, cert))
+    assert np.all(dev <= 64 * EPS * cert.scale)
+
+
+def test_third_order_without_tuning_correction_is_caught():
+    loop = chain_loop(3, tuning_correction=False)
+    res = loop.simulate(5.0)
+    # the design itself says no certificate applies ...
+    plain = certify(loop, res, attach=False)
+    assert not plain.applies and "tuning-function correction ρ_i" in plain.message
+    # ... and evaluating it anyway shows why
+    forced = chain_loop(3, tuning_correction=False, force_certificate=True)
+    res = forced.simulate(5.0)
+    cert = certify(forced, res)
+    assert res.success
+    assert not cert.ok and not cert.bounds_hold
+    assert cert.worst_margin < -1e3 * cert.tol_57[np.argmin(cert.margin_57)]
+    assert "(57) fails" in cert.message
+    assert res.metrics()["certificate_ok"] is False
+    print(cert.message)
+
+
+def test_flipped_adaptation_sign_is_caught():
+    loop = chain_loop(2)
+    res = loop.simulate(5.0)
+    assert certify(loop, res).ok
+    broken = flip_adaptation(loop, "vartheta[0]")
+    res = broken.simulate(5.0)
+    cert = certify(broken, res)
+    assert res.success and not cert.ok and not cert.bounds_hold
+    assert "(57) fails" in cert.message
+    bad = cert.margin_57 < -cert.tol_57
+    assert bad.sum() > 10
+    print(cert.message)
+
+
+def test_paper_delta_leaves_room_for_a_flipped_sign():
+    # A limitation worth knowing: with the paper's δ = 5000/(t²+1) the bound (57) has a slack of
+    # Σ c_i δ_i/k_si >= 49 over the first 10 s, and a flipped θ̂ law stays inside it. The
+    # certificate proves the theorem's inequality; it is not a test of optimality.
+    broken = flip_adaptation(example2.loop("rabc"), "vartheta[0]")
+    res = broken.simulate(10.0, **SIM_OPTIONS)
+    cert = certify(broken, res)
+    assert res.success and cert.ok
+    assert cert.worst_margin > 40
+
+
+# -- what the certificate assumes -------------------------------------------------------
+def test_theta_outside_its_box_is_an_assumption_violation():
+    loop = chain_loop(1)
+    res = loop.simulate(2.0, params={"theta": [3.0]})  # box [0, 2]
+    cert = certify(loop, res)
+    assert cert.bounds_hold  # (57) and (58) are identities; the box is for the conclusion
+    assert not cert.ok
+    assert cert.violations == ["θ[0] = 3 lies outside its box [0, 2]"]
+    assert res.metrics()["assumption_violations"] == "θ[0] = 3 lies outside its box [0, 2]"
+
+
+def test_lumped_uncertainty_above_Theta_max_is_an_assumption_violation():
+    loop = chain_loop(1, d_amp=2.0, Theta_max=0.5)
+    res = loop.simulate(2.0)
+    cert = certify(loop, res)
+    assert cert.bounds_hold and not cert.ok
+    assert len(cert.violations) == 1
+    assert re.fullmatch(r"Θ_1 = sup\|Δ_1\| = [0-9.]+ \(at t = [0-9.]+ s\) exceeds "
+                        r"Theta_max\[0\] = 0\.5", cert.violations[0])
+    assert cert.Delta_sup[0] > 0.5
+
+
+def test_Theta_below_its_lower_bound_is_raised_to_it():
+    loop = chain_loop(1, d_amp=0.01, Theta_min=5.0, Theta_hat0=5.0)
+    res = loop.simulate(1.0)
+    cert = certify(loop, res)
+    assert cert.Delta_sup[0] < 5.0 and cert.Theta[0] == 5.0
+    assert cert.ok, cert.message
+
+
+def test_failed_gain_condition_is_an_assumption_violation():
+    with pytest.warns(GainConditionWarning):
+        loop = chain_loop(2, k=0.1)
+    res = loop.simulate(1.0)
+    cert = certify(loop, res)
+    assert not cert.ok and cert.lambda_min < 0
+    assert any(v.startswith("gain condition (53) fails: λ_min(Λ) = -0.4 <= 0")
+               for v in cert.violations)
+
+
+def test_run_overrides_of_the_gains_are_checked_too():
+    loop = chain_loop(2)
+    res = loop.simulate(1.0, params={"k": [0.1, 0.1]})
+    cert = certify(loop, res)
+    assert any("gain condition (53) fails" in v for v in cert.violations)
+
+
+def test_a_run_that_stopped_early_is_not_certified():
+    loop = chain_loop(1)
+    res = loop.simulate(2.0, max_steps=40)
+    assert not res.success
+    cert = certify(loop, res)
+    assert not cert.ok and "the run stopped early (step budget exhausted" in cert.message
+
+
+# -- controllers the theorem does not cover ----------------------------------------------
+@pytest.mark.parametrize("mod,name,why", [
+    (example1, "abc", "it has no robust terms and no Θ̂ (the ABC variant)"),
+    (example2, "rabc1", "it does not compensate the dead-zone (the RABC1 variant)"),
+])
+def test_variants_say_no_certificate_applies(mod, name, why):
+    loop = mod.loop(name)
+    assert loop.law.certificate is False
+    res = loop.simulate(0.5)
+    cert = certify(loop, res)
+    assert not cert.applies and cert.ok is None
+    assert cert.message == (
+        f"no certificate applies to controller {name!r}: Theorem 1 covers RABC with robust "
+        f"terms, dead-zone compensation and tuning functions, and {why}")
+    assert res.metrics()["certificate_ok"] == "n/a"
+    with pytest.raises(ValueError, match=re.escape(cert.message)):
+        fig_certificate(res, cert)
+
+
+def test_certify_rejects_a_result_of_another_loop():
+    res = example1.loop("rabc").simulate(0.2)
+    with pytest.raises(ValueError, match=re.escape(
+            "the result does not come from this loop: it has no signal 'x2'")):
+        certify(example2.loop("rabc"), res)
+
+
+# -- the gain condition at synthesis ------------------------------------------------------
+def test_gain_warning_names_lambda_min_and_the_gain_to_raise():
+    msg = ("gain condition (53) fails: λ_min(Λ) = -0.4 <= 0, so Λ is not positive definite "
+           "and Theorem 1 does not apply; raise k[0] (k1) above 2.5 (the other gains fixed)")
+    with pytest.warns(GainConditionWarning, match=re.escape(msg)):
+        example2.rabc(k=[0.1, 0.1]).synthesize(example2.system())
+    with pytest.raises(ValueError, match=re.escape(msg)):
+        example2.rabc(k=[0.1, 0.1], strict=True).synthesize(example2.system())
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        example2.rabc(k=[2.6, 0.1]).synthesize(example2.system())  # above the threshold
+
+
+# -- the figure ---------------------------------------------------------------------------
+def test_certificate_figure(paper_runs):
+    _, res, cert = paper_runs[1]
+    fig = fig_certificate(res, cert)
+    top, middle, bottom = fig.axes
+    assert "holds" in top.get_title()
+    assert bottom.get_yscale() == "symlog"
+    assert np.isclose(bottom.lines[1].get_ydata()[0], -ROUNDING_TOLERANCE)
