@@ -9,8 +9,17 @@ import casadi as ca
 import numpy as np
 import pytest
 
-from rabc import RABC, ClosedLoop, DeadZone, DeadZoneModel, Delta, Plant, Reference
-from rabc import StrictFeedbackSystem, write_metrics_csv
+from rabc import (
+    RABC,
+    ClosedLoop,
+    DeadZone,
+    DeadZoneModel,
+    Delta,
+    Plant,
+    Reference,
+    StrictFeedbackSystem,
+    write_metrics_csv,
+)
 from rabc.certificate import ROUNDING_TOLERANCE, certify
 from rabc.design.rabc import GainConditionWarning
 from rabc.paper import example1, example2
@@ -80,7 +89,7 @@ def paper_runs():
 
 @pytest.mark.parametrize("ex", [1, 2])
 def test_certificate_holds_for_the_paper_examples(paper_runs, ex):
-    loop, res, cert = paper_runs[ex]
+    _, res, cert = paper_runs[ex]
     assert res.success, res.message
     assert cert.applies and cert.ok, cert.message
     assert cert.violations == []
@@ -279,7 +288,15 @@ def test_gain_warning_names_lambda_min_and_the_gain_to_raise():
 def test_certificate_figure(paper_runs):
     _, res, cert = paper_runs[1]
     fig = fig_certificate(res, cert)
-    top, middle, bottom = fig.axes
+    top, _, bottom = fig.axes
     assert "holds" in top.get_title()
     assert bottom.get_yscale() == "symlog"
     assert np.isclose(bottom.lines[1].get_ydata()[0], -ROUNDING_TOLERANCE)
+
+
+def test_a_controller_can_say_why_no_certificate_applies():
+    loop = example1.loop("abc")
+    law = dataclasses.replace(loop.law, info={"certificate": "it is a test double."})
+    other = ClosedLoop(loop.plant, law, loop.reference)
+    cert = certify(other, other.simulate(0.1))
+    assert cert.message == "no certificate applies to controller 'abc': it is a test double."

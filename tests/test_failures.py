@@ -8,8 +8,7 @@ import casadi as ca
 import numpy as np
 import pytest
 
-from rabc import RABC, ClosedLoop, DeadZone, DeadZoneModel, Plant, Reference
-from rabc import StrictFeedbackSystem
+from rabc import RABC, ClosedLoop, DeadZone, DeadZoneModel, Plant, Reference, StrictFeedbackSystem
 from rabc.paper import example1
 
 TIME = r"t = ([0-9.e+-]+) s"

@@ -60,7 +60,7 @@ from .design.gains import gain_condition
 from .projection import projection_integral, smoothness_order
 from .result import Result
 
-__all__ = ["Certificate", "certify", "ROUNDING_TOLERANCE", "INTEGRATOR_SAFETY"]
+__all__ = ["INTEGRATOR_SAFETY", "ROUNDING_TOLERANCE", "Certificate", "certify"]
 
 #: Relative tolerance of the pointwise bound (57), in units of the scale ``S(t)``.
 ROUNDING_TOLERANCE = math.sqrt(np.finfo(float).eps)
@@ -168,6 +168,9 @@ _CACHE: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()
 def _not_applicable(loop: ClosedLoop) -> str:
     law = loop.law
     spec = law.spec
+    reason = law.info.get("certificate")
+    if isinstance(reason, str) and reason:  # the controller explains itself
+        return f"no certificate applies to controller {law.name!r}: {reason}"
     why = "it is not a robust adaptive backstepping design"
     if spec is not None and hasattr(spec, "robust"):
         if not spec.robust:
