@@ -75,7 +75,7 @@ def test_true_deadzone_must_fit_the_model():
 
 
 def test_run_override_of_a_deadzone_value(loop2):
-    with raises("br[0] must be >= 0, got -1"):
+    with raises("br must be >= 0, got -1"):
         loop2.simulate(1.0, params={"br": -1.0})
 
 

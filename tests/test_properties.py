@@ -199,9 +199,12 @@ def test_partial_derivatives_of_the_virtual_controls(sysspec, data):
         e[j] = h
         return (alpha(x + e) - alpha(x - e)) / (2 * h)
 
+    # Richardson-extrapolated central differences: truncation O(h⁴ |∂⁵α|), which is large for
+    # high orders (the gains multiply), rounding O(eps |α| / h); h = 1e-5 keeps both far below
+    # the tolerance
+    h = 1e-5
     for j in range(n - 1):
-        h = 1e-3
-        fd = (4 * cd(j, h / 2) - cd(j, h)) / 3  # Richardson-extrapolated, error O(h⁴)
+        fd = (4 * cd(j, h / 2) - cd(j, h)) / 3
         for i in range(j + 1, n):  # α_i depends on x_1 … x_i
             ad = sig[f"dalpha{i}_dx{j + 1}"]
             scale = 1 + abs(ad) + abs(sig[f"alpha{i}"])

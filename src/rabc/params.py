@@ -58,6 +58,10 @@ class ParamLayout:
 
     def _checked(self, name: str, value) -> np.ndarray:
         size = self.sizes[name]
+        if size == 1 and np.size(value) == 1:
+            scalar = {"real": V.real, "positive": V.positive,
+                      "nonnegative": V.nonnegative}[self.checks[name]]
+            return np.array([scalar(name, np.asarray(value, dtype=float).ravel()[0])])
         check = {"real": V.vector, "positive": V.positive_vector,
                  "nonnegative": V.nonnegative_vector}[self.checks[name]]
         return check(name, value, size)
