@@ -9,6 +9,7 @@ One symbolic closed loop, many numeric runs::
     True
 """
 
+from .certificate import Certificate, certify
 from .closedloop import ClosedLoop
 from .deadzone import DeadZone, DeadZoneModel, lemma1_bound, omega_hat, phi_l, phi_r, smooth_inverse
 from .delta import Delta
@@ -24,6 +25,7 @@ __version__ = "0.1.0"
 
 __all__ = [
     "ABC",
+    "Certificate",
     "ClosedLoop",
     "ControllerLaw",
     "DeadZone",
@@ -37,6 +39,7 @@ __all__ = [
     "Reference",
     "Result",
     "StrictFeedbackSystem",
+    "certify",
     "gain_condition",
     "lemma1_bound",
     "omega_hat",

@@ -419,9 +419,9 @@ def _certify(loop: ClosedLoop, result: Result) -> Certificate:
     finite = np.all(np.isfinite(np.vstack([V, V_dot, bound])))
     ok57 = finite and bool(np.all(margin_57 >= -tol_57))
     ok58 = finite and bool(np.all(margin_58 >= -tol_58))
-    i57 = int(np.nanargmin(margin_57)) if time.size else 0
+    i57 = int(np.nanargmin(margin_57)) if np.isfinite(margin_57).any() else 0
     # (58) is an equality at t = 0: its worst margin is taken over t > 0
-    i58 = (1 + int(np.nanargmin(margin_58[1:]))) if time.size > 1 else 0
+    i58 = (1 + int(np.nanargmin(margin_58[1:]))) if np.isfinite(margin_58[1:]).any() else 0
     bounds_hold = ok57 and ok58
     ok = bounds_hold and not violations and result.success
     if ok:

@@ -171,11 +171,14 @@ def fig_certificate(result: Result, cert, title: str | None = None) -> Figure:
     ax1.set_ylabel(r"$V_n$")
     ax1.legend(loc="best", fontsize="small")
 
-    scale_ref = float(np.nanmax(np.abs(cert.bound_57))) if t.size else 1.0
+    # linear near zero below the typical size of V̇ and the bound
+    mags = np.abs(np.concatenate([cert.V_dot, cert.bound_57]))
+    mags = mags[np.isfinite(mags) & (mags > 0)]
+    lin = float(np.percentile(mags, 10)) if mags.size else 1.0
     ax2.plot(t, cert.V_dot, color="C0", lw=1.0, label=r"$\dot V_n(t)$")
     ax2.plot(t, cert.bound_57, color="C3", ls="--", lw=1.0, label="bound (57)")
-    ax2.set_yscale("symlog", linthresh=max(1e-6 * scale_ref, 1e-300))
-    _thin_symlog(ax2)
+    ax2.set_yscale("symlog", linthresh=lin)
+    _thin_symlog(ax2, 6)
     ax2.set_ylabel(r"$\dot V_n$")
     ax2.legend(loc="best", fontsize="small")
 
@@ -206,10 +209,19 @@ def fig_certificate(result: Result, cert, title: str | None = None) -> Figure:
 
 
 def _thin_symlog(ax, numticks: int = 7) -> None:
-    """At most ``numticks`` labelled decades on a symlog axis (the default labels every one)."""
-    from matplotlib.ticker import NullLocator, SymmetricalLogLocator
+    """Few, non-overlapping labelled decades on a symlog axis (by default it labels every one)."""
+    from matplotlib.ticker import FixedLocator, NullLocator, SymmetricalLogLocator
 
     loc = SymmetricalLogLocator(ax.yaxis.get_transform())
     loc.set_params(numticks=numticks)
-    ax.yaxis.set_major_locator(loc)
+    lo, hi = ax.get_ylim()
+    ticks = [v for v in loc.tick_values(lo, hi) if lo <= v <= hi]
+    to_axes = ax.transScale.transform  # data -> scaled (symlog) coordinates
+    span = abs(float(to_axes((0, hi))[1] - to_axes((0, lo))[1])) or 1.0
+    kept: list[float] = []
+    for v in sorted(ticks, key=lambda v: (v != 0, -abs(v))):  # 0 and the extremes first
+        y = float(to_axes((0, v))[1])
+        if all(abs(y - float(to_axes((0, k))[1])) > 0.08 * span for k in kept):
+            kept.append(v)
+    ax.yaxis.set_major_locator(FixedLocator(sorted(kept)))
     ax.yaxis.set_minor_locator(NullLocator())
