@@ -338,7 +338,35 @@ _CAPTIONS = {
     "fig7.png": "Fig. 7 — Example 2: RABC against RABC1 (inset 50–80 s).",
     "fig8.png": "Fig. 8 — Example 2: RABC's estimates.",
     "fig9.png": "Fig. 9 — Example 2: RABC's command v.",
+    "certificate_example1.png": "Example 1, RABC: the Lyapunov function V(t) against the "
+                                "bounds (57) and (58) of Theorem 1.",
+    "certificate_example2.png": "Example 2, RABC: the Lyapunov function V(t) against the "
+                                "bounds (57) and (58) of Theorem 1.",
 }
+
+
+def _certificate_md(all_runs: Sequence[Result]) -> list[str]:
+    rows = [(r, r.extra["certificate"]) for r in all_runs if "certificate" in r.extra]
+    if not rows:
+        return []
+    lines = ["## Lyapunov certificate (Theorem 1)", "",
+             "For each run the true values are known, so V_n of (54) and its derivative (from "
+             "the chain rule on the closed loop) are evaluated along the run and checked "
+             "against the pointwise bound (57) and the cumulative bound (58); see "
+             "`docs/certificate.md`.", "",
+             "| example | controller | certificate | worst margin (57) | at t (s) | "
+             "worst margin (58) | assumption violations |",
+             "|---|---|---|---|---|---|---|"]
+    for r, c in rows:
+        if not c.applies:
+            lines.append(f"| {r.example} | {_name(r.controller)} | n/a | | | | |")
+            continue
+        lines.append(f"| {r.example} | {_name(r.controller)} | "
+                     f"{'holds' if c.ok else 'FAILS'} | {_fmt(c.worst_margin)} | "
+                     f"{c.worst_time:g} | {_fmt(c.worst_margin_58)} | "
+                     f"{_cell('; '.join(c.violations)) or 'none'} |")
+    lines.append("")
+    return lines
 
 
 def _claim_md(c: Claim) -> list[str]:
@@ -400,6 +428,8 @@ def render_report(runs: Runs, figures: Mapping[int, Sequence[str]] | None = None
         lines.append(f"| {r.example} | {_name(r.controller)} | "
                      + " | ".join(_fmt(m[k]) for _, k in _METRIC_COLUMNS) + " |")
     lines.append("")
+
+    lines += _certificate_md(all_runs)
 
     lines += ["## Claims of the paper", "",
               "Each claim of §IV, the numbers of this run that bear on it and the verdict "

@@ -106,6 +106,7 @@ def figures_example1(res: dict[str, Result]) -> dict[str, Figure]:
             truth={"theta_hat[0]": 1.0, "eta_hat[0]": 1.0},
             title="Fig. 4 — Example 1: parameter estimation of RABC"),
         "fig5.png": plots.fig_control(r, title="Fig. 5 — Example 1: control input of RABC"),
+        **_certificate_figure(r, "certificate_example1.png"),
     }
 
 
@@ -128,7 +129,16 @@ def figures_example2(res: dict[str, Result]) -> dict[str, Figure]:
         truth={"theta_hat[0]": 3.0, "eta_hat[0]": 5.0, "eta_hat[1]": -3.0},
         title="Fig. 8 — Example 2: parameter estimation of RABC")
     figs["fig9.png"] = plots.fig_control(r, title="Fig. 9 — Example 2: control input of RABC")
+    figs.update(_certificate_figure(r, "certificate_example2.png"))
     return figs
+
+
+def _certificate_figure(r: Result, name: str) -> dict[str, Figure]:
+    """V(t) against the bounds of Theorem 1, for a run that carries a certificate."""
+    cert = r.extra.get("certificate")
+    if cert is None or not cert.applies:
+        return {}
+    return {name: plots.fig_certificate(r, cert)}
 
 
 #: example → function drawing its figures from its runs

@@ -31,6 +31,7 @@ def simulate(
     state_bound: float | Mapping[str, float] = 1e8,
     chunks: int = 16,
     example: str = "",
+    certificate: bool = True,
     **kwargs,
 ) -> Result:
     """Simulate ``loop`` on ``[0, t_final]`` and log every signal on a grid of step ``dt``.
@@ -62,6 +63,10 @@ def simulate(
         ``1e8``.
     chunks : int
         Number of integration pieces (checks happen between them).
+    certificate : bool
+        Check Theorem 1 along the run when it applies (RABC): the result then carries
+        ``extra["certificate"]`` and the columns ``certificate_ok``, … in its metrics (see
+        :func:`rabc.certificate.certify`).
 
     Returns
     -------
@@ -152,7 +157,7 @@ def simulate(
         gc = gain_condition(values["k"], values["c"])
         extra["gain_condition"] = gc
         extra["metrics"] = {"gain_lambda_min": gc.lambda_min}
-    return Result(
+    result = Result(
         time=time,
         signals=sig,
         success=success,
@@ -164,6 +169,11 @@ def simulate(
         example=example,
         extra=extra,
     )
+    if certificate and time.size > 1:
+        from .certificate import certify
+
+        certify(loop, result)  # Theorem 1 along the run (or why it does not apply)
+    return result
 
 
 def _signals(loop: ClosedLoop, time: np.ndarray, S: np.ndarray, P: np.ndarray) -> dict:
