@@ -67,3 +67,22 @@ class ControllerLaw:
         out.update(zip(self.signal_names, np.asarray(sig).ravel().tolist()))
         out["xi_dot"] = np.asarray(xid).ravel()
         return out
+
+    def runtime(self, Ts: float, method: str = "euler", **kwargs):
+        """A stepping controller for a fixed sample period ``Ts``.
+
+        ``v = ctrl.step(t, x)`` returns the command and advances the adaptation states over
+        one sample; see :class:`rabc.runtime.ControllerRuntime` for ``reference``,
+        ``params``, ``xi0`` and ``guard``.
+
+        Examples
+        --------
+        >>> from rabc.paper import example1
+        >>> law = example1.rabc().synthesize(example1.system())
+        >>> ctrl = law.runtime(Ts=1e-3, reference=example1.reference())
+        >>> round(ctrl.step(0.0, [0.0]), 6)
+        0.0
+        """
+        from .runtime import ControllerRuntime
+
+        return ControllerRuntime(self, Ts, method, **kwargs)
