@@ -24,6 +24,8 @@ __all__ = [
     "fig_tracking_error",
     "fig_estimates",
     "fig_control",
+    "fig_sampled_vs_continuous",
+    "fig_ts_sweep",
 ]
 
 _LABELS = {
@@ -128,5 +130,85 @@ def fig_control(result: Result, title: str = "Control input of RABC") -> Figure:
     ax.set_xlim(result.time[0], result.time[-1])
     ax.grid(alpha=0.3)
     ax.legend(loc="best")
+    fig.tight_layout()
+    return fig
+
+
+# -- sampled data ---------------------------------------------------------------------------
+def fig_sampled_vs_continuous(sampled: Result, continuous: Result,
+                              window: tuple[float, float] = (50.0, 80.0),
+                              title: str = "Sampled-data against continuous-time") -> Figure:
+    """The tracking error of a sampled-data run and of the continuous run, whole and zoomed.
+
+    Panels: both errors over the run; both over ``window``; their difference over ``window``
+    at the times the two grids share; the commands ``v`` over the window (the sampled run's
+    held command as steps).
+    """
+    Ts = sampled.extra.get("sampled", {}).get("Ts")
+    lab_s = f"sampled, Ts = {Ts:g} s" if Ts else "sampled"
+    fig, axes = _figure(4, 1, height=2.2)
+    ax0, ax1, ax2, ax3 = axes[:, 0]
+    for ax, m_s, m_c in ((ax0, slice(None), slice(None)),
+                         (ax1, sampled.window(*window), continuous.window(*window))):
+        ax.plot(continuous.time[m_c], continuous.error[m_c], color="C0", lw=1.0,
+                label="continuous")
+        ax.plot(sampled.time[m_s], sampled.error[m_s], color="C3", lw=0.8, alpha=0.8,
+                label=lab_s)
+        ax.set_ylabel("e = y - y_d")
+        ax.ticklabel_format(axis="y", style="sci", scilimits=(-2, 2))
+        ax.grid(alpha=0.3)
+    ax0.set_title(title)
+    ax0.legend(loc="upper right", fontsize="small")
+    # difference where the grids meet (no interpolation)
+    j = np.clip(np.searchsorted(sampled.time, continuous.time), 0, sampled.time.size - 1)
+    same = np.abs(sampled.time[j] - continuous.time) <= 1e-9 * max(1.0, continuous.time[-1])
+    same &= continuous.window(*window)
+    ax2.plot(continuous.time[same], sampled.error[j[same]] - continuous.error[same],
+             color="C2", lw=0.8)
+    ax2.set_ylabel("difference")
+    ax2.ticklabel_format(axis="y", style="sci", scilimits=(-2, 2))
+    ax2.grid(alpha=0.3)
+    m_s, m_c = sampled.window(*window), continuous.window(*window)
+    ax3.plot(continuous.time[m_c], continuous["v"][m_c], color="C0", lw=1.0, label="continuous")
+    ax3.step(sampled.time[m_s], sampled["v"][m_s], where="post", color="C3", lw=0.6, alpha=0.8,
+             label=lab_s)
+    ax3.set_ylabel("command v")
+    ax3.set_xlabel("time (s)")
+    ax3.grid(alpha=0.3)
+    for ax in (ax1, ax2, ax3):
+        ax.set_xlim(*window)
+    fig.tight_layout()
+    return fig
+
+
+def fig_ts_sweep(sweeps, title: str = "Tracking against the sample period") -> Figure:
+    """``max |e|`` and ``max |v|`` over the sweep's window against ``Ts`` (log–log).
+
+    ``sweeps`` is one :class:`rabc.sampled.TsSweep` or a sequence of them (e.g. with and without
+    a computation delay), one line each. The continuous-time level is dashed; a run that
+    failed (diverged) is marked with × at the top of the axis.
+    """
+    sweeps = [sweeps] if hasattr(sweeps, "Ts") else list(sweeps)
+    fig, axes = _figure(2, 1, height=3.0, sharex=True)
+    ax_e, ax_v = axes[:, 0]
+    lo, hi = sweeps[0].window
+    for ax, attr in ((ax_e, "max_abs_error"), (ax_v, "max_abs_v")):
+        top = np.nanmax([np.nanmax(getattr(s, attr)) for s in sweeps])
+        for k, sw in enumerate(sweeps):
+            val = getattr(sw, attr)
+            ok = np.isfinite(val)
+            ax.loglog(sw.Ts[ok], val[ok], "o-", color=f"C{k}", lw=1.2, ms=4,
+                      label=sw.label or f"sweep {k + 1}")
+            if (~ok).any():
+                ax.plot(sw.Ts[~ok], np.full((~ok).sum(), top * 3), "x", color=f"C{k}", ms=9,
+                        mew=2, label=None if ax is ax_v else "diverged")
+        ax.grid(alpha=0.3, which="both")
+    cont = sweeps[0].continuous
+    ax_e.axhline(cont, color="k", ls="--", lw=1.0, label=f"continuous ({cont:.3g})")
+    ax_e.set_ylabel(f"max |e| over [{lo:g}, {hi:g}] s")
+    ax_v.set_ylabel(f"max |v| over [{lo:g}, {hi:g}] s")
+    ax_v.set_xlabel("sample period Ts (s)")
+    ax_e.set_title(title)
+    ax_e.legend(loc="upper left", fontsize="small")
     fig.tight_layout()
     return fig

@@ -1,0 +1,198 @@
+"""Sampled-data simulation: ZOH, noise, quantisation, saturation, delay, errors, CLI helpers."""
+
+import argparse
+
+import numpy as np
+import pytest
+
+from rabc import plots
+from rabc.paper import example1, example2
+from rabc.runtime import ControllerRuntime
+from rabc.sampled import (
+    _engine,
+    add_sampled_arguments,
+    sampled_options,
+    simulate_from_args,
+    simulate_sampled,
+    ts_sweep,
+)
+
+
+@pytest.fixture(scope="module")
+def loop2():
+    return example2.loop("rabc")
+
+
+@pytest.fixture(scope="module")
+def cont2(loop2):
+    return loop2.simulate(80.0, rtol=1e-10, atol=1e-12)
+
+
+def test_example2_at_1ms_tracks_within_3x_of_continuous(loop2, cont2):
+    # the explicit plant integrator keeps this test short; CVODES is checked against it below
+    res = simulate_sampled(loop2, 80.0, Ts=1e-3, plant_integrator="rk4")
+    assert res.success, res.message
+    e_s, e_c = res.max_abs_error(50, 80), cont2.max_abs_error(50, 80)
+    assert e_s <= 3 * e_c, (e_s, e_c)
+    # what it is, measured: ≈ 4.71e-5 against 4.69e-5 (the guards account for the difference)
+    assert e_s == pytest.approx(4.71e-5, rel=0.01)
+    nog = simulate_sampled(loop2, 80.0, Ts=1e-3, plant_integrator="rk4", guard=False)
+    assert abs(nog.max_abs_error(50, 80) / e_c - 1) < 0.005
+
+
+def test_cvodes_and_rk4_plant_integration_agree(loop2):
+    # one period from the same state and command: both integrate the same plant
+    eng = _engine(loop2)
+    cv = eng.plant_integrator(1e-3, 1, "cvodes", 1e-12, 1e-14, 10_000, 4)
+    rk = eng.plant_integrator(1e-3, 1, "rk4", 1e-12, 1e-14, 10_000, 4)
+    P = eng.hold.pack()
+    rng = np.random.default_rng(0)
+    for _ in range(20):
+        x0 = rng.normal(0, 1, 2)
+        P[0], P[-1] = rng.uniform(0, 80), rng.uniform(-20, 20)
+        a = np.asarray(cv(x0=x0, p=P)["xf"]).ravel()
+        b = np.asarray(rk(x0=x0, p=P)["xf"]).ravel()
+        np.testing.assert_allclose(a, b, rtol=1e-10, atol=1e-12)
+    # whole runs: the closed loop chatters through the dead-zone inverse (ε = 0.1) and
+    # amplifies round-off along the trajectory, so compare what a run is judged by
+    a = simulate_sampled(loop2, 8.0, Ts=1e-3)
+    b = simulate_sampled(loop2, 8.0, Ts=1e-3, plant_integrator="rk4")
+    assert a.stats["plant_integrator"] == "cvodes"
+    assert a.max_abs_error(2, 8) == pytest.approx(b.max_abs_error(2, 8), rel=0.01)
+    assert a.max_abs_error() == pytest.approx(b.max_abs_error(), rel=0.01)
+
+
+def test_sampled_converges_to_continuous_at_first_order(loop2):
+    cont = loop2.simulate(4.0, dt=4e-3, rtol=1e-11, atol=1e-13)
+    gaps = []
+    for Ts in (4e-3, 1e-3, 2.5e-4):
+        r = simulate_sampled(loop2, 4.0, Ts=Ts, guard=False, plant_integrator="rk4")
+        step = round(4e-3 / Ts)
+        gaps.append(np.max(np.abs(r["z1"][::step] - cont["z1"])))
+    # halving Ts four times divides the gap by about four (a zero-order hold is first order)
+    assert gaps[0] / gaps[1] > 2.5 and gaps[1] / gaps[2] > 2.5, gaps
+
+
+def test_zero_order_hold_and_the_recorded_samples(loop2):
+    res = simulate_sampled(loop2, 0.5, Ts=1e-2, substeps=5, plant_integrator="rk4")
+    assert res.time.size == 50 * 5 + 1
+    np.testing.assert_allclose(np.diff(res.time), 2e-3)
+    v = res["v"][:-1].reshape(50, 5)
+    assert np.all(v == v[:, :1])  # held over each period
+    np.testing.assert_allclose(res["z1"], res["x1"] - res["yd"])
+    s = res.extra["samples"]
+    assert s["x_meas"].shape == (50, 2) and s["xi"].shape == (51, 5)
+    np.testing.assert_array_equal(s["x_meas"][:, 0], res["x1"][:-1:5])  # no noise: exact
+
+
+def test_the_run_is_the_stepping_controller_on_the_measurements(loop2):
+    res = simulate_sampled(loop2, 2.0, Ts=2e-3, method="rk4", noise=1e-4, seed=3,
+                           plant_integrator="rk4")
+    s = res.extra["samples"]
+    ctrl = ControllerRuntime.from_loop(loop2, 2e-3, "rk4")
+    for k, (t, x) in enumerate(zip(s["t"], s["x_meas"])):
+        assert ctrl.step(t, x) == pytest.approx(s["v_cmd"][k], rel=1e-12, abs=1e-12)
+        np.testing.assert_allclose(ctrl.state, s["xi"][k + 1], rtol=1e-12, atol=1e-12)
+
+
+def test_noise_is_seeded_and_has_the_requested_spread(loop2):
+    kw = dict(Ts=1e-3, plant_integrator="rk4")
+    a = simulate_sampled(loop2, 1.0, noise=[1e-3, 2e-3], seed=7, **kw)
+    b = simulate_sampled(loop2, 1.0, noise=[1e-3, 2e-3], seed=7, **kw)
+    c = simulate_sampled(loop2, 1.0, noise=[1e-3, 2e-3], seed=8, **kw)
+    np.testing.assert_array_equal(a["v"], b["v"])
+    assert not np.array_equal(a["v"], c["v"])
+    dev = a["x1_meas"][:-1] - a["x1"][:-1]
+    assert np.std(dev) == pytest.approx(1e-3, rel=0.1)
+    assert np.std(a["x2_meas"][:-1] - a["x2"][:-1]) == pytest.approx(2e-3, rel=0.1)
+    z = simulate_sampled(loop2, 1.0, noise=0.0, **kw)
+    n = simulate_sampled(loop2, 1.0, **kw)
+    np.testing.assert_array_equal(z["v"], n["v"])
+
+
+def test_quantisation_saturation_and_delay(loop2):
+    kw = dict(Ts=1e-3, plant_integrator="rk4")
+    q = simulate_sampled(loop2, 1.0, quantisation=1e-3, **kw)
+    xm = q.extra["samples"]["x_meas"]
+    np.testing.assert_allclose(xm / 1e-3, np.round(xm / 1e-3), atol=1e-9)
+    sat = simulate_sampled(loop2, 5.0, saturation=4.0, **kw)
+    assert np.max(np.abs(sat["v"])) <= 4.0
+    assert np.max(np.abs(sat["v_cmd"])) > 4.0  # the controller asked for more
+    d = simulate_sampled(loop2, 1.0, delay=True, **kw)
+    s = d.extra["samples"]
+    applied = d["v"][:-1]
+    assert applied[0] == 0.0
+    np.testing.assert_array_equal(applied[1:], s["v_cmd"][:-1])
+
+
+def test_a_too_slow_sample_rate_fails_with_a_message(loop2):
+    res = simulate_sampled(loop2, 20.0, Ts=1e-2, plant_integrator="rk4")
+    assert not res.success
+    assert "unstable" in res.message and "t = " in res.message
+    assert 0 < res.time[-1] < 20.0
+
+
+def test_bad_input_names_the_parameter(loop2):
+    for Ts in (0.0, -1e-3):
+        with pytest.raises(ValueError, match="Ts must be > 0"):
+            simulate_sampled(loop2, 1.0, Ts=Ts)
+    with pytest.raises(ValueError, match="Ts = 0.003 does not divide t_final = 1"):
+        simulate_sampled(loop2, 1.0, Ts=3e-3)
+    r = simulate_sampled(loop2, 1.0, Ts=3e-3, truncate=True, plant_integrator="rk4")
+    assert r.stats["samples"] == 333 and r.time[-1] == pytest.approx(0.999)
+    with pytest.raises(ValueError, match="noise .*standard deviation.* must be >= 0"):
+        simulate_sampled(loop2, 1.0, Ts=1e-3, noise=-1e-3)
+    with pytest.raises(ValueError, match="noise must have length 2"):
+        simulate_sampled(loop2, 1.0, Ts=1e-3, noise=[1e-3, 1e-3, 1e-3])
+    with pytest.raises(ValueError, match="quantisation"):
+        simulate_sampled(loop2, 1.0, Ts=1e-3, quantisation=0.0)
+    with pytest.raises(ValueError, match="saturation must be > 0"):
+        simulate_sampled(loop2, 1.0, Ts=1e-3, saturation=-2.0)
+    with pytest.raises(ValueError, match="method must be one of"):
+        simulate_sampled(loop2, 1.0, Ts=1e-3, method="heun")
+    with pytest.raises(ValueError, match="plant_integrator"):
+        simulate_sampled(loop2, 1.0, Ts=1e-3, plant_integrator="idas")
+    with pytest.raises(TypeError, match="unknown keyword argument"):
+        simulate_sampled(loop2, 1.0, Ts=1e-3, dt=0.1)
+
+
+def _parser():
+    p = argparse.ArgumentParser()
+    add_sampled_arguments(p)
+    return p
+
+
+def test_command_line_helpers(loop2):
+    p = _parser()
+    assert sampled_options(p.parse_args([])) is None
+    opts = sampled_options(p.parse_args(
+        ["--sample-time", "2e-3", "--noise", "1e-4", "--quantisation", "1e-5",
+         "--saturation", "50", "--delay", "--seed", "4", "--method", "rk4"]))
+    assert opts == {"Ts": 2e-3, "method": "rk4", "delay": True, "truncate": False,
+                    "noise": 1e-4, "quantisation": 1e-5, "saturation": 50.0, "seed": 4}
+    with pytest.raises(ValueError, match="--noise, --delay need.* --sample-time"):
+        sampled_options(p.parse_args(["--noise", "1e-3", "--delay"]))
+    with pytest.raises(ValueError, match="--noise .* must be >= 0"):
+        sampled_options(p.parse_args(["--sample-time", "1e-3", "--noise", "-1"]))
+    with pytest.raises(ValueError, match="--sample-time must be > 0"):
+        sampled_options(p.parse_args(["--sample-time", "0"]))
+    res = simulate_from_args(p.parse_args(["--sample-time", "1e-2"]), loop2, 0.5,
+                             plant_integrator="rk4")
+    assert res.success and res.stats["samples"] == 50
+    assert simulate_from_args(p.parse_args([]), loop2, 0.5) is None
+
+
+def test_example1_and_the_figures(tmp_path):
+    loop1 = example1.loop("rabc")
+    cont = loop1.simulate(2.0)
+    s = simulate_sampled(loop1, 2.0, Ts=1e-3, plant_integrator="rk4")
+    assert s.success and s.max_abs_error(1, 2) < 3 * cont.max_abs_error(1, 2)
+    fig = plots.fig_sampled_vs_continuous(s, cont, window=(1.0, 2.0))
+    plots.save(fig, tmp_path / "cmp.png")
+    sw = ts_sweep(loop1, [1e-3, 2e-3], t_final=2.0, window=(1.0, 2.0), continuous=cont,
+                  plant_integrator="rk4")
+    assert sw.max_abs_error.shape == (2,) and all(sw.success)
+    assert sw.rows()[0]["ratio_to_continuous"] == pytest.approx(sw.max_abs_error[0] / sw.continuous)
+    plots.save(plots.fig_ts_sweep(sw), tmp_path / "sweep.png")
+    assert (tmp_path / "cmp.png").stat().st_size > 1000
+    assert (tmp_path / "sweep.png").stat().st_size > 1000
