@@ -182,33 +182,36 @@ def fig_sampled_vs_continuous(sampled: Result, continuous: Result,
 
 
 def fig_ts_sweep(sweeps, title: str = "Tracking against the sample period") -> Figure:
-    """``max |e|`` and ``max |v|`` over the sweep's window against ``Ts`` (log–log).
+    """Three log–log panels against ``Ts``, over the sweep's window: ``max |e|``, the largest
+    deviation of the error from the continuous run's, and ``max |v|``.
 
     ``sweeps`` is one :class:`rabc.sampled.TsSweep` or a sequence of them (e.g. with and without
     a computation delay), one line each. The continuous-time level is dashed; a run that
-    failed (diverged) is marked with × at the top of the axis.
+    diverged is marked with × at the top of each panel.
     """
     sweeps = [sweeps] if hasattr(sweeps, "Ts") else list(sweeps)
-    fig, axes = _figure(2, 1, height=3.0, sharex=True)
-    ax_e, ax_v = axes[:, 0]
+    fig, axes = _figure(3, 1, height=2.6, sharex=True)
     lo, hi = sweeps[0].window
-    for ax, attr in ((ax_e, "max_abs_error"), (ax_v, "max_abs_v")):
-        top = np.nanmax([np.nanmax(getattr(s, attr)) for s in sweeps])
+    panels = (("max_abs_error", f"max |e| over [{lo:g}, {hi:g}] s"),
+              ("max_abs_deviation", "max |e - e_continuous|"),
+              ("max_abs_v", f"max |v| over [{lo:g}, {hi:g}] s"))
+    for ax, (attr, ylabel) in zip(axes[:, 0], panels):
+        top = np.nanmax([np.nanmax(getattr(s, attr)) if np.isfinite(getattr(s, attr)).any()
+                         else np.nan for s in sweeps])
         for k, sw in enumerate(sweeps):
             val = getattr(sw, attr)
             ok = np.isfinite(val)
             ax.loglog(sw.Ts[ok], val[ok], "o-", color=f"C{k}", lw=1.2, ms=4,
                       label=sw.label or f"sweep {k + 1}")
-            if (~ok).any():
-                ax.plot(sw.Ts[~ok], np.full((~ok).sum(), top * 3), "x", color=f"C{k}", ms=9,
-                        mew=2, label=None if ax is ax_v else "diverged")
+            if (~ok).any() and np.isfinite(top):
+                ax.plot(sw.Ts[~ok], np.full((~ok).sum(), top * 3 * 2.5**k), "x",
+                        color=f"C{k}", ms=9, mew=2)
+        ax.set_ylabel(ylabel)
         ax.grid(alpha=0.3, which="both")
     cont = sweeps[0].continuous
-    ax_e.axhline(cont, color="k", ls="--", lw=1.0, label=f"continuous ({cont:.3g})")
-    ax_e.set_ylabel(f"max |e| over [{lo:g}, {hi:g}] s")
-    ax_v.set_ylabel(f"max |v| over [{lo:g}, {hi:g}] s")
-    ax_v.set_xlabel("sample period Ts (s)")
-    ax_e.set_title(title)
-    ax_e.legend(loc="upper left", fontsize="small")
+    axes[0, 0].axhline(cont, color="k", ls="--", lw=1.0, label=f"continuous ({cont:.3g})")
+    axes[0, 0].set_title(title + " (× = diverged)")
+    axes[0, 0].legend(loc="upper left", fontsize="small")
+    axes[-1, 0].set_xlabel("sample period Ts (s)")
     fig.tight_layout()
     return fig

@@ -446,6 +446,9 @@ class TsSweep:
         the run failed).
     max_abs_v : ndarray
         ``max |v|`` over :attr:`window` (NaN where the run failed).
+    max_abs_deviation : ndarray
+        ``max |e_sampled(t) − e_continuous(t)|`` over :attr:`window`, at the times the two
+        grids share (NaN where the run failed or no time is shared).
     success : list of bool
     messages : list of str
     continuous : float
@@ -459,6 +462,7 @@ class TsSweep:
     max_abs_error: np.ndarray
     rms_error: np.ndarray
     max_abs_v: np.ndarray
+    max_abs_deviation: np.ndarray
     success: list[bool]
     messages: list[str]
     continuous: float
@@ -469,10 +473,11 @@ class TsSweep:
     def rows(self) -> list[dict]:
         """One row per ``Ts`` (for tables and CSV)."""
         return [{"Ts": float(T), "max_abs_error": float(e), "rms_error": float(r),
-                 "max_abs_v": float(vm), "ratio_to_continuous": float(e / self.continuous),
-                 "success": ok}
-                for T, e, r, vm, ok in zip(self.Ts, self.max_abs_error, self.rms_error,
-                                           self.max_abs_v, self.success)]
+                 "max_abs_v": float(vm), "max_abs_deviation": float(dv),
+                 "ratio_to_continuous": float(e / self.continuous), "success": ok}
+                for T, e, r, vm, dv, ok in zip(self.Ts, self.max_abs_error, self.rms_error,
+                                               self.max_abs_v, self.max_abs_deviation,
+                                               self.success)]
 
 
 def ts_sweep(loop: ClosedLoop, Ts: Sequence[float] = SWEEP_TS, t_final: float = 80.0, *,
@@ -497,12 +502,13 @@ def ts_sweep(loop: ClosedLoop, Ts: Sequence[float] = SWEEP_TS, t_final: float = 
         raise ValueError("Ts must hold at least one sample period")
     cont = continuous if continuous is not None else loop.simulate(t_final)
     e_c = cont.max_abs_error(*window)
-    errs, rms, vmax, oks, msgs, kept = [], [], [], [], [], []
+    errs, rms, vmax, dev, oks, msgs, kept = [], [], [], [], [], [], []
     for T in Ts:
         r = simulate_sampled(loop, t_final, Ts=T, **kwargs)
         errs.append(r.max_abs_error(*window) if r.success else np.nan)
         rms.append(r.rms_error() if r.success else np.nan)
         vmax.append(float(np.max(np.abs(r["v"][r.window(*window)]))) if r.success else np.nan)
+        dev.append(_deviation(r, cont, window) if r.success else np.nan)
         oks.append(r.success)
         msgs.append(r.message)
         if keep_results:
@@ -510,9 +516,19 @@ def ts_sweep(loop: ClosedLoop, Ts: Sequence[float] = SWEEP_TS, t_final: float = 
         if progress:
             progress(f"Ts = {T:g}: max|e|{list(window)} = {errs[-1]:.4g} "
                      f"({r.stats['wall_s']:.1f} s{'' if r.success else ', ' + r.message})")
-    return TsSweep(np.asarray(Ts), np.asarray(errs), np.asarray(rms), np.asarray(vmax), oks,
-                   msgs, e_c,
+    return TsSweep(np.asarray(Ts), np.asarray(errs), np.asarray(rms), np.asarray(vmax),
+                   np.asarray(dev), oks, msgs, e_c,
                    tuple(window), label or loop.law.name, kept)
+
+
+def _deviation(sampled: Result, continuous: Result, window: tuple[float, float]) -> float:
+    """``max |e_s − e_c|`` over ``window`` at the times both grids hold (no interpolation)."""
+    tc = continuous.time
+    j = np.clip(np.searchsorted(sampled.time, tc), 0, sampled.time.size - 1)
+    same = (np.abs(sampled.time[j] - tc) <= 1e-9 * max(1.0, tc[-1])) & continuous.window(*window)
+    if not same.any():
+        return float("nan")
+    return float(np.max(np.abs(sampled.error[j[same]] - continuous.error[same])))
 
 
 # -- command-line helpers -------------------------------------------------------------------
