@@ -25,8 +25,17 @@ def load_loop(source: str, controller: str | None = None):
     except ImportError:
         raise ValueError(f"unknown source {source!r}: give example1 or example2 (scenario "
                          "files need rabc.scenario)") from None
-    sc = scenario.load(source)
-    loop = sc.loop(controller) if controller else sc.loop()
+    from ..closedloop import ClosedLoop
+
+    load = getattr(scenario, "load", None)
+    sc = load(source) if callable(load) else None
+    if isinstance(sc, ClosedLoop):
+        return sc, str(source)
+    make = getattr(sc, "loop", None)
+    if not callable(make):
+        raise ValueError(f"cannot build a closed loop from the scenario {source!r} "
+                         "(expected rabc.scenario.load(path).loop(controller))")
+    loop = make(controller) if controller else make()
     return loop, getattr(sc, "name", None) or str(source)
 
 
