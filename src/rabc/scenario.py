@@ -51,6 +51,7 @@ from __future__ import annotations
 import copy
 import dataclasses
 import difflib
+import functools
 import hashlib
 import json
 import math
@@ -501,6 +502,22 @@ def _accepts(hint) -> set[str]:
 _UnionType = type(int | str)
 
 
+@functools.lru_cache(maxsize=64)
+def _spec_info(factory) -> tuple[dict, tuple | None, tuple]:
+    """Field annotations, valid keys and required keys of a controller type's specification."""
+    cls = _spec_class(factory)
+    if cls is None:
+        return {}, None, ()
+    try:
+        hints = typing.get_type_hints(cls)
+    except Exception:
+        hints = {}
+    fields = [f for f in dataclasses.fields(cls) if f.init]
+    required = tuple(f.name for f in fields if f.default is dataclasses.MISSING
+                     and f.default_factory is dataclasses.MISSING)
+    return hints, tuple(f.name for f in fields), required
+
+
 @dataclass(frozen=True)
 class _Theta:
     name: str
@@ -538,6 +555,10 @@ class Scenario:
         self._check = _Checker(where)
         self._nominal = nominal
         self._parse()
+
+    def __reduce__(self):  # pickled as its data and source texts (for worker processes)
+        texts = [(s.name, s.text) for s in self._where.sources]
+        return (_rebuild, (self.data, texts, self._nominal))
 
     # -- parsing ---------------------------------------------------------------------------
     def _parse(self) -> None:
@@ -694,19 +715,10 @@ class Scenario:
             raise C.err(path, f"missing key 'type' in [controller] (one of "
                               f"{', '.join(CONTROLLER_TYPES)})")
         kind = C.string(ctl["type"], path + ("type",), tuple(CONTROLLER_TYPES))
-        cls = _spec_class(CONTROLLER_TYPES[kind])
+        hints, valid, required = _spec_info(CONTROLLER_TYPES[kind])
         fields = {}
-        hints: dict = {}
-        if cls is not None:
-            try:
-                hints = typing.get_type_hints(cls)
-            except Exception:
-                hints = {}
-            valid = [f.name for f in dataclasses.fields(cls) if f.init]
+        if valid is not None:
             C.keys(ctl, path, ["type", *valid])
-            required = [f.name for f in dataclasses.fields(cls) if f.init
-                        and f.default is dataclasses.MISSING
-                        and f.default_factory is dataclasses.MISSING]
             for k in required:
                 if k not in ctl:
                     raise C.err(path, f"missing key {k!r} in [controller] (required by "
@@ -973,6 +985,11 @@ class Scenario:
     def __repr__(self) -> str:
         return (f"Scenario({self.name!r}: order {self.order}, θ = {list(self.theta_names)}, "
                 f"controller {self.controller_type})")
+
+
+def _rebuild(data: dict, texts: list, nominal: bool) -> Scenario:
+    where = _Where([_Source(name, text, Positions(text)) for name, text in texts])
+    return Scenario(data, where, nominal=nominal)
 
 
 def _expect(acc: set[str]) -> str:

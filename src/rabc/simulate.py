@@ -88,7 +88,9 @@ def simulate(
     while k0 < n_int and success:
         m = min(per, n_int - k0)
         grid = dt * np.arange(m + 1)
-        F = loop.integrator(grid, rtol, atol, max_steps - total_steps)
+        # the budget is checked between chunks; a fixed integrator setting keeps one cached
+        # integrator per chunk shape (a per-run value would build and keep a new one per chunk)
+        F = loop.integrator(grid, rtol, atol, max_steps)
         P[0] = k0 * dt
         try:
             out = F(x0=s, p=P)
@@ -160,7 +162,12 @@ def simulate(
 def _signals(loop: ClosedLoop, time: np.ndarray, S: np.ndarray, P: np.ndarray) -> dict:
     P = P.copy()
     P[0] = 0.0
-    f = loop.signals_fn.map(time.size)
+    maps = loop.__dict__.setdefault("_signal_maps", {})  # one Map per grid size, reused
+    if time.size not in maps:
+        if len(maps) > 16:
+            maps.clear()
+        maps[time.size] = loop.signals_fn.map(time.size)
+    f = maps[time.size]
     out = np.asarray(f(time.reshape(1, -1), S, np.tile(P.reshape(-1, 1), (1, time.size))))
     sig = {nm: out[i].copy() for i, nm in enumerate(loop.signal_names)}
     for j, nm in enumerate(loop.law.state_names):

@@ -1,0 +1,53 @@
+"""``rabc campaign FILE``: run (or resume) the Monte-Carlo campaign of a scenario file."""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+
+__all__ = ["add_parser", "run"]
+
+
+def add_parser(sub) -> argparse.ArgumentParser:
+    p = sub.add_parser(
+        "campaign", help="run the Monte-Carlo campaign of a scenario file",
+        description="Draw the runs of the [campaign] table of a scenario file, simulate them "
+                    "on a local process pool (default) or a Dask cluster, record each run in "
+                    "DIR/campaign.sqlite as it finishes, and write DIR/summary.md and figures. "
+                    "Running the same command again resumes: finished runs are kept.")
+    p.add_argument("file", metavar="FILE",
+                   help="scenario file with a [campaign] table (or a shipped one by name)")
+    p.add_argument("--out", metavar="DIR", default=None,
+                   help="output folder (default: rabc-out/<scenario name>)")
+    p.add_argument("--workers", metavar="K", type=int, default=None,
+                   help="local worker processes (default: every core; 1 runs in this process)")
+    p.add_argument("--scheduler", metavar="ADDRESS", default=None,
+                   help="run on a Dask cluster: the scheduler's address, e.g. tcp://host:8786")
+    p.add_argument("--chunk-size", metavar="N", type=int, default=None,
+                   help="runs per Dask task (default: about four tasks per worker thread)")
+    p.add_argument("--retry-failed", action="store_true",
+                   help="run again the runs recorded as failed or error")
+    p.add_argument("--no-progress", action="store_true", help="no progress bar")
+    return p
+
+
+def run(args) -> int:
+    from .._io import ensure_writable_dir
+    from ..campaign import campaign_def, run_campaign
+    from .simulate import load_scenario, one_line_warnings
+
+    if args.workers is not None and args.workers < 1:
+        raise ValueError(f"--workers must be >= 1, got {args.workers}")
+    if args.chunk_size is not None and args.chunk_size < 1:
+        raise ValueError(f"--chunk-size must be >= 1, got {args.chunk_size}")
+    scenario = load_scenario(args.file)
+    campaign_def(scenario)  # check [campaign] before building anything
+    with one_line_warnings("campaign"):
+        scenario.loop()  # build once here: a scenario that cannot be built fails now
+    out = ensure_writable_dir(args.out or Path("rabc-out") / scenario.name)
+    summary = run_campaign(scenario, out, workers=args.workers, scheduler=args.scheduler,
+                           retry_failed=args.retry_failed, progress=not args.no_progress,
+                           chunk_size=args.chunk_size)
+    print(f"{scenario.name}: {summary.line()}")
+    print(f"wrote {', '.join(summary.files)} to {out}")
+    return 0

@@ -1,0 +1,24 @@
+"""``rabc campaign-report DIR``: rebuild a campaign's summary and figures from its store."""
+
+from __future__ import annotations
+
+import argparse
+
+__all__ = ["add_parser", "run"]
+
+
+def add_parser(sub) -> argparse.ArgumentParser:
+    p = sub.add_parser(
+        "campaign-report", help="rebuild a campaign's summary.md and figures",
+        description="Rebuild summary.md and the figures of a campaign folder from its store "
+                    "(campaign.sqlite), without running anything.")
+    p.add_argument("dir", metavar="DIR", help="the campaign's output folder")
+    return p
+
+
+def run(args) -> int:
+    from ..campaign import report
+
+    files = report(args.dir)
+    print(f"wrote {', '.join(files)} to {args.dir}")
+    return 0
