@@ -1,0 +1,134 @@
+"""Benchmark of the shipped campaign ``campaign-example2`` (1000 runs of Example 2).
+
+Measures, and prints as JSON:
+
+- the wall time of ``rabc campaign campaign-example2`` with the default backend (a local
+  process pool over every core), from a fresh output folder, and the peak memory of the whole
+  process tree (the command and its workers, resident set sizes summed, sampled every 0.1 s);
+- a serial loop over the same drawn runs on one built loop in this process (``--serial-runs``
+  of them, extrapolated to the campaign's size), and the ratio serial / parallel;
+- the agreement of the campaign's metrics (output grid ``[campaign] dt``) with the same runs on
+  the grid dt = 0.01 of ``rabc simulate``, for ``--check-runs`` runs: the largest relative
+  difference of each metric.
+
+The machine's load average is recorded before and after: on a shared machine the timings
+depend on it.
+
+Run:  PYTHONPATH=src python benchmarks/campaign.py [--serial-runs 200] [--check-runs 5]
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+
+def _tree_rss(proc) -> int:
+    import psutil
+
+    total = 0
+    try:
+        for p in [proc, *proc.children(recursive=True)]:
+            try:
+                total += p.memory_info().rss
+            except psutil.Error:
+                pass
+    except psutil.Error:
+        pass
+    return total
+
+
+def campaign_wall(out: Path, workers: int | None = None) -> dict:
+    """Run the shipped campaign through the CLI; wall time and peak memory of the tree."""
+    import psutil
+
+    cmd = [sys.executable, "-m", "rabc", "campaign", "campaign-example2", "--out", str(out),
+           "--no-progress"]
+    if workers:
+        cmd += ["--workers", str(workers)]
+    t0 = time.perf_counter()
+    proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    ps = psutil.Process(proc.pid)
+    peak = 0
+    while proc.poll() is None:
+        peak = max(peak, _tree_rss(ps))
+        time.sleep(0.1)
+    wall = time.perf_counter() - t0
+    stdout, stderr = proc.communicate()
+    if proc.returncode != 0:
+        raise SystemExit(f"rabc campaign failed ({proc.returncode}): {stderr.strip()}")
+    return {"wall_s": wall, "peak_rss_mb": peak / 2**20, "stdout": stdout.strip()}
+
+
+def serial_loop(n: int) -> dict:
+    """The same drawn runs, one after the other on one built loop in this process."""
+    from rabc.campaign import campaign_def, run_one
+    from rabc.scenario import ScenarioRunner, load
+
+    sc = load("campaign-example2")
+    cd = campaign_def(sc)
+    design = cd.design()[:n]
+    t0 = time.perf_counter()
+    runner = ScenarioRunner(sc, dt=cd.dt)
+    rows = [run_one(runner, i, v) for i, v in enumerate(design)]
+    wall = time.perf_counter() - t0
+    bad = [r for r in rows if r["status"] != "ok"]
+    return {"runs": n, "wall_s": wall, "per_run_s": wall / n,
+            "extrapolated_s": wall / n * cd.total, "not_ok": len(bad)}
+
+
+def grid_agreement(n: int) -> dict:
+    """Largest relative difference of each metric: campaign grid vs dt = 0.01."""
+    from rabc.campaign import campaign_def
+    from rabc.scenario import ScenarioRunner, load
+
+    sc = load("campaign-example2")
+    cd = campaign_def(sc)
+    coarse, fine = ScenarioRunner(sc, dt=cd.dt), ScenarioRunner(sc, dt=0.01)
+    worst: dict[str, float] = {}
+    for values in cd.design()[:n]:
+        a, b = coarse.run(values).metrics(), fine.run(values).metrics()
+        for k, va in a.items():
+            vb = b[k]
+            if isinstance(va, float) and isinstance(vb, float) and vb == vb and vb != 0:
+                worst[k] = max(worst.get(k, 0.0), abs(va - vb) / abs(vb))
+    return {"runs": n, "dt_campaign": cd.dt, "dt_reference": 0.01,
+            "max_rel_diff": {k: float(f"{v:.3g}") for k, v in worst.items()}}
+
+
+def main(argv=None) -> dict:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--serial-runs", type=int, default=200)
+    ap.add_argument("--check-runs", type=int, default=5)
+    ap.add_argument("--workers", type=int, default=None)
+    args = ap.parse_args(argv)
+    load0 = os.getloadavg()
+    with tempfile.TemporaryDirectory() as tmp:
+        par = campaign_wall(Path(tmp) / "campaign", args.workers)
+    load1 = os.getloadavg()
+    ser = serial_loop(args.serial_runs)
+    agree = grid_agreement(args.check_runs)
+    out = {
+        "benchmark": "campaign-example2 (1000 runs of Example 2, default backend)",
+        "cores": len(os.sched_getaffinity(0)),
+        "loadavg_before": [round(x, 2) for x in load0],
+        "loadavg_after": [round(x, 2) for x in load1],
+        "parallel": par,
+        "serial": ser,
+        "ratio_serial_over_parallel": ser["extrapolated_s"] / par["wall_s"],
+        "target": {"wall_s_max": 60.0, "peak_rss_mb_max": 1024.0,
+                   "wall_ok": par["wall_s"] <= 60.0, "memory_ok": par["peak_rss_mb"] < 1024.0},
+        "grid_agreement": agree,
+    }
+    print(json.dumps(out, indent=2))
+    return out
+
+
+if __name__ == "__main__":
+    main()

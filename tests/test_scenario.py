@@ -1,0 +1,305 @@
+"""Scenario files: the shipped examples, building, drawing values, and one-line errors."""
+
+from __future__ import annotations
+
+import re
+import subprocess
+import sys
+import time
+from dataclasses import dataclass
+from pathlib import Path
+
+import casadi as ca
+import numpy as np
+import pytest
+
+from rabc import ClosedLoop, DeadZone, DeadZoneModel, Delta, Plant, RABC, Reference
+from rabc import StrictFeedbackSystem
+from rabc.cli import main
+from rabc.scenario import ScenarioError, ScenarioRunner, load, loads, packaged
+
+ROOT = Path(__file__).resolve().parents[1]
+SIM = {"dt": 0.01, "rtol": 1e-8, "atol": 1e-10}
+REF = lambda t: ca.atan(ca.sin(t)) * (1 - ca.exp(-0.01 * t**3))  # noqa: E731
+
+
+# -- the paper's examples, defined in Python here, independently of the shipped files ------
+def example1_python() -> ClosedLoop:
+    sys1 = StrictFeedbackSystem(
+        n=1, phi=lambda x, t: [[(1 - ca.exp(-x[0])) / (1 + ca.exp(-x[0]))]],
+        theta_min=[0.0], theta_max=[5.0], deadzone=DeadZoneModel.symmetric(1.0))
+    plant = Plant(sys1, theta=[1.0], deadzone=DeadZone(1.0, 1.0, 1.0, -1.0), x0=[0.0],
+                  disturbance=lambda x, t, c: [c["d_amp"] * ca.sin(t)],
+                  constants={"d_amp": 0.6})
+    spec = RABC(k=100.0, c=1.0, k_s=1.0, eps=0.01, delta=Delta(5000.0, 1.0, 1.0),
+                Theta_min=0.0, Theta_max=30.0, theta_hat0=0.5, Theta_hat0=0.5, eta_hat0=0.0,
+                Gamma=500.0, gamma=500.0, M=100.0)
+    return ClosedLoop(plant, spec.synthesize(sys1), Reference(REF))
+
+
+def example2_python() -> ClosedLoop:
+    sys2 = StrictFeedbackSystem(
+        n=2, phi=lambda x, t: [[0.0 * x[0]], [-x[1]]], theta_min=[0.0], theta_max=[10.0],
+        deadzone=DeadZoneModel.known_slopes(1.0, 1.0))
+    plant = Plant(sys2, theta=[3.0], deadzone=DeadZone(1.0, 1.0, 5.0, -3.0), x0=[0.0, 0.0],
+                  disturbance=lambda x, t, c: [0.0 * t, c["d_amp"] * ca.sin(t)],
+                  constants={"d_amp": 0.5})
+    spec = RABC(k=[200.0, 20.0], c=[1.0, 1.0], k_s=[1.0, 1.0], eps=0.1,
+                delta=Delta(5000.0, 1.0, 1.0), Theta_min=0.0, Theta_max=60.0, theta_hat0=0.0,
+                Theta_hat0=0.0, eta_hat0=0.0, Gamma=80.0, gamma=[15.0, 7.0], M=50.0)
+    return ClosedLoop(plant, spec.synthesize(sys2), Reference(REF))
+
+
+@pytest.mark.parametrize("name, python, window, expected", [
+    ("example1", example1_python, (70, 80), 8.03e-05),
+    ("example2", example2_python, (50, 80), 4.69e-05),
+])
+def test_shipped_examples_match_the_python_definitions(name, python, window, expected):
+    sc = load(name)
+    assert sc.simulation["dt"] == SIM["dt"] and sc.simulation["rtol"] == SIM["rtol"]
+    assert sc.simulation["atol"] == SIM["atol"] and sc.t_final == 80.0
+    new = sc.simulate()
+    old = python().simulate(80.0, **SIM)
+    assert new.success and old.success
+    m_new, m_old = new.metrics(), old.metrics()
+    for k, v in m_old.items():
+        if isinstance(v, float):
+            # the same expression graph: equal far below the integrator tolerance
+            assert m_new[k] == pytest.approx(v, rel=1e-9, abs=1e-15), k
+    assert new.max_abs_error(*window) == pytest.approx(expected, rel=5e-3)
+
+
+def test_paper_modules_load_the_shipped_files():
+    from rabc.paper import example1, example2
+
+    assert example1.scenario().name == "example1" and example2.scenario().name == "example2"
+    assert example1.system().theta_names == ("a",)
+    assert example2.system().theta_names == ("sigma",)
+    assert example2.plant().constants == {"d_amp": 0.5}
+    assert example2.rabc().gamma == [15.0, 7.0]
+    assert not example1.abc().robust and not example2.rabc1().compensate_deadzone
+    assert set(example1.controllers()) >= {"rabc", "abc"}
+    assert example1.T_FINAL == example2.T_FINAL == 80.0
+    with pytest.raises(ValueError, match="no controller"):
+        example2.loop("nope")
+
+
+# -- running a scenario file -----------------------------------------------------------------
+def short(name: str = "example2", t_final: float = 2.0) -> str:
+    text = packaged(name).read_text()
+    return text.replace("t_final = 80.0", f"t_final = {t_final}")
+
+
+def test_simulate_command_writes_outputs(tmp_path, capsys):
+    f = tmp_path / "ex2.toml"
+    f.write_text(short())
+    out = tmp_path / "out"
+    assert main(["simulate", str(f), "--out", str(out)]) == 0
+    names = {p.name for p in out.iterdir()}
+    assert {"metrics.csv", "signals.csv", "reference.png", "tracking_error.png",
+            "control.png", "estimates.png"} <= names
+    header = (out / "signals.csv").read_text().splitlines()[0].split(",")
+    assert header[0] == "time" and "z1" in header and "v" in header
+    rows = (out / "metrics.csv").read_text().splitlines()
+    assert rows[1].startswith("example2,rabc,True,2.0")
+    if "signals.parquet" in names:
+        pq = pytest.importorskip("pyarrow.parquet")
+        t = pq.read_table(out / "signals.parquet")
+        assert t.num_rows == 201 and "z1" in t.column_names
+    assert "example2 rabc" in capsys.readouterr().out
+
+
+def test_shipped_name_resolves(tmp_path):
+    assert load("example1").order == 1
+    assert load("example2.toml").order == 2
+    with pytest.raises(ValueError, match="not found"):
+        load(tmp_path / "missing.toml")
+
+
+def test_base_file_and_override(tmp_path):
+    (tmp_path / "child.toml").write_text(
+        'base = "example2.toml"\nname = "child"\n[simulation]\nt_final = 1.5\n'
+        '[plant.deadzone]\nbr = 4.0\n')
+    sc = load(tmp_path / "child.toml")
+    assert sc.name == "child" and sc.t_final == 1.5 and sc.deadzone["br"] == 4.0
+    assert sc.deadzone["bl"] == -3.0  # from the base
+    assert sc.fingerprint() != load("example2").fingerprint()
+
+
+# -- one built loop, other values ------------------------------------------------------------
+@pytest.mark.parametrize("path, value, old, new", [
+    ("plant.deadzone.br", 4.2, "br = 5.0", "br = 4.2"),
+    ("plant.theta.sigma.true", 2.5, "true = 3.0", "true = 2.5"),
+    ("plant.constants.d_amp", 0.7, "d_amp = 0.5", "d_amp = 0.7"),
+    ("plant.x0[1]", 0.2, "x0 = [0.0, 0.0]", "x0 = [0.0, 0.2]"),
+    ("controller.k[1]", 30.0, "k = [200.0, 20.0]", "k = [200.0, 30.0]"),
+    ("controller.delta.a3", 100.0, "a3 = 5000.0", "a3 = 100.0"),
+    ("controller.theta_hat0", 1.5, "theta_hat0 = 0.0", "theta_hat0 = 1.5"),
+    ("plant.theta.sigma.max", 8.0, "max = 10.0", "max = 8.0"),
+])
+def test_runner_equals_a_fresh_build(path, value, old, new):
+    """Drawing a value on the built loop gives the run of a file that sets it."""
+    base = short(t_final=3.0)
+    assert base.count(old) == 1
+    runner = ScenarioRunner(loads(base, "base.toml"))
+    got = runner.run({path: value})
+    fresh = loads(base.replace(old, new), "fresh.toml").simulate()
+    assert got.success and fresh.success
+    np.testing.assert_allclose(got.signals["z1"], fresh.signals["z1"], rtol=0, atol=1e-13)
+    assert runner.loop is runner.loop  # never rebuilt
+    assert got.metrics()["max_abs_error"] == pytest.approx(fresh.metrics()["max_abs_error"],
+                                                           rel=1e-12)
+
+
+def test_with_values_checks_the_drawn_value():
+    sc = load("example2")
+    with pytest.raises(ScenarioError, match=r"plant\.deadzone\.br: must be >= 0"):
+        sc.with_values({"plant.deadzone.br": -1.0})
+    with pytest.raises(ValueError, match="did you mean 'plant.deadzone.br'"):
+        sc.with_values({"plant.deadzone.bx": 1.0})
+    with pytest.raises(ValueError, match="cannot be drawn"):
+        sc.with_values({"simulation.t_final": 1.0})
+    with pytest.raises(ValueError, match="single number"):
+        sc.with_values({"controller.eps[0]": 1.0})
+
+
+# -- generic controller section --------------------------------------------------------------
+def test_controller_keys_are_the_spec_fields(monkeypatch):
+    from rabc import controllers
+
+    @dataclass(frozen=True)
+    class Tuned(RABC):
+        """A registered controller type with one more field."""
+
+        boost: float = 1.0
+
+        def synthesize(self, system):
+            return super().synthesize(system)
+
+    monkeypatch.setitem(controllers.CONTROLLER_TYPES, "tuned", Tuned)
+    text = short().replace('type = "rabc"', 'type = "tuned"\nboost = 2.0')
+    sc = loads(text, "t.toml")
+    assert isinstance(sc.controller(), Tuned) and sc.controller().boost == 2.0
+    with pytest.raises(ScenarioError, match="did you mean 'boost'"):
+        loads(text.replace("boost = 2.0", "bost = 2.0"), "t.toml")
+
+
+def test_a_field_the_type_fixes_is_a_clean_error():
+    text = short().replace('type = "rabc"', 'type = "abc"\nrobust = true')
+    with pytest.raises(ScenarioError, match=r"t\.toml:\d+:\d+: controller: type 'abc'"):
+        loads(text, "t.toml").controller()
+
+
+# -- malformed and hostile files: one line, file:line:col, the key, no traceback -------------
+def _bad(tmp_path, text: str, capsys) -> str:
+    f = tmp_path / "bad.toml"
+    f.write_text(text)
+    code = main(["simulate", str(f), "--out", str(tmp_path / "out")])
+    err = capsys.readouterr().err
+    assert code == 2
+    assert "Traceback" not in err
+    assert len(err.strip().splitlines()) == 1, err
+    return err.strip()
+
+
+def _line_of(text: str, needle: str) -> int:
+    return next(i for i, ln in enumerate(text.splitlines(), 1) if needle in ln)
+
+
+CASES = [
+    # (description, edit of the Example 2 file, expected pattern, the line's marker)
+    ("missing section", lambda t: t[:t.index("[controller]")] + t[t.index("[simulation]"):],
+     r"missing table \[controller\]", None),
+    ("missing key", lambda t: t.replace("order = 2\n", ""),
+     r"plant: missing key 'order' in \[plant\]", "[plant]"),
+    ("wrong type", lambda t: t.replace("order = 2", 'order = "two"'),
+     r"plant\.order: must be an integer, got a string 'two'", 'order = "two"'),
+    ("wrong type in controller", lambda t: t.replace("eps = 0.1", 'eps = "small"'),
+     r"controller\.eps: must be a number, got a string", 'eps = "small"'),
+    ("unknown key", lambda t: t.replace("order = 2", "ordr = 2"),
+     r"plant\.ordr: unknown key 'ordr' in \[plant\]; did you mean 'order'\?", "ordr = 2"),
+    ("unknown controller key", lambda t: t.replace("Gamma = 80.0", "Gama = 80.0"),
+     r"controller\.Gama: unknown key 'Gama' .*did you mean 'Gamma'\?", "Gama = 80.0"),
+    ("unknown top-level table", lambda t: t + "\n[simulaton]\nt_final = 1.0\n",
+     r"simulaton: unknown key 'simulaton' at the top level; did you mean 'simulation'\?",
+     "[simulaton]"),
+    ("__import__", lambda t: t.replace('phi = ["0", "-x2"]',
+                                       'phi = ["0", "__import__(\'os\').system(\'x\')"]'),
+     r"plant\.theta\.sigma\.phi\[1\]: the name '__import__' is not allowed", "__import__"),
+    ("().__class__", lambda t: t.replace('"d_amp * sin(t)"', '"().__class__"'),
+     r"plant\.disturbance\[1\]: attribute access \('\.__class__'\) is not allowed",
+     "().__class__"),
+    ("unknown function", lambda t: t.replace('"-x2"', '"-x2 + foo(x1)"'),
+     r"plant\.theta\.sigma\.phi\[1\]: unknown function 'foo'", "foo(x1)"),
+    ("a million characters", lambda t: t.replace('"-x2"', '"' + "x2+" * 333_333 + 'x2"'),
+     r"plant\.theta\.sigma\.phi\[1\]: regressor φ_2 is 1,000,001 characters long; the limit "
+     r"is 10,000", "x2+x2+"),
+    ("strict-feedback form", lambda t: t.replace('phi = ["0", "-x2"]', 'phi = ["x2", "-x2"]'),
+     r"plant\.theta\.sigma\.phi\[0\]: unknown name 'x2' \(this expression may use t, x1, pi\)",
+     'phi = ["x2"'),
+    ("bad dead-zone sign", lambda t: t.replace("bl = -3.0", "bl = 3.0"),
+     r"plant\.deadzone\.bl: must be <= 0, got 3", "bl = 3.0"),
+    ("invalid TOML", lambda t: t.replace("order = 2", "order = = 2"),
+     r"invalid TOML", "order = = 2"),
+    ("unknown controller type", lambda t: t.replace('type = "rabc"', 'type = "rabcc"'),
+     r"controller\.type: must be one of .*did you mean 'rabc'\?", 'type = "rabcc"'),
+    ("outside its box", lambda t: t.replace("theta_hat0 = 0.0", "theta_hat0 = 20.0"),
+     r"controller\.theta_hat0: theta_hat0\[0\] = 20 lies outside its box \[0, 10\]",
+     "theta_hat0 = 20.0"),
+]
+
+
+@pytest.mark.parametrize("what, edit, pattern, marker", CASES, ids=[c[0] for c in CASES])
+def test_malformed_and_hostile_files(tmp_path, capsys, what, edit, pattern, marker):
+    text = edit(packaged("example2").read_text().replace("t_final = 80.0", "t_final = 1.0"))
+    t0 = time.perf_counter()
+    err = _bad(tmp_path, text, capsys)
+    assert time.perf_counter() - t0 < 5.0
+    assert re.search(pattern, err), err
+    m = re.match(r"rabc simulate: error: (.*bad\.toml):(\d+):(\d+): ", err)
+    assert m, err
+    if marker is not None:
+        line = int(m.group(2))
+        assert line == _line_of(text, marker), (line, err)
+    assert len(err) < 400
+
+
+def test_expression_error_points_at_the_character(tmp_path, capsys):
+    text = short().replace('"-x2"', '"-x2 + foo(x1)"')
+    err = _bad(tmp_path, text, capsys)
+    line = _line_of(text, "foo(x1)")
+    col = text.splitlines()[line - 1].index("foo") + 1
+    assert f"bad.toml:{line}:{col}:" in err
+
+
+def test_hostile_file_through_the_real_cli(tmp_path):
+    f = tmp_path / "hostile.toml"
+    f.write_text(short().replace('"-x2"', '"__import__(\'os\').system(\'touch pwned\')"'))
+    proc = subprocess.run([sys.executable, "-m", "rabc", "simulate", str(f), "--out",
+                           str(tmp_path / "o")], capture_output=True, text=True, cwd=tmp_path,
+                          timeout=120)
+    assert proc.returncode == 2
+    assert len(proc.stderr.strip().splitlines()) == 1 and "Traceback" not in proc.stderr
+    assert "hostile.toml:" in proc.stderr and "'__import__' is not allowed" in proc.stderr
+    assert not (tmp_path / "pwned").exists()
+
+
+# -- the tutorial's scenario runs as documented ----------------------------------------------
+def test_tutorial_scenario_runs_as_documented():
+    doc = (ROOT / "docs" / "tutorial-scenario.md").read_text()
+    blocks = re.findall(r"```toml\n(.*?)```", doc, re.S)
+    first = loads(blocks[0], "motor-arm.toml")
+    assert first.order == 3
+    r = first.simulate()
+    assert r.success and r.stats["nsteps"] < 10_000
+    # the numbers the tutorial quotes, as it rounds them
+    quoted = re.search(r"max\|e\|\s+over\s+\[30, 40\]\s+s\s+is\s+([0-9.e-]+[0-9])", doc)
+    assert quoted and float(quoted.group(1)) == pytest.approx(r.max_abs_error(30, 40), rel=0.02)
+    tuned = re.search(r"drops\s+to\s+([0-9.e-]+[0-9])", doc)
+    changes = re.findall(r"^(\w+) = (.*)$", blocks[1], re.M)
+    text = blocks[0]
+    for key, value in changes:
+        text = re.sub(rf"^{key} = .*$", f"{key} = {value}", text, count=1, flags=re.M)
+    r2 = loads(text, "motor-arm.toml").simulate()
+    assert r2.success
+    assert tuned and float(tuned.group(1)) == pytest.approx(r2.max_abs_error(30, 40), rel=0.02)
