@@ -85,6 +85,8 @@ DISTRIBUTIONS = {
     "grid": (("values",), ()),
 }
 MAX_RUNS = 1_000_000
+#: How long to wait for a Dask scheduler to answer.
+DASK_CONNECT_TIMEOUT = "20s"
 
 
 # -- the definition --------------------------------------------------------------------------
@@ -618,7 +620,7 @@ def _run_dask(scenario, dt, pending, address, record, chunk_size) -> None:
         raise ValueError("--scheduler needs dask.distributed: pip install 'rabc[cluster]'") \
             from None
     try:
-        client = Client(address, timeout="20s")
+        client = Client(address, timeout=DASK_CONNECT_TIMEOUT)
     except (OSError, TimeoutError) as exc:
         raise ValueError(f"cannot reach the Dask scheduler at {address!r}: "
                          f"{' '.join(str(exc).split())}") from None
@@ -671,7 +673,7 @@ def _write_report(store: Store, out: Path) -> list[str]:
     bad = [r for r in rows if r["status"] != "ok"]
     counts = {s: sum(r["status"] == s for r in rows) for s in ("ok", "failed", "error")}
     names = [k for k in (ok[0]["metrics"] if ok else {})
-             if k not in ("success",) and isinstance(ok[0]["metrics"][k], (int, float))]
+             if k not in ("success", "t_final") and isinstance(ok[0]["metrics"][k], (int, float))]
     M = {k: np.array([r["metrics"][k] for r in ok], dtype=float) for k in names}
     M = {k: v for k, v in M.items() if np.isfinite(v).any()}
     X = {p: np.array([r["drawn"].get(p, np.nan) for r in ok], dtype=float) for p in params}

@@ -1,0 +1,282 @@
+"""Campaigns: reproducible draws, identical results on every backend, a store that survives
+SIGKILL, resuming, refusing a changed definition, and the report."""
+
+from __future__ import annotations
+
+import json
+import os
+import signal
+import sqlite3
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from rabc import campaign as C
+from rabc.cli import main
+from rabc.scenario import load, loads
+
+PARAMS = """
+[campaign.parameters]
+"plant.deadzone.br" = { dist = "uniform", low = 3.5, high = 6.5 }
+"plant.theta.sigma.true" = { dist = "normal", mean = 3.0, std = 0.5, clip = [2.0, 4.0] }
+"controller.k[1]" = { dist = "loguniform", low = 10.0, high = 40.0 }
+"plant.constants.d_amp" = { dist = "choice", values = [0.25, 0.5, 0.75] }
+"""
+
+
+def campaign_file(tmp_path: Path, runs: int = 6, t_final: float = 2.0, seed: int = 7,
+                  params: str = PARAMS, name: str = "c.toml", dt: float = 0.05) -> Path:
+    f = tmp_path / name
+    f.write_text(f'base = "example2.toml"\nname = "small"\n[simulation]\nt_final = {t_final}\n'
+                 f"[campaign]\nruns = {runs}\nseed = {seed}\ndt = {dt}\n"
+                 f'rank_by = "max_abs_error"\n{params}')
+    return f
+
+
+def rows(out: Path) -> list[dict]:
+    store = C.Store(out, readonly=True)
+    try:
+        return store.rows()
+    finally:
+        store.close()
+
+
+# -- the definition ---------------------------------------------------------------------------
+def test_draws_are_reproducible_and_per_parameter(tmp_path):
+    cd = C.campaign_def(load(campaign_file(tmp_path, runs=500)))
+    d1, d2 = cd.design(), cd.design()
+    assert d1 == d2 and len(d1) == 500
+    x = np.array([[r[p] for p in cd.parameters] for r in d1])
+    assert 3.5 <= x[:, 0].min() and x[:, 0].max() <= 6.5
+    assert 2.0 <= x[:, 1].min() and x[:, 1].max() <= 4.0
+    assert abs(np.mean(x[:, 1]) - 3.0) < 0.1
+    assert 10.0 <= x[:, 2].min() and x[:, 2].max() <= 40.0
+    assert abs(np.median(np.log(x[:, 2])) - np.log(20.0)) < 0.15  # log-uniform median
+    assert set(x[:, 3]) == {0.25, 0.5, 0.75}
+    other = C.campaign_def(load(campaign_file(tmp_path, runs=500, seed=8, name="o.toml")))
+    assert other.design()[0] != d1[0]
+    # a parameter's stream does not depend on the others
+    fewer = PARAMS.split('"controller.k[1]"')[0]
+    cd2 = C.campaign_def(load(campaign_file(tmp_path, runs=500, params=fewer, name="f.toml")))
+    assert [r["plant.deadzone.br"] for r in cd2.design()] == [r["plant.deadzone.br"] for r in d1]
+
+
+def test_grid_is_full_factorial(tmp_path):
+    grid = """
+[campaign.parameters]
+"controller.eps" = { dist = "grid", values = [0.05, 0.1] }
+"plant.deadzone.br" = { dist = "grid", values = [4.0, 5.0, 6.0] }
+"plant.constants.d_amp" = { dist = "uniform", low = 0.25, high = 0.75 }
+"""
+    cd = C.campaign_def(load(campaign_file(tmp_path, runs=2, params=grid)))
+    design = cd.design()
+    assert cd.total == len(design) == 12
+    pairs = [(r["controller.eps"], r["plant.deadzone.br"]) for r in design]
+    assert sorted(set(pairs)) == [(e, b) for e in (0.05, 0.1) for b in (4.0, 5.0, 6.0)]
+    assert all(pairs.count(p) == 2 for p in set(pairs))
+    assert len({r["plant.constants.d_amp"] for r in design}) == 12
+
+
+def test_shipped_campaign_is_the_documented_one():
+    sc = load("campaign-example2")
+    cd = C.campaign_def(sc)
+    assert cd.total == 1000 and sc.t_final == 80.0
+    nominal = load("example2")
+    spans = {"plant.deadzone.br": 0.3, "plant.deadzone.bl": 0.3,
+             "plant.theta.sigma.true": 0.3, "plant.constants.d_amp": 0.5}
+    assert set(cd.parameters) == set(spans)
+    for path, rel in spans.items():
+        d = cd.parameters[path]
+        true = nominal.numeric_fields()[path]
+        assert d.kind == "uniform"
+        assert sorted([d.args["low"], d.args["high"]]) == pytest.approx(
+            sorted([true * (1 - rel), true * (1 + rel)]))
+    # the controller and the simulation settings are Example 2's
+    assert sc.controller() == nominal.controller() and sc.simulation == nominal.simulation
+
+
+@pytest.mark.parametrize("edit, pattern", [
+    (lambda p: p.replace('dist = "uniform"', 'dist = "unifrom"'), r"did you mean 'uniform'"),
+    (lambda p: p.replace('"plant.deadzone.br"', '"plant.deadzone.bx"'),
+     r"did you mean 'plant.deadzone.br'"),
+    (lambda p: p.replace("low = 3.5, high = 6.5", "low = 6.5, high = 3.5"),
+     r"high = 3.5 is below low = 6.5"),
+    (lambda p: p.replace("low = 3.5, high = 6.5", "low = -1.0, high = 6.5"),
+     r"the value -1 it can draw is not valid: plant.deadzone.br: must be >= 0"),
+    (lambda p: p.replace("std = 0.5", "std = 0.5, clamp = [1, 2]"),
+     r"unknown key 'clamp'.*did you mean 'clip'"),
+    (lambda p: p + '"simulation.t_final" = { dist = "uniform", low = 1.0, high = 2.0 }\n',
+     r"simulation.t_final cannot be drawn"),
+])
+def test_bad_campaign_tables_are_one_line_errors(tmp_path, capsys, edit, pattern):
+    import re
+
+    f = campaign_file(tmp_path, params=edit(PARAMS))
+    code = main(["campaign", str(f), "--out", str(tmp_path / "o"), "--workers", "1",
+                 "--no-progress"])
+    err = capsys.readouterr().err.strip()
+    assert code == 2 and len(err.splitlines()) == 1 and "Traceback" not in err
+    assert re.search(r"c\.toml:\d+:\d+: campaign\.parameters", err), err
+    assert re.search(pattern, err), err
+
+
+# -- backends ----------------------------------------------------------------------------------
+def test_serial_process_pool_and_dask_give_the_same_runs(tmp_path, capsys):
+    """Serial, the default local pool and a real Dask cluster on loopback: identical runs."""
+    distributed = pytest.importorskip("dask.distributed")
+    f = campaign_file(tmp_path, runs=8)
+    s1 = C.run_campaign(load(f), tmp_path / "serial", workers=1, progress=False)
+    assert s1.counts == {"ok": 8, "failed": 0, "error": 0}
+    assert main(["campaign", str(f), "--out", str(tmp_path / "local"), "--workers", "2",
+                 "--no-progress"]) == 0
+    with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=False,
+                                  protocol="tcp://", host="127.0.0.1",
+                                  dashboard_address=None) as cluster:
+        assert cluster.scheduler_address.startswith("tcp://127.0.0.1:")
+        builds = C.BUILDS
+        assert main(["campaign", str(f), "--out", str(tmp_path / "dask"), "--scheduler",
+                     cluster.scheduler_address, "--chunk-size", "2", "--no-progress"]) == 0
+        built = C.BUILDS - builds
+    serial, local, dask = (rows(tmp_path / d) for d in ("serial", "local", "dask"))
+    assert [r["idx"] for r in serial] == [r["idx"] for r in dask] == list(range(8))
+    assert [r["drawn"] for r in serial] == [r["drawn"] for r in local] == [r["drawn"] for r in dask]
+    # identical, not close: the same draws on the same compiled loop
+    assert [r["metrics"] for r in serial] == [r["metrics"] for r in local] \
+        == [r["metrics"] for r in dask]
+    assert len({r["worker"] for r in local}) == 2  # two worker processes shared the runs
+    assert 1 <= built <= 2  # 4 chunks on 2 worker threads: each thread built its loop once
+    assert "8 ok, 0 failed, 0 errors of 8 runs" in capsys.readouterr().out
+
+
+def test_unreachable_scheduler_is_a_clean_error(tmp_path, capsys, monkeypatch):
+    pytest.importorskip("dask.distributed")
+    monkeypatch.setattr(C, "DASK_CONNECT_TIMEOUT", "1s")
+    f = campaign_file(tmp_path, runs=2)
+    code = main(["campaign", str(f), "--out", str(tmp_path / "o"), "--scheduler",
+                 "tcp://127.0.0.1:9", "--no-progress"])
+    err = capsys.readouterr().err.strip()
+    assert code == 2 and len(err.splitlines()) == 1
+    assert "cannot reach the Dask scheduler" in err
+
+
+# -- the store ---------------------------------------------------------------------------------
+def test_sigkill_mid_campaign_then_resume(tmp_path):
+    n = 60
+    f = campaign_file(tmp_path, runs=n, t_final=20.0, dt=0.1)
+    out = tmp_path / "out"
+    env = {**os.environ, "PYTHONPATH": str(Path(C.__file__).parents[1])}
+    cmd = [sys.executable, "-m", "rabc", "campaign", str(f), "--out", str(out), "--workers",
+           "2", "--no-progress"]
+    proc = subprocess.Popen(cmd, env=env, stdout=subprocess.DEVNULL,
+                            stderr=subprocess.DEVNULL, start_new_session=True)
+    db = out / C.STORE_NAME
+    done = 0
+    try:
+        deadline = time.monotonic() + 120
+        while time.monotonic() < deadline and proc.poll() is None:
+            if db.exists():
+                try:
+                    con = sqlite3.connect(f"file:{db}?mode=ro", uri=True, timeout=5)
+                    done = con.execute("SELECT count(*) FROM runs").fetchone()[0]
+                    con.close()
+                except sqlite3.OperationalError:
+                    done = 0
+                if done >= 3:
+                    break
+            time.sleep(0.01)
+        assert proc.poll() is None, "the campaign ended before it could be killed"
+        os.kill(proc.pid, signal.SIGKILL)
+        proc.wait(timeout=30)
+    finally:
+        try:
+            os.killpg(proc.pid, signal.SIGKILL)  # the workers this test started, if left
+        except ProcessLookupError:
+            pass
+    before = {r["idx"]: r for r in rows(out)}
+    assert 3 <= len(before) < n
+    assert main(["campaign", str(f), "--out", str(out), "--workers", "2",
+                 "--no-progress"]) == 0
+    after = rows(out)
+    con = sqlite3.connect(db)
+    count, distinct = con.execute("SELECT count(*), count(DISTINCT idx) FROM runs").fetchone()
+    con.close()
+    assert count == distinct == n
+    assert sorted(r["idx"] for r in after) == list(range(n))  # none lost, none duplicated
+    assert all(r["attempts"] == 1 for r in after)  # the finished runs were not repeated
+    for r in after:
+        if r["idx"] in before:
+            assert r["finished_at"] == before[r["idx"]]["finished_at"]
+    assert all(r["status"] == "ok" for r in after)
+
+
+def test_failed_runs_are_retried_only_when_asked(tmp_path, capsys):
+    risky = ('[campaign.parameters]\n"plant.deadzone.br" = '
+             '{ dist = "normal", mean = 0.3, std = 1.0 }\n')
+    f = campaign_file(tmp_path, runs=12, t_final=1.0, params=risky)
+    out = tmp_path / "o"
+    args = ["campaign", str(f), "--out", str(out), "--workers", "1"]
+    assert main(args) == 0
+    err = capsys.readouterr().err
+    assert "campaign:" in err and "ok=" in err and "run/s" in err  # the progress bar
+    first = rows(out)
+    bad = [r for r in first if r["status"] == "error"]
+    assert bad and len(bad) < 12  # some draws make b_r negative: refused, recorded
+    assert all("plant.deadzone.br: must be >= 0" in r["message"] for r in bad)
+    assert main(args + ["--no-progress"]) == 0
+    assert [r["attempts"] for r in rows(out)] == [1] * 12  # nothing re-run
+    assert main(args + ["--no-progress", "--retry-failed"]) == 0
+    again = {r["idx"]: r for r in rows(out)}
+    for r in first:
+        assert again[r["idx"]]["attempts"] == (2 if r["status"] != "ok" else 1)
+    summary = (out / "summary.md").read_text()
+    assert f"Runs that failed ({len(bad)})" in summary
+
+
+def test_a_changed_definition_is_refused(tmp_path, capsys):
+    f = campaign_file(tmp_path, runs=2, t_final=1.0)
+    out = tmp_path / "o"
+    assert main(["campaign", str(f), "--out", str(out), "--workers", "1", "--no-progress"]) == 0
+    f.write_text(f.read_text().replace("runs = 2", "runs = 3"))
+    code = main(["campaign", str(f), "--out", str(out), "--workers", "1", "--no-progress"])
+    err = capsys.readouterr().err.strip()
+    assert code == 2 and len(err.splitlines()) == 1
+    assert "holds a different campaign" in err and "campaign.runs: 2 -> 3" in err
+    assert len(rows(out)) == 2
+
+
+def test_report_is_rebuilt_from_the_store(tmp_path, capsys):
+    f = campaign_file(tmp_path, runs=5, t_final=1.0)
+    out = tmp_path / "o"
+    assert main(["campaign", str(f), "--out", str(out), "--workers", "1", "--no-progress"]) == 0
+    for p in out.iterdir():
+        if p.suffix in (".md", ".png"):
+            p.unlink()
+    assert main(["campaign-report", str(out)]) == 0
+    names = {p.name for p in out.iterdir()}
+    assert {"summary.md", "histograms.png", "scatter_max_abs_error.png"} <= names
+    md = (out / "summary.md").read_text()
+    assert "| metric | mean | p0 | p5 | p25 | p50 | p75 | p95 | p100 |" in md
+    assert "## The 5 worst runs by max_abs_error" in md
+    assert "`plant.deadzone.br`" in md and "5 ok, 0 failed, 0 errors" in md
+    # the percentiles in the table are those of the stored metrics
+    vals = np.array([r["metrics"]["max_abs_error"] for r in rows(out)])
+    line = next(ln for ln in md.splitlines() if ln.startswith("| max_abs_error |"))
+    assert float(line.split("|")[6]) == pytest.approx(np.percentile(vals, 50), rel=1e-3)
+    capsys.readouterr()
+    assert main(["campaign-report", str(tmp_path / "nothing")]) == 2
+    assert "no campaign store" in capsys.readouterr().err
+
+
+def test_run_one_records_instead_of_raising():
+    sc = loads(Path(C.__file__).with_name("scenarios").joinpath("example2.toml").read_text()
+               .replace("t_final = 80.0", "t_final = 0.5"), "e.toml")
+    runner = C._runner(sc, None)
+    row = C.run_one(runner, 0, {"plant.deadzone.ml": -1.0})
+    assert row["status"] == "error" and "plant.deadzone.ml: must be > 0" in row["message"]
+    row = C.run_one(runner, 1, {"plant.deadzone.ml": 1.5})
+    assert row["status"] == "ok" and row["metrics"]["success"] is True
+    json.dumps(row)  # what the store keeps is plain JSON
