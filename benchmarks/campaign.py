@@ -7,6 +7,9 @@ Measures, and prints as JSON:
   process tree (the command and its workers, resident set sizes summed, sampled every 0.1 s);
 - a serial loop over the same drawn runs on one built loop in this process (``--serial-runs``
   of them, extrapolated to the campaign's size), and the ratio serial / parallel;
+- the CPU seconds of the whole tree (sampled, so a lower bound by at most 0.1 s per
+  process): on a machine shared with other work the wall time depends on the load, the CPU
+  time much less;
 - the agreement of the campaign's metrics (output grid ``[campaign] dt``) with the same runs on
   the grid dt = 0.01 of ``rabc simulate``, for ``--check-runs`` runs: the largest relative
   difference of each metric.
@@ -21,6 +24,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import math
 import os
 import subprocess
 import sys
@@ -29,18 +33,23 @@ import time
 from pathlib import Path
 
 
-def _tree_rss(proc) -> int:
+def _sample(proc, cpu: dict) -> int:
+    """Summed RSS of the process tree now; records each process's CPU seconds in ``cpu``."""
     import psutil
 
     total = 0
     try:
-        for p in [proc, *proc.children(recursive=True)]:
-            try:
-                total += p.memory_info().rss
-            except psutil.Error:
-                pass
+        procs = [proc, *proc.children(recursive=True)]
     except psutil.Error:
-        pass
+        return 0
+    for p in procs:
+        try:
+            with p.oneshot():
+                total += p.memory_info().rss
+                t = p.cpu_times()
+                cpu[p.pid] = max(cpu.get(p.pid, 0.0), t.user + t.system)
+        except psutil.Error:
+            pass
     return total
 
 
@@ -55,15 +64,17 @@ def campaign_wall(out: Path, workers: int | None = None) -> dict:
     t0 = time.perf_counter()
     proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     ps = psutil.Process(proc.pid)
-    peak = 0
+    peak, cpu = 0, {}
     while proc.poll() is None:
-        peak = max(peak, _tree_rss(ps))
+        peak = max(peak, _sample(ps, cpu))
         time.sleep(0.1)
     wall = time.perf_counter() - t0
     stdout, stderr = proc.communicate()
     if proc.returncode != 0:
         raise SystemExit(f"rabc campaign failed ({proc.returncode}): {stderr.strip()}")
-    return {"wall_s": wall, "peak_rss_mb": peak / 2**20, "stdout": stdout.strip()}
+    return {"wall_s": wall, "peak_rss_mb": peak / 2**20,
+            "cpu_s_tree": sum(cpu.values()), "cpu_s_main": cpu.get(proc.pid, 0.0),
+            "processes": len(cpu), "stdout": stdout.strip()}
 
 
 def serial_loop(n: int) -> dict:
@@ -96,7 +107,7 @@ def grid_agreement(n: int) -> dict:
         a, b = coarse.run(values).metrics(), fine.run(values).metrics()
         for k, va in a.items():
             vb = b[k]
-            if isinstance(va, float) and isinstance(vb, float) and vb == vb and vb != 0:
+            if isinstance(va, float) and isinstance(vb, float) and math.isfinite(vb) and vb != 0:
                 worst[k] = max(worst.get(k, 0.0), abs(va - vb) / abs(vb))
     return {"runs": n, "dt_campaign": cd.dt, "dt_reference": 0.01,
             "max_rel_diff": {k: float(f"{v:.3g}") for k, v in worst.items()}}

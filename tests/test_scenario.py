@@ -13,8 +13,16 @@ import casadi as ca
 import numpy as np
 import pytest
 
-from rabc import ClosedLoop, DeadZone, DeadZoneModel, Delta, Plant, RABC, Reference
-from rabc import StrictFeedbackSystem
+from rabc import (
+    RABC,
+    ClosedLoop,
+    DeadZone,
+    DeadZoneModel,
+    Delta,
+    Plant,
+    Reference,
+    StrictFeedbackSystem,
+)
 from rabc.cli import main
 from rabc.scenario import ScenarioError, ScenarioRunner, load, loads, packaged
 

@@ -54,15 +54,16 @@ import sqlite3
 import sys
 import threading
 import time
+import warnings
 import zlib
-from collections.abc import Iterable, Mapping, Sequence
+from collections.abc import Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
 
 from ._io import atomic_write_text, ensure_writable_dir
-from .scenario import Scenario, ScenarioError, ScenarioRunner, format_path
+from .scenario import Scenario, ScenarioRunner
 
 __all__ = [
     "Distribution",
@@ -433,8 +434,6 @@ def _runner(scenario: Scenario, dt: float | None) -> ScenarioRunner:
     r = _RUNNERS.get(key)
     if r is None:
         with _RUNNERS_LOCK:
-            import warnings
-
             with warnings.catch_warnings():  # reported once by the calling process
                 warnings.simplefilter("ignore")
                 r = ScenarioRunner(scenario, dt=dt)
@@ -449,7 +448,9 @@ def run_one(runner: ScenarioRunner, idx: int, values: Mapping[str, float]) -> di
     row: dict = {"idx": int(idx), "drawn": dict(values), "metrics": None, "message": "",
                  "worker": f"{socket.gethostname()}:{os.getpid()}"}
     try:
-        res = runner.run(values)
+        with warnings.catch_warnings():  # e.g. the gain condition (53) of drawn gains:
+            warnings.simplefilter("ignore")  # not repeated on the console for every run
+            res = runner.run(values)
         m = res.metrics()
         m.pop("example", None)
         m.pop("controller", None)
@@ -543,8 +544,8 @@ def run_campaign(scenario: Scenario, out: str | Path, *, workers: int | None = N
         pending = [(i, design[i]) for i in range(len(design))
                    if i not in have or have[i] in redo]
         counts = {"ok": 0, "failed": 0, "error": 0}
-        for i, st in have.items():
-            if not (st in redo):
+        for st in have.values():
+            if st not in redo:
                 counts[st] += 1
         t0 = time.perf_counter()
         if pending:
@@ -692,7 +693,8 @@ def _write_report(store: Store, out: Path) -> list[str]:
            if walls else "- simulation time per run: -",
            "", "## Drawn parameters", "", "| parameter | distribution |", "|---|---|"]
     for p, spec in camp.get("parameters", {}).items():
-        md.append(f"| `{p}` | {Distribution(spec['dist'], {k: v for k, v in spec.items() if k != 'dist'}).describe()} |")
+        args = {k: v for k, v in spec.items() if k != "dist"}
+        md.append(f"| `{p}` | {Distribution(spec['dist'], args).describe()} |")
     md += ["", f"## Metrics over the {len(ok)} runs that reached t_final", ""]
     if M:
         md += ["| metric | mean | " + " | ".join(f"p{q}" for q in _PCT) + " |",

@@ -15,7 +15,8 @@ Examples
 >>> sorted(e.names)
 ['t']
 >>> t = ca.SX.sym("t")
->>> float(ca.Function("f", [t], [e({"t": t})])(0.5)) == math.atan(math.sin(0.5)) * (1 - math.exp(-0.01 * 0.5**3))
+>>> f = ca.Function("f", [t], [e({"t": t})])
+>>> float(f(0.5)) == math.atan(math.sin(0.5)) * (1 - math.exp(-0.01 * 0.5**3))
 True
 >>> parse("().__class__", ["t"])
 Traceback (most recent call last):

@@ -695,11 +695,11 @@ class Scenario:
             self.deadzone["m_max"] = C.number(dz["m_max"], path + ("m_max",),
                                               lo=self.deadzone["m_min"])
             self.deadzone["b_max"] = C.number(dz["b_max"], path + ("b_max",), lo=0)
-        if self._nominal:  # the controller's known entries come from the true values
-            if model == "symmetric" and (mr != ml or br != -bl):
-                raise C.err(path + ("model",), "model = 'symmetric' needs mr = ml and "
-                                               f"br = -bl (got mr = {mr:g}, ml = {ml:g}, "
-                                               f"br = {br:g}, bl = {bl:g})")
+        # the controller's known entries come from the true values of the file
+        if self._nominal and model == "symmetric" and (mr != ml or br != -bl):
+            raise C.err(path + ("model",), "model = 'symmetric' needs mr = ml and "
+                                           f"br = -bl (got mr = {mr:g}, ml = {ml:g}, "
+                                           f"br = {br:g}, bl = {bl:g})")
 
     def _parse_controller(self) -> None:
         from .controllers import CONTROLLER_TYPES
@@ -731,8 +731,6 @@ class Scenario:
         self.controller_fields = fields
 
     def _field(self, v, path, acc: set[str]):
-        from .delta import Delta
-
         C = self._check
         anyok = "any" in acc
         if isinstance(v, bool):
@@ -956,8 +954,9 @@ class Scenario:
                 f"can be drawn){hint}")
 
     def fingerprint(self) -> str:
-        """SHA-256 of the merged data (without ``description``): what makes results differ."""
-        d = {k: v for k, v in self.data.items() if k not in ("description",)}
+        """SHA-256 of the merged data (without ``name`` and ``description``): what makes
+        results differ."""
+        d = {k: v for k, v in self.data.items() if k not in ("name", "description")}
         return hashlib.sha256(json.dumps(d, sort_keys=True, default=str).encode()).hexdigest()
 
     def where(self, path: Sequence) -> str:
