@@ -14,6 +14,10 @@ import re
 __all__ = ["Positions"]
 
 _BARE = re.compile(r"[A-Za-z0-9_-]+")
+_BASIC = re.compile(r'"(?:[^"\\\n]|\\.)*"')
+_LITERAL = re.compile(r"'[^'\n]*'")
+_ML_BASIC = re.compile(r'"""(?:[^\\]|\\.)*?"""(?!"{3})"{0,2}', re.S)
+_ML_LITERAL = re.compile(r"'''.*?'''(?!'{3})'{0,2}", re.S)
 
 
 class Positions:
@@ -155,23 +159,12 @@ class Positions:
         s = self.text
         q = s[i]
         if s.startswith(q * 3, i):
-            j = i + 3
-            while True:
-                if q == '"' and s[j] == "\\":
-                    j += 2
-                    continue
-                if s.startswith(q * 3, j):
-                    j += 3
-                    while j < len(s) and s[j] == q:  # up to two quotes may end the content
-                        j += 1
-                    return j
-                j += 1
-        j = i + 1
-        while s[j] != q:
-            if q == '"' and s[j] == "\\":
-                j += 1
-            j += 1
-        return j + 1
+            m = (_ML_BASIC if q == '"' else _ML_LITERAL).match(s, i)
+        else:
+            m = (_BASIC if q == '"' else _LITERAL).match(s, i)
+        if not m:
+            raise ValueError("unterminated string")
+        return m.end()
 
     def _value(self, i: int, path: tuple) -> int:
         s = self.text
