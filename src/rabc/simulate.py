@@ -135,7 +135,7 @@ def simulate(
     wall = _time.perf_counter() - wall
 
     time = np.asarray(times)
-    S = np.column_stack(states)
+    S = np.ascontiguousarray(np.array(states).T)  # one copy (column_stack is slow here)
     sig = _signals(loop, time, S, P)
     if success:
         for nm, arr in sig.items():
