@@ -598,6 +598,8 @@ def _run_local(scenario, dt, pending, workers, record, mp_context) -> None:
     from concurrent.futures import ProcessPoolExecutor, as_completed
     from concurrent.futures.process import BrokenProcessPool
 
+    if mp_context not in multiprocessing.get_all_start_methods():
+        mp_context = "spawn"  # e.g. no forkserver on Windows
     ctx = multiprocessing.get_context(mp_context)
     if mp_context == "forkserver":
         ctx.set_forkserver_preload(["rabc.campaign"])
