@@ -311,3 +311,9 @@ def test_tutorial_scenario_runs_as_documented():
     r2 = loads(text, "motor-arm.toml").simulate()
     assert r2.success
     assert tuned and float(tuned.group(1)) == pytest.approx(r2.max_abs_error(30, 40), rel=0.02)
+
+
+def test_name_cannot_leave_the_output_folder(tmp_path, capsys):
+    err = _bad(tmp_path, short().replace('name = "example2"', 'name = "../../etc"'), capsys)
+    assert re.search(r"bad\.toml:\d+:8: name: must be 1 to 100 letters", err)
+    assert loads(short().replace('name = "example2"\n', ""), "my file.toml").name == "my_file"

@@ -37,7 +37,7 @@ class Positions:
         self.values: dict[tuple, int] = {}
         try:
             self._scan()
-        except (IndexError, ValueError):  # best effort: keep what was found
+        except (IndexError, ValueError, RecursionError):  # best effort: keep what was found
             pass
 
     # -- queries ---------------------------------------------------------------------------

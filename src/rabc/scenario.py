@@ -92,6 +92,12 @@ SIMULATION_KEYS = ("t_final", *SIMULATION_DEFAULTS)
 #: plant inputs of a built loop that a constant may not be named after
 _RESERVED = {"t", "theta", "mr", "ml", "br", "bl"}
 _NAME = re.compile(r"[A-Za-z_][A-Za-z0-9_]*\Z")
+_FILE_NAME = re.compile(r"[A-Za-z0-9_-][A-Za-z0-9_.-]{0,99}\Z")
+
+
+def _safe_name(file: str) -> str:
+    stem = re.sub(r"[^A-Za-z0-9_.-]", "_", Path(file).stem).lstrip(".")
+    return stem[:100] or "scenario"
 
 
 class ScenarioError(ValueError):
@@ -564,7 +570,11 @@ class Scenario:
     def _parse(self) -> None:
         C, d = self._check, self.data
         C.keys(d, (), TOP_KEYS)
-        self.name = C.string(d.get("name", Path(self._where.sources[0].name).stem), ("name",))
+        self.name = C.string(d.get("name", _safe_name(self._where.sources[0].name)), ("name",))
+        if not _FILE_NAME.match(self.name):
+            raise C.err(("name",), f"must be 1 to 100 letters, digits, '-', '_' or '.', not "
+                                   f"starting with '.' (it names the output folder), got "
+                                   f"{_show(self.name)}")
         self.description = C.string(d.get("description", ""), ("description",))
         self._parse_plant()
         ref = C.table(d, ("reference",), ("expression",), ("expression",))
