@@ -6,7 +6,8 @@ Measures, and prints as JSON:
   process pool over every core), from a fresh output folder, and the peak memory of the whole
   process tree (the command and its workers, resident set sizes summed, sampled every 0.1 s);
 - a serial loop over the same drawn runs on one built loop in this process (``--serial-runs``
-  of them, extrapolated to the campaign's size), and the ratio serial / parallel;
+  of them, extrapolated to the campaign's size), and the ratio serial / parallel; both compile
+  the integrator to C like the campaign's workers (``--no-jit``: CasADi's virtual machine);
 - the CPU seconds of the whole tree (sampled, so a lower bound by at most 0.1 s per
   process): on a machine shared with other work the wall time depends on the load, the CPU
   time much less;
@@ -53,7 +54,7 @@ def _sample(proc, cpu: dict) -> int:
     return total
 
 
-def campaign_wall(out: Path, workers: int | None = None) -> dict:
+def campaign_wall(out: Path, workers: int | None = None, jit: bool = True) -> dict:
     """Run the shipped campaign through the CLI; wall time and peak memory of the tree."""
     import psutil
 
@@ -61,6 +62,8 @@ def campaign_wall(out: Path, workers: int | None = None) -> dict:
            "--no-progress"]
     if workers:
         cmd += ["--workers", str(workers)]
+    if not jit:
+        cmd += ["--no-jit"]
     t0 = time.perf_counter()
     proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     ps = psutil.Process(proc.pid)
@@ -77,7 +80,7 @@ def campaign_wall(out: Path, workers: int | None = None) -> dict:
             "processes": len(cpu), "stdout": stdout.strip()}
 
 
-def serial_loop(n: int) -> dict:
+def serial_loop(n: int, jit: bool = True) -> dict:
     """The same drawn runs, one after the other on one built loop in this process."""
     from rabc.campaign import campaign_def, run_one
     from rabc.scenario import ScenarioRunner, load
@@ -86,12 +89,15 @@ def serial_loop(n: int) -> dict:
     cd = campaign_def(sc)
     design = cd.design()[:n]
     t0 = time.perf_counter()
-    runner = ScenarioRunner(sc, dt=cd.dt)
+    runner = ScenarioRunner(sc, dt=cd.dt, jit=jit)  # as the campaign's workers do
+    c0 = time.process_time()
     rows = [run_one(runner, i, v) for i, v in enumerate(design)]
+    cpu = time.process_time() - c0
     wall = time.perf_counter() - t0
     bad = [r for r in rows if r["status"] != "ok"]
-    return {"runs": n, "wall_s": wall, "per_run_s": wall / n,
-            "extrapolated_s": wall / n * cd.total, "not_ok": len(bad)}
+    return {"runs": n, "jit": runner.jit, "wall_s": wall, "per_run_s": wall / n,
+            "cpu_per_run_s": cpu / n, "extrapolated_s": wall / n * cd.total,
+            "not_ok": len(bad)}
 
 
 def grid_agreement(n: int) -> dict:
@@ -118,12 +124,13 @@ def main(argv=None) -> dict:
     ap.add_argument("--serial-runs", type=int, default=200)
     ap.add_argument("--check-runs", type=int, default=5)
     ap.add_argument("--workers", type=int, default=None)
+    ap.add_argument("--no-jit", action="store_true", help="CasADi's virtual machine only")
     args = ap.parse_args(argv)
     load0 = os.getloadavg()
     with tempfile.TemporaryDirectory() as tmp:
-        par = campaign_wall(Path(tmp) / "campaign", args.workers)
+        par = campaign_wall(Path(tmp) / "campaign", args.workers, not args.no_jit)
     load1 = os.getloadavg()
-    ser = serial_loop(args.serial_runs)
+    ser = serial_loop(args.serial_runs, not args.no_jit)
     agree = grid_agreement(args.check_runs)
     out = {
         "benchmark": "campaign-example2 (1000 runs of Example 2, default backend)",

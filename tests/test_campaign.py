@@ -168,7 +168,9 @@ def test_sigkill_mid_campaign_then_resume(tmp_path):
     n = 60
     f = campaign_file(tmp_path, runs=n, t_final=20.0, dt=0.1)
     out = tmp_path / "out"
-    env = {**os.environ, "PYTHONPATH": str(Path(C.__file__).parents[1])}
+    (tmp_path / "tmp").mkdir()  # what killed workers cannot clean up stays in here
+    env = {**os.environ, "PYTHONPATH": str(Path(C.__file__).parents[1]),
+           "TMPDIR": str(tmp_path / "tmp")}
     cmd = [sys.executable, "-m", "rabc", "campaign", str(f), "--out", str(out), "--workers",
            "2", "--no-progress"]
     proc = subprocess.Popen(cmd, env=env, stdout=subprocess.DEVNULL,
@@ -280,3 +282,18 @@ def test_run_one_records_instead_of_raising():
     row = C.run_one(runner, 1, {"plant.deadzone.ml": 1.5})
     assert row["status"] == "ok" and row["metrics"]["success"] is True
     json.dumps(row)  # what the store keeps is plain JSON
+
+
+def test_compiled_integrator_gives_the_same_runs(tmp_path):
+    import shutil
+
+    if not (shutil.which("cc") or shutil.which("gcc") or shutil.which("clang")):
+        pytest.skip("no C compiler")
+    sc = load(campaign_file(tmp_path, runs=4))
+    C.run_campaign(sc, tmp_path / "vm", workers=1, progress=False, jit=False)
+    C.run_campaign(sc, tmp_path / "jit", workers=1, progress=False, jit=True)
+    vm, jit = rows(tmp_path / "vm"), rows(tmp_path / "jit")
+    assert all(r["worker"].endswith("/jit") for r in jit)
+    assert not any(r["worker"].endswith("/jit") for r in vm)
+    assert [r["metrics"] for r in vm] == [r["metrics"] for r in jit]  # bit for bit
+    assert not list(Path.cwd().glob("rabc_loop*.c"))  # nothing left in the working folder

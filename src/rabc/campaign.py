@@ -428,15 +428,15 @@ _RUNNERS_LOCK = threading.Lock()
 BUILDS = 0
 
 
-def _runner(scenario: Scenario, dt: float | None) -> ScenarioRunner:
+def _runner(scenario: Scenario, dt: float | None, jit: bool = False) -> ScenarioRunner:
     global BUILDS
-    key = (scenario.fingerprint(), dt, threading.get_ident())
+    key = (scenario.fingerprint(), dt, jit, threading.get_ident())
     r = _RUNNERS.get(key)
     if r is None:
         with _RUNNERS_LOCK:
             with warnings.catch_warnings():  # reported once by the calling process
                 warnings.simplefilter("ignore")
-                r = ScenarioRunner(scenario, dt=dt)
+                r = ScenarioRunner(scenario, dt=dt, jit=jit)
             _RUNNERS[key] = r
             BUILDS += 1
     return r
@@ -446,7 +446,8 @@ def run_one(runner: ScenarioRunner, idx: int, values: Mapping[str, float]) -> di
     """Run one drawn scenario; never raises: a problem is recorded in the row."""
     t0 = time.perf_counter()
     row: dict = {"idx": int(idx), "drawn": dict(values), "metrics": None, "message": "",
-                 "worker": f"{socket.gethostname()}:{os.getpid()}"}
+                 "worker": f"{socket.gethostname()}:{os.getpid()}"
+                           + ("/jit" if runner.jit else "")}
     try:
         with warnings.catch_warnings():  # e.g. the gain condition (53) of drawn gains:
             warnings.simplefilter("ignore")  # not repeated on the console for every run
@@ -472,17 +473,17 @@ def run_one(runner: ScenarioRunner, idx: int, values: Mapping[str, float]) -> di
 _LOCAL: dict = {}
 
 
-def _local_init(scenario: Scenario, dt: float | None) -> None:
-    _LOCAL["runner"] = _runner(scenario, dt)
+def _local_init(scenario: Scenario, dt: float | None, jit: bool) -> None:
+    _LOCAL["runner"] = _runner(scenario, dt, jit)
 
 
 def _local_run(idx: int, values: dict) -> dict:
     return run_one(_LOCAL["runner"], idx, values)
 
 
-def _dask_chunk(scenario: Scenario, dt: float | None, items: list) -> list[dict]:
+def _dask_chunk(scenario: Scenario, dt: float | None, jit: bool, items: list) -> list[dict]:
     """A chunk of runs on a Dask worker; its loop is built on the first chunk and kept."""
-    runner = _runner(scenario, dt)
+    runner = _runner(scenario, dt, jit)
     return [run_one(runner, idx, values) for idx, values in items]
 
 
@@ -507,7 +508,7 @@ class CampaignSummary:
 def run_campaign(scenario: Scenario, out: str | Path, *, workers: int | None = None,
                  scheduler: str | None = None, retry_failed: bool = False,
                  progress: bool = True, chunk_size: int | None = None,
-                 mp_context: str = "forkserver") -> CampaignSummary:
+                 jit: bool = True, mp_context: str = "forkserver") -> CampaignSummary:
     """Run (or resume) the campaign of ``scenario`` into the folder ``out``.
 
     Parameters
@@ -526,6 +527,9 @@ def run_campaign(scenario: Scenario, out: str | Path, *, workers: int | None = N
         Show a progress bar on stderr.
     chunk_size : int, optional
         Runs per Dask task (default: about four tasks per worker thread, at most 50 runs).
+    jit : bool
+        Compile each worker's integrator to C when a C compiler is found (same results,
+        faster runs); CasADi's virtual machine otherwise.
 
     Returns
     -------
@@ -560,13 +564,13 @@ def run_campaign(scenario: Scenario, out: str | Path, *, workers: int | None = N
 
             try:
                 if scheduler:
-                    _run_dask(scenario, cd.dt, pending, scheduler, record, chunk_size)
+                    _run_dask(scenario, cd.dt, jit, pending, scheduler, record, chunk_size)
                 elif (workers or _cores()) <= 1:
-                    runner = _runner(scenario, cd.dt)
+                    runner = _runner(scenario, cd.dt, jit)
                     for idx, values in pending:
                         record(run_one(runner, idx, values))
                 else:
-                    _run_local(scenario, cd.dt, pending, workers or _cores(), record,
+                    _run_local(scenario, cd.dt, jit, pending, workers or _cores(), record,
                                mp_context)
             finally:
                 bar.close()
@@ -594,7 +598,7 @@ def _progress(total: int, initial: int, counts: dict, enabled: bool):
     return bar
 
 
-def _run_local(scenario, dt, pending, workers, record, mp_context) -> None:
+def _run_local(scenario, dt, jit, pending, workers, record, mp_context) -> None:
     from concurrent.futures import ProcessPoolExecutor, as_completed
     from concurrent.futures.process import BrokenProcessPool
 
@@ -604,7 +608,7 @@ def _run_local(scenario, dt, pending, workers, record, mp_context) -> None:
     if mp_context == "forkserver":
         ctx.set_forkserver_preload(["rabc.campaign"])
     ex = ProcessPoolExecutor(max_workers=min(workers, len(pending)), mp_context=ctx,
-                             initializer=_local_init, initargs=(scenario, dt))
+                             initializer=_local_init, initargs=(scenario, dt, jit))
     try:
         futs = [ex.submit(_local_run, idx, values) for idx, values in pending]
         for fut in as_completed(futs):
@@ -616,7 +620,7 @@ def _run_local(scenario, dt, pending, workers, record, mp_context) -> None:
         ex.shutdown(wait=True, cancel_futures=True)
 
 
-def _run_dask(scenario, dt, pending, address, record, chunk_size) -> None:
+def _run_dask(scenario, dt, jit, pending, address, record, chunk_size) -> None:
     try:
         from dask.distributed import Client, as_completed
     except ImportError:
@@ -632,7 +636,8 @@ def _run_dask(scenario, dt, pending, address, record, chunk_size) -> None:
         size = chunk_size or max(1, min(50, math.ceil(len(pending) / (4 * threads))))
         chunks = [pending[i:i + size] for i in range(0, len(pending), size)]
         [sc_future] = client.scatter([scenario], broadcast=True)
-        futs = client.map(_dask_chunk, [sc_future] * len(chunks), [dt] * len(chunks), chunks,
+        n = len(chunks)
+        futs = client.map(_dask_chunk, [sc_future] * n, [dt] * n, [jit] * n, chunks,
                           pure=False)
         items = {f.key: ch for f, ch in zip(futs, chunks)}
         for fut in as_completed(futs):

@@ -108,6 +108,9 @@ class ClosedLoop:
         self.signals_fn = ca.Function("signals", [tau, s, P], [signals], ["t", "s", "p"],
                                       ["signals"])
         self._integrators: dict[tuple, ca.Function] = {}
+        #: extra CasADi options of the integrators (e.g. ``{"jit": True, ...}``); they are
+        #: part of the cache key: changing them builds new integrators
+        self.integrator_options: dict = {}
 
     # -- numeric inputs -------------------------------------------------------------------
     def pack(self, params: Mapping[str, object] | None = None, t0: float = 0.0) -> np.ndarray:
@@ -137,11 +140,12 @@ class ClosedLoop:
     def integrator(self, grid: np.ndarray, rtol: float, atol: float,
                    max_steps: int) -> ca.Function:
         """A cached CVODES integrator over the relative time grid ``grid``."""
-        key = (grid.size, float(grid[-1]), rtol, atol, max_steps)
+        key = (grid.size, float(grid[-1]), rtol, atol, max_steps,
+               repr(sorted(self.integrator_options.items())))
         if key not in self._integrators:
             dae = {"x": self._s, "t": self._tau, "p": self._P, "ode": self._ode}
             opts = {"abstol": atol, "reltol": rtol, "max_num_steps": int(max_steps),
-                    "print_stats": False}
+                    "print_stats": False, **self.integrator_options}
             self._integrators[key] = ca.integrator("cl", "cvodes", dae, 0.0, grid[1:], opts)
         return self._integrators[key]
 

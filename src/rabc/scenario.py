@@ -55,7 +55,12 @@ import functools
 import hashlib
 import json
 import math
+import multiprocessing.util
+import os
 import re
+import shutil
+import tempfile
+import threading
 import tomllib
 import typing
 from collections.abc import Mapping, Sequence
@@ -1023,6 +1028,26 @@ def is_truth_field(path: str) -> bool:
     return bool(_TRUTH.match(path))
 
 
+_JIT_DIR: list[str] = []
+_JIT_LOCK = threading.Lock()
+
+
+def _jit_options() -> dict | None:
+    """CasADi options that compile generated C with the system's compiler (``None``: none)."""
+    cc = shutil.which("cc") or shutil.which("gcc") or shutil.which("clang")
+    if cc is None:
+        return None
+    if not _JIT_DIR:  # one private folder per process for the generated files
+        d = tempfile.mkdtemp(prefix="rabc-jit-")
+        # removed at exit, also in worker processes (which skip atexit but run these)
+        multiprocessing.util.Finalize(None, shutil.rmtree, args=(d, True), exitpriority=0)
+        _JIT_DIR.append(d)
+    # the folder is removed at exit, so CasADi is told not to remove its files itself
+    return {"jit": True, "compiler": "shell", "jit_name": "rabc_loop", "jit_cleanup": False,
+            "jit_options": {"compiler": cc, "flags": ["-O2"], "directory": _JIT_DIR[0] + "/",
+                            "cleanup": False, "verbose": False}}
+
+
 class ScenarioRunner:
     """A scenario's closed loop, built once, run with other numeric values.
 
@@ -1036,6 +1061,9 @@ class ScenarioRunner:
     scenario : Scenario
     dt : float, optional
         Output grid of every run (default ``[simulation] dt``).
+    jit : bool
+        Compile the integrator's functions to C when a C compiler is found (``self.jit`` says
+        whether it was done).
 
     Examples
     --------
@@ -1045,12 +1073,54 @@ class ScenarioRunner:
     (True, [4.0])
     """
 
-    def __init__(self, scenario: Scenario, *, dt: float | None = None) -> None:
+    def __init__(self, scenario: Scenario, *, dt: float | None = None,
+                 jit: bool = False) -> None:
         self.scenario = scenario
         self.loop = scenario.loop()
         self.dt = scenario.simulation["dt"] if dt is None else float(dt)
         law = self.loop.law
         self._layout = (list(law.params.names), dict(law.params.sizes), law.n_states)
+        self.jit = bool(jit) and self._compile()
+
+    def _chunk_grids(self, t_final: float, dt: float) -> list[np.ndarray]:
+        """The relative time grids of the chunks :func:`rabc.simulate.simulate` will use."""
+        n_int = max(1, math.ceil(t_final / dt - 1e-9))
+        per = max(1, math.ceil(n_int / self.scenario.simulation["chunks"]))
+        step = t_final / n_int
+        sizes = {min(per, n_int - k0) for k0 in range(0, n_int, per)}
+        return [step * np.arange(m + 1) for m in sorted(sizes)]
+
+    def _compile(self) -> bool:
+        """Compile the loop's integrators to C (a C compiler is needed); ``False`` if it fails.
+
+        The compiled code runs the same operations as CasADi's virtual machine, about a third
+        faster for the paper's examples, whose results it reproduces bit for bit. Only runs
+        with the scenario's horizon and this runner's grid use it.
+        """
+        opts = _jit_options()
+        if opts is None:
+            return False
+        sim = self.scenario.simulation
+        # Build the integrators of every chunk shape now: the compilation happens here.
+        # CasADi writes an integrator's C source to the working folder, so the build runs in
+        # the private folder (under a lock; the folder is restored right after).
+        with _JIT_LOCK:
+            try:
+                here = os.getcwd()
+                os.chdir(_JIT_DIR[0])
+            except OSError:
+                return False
+            try:
+                self.loop.integrator_options = opts
+                for grid in self._chunk_grids(self.scenario.t_final, self.dt):
+                    self.loop.integrator(grid, sim["rtol"], sim["atol"], sim["max_steps"])
+            except RuntimeError:
+                return False
+            finally:
+                self.loop.integrator_options = {}
+                os.chdir(here)
+        self._jit_opts = opts
+        return True
 
     def inputs(self, values: Mapping[str, float] | None = None) -> dict:
         """``params``, ``x0`` and ``xi0`` of :meth:`ClosedLoop.simulate` for ``values``."""
@@ -1075,5 +1145,9 @@ class ScenarioRunner:
         """Simulate with ``values`` (dotted path -> number); returns a Result."""
         inp = self.inputs(values)
         opts = self.scenario.sim_options(dt=self.dt, **overrides)
-        return self.loop.simulate(self.scenario.t_final if t_final is None else t_final,
-                                  **opts, **inp)
+        t_final = self.scenario.t_final if t_final is None else t_final
+        compiled = self.jit and t_final == self.scenario.t_final and not (
+            set(overrides) & {"dt", "rtol", "atol", "max_steps", "chunks"})
+        # the compiled integrators where they were built, CasADi's virtual machine otherwise
+        self.loop.integrator_options = self._jit_opts if compiled else {}
+        return self.loop.simulate(t_final, **opts, **inp)

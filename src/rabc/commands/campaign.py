@@ -27,6 +27,9 @@ def add_parser(sub) -> argparse.ArgumentParser:
                    help="runs per Dask task (default: about four tasks per worker thread)")
     p.add_argument("--retry-failed", action="store_true",
                    help="run again the runs recorded as failed or error")
+    p.add_argument("--no-jit", action="store_true",
+                   help="do not compile the integrator to C (by default each worker compiles "
+                        "it when a C compiler is found; the results are the same)")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
     return p
 
@@ -47,7 +50,7 @@ def run(args) -> int:
     out = ensure_writable_dir(args.out or Path("rabc-out") / scenario.name)
     summary = run_campaign(scenario, out, workers=args.workers, scheduler=args.scheduler,
                            retry_failed=args.retry_failed, progress=not args.no_progress,
-                           chunk_size=args.chunk_size)
+                           chunk_size=args.chunk_size, jit=not args.no_jit)
     print(f"{scenario.name}: {summary.line()}")
     print(f"wrote {', '.join(summary.files)} to {out}")
     return 0
