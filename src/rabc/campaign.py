@@ -501,8 +501,10 @@ class CampaignSummary:
 
     def line(self) -> str:
         c = self.counts
+        now = (f"{self.ran} simulated now, in {self.wall_s:.1f} s" if self.ran
+               else "all were in the store")
         return (f"{c['ok']} ok, {c['failed']} failed, {c['error']} errors of {self.total} runs "
-                f"({self.ran} run now in {self.wall_s:.1f} s)")
+                f"({now})")
 
 
 def run_campaign(scenario: Scenario, out: str | Path, *, workers: int | None = None,
