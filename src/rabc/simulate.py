@@ -141,7 +141,7 @@ def simulate(
     wall = _time.perf_counter() - wall
 
     time = np.asarray(times)
-    S = np.column_stack(states)
+    S = np.ascontiguousarray(np.array(states).T)  # one copy (column_stack is slow here)
     sig = _signals(loop, time, S, P)
     if success:
         for nm, arr in sig.items():
@@ -179,7 +179,12 @@ def simulate(
 def _signals(loop: ClosedLoop, time: np.ndarray, S: np.ndarray, P: np.ndarray) -> dict:
     P = P.copy()
     P[0] = 0.0
-    f = loop.signals_fn.map(time.size)
+    maps = loop.__dict__.setdefault("_signal_maps", {})  # one Map per grid size, reused
+    if time.size not in maps:
+        if len(maps) > 16:
+            maps.clear()
+        maps[time.size] = loop.signals_fn.map(time.size)
+    f = maps[time.size]
     out = np.asarray(f(time.reshape(1, -1), S, np.tile(P.reshape(-1, 1), (1, time.size))))
     sig = {nm: out[i].copy() for i, nm in enumerate(loop.signal_names)}
     for j, nm in enumerate(loop.law.state_names):

@@ -1,0 +1,152 @@
+"""Benchmark of the shipped campaign ``campaign-example2`` (1000 runs of Example 2).
+
+Measures, and prints as JSON:
+
+- the wall time of ``rabc campaign campaign-example2`` with the default backend (a local
+  process pool over every core), from a fresh output folder, and the peak memory of the whole
+  process tree (the command and its workers, resident set sizes summed, sampled every 0.1 s);
+- a serial loop over the same drawn runs on one built loop in this process (``--serial-runs``
+  of them, extrapolated to the campaign's size), and the ratio serial / parallel; both compile
+  the integrator to C like the campaign's workers (``--no-jit``: CasADi's virtual machine);
+- the CPU seconds of the whole tree (sampled, so a lower bound by at most 0.1 s per
+  process): on a machine shared with other work the wall time depends on the load, the CPU
+  time much less;
+- the agreement of the campaign's metrics (output grid ``[campaign] dt``) with the same runs on
+  the grid dt = 0.01 of ``rabc simulate``, for ``--check-runs`` runs: the largest relative
+  difference of each metric.
+
+The machine's load average is recorded before and after: on a shared machine the timings
+depend on it.
+
+Run:  PYTHONPATH=src python benchmarks/campaign.py [--serial-runs 200] [--check-runs 5]
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import os
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+
+def _sample(proc, cpu: dict) -> int:
+    """Summed RSS of the process tree now; records each process's CPU seconds in ``cpu``."""
+    import psutil
+
+    total = 0
+    try:
+        procs = [proc, *proc.children(recursive=True)]
+    except psutil.Error:
+        return 0
+    for p in procs:
+        try:
+            with p.oneshot():
+                total += p.memory_info().rss
+                t = p.cpu_times()
+                cpu[p.pid] = max(cpu.get(p.pid, 0.0), t.user + t.system)
+        except psutil.Error:
+            pass
+    return total
+
+
+def campaign_wall(out: Path, workers: int | None = None, jit: bool = True) -> dict:
+    """Run the shipped campaign through the CLI; wall time and peak memory of the tree."""
+    import psutil
+
+    cmd = [sys.executable, "-m", "rabc", "campaign", "campaign-example2", "--out", str(out),
+           "--no-progress"]
+    if workers:
+        cmd += ["--workers", str(workers)]
+    if not jit:
+        cmd += ["--no-jit"]
+    t0 = time.perf_counter()
+    proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    ps = psutil.Process(proc.pid)
+    peak, cpu = 0, {}
+    while proc.poll() is None:
+        peak = max(peak, _sample(ps, cpu))
+        time.sleep(0.1)
+    wall = time.perf_counter() - t0
+    stdout, stderr = proc.communicate()
+    if proc.returncode != 0:
+        raise SystemExit(f"rabc campaign failed ({proc.returncode}): {stderr.strip()}")
+    return {"wall_s": wall, "peak_rss_mb": peak / 2**20,
+            "cpu_s_tree": sum(cpu.values()), "cpu_s_main": cpu.get(proc.pid, 0.0),
+            "processes": len(cpu), "stdout": stdout.strip()}
+
+
+def serial_loop(n: int, jit: bool = True) -> dict:
+    """The same drawn runs, one after the other on one built loop in this process."""
+    from rabc.campaign import campaign_def, run_one
+    from rabc.scenario import ScenarioRunner, load
+
+    sc = load("campaign-example2")
+    cd = campaign_def(sc)
+    design = cd.design()[:n]
+    t0 = time.perf_counter()
+    runner = ScenarioRunner(sc, dt=cd.dt, jit=jit)  # as the campaign's workers do
+    c0 = time.process_time()
+    rows = [run_one(runner, i, v) for i, v in enumerate(design)]
+    cpu = time.process_time() - c0
+    wall = time.perf_counter() - t0
+    bad = [r for r in rows if r["status"] != "ok"]
+    return {"runs": n, "jit": runner.jit, "wall_s": wall, "per_run_s": wall / n,
+            "cpu_per_run_s": cpu / n, "extrapolated_s": wall / n * cd.total,
+            "not_ok": len(bad)}
+
+
+def grid_agreement(n: int) -> dict:
+    """Largest relative difference of each metric: campaign grid vs dt = 0.01."""
+    from rabc.campaign import campaign_def
+    from rabc.scenario import ScenarioRunner, load
+
+    sc = load("campaign-example2")
+    cd = campaign_def(sc)
+    coarse, fine = ScenarioRunner(sc, dt=cd.dt), ScenarioRunner(sc, dt=0.01)
+    worst: dict[str, float] = {}
+    for values in cd.design()[:n]:
+        a, b = coarse.run(values).metrics(), fine.run(values).metrics()
+        for k, va in a.items():
+            vb = b[k]
+            if isinstance(va, float) and isinstance(vb, float) and math.isfinite(vb) and vb != 0:
+                worst[k] = max(worst.get(k, 0.0), abs(va - vb) / abs(vb))
+    return {"runs": n, "dt_campaign": cd.dt, "dt_reference": 0.01,
+            "max_rel_diff": {k: float(f"{v:.3g}") for k, v in worst.items()}}
+
+
+def main(argv=None) -> dict:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--serial-runs", type=int, default=200)
+    ap.add_argument("--check-runs", type=int, default=5)
+    ap.add_argument("--workers", type=int, default=None)
+    ap.add_argument("--no-jit", action="store_true", help="CasADi's virtual machine only")
+    args = ap.parse_args(argv)
+    load0 = os.getloadavg()
+    with tempfile.TemporaryDirectory() as tmp:
+        par = campaign_wall(Path(tmp) / "campaign", args.workers, not args.no_jit)
+    load1 = os.getloadavg()
+    ser = serial_loop(args.serial_runs, not args.no_jit)
+    agree = grid_agreement(args.check_runs)
+    out = {
+        "benchmark": "campaign-example2 (1000 runs of Example 2, default backend)",
+        "cores": len(os.sched_getaffinity(0)),
+        "loadavg_before": [round(x, 2) for x in load0],
+        "loadavg_after": [round(x, 2) for x in load1],
+        "parallel": par,
+        "serial": ser,
+        "ratio_serial_over_parallel": ser["extrapolated_s"] / par["wall_s"],
+        "target": {"wall_s_max": 60.0, "peak_rss_mb_max": 1024.0,
+                   "wall_ok": par["wall_s"] <= 60.0, "memory_ok": par["peak_rss_mb"] < 1024.0},
+        "grid_agreement": agree,
+    }
+    print(json.dumps(out, indent=2))
+    return out
+
+
+if __name__ == "__main__":
+    main()
