@@ -10,33 +10,22 @@ PAPER = {"example1": 1, "example2": 2}
 
 
 def load_loop(source: str, controller: str | None = None):
-    """The closed loop named by ``source``: ``example1``/``example2`` or a scenario file.
+    """The closed loop of a scenario file or shipped scenario (``example1``, ``example2``).
 
-    Returns ``(loop, label)``. This is the one place that knows where loops come from: the
-    paper's examples, or :mod:`rabc.scenario` when it is installed.
+    Returns ``(loop, label)``. ``controller`` picks another of the paper's controllers of a
+    shipped example; a scenario file names its own in ``[controller]``.
     """
-    if source in PAPER:
+    if controller is not None:
+        if source not in PAPER:
+            raise ValueError("--controller picks one of the paper's controllers of example1 "
+                             "or example2; a scenario file names its own in [controller]")
         from ..paper import EXAMPLES
 
-        mod = EXAMPLES[PAPER[source]]
-        return mod.loop(controller or "rabc"), source
-    try:
-        from .. import scenario  # type: ignore[attr-defined]
-    except ImportError:
-        raise ValueError(f"unknown source {source!r}: give example1 or example2 (scenario "
-                         "files need rabc.scenario)") from None
-    from ..closedloop import ClosedLoop
+        return EXAMPLES[PAPER[source]].loop(controller), source
+    from ..scenario import load
 
-    load = getattr(scenario, "load", None)
-    sc = load(source) if callable(load) else None
-    if isinstance(sc, ClosedLoop):
-        return sc, str(source)
-    make = getattr(sc, "loop", None)
-    if not callable(make):
-        raise ValueError(f"cannot build a closed loop from the scenario {source!r} "
-                         "(expected rabc.scenario.load(path).loop(controller))")
-    loop = make(controller) if controller else make()
-    return loop, getattr(sc, "name", None) or str(source)
+    sc = load(source)
+    return sc.loop(), sc.name
 
 
 def add_parser(sub) -> argparse.ArgumentParser:

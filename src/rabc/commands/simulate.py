@@ -31,6 +31,9 @@ def add_parser(sub) -> argparse.ArgumentParser:
     p.add_argument("file", metavar="FILE", help="scenario file, or the name of a shipped one")
     p.add_argument("--out", metavar="DIR", default=None,
                    help="output folder (default: rabc-out/<scenario name>)")
+    from ..sampled import add_sampled_arguments
+
+    add_sampled_arguments(p)
     return p
 
 
@@ -62,7 +65,17 @@ def build_loop(scenario, command: str = "simulate"):
 
 
 def simulate_scenario(scenario, loop, args=None):
-    """Run ``[simulation]`` of ``scenario`` on ``loop``; returns a Result."""
+    """Run ``[simulation]`` of ``scenario`` on ``loop``; returns a Result.
+
+    With ``--sample-time`` (see :func:`rabc.sampled.add_sampled_arguments`) the run is
+    sampled-data: the controller runs every ``Ts`` with a zero-order hold on the command.
+    """
+    from ..sampled import simulate_from_args
+
+    if args is not None:
+        res = simulate_from_args(args, loop, scenario.t_final, example=scenario.name)
+        if res is not None:
+            return res
     return scenario.simulate(loop)
 
 
@@ -118,6 +131,14 @@ def run(args) -> int:
     loop = build_loop(scenario)
     result = simulate_scenario(scenario, loop, args)
     written = write_outputs(result, scenario, out)
+    if getattr(args, "sample_time", None) is not None:  # beside the continuous run
+        from .. import plots
+
+        continuous = scenario.simulate(loop)
+        plots.save(plots.fig_sampled_vs_continuous(result, continuous),
+                   out / "sampled_vs_continuous.png")
+        written.append("sampled_vs_continuous.png")
+        print(f"continuous run: max|e| = {continuous.max_abs_error():.3e}")
     status = "ok" if result.success else f"FAILED: {result.message}"
     print(f"{scenario.name} {result.controller}: max|e| = {result.max_abs_error():.3e}, "
           f"{result.stats.get('nsteps', 0)} steps, {status}")
