@@ -140,6 +140,10 @@ def main(argv=None) -> dict:
         "parallel": par,
         "serial": ser,
         "ratio_serial_over_parallel": ser["extrapolated_s"] / par["wall_s"],
+        # what the wall time would be with every core free: the workers' CPU time shared by
+        # the cores, plus the calling process's (imports, draws, store, report). An estimate.
+        "estimate_wall_s_on_free_cores": (par["cpu_s_tree"] - par["cpu_s_main"])
+        / len(os.sched_getaffinity(0)) + par["cpu_s_main"],
         "target": {"wall_s_max": 60.0, "peak_rss_mb_max": 1024.0,
                    "wall_ok": par["wall_s"] <= 60.0, "memory_ok": par["peak_rss_mb"] < 1024.0},
         "grid_agreement": agree,
