@@ -317,3 +317,13 @@ def test_name_cannot_leave_the_output_folder(tmp_path, capsys):
     err = _bad(tmp_path, short().replace('name = "example2"', 'name = "../../etc"'), capsys)
     assert re.search(r"bad\.toml:\d+:8: name: must be 1 to 100 letters", err)
     assert loads(short().replace('name = "example2"\n', ""), "my file.toml").name == "my_file"
+
+
+def test_runs_reuse_one_integrator_per_chunk_shape():
+    """Many runs with other values must not build (and keep) new integrators: memory stays flat."""
+    runner = ScenarioRunner(loads(short(t_final=3.0), "s.toml"))
+    for br in (4.0, 4.5, 5.5, 6.0):
+        assert runner.run({"plant.deadzone.br": br, "controller.k[1]": 10 * br}).success
+    shapes = runner._chunk_grids(3.0, runner.dt)  # 300 points: 15 chunks of 19, one of 15
+    assert len(shapes) == 2
+    assert len(runner.loop._integrators) == len(shapes)
