@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import warnings
 from collections.abc import Mapping
 
 import casadi as ca
@@ -33,6 +34,12 @@ class ClosedLoop:
     reference : Reference
     expand : bool
         Expand the MX graph to SX for fast evaluation (default ``True``).
+    jit : bool
+        Compile the right-hand side, its derivatives and the signals to C with CasADi's
+        just-in-time compiler (default ``False``). It needs a C compiler (``gcc``/``cc``) and
+        costs about a second per loop when it is built, so it pays for long horizons and for
+        many runs of one loop; results are the same. Without a working compiler the loop warns
+        and stays uncompiled.
 
     Examples
     --------
@@ -44,7 +51,7 @@ class ClosedLoop:
     """
 
     def __init__(self, plant: Plant, law: ControllerLaw, reference: Reference,
-                 *, expand: bool = True) -> None:
+                 *, expand: bool = True, jit: bool = False) -> None:
         if not isinstance(plant, Plant):
             raise ValueError("plant must be a Plant (structure and true values)")
         if not isinstance(law, ControllerLaw):
@@ -108,6 +115,27 @@ class ClosedLoop:
         self.signals_fn = ca.Function("signals", [tau, s, P], [signals], ["t", "s", "p"],
                                       ["signals"])
         self._integrators: dict[tuple, ca.Function] = {}
+        self._signal_maps: dict[int, ca.Function] = {}
+        self.jit = False
+        if jit:
+            self._compile()
+
+    def _compile(self) -> None:
+        """Replace :attr:`rhs` and :attr:`signals_fn` by JIT-compiled copies."""
+        opts = {"jit": True, "compiler": "shell",
+                "jit_options": {"flags": ["-O1"], "verbose": False}}
+        args = [self._tau, self._s, self._P]
+        try:
+            rhs = ca.Function("closed_loop", args, [self._ode], ["t", "s", "p"], ["sdot"],
+                              {**opts, "der_options": opts})
+            sig = ca.Function("signals", args, [self.signals_fn(*args)], ["t", "s", "p"],
+                              ["signals"], opts)
+        except RuntimeError as exc:
+            warnings.warn("jit=True: compiling the closed loop failed, it is evaluated "
+                          f"uncompiled ({str(exc).strip().splitlines()[-1][:200]})",
+                          RuntimeWarning, stacklevel=3)
+            return
+        self.rhs, self.signals_fn, self.jit = rhs, sig, True
 
     # -- numeric inputs -------------------------------------------------------------------
     def pack(self, params: Mapping[str, object] | None = None, t0: float = 0.0) -> np.ndarray:
@@ -134,16 +162,51 @@ class ClosedLoop:
         xi0 = self.law.xi0 if xi0 is None else V.vector("xi0", xi0, self.law.n_states)
         return np.concatenate([x0, xi0])
 
+    def _dae(self) -> dict:
+        """The ODE for CVODES: the SX expressions, or a call of the compiled right-hand side
+        (whose derivatives CasADi then compiles too)."""
+        if not self.jit:
+            return {"x": self._s, "t": self._tau, "p": self._P, "ode": self._ode}
+        tau, s = ca.MX.sym("tau"), ca.MX.sym("s", self._s.numel())
+        P = ca.MX.sym("p", self._P.numel())
+        return {"x": s, "t": tau, "p": P, "ode": self.rhs(tau, s, P)}
+
     def integrator(self, grid: np.ndarray, rtol: float, atol: float,
                    max_steps: int) -> ca.Function:
         """A cached CVODES integrator over the relative time grid ``grid``."""
         key = (grid.size, float(grid[-1]), rtol, atol, max_steps)
         if key not in self._integrators:
-            dae = {"x": self._s, "t": self._tau, "p": self._P, "ode": self._ode}
+            dae = self._dae()
             opts = {"abstol": atol, "reltol": rtol, "max_num_steps": int(max_steps),
                     "print_stats": False}
             self._integrators[key] = ca.integrator("cl", "cvodes", dae, 0.0, grid[1:], opts)
         return self._integrators[key]
+
+    def signals_on(self, time: np.ndarray, states: np.ndarray, params: np.ndarray) -> np.ndarray:
+        """Every signal at once on a grid: ``(n_signals, N)`` from ``states`` ``(n_states, N)``.
+
+        ``time`` holds absolute times and ``params`` is a flat vector from :meth:`pack` whose
+        chunk start ``t0`` is ignored. The mapped function is built once per grid size and
+        evaluated straight into a NumPy array.
+        """
+        time = np.ascontiguousarray(time, dtype=float).ravel()
+        N = time.size
+        P = np.array(params, dtype=float).ravel()
+        P[0] = 0.0
+        f = self._signal_maps.get(N)
+        if f is None:
+            if len(self._signal_maps) >= 8:
+                self._signal_maps.pop(next(iter(self._signal_maps)))
+            f = self._signal_maps[N] = self.signals_fn.map(N, [False, False, True], [False])
+        S = np.asfortranarray(states, dtype=float)
+        out = np.empty((len(self.signal_names), N), order="F")
+        buf, evaluate = f.buffer()
+        buf.set_arg(0, memoryview(time))
+        buf.set_arg(1, memoryview(S.ravel(order="F")))
+        buf.set_arg(2, memoryview(P))
+        buf.set_res(0, memoryview(out.ravel(order="F")))
+        evaluate()
+        return out
 
     def simulate(self, t_final: float = 80.0, **kwargs):
         """Simulate the closed loop; see :func:`rabc.simulate.simulate`."""

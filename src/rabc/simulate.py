@@ -133,7 +133,7 @@ def simulate(
     wall = _time.perf_counter() - wall
 
     time = np.asarray(times)
-    S = np.column_stack(states)
+    S = np.array(states).T  # one column per grid point
     sig = _signals(loop, time, S, P)
     if success:
         for nm, arr in sig.items():
@@ -158,10 +158,7 @@ def simulate(
 
 
 def _signals(loop: ClosedLoop, time: np.ndarray, S: np.ndarray, P: np.ndarray) -> dict:
-    P = P.copy()
-    P[0] = 0.0
-    f = loop.signals_fn.map(time.size)
-    out = np.asarray(f(time.reshape(1, -1), S, np.tile(P.reshape(-1, 1), (1, time.size))))
+    out = loop.signals_on(time, S, P)
     sig = {nm: out[i].copy() for i, nm in enumerate(loop.signal_names)}
     for j, nm in enumerate(loop.law.state_names):
         sig.setdefault(nm, S[loop.plant.system.n + j].copy())

@@ -1,0 +1,58 @@
+"""Peak resident memory, measured in fresh subprocesses and in the benchmark process."""
+
+from __future__ import annotations
+
+import json
+import os
+import resource
+import subprocess
+import sys
+
+__all__ = ["peak_rss_mb", "fresh_process_rss"]
+
+_SCRIPT = r"""
+import json, resource, sys, time
+def peak():
+    return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0
+out = {"after_python": peak()}
+import rabc
+from rabc.paper import example2
+out["after_import"] = peak()
+jit = sys.argv[1] == "jit"
+if jit:
+    from rabc import ClosedLoop
+    s = example2.system()
+    loop = ClosedLoop(example2.plant(s), example2.rabc().synthesize(s), example2.reference(),
+                      jit=True)
+else:
+    loop = example2.loop("rabc")
+out["after_build"] = peak()
+t0 = time.perf_counter()
+res = loop.simulate(80.0)
+out["sim_s"] = time.perf_counter() - t0
+out["success"] = bool(res.success)
+out["max_abs_error_50_80"] = res.max_abs_error(50.0, 80.0)
+out["peak_rss_mb"] = peak()
+out["children_peak_rss_mb"] = resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss / 1024.0
+print(json.dumps(out))
+"""
+
+
+def peak_rss_mb() -> float:
+    """Peak RSS of this process so far (``getrusage``; Linux reports KiB)."""
+    return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0
+
+
+def fresh_process_rss(variant: str = "default") -> dict:
+    """Run Example 2 (RABC, 80 s) alone in a new interpreter and report its peak RSS.
+
+    ``variant`` is ``"default"`` or ``"jit"``. The child inherits ``sys.path`` through
+    ``PYTHONPATH`` so that it imports the same rabc as this process.
+    """
+    env = dict(os.environ)
+    env["PYTHONPATH"] = os.pathsep.join(p for p in sys.path if p)
+    proc = subprocess.run([sys.executable, "-c", _SCRIPT, variant], capture_output=True,
+                          text=True, env=env, timeout=600)
+    if proc.returncode != 0:
+        raise RuntimeError(f"the Example 2 memory run failed:\n{proc.stderr[-2000:]}")
+    return json.loads(proc.stdout.strip().splitlines()[-1])

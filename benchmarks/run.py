@@ -1,0 +1,210 @@
+"""Run the rabc benchmark and write ``benchmarks/results.json`` and ``BENCHMARKS.md``.
+
+Usage (from the repository root)::
+
+    python -m benchmarks            # or: python benchmarks/run.py
+    python -m benchmarks --quick    # fewer repeats, orders up to 5: a smoke run
+
+Sections: ``examples`` (Examples 1 and 2 against SciPy and python-control), ``scaling``
+(order n = 1 … 8 and the naive reference), ``memory`` (Example 2 alone in a fresh process).
+Sibling modules named in :data:`OPTIONAL_SECTIONS` are run when present: a module exposing
+``run(options: dict) -> dict`` contributes that dict under its own name in ``results.json``
+(and its ``"summary"`` entries at the top level, where they do not clash); if it has
+``markdown(result: dict) -> str`` its text is added to ``BENCHMARKS.md``. A module without
+``run`` may instead leave ``benchmarks/<name>.json``, which is merged the same way.
+"""
+
+from __future__ import annotations
+
+import argparse
+import importlib
+import json
+import os
+import platform
+import sys
+import time
+from pathlib import Path
+
+if __package__ in (None, ""):  # python benchmarks/run.py
+    sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
+    __package__ = "benchmarks"  # noqa: A001
+
+HERE = Path(__file__).resolve().parent
+ROOT = HERE.parent
+if (ROOT / "src" / "rabc").is_dir() and str(ROOT / "src") not in sys.path:
+    sys.path.insert(0, str(ROOT / "src"))
+
+#: sibling modules whose sections are included when they exist
+OPTIONAL_SECTIONS = ("campaign", "bench_step")
+
+RERUN = "python -m benchmarks"
+
+
+def machine() -> dict:
+    import casadi
+    import numpy
+    import scipy
+
+    info = {"nproc": os.cpu_count(), "platform": platform.platform(),
+            "python": platform.python_version(), "casadi": casadi.__version__,
+            "numpy": numpy.__version__, "scipy": scipy.__version__}
+    try:
+        import control
+
+        info["python_control"] = control.__version__
+    except ImportError:
+        info["python_control"] = None
+    try:
+        for line in Path("/proc/cpuinfo").read_text().splitlines():
+            if line.startswith("model name"):
+                info["cpu"] = line.split(":", 1)[1].strip()
+                break
+        for line in Path("/proc/meminfo").read_text().splitlines():
+            if line.startswith("MemTotal"):
+                info["memory_gb"] = round(int(line.split()[1]) / 1024**2, 1)
+                break
+    except OSError:
+        pass
+    return info
+
+
+def load() -> list[float] | None:
+    try:
+        return [round(x, 2) for x in os.getloadavg()]
+    except OSError:
+        return None
+
+
+def _optional_sections(options: dict, log) -> dict:
+    found = {}
+    for name in OPTIONAL_SECTIONS:
+        try:
+            mod = importlib.import_module(f"benchmarks.{name}")
+        except ModuleNotFoundError as exc:
+            if exc.name not in (f"benchmarks.{name}", name):
+                raise
+            mod = None
+        data = None
+        if mod is not None and hasattr(mod, "run"):
+            log(f"section {name} …")
+            data = mod.run(dict(options))
+        elif (HERE / f"{name}.json").is_file():
+            data = json.loads((HERE / f"{name}.json").read_text())
+        if data is not None:
+            found[name] = (mod, data)
+    return found
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(prog="python -m benchmarks", description=__doc__.split("\n")[0])
+    ap.add_argument("--repeats", type=int, default=5, help="timed repeats per example (>= 5)")
+    ap.add_argument("--max-order", type=int, default=8, help="highest order of the scaling")
+    ap.add_argument("--sim-max-order", type=int, default=8,
+                    help="highest order that gets the 10 s simulation")
+    ap.add_argument("--naive-max-order", type=int, default=6,
+                    help="highest order of the naive reference")
+    ap.add_argument("--sections", default="examples,scaling,memory,optional",
+                    help="comma-separated subset of examples,scaling,memory,optional")
+    ap.add_argument("--quick", action="store_true",
+                    help="smoke run: 3 repeats, orders up to 5 (not for the record)")
+    ap.add_argument("--no-jit", action="store_true", help="leave out the JIT-compiled rabc")
+    ap.add_argument("--out", default=str(HERE / "results.json"))
+    ap.add_argument("--markdown", default=str(ROOT / "BENCHMARKS.md"),
+                    help="where to write the report ('' to skip)")
+    args = ap.parse_args(argv)
+    if args.quick:
+        args.repeats, args.max_order = 3, min(args.max_order, 5)
+        args.sim_max_order = min(args.sim_max_order, 5)
+        args.naive_max_order = min(args.naive_max_order, 5)
+    elif args.repeats < 5:
+        ap.error("--repeats must be >= 5 for a recorded run (use --quick for a smoke run)")
+    sections = {s.strip() for s in args.sections.split(",") if s.strip()}
+    unknown = sections - {"examples", "scaling", "memory", "optional"}
+    if unknown:
+        ap.error(f"unknown section(s) {sorted(unknown)}")
+
+    from rabc._io import atomic_write_text
+
+    from . import examples, memory, report, scaling
+
+    def log(msg: str) -> None:
+        print(msg, flush=True)
+
+    res: dict = {"machine": machine(), "load_before": load(),
+                 "started": time.strftime("%Y-%m-%d %H:%M:%S"), "command": RERUN,
+                 "quick": bool(args.quick)}
+    t_all = time.perf_counter()
+    if "examples" in sections:
+        for ex in (1, 2):
+            log(f"example {ex} …")
+            r = examples.bench_example(ex, repeats=args.repeats, jit=not args.no_jit, log=log)
+            res[f"example{ex}"] = r
+            best = r["rabc_headline"]
+            res[f"ex{ex}_speedup_vs_scipy"] = r[f"speedup_{best}_vs_scipy"]
+            res[f"ex{ex}_speedup_vs_python_control"] = r[f"speedup_{best}_vs_control"]
+            res[f"ex{ex}_default_speedup_vs_scipy"] = r["speedup_rabc_vs_scipy"]
+            res[f"ex{ex}_default_speedup_vs_python_control"] = r["speedup_rabc_vs_control"]
+            res[f"ex{ex}_agreement"] = r["agreement"]
+        res["peak_rss_mb_after_examples"] = memory.peak_rss_mb()
+    if "scaling" in sections:
+        rows = []
+        for n in range(1, args.max_order + 1):
+            log(f"order {n} …")
+            row = scaling.measure_order(n, sim=n <= args.sim_max_order,
+                                        naive=n <= args.naive_max_order)
+            row["peak_rss_mb_so_far"] = memory.peak_rss_mb()
+            rows.append(row)
+            log("  " + ", ".join(f"{k}={v:.4g}" if isinstance(v, float) else f"{k}={v}"
+                                 for k, v in row.items() if k != "sim10_message"))
+        for key in ("synthesis_s", "eval_us", "rhs_eval_us", "law_instructions",
+                    "naive_instructions", "naive_eval_us", "sim10_s"):
+            for row, g in zip(rows, scaling.growth(rows, key)):
+                row[f"growth_{key}"] = g
+        res["order_scaling"] = rows
+        res["peak_rss_mb_after_scaling"] = memory.peak_rss_mb()
+    if "memory" in sections:
+        log("memory: example 2 in a fresh process …")
+        res["ex2_fresh_process"] = memory.fresh_process_rss("default")
+        if not args.no_jit:
+            res["ex2_fresh_process_jit"] = memory.fresh_process_rss("jit")
+    res["peak_rss_mb"] = {
+        "examples": res.get("peak_rss_mb_after_examples"),
+        "examples_and_scaling": res.get("peak_rss_mb_after_scaling"),
+        "ex2_fresh_process": res.get("ex2_fresh_process", {}).get("peak_rss_mb"),
+        "ex2_fresh_process_jit": res.get("ex2_fresh_process_jit", {}).get("peak_rss_mb"),
+    }
+    extra_md = []
+    if "optional" in sections:
+        for name, (mod, data) in _optional_sections({"quick": args.quick}, log).items():
+            res[name] = data
+            for k, v in (data.get("summary") or {}).items():
+                res.setdefault(k, v)
+            if mod is not None and hasattr(mod, "markdown"):
+                extra_md.append(mod.markdown(data))
+    res["load_after"] = load()
+    res["total_s"] = time.perf_counter() - t_all
+    res["targets"] = report.targets(res)
+    Path(args.out).parent.mkdir(parents=True, exist_ok=True)
+    atomic_write_text(args.out, json.dumps(res, indent=2, default=_jsonable) + "\n")
+    log(f"wrote {args.out}")
+    if args.markdown:
+        atomic_write_text(args.markdown, report.markdown(res, extra_md))
+        log(f"wrote {args.markdown}")
+    for t in res["targets"]:
+        log(f"  {'met ' if t['met'] else 'MISS' if t['met'] is False else 'n/a '}  "
+            f"{t['target']}: {t['measured']}")
+    return 0
+
+
+def _jsonable(o):
+    import numpy as np
+
+    if isinstance(o, (np.floating, np.integer)):
+        return o.item()
+    if isinstance(o, np.ndarray):
+        return o.tolist()
+    return str(o)
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
