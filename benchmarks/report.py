@@ -2,7 +2,9 @@
 
 from __future__ import annotations
 
-__all__ = ["targets", "markdown"]
+import json
+
+__all__ = ["targets", "markdown", "generic_section"]
 
 
 def _get(d: dict, *keys, default=None):
@@ -144,21 +146,25 @@ def markdown(res: dict, extra: list[str] | None = None) -> str:
               "δ = 5000/(t² + 1); initial state on the backstepping manifold (z(0) = 0). "
               "Controller evaluation is timed on the expanded (SX) law, one point per call of a "
               "serial CasADi `map` (no Python in the loop); the closed-loop RHS likewise. "
-              "The 10 s simulation is the default `loop.simulate(10)` (rtol 1e-8, atol 1e-10) "
-              "after a first run that builds the integrator (its time is the 'first' column).",
+              "The 10 s simulation is `loop.simulate(10, chunks=1)` (CVODES, rtol 1e-8, atol 1e-10, "
+              "one integrator call); building the integrator — CasADi forms the dense "
+              "closed-loop Jacobian — is timed on its own, and the simulation time is the "
+              "median of three runs after the first (only the first where it takes over 2 s).",
               "",
               "| n | synthesis [s] | × | law SX instr. | × | eval [µs] | × | RHS eval [µs] "
-              "| loop build [s] | sim 10 s [s] | first [s] | steps | max\\|e\\| | peak RSS [MB] |",
-              "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|"]
+              "| loop build [s] | integrator build [s] | sim 10 s [s] | × | steps "
+              "| max\\|e\\| (8–10 s) | peak RSS [MB] |",
+              "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|"]
         for r in rows:
             L.append(
                 f"| {r['n']} | {r['synthesis_s']:.3f} | {_f(r.get('growth_synthesis_s'), '{:.2f}')}"
                 f" | {r['law_instructions']} | {_f(r.get('growth_law_instructions'), '{:.2f}')}"
                 f" | {r['eval_us']:.3g} | {_f(r.get('growth_eval_us'), '{:.2f}')}"
                 f" | {r['rhs_eval_us']:.3g} | {r['loop_build_s']:.3f}"
-                f" | {_f(r.get('sim10_s'), '{:.3g}')} | {_f(r.get('sim10_first_s'), '{:.3g}')}"
+                f" | {_f(r.get('integrator_build_s'), '{:.3g}')}"
+                f" | {_f(r.get('sim10_s'), '{:.3g}')} | {_f(r.get('growth_sim10_s'), '{:.2f}')}"
                 f" | {_f(r.get('sim10_steps'), '{}')}"
-                f" | {_f(r.get('sim10_max_abs_error'), '{:.3g}')}"
+                f" | {_f(r.get('sim10_max_abs_error_8_10'), '{:.3g}')}"
                 f" | {r.get('peak_rss_mb_so_far', 0):.0f} |")
         L += ["", "Failed or skipped 10 s runs: " + (", ".join(
             f"n = {r['n']}: {r['sim10_message']}" for r in rows
@@ -231,3 +237,10 @@ NOTES = """## What limits the figures
   α_{i−1} with respect to different variable groups share little, and each order multiplies
   the size by roughly the number of partials needed instead of a constant.
 """.splitlines()
+
+
+def generic_section(name: str, data: dict) -> str:
+    """A section for a sibling benchmark that brings no ``markdown()`` of its own."""
+    title = data.get("benchmark", name) if isinstance(data, dict) else name
+    body = json.dumps(data, indent=1, default=str)
+    return f"## {title} (`benchmarks/{name}.py`)\n\n```json\n{body}\n```\n"

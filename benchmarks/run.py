@@ -10,8 +10,10 @@ Sections: ``examples`` (Examples 1 and 2 against SciPy and python-control), ``sc
 Sibling modules named in :data:`OPTIONAL_SECTIONS` are run when present: a module exposing
 ``run(options: dict) -> dict`` contributes that dict under its own name in ``results.json``
 (and its ``"summary"`` entries at the top level, where they do not clash); if it has
-``markdown(result: dict) -> str`` its text is added to ``BENCHMARKS.md``. A module without
-``run`` may instead leave ``benchmarks/<name>.json``, which is merged the same way.
+``markdown(result: dict) -> str`` its text is added to ``BENCHMARKS.md`` (otherwise its JSON
+is shown). A module without ``run`` is run as a script (``python benchmarks/<name>.py``) and
+the JSON object it prints is merged the same way; without the module, a
+``benchmarks/<name>.json`` it left behind is merged.
 """
 
 from __future__ import annotations
@@ -21,6 +23,7 @@ import importlib
 import json
 import os
 import platform
+import subprocess
 import sys
 import time
 from pathlib import Path
@@ -76,23 +79,43 @@ def load() -> list[float] | None:
 
 
 def _optional_sections(options: dict, log) -> dict:
+    """Run the sibling benchmark modules that exist; see the module docstring."""
     found = {}
     for name in OPTIONAL_SECTIONS:
-        try:
-            mod = importlib.import_module(f"benchmarks.{name}")
-        except ModuleNotFoundError as exc:
-            if exc.name not in (f"benchmarks.{name}", name):
-                raise
-            mod = None
-        data = None
-        if mod is not None and hasattr(mod, "run"):
+        path = HERE / f"{name}.py"
+        mod, data = None, None
+        if path.is_file():
             log(f"section {name} …")
-            data = mod.run(dict(options))
+            try:
+                mod = importlib.import_module(f"benchmarks.{name}")
+            except Exception as exc:  # noqa: BLE001 - a broken sibling must not sink the run
+                data = {"error": f"import failed: {type(exc).__name__}: {exc}"}
+            if mod is not None and hasattr(mod, "run"):
+                data = mod.run(dict(options))
+            elif mod is not None:
+                data = _run_script(path)
         elif (HERE / f"{name}.json").is_file():
             data = json.loads((HERE / f"{name}.json").read_text())
         if data is not None:
             found[name] = (mod, data)
     return found
+
+
+def _run_script(path: Path) -> dict:
+    """Run a sibling script that prints one JSON object; return it (or the error)."""
+    env = dict(os.environ)
+    env["PYTHONPATH"] = os.pathsep.join([str(ROOT / "src"), str(ROOT)]
+                                        + [p for p in env.get("PYTHONPATH", "").split(os.pathsep)
+                                           if p])
+    proc = subprocess.run([sys.executable, str(path)], capture_output=True, text=True, env=env,
+                          cwd=ROOT, timeout=3600)
+    if proc.returncode != 0:
+        return {"error": f"exit status {proc.returncode}", "stderr": proc.stderr[-2000:]}
+    text = proc.stdout
+    try:
+        return json.loads(text[text.index("{"):])
+    except ValueError:
+        return {"error": "no JSON object in its output", "stdout": text[-2000:]}
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -181,6 +204,8 @@ def main(argv: list[str] | None = None) -> int:
                 res.setdefault(k, v)
             if mod is not None and hasattr(mod, "markdown"):
                 extra_md.append(mod.markdown(data))
+            else:
+                extra_md.append(report.generic_section(name, data))
     res["load_after"] = load()
     res["total_s"] = time.perf_counter() - t_all
     res["targets"] = report.targets(res)

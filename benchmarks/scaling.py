@@ -24,8 +24,16 @@ import time
 import casadi as ca
 import numpy as np
 
-from rabc import RABC, ClosedLoop, DeadZone, DeadZoneModel, Delta, Plant, Reference
-from rabc import StrictFeedbackSystem
+from rabc import (
+    RABC,
+    ClosedLoop,
+    DeadZone,
+    DeadZoneModel,
+    Delta,
+    Plant,
+    Reference,
+    StrictFeedbackSystem,
+)
 from rabc.deadzone import smooth_inverse
 from rabc.projection import project, smoothness_order
 
@@ -240,16 +248,30 @@ def measure_order(n: int, *, sim: bool = True, naive: bool = True, t_final: floa
             row[f"{label}_max_rel_diff"] = check_naive(law, nf)
             del nf
     if sim:
+        # one CVODES call over the horizon (chunks=1): the integrator, with its dense
+        # closed-loop Jacobian, is built once and timed on its own
+        dt = 0.01
+        n_int = int(np.ceil(t_final / dt - 1e-9))
+        grid = (t_final / n_int) * np.arange(n_int + 1)
         t0 = time.perf_counter()
-        res = loop.simulate(t_final, max_steps=max_steps)  # first run: builds the integrator
+        loop.integrator(grid, 1e-8, 1e-10, max_steps)
+        row["integrator_build_s"] = time.perf_counter() - t0
+        opts = dict(dt=dt, rtol=1e-8, atol=1e-10, max_steps=max_steps, chunks=1)
+        t0 = time.perf_counter()
+        res = loop.simulate(t_final, **opts)
         row["sim10_first_s"] = time.perf_counter() - t0
-        t0 = time.perf_counter()
-        res = loop.simulate(t_final, max_steps=max_steps)
-        row["sim10_s"] = time.perf_counter() - t0
+        times = []
+        for _ in range(3 if row["sim10_first_s"] < 2.0 else 0):
+            t0 = time.perf_counter()
+            res = loop.simulate(t_final, **opts)
+            times.append(time.perf_counter() - t0)
+        row["sim10_s"] = float(np.median(times)) if times else row["sim10_first_s"]
+        row["sim10_repeats"] = max(1, len(times))
         row["sim10_steps"] = res.stats["nsteps"]
         row["sim10_success"] = bool(res.success)
         row["sim10_message"] = res.message
         row["sim10_max_abs_error"] = res.max_abs_error()
+        row["sim10_max_abs_error_8_10"] = res.max_abs_error(8.0, 10.0)
         row["sim10_max_abs_v"] = float(np.max(np.abs(res.signals["v"])))
     del loop, law, fx
     gc.collect()
