@@ -140,10 +140,14 @@ def markdown(res: dict, extra: list[str] | None = None) -> str:
     rows = res.get("order_scaling")
     if rows:
         L += ["## 2. Order scaling, n = 1 … 8 (chain plant)", "",
-              "Plant: ẋ_i = x_{i+1} + θ_i sin x_i, ẋ_n = DZ(v) + θ_n sin x_n + 0.05 sin t, "
-              "one unknown θ_i per step (p = n), known-slope dead-zone (breakpoints ±0.2), "
-              "y_d = 0.2 sin(0.5 t); k_i = 2, c_i = 1, Γ = 0.01, γ = 1, M = 10, ε = 0.1, "
-              "δ = 5000/(t² + 1); initial state on the backstepping manifold (z(0) = 0). "
+              "Plant: ẋ_i = x_{i+1} + θ_i sin x_i, ẋ_n = DZ(v) + θ_n sin x_n + 0.02 sin t, "
+              "one unknown θ_i = 0.05 per step (p = n), known-slope dead-zone (breakpoints "
+              "±0.1), y_d = 0.2 sin(0.5 t); k_i = 1, c_i = 1, Γ = 0.01, γ = 1, M = 10, ε = 0.1, "
+              "δ = 5000/(t² + 1); initial state on the backstepping manifold (z(0) = 0). The "
+              "gains are mild on purpose: with k_i = 2 the loop at n = 8 has a fast, lightly "
+              "damped mode (|v| ≈ 10³) and needs ≈ 10⁴ CVODES steps per simulated second. "
+              "Without the unknowns (θ = 0, no dead-zone, d = 0) the same loops track to 1e-7 "
+              "(checked for n = 1, 4 and 6). "
               "Controller evaluation is timed on the expanded (SX) law, one point per call of a "
               "serial CasADi `map` (no Python in the loop); the closed-loop RHS likewise. "
               "The 10 s simulation is `loop.simulate(10, chunks=1)` (CVODES, rtol 1e-8, atol 1e-10, "

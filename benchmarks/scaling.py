@@ -4,12 +4,14 @@ The chain plant (known-slope dead-zone, one unknown parameter per step)::
 
     ẋ_i = x_{i+1} + θ_i sin(x_i),   i < n;      ẋ_n = DZ(v) + θ_n sin(x_n) + d(t)
 
-with ``θ_i = 0.2`` (prior box [-1, 1]), ``d = 0.05 sin t``, dead-zone breakpoints ±0.2 (slopes 1,
-known), tracking ``y_d = 0.2 sin(0.5 t)``. Gains ``k_i = 2``, ``c_i = 1``, ``Γ = 0.01``, ``γ = 1``,
-``M = 10``, ``ε = 0.1``, ``δ = 5000/(t² + 1)``, ``Θ ∈ [0, 5]``. The initial state lies on the
-backstepping manifold (``z(0) = 0``): ``x_1(0) = y_d(0)`` and ``x_{i+1}(0) = α_i(0)``, so that the
-10 s runs measure the cost of the loop rather than an initial peaking transient, which for
-high orders is violent (the tuning-function terms multiply the gains of the steps).
+with ``θ_i = 0.05`` (prior box [-1, 1]), ``d = 0.02 sin t``, dead-zone breakpoints ±0.1 (slopes
+1, known), tracking ``y_d = 0.2 sin(0.5 t)``. Gains ``k_i = 1``, ``c_i = 1``, ``Γ = 0.01``,
+``γ = 1``, ``M = 10``, ``ε = 0.1``, ``δ = 5000/(t² + 1)``, ``Θ ∈ [0, 5]``. The initial state lies
+on the backstepping manifold (``z(0) = 0``): ``x_1(0) = y_d(0)`` and ``x_{i+1}(0) = α_i(0)``.
+The gains are deliberately mild: the virtual controls multiply the gains of the steps, and with
+``k_i = 2`` (or ``Γ = 0.1``) the loop at n = 8 (n = 7) develops a fast, lightly damped mode
+with ``|v|`` near 10³ that takes CVODES tens of thousands of steps per second of simulated
+time. The benchmark measures the cost of the loop, not its tuning.
 
 The naive reference builds the same recursion on SX symbols and takes the partial derivatives
 of ``α_{i-1}`` with ``casadi.jacobian`` — once per variable group, or once per scalar
@@ -52,7 +54,7 @@ def chain_system(n: int) -> StrictFeedbackSystem:
 
 
 def chain_spec() -> RABC:
-    return RABC(k=2.0, c=1.0, k_s=1.0, Gamma=0.01, gamma=1.0, M=10.0, eps=0.1,
+    return RABC(k=1.0, c=1.0, k_s=1.0, Gamma=0.01, gamma=1.0, M=10.0, eps=0.1,
                 delta=Delta(5000.0, 1.0, 1.0), Theta_min=0.0, Theta_max=5.0)
 
 
@@ -71,14 +73,18 @@ def manifold_x0(law, ref: Reference) -> np.ndarray:
     return x0
 
 
+PLANT = {"theta": 0.05, "b": 0.1, "d_amp": 0.02}
+
+
 def chain_loop(n: int, law=None, jit: bool = False) -> ClosedLoop:
     sys_ = chain_system(n) if law is None else law.system
     law = law or chain_spec().synthesize(sys_)
     ref = chain_reference()
-    plant = Plant(sys_, theta=[0.2] * n, deadzone=DeadZone(1.0, 1.0, 0.2, -0.2),
+    b = PLANT["b"]
+    plant = Plant(sys_, theta=[PLANT["theta"]] * n, deadzone=DeadZone(1.0, 1.0, b, -b),
                   x0=manifold_x0(law, ref),
                   disturbance=lambda x, t, c: [0.0 * t] * (n - 1) + [c["d_amp"] * ca.sin(t)],
-                  constants={"d_amp": 0.05})
+                  constants={"d_amp": PLANT["d_amp"]})
     return ClosedLoop(plant, law, ref, jit=jit)
 
 
@@ -180,14 +186,15 @@ def check_naive(law, naive: ca.Function, samples: int = 20, seed: int = 1) -> fl
 
 
 # -- timing helpers -----------------------------------------------------------------------
-def per_point_us(f: ca.Function, args: list, budget_s: float = 0.05, repeats: int = 5) -> float:
-    """Median time of one evaluation of ``f`` at ``args``, from a serial ``map`` over N copies.
+def per_point_us(f: ca.Function, args: list, budget_s: float = 0.05, repeats: int = 9) -> float:
+    """Time of one evaluation of ``f`` at ``args``, from a serial ``map`` over N copies.
 
     The map runs inside CasADi (no Python per point); N is chosen so that one call takes about
-    ``budget_s``. Outputs go straight into preallocated NumPy buffers.
+    ``budget_s``; outputs go straight into preallocated NumPy buffers. The figure is the
+    fastest of ``repeats`` calls: on a shared machine, load only ever adds time.
     """
     n_ins = max(1, f.n_instructions())
-    N = int(min(200_000, max(20, budget_s / (3e-9 * n_ins))))
+    N = int(min(200_000, max(20, budget_s / (4e-9 * n_ins))))
     fm = f.map(N)
     ins = [np.asfortranarray(np.tile(np.asarray(a, dtype=float).reshape(-1, 1), (1, N)))
            for a in args]
@@ -198,12 +205,12 @@ def per_point_us(f: ca.Function, args: list, budget_s: float = 0.05, repeats: in
     for j, o in enumerate(outs):
         buf.set_res(j, memoryview(o.ravel(order="F")))
     ev()  # warm-up
-    ts = []
+    best = np.inf
     for _ in range(repeats):
         t0 = time.perf_counter()
         ev()
-        ts.append(time.perf_counter() - t0)
-    return float(np.median(ts)) / N * 1e6
+        best = min(best, time.perf_counter() - t0)
+    return float(best) / N * 1e6
 
 
 def typical_point(law, t: float = 1.0):
@@ -215,7 +222,7 @@ def typical_point(law, t: float = 1.0):
 
 
 def measure_order(n: int, *, sim: bool = True, naive: bool = True, t_final: float = 10.0,
-                  max_steps: int = 200_000, naive_scalar_max: int = 5) -> dict:
+                  max_steps: int = 200_000, naive_scalar_max: int = 6) -> dict:
     """Every figure of one order ``n``; see the module docstring."""
     row: dict = {"n": n}
     sys_ = chain_system(n)
