@@ -13,9 +13,26 @@ import numpy as np
 
 from . import baselines as B
 
-__all__ = ["bench_example", "WINDOW"]
+__all__ = ["bench_example", "clock_read_us", "WINDOW"]
 
 WINDOW = (70.0, 80.0)
+
+
+def clock_read_us(n: int = 100_000) -> float:
+    """Cost of one read of the process CPU clock (``clock_gettime(CLOCK_PROCESS_CPUTIME_ID)``,
+    what C's ``clock()`` does), net of Python's call overhead, in µs."""
+    def per_call(fn):
+        best = np.inf
+        for _ in range(5):
+            t0 = time.perf_counter()
+            for _ in range(n):
+                fn()
+            best = min(best, (time.perf_counter() - t0) / n)
+        return best
+
+    pt = per_call(time.process_time)
+    wall = per_call(time.perf_counter)  # served by the vDSO: Python's overhead alone
+    return max(0.0, pt - wall) * 1e6
 
 
 def _window_max(time_: np.ndarray, e: np.ndarray) -> float:
@@ -102,6 +119,23 @@ def bench_example(ex: int, repeats: int = 5, rtol: float = 1e-8, atol: float = 1
     out["solver_counts"] = steps
     vals = np.array(list(err.values()))
     out["agreement"] = float((vals.max() - vals.min()) / vals.min())
+
+    # -- where rabc's time goes: one CVODES call over the horizon, with CasADi's counters ---
+    probe = loop_jit if jit and out.get("rabc_jit_compiled") else loop
+    F = probe.integrator(grid, rtol, atol, 2_000_000)
+    (_, w, _) = _timed(lambda: F(x0=probe.initial_state(), p=probe.pack()))
+    st = F.stats()
+    calls = int(st["n_call_daeF"]) + int(st["n_call_jacF"])
+    clk = clock_read_us()
+    out["cvodes_profile"] = {
+        "loop": "rabc_jit" if probe is not loop else "rabc", "wall_s": w,
+        "nsteps": int(st["nsteps"]), "rhs_calls": int(st["n_call_daeF"]),
+        "jacobian_calls": int(st["n_call_jacF"]), "netfails": int(st["netfails"]),
+        "t_wall_rhs_s": float(st["t_wall_daeF"]), "t_wall_jacobian_s": float(st["t_wall_jacF"]),
+        "cpu_clock_read_us": clk,
+        # CasADi reads the process CPU clock before and after every call it makes for CVODES
+        "cpu_clock_reads_s": 2 * calls * clk * 1e-6,
+    }
 
     # -- ratios of median wall (and CPU) times --------------------------------------------
     best = "rabc_jit" if jit and out.get("rabc_jit_compiled") else "rabc"

@@ -12,7 +12,10 @@ __all__ = ["peak_rss_mb", "fresh_process_rss"]
 
 _SCRIPT = r"""
 import json, resource, sys, time
-def peak():
+def peak():  # VmHWM: this process's own peak (ru_maxrss would include the parent's at fork)
+    for line in open("/proc/self/status"):
+        if line.startswith("VmHWM:"):
+            return int(line.split()[1]) / 1024.0
     return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0
 out = {"after_python": peak()}
 import rabc
@@ -33,21 +36,29 @@ out["sim_s"] = time.perf_counter() - t0
 out["success"] = bool(res.success)
 out["max_abs_error_50_80"] = res.max_abs_error(50.0, 80.0)
 out["peak_rss_mb"] = peak()
-out["children_peak_rss_mb"] = resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss / 1024.0
 print(json.dumps(out))
 """
 
 
 def peak_rss_mb() -> float:
-    """Peak RSS of this process so far (``getrusage``; Linux reports KiB)."""
-    return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0
+    """Peak RSS of this process so far (``VmHWM``, else ``getrusage``), in MB."""
+    try:
+        with open("/proc/self/status") as fh:
+            for line in fh:
+                if line.startswith("VmHWM:"):
+                    return int(line.split()[1]) / 1024.0
+    except OSError:
+        pass
+    return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0  # KiB on Linux
 
 
 def fresh_process_rss(variant: str = "default") -> dict:
     """Run Example 2 (RABC, 80 s) alone in a new interpreter and report its peak RSS.
 
     ``variant`` is ``"default"`` or ``"jit"``. The child inherits ``sys.path`` through
-    ``PYTHONPATH`` so that it imports the same rabc as this process.
+    ``PYTHONPATH`` so that it imports the same rabc as this process. Its peak is read from
+    ``/proc/self/status`` (``VmHWM``): on Linux ``ru_maxrss`` survives ``fork``/``exec`` and
+    would report this process's own peak instead.
     """
     env = dict(os.environ)
     env["PYTHONPATH"] = os.pathsep.join(p for p in sys.path if p)

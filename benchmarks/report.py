@@ -37,8 +37,14 @@ def targets(res: dict) -> list[dict]:
         None if r8 is None else f"{r8['synthesis_s']:.2f} s",
         None if r8 is None else r8["synthesis_s"] <= 5.0)
     g = [r.get("growth_eval_us") for r in rows if r.get("growth_eval_us")]
+    gi = [r.get("growth_law_instructions") for r in rows if r.get("growth_law_instructions")]
+    if g:
+        worst = max(range(len(g)), key=g.__getitem__) + 2  # order at the end of the worst step
+        mean = (rows[-1]["eval_us"] / rows[0]["eval_us"]) ** (1.0 / (len(rows) - 1))
+        measured = (f"max {max(g):.2f}x (n = {worst - 1} → {worst}); geometric mean "
+                    f"{mean:.2f}x; instructions max {max(gi):.2f}x")
     add("controller evaluation grows <= 4x per order up to n = 8",
-        None if not g else f"max {max(g):.2f}x (n = 1 … {rows[-1]['n']})",
+        None if not g else measured,
         None if not g or rows[-1]["n"] < 8 else max(g) <= 4.0)
     for key, label in (("ex2_fresh_process", "default"), ("ex2_fresh_process_jit", "jit")):
         m = _get(res, key, "peak_rss_mb")
@@ -89,10 +95,28 @@ def _example_md(r: dict) -> list[str]:
           + (f"; JIT loop {r['rabc_jit_build_s']:.3f} s (the first run also compiles the "
              "derivatives CVODES needs)" if "rabc_jit_build_s" in r else "")
           + f"; python-control `nlsys` {r['control_build_s'] * 1e3:.2f} ms.",
+          ] + _profile_md(r) + [
           f"Agreement (max − min)/min of max|e| over [70, 80]: {100 * r['agreement']:.4f} %. "
           f"Hand-written RHS against rabc's at 200 random states: max relative difference "
           f"{r['baseline_rhs_max_rel_diff']:.1e}.", ""]
     return L
+
+
+def _profile_md(r: dict) -> list[str]:
+    p = r.get("cvodes_profile")
+    if not p:
+        return []
+    calls = p["rhs_calls"] + p["jacobian_calls"]
+    return [f"Where rabc's time goes (`{p['loop']}`, the whole horizon in one CVODES call, "
+            f"{p['wall_s']:.4f} s): {p['nsteps']} steps ({p['netfails']} rejected by the "
+            f"error test), {p['rhs_calls']} right-hand-side and {p['jacobian_calls']} "
+            f"Jacobian calls. CasADi's own timers put "
+            f"{p['t_wall_rhs_s'] + p['t_wall_jacobian_s']:.4f} s in those calls (model, call "
+            "wrapping and the timing itself); it reads the "
+            f"process CPU clock twice per call, at {p['cpu_clock_read_us']:.2f} µs a read on "
+            f"this machine: ≈ {p['cpu_clock_reads_s']:.4f} s, "
+            f"{100 * p['cpu_clock_reads_s'] / p['wall_s']:.0f} % of the integration, "
+            f"{1e6 * p['wall_s'] / calls:.2f} µs per call all told.", ""]
 
 
 def markdown(res: dict, extra: list[str] | None = None) -> str:
@@ -150,8 +174,8 @@ def markdown(res: dict, extra: list[str] | None = None) -> str:
               "(checked for n = 1, 4 and 6). "
               "Controller evaluation is timed on the expanded (SX) law, one point per call of a "
               "serial CasADi `map` (no Python in the loop); the closed-loop RHS likewise. "
-              "The 10 s simulation is `loop.simulate(10, chunks=1)` (CVODES, rtol 1e-8, atol 1e-10, "
-              "one integrator call); building the integrator — CasADi forms the dense "
+              "The 10 s simulation is `loop.simulate(10, chunks=1)` (CVODES, rtol 1e-8, "
+              "atol 1e-10, one integrator call); building the integrator — CasADi forms the dense "
               "closed-loop Jacobian — is timed on its own, and the simulation time is the "
               "median of three runs after the first (only the first where it takes over 2 s).",
               "",
@@ -198,49 +222,99 @@ def markdown(res: dict, extra: list[str] | None = None) -> str:
     L += ["## 3. Peak memory (RSS)", "",
           f"- Benchmark process after section 1: {_f(pk.get('examples'), '{:.0f}')} MB; after "
           f"section 2 as well: {_f(pk.get('examples_and_scaling'), '{:.0f}')} MB "
-          "(`getrusage`, the process peak so far).",
+          "(`VmHWM`, the process peak so far).",
           f"- Example 2 alone in a fresh interpreter (`import rabc`, build, simulate 80 s): "
           f"{_f(pk.get('ex2_fresh_process'), '{:.0f}')} MB; with `jit=True`: "
-          f"{_f(pk.get('ex2_fresh_process_jit'), '{:.0f}')} MB (the C compiler runs as a "
-          "child process and is not counted; its own peak is "
-          f"{_f(_get(res, 'ex2_fresh_process_jit', 'children_peak_rss_mb'), '{:.0f}')} MB).",
+          f"{_f(pk.get('ex2_fresh_process_jit'), '{:.0f}')} MB (the C compiler runs in "
+          "processes of its own, not counted). Both read `VmHWM` from `/proc/self/status`.",
           f"- In that fresh process: {_f(_get(res, 'ex2_fresh_process', 'after_import'), '{:.0f}')}"
           f" MB after `import rabc`, {_f(_get(res, 'ex2_fresh_process', 'after_build'), '{:.0f}')}"
           " MB after building the loop.", ""]
-    L += NOTES
+    L += notes(res)
     for block in extra or []:
         L += ["", block.rstrip(), ""]
     return "\n".join(L).rstrip() + "\n"
 
 
-NOTES = """## What limits the figures
-
-- **Examples 1 and 2.** Once the closed loop is compiled, the remaining time is inside
-  CVODES and CasADi's integrator interface, not in the model: CasADi reads the process CPU
-  clock (`clock_gettime(CLOCK_PROCESS_CPUTIME_ID)`, a system call on this virtual machine)
-  before and after every right-hand-side and Jacobian call it makes for CVODES. A `perf`
-  profile of Example 2 with `jit=True` puts about 30 % of the integration in those system
-  calls, about 15 % in CVODES and its dense linear algebra, and under 15 % in the compiled
-  model. The step counts (≈ 8·10³ and 1.4·10⁴) are set by the tolerance and by the kinks of
-  the loop (|z| in the Θ̂ laws, the true dead-zone), which cause many error-test failures.
-  Without `jit=True` the model is evaluated by CasADi's virtual machine, which costs about as
-  much again for Example 2.
-- **SciPy and python-control** call the Python right-hand side ≈ 6·10⁴ (Example 1) and
-  ≈ 10⁵ (Example 2) times, including LSODA's finite-difference Jacobians; python-control adds
-  its input interpolation and I/O-system wrapping to every call.
-- **Order scaling.** Each order differentiates the previous virtual control once more, so the
-  law's size grows geometrically: one reverse sweep per order costs a constant factor (about
-  3× here; it alternates because the projection's smoothness order K = ⌈n/2⌉ rises every
-  second order). Evaluation time follows the instruction count; the per-instruction cost rises
-  slowly with size as the work vector outgrows the caches. The 10 s simulations at high order
-  are dominated by the dense closed-loop Jacobian CVODES needs: it has (3n + 2)² entries and
-  CasADi's SX Jacobian costs about (3n + 2) right-hand sides (≈ 2.8·10⁶ instructions at n = 7,
-  ≈ 1.1·10⁷ at n = 8, where building it also takes seconds and about a gigabyte).
-- **The naive reference** grows faster than rabc's construction because each
-  `casadi.jacobian` call builds its own derivative graph: the graphs of the partials of
-  α_{i−1} with respect to different variable groups share little, and each order multiplies
-  the size by roughly the number of partials needed instead of a constant.
-""".splitlines()
+def notes(res: dict) -> list[str]:
+    """The closing section: what limits each figure (measured numbers filled in)."""
+    L = ["## What limits the figures", ""]
+    ex = [res[k] for k in ("example1", "example2") if k in res]
+    if ex:
+        prof = [e.get("cvodes_profile") for e in ex if e.get("cvodes_profile")]
+        share = (", ".join(f"{100 * p['cpu_clock_reads_s'] / p['wall_s']:.0f} %" for p in prof)
+                 or "–")
+        per_call = ", ".join(f"{1e6 * p['wall_s'] / (p['rhs_calls'] + p['jacobian_calls']):.1f}"
+                             for p in prof) or "–"
+        clk = prof[0]["cpu_clock_read_us"] if prof else float("nan")
+        jit_gain = ", ".join(
+            f"Example {e['example']} "
+            f"{e['wall_s']['rabc']['median'] / e['wall_s']['rabc_jit']['median']:.2f}x"
+            for e in ex if "rabc_jit" in e["wall_s"])
+        met = all(res.get(f"ex{e['example']}_speedup_vs_{b}", 0) >= need
+                  for e in ex for b, need in (("scipy", 20), ("python_control", 30)))
+        L += [
+            "- **Examples 1 and 2"
+            + ("." if met else ": the 20x (SciPy) and 30x (python-control) targets are not met.")
+            + "** rabc's run is almost entirely CVODES working through CasADi's integrator "
+            "interface; the model itself is a small part (compiled with `jit=True` it takes well "
+            "under a microsecond per call). What costs is the interface: around every "
+            "right-hand-side and Jacobian call it makes for CVODES, CasADi reads the process "
+            "CPU clock twice (`std::clock`, i.e. `clock_gettime(CLOCK_PROCESS_CPUTIME_ID)`), and "
+            f"on this virtual machine one read is a system call of {clk:.2f} µs. The profile "
+            f"lines above put these reads at {share} of the integration (Examples 1, 2), at "
+            f"{per_call} µs per call all told; CVODES's step logic and dense linear algebra "
+            "make most of the rest. CasADi has no option that turns these timers off "
+            "(`record_time` does not reach them), and the number of calls is CVODES's own (BDF "
+            "with the exact Jacobian from AD: about 1.5 right-hand sides per step and a Jacobian "
+            "every 4 steps; the kinks of the loop — |z| in the Θ̂ laws, the true dead-zone — "
+            "cause the rejected steps). A `perf` profile of the compiled Example 1 loop agrees: "
+            "about 40 % of its samples are in the kernel's CPU-clock path.",
+            "- **Tried, measured, and dropped** (same tolerances): CVODES's other linear "
+            "solvers (`csparse`, `lapacklu`); Jacobian reuse (`always_recalculate_jacobian` "
+            "off); one chunk instead of 16 (≈ 5 % fewer steps, no measurable gain); Adams "
+            "(≈ 20 % more calls) and functional iteration (≈ 5x more calls); CasADi's adaptive "
+            "`rosenbrock` integrator compiled whole with JIT (≈ 20 % faster on Example 1, 3x "
+            "slower on Example 2); an unexpanded MX closed loop (its Jacobian ≈ 50x slower at "
+            "n = 5).",
+            "- **What helped**, against the state before this benchmark (≈ 0.12 s and ≈ 0.18 s "
+            "per run): the signals are evaluated by one cached, mapped CasADi function writing "
+            "straight into NumPy buffers (Example 2: ≈ 50 ms → ≈ 10 ms uncompiled); the grid "
+            "states are stacked by one NumPy call; and `ClosedLoop(..., jit=True)` compiles the "
+            "right-hand side, the derivatives CVODES asks for and the signals to C (measured "
+            "here, default "
+            f"/ JIT median: {jit_gain or '–'}).",
+            "- **SciPy and python-control** call the Python right-hand side ≈ 6·10⁴ (Example 1) "
+            "and ≈ 10⁵ (Example 2) times, LSODA's finite-difference Jacobians included; "
+            "python-control adds its input interpolation and I/O-system wrapping to every call.",
+        ]
+    rows = res.get("order_scaling") or []
+    if rows:
+        per = [1e3 * r["eval_us"] / r["law_instructions"] for r in rows]
+        hi = [f"{r['growth_eval_us']:.2f}" for r in rows if r["n"] >= 6 and r.get("growth_eval_us")]
+        L += [
+            "- **Order scaling.** Each order differentiates the previous virtual control once "
+            "more, so the law's size grows geometrically: one reverse sweep per order costs a "
+            "constant factor (≈ 3x; it alternates because the projection's smoothness order "
+            "K = ⌈n/2⌉ rises every second order). Synthesis stays far below 5 s at n = 8. The "
+            "evaluation time follows the instruction count, except for the virtual machine's "
+            "cost per instruction: "
+            + " → ".join(f"{v:.1f}" for v in per[:6])
+            + " ns for n = 1 … 6. It falls while the fixed cost of a call is amortised, then "
+            "rises from n = 3 to n = 5 as the instruction list outgrows the 32 KB first-level "
+            "data cache; that step, not the graph, is where the per-order growth exceeds 4x. From "
+            f"n = 6 on the growth per order is {', '.join(hi) or '–'}x.",
+            "- **High-order simulations** are dominated by the dense closed-loop Jacobian CVODES "
+            "needs: it has (3n + 2)² entries and CasADi's SX Jacobian costs about (3n + 2) "
+            "right-hand sides (≈ 2.8·10⁶ instructions at n = 7, ≈ 1.1·10⁷ at n = 8, where "
+            "building it takes seconds and about a gigabyte: the peak RSS of section 2). With "
+            "stronger gains the high-order loops are stiff (see the plant's description).",
+            "- **The naive reference** grows faster than rabc's construction because each "
+            "`casadi.jacobian` call builds its own derivative graph: the partials of α_{i−1} "
+            "with respect to different variable groups share little, so each order multiplies "
+            "the size by roughly the number of partials needed instead of a constant.",
+        ]
+    return L
 
 
 def generic_section(name: str, data: dict) -> str:

@@ -157,6 +157,11 @@ def main(argv: list[str] | None = None) -> int:
                  "started": time.strftime("%Y-%m-%d %H:%M:%S"), "command": RERUN,
                  "quick": bool(args.quick)}
     t_all = time.perf_counter()
+    if "memory" in sections:
+        log("memory: example 2 in a fresh process …")
+        res["ex2_fresh_process"] = memory.fresh_process_rss("default")
+        if not args.no_jit:
+            res["ex2_fresh_process_jit"] = memory.fresh_process_rss("jit")
     if "examples" in sections:
         for ex in (1, 2):
             log(f"example {ex} …")
@@ -185,11 +190,6 @@ def main(argv: list[str] | None = None) -> int:
                 row[f"growth_{key}"] = g
         res["order_scaling"] = rows
         res["peak_rss_mb_after_scaling"] = memory.peak_rss_mb()
-    if "memory" in sections:
-        log("memory: example 2 in a fresh process …")
-        res["ex2_fresh_process"] = memory.fresh_process_rss("default")
-        if not args.no_jit:
-            res["ex2_fresh_process_jit"] = memory.fresh_process_rss("jit")
     res["peak_rss_mb"] = {
         "examples": res.get("peak_rss_mb_after_examples"),
         "examples_and_scaling": res.get("peak_rss_mb_after_scaling"),
