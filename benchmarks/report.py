@@ -126,6 +126,10 @@ def markdown(res: dict, extra: list[str] | None = None) -> str:
          "", "Rerun from the repository root (needs the `bench` extra: "
          "`pip install -e .[bench]`):", "", "```", res.get("command", "python -m benchmarks"),
          "```", "",
+         "`python -m benchmarks --quick` is a smoke run (3 repeats, orders up to 5); "
+         "`--sections examples,scaling,memory,optional` picks sections. Sibling scripts "
+         "`benchmarks/campaign.py` and `benchmarks/bench_step.py` are run too when present, and "
+         "their JSON is merged into `results.json` (see `benchmarks/run.py`).", "",
          "## Machine", "",
          f"- {m.get('nproc')} logical CPUs: {m.get('cpu', 'unknown CPU')}; "
          f"{m.get('memory_gb', '?')} GB memory; {m.get('platform', '')}",
@@ -173,7 +177,10 @@ def markdown(res: dict, extra: list[str] | None = None) -> str:
               "Without the unknowns (θ = 0, no dead-zone, d = 0) the same loops track to 1e-7 "
               "(checked for n = 1, 4 and 6). "
               "Controller evaluation is timed on the expanded (SX) law, one point per call of a "
-              "serial CasADi `map` (no Python in the loop); the closed-loop RHS likewise. "
+              "serial CasADi `map` (no Python in the loop); the closed-loop RHS likewise. Each "
+              "figure is the fastest of many calls, taken over five rounds that visit the "
+              "orders in turn, so that a burst of load from other processes cannot land on "
+              "one order only. "
               "The 10 s simulation is `loop.simulate(10, chunks=1)` (CVODES, rtol 1e-8, "
               "atol 1e-10, one integrator call); building the integrator — CasADi forms the dense "
               "closed-loop Jacobian — is timed on its own, and the simulation time is the "
@@ -218,7 +225,7 @@ def markdown(res: dict, extra: list[str] | None = None) -> str:
                     f" | {r['naive_synthesis_s']:.3f} | "
                     f"{max(r['naive_max_rel_diff'], r.get('naive_scalar_max_rel_diff', 0)):.1e} |")
             L.append("")
-    pk = res.get("peak_rss_mb", {})
+    pk = res.get("peak_rss_mb_detail", {})
     L += ["## 3. Peak memory (RSS)", "",
           f"- Benchmark process after section 1: {_f(pk.get('examples'), '{:.0f}')} MB; after "
           f"section 2 as well: {_f(pk.get('examples_and_scaling'), '{:.0f}')} MB "
@@ -303,7 +310,12 @@ def notes(res: dict) -> list[str]:
             + " ns for n = 1 … 6. It falls while the fixed cost of a call is amortised, then "
             "rises from n = 3 to n = 5 as the instruction list outgrows the 32 KB first-level "
             "data cache; that step, not the graph, is where the per-order growth exceeds 4x. From "
-            f"n = 6 on the growth per order is {', '.join(hi) or '–'}x.",
+            f"n = 6 on the growth per order is {', '.join(hi) or '–'}x. With the projection's "
+            "order held at K = 3 (a diagnostic that only sizes the graph: for n ≥ 7 the design "
+            "needs K = 4) the instruction count grows "
+            + ", ".join(f"{r['growth_law_instructions_K3']:.2f}" for r in rows
+                        if r.get("growth_law_instructions_K3"))
+            + "x per order: the rest of the alternation is the projection's.",
             "- **High-order simulations** are dominated by the dense closed-loop Jacobian CVODES "
             "needs: it has (3n + 2)² entries and CasADi's SX Jacobian costs about (3n + 2) "
             "right-hand sides (≈ 2.8·10⁶ instructions at n = 7, ≈ 1.1·10⁷ at n = 8, where "

@@ -175,27 +175,35 @@ def main(argv: list[str] | None = None) -> int:
             res[f"ex{ex}_agreement"] = r["agreement"]
         res["peak_rss_mb_after_examples"] = memory.peak_rss_mb()
     if "scaling" in sections:
-        rows = []
+        rows, keep = [], {}
         for n in range(1, args.max_order + 1):
             log(f"order {n} …")
             row = scaling.measure_order(n, sim=n <= args.sim_max_order,
-                                        naive=n <= args.naive_max_order)
+                                        naive=n <= args.naive_max_order, keep=keep)
             row["peak_rss_mb_so_far"] = memory.peak_rss_mb()
             rows.append(row)
             log("  " + ", ".join(f"{k}={v:.4g}" if isinstance(v, float) else f"{k}={v}"
                                  for k, v in row.items() if k != "sim10_message"))
+        for row in rows:
+            row["law_instructions_K3"] = scaling.instructions_fixed_K(row["n"], 3)
+        log("evaluation timing, all orders in turn …")
+        scaling.interleaved_eval(rows, keep)
+        keep.clear()
         for key in ("synthesis_s", "eval_us", "rhs_eval_us", "law_instructions",
+                    "law_instructions_K3",
                     "naive_instructions", "naive_eval_us", "sim10_s"):
             for row, g in zip(rows, scaling.growth(rows, key)):
                 row[f"growth_{key}"] = g
         res["order_scaling"] = rows
         res["peak_rss_mb_after_scaling"] = memory.peak_rss_mb()
-    res["peak_rss_mb"] = {
+    res["peak_rss_mb_detail"] = {
         "examples": res.get("peak_rss_mb_after_examples"),
         "examples_and_scaling": res.get("peak_rss_mb_after_scaling"),
         "ex2_fresh_process": res.get("ex2_fresh_process", {}).get("peak_rss_mb"),
         "ex2_fresh_process_jit": res.get("ex2_fresh_process_jit", {}).get("peak_rss_mb"),
     }
+    # the figure with a target: Example 2 alone in a fresh process (whole process, MB)
+    res["peak_rss_mb"] = res["peak_rss_mb_detail"]["ex2_fresh_process"]
     extra_md = []
     if "optional" in sections:
         for name, (mod, data) in _optional_sections({"quick": args.quick}, log).items():

@@ -222,8 +222,13 @@ def typical_point(law, t: float = 1.0):
 
 
 def measure_order(n: int, *, sim: bool = True, naive: bool = True, t_final: float = 10.0,
-                  max_steps: int = 200_000, naive_scalar_max: int = 6) -> dict:
-    """Every figure of one order ``n``; see the module docstring."""
+                  max_steps: int = 200_000, naive_scalar_max: int = 6,
+                  keep: dict | None = None) -> dict:
+    """Every figure of one order ``n``; see the module docstring.
+
+    With ``keep``, the expanded law and the closed-loop RHS (with their evaluation points)
+    are stored in ``keep[n]`` for :func:`interleaved_eval`.
+    """
     row: dict = {"n": n}
     sys_ = chain_system(n)
     spec = chain_spec()
@@ -242,7 +247,10 @@ def measure_order(n: int, *, sim: bool = True, naive: bool = True, t_final: floa
     row["loop_build_s"] = time.perf_counter() - t0
     row["rhs_instructions"] = loop.rhs.n_instructions()
     s0 = loop.initial_state()
-    row["rhs_eval_us"] = per_point_us(loop.rhs, [0.5, s0, loop.pack()])
+    rhs_pt = [0.5, s0, loop.pack()]
+    row["rhs_eval_us"] = per_point_us(loop.rhs, rhs_pt)
+    if keep is not None:
+        keep[n] = (fx, pt, loop.rhs, rhs_pt)
     if naive:
         for label, scalar in (("naive", False), ("naive_scalar", True)):
             if scalar and n > naive_scalar_max:
@@ -283,6 +291,41 @@ def measure_order(n: int, *, sim: bool = True, naive: bool = True, t_final: floa
     del loop, law, fx
     gc.collect()
     return row
+
+
+def interleaved_eval(rows: list[dict], keep: dict, rounds: int = 5) -> None:
+    """Time every order's law and RHS again, round-robin over the orders, keeping the fastest.
+
+    Load from other processes comes in bursts; timing the orders in turn, several times,
+    keeps a burst from landing on one order only. Updates ``eval_us`` and ``rhs_eval_us``
+    (the first pass is kept as ``eval_us_first_pass``).
+    """
+    best = {n: [np.inf, np.inf] for n in keep}
+    for _ in range(rounds):
+        for n, (fx, pt, rhs, rhs_pt) in keep.items():
+            best[n][0] = min(best[n][0], per_point_us(fx, pt, repeats=3))
+            best[n][1] = min(best[n][1], per_point_us(rhs, rhs_pt, repeats=3))
+    for row in rows:
+        if row["n"] in best:
+            row["eval_us_first_pass"] = row["eval_us"]
+            row["eval_us"] = min(row["eval_us"], best[row["n"]][0])
+            row["rhs_eval_us"] = min(row["rhs_eval_us"], best[row["n"]][1])
+            row["eval_rounds"] = rounds
+
+
+def instructions_fixed_K(n: int, K: int = 3) -> int:
+    """Instructions of the expanded law when the projection's smoothness order is held at
+    ``K`` (a diagnostic: it separates the recursion's growth from that of the projection,
+    whose order ``K = ⌈n/2⌉`` rises every second order)."""
+    import rabc.design.rabc as design
+
+    saved = design.smoothness_order
+    design.smoothness_order = lambda _n: K
+    try:
+        law = chain_spec().synthesize(chain_system(n))
+    finally:
+        design.smoothness_order = saved
+    return law.function.expand().n_instructions()
 
 
 def _mx_nodes(f: ca.Function) -> int:

@@ -35,11 +35,12 @@ class ClosedLoop:
     expand : bool
         Expand the MX graph to SX for fast evaluation (default ``True``).
     jit : bool
-        Compile the right-hand side, its derivatives and the signals to C with CasADi's
-        just-in-time compiler (default ``False``). It needs a C compiler (``gcc``/``cc``) and
-        costs about a second per loop when it is built, so it pays for long horizons and for
-        many runs of one loop; results are the same. Without a working compiler the loop warns
-        and stays uncompiled.
+        Compile the right-hand side, the derivatives CVODES needs and the signals to C with
+        CasADi's just-in-time compiler (default ``False``). The numbers are the same; runs are
+        faster when the model is a sizeable part of the work (about 15 % for the paper's
+        Example 2). It needs a C compiler (``gcc``/``cc``) and compiles once per loop, in under
+        a second for the paper's examples but for minutes at high orders, where the generated
+        code is large. Without a working compiler the loop warns and stays uncompiled.
 
     Examples
     --------
