@@ -22,11 +22,13 @@ def _loop(**kw):
 def test_jit_run_equals_the_interpreted_run():
     plain, fast = _loop(), _loop(jit=True)
     assert fast.jit and not plain.jit
-    a = plain.simulate(5.0, rtol=RTOL, atol=ATOL)
-    b = fast.simulate(5.0, rtol=RTOL, atol=ATOL)
+    # one chunk: one integrator, compiled once
+    a = plain.simulate(5.0, rtol=RTOL, atol=ATOL, chunks=1)
+    b = fast.simulate(5.0, rtol=RTOL, atol=ATOL, chunks=1)
     assert a.success and b.success
     assert a.stats["nsteps"] == b.stats["nsteps"]
-    # the same operations in the same order: equal far below the integration tolerance
+    # the same operations in the same order: equal far below the integration tolerance (in
+    # practice bit for bit)
     for name in a.signals:
         np.testing.assert_allclose(b.signals[name], a.signals[name], rtol=1e-3 * RTOL,
                                    atol=1e-3 * ATOL, err_msg=name)

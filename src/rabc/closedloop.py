@@ -2,6 +2,9 @@
 
 from __future__ import annotations
 
+import os
+import shutil
+import tempfile
 import warnings
 from collections.abc import Mapping
 
@@ -35,12 +38,13 @@ class ClosedLoop:
     expand : bool
         Expand the MX graph to SX for fast evaluation (default ``True``).
     jit : bool
-        Compile the right-hand side, the derivatives CVODES needs and the signals to C with
-        CasADi's just-in-time compiler (default ``False``). The numbers are the same; runs are
-        faster when the model is a sizeable part of the work (about 15 % for the paper's
-        Example 2). It needs a C compiler (``gcc``/``cc``) and compiles once per loop, in under
-        a second for the paper's examples but for minutes at high orders, where the generated
-        code is large. Without a working compiler the loop warns and stays uncompiled.
+        Compile the integrators (right-hand side and Jacobian included) and the signals to C
+        with CasADi's just-in-time compiler (default ``False``). The numbers are the same,
+        bit for bit; runs of the paper's examples are about 15–30 % faster. It needs a C
+        compiler (``cc``, ``gcc`` or ``clang``); each integrator is compiled when it is first
+        built (a fraction of a second for the paper's examples, far longer at high orders,
+        where the generated code is large). Without a working compiler the loop warns and
+        stays uncompiled.
 
     Examples
     --------
@@ -115,28 +119,10 @@ class ClosedLoop:
         self.rhs = ca.Function("closed_loop", [tau, s, P], [ode], ["t", "s", "p"], ["sdot"])
         self.signals_fn = ca.Function("signals", [tau, s, P], [signals], ["t", "s", "p"],
                                       ["signals"])
+        self._signals_on_maps: dict[int, ca.Function] = {}
+        self._jit_options: dict = {}  # added to the options of every integrator
+        self.jit = bool(jit) and self._compile()
         self._integrators: dict[tuple, ca.Function] = {}
-        self._signal_maps: dict[int, ca.Function] = {}
-        self.jit = False
-        if jit:
-            self._compile()
-
-    def _compile(self) -> None:
-        """Replace :attr:`rhs` and :attr:`signals_fn` by JIT-compiled copies."""
-        opts = {"jit": True, "compiler": "shell",
-                "jit_options": {"flags": ["-O1"], "verbose": False}}
-        args = [self._tau, self._s, self._P]
-        try:
-            rhs = ca.Function("closed_loop", args, [self._ode], ["t", "s", "p"], ["sdot"],
-                              {**opts, "der_options": opts})
-            sig = ca.Function("signals", args, [self.signals_fn(*args)], ["t", "s", "p"],
-                              ["signals"], opts)
-        except RuntimeError as exc:
-            warnings.warn("jit=True: compiling the closed loop failed, it is evaluated "
-                          f"uncompiled ({str(exc).strip().splitlines()[-1][:200]})",
-                          RuntimeWarning, stacklevel=3)
-            return
-        self.rhs, self.signals_fn, self.jit = rhs, sig, True
 
     # -- numeric inputs -------------------------------------------------------------------
     def pack(self, params: Mapping[str, object] | None = None, t0: float = 0.0) -> np.ndarray:
@@ -163,25 +149,22 @@ class ClosedLoop:
         xi0 = self.law.xi0 if xi0 is None else V.vector("xi0", xi0, self.law.n_states)
         return np.concatenate([x0, xi0])
 
-    def _dae(self) -> dict:
-        """The ODE for CVODES: the SX expressions, or a call of the compiled right-hand side
-        (whose derivatives CasADi then compiles too)."""
-        if not self.jit:
-            return {"x": self._s, "t": self._tau, "p": self._P, "ode": self._ode}
-        tau, s = ca.MX.sym("tau"), ca.MX.sym("s", self._s.numel())
-        P = ca.MX.sym("p", self._P.numel())
-        return {"x": s, "t": tau, "p": P, "ode": self.rhs(tau, s, P)}
-
     def integrator(self, grid: np.ndarray, rtol: float, atol: float,
                    max_steps: int) -> ca.Function:
         """A cached CVODES integrator over the relative time grid ``grid``."""
         key = (grid.size, float(grid[-1]), rtol, atol, max_steps)
         if key not in self._integrators:
-            dae = self._dae()
+            dae = {"x": self._s, "t": self._tau, "p": self._P, "ode": self._ode}
             opts = {"abstol": atol, "reltol": rtol, "max_num_steps": int(max_steps),
-                    "print_stats": False}
+                    "print_stats": False, **self._jit_options}
             self._integrators[key] = ca.integrator("cl", "cvodes", dae, 0.0, grid[1:], opts)
         return self._integrators[key]
+
+    def simulate(self, t_final: float = 80.0, **kwargs):
+        """Simulate the closed loop; see :func:`rabc.simulate.simulate`."""
+        from .simulate import simulate
+
+        return simulate(self, t_final, **kwargs)
 
     def signals_on(self, time: np.ndarray, states: np.ndarray, params: np.ndarray) -> np.ndarray:
         """Every signal at once on a grid: ``(n_signals, N)`` from ``states`` ``(n_states, N)``.
@@ -194,11 +177,11 @@ class ClosedLoop:
         N = time.size
         P = np.array(params, dtype=float).ravel()
         P[0] = 0.0
-        f = self._signal_maps.get(N)
+        f = self._signals_on_maps.get(N)
         if f is None:
-            if len(self._signal_maps) >= 8:
-                self._signal_maps.pop(next(iter(self._signal_maps)))
-            f = self._signal_maps[N] = self.signals_fn.map(N, [False, False, True], [False])
+            if len(self._signals_on_maps) >= 8:
+                self._signals_on_maps.pop(next(iter(self._signals_on_maps)))
+            f = self._signals_on_maps[N] = self.signals_fn.map(N, [False, False, True], [False])
         S = np.asfortranarray(states, dtype=float)
         out = np.empty((len(self.signal_names), N), order="F")
         buf, evaluate = f.buffer()
@@ -209,8 +192,28 @@ class ClosedLoop:
         evaluate()
         return out
 
-    def simulate(self, t_final: float = 80.0, **kwargs):
-        """Simulate the closed loop; see :func:`rabc.simulate.simulate`."""
-        from .simulate import simulate
+    def _compile(self) -> bool:
+        """Set up JIT compilation: of :attr:`signals_fn` now, of every integrator when built.
 
-        return simulate(self, t_final, **kwargs)
+        CasADi then generates C for each CVODES integrator (right-hand side and Jacobian
+        included) and compiles it when the integrator is first needed. Returns ``False``, with
+        a warning, when no C compiler works.
+        """
+        cc = shutil.which("cc") or shutil.which("gcc") or shutil.which("clang")
+        opts = {"jit": True, "compiler": "shell",
+                "jit_options": {"compiler": cc or "cc", "flags": ["-O1"], "verbose": False,
+                                "directory": tempfile.gettempdir() + os.sep}}
+        args = [self._tau, self._s, self._P]
+        try:
+            if cc is None:
+                raise RuntimeError("no C compiler (cc, gcc or clang) on the PATH")
+            sig = ca.Function("signals", args, [self.signals_fn(*args)], ["t", "s", "p"],
+                              ["signals"], opts)
+        except RuntimeError as exc:
+            warnings.warn("jit=True: compiling the closed loop failed, it is evaluated "
+                          f"uncompiled ({str(exc).strip().splitlines()[-1][:200]})",
+                          RuntimeWarning, stacklevel=3)
+            return False
+        self.signals_fn = sig
+        self._jit_options = opts
+        return True
