@@ -133,7 +133,7 @@ def simulate(
     wall = _time.perf_counter() - wall
 
     time = np.asarray(times)
-    S = np.array(states).T  # one column per grid point
+    S = np.ascontiguousarray(np.array(states).T)  # one copy (column_stack is slow here)
     sig = _signals(loop, time, S, P)
     if success:
         for nm, arr in sig.items():
