@@ -123,6 +123,7 @@ def bench_example(ex: int, repeats: int = 5, rtol: float = 1e-8, atol: float = 1
     # -- where rabc's time goes: one CVODES call over the horizon, with CasADi's counters ---
     probe = loop_jit if jit and out.get("rabc_jit_compiled") else loop
     F = probe.integrator(grid, rtol, atol, 2_000_000)
+    F(x0=probe.initial_state(), p=probe.pack())  # warm-up: the first call sets up memory
     (_, w, _) = _timed(lambda: F(x0=probe.initial_state(), p=probe.pack()))
     st = F.stats()
     calls = int(st["n_call_daeF"]) + int(st["n_call_jacF"])

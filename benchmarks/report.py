@@ -92,8 +92,9 @@ def _example_md(r: dict) -> list[str]:
                      f"{r[f'cpu_speedup_{k}_vs_control']:.1f}x |")
     L += ["", f"Build, not in the run times: rabc synthesis {r['rabc_synthesis_s']:.3f} s; "
           f"`example{ex}.loop(\"rabc\")` (synthesis + assembly) {r['rabc_build_s']:.3f} s"
-          + (f"; JIT loop {r['rabc_jit_build_s']:.3f} s (the first run also compiles the "
-             "derivatives CVODES needs)" if "rabc_jit_build_s" in r else "")
+          + (f"; JIT loop {r['rabc_jit_build_s']:.3f} s (its first run, "
+             f"{r['first_run_s']['rabc_jit']:.2f} s, compiles the integrators: one per "
+             "distinct chunk length and step budget)" if "rabc_jit_build_s" in r else "")
           + f"; python-control `nlsys` {r['control_build_s'] * 1e3:.2f} ms.",
           ] + _profile_md(r) + [
           f"Agreement (max − min)/min of max|e| over [70, 80]: {100 * r['agreement']:.4f} %. "
@@ -161,8 +162,9 @@ def markdown(res: dict, extra: list[str] | None = None) -> str:
               "default finite-difference Jacobian — the code a competent user would write. "
               "rabc is the default `loop.simulate(80)` (CVODES BDF with the exact Jacobian "
               "from AD, evaluated by CasADi's virtual machine) and the same loop built with "
-              "`ClosedLoop(..., jit=True)` (right-hand side, derivatives and signals compiled "
-              "to C once per loop). The headline speed-ups use the faster of the two, "
+              "`ClosedLoop(..., jit=True)` (each CVODES integrator, right-hand side and "
+              "Jacobian included, and the signals compiled to C by CasADi). The headline "
+              "speed-ups use the faster of the two, "
               f"`{res['example1'].get('rabc_headline')}`.", ""]
         L += _example_md(res["example1"]) + _example_md(res["example2"])
     rows = res.get("order_scaling")
@@ -287,9 +289,9 @@ def notes(res: dict) -> list[str]:
             "- **What helped**, against the state before this benchmark (≈ 0.12 s and ≈ 0.18 s "
             "per run): the signals are evaluated by one cached, mapped CasADi function writing "
             "straight into NumPy buffers (Example 2: ≈ 50 ms → ≈ 10 ms uncompiled); the grid "
-            "states are stacked by one NumPy call; and `ClosedLoop(..., jit=True)` compiles the "
-            "right-hand side, the derivatives CVODES asks for and the signals to C (measured "
-            "here, default "
+            "states are stacked by one NumPy call; and `ClosedLoop(..., jit=True)` has CasADi "
+            "generate and compile C for each CVODES integrator as a whole and for the signals "
+            "(measured here, default "
             f"/ JIT median: {jit_gain or '–'}).",
             "- **SciPy and python-control** call the Python right-hand side ≈ 6·10⁴ (Example 1) "
             "and ≈ 10⁵ (Example 2) times, LSODA's finite-difference Jacobians included; "
