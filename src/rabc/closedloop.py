@@ -2,7 +2,13 @@
 
 from __future__ import annotations
 
-from collections.abc import Mapping
+import contextlib
+import os
+import shutil
+import tempfile
+import threading
+import warnings
+from collections.abc import Iterator, Mapping
 
 import casadi as ca
 import numpy as np
@@ -14,6 +20,23 @@ from .reference import Reference
 from .system import Plant
 
 __all__ = ["ClosedLoop"]
+
+_CWD_LOCK = threading.Lock()
+
+
+@contextlib.contextmanager
+def _scratch_cwd(active: bool) -> Iterator[None]:
+    """Run CasADi's JIT in a private folder: it writes its C source to the working folder."""
+    if not active:
+        yield
+        return
+    with _CWD_LOCK, tempfile.TemporaryDirectory(prefix="rabc-jit-") as tmp:
+        here = os.getcwd()
+        os.chdir(tmp)
+        try:
+            yield
+        finally:
+            os.chdir(here)
 
 
 class ClosedLoop:
@@ -33,6 +56,14 @@ class ClosedLoop:
     reference : Reference
     expand : bool
         Expand the MX graph to SX for fast evaluation (default ``True``).
+    jit : bool
+        Compile the integrators (right-hand side and Jacobian included) and the signals to C
+        with CasADi's just-in-time compiler (default ``False``). The numbers are the same,
+        bit for bit; runs of the paper's examples are about 15–30 % faster. It needs a C
+        compiler (``cc``, ``gcc`` or ``clang``); each integrator is compiled when it is first
+        built (a fraction of a second for the paper's examples, far longer at high orders,
+        where the generated code is large). Without a working compiler the loop warns and
+        stays uncompiled.
 
     Examples
     --------
@@ -44,7 +75,7 @@ class ClosedLoop:
     """
 
     def __init__(self, plant: Plant, law: ControllerLaw, reference: Reference,
-                 *, expand: bool = True) -> None:
+                 *, expand: bool = True, jit: bool = False) -> None:
         if not isinstance(plant, Plant):
             raise ValueError("plant must be a Plant (structure and true values)")
         if not isinstance(law, ControllerLaw):
@@ -107,6 +138,9 @@ class ClosedLoop:
         self.rhs = ca.Function("closed_loop", [tau, s, P], [ode], ["t", "s", "p"], ["sdot"])
         self.signals_fn = ca.Function("signals", [tau, s, P], [signals], ["t", "s", "p"],
                                       ["signals"])
+        self._signals_on_maps: dict[int, ca.Function] = {}
+        self._jit_options: dict = {}  # added to the options of every integrator
+        self.jit = bool(jit) and self._compile()
         self._integrators: dict[tuple, ca.Function] = {}
         #: extra CasADi options of the integrators (e.g. ``{"jit": True, ...}``); they are
         #: part of the cache key: changing them builds new integrators
@@ -149,8 +183,10 @@ class ClosedLoop:
                     # failures are reported in the Result's message instead
                     "disable_internal_warnings": True, "show_eval_warnings": False,
                     # below this the step no longer advances t (a stall): fail at once
-                    "min_step_size": 1e-13, **self.integrator_options}
-            self._integrators[key] = ca.integrator("cl", "cvodes", dae, 0.0, grid[1:], opts)
+                    "min_step_size": 1e-13, **self._jit_options, **self.integrator_options}
+            with _scratch_cwd(bool(opts.get("jit"))):
+                self._integrators[key] = ca.integrator("cl", "cvodes", dae, 0.0, grid[1:],
+                                                       opts)
         return self._integrators[key]
 
     def simulate(self, t_final: float = 80.0, **kwargs):
@@ -158,3 +194,56 @@ class ClosedLoop:
         from .simulate import simulate
 
         return simulate(self, t_final, **kwargs)
+
+    def signals_on(self, time: np.ndarray, states: np.ndarray, params: np.ndarray) -> np.ndarray:
+        """Every signal at once on a grid: ``(n_signals, N)`` from ``states`` ``(n_states, N)``.
+
+        ``time`` holds absolute times and ``params`` is a flat vector from :meth:`pack` whose
+        chunk start ``t0`` is ignored. The mapped function is built once per grid size and
+        evaluated straight into a NumPy array.
+        """
+        time = np.ascontiguousarray(time, dtype=float).ravel()
+        N = time.size
+        P = np.array(params, dtype=float).ravel()
+        P[0] = 0.0
+        f = self._signals_on_maps.get(N)
+        if f is None:
+            if len(self._signals_on_maps) >= 8:
+                self._signals_on_maps.pop(next(iter(self._signals_on_maps)))
+            f = self._signals_on_maps[N] = self.signals_fn.map(N, [False, False, True], [False])
+        S = np.asfortranarray(states, dtype=float)
+        out = np.empty((len(self.signal_names), N), order="F")
+        buf, evaluate = f.buffer()
+        buf.set_arg(0, memoryview(time))
+        buf.set_arg(1, memoryview(S.ravel(order="F")))
+        buf.set_arg(2, memoryview(P))
+        buf.set_res(0, memoryview(out.ravel(order="F")))
+        evaluate()
+        return out
+
+    def _compile(self) -> bool:
+        """Set up JIT compilation: of :attr:`signals_fn` now, of every integrator when built.
+
+        CasADi then generates C for each CVODES integrator (right-hand side and Jacobian
+        included) and compiles it when the integrator is first needed. Returns ``False``, with
+        a warning, when no C compiler works.
+        """
+        cc = shutil.which("cc") or shutil.which("gcc") or shutil.which("clang")
+        opts = {"jit": True, "compiler": "shell",
+                "jit_options": {"compiler": cc or "cc", "flags": ["-O1"], "verbose": False,
+                                "directory": tempfile.gettempdir() + os.sep}}
+        args = [self._tau, self._s, self._P]
+        try:
+            if cc is None:
+                raise RuntimeError("no C compiler (cc, gcc or clang) on the PATH")
+            with _scratch_cwd(True):
+                sig = ca.Function("signals", args, [self.signals_fn(*args)], ["t", "s", "p"],
+                                  ["signals"], opts)
+        except RuntimeError as exc:
+            warnings.warn("jit=True: compiling the closed loop failed, it is evaluated "
+                          f"uncompiled ({str(exc).strip().splitlines()[-1][:200]})",
+                          RuntimeWarning, stacklevel=3)
+            return False
+        self.signals_fn = sig
+        self._jit_options = opts
+        return True

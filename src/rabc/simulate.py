@@ -177,15 +177,7 @@ def simulate(
 
 
 def _signals(loop: ClosedLoop, time: np.ndarray, S: np.ndarray, P: np.ndarray) -> dict:
-    P = P.copy()
-    P[0] = 0.0
-    maps = loop.__dict__.setdefault("_signal_maps", {})  # one Map per grid size, reused
-    if time.size not in maps:
-        if len(maps) > 16:
-            maps.clear()
-        maps[time.size] = loop.signals_fn.map(time.size)
-    f = maps[time.size]
-    out = np.asarray(f(time.reshape(1, -1), S, np.tile(P.reshape(-1, 1), (1, time.size))))
+    out = loop.signals_on(time, S, P)
     sig = {nm: out[i].copy() for i, nm in enumerate(loop.signal_names)}
     for j, nm in enumerate(loop.law.state_names):
         sig.setdefault(nm, S[loop.plant.system.n + j].copy())

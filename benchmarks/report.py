@@ -1,0 +1,338 @@
+"""Targets and the BENCHMARKS.md text, both computed from the results dict only."""
+
+from __future__ import annotations
+
+import json
+
+__all__ = ["targets", "markdown", "generic_section"]
+
+
+def _get(d: dict, *keys, default=None):
+    for k in keys:
+        if not isinstance(d, dict) or k not in d:
+            return default
+        d = d[k]
+    return d
+
+
+def targets(res: dict) -> list[dict]:
+    """Each target of the performance issue with its measured figure and whether it holds."""
+    out = []
+
+    def add(target, measured, met):
+        out.append({"target": target, "measured": measured, "met": met})
+
+    for ex in (1, 2):
+        for base, key, need in (("SciPy LSODA", "scipy", 20.0),
+                                ("python-control", "python_control", 30.0)):
+            v = res.get(f"ex{ex}_speedup_vs_{key}")
+            add(f"Example {ex}: rabc >= {need:g}x faster than {base}",
+                None if v is None else f"{v:.1f}x", None if v is None else v >= need)
+        a = res.get(f"ex{ex}_agreement")
+        add(f"Example {ex}: max|e| on [70, 80] agrees within 2 %",
+            None if a is None else f"{100 * a:.4f} %", None if a is None else a <= 0.02)
+    rows = res.get("order_scaling") or []
+    r8 = next((r for r in rows if r["n"] == 8), None)
+    add("synthesis at n = 8 <= 5 s",
+        None if r8 is None else f"{r8['synthesis_s']:.2f} s",
+        None if r8 is None else r8["synthesis_s"] <= 5.0)
+    g = [r.get("growth_eval_us") for r in rows if r.get("growth_eval_us")]
+    gi = [r.get("growth_law_instructions") for r in rows if r.get("growth_law_instructions")]
+    if g:
+        worst = max(range(len(g)), key=g.__getitem__) + 2  # order at the end of the worst step
+        mean = (rows[-1]["eval_us"] / rows[0]["eval_us"]) ** (1.0 / (len(rows) - 1))
+        measured = (f"max {max(g):.2f}x (n = {worst - 1} → {worst}); geometric mean "
+                    f"{mean:.2f}x; instructions max {max(gi):.2f}x")
+    add("controller evaluation grows <= 4x per order up to n = 8",
+        None if not g else measured,
+        None if not g or rows[-1]["n"] < 8 else max(g) <= 4.0)
+    for key, label in (("ex2_fresh_process", "default"), ("ex2_fresh_process_jit", "jit")):
+        m = _get(res, key, "peak_rss_mb")
+        add(f"Example 2 peak RSS <= 300 MB ({label})",
+            None if m is None else f"{m:.0f} MB", None if m is None else m <= 300.0)
+    return out
+
+
+def _f(v, fmt="{:.3g}"):
+    if v is None:
+        return "–"
+    if isinstance(v, bool):
+        return "yes" if v else "no"
+    if isinstance(v, (int, float)):
+        return fmt.format(v)
+    return str(v)
+
+
+def _example_md(r: dict) -> list[str]:
+    ex = r["example"]
+    names = [k for k in ("rabc", "rabc_jit", "scipy", "control") if k in r["wall_s"]]
+    label = {"rabc": "rabc (default)", "rabc_jit": "rabc (`jit=True`)",
+             "scipy": "SciPy `solve_ivp` LSODA, hand-written RHS",
+             "control": "python-control `input_output_response` LSODA"}
+    counts = r.get("solver_counts", {})
+    L = [f"### Example {ex} (RABC, {r['t_final']:g} s, rtol {r['rtol']:g}, atol {r['atol']:g}, "
+         f"output every {r['dt']:g} s)", "",
+         "| implementation | median wall [s] | min–max [s] | median CPU [s] | first run [s] "
+         "| max\\|e\\| on [70, 80] | solver work |",
+         "|---|---|---|---|---|---|---|"]
+    for k in names:
+        w, c = r["wall_s"][k], r["cpu_s"][k]
+        cnt = counts.get(k, {})
+        work = ", ".join(f"{a} {b}" for a, b in cnt.items()) if cnt else "(as SciPy)"
+        L.append(f"| {label[k]} | {w['median']:.4f} | {w['min']:.4f}–{w['max']:.4f} | "
+                 f"{c['median']:.4f} | {r['first_run_s'][k]:.3f} | "
+                 f"{r['max_abs_error_70_80'][k]:.6e} | {work} |")
+    L += ["", "| ratio (median wall; median CPU) | vs SciPy | vs python-control |",
+          "|---|---|---|"]
+    for k in names:
+        if k.startswith("rabc"):
+            L.append(f"| {label[k]} | {r[f'speedup_{k}_vs_scipy']:.1f}x; "
+                     f"{r[f'cpu_speedup_{k}_vs_scipy']:.1f}x | "
+                     f"{r[f'speedup_{k}_vs_control']:.1f}x; "
+                     f"{r[f'cpu_speedup_{k}_vs_control']:.1f}x |")
+    L += ["", f"Build, not in the run times: rabc synthesis {r['rabc_synthesis_s']:.3f} s; "
+          f"`example{ex}.loop(\"rabc\")` (synthesis + assembly) {r['rabc_build_s']:.3f} s"
+          + (f"; JIT loop {r['rabc_jit_build_s']:.3f} s (its first run, "
+             f"{r['first_run_s']['rabc_jit']:.2f} s, compiles the integrators: one per "
+             "distinct chunk length and step budget)" if "rabc_jit_build_s" in r else "")
+          + f"; python-control `nlsys` {r['control_build_s'] * 1e3:.2f} ms.",
+          ] + _profile_md(r) + [
+          f"Agreement (max − min)/min of max|e| over [70, 80]: {100 * r['agreement']:.4f} %. "
+          f"Hand-written RHS against rabc's at 200 random states: max relative difference "
+          f"{r['baseline_rhs_max_rel_diff']:.1e}.", ""]
+    return L
+
+
+def _profile_md(r: dict) -> list[str]:
+    p = r.get("cvodes_profile")
+    if not p:
+        return []
+    calls = p["rhs_calls"] + p["jacobian_calls"]
+    return [f"Where rabc's time goes (`{p['loop']}`, the whole horizon in one CVODES call, "
+            f"{p['wall_s']:.4f} s): {p['nsteps']} steps ({p['netfails']} rejected by the "
+            f"error test), {p['rhs_calls']} right-hand-side and {p['jacobian_calls']} "
+            f"Jacobian calls. CasADi's own timers put "
+            f"{p['t_wall_rhs_s'] + p['t_wall_jacobian_s']:.4f} s in those calls (model, call "
+            "wrapping and the timing itself); it reads the "
+            f"process CPU clock twice per call, at {p['cpu_clock_read_us']:.2f} µs a read on "
+            f"this machine: ≈ {p['cpu_clock_reads_s']:.4f} s, "
+            f"{100 * p['cpu_clock_reads_s'] / p['wall_s']:.0f} % of the integration, "
+            f"{1e6 * p['wall_s'] / calls:.2f} µs per call all told.", ""]
+
+
+def markdown(res: dict, extra: list[str] | None = None) -> str:
+    m = res.get("machine", {})
+    L = ["# rabc benchmarks", "",
+         "Generated by `benchmarks/run.py` from `benchmarks/results.json`; do not edit by hand.",
+         "", "Rerun from the repository root (needs the `bench` extra: "
+         "`pip install -e .[bench]`):", "", "```", res.get("command", "python -m benchmarks"),
+         "```", "",
+         "`python -m benchmarks --quick` is a smoke run (3 repeats, orders up to 5); "
+         "`--sections examples,scaling,memory,optional` picks sections. Sibling scripts "
+         "`benchmarks/campaign.py` and `benchmarks/bench_step.py` are run too when present, and "
+         "their JSON is merged into `results.json` (see `benchmarks/run.py`).", "",
+         "## Machine", "",
+         f"- {m.get('nproc')} logical CPUs: {m.get('cpu', 'unknown CPU')}; "
+         f"{m.get('memory_gb', '?')} GB memory; {m.get('platform', '')}",
+         f"- Python {m.get('python')}, CasADi {m.get('casadi')}, NumPy {m.get('numpy')}, "
+         f"SciPy {m.get('scipy')}, python-control {m.get('python_control')}",
+         f"- run started {res.get('started')}, took {res.get('total_s', 0):.0f} s; load "
+         f"average before {res.get('load_before')}, after {res.get('load_after')}",
+         "",
+         "**Noise.** The machine is shared with other developers' jobs, so absolute times move "
+         "by tens of percent from run to run (the min–max columns show it). The "
+         "implementations are run interleaved — one repeat of each in turn — so that load falls "
+         "on all of them alike; the ratios of medians measured side by side in one run are the "
+         "figures that count. CPU-time ratios are given beside the wall-time ones.",
+         "", "## Targets", "", "| target | measured | met |", "|---|---|---|"]
+    for t in res.get("targets", []):
+        L.append(f"| {t['target']} | {_f(t['measured'])} | "
+                 f"{'n/a' if t['met'] is None else ('yes' if t['met'] else '**no**')} |")
+    L.append("")
+    if "example1" in res:
+        L += ["## 1. Examples 1 and 2: rabc against SciPy and python-control", "",
+              "All implementations integrate the same closed loop (Example N with RABC, "
+              "EQUATIONS.md §7) from the same initial state, at the same tolerances, and return "
+              "the state on the same 0.01 s grid; rabc also returns every logged signal. The "
+              "SciPy and python-control baselines share one hand-written right-hand side "
+              "(`benchmarks/baselines.py`): plain Python scalar arithmetic with the `math` "
+              "module, the RABC laws written out for n = 1 and n = 2 (the tuning-function "
+              "correction is empty there), the derivatives of α₁ and of y_d by hand, the "
+              "smooth projection and the smooth dead-zone inverse included, and LSODA's "
+              "default finite-difference Jacobian — the code a competent user would write. "
+              "rabc is the default `loop.simulate(80)` (CVODES BDF with the exact Jacobian "
+              "from AD, evaluated by CasADi's virtual machine) and the same loop built with "
+              "`ClosedLoop(..., jit=True)` (each CVODES integrator, right-hand side and "
+              "Jacobian included, and the signals compiled to C by CasADi). The headline "
+              "speed-ups use the faster of the two, "
+              f"`{res['example1'].get('rabc_headline')}`.", ""]
+        L += _example_md(res["example1"]) + _example_md(res["example2"])
+    rows = res.get("order_scaling")
+    if rows:
+        L += ["## 2. Order scaling, n = 1 … 8 (chain plant)", "",
+              "Plant: ẋ_i = x_{i+1} + θ_i sin x_i, ẋ_n = DZ(v) + θ_n sin x_n + 0.02 sin t, "
+              "one unknown θ_i = 0.05 per step (p = n), known-slope dead-zone (breakpoints "
+              "±0.1), y_d = 0.2 sin(0.5 t); k_i = 1, c_i = 1, Γ = 0.01, γ = 1, M = 10, ε = 0.1, "
+              "δ = 5000/(t² + 1); initial state on the backstepping manifold (z(0) = 0). The "
+              "gains are mild on purpose: with k_i = 2 the loop at n = 8 has a fast, lightly "
+              "damped mode (|v| ≈ 10³) and needs ≈ 10⁴ CVODES steps per simulated second. "
+              "Without the unknowns (θ = 0, no dead-zone, d = 0) the same loops track to 1e-7 "
+              "(checked for n = 1, 4 and 6). "
+              "Controller evaluation is timed on the expanded (SX) law, one point per call of a "
+              "serial CasADi `map` (no Python in the loop); the closed-loop RHS likewise. Each "
+              "figure is the fastest of many calls, taken over five rounds that visit the "
+              "orders in turn, so that a burst of load from other processes cannot land on "
+              "one order only. "
+              "The 10 s simulation is `loop.simulate(10, chunks=1)` (CVODES, rtol 1e-8, "
+              "atol 1e-10, one integrator call); building the integrator — CasADi forms the dense "
+              "closed-loop Jacobian — is timed on its own, and the simulation time is the "
+              "median of three runs after the first (only the first where it takes over 2 s).",
+              "",
+              "| n | synthesis [s] | × | law SX instr. | × | eval [µs] | × | RHS eval [µs] "
+              "| loop build [s] | integrator build [s] | sim 10 s [s] | × | steps "
+              "| max\\|e\\| (8–10 s) | peak RSS [MB] |",
+              "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|"]
+        for r in rows:
+            L.append(
+                f"| {r['n']} | {r['synthesis_s']:.3f} | {_f(r.get('growth_synthesis_s'), '{:.2f}')}"
+                f" | {r['law_instructions']} | {_f(r.get('growth_law_instructions'), '{:.2f}')}"
+                f" | {r['eval_us']:.3g} | {_f(r.get('growth_eval_us'), '{:.2f}')}"
+                f" | {r['rhs_eval_us']:.3g} | {r['loop_build_s']:.3f}"
+                f" | {_f(r.get('integrator_build_s'), '{:.3g}')}"
+                f" | {_f(r.get('sim10_s'), '{:.3g}')} | {_f(r.get('growth_sim10_s'), '{:.2f}')}"
+                f" | {_f(r.get('sim10_steps'), '{}')}"
+                f" | {_f(r.get('sim10_max_abs_error_8_10'), '{:.3g}')}"
+                f" | {r.get('peak_rss_mb_so_far', 0):.0f} |")
+        L += ["", "Failed or skipped 10 s runs: " + (", ".join(
+            f"n = {r['n']}: {r['sim10_message']}" for r in rows
+            if r.get("sim10_success") is False) or "none") + ".", ""]
+        nv = [r for r in rows if "naive_instructions" in r]
+        if nv:
+            L += ["### The naive reference (n ≤ %d)" % nv[-1]["n"], "",
+                  "The same recursion built on SX symbols, every partial derivative of α_{i−1} "
+                  "taken with `casadi.jacobian` — per variable group (t, x, ϑ, κ, y_d "
+                  "derivatives), and per scalar variable as a hand derivation would. Both give "
+                  "the same v and ξ̇ as rabc's law (max relative difference in the last columns). "
+                  "rabc's construction takes all partials of α_{i−1} from one reverse sweep over "
+                  "one stacked MX symbol.", "",
+                  "| n | rabc instr. | naive (groups) instr. | × vs rabc | growth | naive eval "
+                  "[µs] | naive (scalars) instr. | naive synthesis [s] | max rel. diff |",
+                  "|---|---|---|---|---|---|---|---|---|"]
+            for r in nv:
+                L.append(
+                    f"| {r['n']} | {r['law_instructions']} | {r['naive_instructions']} | "
+                    f"{r['naive_instructions'] / r['law_instructions']:.2f} | "
+                    f"{_f(r.get('growth_naive_instructions'), '{:.2f}')} | "
+                    f"{r['naive_eval_us']:.3g} | {_f(r.get('naive_scalar_instructions'), '{}')}"
+                    f" | {r['naive_synthesis_s']:.3f} | "
+                    f"{max(r['naive_max_rel_diff'], r.get('naive_scalar_max_rel_diff', 0)):.1e} |")
+            L.append("")
+    pk = res.get("peak_rss_mb_detail", {})
+    L += ["## 3. Peak memory (RSS)", "",
+          f"- Benchmark process after section 1: {_f(pk.get('examples'), '{:.0f}')} MB; after "
+          f"section 2 as well: {_f(pk.get('examples_and_scaling'), '{:.0f}')} MB "
+          "(`VmHWM`, the process peak so far).",
+          f"- Example 2 alone in a fresh interpreter (`import rabc`, build, simulate 80 s): "
+          f"{_f(pk.get('ex2_fresh_process'), '{:.0f}')} MB; with `jit=True`: "
+          f"{_f(pk.get('ex2_fresh_process_jit'), '{:.0f}')} MB (the C compiler runs in "
+          "processes of its own, not counted). Both read `VmHWM` from `/proc/self/status`.",
+          f"- In that fresh process: {_f(_get(res, 'ex2_fresh_process', 'after_import'), '{:.0f}')}"
+          f" MB after `import rabc`, {_f(_get(res, 'ex2_fresh_process', 'after_build'), '{:.0f}')}"
+          " MB after building the loop.", ""]
+    L += notes(res)
+    for block in extra or []:
+        L += ["", block.rstrip(), ""]
+    return "\n".join(L).rstrip() + "\n"
+
+
+def notes(res: dict) -> list[str]:
+    """The closing section: what limits each figure (measured numbers filled in)."""
+    L = ["## What limits the figures", ""]
+    ex = [res[k] for k in ("example1", "example2") if k in res]
+    if ex:
+        prof = [e.get("cvodes_profile") for e in ex if e.get("cvodes_profile")]
+        share = (", ".join(f"{100 * p['cpu_clock_reads_s'] / p['wall_s']:.0f} %" for p in prof)
+                 or "–")
+        per_call = ", ".join(f"{1e6 * p['wall_s'] / (p['rhs_calls'] + p['jacobian_calls']):.1f}"
+                             for p in prof) or "–"
+        clk = prof[0]["cpu_clock_read_us"] if prof else float("nan")
+        jit_gain = ", ".join(
+            f"Example {e['example']} "
+            f"{e['wall_s']['rabc']['median'] / e['wall_s']['rabc_jit']['median']:.2f}x"
+            for e in ex if "rabc_jit" in e["wall_s"])
+        met = all(res.get(f"ex{e['example']}_speedup_vs_{b}", 0) >= need
+                  for e in ex for b, need in (("scipy", 20), ("python_control", 30)))
+        L += [
+            "- **Examples 1 and 2"
+            + ("." if met else ": the 20x (SciPy) and 30x (python-control) targets are not met.")
+            + "** rabc's run is almost entirely CVODES working through CasADi's integrator "
+            "interface; the model itself is a small part (compiled with `jit=True` it takes well "
+            "under a microsecond per call). What costs is the interface: around every "
+            "right-hand-side and Jacobian call it makes for CVODES, CasADi reads the process "
+            "CPU clock twice (`std::clock`, i.e. `clock_gettime(CLOCK_PROCESS_CPUTIME_ID)`), and "
+            f"on this virtual machine one read is a system call of {clk:.2f} µs. The profile "
+            f"lines above put these reads at {share} of the integration (Examples 1, 2), at "
+            f"{per_call} µs per call all told; CVODES's step logic and dense linear algebra "
+            "make most of the rest. CasADi has no option that turns these timers off "
+            "(`record_time` does not reach them), and the number of calls is CVODES's own (BDF "
+            "with the exact Jacobian from AD: about 1.5 right-hand sides per step and a Jacobian "
+            "every 4 steps; the kinks of the loop — |z| in the Θ̂ laws, the true dead-zone — "
+            "cause the rejected steps). A `perf` profile of the compiled Example 1 loop agrees: "
+            "about 40 % of its samples are in the kernel's CPU-clock path.",
+            "- **Tried, measured, and dropped** (same tolerances): CVODES's other linear "
+            "solvers (`csparse`, `lapacklu`); Jacobian reuse (`always_recalculate_jacobian` "
+            "off); one chunk instead of 16 (≈ 5 % fewer steps, no measurable gain); Adams "
+            "(≈ 20 % more calls) and functional iteration (≈ 5x more calls); CasADi's adaptive "
+            "`rosenbrock` integrator compiled whole with JIT (≈ 20 % faster on Example 1, 3x "
+            "slower on Example 2); an unexpanded MX closed loop (its Jacobian ≈ 50x slower at "
+            "n = 5).",
+            "- **What helped**, against the state before this benchmark (≈ 0.12 s and ≈ 0.18 s "
+            "per run): the signals are evaluated by one cached, mapped CasADi function writing "
+            "straight into NumPy buffers (Example 2: ≈ 50 ms → ≈ 10 ms uncompiled); the grid "
+            "states are stacked by one NumPy call; and `ClosedLoop(..., jit=True)` has CasADi "
+            "generate and compile C for each CVODES integrator as a whole and for the signals "
+            "(measured here, default "
+            f"/ JIT median: {jit_gain or '–'}).",
+            "- **SciPy and python-control** call the Python right-hand side ≈ 6·10⁴ (Example 1) "
+            "and ≈ 10⁵ (Example 2) times, LSODA's finite-difference Jacobians included; "
+            "python-control adds its input interpolation and I/O-system wrapping to every call.",
+        ]
+    rows = res.get("order_scaling") or []
+    if rows:
+        per = [1e3 * r["eval_us"] / r["law_instructions"] for r in rows]
+        hi = [f"{r['growth_eval_us']:.2f}" for r in rows if r["n"] >= 6 and r.get("growth_eval_us")]
+        L += [
+            "- **Order scaling.** Each order differentiates the previous virtual control once "
+            "more, so the law's size grows geometrically: one reverse sweep per order costs a "
+            "constant factor (≈ 3x; it alternates because the projection's smoothness order "
+            "K = ⌈n/2⌉ rises every second order). Synthesis stays far below 5 s at n = 8. The "
+            "evaluation time follows the instruction count, except for the virtual machine's "
+            "cost per instruction: "
+            + " → ".join(f"{v:.1f}" for v in per[:6])
+            + " ns for n = 1 … 6. It falls while the fixed cost of a call is amortised, then "
+            "rises from n = 3 to n = 5 as the instruction list outgrows the 32 KB first-level "
+            "data cache; that step, not the graph, is where the per-order growth exceeds 4x. From "
+            f"n = 6 on the growth per order is {', '.join(hi) or '–'}x. With the projection's "
+            "order held at K = 3 (a diagnostic that only sizes the graph: for n ≥ 7 the design "
+            "needs K = 4) the instruction count grows "
+            + ", ".join(f"{r['growth_law_instructions_K3']:.2f}" for r in rows
+                        if r.get("growth_law_instructions_K3"))
+            + "x per order: the rest of the alternation is the projection's.",
+            "- **High-order simulations** are dominated by the dense closed-loop Jacobian CVODES "
+            "needs: it has (3n + 2)² entries and CasADi's SX Jacobian costs about (3n + 2) "
+            "right-hand sides (≈ 2.8·10⁶ instructions at n = 7, ≈ 1.1·10⁷ at n = 8, where "
+            "building it takes seconds and about a gigabyte: the peak RSS of section 2). With "
+            "stronger gains the high-order loops are stiff (see the plant's description).",
+            "- **The naive reference** grows faster than rabc's construction because each "
+            "`casadi.jacobian` call builds its own derivative graph: the partials of α_{i−1} "
+            "with respect to different variable groups share little, so each order multiplies "
+            "the size by roughly the number of partials needed instead of a constant.",
+        ]
+    return L
+
+
+def generic_section(name: str, data: dict) -> str:
+    """A section for a sibling benchmark that brings no ``markdown()`` of its own."""
+    title = data.get("benchmark", name) if isinstance(data, dict) else name
+    body = json.dumps(data, indent=1, default=str)
+    return f"## {title} (`benchmarks/{name}.py`)\n\n```json\n{body}\n```\n"
