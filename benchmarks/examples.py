@@ -68,18 +68,26 @@ def bench_example(ex: int, repeats: int = 5, rtol: float = 1e-8, atol: float = 1
     sys_ = mod.system()
     law, out["rabc_synthesis_s"], _ = _timed(lambda: mod.rabc().synthesize(sys_))
     loop, out["rabc_build_s"], _ = _timed(lambda: mod.loop("rabc"))  # synthesis + assembly
-    impl = {"rabc": lambda: loop.simulate(t_final, dt=dt, rtol=rtol, atol=atol)}
+    # like for like: the baselines integrate only, so the Lyapunov certificate that
+    # simulate() checks by default is left out here and timed apart below
+    impl = {"rabc": lambda: loop.simulate(t_final, dt=dt, rtol=rtol, atol=atol,
+                                          certificate=False)}
     if jit:
         loop_jit, out["rabc_jit_build_s"], _ = _timed(
             lambda: ClosedLoop(mod.plant(sys_), law, mod.reference(), jit=True))
         out["rabc_jit_compiled"] = bool(loop_jit.jit)
-        impl["rabc_jit"] = lambda: loop_jit.simulate(t_final, dt=dt, rtol=rtol, atol=atol)
+        impl["rabc_jit"] = lambda: loop_jit.simulate(t_final, dt=dt, rtol=rtol, atol=atol,
+                                                     certificate=False)
     grid = np.linspace(0.0, t_final, int(round(t_final / dt)) + 1)
     sysc, out["control_build_s"], _ = _timed(lambda: B.control_system(ex))
     impl["scipy"] = lambda: B.solve_scipy(ex, t_final, grid, rtol, atol)
     impl["control"] = lambda: B.solve_control(sysc, ex, grid, rtol, atol)
     # the hand-written right-hand side is rabc's, to rounding
     out["baseline_rhs_max_rel_diff"] = B.check_against(loop, ex)
+
+    certified = [_timed(lambda: loop.simulate(t_final, dt=dt, rtol=rtol, atol=atol))[1]
+                 for _ in range(3)]
+    out["rabc_certified_s"] = float(np.median(certified))
 
     # -- warm-up (first rabc run also builds the CVODES integrator) -----------------------
     first = {}

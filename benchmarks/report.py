@@ -95,7 +95,10 @@ def _example_md(r: dict) -> list[str]:
           + (f"; JIT loop {r['rabc_jit_build_s']:.3f} s (its first run, "
              f"{r['first_run_s']['rabc_jit']:.2f} s, compiles the integrators: one per "
              "distinct chunk length and step budget)" if "rabc_jit_build_s" in r else "")
-          + f"; python-control `nlsys` {r['control_build_s'] * 1e3:.2f} ms.",
+          + f"; python-control `nlsys` {r['control_build_s'] * 1e3:.2f} ms."
+          + (f" A default run, which also checks the Lyapunov certificate along the "
+             f"trajectory, takes {r['rabc_certified_s']:.3f} s." if "rabc_certified_s" in r
+             else ""),
           ] + _profile_md(r) + [
           f"Agreement (max − min)/min of max|e| over [70, 80]: {100 * r['agreement']:.4f} %. "
           f"Hand-written RHS against rabc's at 200 random states: max relative difference "
@@ -160,7 +163,7 @@ def markdown(res: dict, extra: list[str] | None = None) -> str:
               "correction is empty there), the derivatives of α₁ and of y_d by hand, the "
               "smooth projection and the smooth dead-zone inverse included, and LSODA's "
               "default finite-difference Jacobian — the code a competent user would write. "
-              "rabc is the default `loop.simulate(80)` (CVODES BDF with the exact Jacobian "
+              "rabc is `loop.simulate(80, certificate=False)` (CVODES BDF with the exact Jacobian "
               "from AD, evaluated by CasADi's virtual machine) and the same loop built with "
               "`ClosedLoop(..., jit=True)` (each CVODES integrator, right-hand side and "
               "Jacobian included, and the signals compiled to C by CasADi). The headline "

@@ -271,7 +271,8 @@ def measure_order(n: int, *, sim: bool = True, naive: bool = True, t_final: floa
         t0 = time.perf_counter()
         loop.integrator(grid, 1e-8, 1e-10, max_steps)
         row["integrator_build_s"] = time.perf_counter() - t0
-        opts = dict(dt=dt, rtol=1e-8, atol=1e-10, max_steps=max_steps, chunks=1)
+        opts = dict(dt=dt, rtol=1e-8, atol=1e-10, max_steps=max_steps, chunks=1,
+                    certificate=False)
         t0 = time.perf_counter()
         res = loop.simulate(t_final, **opts)
         row["sim10_first_s"] = time.perf_counter() - t0
