@@ -147,7 +147,10 @@ def test_serial_process_pool_and_dask_give_the_same_runs(tmp_path, capsys):
     # identical, not close: the same draws on the same compiled loop
     assert [r["metrics"] for r in serial] == [r["metrics"] for r in local] \
         == [r["metrics"] for r in dask]
-    assert len({r["worker"] for r in local}) == 2  # two worker processes shared the runs
+    # the local pool ran them in worker processes, not here (how many of the two workers got
+    # runs is up to the scheduler: one may take all 8 while the other compiles)
+    pids = {r["worker"].split(":")[1].split("/")[0] for r in local}
+    assert pids and str(os.getpid()) not in pids
     assert 1 <= built <= 2  # 4 chunks on 2 worker threads: each thread built its loop once
     assert "8 ok, 0 failed, 0 errors of 8 runs" in capsys.readouterr().out
 
