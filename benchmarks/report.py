@@ -16,7 +16,7 @@ def _get(d: dict, *keys, default=None):
 
 
 def targets(res: dict) -> list[dict]:
-    """Each target of the performance issue with its measured figure and whether it holds."""
+    """Each performance target with its measured figure and whether it holds."""
     out = []
 
     def add(target, measured, met):
@@ -142,7 +142,7 @@ def markdown(res: dict, extra: list[str] | None = None) -> str:
          f"- run started {res.get('started')}, took {res.get('total_s', 0):.0f} s; load "
          f"average before {res.get('load_before')}, after {res.get('load_after')}",
          "",
-         "**Noise.** The machine is shared with other developers' jobs, so absolute times move "
+         "**Noise.** The machine may be shared with other jobs, so absolute times move "
          "by tens of percent from run to run (the min–max columns show it). The "
          "implementations are run interleaved — one repeat of each in turn — so that load falls "
          "on all of them alike; the ratios of medians measured side by side in one run are the "
