@@ -21,6 +21,7 @@ import numpy as np
 
 from .law import ControllerLaw
 from .reference import Reference
+from .runtime import check_law_and_reference
 
 __all__ = ["to_nlsys"]
 
@@ -71,10 +72,7 @@ def to_nlsys(law: ControllerLaw, reference: Reference | None = None, *,
     0.0
     """
     control = _control()
-    if not isinstance(law, ControllerLaw):
-        raise ValueError("law must be a ControllerLaw (from a controller's synthesize())")
-    if reference is not None and not isinstance(reference, Reference):
-        raise ValueError("reference must be a Reference or None")
+    check_law_and_reference(law, reference)
     n, nxi = law.system.n, law.n_states
     f = law.function.expand()
     t = ca.SX.sym("t")

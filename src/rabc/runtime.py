@@ -28,7 +28,7 @@ from . import _validate as V
 from .law import ControllerLaw
 from .reference import Reference
 
-__all__ = ["ControllerRuntime", "METHODS", "guard_bounds", "step_function"]
+__all__ = ["ControllerRuntime", "METHODS", "check_law_and_reference", "guard_bounds", "step_function"]
 
 #: Discretisations of the adaptation laws over one sample.
 METHODS = ("euler", "rk4")
@@ -74,6 +74,14 @@ def guard_bounds(law: ControllerLaw) -> list[tuple[int, str, str, str, int]]:
     return out
 
 
+def check_law_and_reference(law, reference) -> None:
+    """The checks every wrapper of a :class:`ControllerLaw` makes of its arguments."""
+    if not isinstance(law, ControllerLaw):
+        raise ValueError("law must be a ControllerLaw (from a controller's synthesize())")
+    if reference is not None and not isinstance(reference, Reference):
+        raise ValueError("reference must be a Reference or None")
+
+
 def step_function(law: ControllerLaw, method: str = "euler", reference: Reference | None = None,
                   *, guard: bool = True, signals: bool = True) -> ca.Function:
     """The controller step as one SX Function (see the module docstring for its signature).
@@ -100,10 +108,7 @@ def step_function(law: ControllerLaw, method: str = "euler", reference: Referenc
         Inputs ``t, x (n), xi, [r (n+1),] p, Ts``; outputs ``v, xi_next[, signals]``.
     """
     _method(method)
-    if not isinstance(law, ControllerLaw):
-        raise ValueError("law must be a ControllerLaw (from a controller's synthesize())")
-    if reference is not None and not isinstance(reference, Reference):
-        raise ValueError("reference must be a Reference or None")
+    check_law_and_reference(law, reference)
     n, nxi = law.system.n, law.n_states
     f = law.function.expand()
     t, Ts = ca.SX.sym("t"), ca.SX.sym("Ts")
