@@ -21,9 +21,9 @@ from pathlib import Path
 
 import numpy as np
 
-from rabc.codegen import CFLAGS, export_c
-from rabc.paper import example2
-from rabc.runtime import ControllerRuntime
+from rabc import ControllerRuntime, export_c
+from rabc.deploy import CFLAGS
+from rabc.study import example2
 
 BENCH_C = r"""
 #define _POSIX_C_SOURCE 199309L

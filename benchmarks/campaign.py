@@ -6,8 +6,8 @@ Measures, and prints as JSON:
   process pool over every core), from a fresh output folder, and the peak memory of the whole
   process tree (the command and its workers, resident set sizes summed, sampled every 0.1 s);
 - a serial loop over the same drawn runs on one built loop in this process (``--serial-runs``
-  of them, extrapolated to the campaign's size), and the ratio serial / parallel; both compile
-  the integrator to C like the campaign's workers (``--no-jit``: CasADi's virtual machine);
+  of them, extrapolated to the campaign's size), and the ratio serial / parallel; both use the
+  compiled loop like the campaign's workers (``--no-compile``: CasADi's interpreter);
 - the CPU seconds of the whole tree (sampled, so a lower bound by at most 0.1 s per
   process): on a machine shared with other work the wall time depends on the load, the CPU
   time much less;
@@ -54,7 +54,7 @@ def _sample(proc, cpu: dict) -> int:
     return total
 
 
-def campaign_wall(out: Path, workers: int | None = None, jit: bool = True) -> dict:
+def campaign_wall(out: Path, workers: int | None = None, compiled: bool = True) -> dict:
     """Run the shipped campaign through the CLI; wall time and peak memory of the tree."""
     import psutil
 
@@ -62,8 +62,8 @@ def campaign_wall(out: Path, workers: int | None = None, jit: bool = True) -> di
            "--no-progress"]
     if workers:
         cmd += ["--workers", str(workers)]
-    if not jit:
-        cmd += ["--no-jit"]
+    if not compiled:
+        cmd += ["--no-compile"]
     t0 = time.perf_counter()
     proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     ps = psutil.Process(proc.pid)
@@ -80,37 +80,39 @@ def campaign_wall(out: Path, workers: int | None = None, jit: bool = True) -> di
             "processes": len(cpu), "stdout": stdout.strip()}
 
 
-def serial_loop(n: int, jit: bool = True) -> dict:
+def serial_loop(n: int, compiled: bool = True) -> dict:
     """The same drawn runs, one after the other on one built loop in this process."""
-    from rabc.campaign import campaign_def, run_one
-    from rabc.scenario import ScenarioRunner, load
+    from rabc.campaign import campaign_def, campaign_options
+    from rabc.campaign.worker import run_one, runner
+    from rabc.scenarios import load
 
     sc = load("campaign-example2")
     cd = campaign_def(sc)
     design = cd.design()[:n]
     t0 = time.perf_counter()
-    runner = ScenarioRunner(sc, dt=cd.dt, jit=jit)  # as the campaign's workers do
+    r = runner(sc, campaign_options(sc, None if compiled else False))  # as the workers do
     c0 = time.process_time()
-    rows = [run_one(runner, i, v) for i, v in enumerate(design)]
+    rows = [run_one(r, i, v) for i, v in enumerate(design)]
     cpu = time.process_time() - c0
     wall = time.perf_counter() - t0
-    bad = [r for r in rows if r["status"] != "ok"]
-    return {"runs": n, "jit": runner.jit, "wall_s": wall, "per_run_s": wall / n,
-            "cpu_per_run_s": cpu / n, "extrapolated_s": wall / n * cd.total,
-            "not_ok": len(bad)}
+    bad = [row for row in rows if row["status"] != "ok"]
+    return {"runs": n, "compiled": r.loop.library(r.options.compiled) is not None,
+            "wall_s": wall, "per_run_s": wall / n, "cpu_per_run_s": cpu / n,
+            "extrapolated_s": wall / n * cd.total, "not_ok": len(bad)}
 
 
 def grid_agreement(n: int) -> dict:
     """Largest relative difference of each metric: campaign grid vs dt = 0.01."""
     from rabc.campaign import campaign_def
-    from rabc.scenario import ScenarioRunner, load
+    from rabc.scenarios import ScenarioRunner, load
 
     sc = load("campaign-example2")
     cd = campaign_def(sc)
-    coarse, fine = ScenarioRunner(sc, dt=cd.dt), ScenarioRunner(sc, dt=0.01)
+    coarse = ScenarioRunner(sc, options=sc.options.replace(dt=cd.dt))
+    fine = ScenarioRunner(sc, options=sc.options.replace(dt=0.01))
     worst: dict[str, float] = {}
     for values in cd.design()[:n]:
-        a, b = coarse.run(values).metrics(), fine.run(values).metrics()
+        a, b = coarse.run(values).metrics(sc.windows), fine.run(values).metrics(sc.windows)
         for k, va in a.items():
             vb = b[k]
             if isinstance(va, float) and isinstance(vb, float) and math.isfinite(vb) and vb != 0:
@@ -124,13 +126,13 @@ def main(argv=None) -> dict:
     ap.add_argument("--serial-runs", type=int, default=200)
     ap.add_argument("--check-runs", type=int, default=5)
     ap.add_argument("--workers", type=int, default=None)
-    ap.add_argument("--no-jit", action="store_true", help="CasADi's virtual machine only")
+    ap.add_argument("--no-compile", action="store_true", help="CasADi's interpreter only")
     args = ap.parse_args(argv)
     load0 = os.getloadavg()
     with tempfile.TemporaryDirectory() as tmp:
-        par = campaign_wall(Path(tmp) / "campaign", args.workers, not args.no_jit)
+        par = campaign_wall(Path(tmp) / "campaign", args.workers, not args.no_compile)
     load1 = os.getloadavg()
-    ser = serial_loop(args.serial_runs, not args.no_jit)
+    ser = serial_loop(args.serial_runs, not args.no_compile)
     agree = grid_agreement(args.check_runs)
     out = {
         "benchmark": "campaign-example2 (1000 runs of Example 2, default backend)",
@@ -144,8 +146,8 @@ def main(argv=None) -> dict:
         # the cores, plus the calling process's (imports, draws, store, report). An estimate.
         "estimate_wall_s_on_free_cores": (par["cpu_s_tree"] - par["cpu_s_main"])
         / len(os.sched_getaffinity(0)) + par["cpu_s_main"],
-        "target": {"wall_s_max": 60.0, "peak_rss_mb_max": 1024.0,
-                   "wall_ok": par["wall_s"] <= 60.0, "memory_ok": par["peak_rss_mb"] < 1024.0},
+        "target": {"wall_s_max": 20.0, "peak_rss_mb_max": 1024.0,
+                   "wall_ok": par["wall_s"] <= 20.0, "memory_ok": par["peak_rss_mb"] < 1024.0},
         "grid_agreement": agree,
     }
     print(json.dumps(out, indent=2))

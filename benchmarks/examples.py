@@ -1,38 +1,27 @@
 """Examples 1 and 2 with RABC, 80 s: rabc against SciPy and python-control, side by side.
 
 Every implementation integrates the same closed loop at the same rtol/atol and logs the same
-0.01 s grid. The runs are interleaved (rabc, rabc JIT, SciPy, python-control, then again), so
-that load from other processes on a shared machine falls on all of them alike.
+0.01 s grid. rabc is ``loop.simulate(80)`` as a user calls it, on the default path: the loop
+compiled to C (the cached library is built before timing, as after a user's first run) and no
+certificate (the baselines compute none); its run also evaluates every logged signal on the
+grid, which the baselines do not. The runs are interleaved (each implementation once, then
+again), so that load from other processes on a shared machine falls on all of them alike. The
+certificate is timed beside ``simulate`` on the same loop, and one plain CVODES call on the
+loop's right-hand side gives the step count a single uninterrupted session takes.
 """
 
 from __future__ import annotations
 
 import time
 
+import casadi as ca
 import numpy as np
 
 from . import baselines as B
 
-__all__ = ["bench_example", "clock_read_us", "WINDOW"]
+__all__ = ["bench_example", "single_call_steps", "third_order_steps", "WINDOW"]
 
 WINDOW = (70.0, 80.0)
-
-
-def clock_read_us(n: int = 100_000) -> float:
-    """Cost of one read of the process CPU clock (``clock_gettime(CLOCK_PROCESS_CPUTIME_ID)``,
-    what C's ``clock()`` does), net of Python's call overhead, in µs."""
-    def per_call(fn):
-        best = np.inf
-        for _ in range(5):
-            t0 = time.perf_counter()
-            for _ in range(n):
-                fn()
-            best = min(best, (time.perf_counter() - t0) / n)
-        return best
-
-    pt = per_call(time.process_time)
-    wall = per_call(time.perf_counter)  # served by the vDSO: Python's overhead alone
-    return max(0.0, pt - wall) * 1e6
 
 
 def _window_max(time_: np.ndarray, e: np.ndarray) -> float:
@@ -53,31 +42,39 @@ def _stats(values: list[float]) -> dict:
             "spread": float((a.max() - a.min()) / med) if med > 0 else 0.0, "n": int(a.size)}
 
 
-def bench_example(ex: int, repeats: int = 5, rtol: float = 1e-8, atol: float = 1e-10,
-                  dt: float = 0.01, jit: bool = True, log=print) -> dict:
-    """Time Example ``ex`` three (four) ways; return medians, ratios and the agreement."""
-    from rabc import ClosedLoop
-    from rabc.paper import EXAMPLES
+def single_call_steps(loop, t_final: float, dt: float, rtol: float, atol: float) -> dict:
+    """Steps of one plain, uninterrupted CasADi CVODES call on the loop's right-hand side
+    (interpreted, default CasADi options besides the tolerances), on the same output grid."""
+    sym = loop.symbols
+    grid = np.linspace(0.0, t_final, int(round(t_final / dt)) + 1)
+    F = ca.integrator("plain", "cvodes", {"x": sym.s, "t": sym.t, "p": sym.p, "ode": sym.ode},
+                      0.0, grid[1:], {"abstol": atol, "reltol": rtol,
+                                      "max_num_steps": 10_000_000})
+    F(x0=loop.initial_state(), p=loop.pack())
+    st = F.stats()
+    return {"nsteps": int(st["nsteps"]), "nfev": int(st["nfevals"])}
+
+
+def bench_example(ex: int, repeats: int = 5, log=print) -> dict:
+    """Time Example ``ex`` four ways and its certificate; return medians, ratios, agreement."""
+    from rabc import certify
+    from rabc.study import EXAMPLES
 
     mod = EXAMPLES[ex]
-    t_final = mod.T_FINAL
+    opts = mod.scenario().options
+    t_final, rtol, atol, dt = mod.T_FINAL, opts.rtol, opts.atol, opts.dt
     out: dict = {"example": ex, "t_final": t_final, "rtol": rtol, "atol": atol, "dt": dt,
                  "repeats": repeats}
 
     # -- build (reported apart from the runs) ---------------------------------------------
     sys_ = mod.system()
-    law, out["rabc_synthesis_s"], _ = _timed(lambda: mod.rabc().synthesize(sys_))
-    loop, out["rabc_build_s"], _ = _timed(lambda: mod.loop("rabc"))  # synthesis + assembly
-    # like for like: the baselines integrate only, so the Lyapunov certificate that
-    # simulate() checks by default is left out here and timed apart below
-    impl = {"rabc": lambda: loop.simulate(t_final, dt=dt, rtol=rtol, atol=atol,
-                                          certificate=False)}
-    if jit:
-        loop_jit, out["rabc_jit_build_s"], _ = _timed(
-            lambda: ClosedLoop(mod.plant(sys_), law, mod.reference(), jit=True))
-        out["rabc_jit_compiled"] = bool(loop_jit.jit)
-        impl["rabc_jit"] = lambda: loop_jit.simulate(t_final, dt=dt, rtol=rtol, atol=atol,
-                                                     certificate=False)
+    _, out["rabc_synthesis_s"], _ = _timed(lambda: mod.rabc().synthesize(sys_))
+    loop, out["rabc_build_s"], _ = _timed(lambda: mod.loop("rabc"))
+    lib, out["rabc_library_s"], _ = _timed(loop.library)  # compile, or load from the cache
+    out["rabc_compiled"] = lib is not None
+    impl = {"rabc": lambda: loop.simulate(t_final, options=opts),
+            "rabc_interpreted": lambda: loop.simulate(t_final,
+                                                      options=opts.replace(compiled=False))}
     grid = np.linspace(0.0, t_final, int(round(t_final / dt)) + 1)
     sysc, out["control_build_s"], _ = _timed(lambda: B.control_system(ex))
     impl["scipy"] = lambda: B.solve_scipy(ex, t_final, grid, rtol, atol)
@@ -85,29 +82,32 @@ def bench_example(ex: int, repeats: int = 5, rtol: float = 1e-8, atol: float = 1
     # the hand-written right-hand side is rabc's, to rounding
     out["baseline_rhs_max_rel_diff"] = B.check_against(loop, ex)
 
-    certified = [_timed(lambda: loop.simulate(t_final, dt=dt, rtol=rtol, atol=atol))[1]
-                 for _ in range(3)]
-    out["rabc_certified_s"] = float(np.median(certified))
-
-    # -- warm-up (first rabc run also builds the CVODES integrator) -----------------------
-    first = {}
-    results = {}
+    # -- warm-up (the first rabc run also builds its integrator) -------------------------
+    first, results = {}, {}
     for name, fn in impl.items():
         results[name], first[name], _ = _timed(fn)
     out["first_run_s"] = first
+    certify(loop, results["rabc"])  # builds (or loads) the certificate's compiled functions
 
     # -- interleaved repeats ----------------------------------------------------------------
     wall = {k: [] for k in impl}
     cpu = {k: [] for k in impl}
+    cert_wall = []
     for rep in range(repeats):
         for name, fn in impl.items():
             results[name], w, c = _timed(fn)
             wall[name].append(w)
             cpu[name].append(c)
+        _, w, _ = _timed(lambda: certify(loop, results["rabc"]))
+        cert_wall.append(w)
         log(f"  example {ex} repeat {rep + 1}/{repeats}: "
-            + ", ".join(f"{k} {wall[k][-1]:.3f}s" for k in impl))
+            + ", ".join(f"{k} {wall[k][-1]:.4f}s" for k in impl) + f", certify {w:.4f}s")
     out["wall_s"] = {k: _stats(v) for k, v in wall.items()}
     out["cpu_s"] = {k: _stats(v) for k, v in cpu.items()}
+    out["certify_wall_s"] = _stats(cert_wall)
+    out["certificate_overhead"] = (out["certify_wall_s"]["median"]
+                                   / out["wall_s"]["rabc"]["median"])
+    out["certificate_ok"] = bool(results["rabc"].certificate.ok)
 
     # -- the same answer? -----------------------------------------------------------------
     err, steps = {}, {}
@@ -117,7 +117,8 @@ def bench_example(ex: int, repeats: int = 5, rtol: float = 1e-8, atol: float = 1
             if not r.success:
                 raise RuntimeError(f"rabc run of example {ex} failed: {r.message}")
             err[name] = r.max_abs_error(*WINDOW)
-            steps[name] = {"nsteps": r.stats["nsteps"]}
+            steps[name] = {"nsteps": r.stats.nsteps, "nfev": r.stats.nfev,
+                           "njev": r.stats.njev}
         elif name == "scipy":
             err[name] = _window_max(r.t, B.tracking_error(r.t, r.y[0]))
             steps[name] = {"nfev": int(r.nfev), "njev": int(r.njev)}
@@ -127,33 +128,28 @@ def bench_example(ex: int, repeats: int = 5, rtol: float = 1e-8, atol: float = 1
     out["solver_counts"] = steps
     vals = np.array(list(err.values()))
     out["agreement"] = float((vals.max() - vals.min()) / vals.min())
-
-    # -- where rabc's time goes: one CVODES call over the horizon, with CasADi's counters ---
-    probe = loop_jit if jit and out.get("rabc_jit_compiled") else loop
-    F = probe.integrator(grid, rtol, atol, 2_000_000)
-    F(x0=probe.initial_state(), p=probe.pack())  # warm-up: the first call sets up memory
-    (_, w, _) = _timed(lambda: F(x0=probe.initial_state(), p=probe.pack()))
-    st = F.stats()
-    calls = int(st["n_call_daeF"]) + int(st["n_call_jacF"])
-    clk = clock_read_us()
-    out["cvodes_profile"] = {
-        "loop": "rabc_jit" if probe is not loop else "rabc", "wall_s": w,
-        "nsteps": int(st["nsteps"]), "rhs_calls": int(st["n_call_daeF"]),
-        "jacobian_calls": int(st["n_call_jacF"]), "netfails": int(st["netfails"]),
-        "t_wall_rhs_s": float(st["t_wall_daeF"]), "t_wall_jacobian_s": float(st["t_wall_jacF"]),
-        "cpu_clock_read_us": clk,
-        # CasADi reads the process CPU clock before and after every call it makes for CVODES
-        "cpu_clock_reads_s": 2 * calls * clk * 1e-6,
-    }
+    plain = single_call_steps(loop, t_final, dt, rtol, atol)
+    out["single_call"] = plain
+    out["steps_vs_single_call"] = results["rabc"].stats.nsteps / plain["nsteps"]
 
     # -- ratios of median wall (and CPU) times --------------------------------------------
-    best = "rabc_jit" if jit and out.get("rabc_jit_compiled") else "rabc"
-    out["rabc_headline"] = best
     for base in ("scipy", "control"):
-        for k in impl:
-            if k.startswith("rabc"):
-                out[f"speedup_{k}_vs_{base}"] = (out["wall_s"][base]["median"]
-                                                 / out["wall_s"][k]["median"])
-                out[f"cpu_speedup_{k}_vs_{base}"] = (out["cpu_s"][base]["median"]
-                                                     / out["cpu_s"][k]["median"])
+        for k in ("rabc", "rabc_interpreted"):
+            out[f"speedup_{k}_vs_{base}"] = (out["wall_s"][base]["median"]
+                                             / out["wall_s"][k]["median"])
+            out[f"cpu_speedup_{k}_vs_{base}"] = (out["cpu_s"][base]["median"]
+                                                 / out["cpu_s"][k]["median"])
     return out
+
+
+def third_order_steps() -> float:
+    """rabc's steps on the third-order plant (20 s) ÷ those of one plain CVODES call."""
+    from .plants import THIRD_ORDER_T, third_order_loop
+
+    loop = third_order_loop()
+    res = loop.simulate(THIRD_ORDER_T)
+    if not res.success:
+        raise RuntimeError(f"third-order run failed: {res.message}")
+    o = res.options
+    return res.stats.nsteps / single_call_steps(loop, THIRD_ORDER_T, o.dt, o.rtol,
+                                                o.atol)["nsteps"]

@@ -19,19 +19,14 @@ def peak():  # VmHWM: this process's own peak (ru_maxrss would include the paren
     return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0
 out = {"after_python": peak()}
 import rabc
-from rabc.paper import example2
+from rabc.study import example2
 out["after_import"] = peak()
-jit = sys.argv[1] == "jit"
-if jit:
-    from rabc import ClosedLoop
-    s = example2.system()
-    loop = ClosedLoop(example2.plant(s), example2.rabc().synthesize(s), example2.reference(),
-                      jit=True)
-else:
-    loop = example2.loop("rabc")
+compiled = sys.argv[1] != "interpreted"
+loop = example2.loop("rabc")
+loop.library(compiled)  # compiled code from the cache (built by the benchmark beforehand)
 out["after_build"] = peak()
 t0 = time.perf_counter()
-res = loop.simulate(80.0)
+res = loop.simulate(80.0, compiled=compiled)
 out["sim_s"] = time.perf_counter() - t0
 out["success"] = bool(res.success)
 out["max_abs_error_50_80"] = res.max_abs_error(50.0, 80.0)
@@ -55,7 +50,7 @@ def peak_rss_mb() -> float:
 def fresh_process_rss(variant: str = "default") -> dict:
     """Run Example 2 (RABC, 80 s) alone in a new interpreter and report its peak RSS.
 
-    ``variant`` is ``"default"`` or ``"jit"``. The child inherits ``sys.path`` through
+    ``variant`` is ``"default"`` (compiled) or ``"interpreted"``. The child inherits ``sys.path`` through
     ``PYTHONPATH`` so that it imports the same rabc as this process. Its peak is read from
     ``/proc/self/status`` (``VmHWM``): on Linux ``ru_maxrss`` survives ``fork``/``exec`` and
     would report this process's own peak instead.

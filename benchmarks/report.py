@@ -23,14 +23,25 @@ def targets(res: dict) -> list[dict]:
         out.append({"target": target, "measured": measured, "met": met})
 
     for ex in (1, 2):
-        for base, key, need in (("SciPy LSODA", "scipy", 20.0),
-                                ("python-control", "python_control", 30.0)):
+        for base, key, need in (("SciPy LSODA", "scipy", 25.0),
+                                ("python-control", "python_control", 50.0)):
             v = res.get(f"ex{ex}_speedup_vs_{key}")
-            add(f"Example {ex}: rabc >= {need:g}x faster than {base}",
+            add(f"Example {ex}: rabc (default path) >= {need:g}x faster than {base}",
                 None if v is None else f"{v:.1f}x", None if v is None else v >= need)
+        c = res.get(f"ex{ex}_certificate_overhead")
+        add(f"Example {ex}: certify / simulate <= 0.5 (0.01 s grid)",
+            None if c is None else f"{c:.2f}", None if c is None else c <= 0.5)
         a = res.get(f"ex{ex}_agreement")
         add(f"Example {ex}: max|e| on [70, 80] agrees within 2 %",
             None if a is None else f"{100 * a:.4f} %", None if a is None else a <= 0.02)
+    for key, label in (("example1", "Example 1"), ("example2", "Example 2"),
+                       ("third_order", "third-order plant, all dead-zone entries unknown")):
+        r = _get(res, "steps_vs_single_call", key)
+        add(f"{label}: steps ÷ one uninterrupted CVODES call <= 1.05",
+            None if r is None else f"{r:.3f}", None if r is None else r <= 1.05)
+    cw = _get(res, "campaign", "parallel", "wall_s")
+    add("campaign-example2, 1000 runs, certificate on every run: <= 20 s wall",
+        None if cw is None else f"{cw:.1f} s", None if cw is None else cw <= 20.0)
     rows = res.get("order_scaling") or []
     r8 = next((r for r in rows if r["n"] == 8), None)
     add("synthesis at n = 8 <= 5 s",
@@ -46,7 +57,8 @@ def targets(res: dict) -> list[dict]:
     add("controller evaluation grows <= 4x per order up to n = 8",
         None if not g else measured,
         None if not g or rows[-1]["n"] < 8 else max(g) <= 4.0)
-    for key, label in (("ex2_fresh_process", "default"), ("ex2_fresh_process_jit", "jit")):
+    for key, label in (("ex2_fresh_process", "compiled"),
+                       ("ex2_fresh_process_interpreted", "interpreted")):
         m = _get(res, key, "peak_rss_mb")
         add(f"Example 2 peak RSS <= 300 MB ({label})",
             None if m is None else f"{m:.0f} MB", None if m is None else m <= 300.0)
@@ -65,8 +77,8 @@ def _f(v, fmt="{:.3g}"):
 
 def _example_md(r: dict) -> list[str]:
     ex = r["example"]
-    names = [k for k in ("rabc", "rabc_jit", "scipy", "control") if k in r["wall_s"]]
-    label = {"rabc": "rabc (default)", "rabc_jit": "rabc (`jit=True`)",
+    names = [k for k in ("rabc", "rabc_interpreted", "scipy", "control") if k in r["wall_s"]]
+    label = {"rabc": "rabc, default (compiled)", "rabc_interpreted": "rabc, `compiled=False`",
              "scipy": "SciPy `solve_ivp` LSODA, hand-written RHS",
              "control": "python-control `input_output_response` LSODA"}
     counts = r.get("solver_counts", {})
@@ -84,43 +96,55 @@ def _example_md(r: dict) -> list[str]:
                  f"{r['max_abs_error_70_80'][k]:.6e} | {work} |")
     L += ["", "| ratio (median wall; median CPU) | vs SciPy | vs python-control |",
           "|---|---|---|"]
-    for k in names:
-        if k.startswith("rabc"):
-            L.append(f"| {label[k]} | {r[f'speedup_{k}_vs_scipy']:.1f}x; "
-                     f"{r[f'cpu_speedup_{k}_vs_scipy']:.1f}x | "
-                     f"{r[f'speedup_{k}_vs_control']:.1f}x; "
-                     f"{r[f'cpu_speedup_{k}_vs_control']:.1f}x |")
-    L += ["", f"Build, not in the run times: rabc synthesis {r['rabc_synthesis_s']:.3f} s; "
-          f"`example{ex}.loop(\"rabc\")` (synthesis + assembly) {r['rabc_build_s']:.3f} s"
-          + (f"; JIT loop {r['rabc_jit_build_s']:.3f} s (its first run, "
-             f"{r['first_run_s']['rabc_jit']:.2f} s, compiles the integrators: one per "
-             "distinct chunk length and step budget)" if "rabc_jit_build_s" in r else "")
-          + f"; python-control `nlsys` {r['control_build_s'] * 1e3:.2f} ms."
-          + (f" A default run, which also checks the Lyapunov certificate along the "
-             f"trajectory, takes {r['rabc_certified_s']:.3f} s." if "rabc_certified_s" in r
-             else ""),
-          ] + _profile_md(r) + [
+    for k in ("rabc", "rabc_interpreted"):
+        L.append(f"| {label[k]} | {r[f'speedup_{k}_vs_scipy']:.1f}x; "
+                 f"{r[f'cpu_speedup_{k}_vs_scipy']:.1f}x | "
+                 f"{r[f'speedup_{k}_vs_control']:.1f}x; "
+                 f"{r[f'cpu_speedup_{k}_vs_control']:.1f}x |")
+    cw = r["certify_wall_s"]
+    sc = r["single_call"]
+    L += ["", f"Certificate: `certify(loop, result)` on the same run takes {cw['median']:.4f} s "
+          f"(median; min {cw['min']:.4f} s), {r['certificate_overhead']:.2f}× the simulation; "
+          f"it holds: {'yes' if r['certificate_ok'] else 'no'}. One plain CVODES call on the "
+          f"loop's right-hand side (same tolerances and grid) takes {sc['nsteps']} steps and "
+          f"{sc['nfev']} right-hand sides; rabc's run {counts['rabc']['nsteps']} and "
+          f"{counts['rabc']['nfev']} (ratio {r['steps_vs_single_call']:.3f}).",
+          "", f"Build, not in the run times: rabc synthesis {r['rabc_synthesis_s']:.3f} s; "
+          f"`example{ex}.loop(\"rabc\")` (synthesis + assembly) {r['rabc_build_s']:.3f} s; the "
+          f"compiled library {r['rabc_library_s']:.3f} s (from the cache unless this was the "
+          f"first run on the machine); python-control `nlsys` "
+          f"{r['control_build_s'] * 1e3:.2f} ms.",
           f"Agreement (max − min)/min of max|e| over [70, 80]: {100 * r['agreement']:.4f} %. "
           f"Hand-written RHS against rabc's at 200 random states: max relative difference "
           f"{r['baseline_rhs_max_rel_diff']:.1e}.", ""]
     return L
 
 
-def _profile_md(r: dict) -> list[str]:
-    p = r.get("cvodes_profile")
-    if not p:
-        return []
-    calls = p["rhs_calls"] + p["jacobian_calls"]
-    return [f"Where rabc's time goes (`{p['loop']}`, the whole horizon in one CVODES call, "
-            f"{p['wall_s']:.4f} s): {p['nsteps']} steps ({p['netfails']} rejected by the "
-            f"error test), {p['rhs_calls']} right-hand-side and {p['jacobian_calls']} "
-            f"Jacobian calls. CasADi's own timers put "
-            f"{p['t_wall_rhs_s'] + p['t_wall_jacobian_s']:.4f} s in those calls (model, call "
-            "wrapping and the timing itself); it reads the "
-            f"process CPU clock twice per call, at {p['cpu_clock_read_us']:.2f} µs a read on "
-            f"this machine: ≈ {p['cpu_clock_reads_s']:.4f} s, "
-            f"{100 * p['cpu_clock_reads_s'] / p['wall_s']:.0f} % of the integration, "
-            f"{1e6 * p['wall_s'] / calls:.2f} µs per call all told.", ""]
+def _profile_md(res: dict) -> list[str]:
+    prof = res.get("profile") or {}
+    rows = [(k, v) for k, v in prof.items() if "share_of_integration" in v]
+    if not rows:
+        skipped = [v.get("skipped") for v in prof.values() if v.get("skipped")]
+        return (["## Where the integration's time goes", "", f"Not measured: {skipped[0]}.", ""]
+                if skipped else [])
+    L = ["## Where the integration's time goes (`benchmarks/profile.py`)", "",
+         "A `perf` profile of a process that integrates the compiled loop (80 s, the study's "
+         "tolerances) many times; shares of the samples of the integration (Python and "
+         "start-up left out). *CasADi's per-call overhead* is what CasADi's integrator "
+         "interface does around every right-hand-side and Jacobian call it makes for CVODES, "
+         "besides the call itself: it reads the process CPU clock (a system call) and the "
+         "wall clock for its statistics, looks the function and its statistics up by name, "
+         "locks the function's memory pool and checks for an interrupt.", "",
+         "| loop | CasADi per-call overhead | model (compiled RHS, Jacobian, libm) | linear "
+         "algebra (QR) | CVODES | samples outside the integration |",
+         "|---|---|---|---|---|---|"]
+    for k, v in rows:
+        s, p = v["share_of_integration"], v["percent_of_process"]
+        L.append(f"| {k} | {100 * s['casadi_call_overhead']:.0f} % | {100 * s['model']:.0f} % "
+                 f"| {100 * s['linear_algebra']:.0f} % | {100 * s['cvodes']:.0f} % | "
+                 f"{p['python_and_startup']:.0f} % |")
+    L.append("")
+    return L
 
 
 def markdown(res: dict, extra: list[str] | None = None) -> str:
@@ -154,22 +178,27 @@ def markdown(res: dict, extra: list[str] | None = None) -> str:
     L.append("")
     if "example1" in res:
         L += ["## 1. Examples 1 and 2: rabc against SciPy and python-control", "",
-              "All implementations integrate the same closed loop (Example N with RABC, "
-              "EQUATIONS.md §7) from the same initial state, at the same tolerances, and return "
-              "the state on the same 0.01 s grid; rabc also returns every logged signal. The "
-              "SciPy and python-control baselines share one hand-written right-hand side "
-              "(`benchmarks/baselines.py`): plain Python scalar arithmetic with the `math` "
-              "module, the RABC laws written out for n = 1 and n = 2 (the tuning-function "
-              "correction is empty there), the derivatives of α₁ and of y_d by hand, the "
-              "smooth projection and the smooth dead-zone inverse included, and LSODA's "
-              "default finite-difference Jacobian — the code a competent user would write. "
-              "rabc is `loop.simulate(80, certificate=False)` (CVODES BDF with the exact Jacobian "
-              "from AD, evaluated by CasADi's virtual machine) and the same loop built with "
-              "`ClosedLoop(..., jit=True)` (each CVODES integrator, right-hand side and "
-              "Jacobian included, and the signals compiled to C by CasADi). The headline "
-              "speed-ups use the faster of the two, "
-              f"`{res['example1'].get('rabc_headline')}`.", ""]
+              "All implementations integrate the same closed loop (Example N with RABC) from "
+              "the same initial state, at the same tolerances, and return the state on the same "
+              "0.01 s grid. The SciPy and python-control baselines share one hand-written "
+              "right-hand side (`benchmarks/baselines.py`): plain Python scalar arithmetic with "
+              "the `math` module, the RABC laws written out for n = 1 and n = 2 (the "
+              "tuning-function correction is empty there), the derivatives of α₁ and of y_d by "
+              "hand, the smooth projection and the smooth dead-zone inverse included, and "
+              "LSODA's default finite-difference Jacobian — the code a competent user would "
+              "write. rabc is `loop.simulate(80)` as a user calls it: one CVODES session (BDF, "
+              "Newton on the exact Jacobian from AD) over the loop compiled to C, its library "
+              "already in the cache (`rabc.simulation.compiled`), no certificate (the "
+              "baselines compute none); besides the states it evaluates every logged signal "
+              "on the grid, which the baselines do not. The same run with CasADi's "
+              "interpreter (`compiled=False`) is shown beside it.", ""]
         L += _example_md(res["example1"]) + _example_md(res["example2"])
+    steps = res.get("steps_vs_single_call")
+    if steps:
+        L += ["Steps of rabc's run ÷ steps of one uninterrupted plain CVODES call on the same "
+              "right-hand side and tolerances: "
+              + ", ".join(f"{k.replace('_', ' ')} {v:.3f}" for k, v in steps.items()) + ".", ""]
+    L += _profile_md(res)
     rows = res.get("order_scaling")
     if rows:
         L += ["## 2. Order scaling, n = 1 … 8 (chain plant)", "",
@@ -186,8 +215,9 @@ def markdown(res: dict, extra: list[str] | None = None) -> str:
               "figure is the fastest of many calls, taken over five rounds that visit the "
               "orders in turn, so that a burst of load from other processes cannot land on "
               "one order only. "
-              "The 10 s simulation is `loop.simulate(10, chunks=1)` (CVODES, rtol 1e-8, "
-              "atol 1e-10, one integrator call); building the integrator — CasADi forms the dense "
+              "The 10 s simulation is `loop.simulate(10, compiled=False)` (one CVODES session, "
+              "rtol 1e-8, atol 1e-10; interpreted, because compiling the closed loop's code "
+              "takes minutes from n = 5 on); building the integrator — CasADi forms the dense "
               "closed-loop Jacobian — is timed on its own, and the simulation time is the "
               "median of three runs after the first (only the first where it takes over 2 s).",
               "",
@@ -236,9 +266,9 @@ def markdown(res: dict, extra: list[str] | None = None) -> str:
           f"section 2 as well: {_f(pk.get('examples_and_scaling'), '{:.0f}')} MB "
           "(`VmHWM`, the process peak so far).",
           f"- Example 2 alone in a fresh interpreter (`import rabc`, build, simulate 80 s): "
-          f"{_f(pk.get('ex2_fresh_process'), '{:.0f}')} MB; with `jit=True`: "
-          f"{_f(pk.get('ex2_fresh_process_jit'), '{:.0f}')} MB (the C compiler runs in "
-          "processes of its own, not counted). Both read `VmHWM` from `/proc/self/status`.",
+          f"{_f(pk.get('ex2_fresh_process'), '{:.0f}')} MB compiled (the library loaded from "
+          f"the cache), {_f(pk.get('ex2_fresh_process_interpreted'), '{:.0f}')} MB "
+          "interpreted. Both read `VmHWM` from `/proc/self/status`.",
           f"- In that fresh process: {_f(_get(res, 'ex2_fresh_process', 'after_import'), '{:.0f}')}"
           f" MB after `import rabc`, {_f(_get(res, 'ex2_fresh_process', 'after_build'), '{:.0f}')}"
           " MB after building the loop.", ""]
@@ -253,52 +283,34 @@ def notes(res: dict) -> list[str]:
     L = ["## What limits the figures", ""]
     ex = [res[k] for k in ("example1", "example2") if k in res]
     if ex:
-        prof = [e.get("cvodes_profile") for e in ex if e.get("cvodes_profile")]
-        share = (", ".join(f"{100 * p['cpu_clock_reads_s'] / p['wall_s']:.0f} %" for p in prof)
-                 or "–")
-        per_call = ", ".join(f"{1e6 * p['wall_s'] / (p['rhs_calls'] + p['jacobian_calls']):.1f}"
-                             for p in prof) or "–"
-        clk = prof[0]["cpu_clock_read_us"] if prof else float("nan")
-        jit_gain = ", ".join(
+        prof = res.get("profile") or {}
+        share = ", ".join(
+            f"{100 * v['share_of_integration']['casadi_call_overhead']:.0f} %"
+            for v in prof.values() if "share_of_integration" in v) or "not measured"
+        model = ", ".join(
+            f"{100 * v['share_of_integration']['model']:.0f} %"
+            for v in prof.values() if "share_of_integration" in v) or "not measured"
+        gain = ", ".join(
             f"Example {e['example']} "
-            f"{e['wall_s']['rabc']['median'] / e['wall_s']['rabc_jit']['median']:.2f}x"
-            for e in ex if "rabc_jit" in e["wall_s"])
-        met = all(res.get(f"ex{e['example']}_speedup_vs_{b}", 0) >= need
-                  for e in ex for b, need in (("scipy", 20), ("python_control", 30)))
+            f"{e['wall_s']['rabc_interpreted']['median'] / e['wall_s']['rabc']['median']:.2f}x"
+            for e in ex)
         L += [
-            "- **Examples 1 and 2"
-            + ("." if met else ": the 20x (SciPy) and 30x (python-control) targets are not met.")
-            + "** rabc's run is almost entirely CVODES working through CasADi's integrator "
-            "interface; the model itself is a small part (compiled with `jit=True` it takes well "
-            "under a microsecond per call). What costs is the interface: around every "
-            "right-hand-side and Jacobian call it makes for CVODES, CasADi reads the process "
-            "CPU clock twice (`std::clock`, i.e. `clock_gettime(CLOCK_PROCESS_CPUTIME_ID)`), and "
-            f"on this virtual machine one read is a system call of {clk:.2f} µs. The profile "
-            f"lines above put these reads at {share} of the integration (Examples 1, 2), at "
-            f"{per_call} µs per call all told; CVODES's step logic and dense linear algebra "
-            "make most of the rest. CasADi has no option that turns these timers off "
-            "(`record_time` does not reach them), and the number of calls is CVODES's own (BDF "
-            "with the exact Jacobian from AD: about 1.5 right-hand sides per step and a Jacobian "
-            "every 4 steps; the kinks of the loop — |z| in the Θ̂ laws, the true dead-zone — "
-            "cause the rejected steps). A `perf` profile of the compiled Example 1 loop agrees: "
-            "about 40 % of its samples are in the kernel's CPU-clock path.",
-            "- **Tried, measured, and dropped** (same tolerances): CVODES's other linear "
-            "solvers (`csparse`, `lapacklu`); Jacobian reuse (`always_recalculate_jacobian` "
-            "off); one chunk instead of 16 (≈ 5 % fewer steps, no measurable gain); Adams "
-            "(≈ 20 % more calls) and functional iteration (≈ 5x more calls); CasADi's adaptive "
-            "`rosenbrock` integrator compiled whole with JIT (≈ 20 % faster on Example 1, 3x "
-            "slower on Example 2); an unexpanded MX closed loop (its Jacobian ≈ 50x slower at "
-            "n = 5).",
-            "- **What helped**, against the state before this benchmark (≈ 0.12 s and ≈ 0.18 s "
-            "per run): the signals are evaluated by one cached, mapped CasADi function writing "
-            "straight into NumPy buffers (Example 2: ≈ 50 ms → ≈ 10 ms uncompiled); the grid "
-            "states are stacked by one NumPy call; and `ClosedLoop(..., jit=True)` has CasADi "
-            "generate and compile C for each CVODES integrator as a whole and for the signals "
-            "(measured here, default "
-            f"/ JIT median: {jit_gain or '–'}).",
-            "- **SciPy and python-control** call the Python right-hand side ≈ 6·10⁴ (Example 1) "
-            "and ≈ 10⁵ (Example 2) times, LSODA's finite-difference Jacobians included; "
-            "python-control adds its input interpolation and I/O-system wrapping to every call.",
+            "- **Examples 1 and 2.** A run is one CVODES session, so its steps are those of "
+            "one uninterrupted call (the ratios above). Of the integration, CasADi's per-call "
+            f"overhead takes {share} (Examples 1, 2: the profile section), the model itself "
+            f"{model}; the rest is CVODES's step logic and the Newton systems' QR. The "
+            "overhead is fixed by CasADi's CVODES interface (its statistics read the process "
+            "CPU clock, a system call, around every call; no option turns that off), and the "
+            "number of calls is CVODES's own (BDF with the exact Jacobian: about 1.5 "
+            "right-hand sides per step and a Jacobian every 4 steps). Compiling the loop "
+            f"(one library per loop structure, cached) gains {gain} over the interpreter.",
+            "- **The CVODES settings** were chosen by measurement (the settings section): "
+            "CasADi's sparse QR with Newton on the exact Jacobian is as fast as any "
+            "alternative on all three loops and keeps the step counts lowest on the paper's "
+            "examples.",
+            "- **SciPy and python-control** call the Python right-hand side ≈ 6·10⁴ "
+            "(Example 1) and ≈ 10⁵ (Example 2) times, LSODA's finite-difference Jacobians "
+            "included; python-control adds its I/O-system wrapping to every call.",
         ]
     rows = res.get("order_scaling") or []
     if rows:

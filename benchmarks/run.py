@@ -1,12 +1,16 @@
-"""Run the rabc benchmark and write ``benchmarks/results.json`` and ``BENCHMARKS.md``.
+"""Run the rabc benchmark and write ``results.json`` and ``BENCHMARKS.md`` into a folder.
 
 Usage (from the repository root)::
 
-    python -m benchmarks            # or: python benchmarks/run.py
-    python -m benchmarks --quick    # fewer repeats, orders up to 5: a smoke run
+    python -m benchmarks                 # into benchmarks/out/
+    python -m benchmarks --out DIR       # into DIR
+    python -m benchmarks --update        # also replace benchmarks/results.json, BENCHMARKS.md
+    python -m benchmarks --quick         # fewer repeats, orders up to 5: a smoke run
 
-Sections: ``examples`` (Examples 1 and 2 against SciPy and python-control), ``scaling``
-(order n = 1 … 8 and the naive reference), ``memory`` (Example 2 alone in a fresh process).
+Sections: ``examples`` (Examples 1 and 2 against SciPy and python-control, the certificate's
+cost, the steps of one CVODES session), ``profile`` (where the integration's time goes, with
+``perf``), ``scaling`` (order n = 1 … 8 and the naive reference), ``memory`` (Example 2 alone
+in a fresh process).
 Sibling modules named in :data:`OPTIONAL_SECTIONS` are run when present: a module exposing
 ``run(options: dict) -> dict`` contributes that dict under its own name in ``results.json``
 (and its ``"summary"`` entries at the top level, where they do not clash); if it has
@@ -38,7 +42,7 @@ if (ROOT / "src" / "rabc").is_dir() and str(ROOT / "src") not in sys.path:
     sys.path.insert(0, str(ROOT / "src"))
 
 #: sibling modules whose sections are included when they exist
-OPTIONAL_SECTIONS = ("campaign", "bench_step")
+OPTIONAL_SECTIONS = ("solver_settings", "campaign", "bench_step")
 
 RERUN = "python -m benchmarks"
 
@@ -126,14 +130,14 @@ def main(argv: list[str] | None = None) -> int:
                     help="highest order that gets the 10 s simulation")
     ap.add_argument("--naive-max-order", type=int, default=6,
                     help="highest order of the naive reference")
-    ap.add_argument("--sections", default="examples,scaling,memory,optional",
-                    help="comma-separated subset of examples,scaling,memory,optional")
+    ap.add_argument("--sections", default="examples,profile,scaling,memory,optional",
+                    help="comma-separated subset of examples,profile,scaling,memory,optional")
     ap.add_argument("--quick", action="store_true",
                     help="smoke run: 3 repeats, orders up to 5 (not for the record)")
-    ap.add_argument("--no-jit", action="store_true", help="leave out the JIT-compiled rabc")
-    ap.add_argument("--out", default=str(HERE / "results.json"))
-    ap.add_argument("--markdown", default=str(ROOT / "BENCHMARKS.md"),
-                    help="where to write the report ('' to skip)")
+    ap.add_argument("--out", default=str(HERE / "out"),
+                    help="folder for results.json and BENCHMARKS.md (default benchmarks/out)")
+    ap.add_argument("--update", action="store_true",
+                    help="also write the tracked benchmarks/results.json and BENCHMARKS.md")
     args = ap.parse_args(argv)
     if args.quick:
         args.repeats, args.max_order = 3, min(args.max_order, 5)
@@ -142,13 +146,11 @@ def main(argv: list[str] | None = None) -> int:
     elif args.repeats < 5:
         ap.error("--repeats must be >= 5 for a recorded run (use --quick for a smoke run)")
     sections = {s.strip() for s in args.sections.split(",") if s.strip()}
-    unknown = sections - {"examples", "scaling", "memory", "optional"}
+    unknown = sections - {"examples", "profile", "scaling", "memory", "optional"}
     if unknown:
         ap.error(f"unknown section(s) {sorted(unknown)}")
 
-    from rabc._io import atomic_write_text
-
-    from . import examples, memory, report, scaling
+    from . import examples, memory, profile, report, scaling
 
     def log(msg: str) -> None:
         print(msg, flush=True)
@@ -160,20 +162,28 @@ def main(argv: list[str] | None = None) -> int:
     if "memory" in sections:
         log("memory: example 2 in a fresh process …")
         res["ex2_fresh_process"] = memory.fresh_process_rss("default")
-        if not args.no_jit:
-            res["ex2_fresh_process_jit"] = memory.fresh_process_rss("jit")
+        res["ex2_fresh_process_interpreted"] = memory.fresh_process_rss("interpreted")
     if "examples" in sections:
         for ex in (1, 2):
             log(f"example {ex} …")
-            r = examples.bench_example(ex, repeats=args.repeats, jit=not args.no_jit, log=log)
+            r = examples.bench_example(ex, repeats=args.repeats, log=log)
             res[f"example{ex}"] = r
-            best = r["rabc_headline"]
-            res[f"ex{ex}_speedup_vs_scipy"] = r[f"speedup_{best}_vs_scipy"]
-            res[f"ex{ex}_speedup_vs_python_control"] = r[f"speedup_{best}_vs_control"]
-            res[f"ex{ex}_default_speedup_vs_scipy"] = r["speedup_rabc_vs_scipy"]
-            res[f"ex{ex}_default_speedup_vs_python_control"] = r["speedup_rabc_vs_control"]
+            res[f"ex{ex}_speedup_vs_scipy"] = r["speedup_rabc_vs_scipy"]
+            res[f"ex{ex}_speedup_vs_python_control"] = r["speedup_rabc_vs_control"]
+            res[f"ex{ex}_interpreted_speedup_vs_scipy"] = r["speedup_rabc_interpreted_vs_scipy"]
+            res[f"ex{ex}_interpreted_speedup_vs_python_control"] = r[
+                "speedup_rabc_interpreted_vs_control"]
+            res[f"ex{ex}_certificate_overhead"] = r["certificate_overhead"]
             res[f"ex{ex}_agreement"] = r["agreement"]
+            res.setdefault("steps_vs_single_call", {})[f"example{ex}"] = r["steps_vs_single_call"]
+        log("third-order plant: steps against one CVODES call …")
+        res["steps_vs_single_call"]["third_order"] = examples.third_order_steps()
         res["peak_rss_mb_after_examples"] = memory.peak_rss_mb()
+    if "profile" in sections:
+        log("profile: where the integration's time goes (perf) …")
+        res["profile"] = {f"example{ex}": profile.callback_overhead(ex, 100 if args.quick
+                                                                    else 300)
+                          for ex in (1, 2)}
     if "scaling" in sections:
         rows, keep = [], {}
         for n in range(1, args.max_order + 1):
@@ -200,7 +210,8 @@ def main(argv: list[str] | None = None) -> int:
         "examples": res.get("peak_rss_mb_after_examples"),
         "examples_and_scaling": res.get("peak_rss_mb_after_scaling"),
         "ex2_fresh_process": res.get("ex2_fresh_process", {}).get("peak_rss_mb"),
-        "ex2_fresh_process_jit": res.get("ex2_fresh_process_jit", {}).get("peak_rss_mb"),
+        "ex2_fresh_process_interpreted": res.get("ex2_fresh_process_interpreted", {}).get(
+            "peak_rss_mb"),
     }
     # the figure with a target: Example 2 alone in a fresh process (whole process, MB)
     res["peak_rss_mb"] = res["peak_rss_mb_detail"]["ex2_fresh_process"]
@@ -217,16 +228,29 @@ def main(argv: list[str] | None = None) -> int:
     res["load_after"] = load()
     res["total_s"] = time.perf_counter() - t_all
     res["targets"] = report.targets(res)
-    Path(args.out).parent.mkdir(parents=True, exist_ok=True)
-    atomic_write_text(args.out, json.dumps(res, indent=2, default=_jsonable) + "\n")
-    log(f"wrote {args.out}")
-    if args.markdown:
-        atomic_write_text(args.markdown, report.markdown(res, extra_md))
-        log(f"wrote {args.markdown}")
+    text_json = json.dumps(res, indent=2, default=_jsonable) + "\n"
+    text_md = report.markdown(res, extra_md)
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    places = [(out / "results.json", out / "BENCHMARKS.md")]
+    if args.update:
+        places.append((HERE / "results.json", ROOT / "BENCHMARKS.md"))
+    for jpath, mpath in places:
+        atomic_write_text(jpath, text_json)
+        atomic_write_text(mpath, text_md)
+        log(f"wrote {jpath} and {mpath}")
     for t in res["targets"]:
         log(f"  {'met ' if t['met'] else 'MISS' if t['met'] is False else 'n/a '}  "
             f"{t['target']}: {t['measured']}")
     return 0
+
+
+def atomic_write_text(path: Path, text: str) -> None:
+    """Write ``text`` to ``path`` through a temporary file renamed into place."""
+    path = Path(path)
+    tmp = path.with_name(f".{path.name}.tmp")
+    tmp.write_text(text)
+    os.replace(tmp, path)
 
 
 def _jsonable(o):

@@ -36,8 +36,8 @@ from rabc import (
     Reference,
     StrictFeedbackSystem,
 )
-from rabc.deadzone import smooth_inverse
-from rabc.projection import project, smoothness_order
+from rabc.model.deadzone import smooth_inverse
+from rabc.model.projection import project, smoothness_order
 
 __all__ = ["chain_system", "chain_spec", "chain_loop", "naive_law", "measure_order"]
 
@@ -76,7 +76,7 @@ def manifold_x0(law, ref: Reference) -> np.ndarray:
 PLANT = {"theta": 0.05, "b": 0.1, "d_amp": 0.02}
 
 
-def chain_loop(n: int, law=None, jit: bool = False) -> ClosedLoop:
+def chain_loop(n: int, law=None) -> ClosedLoop:
     sys_ = chain_system(n) if law is None else law.system
     law = law or chain_spec().synthesize(sys_)
     ref = chain_reference()
@@ -85,7 +85,7 @@ def chain_loop(n: int, law=None, jit: bool = False) -> ClosedLoop:
                   x0=manifold_x0(law, ref),
                   disturbance=lambda x, t, c: [0.0 * t] * (n - 1) + [c["d_amp"] * ca.sin(t)],
                   constants={"d_amp": PLANT["d_amp"]})
-    return ClosedLoop(plant, law, ref, jit=jit)
+    return ClosedLoop(plant, law, ref)
 
 
 # -- the naive reference ------------------------------------------------------------------
@@ -263,16 +263,16 @@ def measure_order(n: int, *, sim: bool = True, naive: bool = True, t_final: floa
             row[f"{label}_max_rel_diff"] = check_naive(law, nf)
             del nf
     if sim:
-        # one CVODES call over the horizon (chunks=1): the integrator, with its dense
-        # closed-loop Jacobian, is built once and timed on its own
+        # one CVODES session over the horizon, interpreted (compiling the high orders' code
+        # takes minutes); the integrator, with its dense closed-loop Jacobian, is built once
+        # and timed on its own
         dt = 0.01
         n_int = int(np.ceil(t_final / dt - 1e-9))
-        grid = (t_final / n_int) * np.arange(n_int + 1)
+        grid = np.linspace(0.0, t_final, n_int + 1)
         t0 = time.perf_counter()
-        loop.integrator(grid, 1e-8, 1e-10, max_steps)
+        loop.integrator(0.0, grid[1:], 1e-8, 1e-10, max_steps, compiled=False)
         row["integrator_build_s"] = time.perf_counter() - t0
-        opts = dict(dt=dt, rtol=1e-8, atol=1e-10, max_steps=max_steps, chunks=1,
-                    certificate=False)
+        opts = dict(dt=dt, rtol=1e-8, atol=1e-10, max_steps=max_steps, compiled=False)
         t0 = time.perf_counter()
         res = loop.simulate(t_final, **opts)
         row["sim10_first_s"] = time.perf_counter() - t0
@@ -283,7 +283,7 @@ def measure_order(n: int, *, sim: bool = True, naive: bool = True, t_final: floa
             times.append(time.perf_counter() - t0)
         row["sim10_s"] = float(np.median(times)) if times else row["sim10_first_s"]
         row["sim10_repeats"] = max(1, len(times))
-        row["sim10_steps"] = res.stats["nsteps"]
+        row["sim10_steps"] = res.stats.nsteps
         row["sim10_success"] = bool(res.success)
         row["sim10_message"] = res.message
         row["sim10_max_abs_error"] = res.max_abs_error()

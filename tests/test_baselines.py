@@ -7,20 +7,15 @@ import pytest
 from scipy.integrate import solve_ivp
 
 from rabc import Delta
-from rabc.controllers import (
-    AVSC,
-    CONTROLLER_TYPES,
-    RAC,
-    controller_spec,
-    paper_baselines,
-)
-from rabc.controllers.avsc import sg
-from rabc.paper import example1, example2
+from rabc.design import AVSC, CONTROLLER_TYPES, RAC, controller_spec
+from rabc.design.avsc import sg
+from rabc.study import example1, example2
+from rabc.study.common import paper_baselines
 
 RNG = np.random.default_rng(20150924)
 
 
-# -- hand-coded references (plain NumPy, written from EQUATIONS.md §7) ----------------------
+# -- hand-coded references (plain NumPy, written from docs/theory.md) ----------------------
 def rac_ref(t, x, beta, r, alpha, h, hz, a3, a1, a2, lam=0.5):
     """RAC (60)–(62) for n = 1 (Example 1) and (67)–(68) for n = 2 (Example 2)."""
     sigma = a3 / (a1 * t**2 + a2)
@@ -116,7 +111,7 @@ def test_rac_paper_parameters_are_inputs_with_the_papers_values(rac1, rac2):
     assert d2 == {"alpha": [2.0], "h": [2.0], "h_z": [2.0], "lam": [0.5],
                   "sigma_a3": [5000.0], "sigma_a1": [1.0], "sigma_a2": [1.0]}
     assert rac1.xi0.tolist() == [0.0] and rac2.xi0.tolist() == [0.0]
-    assert not rac1.certificate and "certificate" in rac1.info
+    assert not rac1.certificate_applies and "Theorem 1" in rac1.certificate_reason
     assert rac1.signal_names[:1] == ["z1"] and "beta_hat" in rac1.signal_names
 
 
@@ -125,9 +120,9 @@ def test_rac_rejects_bad_input():
         RAC(alpha=-1.0).synthesize(example1.system())
     with pytest.raises(ValueError, match="beta_hat0 must be >= 0"):
         RAC(alpha=1.0, beta_hat0=-1.0).synthesize(example1.system())
-    with pytest.raises(ValueError, match="sigma must be a Delta"):
+    with pytest.raises(TypeError, match="sigma must be a Delta"):
         RAC(alpha=1.0, sigma=5000.0).synthesize(example1.system())
-    with pytest.raises(ValueError, match="Plant"):
+    with pytest.raises(TypeError, match="Plant"):
         RAC(alpha=1.0).synthesize(example1.plant())
 
 
@@ -215,7 +210,7 @@ def test_avsc_paper_parameters_and_interface(avsc1):
     assert d == {"l1": [100.0], "Gamma_a": [200.0], "Gamma_b": [40.0], "Gamma_d": [30.0],
                  "rho1": [5e-4], "b": [1.0], "eps": [0.01]}
     assert avsc1.xi0.tolist() == [0.5, 0.0, 0.5]
-    assert not avsc1.certificate and "certificate" in avsc1.info
+    assert not avsc1.certificate_applies and "Theorem 1" in avsc1.certificate_reason
     for nm in ("z1", "theta_hat[0]", "eta_hat[0]", "D_hat"):
         assert nm in avsc1.signal_names
 

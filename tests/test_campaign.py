@@ -15,9 +15,12 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+import rabc
 from rabc import campaign as C
+from rabc.campaign import backends, worker
 from rabc.cli import main
-from rabc.scenario import load, loads
+from rabc.scenarios import load, loads, packaged
+from rabc.simulation import compiled as compiled_code
 
 PARAMS = """
 [campaign.parameters]
@@ -96,7 +99,8 @@ def test_shipped_campaign_is_the_documented_one():
         assert sorted([d.args["low"], d.args["high"]]) == pytest.approx(
             sorted([true * (1 - rel), true * (1 + rel)]))
     # the controller and the simulation settings are Example 2's
-    assert sc.controller() == nominal.controller() and sc.simulation == nominal.simulation
+    assert sc.controller() == nominal.controller() and sc.options == nominal.options
+    assert sc.windows == nominal.windows and cd.rank_by == "max_abs_error_50_80"
 
 
 @pytest.mark.parametrize("edit, pattern", [
@@ -117,7 +121,7 @@ def test_bad_campaign_tables_are_one_line_errors(tmp_path, capsys, edit, pattern
 
     f = campaign_file(tmp_path, params=edit(PARAMS))
     code = main(["campaign", str(f), "--out", str(tmp_path / "o"), "--workers", "1",
-                 "--no-progress"])
+                 "--no-progress", "--no-compile"])
     err = capsys.readouterr().err.strip()
     assert code == 2 and len(err.splitlines()) == 1 and "Traceback" not in err
     assert re.search(r"c\.toml:\d+:\d+: campaign\.parameters", err), err
@@ -129,38 +133,41 @@ def test_serial_process_pool_and_dask_give_the_same_runs(tmp_path, capsys):
     """Serial, the default local pool and a real Dask cluster on loopback: identical runs."""
     distributed = pytest.importorskip("dask.distributed")
     f = campaign_file(tmp_path, runs=8)
-    s1 = C.run_campaign(load(f), tmp_path / "serial", workers=1, progress=False)
+    s1 = C.run_campaign(load(f), tmp_path / "serial", workers=1, progress=False,
+                        compiled=False)
     assert s1.counts == {"ok": 8, "failed": 0, "error": 0}
     assert main(["campaign", str(f), "--out", str(tmp_path / "local"), "--workers", "2",
-                 "--no-progress"]) == 0
+                 "--no-progress", "--no-compile"]) == 0
     with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=False,
                                   protocol="tcp://", host="127.0.0.1",
                                   dashboard_address=None) as cluster:
         assert cluster.scheduler_address.startswith("tcp://127.0.0.1:")
-        builds = C.BUILDS
+        builds = worker.BUILDS
         assert main(["campaign", str(f), "--out", str(tmp_path / "dask"), "--scheduler",
-                     cluster.scheduler_address, "--chunk-size", "2", "--no-progress"]) == 0
-        built = C.BUILDS - builds
+                     cluster.scheduler_address, "--chunk-size", "2", "--no-progress",
+                     "--no-compile"]) == 0
+        built = worker.BUILDS - builds
     serial, local, dask = (rows(tmp_path / d) for d in ("serial", "local", "dask"))
     assert [r["idx"] for r in serial] == [r["idx"] for r in dask] == list(range(8))
     assert [r["drawn"] for r in serial] == [r["drawn"] for r in local] == [r["drawn"] for r in dask]
-    # identical, not close: the same draws on the same compiled loop
+    # identical, not close: the same draws on the same loop
     assert [r["metrics"] for r in serial] == [r["metrics"] for r in local] \
         == [r["metrics"] for r in dask]
     # the local pool ran them in worker processes, not here (how many of the two workers got
-    # runs is up to the scheduler: one may take all 8 while the other compiles)
+    # runs is up to the scheduler: one may take all 8 while the other builds its loop)
     pids = {r["worker"].split(":")[1].split("/")[0] for r in local}
     assert pids and str(os.getpid()) not in pids
+    assert not any(r["worker"].endswith("/compiled") for r in serial + local + dask)
     assert 1 <= built <= 2  # 4 chunks on 2 worker threads: each thread built its loop once
     assert "8 ok, 0 failed, 0 errors of 8 runs" in capsys.readouterr().out
 
 
 def test_unreachable_scheduler_is_a_clean_error(tmp_path, capsys, monkeypatch):
     pytest.importorskip("dask.distributed")
-    monkeypatch.setattr(C, "DASK_CONNECT_TIMEOUT", "1s")
+    monkeypatch.setattr(backends, "DASK_CONNECT_TIMEOUT", "1s")
     f = campaign_file(tmp_path, runs=2)
     code = main(["campaign", str(f), "--out", str(tmp_path / "o"), "--scheduler",
-                 "tcp://127.0.0.1:9", "--no-progress"])
+                 "tcp://127.0.0.1:9", "--no-progress", "--no-compile"])
     err = capsys.readouterr().err.strip()
     assert code == 2 and len(err.splitlines()) == 1
     assert "cannot reach the Dask scheduler" in err
@@ -172,10 +179,10 @@ def test_sigkill_mid_campaign_then_resume(tmp_path):
     f = campaign_file(tmp_path, runs=n, t_final=20.0, dt=0.1)
     out = tmp_path / "out"
     (tmp_path / "tmp").mkdir()  # what killed workers cannot clean up stays in here
-    env = {**os.environ, "PYTHONPATH": str(Path(C.__file__).parents[1]),
+    env = {**os.environ, "PYTHONPATH": str(Path(rabc.__file__).parents[1]),
            "TMPDIR": str(tmp_path / "tmp")}
     cmd = [sys.executable, "-m", "rabc", "campaign", str(f), "--out", str(out), "--workers",
-           "2", "--no-progress"]
+           "2", "--no-progress", "--no-compile"]
     proc = subprocess.Popen(cmd, env=env, stdout=subprocess.DEVNULL,
                             stderr=subprocess.DEVNULL, start_new_session=True)
     db = out / C.STORE_NAME
@@ -204,7 +211,7 @@ def test_sigkill_mid_campaign_then_resume(tmp_path):
     before = {r["idx"]: r for r in rows(out)}
     assert 3 <= len(before) < n
     assert main(["campaign", str(f), "--out", str(out), "--workers", "2",
-                 "--no-progress"]) == 0
+                 "--no-progress", "--no-compile"]) == 0
     after = rows(out)
     con = sqlite3.connect(db)
     count, distinct = con.execute("SELECT count(*), count(DISTINCT idx) FROM runs").fetchone()
@@ -223,7 +230,7 @@ def test_failed_runs_are_retried_only_when_asked(tmp_path, capsys):
              '{ dist = "normal", mean = 0.3, std = 1.0 }\n')
     f = campaign_file(tmp_path, runs=12, t_final=1.0, params=risky)
     out = tmp_path / "o"
-    args = ["campaign", str(f), "--out", str(out), "--workers", "1"]
+    args = ["campaign", str(f), "--out", str(out), "--workers", "1", "--no-compile"]
     assert main(args) == 0
     err = capsys.readouterr().err
     assert "campaign:" in err and "ok=" in err and "run/s" in err  # the progress bar
@@ -231,6 +238,8 @@ def test_failed_runs_are_retried_only_when_asked(tmp_path, capsys):
     bad = [r for r in first if r["status"] == "error"]
     assert bad and len(bad) < 12  # some draws make b_r negative: refused, recorded
     assert all("plant.deadzone.br: must be >= 0" in r["message"] for r in bad)
+    assert all(r["kind"] == "error" and r["metrics"] is None for r in bad)
+    assert all(r["kind"] == "" for r in first if r["status"] == "ok")
     assert main(args + ["--no-progress"]) == 0
     assert [r["attempts"] for r in rows(out)] == [1] * 12  # nothing re-run
     assert main(args + ["--no-progress", "--retry-failed"]) == 0
@@ -244,9 +253,11 @@ def test_failed_runs_are_retried_only_when_asked(tmp_path, capsys):
 def test_a_changed_definition_is_refused(tmp_path, capsys):
     f = campaign_file(tmp_path, runs=2, t_final=1.0)
     out = tmp_path / "o"
-    assert main(["campaign", str(f), "--out", str(out), "--workers", "1", "--no-progress"]) == 0
+    args = ["campaign", str(f), "--out", str(out), "--workers", "1", "--no-progress",
+            "--no-compile"]
+    assert main(args) == 0
     f.write_text(f.read_text().replace("runs = 2", "runs = 3"))
-    code = main(["campaign", str(f), "--out", str(out), "--workers", "1", "--no-progress"])
+    code = main(args)
     err = capsys.readouterr().err.strip()
     assert code == 2 and len(err.splitlines()) == 1
     assert "holds a different campaign" in err and "campaign.runs: 2 -> 3" in err
@@ -256,7 +267,8 @@ def test_a_changed_definition_is_refused(tmp_path, capsys):
 def test_report_is_rebuilt_from_the_store(tmp_path, capsys):
     f = campaign_file(tmp_path, runs=5, t_final=1.0)
     out = tmp_path / "o"
-    assert main(["campaign", str(f), "--out", str(out), "--workers", "1", "--no-progress"]) == 0
+    assert main(["campaign", str(f), "--out", str(out), "--workers", "1", "--no-progress",
+                 "--no-compile"]) == 0
     for p in out.iterdir():
         if p.suffix in (".md", ".png"):
             p.unlink()
@@ -277,26 +289,69 @@ def test_report_is_rebuilt_from_the_store(tmp_path, capsys):
 
 
 def test_run_one_records_instead_of_raising():
-    sc = loads(Path(C.__file__).with_name("scenarios").joinpath("example2.toml").read_text()
-               .replace("t_final = 80.0", "t_final = 0.5"), "e.toml")
-    runner = C._runner(sc, None)
-    row = C.run_one(runner, 0, {"plant.deadzone.ml": -1.0})
+    sc = loads(packaged("example2").read_text().replace("t_final = 80.0", "t_final = 0.5"),
+               "e.toml")
+    run = worker.runner(sc, sc.options.replace(compiled=False))
+    assert worker.runner(sc, sc.options.replace(compiled=False)) is run  # built once
+    row = worker.run_one(run, 0, {"plant.deadzone.ml": -1.0})
     assert row["status"] == "error" and "plant.deadzone.ml: must be > 0" in row["message"]
-    row = C.run_one(runner, 1, {"plant.deadzone.ml": 1.5})
-    assert row["status"] == "ok" and row["metrics"]["success"] is True
+    assert row["kind"] == "error" and row["metrics"] is None
+    row = worker.run_one(run, 1, {"plant.deadzone.ml": 1.5})
+    assert row["status"] == "ok" and row["metrics"]["success"] is True and row["kind"] == ""
+    assert row["metrics"]["status"] == "success" and "certificate_ok" in row["metrics"]
+    # the file's [metrics] windows are columns; a 0.5 s run covers none of them
+    assert row["metrics"]["max_abs_error_0_10"] is None
+    assert not row["worker"].endswith("/compiled")
     json.dumps(row)  # what the store keeps is plain JSON
 
 
-def test_compiled_integrator_gives_the_same_runs(tmp_path):
-    import shutil
+def test_store_rows_have_kinds_and_window_metrics(tmp_path):
+    """A run stopped by its state bound is "failed" with the Status label as its kind; the
+    scenario's [metrics] windows are stored (None where a run does not cover them)."""
+    grid = ('[campaign.parameters]\n"plant.x0[1]" = { dist = "grid", values = [0.0, 2000.0] }\n'
+            '"plant.deadzone.br" = { dist = "uniform", low = 4.0, high = 6.0 }\n')
+    f = campaign_file(tmp_path, runs=2, t_final=1.0, params=grid)
+    f.write_text(f.read_text().replace("[campaign]", "state_bound = 1000.0\n[metrics]\n"
+                                       "windows = [[0.2, 0.8], [0.5, 3.0]]\n[campaign]")
+                 .replace('rank_by = "max_abs_error"', 'rank_by = "max_abs_error_0.2_0.8"'))
+    sc = load(f)
+    assert sc.options.state_bound == 1000.0 and sc.windows == ((0.2, 0.8), (0.5, 3.0))
+    summary = C.run_campaign(sc, tmp_path / "o", workers=1, progress=False, compiled=False)
+    assert summary.counts == {"ok": 2, "failed": 2, "error": 0}
+    assert summary.kinds == {"state_bound": 2}
+    assert "0 errors (state_bound 2) of 4 runs" in summary.line()
+    got = rows(tmp_path / "o")
+    ok = [r for r in got if r["status"] == "ok"]
+    failed = [r for r in got if r["status"] == "failed"]
+    assert [r["drawn"]["plant.x0[1]"] for r in ok] == [0.0, 0.0]
+    assert all(r["kind"] == "" for r in ok)
+    for r in ok:
+        m = r["metrics"]
+        assert m["max_abs_error_0.2_0.8"] > 0 and m["max_abs_error_0.5_3"] is None
+    for r in failed:
+        assert r["drawn"]["plant.x0[1]"] == 2000.0 and r["kind"] == "state_bound"
+        assert r["metrics"]["status"] == "state_bound" and r["metrics"]["success"] is False
+        assert r["metrics"]["max_abs_error_0.2_0.8"] is None  # stopped at t = 0
+        assert "t = 0 s" in r["message"]
+    md = (tmp_path / "o" / "summary.md").read_text()
+    assert "## The 2 worst runs by max_abs_error_0.2_0.8" in md
+    assert "Runs that failed (2)" in md
 
-    if not (shutil.which("cc") or shutil.which("gcc") or shutil.which("clang")):
-        pytest.skip("no C compiler")
-    sc = load(campaign_file(tmp_path, runs=4))
-    C.run_campaign(sc, tmp_path / "vm", workers=1, progress=False, jit=False)
-    C.run_campaign(sc, tmp_path / "jit", workers=1, progress=False, jit=True)
-    vm, jit = rows(tmp_path / "vm"), rows(tmp_path / "jit")
-    assert all(r["worker"].endswith("/jit") for r in jit)
-    assert not any(r["worker"].endswith("/jit") for r in vm)
-    assert [r["metrics"] for r in vm] == [r["metrics"] for r in jit]  # bit for bit
-    assert not list(Path.cwd().glob("rabc_loop*.c"))  # nothing left in the working folder
+
+def test_compiled_campaign_gives_the_same_runs(tmp_path, monkeypatch):
+    """The one test of the compiled path: the same metrics as the interpreter, number for
+    number, from workers that say they ran compiled code."""
+    if compiled_code.compiler() is None or not compiled_code.enabled():
+        pytest.skip("no C compiler, or compiled code turned off")
+    sc = load(campaign_file(tmp_path, runs=3))
+    (tmp_path / "cwd").mkdir()
+    monkeypatch.chdir(tmp_path / "cwd")
+    vm = C.run_campaign(sc, tmp_path / "vm", workers=1, progress=False, compiled=False)
+    cc = C.run_campaign(sc, tmp_path / "cc", workers=1, progress=False, compiled=True)
+    assert vm.counts == cc.counts == {"ok": 3, "failed": 0, "error": 0}
+    vm, cc = rows(tmp_path / "vm"), rows(tmp_path / "cc")
+    assert all(r["worker"].endswith("/compiled") for r in cc)
+    assert not any(r["worker"].endswith("/compiled") for r in vm)
+    assert [r["drawn"] for r in vm] == [r["drawn"] for r in cc]
+    assert [r["metrics"] for r in vm] == [r["metrics"] for r in cc]  # bit for bit
+    assert not list((tmp_path / "cwd").iterdir())  # nothing left in the working folder

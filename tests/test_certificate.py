@@ -20,11 +20,10 @@ from rabc import (
     StrictFeedbackSystem,
     write_metrics_csv,
 )
-from rabc.certificate import ROUNDING_TOLERANCE, certify
+from rabc.analysis.certificate import ROUNDING_TOLERANCE, certify
 from rabc.design.rabc import GainConditionWarning
-from rabc.paper import example1, example2
 from rabc.plots import fig_certificate
-from rabc.reproduce import SIM_OPTIONS
+from rabc.study import example1, example2
 
 EPS = np.finfo(float).eps
 
@@ -42,7 +41,7 @@ def chain_loop(n, *, tuning_correction=True, a3=1.0, k=5.0, d_amp=0.1, theta=0.5
                delta=Delta(a3, 1.0, 1.0), Theta_max=Theta_max,
                tuning_correction=tuning_correction, **spec).synthesize(system)
     if force_certificate:
-        law = dataclasses.replace(law, certificate=True)
+        law = dataclasses.replace(law, certificate_applies=True)
     return ClosedLoop(plant, law, Reference(lambda t: 0.5 * ca.sin(t)))
 
 
@@ -82,7 +81,7 @@ def paper_runs():
     out = {}
     for ex, mod in ((1, example1), (2, example2)):
         loop = mod.loop("rabc")
-        res = loop.simulate(mod.T_FINAL, example=f"example{ex}", **SIM_OPTIONS)
+        res = loop.simulate(mod.T_FINAL, options=mod.scenario().options)
         out[ex] = (loop, res, certify(loop, res))
     return out
 
@@ -91,13 +90,20 @@ def paper_runs():
 def test_certificate_holds_for_the_paper_examples(paper_runs, ex):
     _, res, cert = paper_runs[ex]
     assert res.success, res.message
+    # step and RHS budgets: measured now (CasADi 3.8.2, rtol 1e-8, atol 1e-10, compiled and
+    # interpreted alike) 7857 steps / 11524 evaluations for example 1 and 13261 / 19117 for
+    # example 2; 1.5 times that leaves room for other platforms' rounding, not for a slowdown
+    nsteps, nfev = {1: (7857, 11524), 2: (13261, 19117)}[ex]
+    assert res.stats.nsteps <= 1.5 * nsteps and res.stats.nfev <= 1.5 * nfev, res.stats
     assert cert.applies and cert.ok, cert.message
+    assert res.certificate is cert  # certify() attaches it by default
     assert cert.violations == []
     assert np.all(cert.margin_57 >= -cert.tol_57) and np.all(cert.margin_58 >= -cert.tol_58)
     row = res.metrics()
     assert row["certificate_ok"] is True
     assert row["certificate_worst_margin"] == cert.worst_margin > 0
     assert row["assumption_violations"] == ""
+    assert row["gain_lambda_min"] == cert.lambda_min > 0
     print(f"Example {ex}: worst margin of (57) {cert.worst_margin:.4g} at "
           f"t = {cert.worst_time:.4g} s; of (58) {cert.worst_margin_58:.4g}; "
           f"Θ = {cert.Theta.round(4).tolist()}; V(0) = {cert.V[0]:.4g}, V(80) = {cert.V[-1]:.4g}")
@@ -153,6 +159,7 @@ def test_third_order_without_tuning_correction_is_caught():
     # the design itself says no certificate applies ...
     plain = certify(loop, res, attach=False)
     assert not plain.applies and "tuning-function correction ρ_i" in plain.message
+    assert res.certificate is None and "certificate_ok" not in res.metrics()
     # ... and evaluating it anyway shows why
     forced = chain_loop(3, tuning_correction=False, force_certificate=True)
     res = forced.simulate(5.0)
@@ -184,7 +191,7 @@ def test_paper_delta_leaves_room_for_a_flipped_sign():
     # Σ c_i δ_i/k_si >= 49 over the first 10 s, and a flipped θ̂ law stays inside it. The
     # certificate proves the theorem's inequality; it is not a test of optimality.
     broken = flip_adaptation(example2.loop("rabc"), "vartheta[0]")
-    res = broken.simulate(10.0, **SIM_OPTIONS)
+    res = broken.simulate(10.0, options=example2.scenario().options)
     cert = certify(broken, res)
     assert res.success and cert.ok
     assert cert.worst_margin > 40
@@ -252,14 +259,17 @@ def test_a_run_that_stopped_early_is_not_certified():
 ])
 def test_variants_say_no_certificate_applies(mod, name, why):
     loop = mod.loop(name)
-    assert loop.law.certificate is False
+    assert loop.law.certificate_applies is False
     res = loop.simulate(0.5)
     cert = certify(loop, res)
     assert not cert.applies and cert.ok is None
     assert cert.message == (
         f"no certificate applies to controller {name!r}: Theorem 1 covers RABC with robust "
         f"terms, dead-zone compensation and tuning functions, and {why}")
-    assert res.metrics()["certificate_ok"] == "n/a"
+    row = res.metrics()
+    assert row["certificate_ok"] == "n/a"
+    assert row["certificate_worst_margin"] is None and row["assumption_violations"] is None
+    assert row["gain_lambda_min"] == cert.lambda_min  # (53) is part of these designs too
     with pytest.raises(ValueError, match=re.escape(cert.message)):
         fig_certificate(res, cert)
 
@@ -296,7 +306,7 @@ def test_certificate_figure(paper_runs):
 
 def test_a_controller_can_say_why_no_certificate_applies():
     loop = example1.loop("abc")
-    law = dataclasses.replace(loop.law, info={"certificate": "it is a test double."})
+    law = dataclasses.replace(loop.law, certificate_reason="it is a test double.")
     other = ClosedLoop(loop.plant, law, loop.reference)
     cert = certify(other, other.simulate(0.1))
     assert cert.message == "no certificate applies to controller 'abc': it is a test double."

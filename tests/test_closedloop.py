@@ -1,46 +1,82 @@
-"""Closed-loop simulation: the paper's RABC results, accuracy, and an independent reference."""
+"""Closed-loop simulation: the paper's RABC results, accuracy, one CVODES session per run, and
+an independent reference."""
 
 import casadi as ca
 import numpy as np
 import pytest
 from scipy.integrate import solve_ivp
 
-from rabc import RABC, ClosedLoop, DeadZone, DeadZoneModel, Delta, Plant, Reference
+from rabc import RABC, ClosedLoop, DeadZone, DeadZoneModel, Delta, Plant, Reference, SimOptions
 from rabc import StrictFeedbackSystem
-from rabc.paper import example1, example2
-from rabc.reproduce import SIM_OPTIONS
+from rabc.study import example1, example2
+
+OPTIONS = example1.scenario().options  # the study's: dt 0.01, rtol 1e-8, atol 1e-10
 
 
 @pytest.fixture(scope="module")
 def ex1():
-    return example1.loop("rabc").simulate(80.0, **SIM_OPTIONS)
+    return example1.loop("rabc").simulate(80.0, options=OPTIONS)
 
 
 @pytest.fixture(scope="module")
 def ex2():
-    return example2.loop("rabc").simulate(80.0, **SIM_OPTIONS)
+    return example2.loop("rabc").simulate(80.0, options=OPTIONS)
+
+
+def test_the_study_settings_are_the_defaults():
+    assert OPTIONS == example2.scenario().options == SimOptions()
+    assert (OPTIONS.dt, OPTIONS.rtol, OPTIONS.atol) == (0.01, 1e-8, 1e-10)
 
 
 def test_example1_rabc_steady_state(ex1):
     assert ex1.success
     assert ex1.max_abs_error(70, 80) <= 1e-4  # the paper's Fig. 3 shows < 1e-3
+    # budgets a slowdown would exceed (measured: 7857 steps, 11524 RHS evaluations)
+    assert ex1.stats.nsteps <= 8300 and ex1.stats.nfev <= 12500
 
 
 def test_example2_rabc_steady_state_and_transient(ex2):
     assert ex2.success
     assert ex2.max_abs_error(50, 80) <= 1e-4
     assert ex2.max_abs_error() <= 2e-3  # Fig. 7: within about ±1.5e-3
+    # budgets (measured: 13261 steps, 19117 RHS evaluations, 2870 Jacobians)
+    assert ex2.stats.nsteps <= 14000 and ex2.stats.nfev <= 20100 and ex2.stats.njev <= 3100
+
+
+@pytest.mark.parametrize("example", [example1, example2])
+def test_one_cvodes_session_per_run(example):
+    """simulate() takes exactly the steps of one plain CVODES call on the loop's right-hand side
+    (same tolerances, same output grid) and returns its states."""
+    loop = example.loop("rabc")
+    res = loop.simulate(20.0, options=OPTIONS)
+    sym = loop.symbols
+    grid = res.time
+    F = ca.integrator("plain", "cvodes", {"x": sym.s, "t": sym.t, "p": sym.p, "ode": sym.ode},
+                      0.0, grid[1:], {"abstol": OPTIONS.atol, "reltol": OPTIONS.rtol,
+                                      "max_num_steps": OPTIONS.max_steps})
+    out = F(x0=loop.initial_state(), p=loop.pack())
+    assert res.stats.nsteps == F.stats()["nsteps"]
+    assert res.stats.nfev == F.stats()["nfevals"]
+    np.testing.assert_array_equal(res.states[:, 1:], np.asarray(out["xf"]))
+
+
+def test_integrator_statistics_are_consistent(ex2):
+    st = ex2.stats
+    assert st.nsteps > 0 and st.nfev >= st.nsteps  # at least one evaluation per step
+    assert st.njev == st.nlu  # a Jacobian at every linear-solver setup
+    assert 0 <= st.n_error_test_failures < st.nsteps
+    assert st.n_newton_iterations >= st.nsteps
+    assert st.wall_s > 0
 
 
 @pytest.mark.parametrize("example,window", [(example1, (70, 80)), (example2, (50, 80))])
 def test_halving_tolerances_changes_windowed_error_by_under_one_percent(example, window):
     loop = example.loop("rabc")
-    opts = dict(SIM_OPTIONS)
-    a = loop.simulate(80.0, **opts)
-    b = loop.simulate(80.0, **{**opts, "rtol": opts["rtol"] / 2, "atol": opts["atol"] / 2})
+    a = loop.simulate(80.0, options=OPTIONS)
+    b = loop.simulate(80.0, options=OPTIONS.replace(rtol=OPTIONS.rtol / 2, atol=OPTIONS.atol / 2))
     ea, eb = a.max_abs_error(*window), b.max_abs_error(*window)
     assert abs(ea - eb) / eb < 0.01
-    assert b.stats["nsteps"] > a.stats["nsteps"]  # the tighter run did work of its own
+    assert b.stats.nsteps > a.stats.nsteps  # the tighter run did work of its own
 
 
 def test_one_built_loop_serves_many_runs():
@@ -100,11 +136,16 @@ def _scipy_example1(t_eval):
 
 def test_independent_scipy_integration_of_example1_agrees(ex1):
     e_ref, states = _scipy_example1(ex1.time)
-    # pointwise, in units of the error's own size
-    assert np.max(np.abs(ex1.error - e_ref)) <= 1e-4 * np.max(np.abs(e_ref))
+    # pointwise, in units of the solver's tolerance on each state, rtol |x| + atol (the
+    # reference is integrated a hundred times tighter, so its own error is negligible). CVODES
+    # bounds the local error by one unit; over 80 s the global error measured 50 units for x
+    # and 237, 219, 193 for ϑ, κ, η̂. A wrong term in either loop would differ by orders of
+    # magnitude more (the tracking error itself is about 1e8 units).
+    tol = OPTIONS.rtol * np.abs(states) + OPTIONS.atol
+    assert np.max(np.abs(ex1.states - states) / tol) <= 500
+    assert np.max(np.abs(ex1.error - e_ref) / tol[0]) <= 100
     ref_70_80 = np.max(np.abs(e_ref[ex1.window(70, 80)]))
     assert ex1.max_abs_error(70, 80) == pytest.approx(ref_70_80, rel=1e-3)
-    np.testing.assert_allclose(ex1["eta_hat[0]"], states[3], atol=1e-4 * np.max(np.abs(states[3])))
 
 
 def third_order_loop():
@@ -126,6 +167,8 @@ def test_third_order_plant_with_mismatched_disturbances_is_tracked():
     T = 20.0
     res = third_order_loop().simulate(T)
     assert res.success, res.message
+    # budget (measured: 12522 steps in one session; 13669 with the restarts of 16 pieces)
+    assert res.stats.nsteps <= 13200
     first, last = res.max_abs_error(0, T / 5), res.max_abs_error(4 * T / 5, T)
     assert last <= first / 10, (first, last)
     for name, sig in res.signals.items():
@@ -133,7 +176,7 @@ def test_third_order_plant_with_mismatched_disturbances_is_tracked():
         assert np.max(np.abs(sig)) < 1e4, name
     # slope estimates stay inside their projection sets, so the inverse never divides by ~0
     assert np.min(res["theta_d_hat[0]"]) >= 0.5 - 0.1 and np.min(res["theta_d_hat[2]"]) >= 0.4
-    print(f"third-order loop: {res.stats['nsteps']} CVODES steps, max|v| = "
+    print(f"third-order loop: {res.stats.nsteps} CVODES steps, max|v| = "
           f"{np.max(np.abs(res['v'])):.1f}, max|e| first/last fifth = {first:.3g}/{last:.3g}")
 
 
@@ -141,6 +184,6 @@ def test_failure_returns_partial_result_with_message():
     # a destabilising gain sign flips nothing in the spec; an absurd disturbance does the job
     loop = example2.loop("rabc")
     res = loop.simulate(20.0, params={"d_amp": 1e12}, state_bound=1e3)
-    assert not res.success
+    assert not res.success and res.status.label == "state_bound"
     assert "left the bound" in res.message and "t = " in res.message
     assert res.time[-1] < 20.0 and res.time.size == res.error.size

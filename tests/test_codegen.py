@@ -1,23 +1,26 @@
-"""C export: strict compilation, equality with Python over a full sampled run, no hidden state."""
+"""C export: strict compilation, equality with Python over a full sampled run, no hidden state,
+and templates that render completely."""
 
-import importlib.util
+import re
 import shutil
 import subprocess
 
 import numpy as np
 import pytest
 
+from rabc import ControllerRuntime, export_c, simulate_sampled
 from rabc.cli import main
-from rabc.codegen import CFLAGS, export_c
-from rabc.paper import example1, example2
-from rabc.runtime import ControllerRuntime
-from rabc.sampled import simulate_sampled
+from rabc.deploy import CFLAGS
+from rabc.study import example1, example2
 
 gcc = shutil.which("gcc")
 needs_gcc = pytest.mark.skipif(gcc is None, reason="gcc is not installed")
 
+FILES = {"rabc_step_casadi.c", "rabc_step_casadi.h", "rabc.h", "rabc.c", "main.c", "replay.c",
+         "Makefile", "README.md"}
 
-def _build(folder, target):
+
+def build(folder, target):
     srcs = [f"{target}.c", "rabc.c", "rabc_step_casadi.c"]
     cmd = [gcc, *CFLAGS.split(), "-o", str(folder / target), *srcs, "-lm"]
     out = subprocess.run(cmd, cwd=folder, capture_output=True, text=True)
@@ -25,17 +28,19 @@ def _build(folder, target):
     return folder / target
 
 
-def _replay(exe, rows) -> np.ndarray:
+def replay(exe, rows) -> np.ndarray:
+    """Run the replay program; it prints 17 significant digits, which round-trip a double."""
     text = "\n".join(" ".join(repr(float(v)) for v in row) for row in rows) + "\n"
     out = subprocess.run([str(exe)], input=text, capture_output=True, text=True, check=True)
     return np.array([[float(v) for v in line.split()] for line in out.stdout.splitlines()])
 
 
-def _agree(a, b, tol=1e-9):
-    """|a − b| ≤ tol, or ≤ tol·|b| (absolute or relative), entrywise."""
-    err = np.abs(a - b)
-    ok = (err <= tol) | (err <= tol * np.abs(b))
-    return bool(ok.all()), float(np.max(np.minimum(err, err / np.maximum(np.abs(b), 1e-300))))
+def assert_bitwise_equal(a, b, what):
+    """Bit for bit: the C code and CasADi evaluate the same graph in the same order."""
+    assert a.shape == b.shape, (what, a.shape, b.shape)
+    diff = a != b
+    assert not diff.any(), (f"{what}: {int(diff.sum())} of {diff.size} entries differ, worst "
+                            f"by {float(np.max(np.abs(a - b))):.3g}")
 
 
 @pytest.fixture(scope="module")
@@ -46,17 +51,17 @@ def loop2():
 @needs_gcc
 def test_c_step_equals_python_over_a_full_sampled_run_of_example2(loop2, tmp_path):
     export_c(loop2.law, tmp_path, reference=loop2.reference, Ts=1e-3, method="euler")
-    _build(tmp_path, "main")  # the example loop compiles with the strict flags ...
+    build(tmp_path, "main")  # the example loop compiles with the strict flags ...
     assert subprocess.run([str(tmp_path / "main")], capture_output=True).returncode == 0
-    replay = _build(tmp_path, "replay")  # ... and so does the check
+    replay_exe = build(tmp_path, "replay")  # ... and so does the check
     # the full 80 s sampled run (plant by RK4 to keep the test short: the controller's
     # inputs are recorded, and only they matter here)
     res = simulate_sampled(loop2, 80.0, Ts=1e-3, plant_integrator="rk4")
-    assert res.success
+    assert res.success, res.message
     s = res.extra["samples"]
     rows = np.column_stack([s["t"], s["x_meas"]])
     assert rows.shape == (80_000, 3)
-    c_out = _replay(replay, rows)
+    c_out = replay(replay_exe, rows)
     py_run = np.column_stack([s["v_cmd"], s["xi"][1:]])
     ctrl = ControllerRuntime.from_loop(loop2, 1e-3, "euler")
     stepped = []
@@ -64,34 +69,34 @@ def test_c_step_equals_python_over_a_full_sampled_run_of_example2(loop2, tmp_pat
         v = ctrl.step(t, x)
         stepped.append([v, *ctrl.state])
     stepped = np.array(stepped)
-    ok, worst = _agree(c_out, stepped)
-    print(f"C vs Python stepping object: worst abs-or-rel difference {worst:.3g}")
-    assert ok, f"C and the Python stepping object differ by {worst:.3g}"
-    ok, worst = _agree(c_out, py_run)
-    assert ok, f"C and the sampled run differ by {worst:.3g}"
+    assert_bitwise_equal(c_out, stepped, "C vs the Python stepping object")
+    assert_bitwise_equal(c_out, py_run, "C vs the sampled run")
 
 
 @needs_gcc
 def test_rk4_export_with_the_reference_as_an_input(loop2, tmp_path):
     export_c(loop2.law, tmp_path, reference=None, Ts=2e-3, method="rk4")
-    replay = _build(tmp_path, "replay")
-    _build(tmp_path, "main")
+    replay_exe = build(tmp_path, "replay")
+    build(tmp_path, "main")
     res = simulate_sampled(loop2, 10.0, Ts=2e-3, method="rk4", noise=1e-4,
                            plant_integrator="rk4")
+    assert res.success, res.message
     s = res.extra["samples"]
     R = np.asarray(loop2.reference.derivatives(2).map(s["t"].size)(s["t"][None, :])).T
-    c_out = _replay(replay, np.column_stack([s["t"], s["x_meas"], R]))
+    c_out = replay(replay_exe, np.column_stack([s["t"], s["x_meas"], R]))
     py = np.column_stack([s["v_cmd"], s["xi"][1:]])
-    ok, worst = _agree(c_out, py)
-    assert ok, worst
+    assert_bitwise_equal(c_out, py, "C (r as an input) vs the sampled run")
+    ctrl = ControllerRuntime(loop2.law, 2e-3, "rk4")  # no reference: r given per step
+    stepped = np.array([[ctrl.step(t, x, yd_derivs=r), *ctrl.state]
+                        for t, x, r in zip(s["t"], s["x_meas"], R)])
+    assert_bitwise_equal(c_out, stepped, "C (r as an input) vs the Python stepping object")
 
 
 @needs_gcc
 def test_example1_exports_and_the_code_keeps_no_state(tmp_path):
     loop1 = example1.loop("rabc")
     files = export_c(loop1.law, tmp_path, reference=loop1.reference)
-    assert {f.name for f in files} == {"rabc_step_casadi.c", "rabc_step_casadi.h", "rabc.h",
-                                       "rabc.c", "main.c", "replay.c", "Makefile", "README.md"}
+    assert {f.name for f in files} == FILES
     for name in ("rabc.c", "rabc_step_casadi.c"):
         src = (tmp_path / name).read_text()
         assert "malloc" not in src and "calloc" not in src
@@ -111,6 +116,51 @@ def test_example1_exports_and_the_code_keeps_no_state(tmp_path):
         assert out.returncode == 0 and "1000 samples" in out.stdout
 
 
+# what make itself expands in the Makefile; nothing else may start with "$" in any file
+MAKE_VARIABLES = {"$(CC)", "$(CFLAGS)", "$@"}
+
+
+@pytest.mark.parametrize("inside", [True, False], ids=["reference-inside", "reference-input"])
+def test_the_templates_render_completely(loop2, tmp_path, inside):
+    export_c(loop2.law, tmp_path, reference=loop2.reference if inside else None, Ts=2e-3,
+             method="rk4", prefix="ctl", title="Example 2 rig")
+    names = {f.name for f in tmp_path.iterdir()}
+    assert names == {nm.replace("rabc.", "ctl.").replace("rabc_", "ctl_") for nm in FILES}
+    text = {nm: (tmp_path / nm).read_text() for nm in names}
+    for nm in ("ctl.h", "ctl.c", "main.c", "replay.c", "README.md"):
+        assert "$" not in text[nm], (nm, re.findall(r".*\$.*", text[nm])[:3])
+    assert set(re.findall(r"\$\(\w+\)|\$\W|\$\w+", text["Makefile"])) == MAKE_VARIABLES
+    make = text["Makefile"]
+    assert f"CFLAGS ?= {CFLAGS}\n" in make
+    assert "-o $@ main.c ctl.c ctl_step_casadi.c -lm" in make
+    assert "-o $@ replay.c ctl.c ctl_step_casadi.c -lm" in make
+    readme = text["README.md"]
+    assert readme.startswith("# Example 2 rig: C export of the rabc controller step\n")
+    assert "`CTL_TS = 0.002`" in readme and "by rk4 with the inputs held" in readme
+    for i, nm in enumerate(loop2.law.state_names):  # one row per state and parameter
+        assert f"| {i} | `{nm}` |" in readme
+    for nm in loop2.law.params.names:
+        assert f"| `{nm}` |" in readme
+    call = "ctl_step(t, x, xi, ctl_p_default" if inside else "ctl_step(t, x, xi, r, ctl_p_default"
+    assert call in readme
+    columns = "`t x_1 … x_n`" if inside else "`t x_1 … x_n r_0 … r_n`"
+    assert f"`replay` reads lines {columns} from stdin" in readme
+    header = text["ctl.h"]
+    assert "#define CTL_TS   0.002" in header
+    assert f"#define CTL_REFERENCE_INSIDE {int(inside)}" in header
+    assert "#define CTL_NXI  5" in header and "#define CTL_NP   27" in header
+    assert ("const double r[CTL_NR]" in header) is not inside
+    main_c, replay_c = text["main.c"], text["replay.c"]
+    assert ("read_reference(t, r);" in main_c) is not inside
+    assert ("#define NIN (1 + CTL_N + 0)" if inside else "#define NIN (1 + CTL_N + 3)") in replay_c
+    assert ("in + 1 + CTL_N, ctl_p_default" in replay_c) is not inside
+    if gcc:
+        build_all = [gcc, *CFLAGS.split(), "-o", "replay", "replay.c", "ctl.c",
+                     "ctl_step_casadi.c", "-lm"]
+        out = subprocess.run(build_all, cwd=tmp_path, capture_output=True, text=True)
+        assert out.returncode == 0, out.stderr
+
+
 def test_a_non_empty_folder_is_refused_unless_forced(loop2, tmp_path):
     (tmp_path / "notes.txt").write_text("keep me")
     with pytest.raises(ValueError, match="exists and is not empty.*--force"):
@@ -123,6 +173,8 @@ def test_a_non_empty_folder_is_refused_unless_forced(loop2, tmp_path):
     with pytest.raises(ValueError, match="prefix must be a C identifier"):
         export_c(loop2.law, tmp_path / "y", prefix="1abc")
     assert not (tmp_path / "x").exists()
+    with pytest.raises(TypeError, match="law must be a ControllerLaw"):
+        export_c(loop2, tmp_path / "z")
 
 
 def test_export_c_command(tmp_path, capsys):
@@ -138,5 +190,6 @@ def test_export_c_command(tmp_path, capsys):
                  "--sample-time", "-1"]) == 2
     assert "--sample-time must be > 0" in capsys.readouterr().err
     assert main(["export-c", "no-such-scenario.toml", "--out", str(tmp_path / "w")]) == 2
-    if importlib.util.find_spec("rabc.scenario") is None:
-        assert "give example1 or example2" in capsys.readouterr().err
+    err = capsys.readouterr().err
+    assert "'no-such-scenario.toml' not found" in err and "example2" in err
+    assert not (tmp_path / "w").exists()

@@ -5,7 +5,7 @@ import numpy as np
 import pytest
 
 from rabc import DeadZone, DeadZoneModel, lemma1_bound, omega_hat, smooth_inverse
-from rabc.deadzone import evaluate
+from rabc.model.deadzone import evaluate
 
 ZONES = [DeadZone(1.0, 1.0, 1.0, -1.0), DeadZone(1.0, 1.0, 5.0, -3.0),
          DeadZone(1.3, 0.7, 0.4, -1.2), DeadZone(2.0, 0.5, 0.0, 0.0)]

@@ -2,16 +2,17 @@
 
 from __future__ import annotations
 
+import ast
 import builtins
 import math
-import time
+import tokenize
 
 import casadi as ca
 import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from rabc.expr import FUNCTIONS, MAX_LENGTH, ExpressionError, parse
+from rabc.scenarios.expr import FUNCTIONS, MAX_LENGTH, ExpressionError, parse
 
 
 def num(text: str, **env) -> float:
@@ -134,12 +135,17 @@ def test_line_of_a_multiline_error():
     assert (info.value.line, info.value.col) == (2, 3)
 
 
-def test_a_million_characters_fail_fast_in_one_line():
+def test_a_million_characters_fail_fast_in_one_line(monkeypatch):
+    """Refused on its length alone: the text is never tokenized nor parsed."""
+    def refuse(*args, **kwargs):
+        raise AssertionError("a text over the limit was tokenized or parsed")
+
+    monkeypatch.setattr(ast, "parse", refuse)
+    monkeypatch.setattr(tokenize, "generate_tokens", refuse)
+    monkeypatch.setattr(tokenize, "tokenize", refuse)
     text = "x+" * 500_000
-    t0 = time.perf_counter()
     with pytest.raises(ExpressionError) as info:
         parse(text, ["x"])
-    assert time.perf_counter() - t0 < 0.05
     assert f"limit is {MAX_LENGTH:,}" in str(info.value)
     assert "\n" not in str(info.value)
 

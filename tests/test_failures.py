@@ -1,5 +1,5 @@
-"""Numerical failure: a run stops with a message naming the time and the signal, and keeps its
-partial Result (``success=False``)."""
+"""Numerical failure: a run stops with a status and a message naming the time and the signal,
+and keeps its partial Result (``success=False``)."""
 
 import dataclasses
 import re
@@ -8,8 +8,10 @@ import casadi as ca
 import numpy as np
 import pytest
 
-from rabc import RABC, ClosedLoop, DeadZone, DeadZoneModel, Plant, Reference, StrictFeedbackSystem
-from rabc.paper import example1
+from rabc import (RABC, ClosedLoop, DeadZone, DeadZoneModel, Plant, Reference, Status,
+                  StrictFeedbackSystem)
+from rabc.simulation.failures import describe_failure
+from rabc.study import example1
 
 TIME = r"t = ([0-9.e+-]+) s"
 
@@ -32,34 +34,34 @@ def first_order_loop(phi=None, disturbance=None, x0=0.0):
     return ClosedLoop(plant, RABC(k=2.0).synthesize(system), Reference(lambda t: 0.5 * ca.sin(t)))
 
 
-def assert_partial(res, t_final):
+def assert_partial(res, t_final, status):
     """A partial result: consistent arrays, stopped before ``t_final``, at the time it says."""
-    assert not res.success
+    assert not res.success and res.status == status, (res.status, res.message)
     assert res.time.size >= 1 and res.time[-1] < t_final
     for name, sig in res.signals.items():
         assert sig.shape == res.time.shape, name
     times = [float(t) for t in re.findall(TIME, res.message)]
     assert times, res.message
-    dt = res.stats["dt"]
+    dt = res.options.dt
     assert res.time[-1] <= times[0] + 1e-12 and times[0] - res.time[-1] <= dt + 1e-9, (
         res.time[-1], res.message)
 
 
 def test_diverging_loop_leaves_the_state_bound():
     res = negate_command(example1.loop("rabc")).simulate(10.0)
-    assert_partial(res, 10.0)
+    assert_partial(res, 10.0, Status.STATE_BOUND)
     m = re.fullmatch(r"state (\S+) left the bound ±1e\+08 \(state_bound; value ([0-9.e+-]+)\) "
                      r"at " + TIME, res.message)
     assert m, res.message
     name, value, t_bad = m.group(1), float(m.group(2)), float(m.group(3))
     assert abs(value) > 1e8
     assert np.all(np.abs(res.signals[name]) <= 1e8)  # every kept point is inside the bound
-    assert t_bad == pytest.approx(res.time[-1] + res.stats["dt"])
+    assert t_bad == pytest.approx(res.time[-1] + res.options.dt)
 
 
 def test_state_bound_of_one_state():
     res = example1.loop("rabc").simulate(10.0, state_bound={"x1": 0.6})
-    assert_partial(res, 10.0)
+    assert_partial(res, 10.0, Status.STATE_BOUND)
     assert re.fullmatch(r"state x1 left the bound ±0\.6 \(state_bound; value 0\.6[0-9]*\) "
                         r"at " + TIME, res.message), res.message
     assert np.max(np.abs(res["x1"])) <= 0.6
@@ -75,7 +77,7 @@ def test_state_bound_of_an_unknown_state():
 
 def test_initial_state_outside_the_bound():
     res = example1.loop("rabc").simulate(1.0, state_bound=1e-3)
-    assert not res.success and res.time.tolist() == [0.0]
+    assert res.status == Status.STATE_BOUND and res.time.tolist() == [0.0]
     assert res.message == ("state vartheta[0] left the bound ±0.001 (state_bound; value 0.5) "
                            "at t = 0 s (the initial state)")
 
@@ -84,10 +86,10 @@ def test_nan_in_a_signal_names_the_signal_and_the_time():
     # d(t) = sqrt(1 - t) is NaN after t = 1 s
     loop = first_order_loop(disturbance=lambda x, t: [ca.sqrt(1.0 - t)])
     res = loop.simulate(3.0)
-    assert_partial(res, 3.0)
+    assert_partial(res, 3.0, Status.NONFINITE)
     assert re.fullmatch(r"signal d1 became NaN or Inf at t = 1 s; the integrator stopped at "
                         + TIME + r" \(CV_[A-Z_]+\)", res.message), res.message
-    assert res.time[-1] >= 1.0 - res.stats["dt"] - 1e-12  # every point before it is kept
+    assert res.time[-1] >= 1.0 - res.options.dt - 1e-12  # every point before it is kept
 
 
 @pytest.mark.parametrize("case", ["escape", "positive feedback"])
@@ -97,7 +99,7 @@ def test_integrator_failure_names_time_and_largest_state(case):
     else:  # ẋ = u + θ x² with the command's sign flipped
         loop = negate_command(first_order_loop(phi=lambda x, t: [[x[0] ** 2]], x0=0.5))
     res = loop.simulate(10.0)
-    assert_partial(res, 10.0)
+    assert_partial(res, 10.0, Status.INTEGRATOR_FAILURE)
     m = re.fullmatch(r"integrator failed at " + TIME + r" \(CV_[A-Z_]+, step size [0-9.e+-]+\); "
                      r"the largest state at t = ([0-9.]+) s was (\S+) = ([0-9.e+-]+); the closed "
                      r"loop is likely unstable or ill-conditioned there", res.message)
@@ -105,52 +107,54 @@ def test_integrator_failure_names_time_and_largest_state(case):
     t_last, name, value = float(m.group(2)), m.group(3), float(m.group(4))
     assert t_last == pytest.approx(res.time[-1])
     assert value == pytest.approx(res.signals[name][-1], rel=1e-3)
-    print(res.message, f"({res.stats['nsteps']} steps)")
+    print(res.message, f"({res.stats.nsteps} steps)")
 
 
 def test_an_output_step_that_needs_more_than_the_budget():
     res = example1.loop("rabc").simulate(5.0, dt=1.0, max_steps=60)
-    assert not res.success and res.time.tolist() == [0.0]
+    assert res.status == Status.STEP_BUDGET and res.time.tolist() == [0.0]
     assert re.fullmatch(r"step budget exhausted at " + TIME + r": the remaining steps of "
                         r"max_steps = 60 did not reach the next output point after t = 0 s; the "
                         r"largest state at t = 0 s was vartheta\[0\] = 0.5; the loop is likely "
                         r"unstable there, or too stiff for these gains \(then raise max_steps\)",
                         res.message), res.message
-    assert res.stats["nsteps"] == 60
+    assert res.stats.nsteps == 60
 
 
 def test_other_integrator_failures_name_time_and_largest_state():
     # CVODES's convergence and error-test failures share one message
-    from rabc.simulate import _failure
-
     loop = example1.loop("rabc")
     s = loop.initial_state()
-    msg, steps = _failure(loop, 1.25, 1.2, s, loop.pack(), "CV_CONV_FAILURE", {"hcur": 1e-9},
-                          100, 42, 1000, 0.01)
-    assert steps == 42
+    status, msg = describe_failure(loop, 1.25, 1.2, s, loop.pack(), "CV_CONV_FAILURE",
+                                   {"hcur": 1e-9}, 42, 1000, 0.01)
+    assert status == Status.INTEGRATOR_FAILURE
     assert msg == ("integrator failed at t = 1.25 s (CV_CONV_FAILURE, step size 1e-09); the "
                    "largest state at t = 1.2 s was vartheta[0] = 0.5; the closed loop is likely "
                    "unstable or ill-conditioned there")
 
 
 def test_step_budget():
+    # every output step needs far fewer than 50 steps, the run as a whole far more: it is
+    # integrated again in pieces to say where the budget runs out
     res = example1.loop("rabc").simulate(5.0, max_steps=50)
-    assert_partial(res, 5.0)
+    assert_partial(res, 5.0, Status.STEP_BUDGET)
     assert re.fullmatch(r"step budget exhausted at " + TIME + r": the next output step would "
-                        r"bring the count to \d+ \(max_steps = 50\); raise max_steps, or the "
+                        r"bring the count to (more than )?\d+ \(max_steps = 50\); raise max_steps, or the "
                         r"loop is too stiff for these gains", res.message), res.message
-    assert res.stats["nsteps"] <= 50
+    assert res.stats.nsteps <= 50
 
 
 def test_a_generous_budget_is_not_hit():
     loop = example1.loop("rabc")
     full = loop.simulate(5.0)
-    res = loop.simulate(5.0, max_steps=full.stats["nsteps"] + 100)
+    res = loop.simulate(5.0, max_steps=full.stats.nsteps)
     assert res.success, res.message
+    assert res.stats.nsteps == full.stats.nsteps  # one session: the budget changes nothing
 
 
 def test_failed_runs_keep_their_parameters_and_stats():
     res = example1.loop("rabc").simulate(5.0, max_steps=50, params={"k": 50.0})
     assert not res.success and res.params["k"] == [50.0]
-    assert {"nsteps", "wall_s", "rtol", "atol", "dt"} <= set(res.stats)
-    assert "FAILED: step budget exhausted" in repr(res)
+    assert res.stats.nsteps > 0 and res.stats.nfev >= res.stats.nsteps
+    assert (res.options.rtol, res.options.atol, res.options.max_steps) == (1e-8, 1e-10, 50)
+    assert "step_budget: step budget exhausted" in repr(res)

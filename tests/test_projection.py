@@ -4,7 +4,7 @@ import casadi as ca
 import numpy as np
 import pytest
 
-from rabc.projection import project, projection_integral, smoothness_order
+from rabc.model.projection import project, projection_integral, smoothness_order
 
 
 @pytest.mark.parametrize("K", [1, 2, 4])
@@ -56,3 +56,60 @@ def test_projection_integral_against_quadrature_and_closed_form():
         ref = np.trapezoid(project(grid, lo, hi, w, K) - truth, grid)
         assert projection_integral(si, truth, lo, hi, w, K)[0] == pytest.approx(ref, rel=1e-8)
         assert projection_integral(si, truth, lo, hi, w, K)[0] > 0
+
+
+@pytest.mark.parametrize("w", [0.3, 1e-3])
+@pytest.mark.parametrize("K", [1, 2, 3, 4])
+def test_projection_integral_against_adaptive_quadrature(K, w):
+    """The closed form plus Gauss-Legendre rule of ``projection_integral`` against SciPy's
+    adaptive quadrature of ``π(σ) - θ``, on points inside, at and beyond the box (up to 1e7
+    widths beyond it), for truths inside the box, on its edges, in its margin and beyond."""
+    from scipy.integrate import quad
+    from scipy.optimize import brentq
+
+    lo, hi = -1.0, 2.0
+    off = np.concatenate([w * np.array([1e-3, 0.1, 0.5, 1.0, 2.0, 3.9, 4.0, 4.1, 10.0, 100.0,
+                                        1e3]), [1.0, 1e2, 1e4]])
+    grid = np.concatenate([np.linspace(lo, hi, 13), np.linspace(lo - 6 * w, hi + 6 * w, 61),
+                           hi + off, lo - off])
+    truths = [lo, -0.4, 0.3, hi, hi + 0.5 * w, hi + 3 * w, lo - 0.2 * w, lo - 10 * w]
+    for truth in truths:
+        s = np.unique(np.append(grid, truth))
+
+        def f(x):
+            return float(project(x, lo, hi, w, K)) - truth
+
+        # SciPy integrates between consecutive nodes: the points, θ, the joins, where g has
+        # saturated to 1 (r = 4) and the one zero σ* of the monotone π - θ, if any; then
+        # ∫_θ^s is a sum of pieces, and ∫_θ^s |π - θ| the sum of their magnitudes
+        nodes = [truth, lo - 4 * w, lo, hi, hi + 4 * w]
+        if f(s[0]) * f(s[-1]) < 0:
+            nodes.append(brentq(f, s[0], s[-1], xtol=1e-15, rtol=4 * np.finfo(float).eps))
+        nodes = np.unique(np.concatenate([s, nodes]))
+        # near θ, π(σ) - θ has size about d = |σ - θ| but an absolute rounding error of
+        # eps |θ|: no quadrature resolves points closer than 5e-5 |θ| (there eps |θ|/d would
+        # exceed 4e-12), so they are left out. The smallest value compared is then about d²/2
+        # at the nearest point: epsabs is far below that (and the error estimates are checked)
+        d = np.abs(s - truth)
+        far = d > 5e-5 * max(1.0, abs(truth))
+        epsabs = 1e-13 * np.min(d[far]) ** 2 / 2
+        pieces = np.array([quad(f, a, b, epsabs=epsabs, epsrel=1e-13, limit=200)[:2]
+                           for a, b in zip(nodes[:-1], nodes[1:])])
+        # summed outwards from θ (never differenced: that would cancel)
+        i0 = int(np.flatnonzero(nodes == truth)[0])
+        ref, mag, err = (np.zeros(nodes.size) for _ in range(3))
+        for cum, col in ((ref, pieces[:, 0]), (mag, np.abs(pieces[:, 0])), (err, pieces[:, 1])):
+            cum[i0 + 1:] = np.cumsum(col[i0:])
+            cum[:i0] = np.cumsum(col[:i0][::-1])[::-1]
+        ref[:i0] *= -1  # ∫_θ^s = -∫_s^θ
+        ref, mag, err = (c[np.searchsorted(nodes, s)] for c in (ref, mag, err))
+
+        got = projection_integral(s, truth, lo, hi, w, K)
+        assert got.shape == s.shape
+        # mag = |ref| where π - θ keeps its sign; across σ* the integral can cancel, and the
+        # agreement is then measured relative to ∫|π - θ|
+        assert np.all(err[far] <= 1e-12 * mag[far])  # the reference is good enough
+        rel = np.abs(got - ref)[far] / mag[far]
+        assert np.max(rel) <= 1e-10, (truth, s[far][np.argmax(rel)], np.max(rel))
+        # and exactly zero at s = θ, wherever θ lies
+        assert np.all(got[s == truth] == 0.0)

@@ -19,15 +19,17 @@ from rabc import (
     Delta,
     Plant,
     Reference,
+    Result,
+    SimOptions,
     StrictFeedbackSystem,
+    certify,
     lemma1_bound,
     omega_hat,
     phi_l,
     project,
     smooth_inverse,
 )
-from rabc.certificate import _symbolic, certify
-from rabc.projection import projection_integral, smoothness_order
+from rabc.model.projection import projection_integral, smoothness_order
 
 EPS = np.finfo(float).eps
 FAST = settings(max_examples=40, deadline=None)
@@ -221,16 +223,25 @@ def test_every_cancellation_of_the_proof_holds_at_random_states(sysspec, data):
     plant = Plant(system, theta=[1.0] * system.p, deadzone=DeadZone(1.0, 1.0, 0.3, -0.2),
                   x0=[0.0] * n, disturbance=lambda x, t: [0.1 * ca.sin(t + i) for i in range(n)])
     loop = ClosedLoop(plant, spec.synthesize(system), Reference(lambda t: 0.5 * ca.sin(t)))
-    fns = _symbolic(loop)
     t = data.draw(reals(0, 2))
     s = loop.initial_state() + np.array(data.draw(st.lists(
         reals(-0.5, 0.5), min_size=len(loop.state_names), max_size=len(loop.state_names))))
-    P = loop.pack()
-    Theta = np.array(data.draw(st.lists(reals(0, 5), min_size=n, max_size=n)))
-    Delta_ = np.asarray(fns["Delta"](t, s, P)).ravel()
-    _, V_dot, bound, _, scale, _, _ = (np.asarray(o).ravel()
-                                       for o in fns["main"](t, s, P, Theta))
-    sig = dict(zip(loop.signal_names, np.asarray(loop.signals_fn(t, s, P)).ravel()))
+    # a random Θ enters the certificate as Θ_min: it uses Θ_i = max(sup|Δ_i|, Θ_min,i)
+    Theta_min = np.array(data.draw(st.lists(reals(0, 5), min_size=n, max_size=n)))
+    params = {"Theta_min": Theta_min}
+    P = loop.pack(params)
+    # a one-point "run" at that state, certified through the public pass; the interpreter
+    # evaluates it (compiled=False: no C library is built for each random structure)
+    sig = dict(zip(loop.state_names, s))  # the states, then every signal
+    sig.update(zip(loop.signal_names, loop.signals_on([t], s[:, None], P, compiled=False)[:, 0]))
+    res = Result(time=np.array([t]), signals={nm: np.array([v]) for nm, v in sig.items()},
+                 params=loop.values(P), controller=loop.law.name,
+                 state_labels=tuple(loop.state_names), options=SimOptions(compiled=False))
+    cert = certify(loop, res)
+    assert cert.applies
+    Theta = cert.Theta
+    assert np.array_equal(Theta, np.maximum(np.abs(cert.Delta[:, 0]), Theta_min))
+    V_dot, scale = cert.V_dot[0], cert.scale[0]
     k, c, ks = (loop.law.params.defaults[nm] for nm in ("k", "c", "k_s"))
     z = np.array([sig[f"z{i + 1}"] for i in range(n)])
     Th = np.array([sig[f"Theta_hat[{i}]"] for i in range(n)])
@@ -238,11 +249,10 @@ def test_every_cancellation_of_the_proof_holds_at_random_states(sysspec, data):
     ZLZ = np.sum(k * c * z**2) - np.sum(c[:-1] * z[:-1] * z[1:])
     robust = ks * z * Th**2 / (ks * z * np.tanh(z / dl) * Th + dl)
     rate = np.where(np.arange(n) <= n - 3, z * np.tanh(z / dl), np.abs(z))
-    identity = -ZLZ + np.sum(c * z * (Delta_ - robust)) + np.sum((Th - Theta) * c * rate)
-    assert abs(V_dot[0] - identity) <= 64 * EPS * scale[0], (n, V_dot, identity, scale)
-    # and the pointwise bound (57) then holds wherever |Δ_i| <= Θ_i
-    if np.all(np.abs(Delta_) <= Theta):
-        assert V_dot[0] <= bound[0] + 64 * EPS * scale[0]
+    identity = -ZLZ + np.sum(c * z * (cert.Delta[:, 0] - robust)) + np.sum((Th - Theta) * c * rate)
+    assert abs(V_dot - identity) <= 64 * EPS * scale, (n, V_dot, identity, scale)
+    # and the pointwise bound (57) then holds, since |Δ_i| <= Θ_i by construction
+    assert V_dot <= cert.bound_57[0] + 64 * EPS * scale
 
 
 # -- the certificate on random well-posed low-order systems ----------------------------------

@@ -3,13 +3,13 @@
 import numpy as np
 import pytest
 
-from rabc.paper import example1, example2
-from rabc.pycontrol import to_nlsys
+from rabc import to_nlsys
+from rabc.study import example1, example2
 
 ct = pytest.importorskip("control")
 
 
-def test_the_system_is_the_law(tmp_path):
+def test_the_system_is_the_law():
     law, ref = example2.rabc().synthesize(example2.system()), example2.reference()
     sys_ = to_nlsys(law, ref)
     assert sys_.input_labels == ["x1", "x2"] and sys_.output_labels == ["v"]
@@ -56,5 +56,15 @@ def test_example1_with_a_python_control_plant_matches_rabc():
     assert resp.success
     e = np.asarray(resp.outputs).ravel() - ref(T)
     e_pc = np.max(np.abs(e[T >= 70]))
-    e_rabc = loop.simulate(80.0, rtol=1e-10, atol=1e-12).max_abs_error(70, 80)
+    res = loop.simulate(80.0, rtol=1e-10, atol=1e-12)
+    e_rabc = res.max_abs_error(70, 80)
     assert abs(e_pc / e_rabc - 1) <= 0.02, (e_pc, e_rabc)
+    # the trajectories, plant and controller states, in units of the solvers' tolerance:
+    # two solvers' global errors over 80 s (measured: at most ≈ 430 units, in kappa[0])
+    rtol, atol, K = 1e-10, 1e-12, 2000
+    assert res.time.shape == T.shape and np.allclose(res.time, T)
+    a, b = np.asarray(resp.states), res.states
+    units = np.abs(a - b) / (rtol * np.abs(b) + atol)
+    assert units.max() <= K, dict(zip(res.state_labels, units.max(axis=1)))
+    # rabc's own run stays within budget (measured: 15 446 steps, 21 242 RHS evaluations)
+    assert res.stats.nsteps <= 30_000 and res.stats.nfev <= 45_000, res.stats

@@ -18,7 +18,7 @@ def test_derivatives_match_closed_form():
 
 
 def test_paper_reference_against_finite_differences():
-    from rabc.paper.common import reference
+    from rabc.study.common import reference
 
     ref = reference()
     f = ref.derivatives(3)

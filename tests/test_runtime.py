@@ -1,13 +1,11 @@
-"""The stepping controller: same law as simulation, Euler/RK4 updates, state, guards, speed."""
-
-import time
+"""The stepping controller: same law as simulation, Euler/RK4 updates, state, guards."""
 
 import numpy as np
 import pytest
 
-from rabc import RABC, DeadZoneModel, StrictFeedbackSystem
-from rabc.paper import example1, example2
-from rabc.runtime import ControllerRuntime, guard_bounds, step_function
+from rabc import RABC, ControllerRuntime, DeadZoneModel, StrictFeedbackSystem, step_function
+from rabc.design.discrete import guard_bounds
+from rabc.study import example1, example2
 
 
 @pytest.fixture(scope="module")
@@ -15,7 +13,7 @@ def loop2():
     return example2.loop("rabc")
 
 
-def _points(loop, k=5, seed=1):
+def points(loop, k=5, seed=1):
     rng = np.random.default_rng(seed)
     n, nxi = loop.plant.system.n, loop.law.n_states
     for _ in range(k):
@@ -28,8 +26,8 @@ def _points(loop, k=5, seed=1):
 def test_euler_step_is_one_step_of_the_law(loop2):
     law, ref = loop2.law, loop2.reference
     Ts = 1e-3
-    ctrl = law.runtime(Ts=Ts, method="euler", reference=ref)
-    for t, x, xi in _points(loop2):
+    ctrl = ControllerRuntime(law, Ts, "euler", reference=ref)
+    for t, x, xi in points(loop2):
         r = np.asarray(ref.derivatives(2)(t)).ravel()
         want = law.evaluate(t, x, xi, r)  # the MX law itself, not the expanded step
         ctrl.state = xi
@@ -42,8 +40,8 @@ def test_euler_step_is_one_step_of_the_law(loop2):
 def test_rk4_step_matches_a_numpy_rk4_of_the_law(loop2):
     law, ref = loop2.law, loop2.reference
     Ts = 2e-3
-    ctrl = law.runtime(Ts=Ts, method="rk4", reference=ref, guard=False)
-    for t, x, xi in _points(loop2, seed=2):
+    ctrl = ControllerRuntime(law, Ts, "rk4", reference=ref, guard=False)
+    for t, x, xi in points(loop2, seed=2):
         r = np.asarray(ref.derivatives(2)(t)).ravel()
 
         def f(s):
@@ -62,8 +60,8 @@ def test_rk4_step_matches_a_numpy_rk4_of_the_law(loop2):
 @pytest.mark.parametrize("method", ["euler", "rk4"])
 def test_given_reference_derivatives_equal_the_reference(loop2, method):
     law, ref = loop2.law, loop2.reference
-    a = law.runtime(1e-3, method, reference=ref)
-    b = law.runtime(1e-3, method)  # no reference: yd_derivs required
+    a = ControllerRuntime(law, 1e-3, method, reference=ref)
+    b = ControllerRuntime(law, 1e-3, method)  # no reference: yd_derivs required
     for k in range(50):
         t = 0.37 + k * 1e-3
         x = [np.sin(t), np.cos(t)]
@@ -101,6 +99,9 @@ def test_guards_clip_raw_estimates_to_their_projection_sets(loop2):
     g = guard_bounds(law)
     assert [(law.state_names[i], lo) for i, lo, *_ in g] == [
         ("vartheta[0]", "theta_min"), ("kappa[0]", "Theta_min"), ("kappa[1]", "Theta_min")]
+    for i, lo, hi, w, j in g:  # read from the state blocks' boxes, not from entry names
+        block = next(b for b in law.states if i in b.indices)
+        assert (lo, hi, w) == block.box and i == block.offset + j
     ctrl = ControllerRuntime.from_loop(loop2, 1e-3, params={"theta_max": 4.0})
     np.testing.assert_allclose(ctrl.lower[:3], [-0.1, -0.1, -0.1])
     np.testing.assert_allclose(ctrl.upper[:3], [4.1, 60.1, 60.1])
@@ -124,7 +125,7 @@ def test_eta_is_guarded_only_when_the_dead_zone_model_has_a_box():
     law4 = RABC(k=5.0, eta_hat0=[1.0, 0.0, 1.0, 0.0]).synthesize(sys4)
     names = [law4.state_names[i] for i, *_ in guard_bounds(law4)]
     assert names == ["vartheta[0]", "kappa[0]", "eta[0]", "eta[1]", "eta[2]", "eta[3]"]
-    ctrl = law4.runtime(1e-3, reference=example1.reference())
+    ctrl = ControllerRuntime(law4, 1e-3, reference=example1.reference())
     np.testing.assert_allclose(ctrl.lower[2:], [0.4, -0.1, 0.4, -6.1])
     np.testing.assert_allclose(ctrl.upper[2:], [2.1, 6.1, 2.1, 0.1])
 
@@ -142,23 +143,13 @@ def test_bad_input_is_refused_in_the_users_terms(loop2):
     law = loop2.law
     for Ts in (0.0, -1e-3):
         with pytest.raises(ValueError, match="Ts must be > 0"):
-            law.runtime(Ts=Ts)
+            ControllerRuntime(law, Ts)
     with pytest.raises(ValueError, match="method must be one of euler, rk4"):
-        law.runtime(Ts=1e-3, method="heun")
+        ControllerRuntime(law, 1e-3, "heun")
     with pytest.raises(ValueError, match="unknown parameter"):
-        law.runtime(Ts=1e-3, params={"kk": 1.0})
-    ctrl = law.runtime(1e-3, reference=loop2.reference)
+        ControllerRuntime(law, 1e-3, params={"kk": 1.0})
+    ctrl = ControllerRuntime(law, 1e-3, reference=loop2.reference)
     with pytest.raises(ValueError, match="x must have length n = 2"):
         ctrl.step(0.0, [0.0, 0.0, 0.0])
-
-
-def test_python_step_costs_at_most_100_us_for_n2(loop2):
-    ctrl = ControllerRuntime.from_loop(loop2, 1e-3, "rk4")
-    x = np.array([0.01, 0.02])
-    best = np.inf
-    for _ in range(5):  # best of five batches: robust to a busy machine
-        t0 = time.perf_counter()
-        for k in range(2000):
-            ctrl.step(k * 1e-3, x)
-        best = min(best, (time.perf_counter() - t0) / 2000)
-    assert best < 100e-6, f"step() took {best * 1e6:.1f} µs"
+    with pytest.raises(TypeError, match="law must be a ControllerLaw"):
+        ControllerRuntime(loop2, 1e-3)

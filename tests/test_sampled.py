@@ -1,21 +1,17 @@
-"""Sampled-data simulation: ZOH, noise, quantisation, saturation, delay, errors, CLI helpers."""
+"""Sampled-data simulation: ZOH, noise, quantisation, saturation, delay, errors, command line."""
 
-import argparse
+import csv
+import re
 
 import numpy as np
 import pytest
+from scipy.integrate import solve_ivp
 
-from rabc import plots
-from rabc.paper import example1, example2
-from rabc.runtime import ControllerRuntime
-from rabc.sampled import (
-    _engine,
-    add_sampled_arguments,
-    sampled_options,
-    simulate_from_args,
-    simulate_sampled,
-    ts_sweep,
-)
+from rabc import (ControllerRuntime, SampledOptions, load_scenario, plots, simulate_sampled,
+                  ts_sweep)
+from rabc.cli import main
+from rabc.scenarios import packaged
+from rabc.study import example1, example2
 
 
 @pytest.fixture(scope="module")
@@ -40,24 +36,40 @@ def test_example2_at_1ms_tracks_within_3x_of_continuous(loop2, cont2):
     assert abs(nog.max_abs_error(50, 80) / e_c - 1) < 0.005
 
 
-def test_cvodes_and_rk4_plant_integration_agree(loop2):
-    # one period from the same state and command: both integrate the same plant
-    eng = _engine(loop2)
-    cv = eng.plant_integrator(1e-3, 1, "cvodes", 1e-12, 1e-14, 10_000, 4)
-    rk = eng.plant_integrator(1e-3, 1, "rk4", 1e-12, 1e-14, 10_000, 4)
-    P = eng.hold.pack()
+def test_one_period_integrates_the_plants_own_ode(loop2):
+    # one period from the same state: both plant integrators, and an independent solver of
+    # the plant's ODE (loop.plant.function()) with the command the run held
+    rtol, atol = 1e-12, 1e-14
+    K = 10  # CVODES against DOP853 at rtol/10, in units of CVODES's own tolerance
+    ode = loop2.plant.function()
+    pp = loop2.plant.params.pack()
     rng = np.random.default_rng(0)
-    for _ in range(20):
+    for _ in range(5):
         x0 = rng.normal(0, 1, 2)
-        P[0], P[-1] = rng.uniform(0, 80), rng.uniform(-20, 20)
-        a = np.asarray(cv(x0=x0, p=P)["xf"]).ravel()
-        b = np.asarray(rk(x0=x0, p=P)["xf"]).ravel()
-        np.testing.assert_allclose(a, b, rtol=1e-10, atol=1e-12)
-    # whole runs: the closed loop chatters through the dead-zone inverse (ε = 0.1) and
-    # amplifies round-off along the trajectory, so compare what a run is judged by
+        xi0 = loop2.law.xi0 + rng.uniform(0, 2, loop2.law.n_states)
+        kw = dict(Ts=1e-3, x0=x0, xi0=xi0, rtol=rtol, atol=atol)
+        cv = simulate_sampled(loop2, 1e-3, **kw)
+        rk = simulate_sampled(loop2, 1e-3, plant_integrator="rk4", **kw)
+        assert cv.success and rk.success
+        v = cv["v"][0]
+        assert rk["v"][0] == v  # the same command: the controller step is shared
+        sol = solve_ivp(lambda t, x: np.asarray(ode(t, x, v, pp)[0]).ravel(), (0.0, 1e-3), x0,
+                        method="DOP853", rtol=rtol / 10, atol=atol / 10)
+        ref = sol.y[:, -1]
+        a = np.array([cv["x1"][-1], cv["x2"][-1]])
+        b = np.array([rk["x1"][-1], rk["x2"][-1]])
+        assert np.all(np.abs(a - ref) <= K * (rtol * np.abs(ref) + atol)), (a - ref, v)
+        # RK4 with 4 fixed steps per period: its truncation error, not a tolerance
+        np.testing.assert_allclose(b, a, rtol=1e-10, atol=1e-12)
+
+
+def test_cvodes_and_rk4_whole_runs_agree_in_what_a_run_is_judged_by(loop2):
+    # the closed loop chatters through the dead-zone inverse (ε = 0.1) and amplifies
+    # round-off along the trajectory (v differs by O(1) at some samples), so compare the
+    # tracking metrics rather than the trajectories
     a = simulate_sampled(loop2, 8.0, Ts=1e-3)
     b = simulate_sampled(loop2, 8.0, Ts=1e-3, plant_integrator="rk4")
-    assert a.stats["plant_integrator"] == "cvodes"
+    assert a.options.plant_integrator == "cvodes" and b.options.plant_integrator == "rk4"
     assert a.max_abs_error(2, 8) == pytest.approx(b.max_abs_error(2, 8), rel=0.01)
     assert a.max_abs_error() == pytest.approx(b.max_abs_error(), rel=0.01)
 
@@ -83,6 +95,11 @@ def test_zero_order_hold_and_the_recorded_samples(loop2):
     s = res.extra["samples"]
     assert s["x_meas"].shape == (50, 2) and s["xi"].shape == (51, 5)
     np.testing.assert_array_equal(s["x_meas"][:, 0], res["x1"][:-1:5])  # no noise: exact
+    # the settings of the run are its options
+    assert isinstance(res.options, SampledOptions)
+    assert (res.options.Ts, res.options.substeps, res.options.plant_integrator) == (
+        1e-2, 5, "rk4")
+    assert "sampled" not in res.extra
 
 
 def test_the_run_is_the_stepping_controller_on_the_measurements(loop2):
@@ -108,6 +125,12 @@ def test_noise_is_seeded_and_has_the_requested_spread(loop2):
     z = simulate_sampled(loop2, 1.0, noise=0.0, **kw)
     n = simulate_sampled(loop2, 1.0, **kw)
     np.testing.assert_array_equal(z["v"], n["v"])
+    # the same settings as an options object, and keywords over an options object
+    opts = SampledOptions(noise=[1e-3, 2e-3], seed=7, **kw)
+    np.testing.assert_array_equal(simulate_sampled(loop2, 1.0, options=opts)["v"], a["v"])
+    over = simulate_sampled(loop2, 1.0, options=opts, seed=8)
+    np.testing.assert_array_equal(over["v"], c["v"])
+    assert a.options == opts and over.options == opts.replace(seed=8)
 
 
 def test_quantisation_saturation_and_delay(loop2):
@@ -139,7 +162,7 @@ def test_bad_input_names_the_parameter(loop2):
     with pytest.raises(ValueError, match="Ts = 0.003 does not divide t_final = 1"):
         simulate_sampled(loop2, 1.0, Ts=3e-3)
     r = simulate_sampled(loop2, 1.0, Ts=3e-3, truncate=True, plant_integrator="rk4")
-    assert r.stats["samples"] == 333 and r.time[-1] == pytest.approx(0.999)
+    assert r.extra["samples"]["t"].size == 333 and r.time[-1] == pytest.approx(0.999)
     with pytest.raises(ValueError, match="noise .*standard deviation.* must be >= 0"):
         simulate_sampled(loop2, 1.0, Ts=1e-3, noise=-1e-3)
     with pytest.raises(ValueError, match="noise must have length 2"):
@@ -152,34 +175,60 @@ def test_bad_input_names_the_parameter(loop2):
         simulate_sampled(loop2, 1.0, Ts=1e-3, method="heun")
     with pytest.raises(ValueError, match="plant_integrator"):
         simulate_sampled(loop2, 1.0, Ts=1e-3, plant_integrator="idas")
-    with pytest.raises(TypeError, match="unknown keyword argument"):
+    with pytest.raises(TypeError, match="unknown simulation option.*dt"):
         simulate_sampled(loop2, 1.0, Ts=1e-3, dt=0.1)
+    with pytest.raises(TypeError, match="options must be a SampledOptions"):
+        simulate_sampled(loop2, 1.0, options={"Ts": 1e-3})
 
 
-def _parser():
-    p = argparse.ArgumentParser()
-    add_sampled_arguments(p)
-    return p
+def read_csv(path) -> dict:
+    with open(path, newline="") as fh:
+        rows = list(csv.reader(fh))
+    cols = np.array([[float(v) for v in row] for row in rows[1:]]).T
+    return dict(zip(rows[0], cols))
 
 
-def test_command_line_helpers(loop2):
-    p = _parser()
-    assert sampled_options(p.parse_args([])) is None
-    opts = sampled_options(p.parse_args(
-        ["--sample-time", "2e-3", "--noise", "1e-4", "--quantisation", "1e-5",
-         "--saturation", "50", "--delay", "--seed", "4", "--method", "rk4"]))
-    assert opts == {"Ts": 2e-3, "method": "rk4", "delay": True, "truncate": False,
-                    "noise": 1e-4, "quantisation": 1e-5, "saturation": 50.0, "seed": 4}
-    with pytest.raises(ValueError, match="--noise, --delay need.* --sample-time"):
-        sampled_options(p.parse_args(["--noise", "1e-3", "--delay"]))
-    with pytest.raises(ValueError, match="--noise .* must be >= 0"):
-        sampled_options(p.parse_args(["--sample-time", "1e-3", "--noise", "-1"]))
-    with pytest.raises(ValueError, match="--sample-time must be > 0"):
-        sampled_options(p.parse_args(["--sample-time", "0"]))
-    res = simulate_from_args(p.parse_args(["--sample-time", "1e-2"]), loop2, 0.5,
-                             plant_integrator="rk4")
-    assert res.success and res.stats["samples"] == 50
-    assert simulate_from_args(p.parse_args([]), loop2, 0.5) is None
+@pytest.fixture
+def short_example2(tmp_path):
+    """Example 2's scenario file with a 0.5 s horizon."""
+    text = packaged("example2").read_text()
+    assert "t_final = 80.0" in text
+    path = tmp_path / "short2.toml"
+    path.write_text(text.replace("t_final = 80.0", "t_final = 0.5"))
+    return path
+
+
+def test_command_line_sampled_options(short_example2, tmp_path, capsys):
+    out = tmp_path / "out"
+    args = ["simulate", str(short_example2), "--out", str(out)]
+    # the sampled-data options on the command line are those of a run from Python
+    assert main([*args, "--sample-time", "2e-3", "--noise", "1e-4", "--quantisation", "1e-5",
+                 "--saturation", "50", "--delay", "--seed", "4", "--method", "rk4"]) == 0
+    assert "continuous run" in capsys.readouterr().out
+    assert (out / "sampled_vs_continuous.png").stat().st_size > 1000
+    got = read_csv(out / "signals.csv")
+    opts = SampledOptions(Ts=2e-3, method="rk4", delay=True, noise=1e-4, quantisation=1e-5,
+                          saturation=50.0, seed=4)
+    want = simulate_sampled(load_scenario(short_example2).loop(), 0.5, options=opts)
+    assert want.success and want.extra["samples"]["t"].size == 250
+    np.testing.assert_array_equal(got["time"], want.time)
+    for nm in ("x1", "x2", "v", "v_cmd", "x1_meas", "x2_meas"):
+        np.testing.assert_array_equal(got[nm], want[nm], err_msg=nm)
+    # without --sample-time the run is continuous (no sampled signals, no comparison)
+    out_c = tmp_path / "cont"
+    assert main(["simulate", str(short_example2), "--out", str(out_c)]) == 0
+    assert "continuous run" not in capsys.readouterr().out
+    assert "v_cmd" not in read_csv(out_c / "signals.csv")
+    assert not (out_c / "sampled_vs_continuous.png").exists()
+    # errors name the command-line option
+    for extra, msg in ((["--noise", "1e-3", "--delay"], "--noise, --delay need.* --sample-time"),
+                       (["--sample-time", "1e-3", "--noise", "-1"], "--noise .* must be >= 0"),
+                       (["--sample-time", "0"], "--sample-time must be > 0")):
+        assert main([*args, *extra]) == 2
+        err = capsys.readouterr().err
+        assert err.startswith("rabc simulate: error: ")
+        assert len(err.strip().splitlines()) == 1
+        assert re.search(msg, err), (extra, err)
 
 
 def test_example1_and_the_figures(tmp_path):

@@ -2,10 +2,10 @@
 
 from __future__ import annotations
 
+import csv
 import re
 import subprocess
 import sys
-import time
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -13,6 +13,7 @@ import casadi as ca
 import numpy as np
 import pytest
 
+import rabc
 from rabc import (
     RABC,
     ClosedLoop,
@@ -21,10 +22,12 @@ from rabc import (
     Delta,
     Plant,
     Reference,
+    SimOptions,
+    Status,
     StrictFeedbackSystem,
 )
 from rabc.cli import main
-from rabc.scenario import ScenarioError, ScenarioRunner, load, loads, packaged
+from rabc.scenarios import ScenarioError, ScenarioRunner, load, loads, packaged
 
 ROOT = Path(__file__).resolve().parents[1]
 SIM = {"dt": 0.01, "rtol": 1e-8, "atol": 1e-10}
@@ -64,8 +67,7 @@ def example2_python() -> ClosedLoop:
 ])
 def test_shipped_examples_match_the_python_definitions(name, python, window, expected):
     sc = load(name)
-    assert sc.simulation["dt"] == SIM["dt"] and sc.simulation["rtol"] == SIM["rtol"]
-    assert sc.simulation["atol"] == SIM["atol"] and sc.t_final == 80.0
+    assert sc.options == SimOptions(**SIM) and sc.t_final == 80.0
     new = sc.simulate()
     old = python().simulate(80.0, **SIM)
     assert new.success and old.success
@@ -78,7 +80,7 @@ def test_shipped_examples_match_the_python_definitions(name, python, window, exp
 
 
 def test_paper_modules_load_the_shipped_files():
-    from rabc.paper import example1, example2
+    from rabc.study import example1, example2
 
     assert example1.scenario().name == "example1" and example2.scenario().name == "example2"
     assert example1.system().theta_names == ("a",)
@@ -108,8 +110,14 @@ def test_simulate_command_writes_outputs(tmp_path, capsys):
             "control.png", "estimates.png"} <= names
     header = (out / "signals.csv").read_text().splitlines()[0].split(",")
     assert header[0] == "time" and "z1" in header and "v" in header
-    rows = (out / "metrics.csv").read_text().splitlines()
-    assert rows[1].startswith("example2,rabc,True,2.0")
+    with open(out / "metrics.csv", newline="") as fh:
+        [row] = list(csv.DictReader(fh))
+    assert (row["scenario"], row["controller"], row["success"], row["status"],
+            row["t_final"]) == ("example2", "rabc", "True", "success", "2.0")
+    # the file's [metrics] windows are columns; a 2 s run covers none of them: empty cells
+    for col in ("max_abs_error_0_10", "max_abs_error_50_80", "max_abs_error_70_80"):
+        assert row[col] == "", col
+    assert float(row["max_abs_error"]) > 0 and row["certificate_ok"] == "True"
     if "signals.parquet" in names:
         pq = pytest.importorskip("pyarrow.parquet")
         t = pq.read_table(out / "signals.parquet")
@@ -173,7 +181,7 @@ def test_with_values_checks_the_drawn_value():
 
 # -- generic controller section --------------------------------------------------------------
 def test_controller_keys_are_the_spec_fields(monkeypatch):
-    from rabc import controllers
+    from rabc.design import registry
 
     @dataclass(frozen=True)
     class Tuned(RABC):
@@ -184,7 +192,7 @@ def test_controller_keys_are_the_spec_fields(monkeypatch):
         def synthesize(self, system):
             return super().synthesize(system)
 
-    monkeypatch.setitem(controllers.CONTROLLER_TYPES, "tuned", Tuned)
+    monkeypatch.setitem(registry.CONTROLLER_TYPES, "tuned", Tuned)
     text = short().replace('type = "rabc"', 'type = "tuned"\nboost = 2.0')
     sc = loads(text, "t.toml")
     assert isinstance(sc.controller(), Tuned) and sc.controller().boost == 2.0
@@ -251,6 +259,12 @@ CASES = [
      r"invalid TOML", "order = = 2"),
     ("unknown controller type", lambda t: t.replace('type = "rabc"', 'type = "rabcc"'),
      r"controller\.type: must be one of .*did you mean 'rabc'\?", 'type = "rabcc"'),
+    ("chunks is no simulation setting", lambda t: t.replace("t_final = 1.0",
+                                                            "t_final = 1.0\nchunks = 4"),
+     r"simulation\.chunks: unknown key 'chunks' in \[simulation\]", "chunks = 4"),
+    ("bad metrics window", lambda t: t.replace("[[0.0, 10.0],", "[[10.0, 0.0],"),
+     r"metrics\.windows: windows\[0\] = \[10, 0\] must satisfy 0 <= t0 < t1",
+     "windows = [[10.0, 0.0]"),
     ("outside its box", lambda t: t.replace("theta_hat0 = 0.0", "theta_hat0 = 20.0"),
      r"controller\.theta_hat0: theta_hat0\[0\] = 20 lies outside its box \[0, 10\]",
      "theta_hat0 = 20.0"),
@@ -258,11 +272,15 @@ CASES = [
 
 
 @pytest.mark.parametrize("what, edit, pattern, marker", CASES, ids=[c[0] for c in CASES])
-def test_malformed_and_hostile_files(tmp_path, capsys, what, edit, pattern, marker):
+def test_malformed_and_hostile_files(tmp_path, capsys, monkeypatch, what, edit, pattern,
+                                    marker):
     text = edit(packaged("example2").read_text().replace("t_final = 80.0", "t_final = 1.0"))
-    t0 = time.perf_counter()
+
+    def refuse(self, *args, **kwargs):
+        raise AssertionError("a refused file was simulated")
+
+    monkeypatch.setattr(ClosedLoop, "simulate", refuse)  # refused before any run
     err = _bad(tmp_path, text, capsys)
-    assert time.perf_counter() - t0 < 5.0
     assert re.search(pattern, err), err
     m = re.match(r"rabc simulate: error: (.*bad\.toml):(\d+):(\d+): ", err)
     assert m, err
@@ -299,7 +317,7 @@ def test_tutorial_scenario_runs_as_documented():
     first = loads(blocks[0], "motor-arm.toml")
     assert first.order == 3
     r = first.simulate()
-    assert r.success and r.stats["nsteps"] < 10_000
+    assert r.success and r.stats.nsteps < 10_000
     # the numbers the tutorial quotes, as it rounds them
     quoted = re.search(r"max\|e\|\s+over\s+\[30, 40\]\s+s\s+is\s+([0-9.e-]+[0-9])", doc)
     assert quoted and float(quoted.group(1)) == pytest.approx(r.max_abs_error(30, 40), rel=0.02)
@@ -319,11 +337,124 @@ def test_name_cannot_leave_the_output_folder(tmp_path, capsys):
     assert loads(short().replace('name = "example2"\n', ""), "my file.toml").name == "my_file"
 
 
-def test_runs_reuse_one_integrator_per_chunk_shape():
-    """Many runs with other values must not build (and keep) new integrators: memory stays flat."""
+def test_runs_reuse_one_loop_and_one_integrator(monkeypatch):
+    """Many runs with other values must not build (and keep) new loops or integrators: one
+    built loop, and one integrator object for one horizon and grid (memory stays flat)."""
     runner = ScenarioRunner(loads(short(t_final=3.0), "s.toml"))
+    loop = runner.loop
+    built = []
+    init = ClosedLoop.__init__
+
+    def counting_init(self, *args, **kwargs):
+        built.append(self)
+        init(self, *args, **kwargs)
+
+    monkeypatch.setattr(ClosedLoop, "__init__", counting_init)
+    used = []
+    integrator = loop.integrator
+
+    def spy(*args, **kwargs):
+        used.append(integrator(*args, **kwargs))
+        return used[-1]
+
+    monkeypatch.setattr(loop, "integrator", spy)
     for br in (4.0, 4.5, 5.5, 6.0):
         assert runner.run({"plant.deadzone.br": br, "controller.k[1]": 10 * br}).success
-    shapes = runner._chunk_grids(3.0, runner.dt)  # 300 points: 15 chunks of 19, one of 15
-    assert len(shapes) == 2
-    assert len(runner.loop._integrators) == len(shapes)
+    assert runner.loop is loop and not built  # values only: the loop was never rebuilt
+    assert len(used) == 4 and all(F is used[0] for F in used)
+    # another horizon or grid is another integrator; back to the first, the same object again
+    assert runner.run({"plant.deadzone.br": 4.0}, t_final=2.0).success
+    assert runner.run({"plant.deadzone.br": 4.0}, dt=0.05).success
+    assert runner.run({"plant.deadzone.br": 4.0}).success
+    assert used[4] is not used[0] and used[5] is not used[0] and used[4] is not used[5]
+    assert used[6] is used[0] and not built
+    opts = runner.options
+    grid = np.linspace(0.0, 3.0, 301)
+    assert integrator(0.0, grid[1:], opts.rtol, opts.atol, opts.max_steps,
+                      opts.compiled) is used[0]
+
+
+# -- [simulation] and [metrics] --------------------------------------------------------------
+def test_simulation_table_is_a_sim_options():
+    text = short().replace("atol = 1e-10", "atol = 1e-9\nmax_steps = 50000\n"
+                                           "state_bound = 1000.0\ndt = 0.02")
+    text = text.replace("dt = 0.01\n", "")
+    sc = loads(text, "s.toml")
+    assert sc.t_final == 2.0
+    assert sc.options == SimOptions(dt=0.02, rtol=1e-8, atol=1e-9, max_steps=50_000,
+                                    state_bound=1000.0)
+    res = sc.simulate()
+    assert res.success and res.options == sc.options and res.time.size == 101
+    assert res.stats.nsteps < 2_000  # 2 s of Example 2 (about 400 steps)
+    # a run's overrides change that run only
+    fast = sc.simulate(dt=0.05, certificate=False)
+    assert fast.options == sc.options.replace(dt=0.05) and fast.time.size == 41
+    assert fast.certificate is None and res.certificate is not None
+    assert sc.options.dt == 0.02
+    with pytest.raises(TypeError, match="chunks"):
+        sc.simulate(chunks=4)
+    # `chunks` is no [simulation] key any more (one CVODES session per run)
+    with pytest.raises(ScenarioError, match=r"s\.toml:\d+:\d+: simulation\.chunks: unknown key "
+                                            r"'chunks' in \[simulation\]") as info:
+        loads(short().replace("dt = 0.01", "dt = 0.01\nchunks = 4"), "s.toml")
+    assert info.value.name == "simulation.chunks"
+    with pytest.raises(ScenarioError, match=r"simulation\.max_steps: must be an integer"):
+        loads(short().replace("dt = 0.01", "dt = 0.01\nmax_steps = 2.5"), "s.toml")
+
+
+def with_windows(windows: str, t_final: float = 2.0) -> str:
+    text = short(t_final=t_final)
+    old = "windows = [[0.0, 10.0], [50.0, 80.0], [70.0, 80.0]]"
+    assert text.count(old) == 1
+    return text.replace(old, f"windows = {windows}")
+
+
+def test_metrics_windows_are_columns():
+    sc = loads(with_windows("[[0.5, 1.5], [1.0, 3.0]]"), "w.toml")
+    assert sc.windows == ((0.5, 1.5), (1.0, 3.0))
+    res = sc.simulate()
+    m = res.metrics(sc.windows)
+    assert m["max_abs_error_0.5_1.5"] == res.max_abs_error(0.5, 1.5) > 0
+    assert m["max_abs_error_1_3"] is None  # the 2 s run does not reach t = 3
+    assert res.max_abs_error(0.5, 1.5) <= m["max_abs_error"]
+    # the same scenario, run longer, covers the second window
+    longer = ScenarioRunner(sc).run(t_final=3.0)
+    assert longer.metrics(sc.windows)["max_abs_error_1_3"] == longer.max_abs_error(1.0, 3.0)
+    # without [metrics], no window columns
+    bare = loads(re.sub(r"^\[metrics\].*\nwindows = .*\n", "", short(), flags=re.M), "b.toml")
+    assert "[metrics]" not in bare.data and bare.windows == ()
+    assert loads(with_windows("[]"), "e.toml").windows == ()
+    assert bare.windows == ()
+    assert not [k for k in bare.simulate().metrics(bare.windows)
+                if k.startswith("max_abs_error_")]
+
+
+def test_a_window_after_an_early_stop_is_empty(tmp_path):
+    """A run stopped by its state bound covers its windows up to the stop only."""
+    text = with_windows("[[0.2, 0.8], [1.0, 2.0]]").replace("atol = 1e-10",
+                                                            "atol = 1e-10\nstate_bound = 3.2")
+    sc = loads(text, "w.toml")
+    res = sc.simulate()
+    assert not res.success and res.status == Status.STATE_BOUND
+    assert 1.0 < res.time[-1] < 2.0
+    m = res.metrics(sc.windows)
+    assert m["status"] == "state_bound" and m["success"] is False
+    assert m["max_abs_error_0.2_0.8"] == res.max_abs_error(0.2, 0.8)
+    assert m["max_abs_error_1_2"] is None
+    rabc.write_metrics_csv(tmp_path / "m.csv", [res], sc.windows)
+    with open(tmp_path / "m.csv", newline="") as fh:
+        [row] = list(csv.DictReader(fh))
+    assert row["max_abs_error_1_2"] == "" and float(row["max_abs_error_0.2_0.8"]) > 0
+    assert row["status"] == "state_bound"
+
+
+@pytest.mark.parametrize("windows, pattern", [
+    ("[[1.0, 1.0]]", r"windows\[0\] = \[1, 1\] must satisfy 0 <= t0 < t1"),
+    ("[[-1.0, 1.0]]", r"must satisfy 0 <= t0 < t1"),
+    ("[[0.0, 1.0, 2.0]]", r"metrics\.windows\[0\]"),
+    ("[0.0, 1.0]", r"metrics\.windows\[0\]"),
+    ('"0 to 1"', r"metrics\.windows: must be an array of \[t0, t1\] pairs, got a string"),
+])
+def test_bad_metrics_windows_are_refused(windows, pattern):
+    with pytest.raises(ScenarioError, match=pattern):
+        loads(with_windows(windows), "w.toml")

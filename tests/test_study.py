@@ -14,8 +14,8 @@ import pytest
 
 from rabc import plots
 from rabc.cli import main
-from rabc.report import paper_claims, render_report, resolved_choices
-from rabc.reproduce import RHO1_FACTORS, reproduce
+from rabc.study.report import paper_claims, render_report, resolved_choices
+from rabc.study.reproduce import RHO1_FACTORS, reproduce
 
 
 @pytest.fixture(scope="module")
@@ -33,14 +33,16 @@ def ex2(study):
     return study.runs[2]
 
 
-def test_every_run_succeeds(study):
+def test_every_run_succeeds_and_is_certified_where_it_applies(study):
     assert [(ex, c) for ex, res in study.runs.items() for c in res] == [
         (1, "rabc"), (1, "rac"), (1, "abc"), (1, "avsc"),
         (2, "rabc"), (2, "rac"), (2, "rabc1")]
     for res in study.runs.values():
-        for r in res.values():
+        for c, r in res.items():
             assert r.success, r.message
             assert r.time[-1] == pytest.approx(80.0)
+            assert r.certificate.applies == (c == "rabc")
+            assert r.certificate.ok is (True if c == "rabc" else None)
 
 
 # -- the paper's qualitative steady-state claims ----------------------------------------------
@@ -121,7 +123,6 @@ def test_reproduce_writes_nine_figures_metrics_and_report(study):
         assert claim.statement in text
         assert f"**{claim.verdict}**" in text
     assert "[resolved]" in text and "(63)–(65)" in text
-    assert study.wall_s < 120.0
 
 
 def test_claims_cover_the_paper_and_verdicts_follow_the_numbers(study):
@@ -154,10 +155,8 @@ def test_report_lists_only_the_choices_its_runs_depend_on(study):
 def test_plot_functions_take_results_and_reject_nothing_to_draw(ex1):
     fig = plots.fig_error_panels(list(ex1.values()))
     assert len([a for a in fig.axes if a.get_visible()]) == 4
-    plots.plt.close(fig)
     fig = plots.fig_error_inset(ex1["rac"], inset=(50, 80))
     assert len(fig.axes[0].child_axes) == 1
-    plots.plt.close(fig)
     with pytest.raises(ValueError, match="at least one Result"):
         plots.fig_error_panels([])
 

@@ -12,7 +12,7 @@ import numpy as np
 import pytest
 
 from rabc import RABC, DeadZoneModel, Delta, StrictFeedbackSystem
-from rabc.projection import smoothness_order  # noqa: F401  (documents what π uses)
+from rabc.model.projection import smoothness_order  # noqa: F401  (documents what π uses)
 
 
 VT_LO, VT_HI = [-1.2, -0.05], [1.2, 2.05]
@@ -161,7 +161,8 @@ def test_variants_drop_what_they_should():
     # RABC1 sends v = u_d
     out = rabc1.evaluate(0.3, [0.1, -0.2], r=[0.2, 0.1, 0.0])
     assert out["v"] == pytest.approx(out["u_d"])
-    assert rabc.certificate and not abc.certificate and not rabc1.certificate
+    assert rabc.certificate_applies
+    assert not abc.certificate_applies and not rabc1.certificate_applies
 
 
 def test_graph_grows_by_a_bounded_factor_per_order():

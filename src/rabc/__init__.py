@@ -3,40 +3,47 @@ input dead-zone (Deng, Yao and Ma, J. Franklin Inst., 2015).
 
 One symbolic closed loop, many numeric runs::
 
-    >>> from rabc.paper import example2
-    >>> res = example2.loop("rabc").simulate(t_final=5.0)
-    >>> res.success
-    True
+    >>> import rabc
+    >>> from rabc.study import example2
+    >>> loop = example2.loop("rabc")
+    >>> res = rabc.simulate(loop, 5.0)
+    >>> res.success, rabc.certify(loop, res).ok
+    (True, True)
+
+The package is layered; each layer uses only the ones before it: ``plots`` (figures),
+``model`` (dead-zone, projection, δ(t), reference, system, plant), ``design`` (controllers and
+their laws), ``simulation`` (closed loop, options, compiled code, runs, Result), ``analysis``
+(the certificate), ``scenarios`` (TOML files), ``campaign`` (Monte-Carlo), ``deploy``
+(stepping controller, C export, python-control), ``study`` (the paper's examples and report).
 """
 
-from .campaign import run_campaign
-from .certificate import Certificate, certify
-from .closedloop import ClosedLoop
-from .codegen import export_c
-from .controllers.avsc import AVSC
-from .controllers.rac import RAC
-from .deadzone import DeadZone, DeadZoneModel, lemma1_bound, omega_hat, phi_l, phi_r, smooth_inverse
-from .delta import Delta
-from .design import ABC, RABC, RABC1, GainCondition, GainConditionWarning, gain_condition
-from .law import ControllerLaw
-from .projection import project
-from .reference import Reference
-from .pycontrol import to_nlsys
-from .result import Result, write_metrics_csv
-from .runtime import ControllerRuntime
-from .sampled import simulate_sampled, ts_sweep
-from .scenario import Scenario, ScenarioError
-from .scenario import load as load_scenario
-from .simulate import simulate
-from .system import Plant, StrictFeedbackSystem
+from importlib.metadata import PackageNotFoundError, version
 
-__version__ = "0.1.0"
+try:
+    __version__ = version("rabc")
+except PackageNotFoundError:  # a source tree that is not installed
+    __version__ = "0+unknown"
+
+from .analysis import Certificate, certify
+from .campaign import run_campaign
+from .deploy import ControllerRuntime, export_c, to_nlsys
+from .design import (ABC, AVSC, RABC, RABC1, RAC, ControllerLaw, GainCondition,
+                     GainConditionWarning, gain_condition, step_function)
+from .errors import ParameterError
+from .model import (DeadZone, DeadZoneModel, Delta, Plant, Reference, StrictFeedbackSystem,
+                    lemma1_bound, omega_hat, phi_l, phi_r, project, smooth_inverse)
+from .scenarios import Scenario, ScenarioError
+from .scenarios import load as load_scenario
+from .simulation import (ClosedLoop, CompiledCodeWarning, IntegratorStats, Result,
+                         SampledOptions, SimOptions, Status, simulate, write_metrics_csv)
+from .simulation.sampled import simulate_sampled, ts_sweep
 
 __all__ = [
     "ABC",
     "AVSC",
     "Certificate",
     "ClosedLoop",
+    "CompiledCodeWarning",
     "ControllerLaw",
     "ControllerRuntime",
     "DeadZone",
@@ -44,14 +51,19 @@ __all__ = [
     "Delta",
     "GainCondition",
     "GainConditionWarning",
+    "IntegratorStats",
+    "ParameterError",
     "Plant",
     "RAC",
     "RABC",
     "RABC1",
     "Reference",
     "Result",
+    "SampledOptions",
     "Scenario",
     "ScenarioError",
+    "SimOptions",
+    "Status",
     "StrictFeedbackSystem",
     "certify",
     "export_c",
@@ -66,6 +78,7 @@ __all__ = [
     "simulate",
     "simulate_sampled",
     "smooth_inverse",
+    "step_function",
     "to_nlsys",
     "ts_sweep",
     "write_metrics_csv",

@@ -7,6 +7,8 @@ import tempfile
 from collections.abc import Callable
 from pathlib import Path
 
+from .errors import ParameterError
+
 __all__ = ["atomic_write_text", "atomic_write", "ensure_writable_dir"]
 
 
@@ -41,16 +43,21 @@ def atomic_write_text(path, text: str) -> None:
     atomic_write(path, _w)
 
 
-def ensure_writable_dir(path, name: str = "output folder") -> Path:
-    """Create ``path`` if needed and check that files can be written in it."""
+def ensure_writable_dir(path, name: str = "output folder", param: str = "out") -> Path:
+    """Create ``path`` if needed and check that files can be written in it.
+
+    A refusal is a :class:`~rabc.errors.ParameterError` naming ``param``, the argument that
+    gave ``path``.
+    """
     p = Path(path)
     if p.exists() and not p.is_dir():
-        raise ValueError(f"{name} {str(p)!r} exists and is not a folder")
+        raise ParameterError(param, f"{name} {str(p)!r} exists and is not a folder")
     try:
         p.mkdir(parents=True, exist_ok=True)
         fd, probe = tempfile.mkstemp(prefix=".probe.", dir=p)
         os.close(fd)
         os.unlink(probe)
     except OSError as exc:
-        raise ValueError(f"{name} {str(p)!r} is not writable: {exc.strerror}") from None
+        raise ParameterError(param, f"{name} {str(p)!r} is not writable: "
+                                    f"{exc.strerror}") from None
     return p

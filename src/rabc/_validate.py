@@ -1,21 +1,39 @@
-"""Input validation helpers: every error names the parameter and what is allowed."""
+"""Input validation helpers: every error names the parameter and what is allowed.
+
+A value of the wrong type raises :class:`TypeError`; a value of the right type that is not
+allowed raises :class:`~rabc.errors.ParameterError` (a :class:`ValueError`) carrying the
+parameter's name.
+"""
 
 from __future__ import annotations
 
 import math
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 
 import numpy as np
 
+from .errors import ParameterError
+
+__all__ = ["real", "positive", "nonnegative", "integer", "vector", "positive_vector",
+           "nonnegative_vector", "box", "no_extra"]
+
 
 def real(name: str, value: object) -> float:
-    """Return ``value`` as a finite float, or raise ``ValueError`` naming ``name``."""
+    """Return ``value`` as a finite float.
+
+    >>> real("eps", "0.1")
+    Traceback (most recent call last):
+    ...
+    TypeError: eps must be a real number, got '0.1'
+    """
+    if isinstance(value, (str, bytes, bool, Mapping)) or value is None:
+        raise TypeError(f"{name} must be a real number, got {value!r}")
     try:
         f = float(value)  # type: ignore[arg-type]
     except (TypeError, ValueError):
-        raise ValueError(f"{name} must be a real number, got {value!r}") from None
+        raise TypeError(f"{name} must be a real number, got {value!r}") from None
     if not math.isfinite(f):
-        raise ValueError(f"{name} must be finite, got {f}")
+        raise ParameterError(name, f"{name} must be finite, got {f}")
     return f
 
 
@@ -23,7 +41,7 @@ def positive(name: str, value: object) -> float:
     """A finite real number > 0."""
     f = real(name, value)
     if f <= 0:
-        raise ValueError(f"{name} must be > 0, got {f:g}")
+        raise ParameterError(name, f"{name} must be > 0, got {f:g}")
     return f
 
 
@@ -31,8 +49,19 @@ def nonnegative(name: str, value: object) -> float:
     """A finite real number >= 0."""
     f = real(name, value)
     if f < 0:
-        raise ValueError(f"{name} must be >= 0, got {f:g}")
+        raise ParameterError(name, f"{name} must be >= 0, got {f:g}")
     return f
+
+
+def integer(name: str, value: object, lo: int = 1) -> int:
+    """An integer ``>= lo`` (a float with an integral value is accepted)."""
+    if isinstance(value, bool) or not isinstance(value, (int, float, np.integer, np.floating)):
+        raise TypeError(f"{name} must be an integer, got {value!r}")
+    if not float(value).is_integer():
+        raise ParameterError(name, f"{name} must be an integer, got {value!r}")
+    if int(value) < lo:
+        raise ParameterError(name, f"{name} must be an integer >= {lo}, got {int(value)}")
+    return int(value)
 
 
 def vector(name: str, value: object, length: int | None = None) -> np.ndarray:
@@ -40,18 +69,22 @@ def vector(name: str, value: object, length: int | None = None) -> np.ndarray:
 
     A scalar is broadcast to ``length`` when a length is given.
     """
-    arr = np.asarray(value, dtype=float) if not isinstance(value, str) else None
-    if arr is None:
-        raise ValueError(f"{name} must be a number or a sequence of numbers, got {value!r}")
+    if isinstance(value, (str, bytes, Mapping)) or value is None:
+        raise TypeError(f"{name} must be a number or a sequence of numbers, got {value!r}")
+    try:
+        arr = np.asarray(value, dtype=float)
+    except (TypeError, ValueError):
+        raise TypeError(f"{name} must be a number or a sequence of numbers, got "
+                        f"{value!r}") from None
     if arr.ndim == 0 and length is not None:
         arr = np.full(length, float(arr))
     arr = np.atleast_1d(arr)
     if arr.ndim != 1:
-        raise ValueError(f"{name} must be one-dimensional, got shape {arr.shape}")
+        raise ParameterError(name, f"{name} must be one-dimensional, got shape {arr.shape}")
     if length is not None and arr.size != length:
-        raise ValueError(f"{name} must have length {length}, got {arr.size}")
+        raise ParameterError(name, f"{name} must have length {length}, got {arr.size}")
     if not np.all(np.isfinite(arr)):
-        raise ValueError(f"{name} must be finite, got {arr.tolist()}")
+        raise ParameterError(name, f"{name} must be finite, got {arr.tolist()}")
     return arr
 
 
@@ -61,7 +94,7 @@ def positive_vector(name: str, value: object, length: int | None = None) -> np.n
     bad = np.flatnonzero(arr <= 0)
     if bad.size:
         i = int(bad[0])
-        raise ValueError(f"{name}[{i}] must be > 0, got {arr[i]:g}")
+        raise ParameterError(name, f"{name}[{i}] must be > 0, got {arr[i]:g}")
     return arr
 
 
@@ -71,7 +104,7 @@ def nonnegative_vector(name: str, value: object, length: int | None = None) -> n
     bad = np.flatnonzero(arr < 0)
     if bad.size:
         i = int(bad[0])
-        raise ValueError(f"{name}[{i}] must be >= 0, got {arr[i]:g}")
+        raise ParameterError(name, f"{name}[{i}] must be >= 0, got {arr[i]:g}")
     return arr
 
 
@@ -82,10 +115,10 @@ def box(name: str, lower: object, upper: object, length: int) -> tuple[np.ndarra
     bad = np.flatnonzero(lo > hi)
     if bad.size:
         i = int(bad[0])
-        raise ValueError(
+        raise ParameterError(
+            f"{name}_min",
             f"{name}_min[{i}] = {lo[i]:g} exceeds {name}_max[{i}] = {hi[i]:g}; "
-            f"a box needs {name}_min <= {name}_max"
-        )
+            f"a box needs {name}_min <= {name}_max")
     return lo, hi
 
 

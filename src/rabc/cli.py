@@ -9,11 +9,21 @@ from __future__ import annotations
 import argparse
 import importlib
 import pkgutil
+import re
 import sys
 
-from . import commands
+from . import __version__, commands
 
 __all__ = ["main"]
+
+
+class _Parser(argparse.ArgumentParser):
+    """argparse, with ``-1e-3`` read as a (negative) number rather than an option name, so that
+    ``--sample-time -1e-3`` gets rabc's own message."""
+
+    def __init__(self, *args, **kwargs) -> None:
+        super().__init__(*args, **kwargs)
+        self._negative_number_matcher = re.compile(r"^-(\d+\.?\d*|\.\d+)([eE][-+]?\d+)?$")
 
 
 def _modules():
@@ -23,10 +33,11 @@ def _modules():
 
 
 def build_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(
+    parser = _Parser(
         prog="rabc",
         description="Robust adaptive backstepping control with an unknown input dead-zone.",
     )
+    parser.add_argument("--version", action="version", version=f"rabc {__version__}")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND")
     for mod in _modules():
         p = mod.add_parser(sub)
@@ -43,7 +54,7 @@ def main(argv: list[str] | None = None) -> int:
         return 2
     try:
         return int(args._run(args) or 0)
-    except (ValueError, OSError) as exc:
+    except (ValueError, TypeError, OSError) as exc:
         print(f"rabc {args.command}: error: {exc}", file=sys.stderr)
         return 2
     except KeyboardInterrupt:

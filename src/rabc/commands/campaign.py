@@ -5,6 +5,10 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
+from .._io import ensure_writable_dir
+from ..campaign import campaign_def, run_campaign
+from .simulate import load_scenario, one_line_warnings
+
 __all__ = ["add_parser", "run"]
 
 
@@ -27,18 +31,15 @@ def add_parser(sub) -> argparse.ArgumentParser:
                    help="runs per Dask task (default: about four tasks per worker thread)")
     p.add_argument("--retry-failed", action="store_true",
                    help="run again the runs recorded as failed or error")
-    p.add_argument("--no-jit", action="store_true",
-                   help="do not compile the integrator to C (by default each worker compiles "
-                        "it when a C compiler is found; the results are the same)")
+    p.add_argument("--no-compile", action="store_true",
+                   help="evaluate the loop with CasADi's interpreter instead of compiled C "
+                        "(by default it is compiled once, when a C compiler is found, and "
+                        "cached; the results are the same)")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
     return p
 
 
 def run(args) -> int:
-    from .._io import ensure_writable_dir
-    from ..campaign import campaign_def, run_campaign
-    from .simulate import load_scenario, one_line_warnings
-
     if args.workers is not None and args.workers < 1:
         raise ValueError(f"--workers must be >= 1, got {args.workers}")
     if args.chunk_size is not None and args.chunk_size < 1:
@@ -50,7 +51,8 @@ def run(args) -> int:
     out = ensure_writable_dir(args.out or Path("rabc-out") / scenario.name)
     summary = run_campaign(scenario, out, workers=args.workers, scheduler=args.scheduler,
                            retry_failed=args.retry_failed, progress=not args.no_progress,
-                           chunk_size=args.chunk_size, jit=not args.no_jit)
+                           chunk_size=args.chunk_size,
+                           compiled=False if args.no_compile else None)
     print(f"{scenario.name}: {summary.line()}")
     print(f"wrote {', '.join(summary.files)} to {out}")
     return 0

@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import argparse
 
+from ..campaign import rebuild_report
+
 __all__ = ["add_parser", "run"]
 
 
@@ -17,8 +19,6 @@ def add_parser(sub) -> argparse.ArgumentParser:
 
 
 def run(args) -> int:
-    from ..campaign import report
-
-    files = report(args.dir)
+    files = rebuild_report(args.dir)
     print(f"wrote {', '.join(files)} to {args.dir}")
     return 0

@@ -4,6 +4,11 @@ from __future__ import annotations
 
 import argparse
 
+from .. import _validate as V
+from ..deploy.codegen import export_c
+from ..scenarios import load
+from ..study import EXAMPLES
+
 __all__ = ["add_parser", "run", "load_loop"]
 
 PAPER = {"example1": 1, "example2": 2}
@@ -19,11 +24,7 @@ def load_loop(source: str, controller: str | None = None):
         if source not in PAPER:
             raise ValueError("--controller picks one of the paper's controllers of example1 "
                              "or example2; a scenario file names its own in [controller]")
-        from ..paper import EXAMPLES
-
         return EXAMPLES[PAPER[source]].loop(controller), source
-    from ..scenario import load
-
     sc = load(source)
     return sc.loop(), sc.name
 
@@ -54,9 +55,6 @@ def add_parser(sub) -> argparse.ArgumentParser:
 
 
 def run(args) -> int:
-    from .. import _validate as V
-    from ..codegen import export_c
-
     V.positive("--sample-time", args.sample_time)
     loop, label = load_loop(args.file, args.controller)
     files = export_c(loop.law, args.out,

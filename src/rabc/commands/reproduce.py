@@ -6,6 +6,8 @@ import argparse
 import sys
 import time
 
+from ..study.reproduce import reproduce
+
 __all__ = ["add_parser", "run"]
 
 
@@ -21,8 +23,6 @@ def add_parser(sub) -> argparse.ArgumentParser:
 
 
 def run(args) -> int:
-    from ..reproduce import reproduce
-
     examples = args.example or [1, 2]
     t0 = time.perf_counter()
 

@@ -14,6 +14,13 @@ import warnings
 from contextlib import contextmanager
 from pathlib import Path
 
+from .. import plots
+from .._io import atomic_write, ensure_writable_dir
+from ..scenarios import load
+from ..simulation.metrics import write_metrics_csv
+from ..simulation.sampled import simulate_sampled
+from ._sampled import add_sampled_arguments, sampled_options
+
 __all__ = ["add_parser", "run", "load_scenario", "build_loop", "simulate_scenario",
            "write_outputs", "one_line_warnings"]
 
@@ -31,8 +38,6 @@ def add_parser(sub) -> argparse.ArgumentParser:
     p.add_argument("file", metavar="FILE", help="scenario file, or the name of a shipped one")
     p.add_argument("--out", metavar="DIR", default=None,
                    help="output folder (default: rabc-out/<scenario name>)")
-    from ..sampled import add_sampled_arguments
-
     add_sampled_arguments(p)
     return p
 
@@ -52,9 +57,7 @@ def one_line_warnings(command: str):
 
 
 def load_scenario(file: str):
-    """Read and check a scenario file; a :class:`~rabc.scenario.ScenarioError` otherwise."""
-    from ..scenario import load
-
+    """Read and check a scenario file; a :class:`~rabc.scenarios.ScenarioError` otherwise."""
     return load(file)
 
 
@@ -65,17 +68,14 @@ def build_loop(scenario, command: str = "simulate"):
 
 
 def simulate_scenario(scenario, loop, args=None):
-    """Run ``[simulation]`` of ``scenario`` on ``loop``; returns a Result.
+    """Run ``[simulation]`` of ``scenario`` on ``loop`` and certify it; returns a Result.
 
-    With ``--sample-time`` (see :func:`rabc.sampled.add_sampled_arguments`) the run is
-    sampled-data: the controller runs every ``Ts`` with a zero-order hold on the command.
+    With ``--sample-time`` the run is sampled-data: the controller runs every ``Ts`` with a
+    zero-order hold on the command (no certificate applies to a sampled run).
     """
-    from ..sampled import simulate_from_args
-
-    if args is not None:
-        res = simulate_from_args(args, loop, scenario.t_final, example=scenario.name)
-        if res is not None:
-            return res
+    opts = sampled_options(args) if args is not None else None
+    if opts is not None:
+        return simulate_sampled(loop, scenario.t_final, options=opts)
     return scenario.simulate(loop)
 
 
@@ -85,12 +85,10 @@ def _label(name: str) -> str:
 
 def write_outputs(result, scenario, out: Path) -> list[str]:
     """Write ``metrics.csv``, ``signals.csv`` (and ``.parquet``) and the figures into ``out``."""
-    from .. import plots
-    from .._io import atomic_write
-    from ..result import write_metrics_csv
-
     written = []
-    write_metrics_csv(out / "metrics.csv", [result])
+    write_metrics_csv(out / "metrics.csv",
+                      [{"scenario": scenario.name, "controller": result.controller,
+                        **result.metrics(scenario.windows)}])
     written.append("metrics.csv")
     result.to_csv(out / "signals.csv")
     written.append("signals.csv")
@@ -123,8 +121,6 @@ def write_outputs(result, scenario, out: Path) -> list[str]:
 
 
 def run(args) -> int:
-    from .._io import ensure_writable_dir
-
     t0 = time.perf_counter()
     scenario = load_scenario(args.file)
     out = ensure_writable_dir(args.out or Path("rabc-out") / scenario.name)
@@ -132,8 +128,6 @@ def run(args) -> int:
     result = simulate_scenario(scenario, loop, args)
     written = write_outputs(result, scenario, out)
     if getattr(args, "sample_time", None) is not None:  # beside the continuous run
-        from .. import plots
-
         continuous = scenario.simulate(loop)
         plots.save(plots.fig_sampled_vs_continuous(result, continuous),
                    out / "sampled_vs_continuous.png")
@@ -141,7 +135,7 @@ def run(args) -> int:
         print(f"continuous run: max|e| = {continuous.max_abs_error():.3e}")
     status = "ok" if result.success else f"FAILED: {result.message}"
     print(f"{scenario.name} {result.controller}: max|e| = {result.max_abs_error():.3e}, "
-          f"{result.stats.get('nsteps', 0)} steps, {status}")
+          f"{result.stats.nsteps} steps, {status}")
     print(f"wrote {', '.join(written)} to {out} in {time.perf_counter() - t0:.1f} s")
     if not result.success:
         print(f"rabc simulate: error: the run stopped early: {result.message}", file=sys.stderr)

@@ -1,6 +1,33 @@
-"""Controller synthesis: RABC and its ABC / RABC1 variants, and the gain condition (53)."""
+"""The design layer: controller synthesis, its structured description and its discretisation.
 
-from .gains import GainCondition, gain_condition
-from .rabc import ABC, RABC, RABC1, GainConditionWarning
+:class:`RABC` and its :func:`ABC` / :func:`RABC1` variants, the baselines :class:`RAC` and
+:class:`AVSC`, the gain condition (53), the :class:`ControllerLaw` every later layer reads,
+and the one-sample step of :mod:`rabc.design.discrete`.
+"""
 
-__all__ = ["RABC", "ABC", "RABC1", "GainCondition", "gain_condition", "GainConditionWarning"]
+from .avsc import AVSC
+from .discrete import METHODS, guard_bounds, step_function
+from .gains import GainCondition, GainConditionWarning, gain_condition
+from .law import Block, ControllerLaw, Layout
+from .rabc import ABC, RABC, RABC1
+from .rac import RAC
+from .registry import CONTROLLER_TYPES, controller_spec
+
+__all__ = [
+    "ABC",
+    "AVSC",
+    "Block",
+    "CONTROLLER_TYPES",
+    "ControllerLaw",
+    "GainCondition",
+    "GainConditionWarning",
+    "Layout",
+    "METHODS",
+    "RABC",
+    "RABC1",
+    "RAC",
+    "controller_spec",
+    "gain_condition",
+    "guard_bounds",
+    "step_function",
+]

@@ -6,7 +6,11 @@ from dataclasses import dataclass
 
 import numpy as np
 
-__all__ = ["GainCondition", "gain_condition"]
+__all__ = ["GainCondition", "GainConditionWarning", "gain_condition"]
+
+
+class GainConditionWarning(UserWarning):
+    """The gain condition (53) fails: Theorem 1 does not apply to these gains."""
 
 
 @dataclass(frozen=True)

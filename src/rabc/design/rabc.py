@@ -17,19 +17,16 @@ import casadi as ca
 import numpy as np
 
 from .. import _validate as V
-from ..deadzone import smooth_inverse
-from ..delta import Delta
-from ..law import ControllerLaw
-from ..params import ParamLayout
-from ..projection import project, smoothness_order
-from ..system import StrictFeedbackSystem
-from .gains import gain_condition
+from ..errors import ParameterError
+from ..model.deadzone import smooth_inverse
+from ..model.delta import Delta
+from ..model.params import ParamLayout
+from ..model.projection import project, smoothness_order
+from ..model.system import StrictFeedbackSystem
+from .gains import GainConditionWarning, gain_condition
+from .law import Block, ControllerLaw, Layout
 
-__all__ = ["RABC", "ABC", "RABC1", "GainConditionWarning"]
-
-
-class GainConditionWarning(UserWarning):
-    """The gain condition (53) fails: Theorem 1 does not apply to these gains."""
+__all__ = ["RABC", "ABC", "RABC1"]
 
 
 Vec = float | Sequence[float] | np.ndarray
@@ -77,7 +74,7 @@ class RABC:
 
     Examples
     --------
-    >>> from rabc.paper import example2
+    >>> from rabc.study import example2
     >>> law = example2.rabc().synthesize(example2.system())
     >>> law.state_names
     ['vartheta[0]', 'kappa[0]', 'kappa[1]', 'eta[0]', 'eta[1]']
@@ -120,7 +117,7 @@ class RABC:
     def synthesize(self, system: StrictFeedbackSystem) -> ControllerLaw:
         """Synthesise the controller for ``system`` (its known structure only)."""
         if not isinstance(system, StrictFeedbackSystem):
-            raise ValueError(
+            raise TypeError(
                 "synthesize() takes the StrictFeedbackSystem (known structure), not a Plant"
             )
         n, p = system.n, system.p
@@ -141,61 +138,82 @@ class RABC:
                   else V.vector("theta_hat0", self.theta_hat0, p))
         _inside("theta_hat0", theta0, system.theta_min, system.theta_max)
         xi0 = [theta0]
-        names = [f"vartheta[{j}]" for j in range(p)]  # raw states; θ̂ = π(ϑ) is a signal
+        # raw states; θ̂ = π(ϑ) is a signal
+        blocks = [Block.indexed("vartheta", p, estimate="theta_hat", rate="Gamma",
+                                box=("theta_min", "theta_max", "width_theta"))]
         if self.robust:
             params.add("k_s", V.positive_vector("k_s", self.k_s, n), "positive")
             params.add("gamma", V.positive_vector("gamma", self.gamma, n), "positive")
             lo, hi = V.box("Theta", self.Theta_min, self.Theta_max, n)
             bad = np.flatnonzero(lo < 0)
             if bad.size:
-                raise ValueError(f"Theta_min[{bad[0]}] must be >= 0 (Θ bounds a magnitude), "
-                                 f"got {lo[bad[0]]:g}")
+                raise ParameterError("Theta_min", f"Theta_min[{bad[0]}] must be >= 0 (Θ bounds "
+                                                  f"a magnitude), got {lo[bad[0]]:g}")
             params.add("Theta_min", lo)
             params.add("Theta_max", hi)
             params.add("width_Theta", V.positive_vector("width_Theta", self.width_Theta, n),
                        "positive")
             deltas = ([self.delta] * n if isinstance(self.delta, Delta) else list(self.delta))
-            if len(deltas) != n or not all(isinstance(d, Delta) for d in deltas):
-                raise ValueError(f"delta must be a Delta or a sequence of n = {n} Delta")
+            if not all(isinstance(d, Delta) for d in deltas):
+                raise TypeError(f"delta must be a Delta or a sequence of n = {n} Delta")
+            if len(deltas) != n:
+                raise ParameterError("delta", f"delta must be a Delta or a sequence of n = {n} "
+                                              f"Delta, got {len(deltas)}")
             params.add("delta_a3", [d.a3 for d in deltas], "positive")
             params.add("delta_a1", [d.a1 for d in deltas], "positive")
             params.add("delta_a2", [d.a2 for d in deltas], "positive")
             Th0 = V.vector("Theta_hat0", self.Theta_hat0, n)
             _inside("Theta_hat0", Th0, lo, hi)
             xi0.append(Th0)
-            names += [f"kappa[{i}]" for i in range(n)]
+            blocks.append(Block.indexed("kappa", n, estimate="Theta_hat", rate="gamma",
+                                        box=("Theta_min", "Theta_max", "width_Theta")))
         if comp:
             params.add("M", V.positive_vector("M", self.M, q), "positive")
             params.add("eps", V.positive("eps", self.eps), "positive")
             eta0 = V.vector("eta_hat0", self.eta_hat0, q)
+            box = None
             if dzm.eta_min is not None:
+                box = ("eta_min", "eta_max", "width_eta")
                 params.add("eta_min", dzm.eta_min)
                 params.add("eta_max", dzm.eta_max)
                 params.add("width_eta", V.positive_vector("width_eta", self.width_eta, q),
                            "positive")
                 _inside("eta_hat0", eta0, dzm.eta_min, dzm.eta_max)
             xi0.append(eta0)
-            names += [f"eta[{j}]" for j in range(q)]
+            blocks.append(Block.indexed("eta", q, estimate="eta_hat", rate="M", box=box))
 
         gc = gain_condition(params.defaults["k"], params.defaults["c"])
         if not gc.ok:
             if self.strict:
-                raise ValueError(gc.message())
+                raise ParameterError("k", gc.message())
             warnings.warn(gc.message(), GainConditionWarning, stacklevel=2)
 
-        fn, signal_names = _build(system, self, params, n, p, q, nk, comp)
+        fn, signals = _build(system, self, params, n, p, q, nk, comp)
         return ControllerLaw(
             name=self.name,
             system=system,
             function=fn,
-            state_names=names,
+            states=Layout(blocks),
+            signals=signals,
             xi0=np.concatenate(xi0),
             params=params,
-            signal_names=signal_names,
-            certificate=self.robust and comp and self.tuning_correction,
-            info={"gain_condition": gc},
+            certificate_applies=not self._no_certificate(),
+            certificate_reason=self._no_certificate(),
+            has_gain_condition=True,
             spec=self,
         )
+
+    def _no_certificate(self) -> str:
+        """Why Theorem 1 does not cover this variant ("" when it does)."""
+        why = ""
+        if not self.robust:
+            why = "it has no robust terms and no Θ̂ (the ABC variant)"
+        elif not self.compensate_deadzone:
+            why = "it does not compensate the dead-zone (the RABC1 variant)"
+        elif not self.tuning_correction:
+            why = "it leaves out the tuning-function correction ρ_i"
+        return (f"Theorem 1 covers RABC with robust terms, dead-zone compensation and tuning "
+                f"functions, and {why}" if why else "")
 
 
 def ABC(**kwargs) -> RABC:
@@ -212,7 +230,8 @@ def _inside(name: str, value: np.ndarray, lo: np.ndarray, hi: np.ndarray) -> Non
     bad = np.flatnonzero((value < lo) | (value > hi))
     if bad.size:
         i = int(bad[0])
-        raise ValueError(
+        raise ParameterError(
+            name,
             f"{name}[{i}] = {value[i]:g} lies outside its box [{lo[i]:g}, {hi[i]:g}]"
         )
 
@@ -289,12 +308,11 @@ def _build(system, spec: RABC, params: ParamLayout, n, p, q, nk, comp):
 
     u_d = alpha[-1]  # (48)
     vt_dot = [Gam[m] * tau[m] for m in range(p)]  # (50)
-    sig_names = [f"z{i + 1}" for i in range(n)] + [f"alpha{i + 1}" for i in range(n - 1)]
-    sig = list(z) + alpha[:-1]
-    sig_names += ["u_d"] + [f"theta_hat[{j}]" for j in range(p)]
-    sig += [u_d] + theta_hat
+    blocks = [Block.numbered("z", n), Block.numbered("alpha", n - 1), Block.scalar("u_d"),
+              Block.indexed("theta_hat", p)]
+    sig = list(z) + alpha[:-1] + [u_d] + theta_hat
     if nk:
-        sig_names += [f"Theta_hat[{i}]" for i in range(n)] + [f"delta{i + 1}" for i in range(n)]
+        blocks += [Block.indexed("Theta_hat", n), Block.numbered("delta", n)]
         sig += Theta_hat + delta
     eta_dot = []
     dzm = system.deadzone
@@ -309,20 +327,18 @@ def _build(system, spec: RABC, params: ParamLayout, n, p, q, nk, comp):
         v = smooth_inverse(u_d, thd_hat, eps)  # (9)
         reg = dzm.regressor(v, eps)
         eta_dot = [c[n - 1] * pr["M"][j] * reg[j] * z[-1] for j in range(q)]  # (52)
-        sig_names += [f"eta_hat[{j}]" for j in range(q)] + [f"theta_d_hat[{j}]" for j in range(4)]
-        sig += eta_hat + [ca.MX(e) for e in thd_hat]
-        sig_names += [f"omega_reg[{j}]" for j in range(q)]
-        sig += reg
+        blocks += [Block.indexed("eta_hat", q), Block.indexed("theta_d_hat", 4),
+                   Block.indexed("omega_reg", q)]
+        sig += eta_hat + [ca.MX(e) for e in thd_hat] + reg
     else:
         v = u_d
-    # what the certificate needs: the regressors w_i and ∂α_{i-1}/∂x_j
-    for i in range(n):
-        for m in range(p):
-            sig_names.append(f"w{i + 1}[{m}]")
-            sig.append(w_reg[i][m])
-        for j in range(i):
-            sig_names.append(f"dalpha{i}_dx{j + 1}")
-            sig.append(dalpha_dx[i][j])
+    # what the certificate needs: the regressors w_i (row i, entry m at i*p + m) and the
+    # partial derivatives ∂α_{i-1}/∂x_j, j < i (row by row)
+    blocks.append(Block("w", tuple(f"w{i + 1}[{m}]" for i in range(n) for m in range(p))))
+    sig += [w_reg[i][m] for i in range(n) for m in range(p)]
+    blocks.append(Block("dalpha_dx", tuple(f"dalpha{i}_dx{j + 1}" for i in range(n)
+                                           for j in range(i))))
+    sig += [dalpha_dx[i][j] for i in range(n) for j in range(i)]
 
     xi_dot = vt_dot + kappa_dot + eta_dot
     f_w = ca.Function(
@@ -335,4 +351,4 @@ def _build(system, spec: RABC, params: ParamLayout, n, p, q, nk, comp):
     out = f_w(ca.vertcat(ts, xs, xis, rs), P)
     fn = ca.Function(spec.name, [ts, xs, xis, rs, P], out,
                      ["t", "x", "xi", "r", "p"], ["v", "xi_dot", "signals"])
-    return fn, sig_names
+    return fn, Layout(blocks)

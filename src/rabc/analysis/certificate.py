@@ -1,0 +1,441 @@
+"""Theorem 1 as a runtime check: the Lyapunov function ``V_n`` and the bounds (57), (58).
+
+In simulation every true value is known: ``θ``, the dead-zone ``θ_d = A η + a`` and the
+disturbances. Along a finished run :func:`certify` computes
+
+- the lumped uncertainty of each step, ``Δ_i = d_i - Σ_{j<i} ∂α_{i-1}/∂x_j d_j`` (15), with
+  ``d_n`` replaced by ``d_n + d_ω`` and ``d_ω = u - u_d + θ̃_dᵀ ω̂`` (10); ``Θ_i`` is taken as
+  its supremum along the run (or ``Θ_min,i`` if that is larger: any bound in the box will do);
+- ``V_n`` of (54): ``Σ c_i z_i²/2 + V_θ + V_Θ + V_η``, with the projection integrals (22), (26)
+  and, for the dead-zone, ``η̃ᵀ M⁻¹ η̃ / 2`` (or its projection integral when ``η̂`` is
+  projected);
+- ``V̇_n`` by the chain rule on the closed-loop right-hand side: ``∂V/∂t + ∂V/∂s · ṡ`` is built
+  symbolically from the loop's CasADi graph (forward-mode AD for the quadratic part; the
+  projection integrals have the exact gradient ``Γ⁻¹ θ̃`` (23), (27)). ``V`` is never
+  differenced.
+
+Then it checks the pointwise bound (57),
+``V̇_n <= -Zᵀ Λ Z + Σ c_i δ_i/k_si + Σ_{j<=n-2} c_j |Θ̃_j| (|z_j| - z_j tanh(z_j/δ_j))``,
+and the cumulative bound (58), ``V_n(t) <= V_n(0) + Σ (c_i/k_si) ∫_0^t δ_i + ∫_0^t (residual)``.
+
+Tolerances
+----------
+At a grid point (57) is an *algebraic* inequality in the logged state: it holds at any state
+for which ``|Δ_i| <= Θ_i``, and ``Θ_i`` is the supremum of ``|Δ_i|`` over those very points. The
+integrator's error therefore does not enter (57); only rounding does. ``V̇`` is a sum of large
+terms that cancel (``ẋ_i`` against ``α̇_{i-1}``, ``θ̃ᵀτ_n`` against ``θ̃ᵀΓ⁻¹ϑ̇``, the tuning
+functions), so its rounding error scales with ``S(t)``, the sum of the magnitudes of those
+terms. The check allows ``tol_57 = sqrt(eps_machine) · S(t)`` (about ``1.5e-8 S``), half the
+digits of a double: far above the rounding error measured on the paper's examples and far
+below any genuine violation (a missing term of the design changes ``V̇`` by a fraction of
+``S`` of order one).
+
+(58) compares ``V_n`` at the logged state with its value on the exact trajectory, so there the
+integrator's error does enter: ``|V(s_k) - V(s(t_k))| <= |∂V/∂s| · |s_k - s(t_k)|``. CVODES
+keeps each local error below ``rtol |s| + atol``; the global error is a modest multiple of
+that. The check allows ``tol_58 = 100 · Σ_m |∂V/∂s_m| (rtol |s_m| + atol)``.
+
+The check is a pass over a finished :class:`~rabc.simulation.result.Result`: the loop's
+symbolic description (:attr:`~rabc.simulation.closedloop.ClosedLoop.symbols` and the
+controller's state and signal blocks) gives two CasADi functions, built once per loop and
+compiled with the loop's own compiled-code path; they are mapped over the whole grid at once.
+
+Examples
+--------
+>>> from rabc.study import example1
+>>> loop = example1.loop("rabc")
+>>> cert = certify(loop, loop.simulate(2.0))
+>>> cert.ok, cert.applies
+(True, True)
+"""
+
+from __future__ import annotations
+
+import math
+import weakref
+from dataclasses import dataclass, field
+
+import casadi as ca
+import numpy as np
+
+from ..model.deadzone import DeadZone
+from ..model.delta import Delta
+from ..model.projection import projection_integral, smoothness_order
+from ..simulation import compiled as _compiled
+from ..simulation.buffers import GridFunction, block
+from ..simulation.closedloop import ClosedLoop
+from ..simulation.result import Result
+
+__all__ = ["INTEGRATOR_SAFETY", "ROUNDING_TOLERANCE", "Certificate", "certify"]
+
+#: Relative tolerance of the pointwise bound (57), in units of the scale ``S(t)``.
+ROUNDING_TOLERANCE = math.sqrt(np.finfo(float).eps)
+#: Factor from the integrator's local tolerance to its global error, for (58).
+INTEGRATOR_SAFETY = 100.0
+
+
+@dataclass
+class Certificate:
+    """Theorem 1 evaluated along one run.
+
+    Attributes
+    ----------
+    applies : bool
+        ``False`` for controllers Theorem 1 does not cover (ABC, RABC1, baselines); then only
+        :attr:`message` is meaningful.
+    ok : bool or None
+        Both bounds hold within their tolerances, the run finished and no assumption is
+        violated. ``None`` when no certificate applies.
+    message : str
+        A one-line verdict in words.
+    bounds_hold : bool
+        (57) and (58) hold within their tolerances (whatever the assumptions).
+    time : ndarray (N)
+    V, V_dot : ndarray (N)
+        ``V_n`` of (54) and its derivative along the closed loop.
+    bound_57 : ndarray (N)
+        Right-hand side of (57) (with the smooth-law residual where it applies).
+    margin_57, tol_57 : ndarray (N)
+        ``bound_57 - V_dot`` and the allowed rounding error; (57) holds where
+        ``margin_57 >= -tol_57``.
+    bound_58, margin_58, tol_58 : ndarray (N)
+        The same for the cumulative bound (58).
+    scale : ndarray (N)
+        ``S(t)``: the sum of the magnitudes of the terms of ``V̇`` and of the bound.
+    residual : ndarray (N)
+        The smooth-law residual of steps ``j <= n - 2`` (zero for ``n <= 2``).
+    Delta : ndarray (n, N)
+        Lumped uncertainty ``Δ_i(t)`` of each step.
+    Theta : ndarray (n)
+        The ``Θ_i`` used: ``max(sup_t |Δ_i|, Θ_min,i)``.
+    Delta_sup : ndarray (n)
+        ``sup_t |Δ_i|``.
+    parts : dict of str to ndarray
+        The terms of ``V_n``: ``"z"`` (``Σ c z²/2``), ``"theta"``, ``"Theta"``, ``"eta"``.
+    violations : list of str
+        Assumptions of Theorem 1 that the run violates.
+    worst_margin, worst_time : float
+        Smallest ``margin_57`` and when it occurs.
+    worst_margin_58, worst_time_58 : float
+        Smallest ``margin_58`` and when it occurs.
+    lambda_min : float
+        ``λ_min(Λ)`` of the gain condition (53) with the run's gains.
+    rounding_tolerance : float
+        The relative tolerance of (57), :data:`ROUNDING_TOLERANCE`.
+    """
+
+    applies: bool
+    ok: bool | None
+    message: str
+    controller: str = ""
+    bounds_hold: bool = False
+    time: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    V: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    V_dot: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    bound_57: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    margin_57: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    tol_57: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    bound_58: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    margin_58: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    tol_58: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    scale: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    residual: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    Delta: np.ndarray = field(default_factory=lambda: np.zeros((0, 0)))
+    Theta: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    Delta_sup: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    parts: dict = field(default_factory=dict)
+    violations: list = field(default_factory=list)
+    worst_margin: float = float("nan")
+    worst_time: float = float("nan")
+    worst_margin_58: float = float("nan")
+    worst_time_58: float = float("nan")
+    lambda_min: float = float("nan")
+    rounding_tolerance: float = ROUNDING_TOLERANCE
+
+    def metrics(self) -> dict[str, object]:
+        """The certificate's columns of ``metrics.csv`` (empty cells where none applies)."""
+        lam = None if math.isnan(self.lambda_min) else float(self.lambda_min)
+        if not self.applies:
+            return {"gain_lambda_min": lam, "certificate_ok": "n/a",
+                    "certificate_worst_margin": None, "certificate_worst_time": None,
+                    "certificate_worst_margin_58": None, "assumption_violations": None}
+        return {
+            "gain_lambda_min": lam,
+            "certificate_ok": bool(self.ok),
+            "certificate_worst_margin": float(self.worst_margin),
+            "certificate_worst_time": float(self.worst_time),
+            "certificate_worst_margin_58": float(self.worst_margin_58),
+            "assumption_violations": "; ".join(self.violations),
+        }
+
+    def __repr__(self) -> str:
+        return f"Certificate({self.controller}: {self.message})"
+
+
+#: per loop: the mapped functions, and the grid sizes they were mapped for
+_CACHE: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()
+
+
+class _Functions:
+    """The certificate's CasADi functions of one loop, on whole grids (compiled with the loop's
+    settings)."""
+
+    def __init__(self, loop: ClosedLoop, compiled: bool | None) -> None:
+        delta, main = _symbolic(loop)
+        lib = (_compiled.build([delta, main, block(delta), block(main)],
+                               label=f"certificate-{loop.law.name}", required=bool(compiled))
+               if compiled is not False else None)
+        if lib is not None:
+            self.delta = GridFunction(lib.function("cert_delta"), lib.function("cert_delta_block"))
+            self.main = GridFunction(lib.function("cert_main"), lib.function("cert_main_block"))
+        else:
+            self.delta, self.main = GridFunction(delta), GridFunction(main)
+        self.compiled = lib is not None
+
+
+def _symbolic(loop: ClosedLoop) -> tuple[ca.Function, ca.Function]:
+    """``cert_delta(t, s, p, η) -> Δ`` and ``cert_main(t, s, p, Θ, η) -> [V_z, V̇, bound (57),
+    residual, S, |∂V/∂s|]``, from the loop's symbolic description."""
+    sym = loop.symbols
+    law, sysk = loop.law, loop.plant.system
+    n, q = sysk.n, sysk.deadzone.q
+    t, s, P, ode = sym.t, sym.s, sym.p, sym.ode
+    Theta = ca.SX.sym("Theta", n)
+    eta = ca.SX.sym("eta", q)
+    c, k, k_s = sym.param("c"), sym.param("k"), sym.param("k_s")
+    z, delta = sym.signal("z"), sym.signal("delta")
+    Theta_hat = sym.signal("Theta_hat")
+    d = sym.signal("d")
+    eta_hat = sym.signal("eta_hat")
+    omega = sym.signal("omega_reg")
+    dax = sym.signal("dalpha_dx")  # row i holds ∂α_{i-1}/∂x_j, j < i
+
+    # lumped uncertainty (15), with d_ω = u - u_d + θ̃_dᵀ ω̂ at step n (10)
+    d_omega = sym.signal("u")[0] - sym.signal("u_d")[0] + sum(
+        ((eta_hat[j] - eta[j]) * omega[j] for j in range(q)), ca.SX(0))
+    Delta, row = [], 0
+    for i in range(n):
+        Di = d[i] - sum((dax[row + j] * d[j] for j in range(i)), ca.SX(0))
+        row += i
+        Delta.append(Di + (d_omega if i == n - 1 else 0))
+
+    # V̇ by the chain rule along [1; ode]: the quadratic part by forward AD, the projection
+    # integrals and the dead-zone term by their exact gradients (23), (27)
+    ts = ca.vertcat(t, s)
+    tdot = ca.vertcat(1, ode)
+    Vz = sum((c[i] * z[i] ** 2 / 2 for i in range(n)), ca.SX(0))
+    truth = {"theta_hat": sym.param("theta"), "Theta_hat": [Theta[i] for i in range(n)],
+             "eta_hat": [eta[j] for j in range(q)]}
+    terms, gV_abs = [], [ca.SX(0)] * s.numel()
+    for b in law.states:
+        est, rate, tru = sym.signal(b.estimate), sym.param(b.rate), truth[b.estimate]
+        for j, idx in enumerate(sym.state(b.name)):
+            terms.append((est[j] - tru[j]) / rate[j] * ode[idx])
+            gV_abs[idx] = ca.fabs(est[j] - tru[j]) / rate[j]
+    V_dot = ca.jtimes(Vz, ts, tdot) + sum(terms, ca.SX(0))
+
+    # right-hand side of (57), with the smooth-law residual of steps j <= n - 2
+    ZLZ = sum((k[i] * c[i] * z[i] ** 2 for i in range(n)), ca.SX(0)) - sum(
+        (c[i] * z[i] * z[i + 1] for i in range(n - 1)), ca.SX(0))
+    robust = sum((c[i] * delta[i] / k_s[i] for i in range(n)), ca.SX(0))
+    residual = sum((c[j] * ca.fabs(Theta_hat[j] - Theta[j])
+                    * (ca.fabs(z[j]) - z[j] * ca.tanh(z[j] / delta[j]))
+                    for j in range(n - 2)), ca.SX(0))
+    bound = -ZLZ + robust + residual
+
+    # scale of the cancelling terms, for the rounding tolerance
+    J = ca.jacobian(ca.vertcat(*z), ts)
+    zdot_mag = ca.mtimes(ca.fabs(J), ca.fabs(tdot))
+    scale = sum((c[i] * ca.fabs(z[i]) * zdot_mag[i] for i in range(n)), ca.SX(0))
+    scale += sum((ca.fabs(tm) for tm in terms), ca.SX(0))
+    scale += sum((k[i] * c[i] * z[i] ** 2 for i in range(n)), ca.SX(0))
+    scale += sum((c[i] * ca.fabs(z[i] * z[i + 1]) for i in range(n - 1)), ca.SX(0))
+    scale += robust + residual
+
+    # |∂V/∂s| for the integrator tolerance of (58)
+    gVz = ca.gradient(Vz, s)
+    gV = ca.vertcat(*[ca.fabs(gVz[m]) + gV_abs[m] for m in range(s.numel())])
+    main = ca.vertcat(Vz, V_dot, bound, residual, scale, gV)
+    return (ca.Function("cert_delta", [t, s, P, eta], [ca.vertcat(*Delta)]),
+            ca.Function("cert_main", [t, s, P, Theta, eta], [main]))
+
+
+def _functions(loop: ClosedLoop, compiled: bool | None) -> _Functions:
+    per_loop = _CACHE.setdefault(loop, {})
+    key = compiled is not False
+    if key not in per_loop:
+        per_loop[key] = _Functions(loop, compiled)
+    return per_loop[key]
+
+
+def certify(loop: ClosedLoop, result: Result, *, attach: bool = True) -> Certificate:
+    """Evaluate Theorem 1 along ``result``, a run of ``loop``.
+
+    Parameters
+    ----------
+    loop : ClosedLoop
+        The loop that produced ``result`` (its symbolic graph gives ``V̇``).
+    result : Result
+        A run of ``loop`` (the true values and overrides it used are read from
+        ``result.params``; its tolerances from ``result.options``).
+    attach : bool
+        Store the certificate in ``result.certificate``, so that ``result.metrics()`` and
+        ``metrics.csv`` carry ``certificate_ok``, ``certificate_worst_margin``,
+        ``certificate_worst_time``, ``certificate_worst_margin_58``,
+        ``assumption_violations`` and ``gain_lambda_min``.
+
+    Returns
+    -------
+    Certificate
+        With ``applies=False`` and a message saying why, for a controller Theorem 1 does not
+        cover (ABC, RABC1, the baselines).
+
+    Examples
+    --------
+    >>> from rabc.study import example2
+    >>> loop = example2.loop("rabc1")
+    >>> certify(loop, loop.simulate(0.5)).message[:45]
+    "no certificate applies to controller 'rabc1':"
+    """
+    if not isinstance(loop, ClosedLoop):
+        raise TypeError("certify() takes the ClosedLoop that produced the result")
+    if not isinstance(result, Result):
+        raise TypeError("certify() takes a Result of that loop")
+    law = loop.law
+    if not law.certificate_applies:
+        gc = law.gain_condition(result.params)
+        cert = Certificate(applies=False, ok=None, controller=law.name,
+                           message=f"no certificate applies to controller {law.name!r}: "
+                                   f"{law.certificate_reason}",
+                           lambda_min=gc.lambda_min if gc is not None else float("nan"))
+    else:
+        cert = _certify(loop, result)
+    if attach:
+        result.certificate = cert
+    return cert
+
+
+def _certify(loop: ClosedLoop, result: Result) -> Certificate:
+    law, sysk = loop.law, loop.plant.system
+    n = sysk.n
+    dzm = sysk.deadzone
+    missing = [nm for nm in loop.state_names if nm not in result.signals]
+    if missing:
+        raise ValueError(f"the result does not come from this loop: it has no signal "
+                         f"{missing[0]!r}")
+    P = loop.pack({k: v for k, v in result.params.items() if k in loop.params.sizes})
+    prm = loop.params.unpack(P)
+    time = np.asarray(result.time, dtype=float)
+    S = np.vstack([np.asarray(result.signals[nm], dtype=float) for nm in loop.state_names])
+    compiled = getattr(result.options, "compiled", None)
+    fns = _functions(loop, compiled)
+    K = smoothness_order(n)
+
+    violations: list[str] = []
+    # θ_i: the smallest admissible bound, sup |Δ_i| (15), raised to Θ_min if below it; η from
+    # the true dead-zone (a violation if it does not fit the controller's model)
+    th = prm["theta"]
+    try:
+        eta = dzm.eta_of(DeadZone(prm["mr"][0], prm["ml"][0], prm["br"][0], prm["bl"][0]))
+    except ValueError as exc:
+        violations.append(str(exc))
+        eta, *_ = np.linalg.lstsq(dzm.A, DeadZone(prm["mr"][0], prm["ml"][0], prm["br"][0],
+                                                  prm["bl"][0]).theta_d - dzm.a, rcond=None)
+    lumped = fns.delta(time, S, P, eta)
+    Delta_sup = np.max(np.abs(lumped), axis=1)
+    Th_lo, Th_hi = prm["Theta_min"], prm["Theta_max"]
+    Theta = np.maximum(Delta_sup, Th_lo)
+    for i in np.flatnonzero(Delta_sup > Th_hi):
+        j = int(np.argmax(np.abs(lumped[i])))
+        violations.append(
+            f"Θ_{i + 1} = sup|Δ_{i + 1}| = {Delta_sup[i]:.4g} (at t = {time[j]:.4g} s) exceeds "
+            f"Theta_max[{i}] = {Th_hi[i]:g}")
+    for j in np.flatnonzero((th < prm["theta_min"]) | (th > prm["theta_max"])):
+        violations.append(f"θ[{j}] = {th[j]:g} lies outside its box "
+                          f"[{prm['theta_min'][j]:g}, {prm['theta_max'][j]:g}]")
+    if dzm.eta_min is not None:
+        for j in np.flatnonzero((eta < dzm.eta_min) | (eta > dzm.eta_max)):
+            violations.append(f"η[{j}] = {eta[j]:g} lies outside its box "
+                              f"[{dzm.eta_min[j]:g}, {dzm.eta_max[j]:g}]")
+    gc = law.gain_condition(result.params)
+    if not gc.ok:
+        violations.append(gc.message())
+
+    out = fns.main(time, S, P, Theta, eta)
+    Vz, V_dot, bound, residual, scale = out[:5]
+    gV_abs = out[5:]
+
+    # V_n (54): the projection integrals (22), (26) and the dead-zone term, vectorised
+    truths = {"theta_hat": th, "Theta_hat": Theta, "eta_hat": eta}
+    parts = {"z": Vz}
+    for b in law.states:
+        tru, rate = truths[b.estimate], prm[b.rate]
+        total = np.zeros_like(time)
+        for j in range(b.size):
+            row = S[loop.states.index(b.name, j)]
+            if b.box is not None:
+                lo, hi, w = (prm[nm][j] for nm in b.box)
+                total += projection_integral(row, tru[j], lo, hi, w, K) / rate[j]
+            else:
+                total += (row - tru[j]) ** 2 / (2 * rate[j])
+        parts[{"theta_hat": "theta", "Theta_hat": "Theta", "eta_hat": "eta"}[b.estimate]] = total
+    V = sum(parts.values())
+
+    # (57), pointwise
+    margin_57 = bound - V_dot
+    tol_57 = ROUNDING_TOLERANCE * scale
+    # (58), cumulative: closed-form ∫δ (18) and the trapezoid rule for the residual
+    int_delta = sum((prm["c"][i] / prm["k_s"][i]
+                     * _delta_i(prm, i).integral(time) for i in range(n)), np.zeros_like(time))
+    int_res = np.concatenate([[0.0], np.cumsum(0.5 * (residual[1:] + residual[:-1])
+                                               * np.diff(time))])
+    bound_58 = V[0] + int_delta + int_res
+    margin_58 = bound_58 - V
+    rtol = float(getattr(result.options, "rtol", 1e-8))
+    atol = float(getattr(result.options, "atol", 1e-10))
+    tol_58 = INTEGRATOR_SAFETY * np.sum(gV_abs * (rtol * np.abs(S) + atol), axis=0)
+
+    finite = np.all(np.isfinite(np.vstack([V, V_dot, bound])))
+    ok57 = finite and bool(np.all(margin_57 >= -tol_57))
+    ok58 = finite and bool(np.all(margin_58 >= -tol_58))
+    i57 = int(np.nanargmin(margin_57)) if np.isfinite(margin_57).any() else 0
+    # (58) is an equality at t = 0: its worst margin is taken over t > 0
+    i58 = (1 + int(np.nanargmin(margin_58[1:]))) if np.isfinite(margin_58[1:]).any() else 0
+    bounds_hold = ok57 and ok58
+    ok = bounds_hold and not violations and result.success
+    if ok:
+        message = (f"Theorem 1 holds along the run: worst margin of (57) {margin_57[i57]:.3g} "
+                   f"at t = {time[i57]:.4g} s, of (58) {margin_58[i58]:.3g}")
+    else:
+        why = []
+        if not finite:
+            why.append("V or V̇ is not finite")
+        if finite and not ok57:
+            bad = np.flatnonzero(margin_57 < -tol_57)
+            jb = bad[np.argmin(margin_57[bad] / np.maximum(tol_57[bad], 1e-300))]
+            why.append(f"(57) fails at {bad.size} of {time.size} points; first at t = "
+                       f"{time[bad[0]]:.4g} s; worst V̇ - bound = {-margin_57[jb]:.3g} "
+                       f"(tolerance {tol_57[jb]:.3g}) at t = {time[jb]:.4g} s")
+        if finite and not ok58:
+            bad = np.flatnonzero(margin_58 < -tol_58)
+            why.append(f"(58) fails at {bad.size} of {time.size} points; first at t = "
+                       f"{time[bad[0]]:.4g} s")
+        if not result.success:
+            why.append(f"the run stopped early ({result.message})")
+        if violations:
+            why.append("assumptions violated: " + "; ".join(violations))
+        message = "certificate fails: " + "; ".join(why)
+    return Certificate(
+        applies=True, ok=ok, message=message, controller=law.name, bounds_hold=bounds_hold,
+        time=time, V=V, V_dot=V_dot, bound_57=bound, margin_57=margin_57, tol_57=tol_57,
+        bound_58=bound_58, margin_58=margin_58, tol_58=tol_58, scale=scale, residual=residual,
+        Delta=lumped, Theta=Theta, Delta_sup=Delta_sup, parts=parts, violations=violations,
+        worst_margin=float(margin_57[i57]), worst_time=float(time[i57]),
+        worst_margin_58=float(margin_58[i58]), worst_time_58=float(time[i58]),
+        lambda_min=gc.lambda_min,
+    )
+
+
+def _delta_i(prm: dict, i: int) -> Delta:
+    """``δ_i`` with the run's constants."""
+    return Delta(prm["delta_a3"][i], prm["delta_a1"][i], prm["delta_a2"][i])

@@ -1,0 +1,121 @@
+"""Where a campaign's runs execute: a local process pool, or a Dask cluster.
+
+Both send chunks of ``(idx, values)`` to :func:`~rabc.campaign.worker.run_items` and hand each
+finished row to ``record`` in the calling process, which commits it to the store.
+"""
+
+from __future__ import annotations
+
+import math
+import multiprocessing
+import os
+import threading
+import time
+from collections.abc import Callable
+
+from ..errors import ParameterError
+from ..scenarios import Scenario
+from ..simulation.options import SimOptions
+from .worker import run_items, runner
+
+__all__ = ["run_local", "run_dask", "DASK_CONNECT_TIMEOUT"]
+
+#: How long to wait for a Dask scheduler to answer.
+DASK_CONNECT_TIMEOUT = "20s"
+
+Record = Callable[[dict], None]
+
+_LOCAL: dict = {}
+
+
+def _watch_parent(main: int) -> None:
+    """Exit this worker soon after the process that started the pool is gone (killed, even
+    with SIGKILL, so that no idle worker is left behind)."""
+    first = os.getppid()  # the main process, or the forkserver it started
+    while True:
+        time.sleep(0.5)
+        try:
+            os.kill(main, 0)
+        except ProcessLookupError:
+            os._exit(0)
+        except PermissionError:  # the pid now belongs to another user's process
+            os._exit(0)
+        if os.getppid() != first:
+            os._exit(0)
+
+
+def _local_init(scenario: Scenario, options: SimOptions, parent: int) -> None:
+    threading.Thread(target=_watch_parent, args=(parent,), daemon=True).start()
+    _LOCAL["args"] = (scenario, options)
+    runner(scenario, options)  # build the loop once per worker process
+
+
+def _local_run(items: list) -> list[dict]:
+    return run_items(*_LOCAL["args"], items)
+
+
+def _chunks(pending: list, workers: int, most: int) -> list[list]:
+    size = max(1, min(most, math.ceil(len(pending) / (8 * workers))))
+    return [pending[i:i + size] for i in range(0, len(pending), size)]
+
+
+def run_local(scenario: Scenario, options: SimOptions, pending: list, workers: int,
+              record: Record, mp_context: str = "forkserver") -> None:
+    """Run ``pending`` on a pool of ``workers`` processes."""
+    from concurrent.futures import ProcessPoolExecutor, as_completed
+    from concurrent.futures.process import BrokenProcessPool
+
+    if mp_context not in multiprocessing.get_all_start_methods():
+        mp_context = "spawn"  # e.g. no forkserver on Windows
+    ctx = multiprocessing.get_context(mp_context)
+    if mp_context == "forkserver":
+        ctx.set_forkserver_preload(["rabc.campaign"])
+    workers = min(workers, len(pending))
+    ex = ProcessPoolExecutor(max_workers=workers, mp_context=ctx, initializer=_local_init,
+                             initargs=(scenario, options, os.getpid()))
+    try:
+        futs = [ex.submit(_local_run, ch) for ch in _chunks(pending, workers, 8)]
+        for fut in as_completed(futs):
+            for row in fut.result():
+                record(row)
+    except BrokenProcessPool:
+        raise RuntimeError("a worker process died (out of memory, or killed); the finished "
+                           "runs are in the store: run the same command again to resume") \
+            from None
+    finally:
+        ex.shutdown(wait=True, cancel_futures=True)
+
+
+def run_dask(scenario: Scenario, options: SimOptions, pending: list, address: str,
+             record: Record, chunk_size: int | None = None) -> None:
+    """Run ``pending`` on the Dask cluster whose scheduler is at ``address``."""
+    try:
+        from dask.distributed import Client, as_completed
+    except ImportError:
+        raise ParameterError("scheduler", "--scheduler needs dask.distributed: pip install "
+                                          "'rabc[cluster]'") from None
+    try:
+        client = Client(address, timeout=DASK_CONNECT_TIMEOUT)
+    except (OSError, TimeoutError) as exc:
+        raise ParameterError("scheduler", f"cannot reach the Dask scheduler at {address!r}: "
+                                          f"{' '.join(str(exc).split())}") from None
+    try:
+        threads = max(1, sum(client.nthreads().values()))
+        size = chunk_size or max(1, min(50, math.ceil(len(pending) / (4 * threads))))
+        chunks = [pending[i:i + size] for i in range(0, len(pending), size)]
+        [sc_future] = client.scatter([scenario], broadcast=True)
+        n = len(chunks)
+        futs = client.map(run_items, [sc_future] * n, [options] * n, chunks, pure=False)
+        items = {f.key: ch for f, ch in zip(futs, chunks)}
+        for fut in as_completed(futs):
+            try:
+                rows = fut.result()
+            except Exception as exc:  # a lost worker, …: those runs are errors, retryable
+                msg = f"Dask task failed: {type(exc).__name__}: {' '.join(str(exc).split())}"
+                rows = [{"idx": i, "status": "error", "kind": "error", "drawn": v,
+                         "metrics": None, "message": msg[:500], "worker": ""}
+                        for i, v in items[fut.key]]
+            for row in rows:
+                record(row)
+    finally:
+        client.close()

@@ -1,0 +1,115 @@
+"""A campaign's summary (``summary.md``) and figures, rebuilt from its store alone."""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+
+import numpy as np
+
+from .. import plots
+from .._io import atomic_write_text
+from .definition import Distribution
+from .store import STORE_NAME, Store
+
+__all__ = ["rebuild_report", "write_report"]
+
+_PCT = (0, 5, 25, 50, 75, 95, 100)
+
+
+def rebuild_report(out: str | Path) -> list[str]:
+    """Rebuild ``summary.md`` and the figures of the campaign in ``out`` from its store."""
+    store = Store(out, readonly=True)
+    try:
+        return write_report(store, Path(out))
+    finally:
+        store.close()
+
+
+def write_report(store: Store, out: Path) -> list[str]:
+    """Write ``summary.md`` and the figures of the campaign in ``store`` into ``out``."""
+    meta = store.meta()
+    rows = store.rows()
+    definition = meta.get("definition", {})
+    camp = definition.get("campaign", {})
+    params = list(camp.get("parameters", {}))
+    rank_by = camp.get("rank_by", "max_abs_error")
+    total = _total(camp)
+    scen = definition.get("scenario", {})
+    ok = [r for r in rows if r["status"] == "ok"]
+    bad = [r for r in rows if r["status"] != "ok"]
+    counts = {s: sum(r["status"] == s for r in rows) for s in ("ok", "failed", "error")}
+    names = [k for k in (ok[0]["metrics"] if ok else {})
+             if k not in ("success", "t_final") and isinstance(ok[0]["metrics"][k], (int, float))]
+    M = {k: np.array([r["metrics"][k] for r in ok], dtype=float) for k in names}
+    M = {k: v for k, v in M.items() if np.isfinite(v).any()}
+    X = {p: np.array([r["drawn"].get(p, np.nan) for r in ok], dtype=float) for p in params}
+
+    md = [f"# Campaign: {scen.get('name', out.name)}", ""]
+    if scen.get("description"):
+        md += [scen["description"], ""]
+    walls = [r["wall_s"] for r in rows if r["wall_s"]]
+    md += [f"- runs: {len(rows)} of {total} in the store "
+           f"({counts['ok']} ok, {counts['failed']} failed, {counts['error']} errors)",
+           f"- seed: {camp.get('seed')}; controller: "
+           f"{scen.get('controller', {}).get('type', '?')}; t_final = "
+           f"{scen.get('simulation', {}).get('t_final')} s; output grid dt = "
+           f"{camp.get('dt') or scen.get('simulation', {}).get('dt', 0.01)} s",
+           f"- simulation time per run: mean {np.mean(walls):.3f} s, max {np.max(walls):.3f} s"
+           if walls else "- simulation time per run: -",
+           "", "## Drawn parameters", "", "| parameter | distribution |", "|---|---|"]
+    for p, spec in camp.get("parameters", {}).items():
+        args = {k: v for k, v in spec.items() if k != "dist"}
+        md.append(f"| `{p}` | {Distribution(spec['dist'], args).describe()} |")
+    md += ["", f"## Metrics over the {len(ok)} runs that reached t_final", ""]
+    if M:
+        md += ["| metric | mean | " + " | ".join(f"p{q}" for q in _PCT) + " |",
+               "|---|---|" + "---|" * len(_PCT)]
+        for k, v in M.items():
+            v = v[np.isfinite(v)]
+            pct = np.percentile(v, _PCT)
+            md.append(f"| {k} | {_g(np.mean(v))} | " + " | ".join(_g(x) for x in pct) + " |")
+    else:
+        md.append("No run reached t_final.")
+    files = []
+    if rank_by in M and ok:
+        order = np.argsort(-np.nan_to_num(M[rank_by], nan=-np.inf))[:10]
+        md += ["", f"## The {len(order)} worst runs by {rank_by}", "",
+               f"| run | {rank_by} | " + " | ".join(f"`{p}`" for p in params) + " |",
+               "|---|---|" + "---|" * len(params)]
+        for j in order:
+            r = ok[int(j)]
+            md.append(f"| {r['idx']} | {_g(M[rank_by][j])} | "
+                      + " | ".join(_g(r["drawn"].get(p, float("nan"))) for p in params) + " |")
+    if bad:
+        md += ["", f"## Runs that failed ({len(bad)})", "",
+               "| run | status | message | " + " | ".join(f"`{p}`" for p in params) + " |",
+               "|---|---|---|" + "---|" * len(params)]
+        for r in bad[:20]:
+            msg = r["message"].replace("|", "/")[:160]
+            md.append(f"| {r['idx']} | {r['status']} | {msg} | "
+                      + " | ".join(_g(r["drawn"].get(p, float("nan"))) for p in params) + " |")
+        if len(bad) > 20:
+            md.append(f"| … | | {len(bad) - 20} more in {STORE_NAME} | |")
+    if M:
+        plots.save(plots.fig_campaign_histograms(M), out / "histograms.png")
+        files.append("histograms.png")
+        md += ["", "## Figures", "", "![Histograms of the metrics](histograms.png)"]
+        for k in dict.fromkeys([rank_by, "rms_error", "max_abs_v"]):
+            if k in M and params:
+                fname = f"scatter_{k}.png"
+                plots.save(plots.fig_campaign_scatter(X, M[k], k), out / fname)
+                files.append(fname)
+                md.append(f"![{k} against each drawn parameter]({fname})")
+    md += ["", f"Rebuild with `rabc campaign-report {out}`; every run is in `{STORE_NAME}`.", ""]
+    atomic_write_text(out / "summary.md", "\n".join(md))
+    return ["summary.md", *files]
+
+
+def _total(camp: dict) -> int:
+    grid = [len(s["values"]) for s in camp.get("parameters", {}).values() if s["dist"] == "grid"]
+    return math.prod(grid) * int(camp.get("runs", 1))
+
+
+def _g(x: float) -> str:
+    return "nan" if not np.isfinite(x) else f"{x:.4g}"

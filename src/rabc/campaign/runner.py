@@ -1,0 +1,181 @@
+"""Running a campaign: the pending runs of its design, on a backend, into its store."""
+
+from __future__ import annotations
+
+import json
+import os
+import sys
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+
+from .._io import ensure_writable_dir
+from ..scenarios import Scenario
+from ..simulation.options import SimOptions
+from .backends import run_dask, run_local
+from .definition import campaign_def
+from .report import write_report
+from .store import Store
+from .worker import run_one, runner
+
+__all__ = ["CampaignSummary", "run_campaign", "campaign_options"]
+
+
+@dataclass
+class CampaignSummary:
+    """What a campaign call did: the output folder, the counts and the files written.
+
+    ``counts`` holds the runs in the store by status (``ok``, ``failed``, ``error``);
+    ``kinds`` the failed and refused runs by how they ended (``state_bound``, ``error``, …).
+    """
+
+    out: Path
+    total: int
+    counts: dict
+    ran: int
+    wall_s: float
+    files: list = field(default_factory=list)
+    kinds: dict = field(default_factory=dict)
+
+    @property
+    def complete(self) -> bool:
+        """Every run of the design is in the store."""
+        return sum(self.counts.values()) == self.total
+
+    def line(self) -> str:
+        c = self.counts
+        now = (f"{self.ran} simulated now, in {self.wall_s:.1f} s" if self.ran
+               else "all were in the store")
+        bad = c["failed"] + c["error"]
+        how = (" (" + ", ".join(f"{k} {v}" for k, v in sorted(self.kinds.items())) + ")"
+               if bad and self.kinds else "")
+        return (f"{c['ok']} ok, {c['failed']} failed, {c['error']} errors{how} of "
+                f"{self.total} runs ({now})")
+
+
+def campaign_options(scenario: Scenario, compiled: bool | None = None) -> SimOptions:
+    """The settings of every run of the campaign: ``[simulation]``, with the campaign's
+    output step ``dt`` when it sets one."""
+    cd = campaign_def(scenario)
+    changes = {"compiled": compiled} if compiled is not None else {}
+    if cd.dt is not None:
+        changes["dt"] = cd.dt
+    return scenario.options.replace(**changes)
+
+
+def run_campaign(scenario: Scenario, out: str | Path, *, workers: int | None = None,
+                 scheduler: str | None = None, retry_failed: bool = False,
+                 progress: bool = True, chunk_size: int | None = None,
+                 compiled: bool | None = None,
+                 mp_context: str = "forkserver") -> CampaignSummary:
+    """Run (or resume) the campaign of ``scenario`` into the folder ``out``.
+
+    Every run is certified (Theorem 1) and recorded in the store as it finishes.
+
+    Parameters
+    ----------
+    scenario : Scenario
+        With a ``[campaign]`` table.
+    out : path
+        Output folder: the store ``campaign.sqlite``, ``summary.md`` and the figures.
+    workers : int, optional
+        Local worker processes (default: every core); ``1`` runs in this process.
+    scheduler : str, optional
+        Address of a Dask scheduler (``tcp://host:8786``); then ``workers`` is ignored.
+    retry_failed : bool
+        Run again the runs whose status is ``failed`` or ``error``.
+    progress : bool
+        Show a progress bar on stderr.
+    chunk_size : int, optional
+        Runs per Dask task (default: about four tasks per worker thread, at most 50 runs).
+    compiled : bool, optional
+        Compile the loop to C (``True``), interpret it (``False``), or compile where a C
+        compiler is found (default). The results are the same.
+
+    Returns
+    -------
+    CampaignSummary
+
+    Examples
+    --------
+    >>> import tempfile
+    >>> from rabc.scenarios import loads, packaged
+    >>> text = packaged("example2").read_text().replace("t_final = 80.0", "t_final = 1.0")
+    >>> sc = loads(text + '''
+    ... [campaign]
+    ... runs = 3
+    ... seed = 1
+    ... [campaign.parameters]
+    ... "plant.deadzone.br" = { dist = "uniform", low = 4.0, high = 6.0 }
+    ... ''')
+    >>> summary = run_campaign(sc, tempfile.mkdtemp(), workers=1, progress=False)
+    >>> summary.counts
+    {'ok': 3, 'failed': 0, 'error': 0}
+    """
+    cd = campaign_def(scenario)
+    options = campaign_options(scenario, compiled)
+    out = ensure_writable_dir(out)
+    store = Store(out)
+    try:
+        definition = {"scenario": scenario.data, "campaign": cd.to_json(),
+                      "sources": scenario.sources}
+        store.claim(scenario.fingerprint(), json.loads(json.dumps(definition, default=str)))
+        design = cd.design()
+        have = store.statuses()
+        redo = ("failed", "error") if retry_failed else ()
+        pending = [(i, design[i]) for i in range(len(design))
+                   if i not in have or have[i] in redo]
+        counts = {"ok": 0, "failed": 0, "error": 0}
+        for st in have.values():
+            if st not in redo:
+                counts[st] += 1
+        t0 = time.perf_counter()
+        if pending:
+            bar = _progress(len(design), len(design) - len(pending), counts, progress)
+
+            def record(row: dict) -> None:
+                store.put(row)
+                counts[row["status"]] += 1
+                bar.set_postfix_str(f"ok={counts['ok']} failed="
+                                    f"{counts['failed'] + counts['error']}", refresh=False)
+                bar.update(1)
+
+            try:
+                if scheduler:
+                    run_dask(scenario, options, pending, scheduler, record, chunk_size)
+                elif (workers or _cores()) <= 1:
+                    r = runner(scenario, options)
+                    for idx, values in pending:
+                        record(run_one(r, idx, values))
+                else:
+                    run_local(scenario, options, pending, workers or _cores(), record,
+                              mp_context)
+            finally:
+                bar.close()
+        wall = time.perf_counter() - t0
+        files = write_report(store, out)
+        kinds: dict = {}
+        for row in store.rows():
+            if row["status"] != "ok":
+                kinds[row["kind"] or row["status"]] = kinds.get(row["kind"] or row["status"],
+                                                                0) + 1
+        return CampaignSummary(out, len(design), counts, len(pending), wall, files, kinds)
+    finally:
+        store.close()
+
+
+def _cores() -> int:
+    try:
+        return len(os.sched_getaffinity(0))
+    except AttributeError:
+        return os.cpu_count() or 1
+
+
+def _progress(total: int, initial: int, counts: dict, enabled: bool):
+    from tqdm.auto import tqdm
+
+    bar = tqdm(total=total, initial=initial, unit="run", desc="campaign", file=sys.stderr,
+               dynamic_ncols=True, mininterval=0.5, smoothing=0.05, disable=not enabled)
+    bar.set_postfix_str(f"ok={counts['ok']} failed={counts['failed'] + counts['error']}",
+                        refresh=False)
+    return bar

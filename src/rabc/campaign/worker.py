@@ -1,0 +1,85 @@
+"""What a campaign worker does: build the scenario's loop once, then run drawn values.
+
+Used by every backend (this process, a local pool, Dask workers). A run never raises: a
+problem is recorded in its row, so that the campaign goes on.
+"""
+
+from __future__ import annotations
+
+import os
+import socket
+import threading
+import time
+import warnings
+from collections.abc import Mapping
+
+import numpy as np
+
+from ..scenarios import Scenario, ScenarioRunner
+from ..simulation.options import SimOptions
+from .definition import strip_location
+
+__all__ = ["runner", "run_one", "run_items", "BUILDS"]
+
+#: Loops built in this process, by (scenario fingerprint, options, thread): workers build once.
+_RUNNERS: dict[tuple, ScenarioRunner] = {}
+_RUNNERS_LOCK = threading.Lock()
+#: How many loops this process has built (a check that workers reuse theirs).
+BUILDS = 0
+
+
+def runner(scenario: Scenario, options: SimOptions) -> ScenarioRunner:
+    """This thread's runner of ``scenario`` with ``options`` (built on first use)."""
+    global BUILDS
+    key = (scenario.fingerprint(), repr(options.as_dict()), threading.get_ident())
+    r = _RUNNERS.get(key)
+    if r is None:
+        with _RUNNERS_LOCK:
+            with warnings.catch_warnings():  # reported once by the calling process
+                warnings.simplefilter("ignore")
+                r = ScenarioRunner(scenario, options=options)
+                r.loop.library(options.compiled)  # compile (or load) now, not in the first run
+            _RUNNERS[key] = r
+            BUILDS += 1
+    return r
+
+
+def _plain(v):
+    if v is None or isinstance(v, str):
+        return v
+    if isinstance(v, (bool, np.bool_)):
+        return bool(v)
+    if isinstance(v, (int, np.integer)):
+        return int(v)
+    return float(v)
+
+
+def run_one(run: ScenarioRunner, idx: int, values: Mapping[str, float]) -> dict:
+    """Run one drawn scenario; never raises: a problem is recorded in the row."""
+    t0 = time.perf_counter()
+    compiled = run.loop.library(run.options.compiled) is not None
+    row: dict = {"idx": int(idx), "drawn": dict(values), "metrics": None, "message": "",
+                 "kind": "", "worker": f"{socket.gethostname()}:{os.getpid()}"
+                                       + ("/compiled" if compiled else "")}
+    try:
+        with warnings.catch_warnings():  # e.g. the gain condition (53) of drawn gains:
+            warnings.simplefilter("ignore")  # not repeated on the console for every run
+            res = run.run(values)
+        row["metrics"] = {k: _plain(v) for k, v in res.metrics(run.scenario.windows).items()}
+        row["status"] = "ok" if res.success else "failed"
+        row["kind"] = "" if res.success else res.status.label
+        row["message"] = "" if res.success else res.message
+    except ValueError as exc:  # drawn values the scenario refuses
+        row["status"], row["kind"] = "error", "error"
+        row["message"] = strip_location(" ".join(str(exc).split()))
+    except Exception as exc:  # anything else is recorded; the campaign goes on
+        row["status"], row["kind"] = "error", "error"
+        row["message"] = f"{type(exc).__name__}: {' '.join(str(exc).split())[:500]}"
+    row["wall_s"] = time.perf_counter() - t0
+    return row
+
+
+def run_items(scenario: Scenario, options: SimOptions, items: list) -> list[dict]:
+    """A chunk of ``(idx, values)`` runs (a Dask task); the loop is built once per thread."""
+    r = runner(scenario, options)
+    return [run_one(r, idx, values) for idx, values in items]

@@ -1,0 +1,216 @@
+"""A stepping controller: the synthesised law run at a fixed sample rate.
+
+On a rig the controller is called once per sample with the measured state. It returns the
+command ``v`` and advances its own state (the raw adaptation states ``ϑ``, ``κ``, ``η``) over
+one period ``Ts``, with the measurement held over that period. The step is the one-sample
+Function of :mod:`rabc.design.discrete`, the same one the sampled-data simulation evaluates
+and :mod:`rabc.deploy.codegen` writes as C; it is called through a CasADi buffer, so that
+:meth:`ControllerRuntime.step` costs a few microseconds from Python.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping, Sequence
+
+import numpy as np
+
+from .. import _validate as V
+from ..design.discrete import check_method, guard_bounds, step_function
+from ..design.law import ControllerLaw
+from ..errors import ParameterError
+from ..model.reference import Reference
+
+__all__ = ["ControllerRuntime", "check_law_and_reference"]
+
+def check_law_and_reference(law, reference) -> None:
+    """The checks every wrapper of a :class:`ControllerLaw` makes of its arguments."""
+    if not isinstance(law, ControllerLaw):
+        raise TypeError("law must be a ControllerLaw (from a controller's synthesize())")
+    if reference is not None and not isinstance(reference, Reference):
+        raise TypeError("reference must be a Reference or None")
+
+
+class ControllerRuntime:
+    """A controller that runs sample by sample: ``v = ctrl.step(t, x)``.
+
+    Build it from a law, or with :meth:`from_loop` from a closed loop (with its reference).
+
+    Parameters
+    ----------
+    law : ControllerLaw
+        The synthesised controller (the same object simulations use).
+    Ts : float
+        Sample period, > 0.
+    method : {"euler", "rk4"}
+        Discretisation of the adaptation laws over one sample (``x`` held).
+    reference : Reference, optional
+        Where ``y_d`` and its derivatives come from. Without one, every :meth:`step` needs
+        ``yd_derivs``.
+    params : mapping, optional
+        Overrides of the controller's parameters by name (gains, rates, boxes, …).
+    xi0 : array_like, optional
+        Initial controller state (default: the law's initial estimates).
+    guard : bool
+        Clip the raw estimates to their projection sets ``[min − width, max + width]``.
+
+    Attributes
+    ----------
+    function : casadi.Function
+        The step with the reference inside (or with ``r`` as an input when there is no
+        reference): inputs ``t, x, xi, [r,] p, Ts``, outputs ``v, xi_next, signals``.
+    p : ndarray
+        The flat parameter vector in use.
+    lower, upper : ndarray
+        The guard bounds of each controller state (``±inf`` where none).
+
+    Examples
+    --------
+    >>> from rabc.study import example2
+    >>> law = example2.rabc().synthesize(example2.system())
+    >>> ctrl = ControllerRuntime(law, Ts=1e-3, method="rk4", reference=example2.reference())
+    >>> v = ctrl.step(0.0, [0.0, 0.0])
+    >>> saved = ctrl.state
+    >>> v2 = ctrl.step(1e-3, [1e-4, 0.1])
+    >>> ctrl.state = saved                  # restore, then repeat: the same command
+    >>> ctrl.step(1e-3, [1e-4, 0.1]) == v2
+    True
+    >>> ctrl.reset(); bool((ctrl.state == law.xi0).all())
+    True
+    """
+
+    def __init__(self, law: ControllerLaw, Ts: float, method: str = "euler", *,
+                 reference: Reference | None = None, params: Mapping[str, object] | None = None,
+                 xi0=None, guard: bool = True) -> None:
+        check_law_and_reference(law, reference)
+        self.law = law
+        self.Ts = V.positive("Ts", Ts)
+        self.method = check_method(method)
+        self.reference = reference
+        self.guard = bool(guard)
+        self.p = law.params.pack(params)
+        self.xi0 = (law.xi0.copy() if xi0 is None
+                    else V.vector("xi0", xi0, law.n_states)).astype(float)
+        n, nxi = law.system.n, law.n_states
+        self._n = n
+        # buffers shared by the compiled step(s): written in place, never reallocated
+        self._t = np.zeros(1)
+        self._x = np.zeros(n)
+        self._xi = self.xi0.copy()
+        self._r = np.zeros(n + 1)
+        self._Ts = np.array([self.Ts])
+        self._v = np.zeros(1)
+        self._xi_next = np.zeros(nxi)
+        self._sig = np.zeros(len(law.signal_names))
+        self._eval: dict[bool, object] = {}
+        self._keep: list = []
+        self.function = step_function(law, self.method, reference, guard=self.guard)
+        self._fn_r = self.function if reference is None else None
+        lo = np.full(nxi, -np.inf)
+        hi = np.full(nxi, np.inf)
+        if self.guard:
+            pr = law.params.unpack(self.p)
+            for i, lo_nm, hi_nm, w_nm, j in guard_bounds(law):
+                lo[i] = pr[lo_nm][j] - pr[w_nm][j]
+                hi[i] = pr[hi_nm][j] + pr[w_nm][j]
+        self.lower, self.upper = lo, hi
+
+    @classmethod
+    def from_loop(cls, loop, Ts: float, method: str = "euler", **kwargs) -> ControllerRuntime:
+        """The stepping controller of a :class:`~rabc.ClosedLoop`, with its reference."""
+        kwargs.setdefault("reference", loop.reference)
+        return cls(loop.law, Ts, method, **kwargs)
+
+    # -- compiled evaluation ----------------------------------------------------------
+    def _evaluator(self, with_r: bool):
+        if with_r not in self._eval:
+            if with_r and self._fn_r is None:
+                self._fn_r = step_function(self.law, self.method, None, guard=self.guard)
+            fn = self._fn_r if with_r else self.function
+            buf, ev = fn.buffer()
+            args = [self._t, self._x, self._xi] + ([self._r] if with_r else []) + [self.p,
+                                                                                  self._Ts]
+            for k, a in enumerate(args):
+                buf.set_arg(k, memoryview(a))
+            for k, a in enumerate((self._v, self._xi_next, self._sig)):
+                buf.set_res(k, memoryview(a))
+            self._keep.append(buf)
+            self._eval[with_r] = ev
+        return self._eval[with_r]
+
+    def _load(self, t: float, x, yd_derivs) -> object:
+        self._t[0] = t
+        if self._n > 1 and len(x) != self._n:
+            raise ParameterError("x", f"x must have length n = {self._n}, got {len(x)}")
+        try:
+            self._x[:] = x
+        except (ValueError, TypeError):
+            raise TypeError(f"x must be {self._n} real number(s), got {x!r}") from None
+        if yd_derivs is None:
+            if self.reference is None:
+                raise ParameterError("yd_derivs", "yd_derivs is required: this controller has "
+                                                  "no reference (give [y_d, y_d', …, "
+                                                  f"y_d^({self._n})])")
+            return self._evaluator(False)
+        if len(yd_derivs) != self._n + 1:
+            raise ParameterError("yd_derivs", f"yd_derivs must have n + 1 = {self._n + 1} "
+                                              f"entries [y_d, …, y_d^({self._n})], got "
+                                              f"{len(yd_derivs)}")
+        self._r[:] = yd_derivs
+        return self._evaluator(True)
+
+    # -- public API -------------------------------------------------------------------
+    def step(self, t: float, x: Sequence[float] | np.ndarray,
+             yd_derivs: Sequence[float] | np.ndarray | None = None) -> float:
+        """The command ``v`` at sample time ``t``; then advance the state over ``Ts``.
+
+        Parameters
+        ----------
+        t : float
+            The sample time (the reference and ``δ(t)`` are evaluated there).
+        x : array_like, shape (n,)
+            The measured state.
+        yd_derivs : array_like, shape (n + 1,), optional
+            ``[y_d, y_d', …, y_d^(n)]`` at ``t``; held over the sample. Default: from the
+            reference.
+
+        Returns
+        -------
+        float
+            The command ``v`` computed from the state before the update.
+        """
+        ev = self._load(t, x, yd_derivs)
+        ev()
+        self._xi[:] = self._xi_next
+        return float(self._v[0])
+
+    def output(self, t: float, x, yd_derivs=None) -> float:
+        """The command ``v`` at ``(t, x)`` without advancing the state."""
+        ev = self._load(t, x, yd_derivs)
+        ev()
+        return float(self._v[0])
+
+    def signals(self) -> dict[str, float]:
+        """The law's signals (``z1``, ``u_d``, ``theta_hat[0]``, …) of the last evaluation."""
+        return dict(zip(self.law.signal_names, self._sig.tolist()))
+
+    @property
+    def state(self) -> np.ndarray:
+        """A copy of the controller state ``ξ`` (names in :attr:`state_names`); assignable."""
+        return self._xi.copy()
+
+    @state.setter
+    def state(self, value) -> None:
+        self._xi[:] = V.vector("state", value, self.law.n_states)
+
+    @property
+    def state_names(self) -> list[str]:
+        return list(self.law.state_names)
+
+    def reset(self, xi0=None) -> None:
+        """Return to the initial state (or to ``xi0``)."""
+        self._xi[:] = self.xi0 if xi0 is None else V.vector("xi0", xi0, self.law.n_states)
+
+    def __repr__(self) -> str:
+        src = "reference" if self.reference is not None else "yd_derivs"
+        return (f"ControllerRuntime({self.law.name}, Ts={self.Ts:g}, method={self.method!r}, "
+                f"r from {src})")

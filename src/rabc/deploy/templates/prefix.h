@@ -1,0 +1,50 @@
+/* ${P}.h: one sample of the ${law} controller (${title}),
+ * exported by rabc.
+ *
+ *   ${signature_comment};
+ *
+ * returns the command *v at sample time t from the measured state x and the controller
+ * state xi, and writes the state for the next sample into xi_next (adaptation laws advanced
+ * over Ts by ${method}, inputs held; raw estimates clipped to their projection sets).
+${ref_comment}
+ * The return value is 0 on success.
+ *
+ * No dynamic allocation, no state outside the caller's arrays: work is scratch memory the
+ * caller owns (one per thread), and ${P}_p_default / ${P}_xi0 are constant data.
+ * xi and xi_next must not overlap.
+ *
+ * Controller state:
+${state_comment}
+ */
+#ifndef ${PU}_H
+#define ${PU}_H
+
+#include "${core}.h"
+
+#define ${PU}_N    ${n}   /* plant order: entries of x */
+#define ${PU}_NXI  ${nxi}   /* controller states */
+#define ${PU}_NR   ${nr}   /* reference entries [y_d, ..., y_d^(n)] */
+#define ${PU}_NP   ${np}  /* parameters */
+#define ${PU}_TS   ${Ts}  /* sample period of this export (s) */
+#define ${PU}_SZ_ARG ${sz_arg}
+#define ${PU}_SZ_RES ${sz_res}
+#define ${PU}_SZ_IW  ${sz_iw}
+#define ${PU}_SZ_W   ${sz_w}
+#define ${PU}_REFERENCE_INSIDE ${ref_inside}
+
+/* Offsets of the named parameters in p (see README.md). */
+${offsets}
+
+/* Scratch memory for one call; the caller owns it (stack, static or heap). */
+typedef struct {
+  casadi_int iw[${PU}_SZ_IW];
+  casadi_real w[${PU}_SZ_W];
+} ${P}_work;
+
+/* The parameters and the initial controller state the export was made with. */
+extern const double ${P}_p_default[${PU}_NP];
+extern const double ${P}_xi0[${PU}_NXI];
+
+${signature};
+
+#endif /* ${PU}_H */

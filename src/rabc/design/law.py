@@ -1,0 +1,231 @@
+"""A synthesised controller: one CasADi Function and a structured description of its parts.
+
+Every simulation, stepping controller, certificate and C export reads a controller through
+:class:`ControllerLaw`: its Function ``(t, x, xi, r, p) -> (v, xi_dot, signals)``, the
+:class:`Layout` of its state ``xi`` and of its ``signals`` (named :class:`Block` s of
+consecutive entries), and the :class:`~rabc.model.params.ParamLayout` of ``p``. A state block
+says which estimate it drives, which parameter is its adaptation rate and which parameters bound
+its projection set, so that tools never parse entry names.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Iterator, Mapping, Sequence
+from dataclasses import dataclass, field, replace
+
+import casadi as ca
+import numpy as np
+
+from ..model.params import ParamLayout
+from ..model.system import StrictFeedbackSystem
+from .gains import GainCondition, gain_condition
+
+__all__ = ["Block", "Layout", "ControllerLaw"]
+
+
+@dataclass(frozen=True)
+class Block:
+    """A named block of consecutive entries of the controller state or of its signals.
+
+    Attributes
+    ----------
+    name : str
+        The block's name (``"z"``, ``"vartheta"``, ``"theta_hat"``, …).
+    names : tuple of str
+        The name of each entry, as results, CSV columns and plots show it.
+    offset : int
+        Index of the first entry (set by :class:`Layout`).
+    estimate : str, optional
+        For a raw adaptation state: the signal block holding its estimate (``"theta_hat"``
+        for ``vartheta``; the estimate is the projection of the raw state).
+    rate : str, optional
+        For an adaptation state: the parameter holding its rate (``"Gamma"``, ``"gamma"``,
+        ``"M"``).
+    box : tuple of three str, optional
+        For a projected adaptation state: the parameters ``(min, max, width)`` of its
+        projection; the estimate stays in ``[min - width, max + width]``.
+    """
+
+    name: str
+    names: tuple[str, ...]
+    offset: int = 0
+    estimate: str | None = None
+    rate: str | None = None
+    box: tuple[str, str, str] | None = None
+
+    @classmethod
+    def indexed(cls, name: str, size: int, **kw) -> Block:
+        """Entries ``name[0] … name[size-1]``."""
+        return cls(name, tuple(f"{name}[{j}]" for j in range(size)), **kw)
+
+    @classmethod
+    def numbered(cls, name: str, size: int, **kw) -> Block:
+        """Entries ``name1 … name<size>`` (the paper's 1-based step numbers)."""
+        return cls(name, tuple(f"{name}{i + 1}" for i in range(size)), **kw)
+
+    @classmethod
+    def scalar(cls, name: str, **kw) -> Block:
+        """One entry named ``name``."""
+        return cls(name, (name,), **kw)
+
+    @property
+    def size(self) -> int:
+        return len(self.names)
+
+    @property
+    def slice(self) -> slice:
+        return slice(self.offset, self.offset + self.size)
+
+    @property
+    def indices(self) -> range:
+        return range(self.offset, self.offset + self.size)
+
+
+class Layout(Sequence):
+    """An ordered set of :class:`Block` s laid end to end in one vector.
+
+    Examples
+    --------
+    >>> lay = Layout([Block.numbered("z", 2), Block.scalar("u_d")])
+    >>> lay.names, lay["u_d"].offset, lay.index("z", 1)
+    (['z1', 'z2', 'u_d'], 2, 1)
+    """
+
+    def __init__(self, blocks: Sequence[Block] = (), offset: int = 0) -> None:
+        out, off = [], offset
+        for b in blocks:
+            if any(b.name == o.name for o in out):
+                raise ValueError(f"block {b.name!r} appears twice")
+            out.append(replace(b, offset=off))
+            off += b.size
+        self._blocks = tuple(out)
+        self._by_name = {b.name: b for b in out}
+        self.start = offset
+
+    def __getitem__(self, key):  # a block by name, or by position
+        if isinstance(key, str):
+            try:
+                return self._by_name[key]
+            except KeyError:
+                raise KeyError(f"no block {key!r}; blocks: {', '.join(self._by_name)}") from None
+        return self._blocks[key]
+
+    def __len__(self) -> int:
+        return len(self._blocks)
+
+    def __iter__(self) -> Iterator[Block]:
+        return iter(self._blocks)
+
+    def __contains__(self, name: object) -> bool:
+        return name in self._by_name
+
+    @property
+    def names(self) -> list[str]:
+        return [nm for b in self._blocks for nm in b.names]
+
+    @property
+    def size(self) -> int:
+        return sum(b.size for b in self._blocks)
+
+    def index(self, block: str, k: int = 0) -> int:
+        """Position of entry ``k`` of ``block`` in the vector."""
+        b = self[block]
+        if not 0 <= k < b.size:
+            raise IndexError(f"block {block!r} has {b.size} entries, no entry {k}")
+        return b.offset + k
+
+    def shifted(self, offset: int) -> Layout:
+        """The same blocks starting at ``offset`` (e.g. inside a longer vector)."""
+        return Layout(self._blocks, offset)
+
+    def __repr__(self) -> str:
+        return "Layout(" + ", ".join(f"{b.name}[{b.size}]" for b in self._blocks) + ")"
+
+
+@dataclass
+class ControllerLaw:
+    """The symbolic controller that every simulation, stepping object and C export shares.
+
+    ``function(t, x, xi, r, p) -> (v, xi_dot, signals)`` where ``x`` is the measured state
+    (``n``), ``xi`` the controller state, ``r = [y_d, y_d', …, y_d^(n)]`` and ``p`` the flat
+    parameter vector of :attr:`params`.
+
+    Attributes
+    ----------
+    name : str
+        ``"rabc"``, ``"abc"``, ``"rabc1"``, ``"rac"``, ``"avsc"``, …
+    system : StrictFeedbackSystem
+        The known structure it was synthesised for.
+    function : casadi.Function
+    states : Layout
+        The blocks of ``xi`` (raw adaptation states and their rates, estimates and boxes).
+    signals : Layout
+        The blocks of ``signals`` (errors ``z``, virtual controls, estimates, regressors, …).
+    xi0 : ndarray
+        Default initial controller state (the initial estimates).
+    params : ParamLayout
+        Names, sizes and defaults of ``p``.
+    certificate_applies : bool
+        Whether Theorem 1's Lyapunov certificate covers this controller.
+    certificate_reason : str
+        Why it does not, when it does not.
+    has_gain_condition : bool
+        Whether the gain condition (53) on ``k`` and ``c`` is part of the design.
+    spec : object
+        The specification it was synthesised from.
+
+    Examples
+    --------
+    >>> from rabc.study import example2
+    >>> law = example2.rabc().synthesize(example2.system())
+    >>> [(b.name, b.size, b.rate) for b in law.states]
+    [('vartheta', 1, 'Gamma'), ('kappa', 2, 'gamma'), ('eta', 2, 'M')]
+    >>> law.signals["z"].names
+    ('z1', 'z2')
+    """
+
+    name: str
+    system: StrictFeedbackSystem
+    function: ca.Function
+    states: Layout
+    signals: Layout
+    xi0: np.ndarray
+    params: ParamLayout
+    certificate_applies: bool = False
+    certificate_reason: str = ""
+    has_gain_condition: bool = False
+    spec: object = field(default=None, repr=False)
+
+    @property
+    def state_names(self) -> list[str]:
+        """Names of the entries of ``xi``."""
+        return self.states.names
+
+    @property
+    def signal_names(self) -> list[str]:
+        """Names of the rows of ``signals``."""
+        return self.signals.names
+
+    @property
+    def n_states(self) -> int:
+        return self.states.size
+
+    def gain_condition(self, values: Mapping[str, object] | None = None) -> GainCondition | None:
+        """The gain condition (53) with the default gains or ``values`` (``None`` when the
+        design has none)."""
+        if not self.has_gain_condition:
+            return None
+        prm = self.params.unpack(self.params.pack(
+            {k: v for k, v in (values or {}).items() if k in ("k", "c")}))
+        return gain_condition(prm["k"], prm["c"])
+
+    def evaluate(self, t: float, x, xi=None, r=None, params: dict | None = None) -> dict:
+        """Evaluate the controller once, numerically: a name → value dict of every signal."""
+        n = self.system.n
+        xi = self.xi0 if xi is None else np.asarray(xi, dtype=float)
+        r = np.zeros(n + 1) if r is None else np.asarray(r, dtype=float)
+        v, xid, sig = self.function(t, np.asarray(x, dtype=float), xi, r, self.params.pack(params))
+        out = {"v": float(v)}
+        out.update(zip(self.signal_names, np.asarray(sig).ravel().tolist()))
+        out["xi_dot"] = np.asarray(xid).ravel()
+        return out

@@ -1,0 +1,94 @@
+"""Sampled-data runs against continuous ones, and tracking against the sample period."""
+
+from __future__ import annotations
+
+import numpy as np
+from matplotlib.figure import Figure
+
+from ._base import figure
+
+__all__ = ["fig_sampled_vs_continuous", "fig_ts_sweep"]
+
+
+def fig_sampled_vs_continuous(sampled, continuous,
+                              window: tuple[float, float] = (50.0, 80.0),
+                              title: str = "Sampled-data against continuous-time") -> Figure:
+    """The tracking error of a sampled-data run and of the continuous run, whole and zoomed.
+
+    Panels: both errors over the run; both over ``window``; their difference over ``window``
+    at the times the two grids share; the commands ``v`` over the window (the sampled run's
+    held command as steps).
+    """
+    Ts = getattr(sampled.options, "Ts", None)
+    lab_s = f"sampled, Ts = {Ts:g} s" if Ts else "sampled"
+    fig, axes = figure(4, 1, height=2.2)
+    ax0, ax1, ax2, ax3 = axes[:, 0]
+    for ax, m_s, m_c in ((ax0, slice(None), slice(None)),
+                         (ax1, sampled.window(*window), continuous.window(*window))):
+        ax.plot(continuous.time[m_c], continuous.error[m_c], color="C0", lw=1.0,
+                label="continuous")
+        ax.plot(sampled.time[m_s], sampled.error[m_s], color="C3", lw=0.8, alpha=0.8,
+                label=lab_s)
+        ax.set_ylabel("e = y - y_d")
+        ax.ticklabel_format(axis="y", style="sci", scilimits=(-2, 2))
+        ax.grid(alpha=0.3)
+    ax0.set_title(title)
+    ax0.legend(loc="upper right", fontsize="small")
+    # difference where the grids meet (no interpolation)
+    j = np.clip(np.searchsorted(sampled.time, continuous.time), 0, sampled.time.size - 1)
+    same = np.abs(sampled.time[j] - continuous.time) <= 1e-9 * max(1.0, continuous.time[-1])
+    same &= continuous.window(*window)
+    ax2.plot(continuous.time[same], sampled.error[j[same]] - continuous.error[same],
+             color="C2", lw=0.8)
+    ax2.set_ylabel("difference")
+    ax2.ticklabel_format(axis="y", style="sci", scilimits=(-2, 2))
+    ax2.grid(alpha=0.3)
+    m_s, m_c = sampled.window(*window), continuous.window(*window)
+    ax3.plot(continuous.time[m_c], continuous["v"][m_c], color="C0", lw=1.0, label="continuous")
+    ax3.step(sampled.time[m_s], sampled["v"][m_s], where="post", color="C3", lw=0.6, alpha=0.8,
+             label=lab_s)
+    ax3.set_ylabel("command v")
+    ax3.set_xlabel("time (s)")
+    ax3.grid(alpha=0.3)
+    for ax in (ax1, ax2, ax3):
+        ax.set_xlim(*window)
+    fig.tight_layout()
+    return fig
+
+
+def fig_ts_sweep(sweeps, title: str = "Tracking against the sample period") -> Figure:
+    """Three log–log panels against ``Ts``, over the sweep's window: ``max |e|``, the largest
+    deviation of the error from the continuous run's, and ``max |v|``.
+
+    ``sweeps`` is one :class:`rabc.simulation.sampled.TsSweep` or a sequence of them (e.g. with and without
+    a computation delay), one line each. The continuous-time level is dashed; a run that
+    diverged is marked with × at the top of each panel.
+    """
+    sweeps = [sweeps] if hasattr(sweeps, "Ts") else list(sweeps)
+    fig, axes = figure(3, 1, height=2.6, sharex=True)
+    lo, hi = sweeps[0].window
+    panels = (("max_abs_error", f"max |e| over [{lo:g}, {hi:g}] s"),
+              ("max_abs_deviation", "max |e - e_continuous|"),
+              ("max_abs_v", f"max |v| over [{lo:g}, {hi:g}] s"))
+    for ax, (attr, ylabel) in zip(axes[:, 0], panels):
+        top = np.nanmax([np.nanmax(getattr(s, attr)) if np.isfinite(getattr(s, attr)).any()
+                         else np.nan for s in sweeps])
+        for k, sw in enumerate(sweeps):
+            val = getattr(sw, attr)
+            ok = np.isfinite(val)
+            ax.loglog(sw.Ts[ok], val[ok], "o-", color=f"C{k}", lw=1.2, ms=4,
+                      label=sw.label or f"sweep {k + 1}")
+            if (~ok).any() and np.isfinite(top):
+                ax.plot(sw.Ts[~ok], np.full((~ok).sum(), top * 3 * 2.5**k), "x",
+                        color=f"C{k}", ms=9, mew=2)
+        ax.set_ylabel(ylabel)
+        ax.grid(alpha=0.3, which="both")
+    cont = sweeps[0].continuous
+    axes[0, 0].axhline(cont, color="k", ls="--", lw=1.0, label=f"continuous ({cont:.3g})")
+    axes[0, 0].set_title(title + " (× = diverged)")
+    axes[0, 0].legend(loc="upper left", fontsize="small")
+    axes[-1, 0].set_xlabel("sample period Ts (s)")
+    fig.tight_layout()
+    return fig
+
+

@@ -1,0 +1,123 @@
+"""From a checked scenario to the objects a Python user would build.
+
+Each function takes a :class:`~rabc.scenarios.schema.Scenario` and returns a model, design or
+simulation object; a refusal raised while building is turned into a
+:class:`~rabc.scenarios.locations.ScenarioError` at the key it concerns.
+"""
+
+from __future__ import annotations
+
+from ..design.registry import controller_spec
+from ..errors import ParameterError
+from ..model.deadzone import DeadZone, DeadZoneModel
+from ..model.plant import Plant
+from ..model.reference import Reference
+from ..model.system import StrictFeedbackSystem
+from ..simulation.closedloop import ClosedLoop
+from . import expr as _expr
+
+__all__ = ["deadzone_model", "system", "plant", "reference", "controller", "law", "loop",
+           "truth"]
+
+
+def deadzone_model(sc) -> DeadZoneModel:
+    """The controller's dead-zone model; its known entries come from the file's values."""
+    dz = sc.deadzone
+    if dz["model"] == "symmetric":
+        return DeadZoneModel.symmetric(dz["mr"])
+    if dz["model"] == "known_slopes":
+        return DeadZoneModel.known_slopes(dz["mr"], dz["ml"])
+    return DeadZoneModel.all_unknown(dz["m_min"], dz["m_max"], dz["b_max"])
+
+
+def system(sc) -> StrictFeedbackSystem:
+    """The known structure of the scenario's plant."""
+    states, thetas = sc.states, sc.theta
+
+    def phi(x, t):
+        env = {s: x[i] for i, s in enumerate(states)}
+        env["t"] = t
+        return [[th.phi[i](env) for th in thetas] for i in range(len(states))]
+
+    try:
+        return StrictFeedbackSystem(
+            n=sc.order, phi=phi,
+            theta_min=[t.min for t in thetas], theta_max=[t.max for t in thetas],
+            deadzone=deadzone_model(sc), state_names=states, theta_names=sc.theta_names)
+    except _expr.ExpressionError as exc:
+        raise sc.error(("plant", "theta"), exc.reason) from None
+    except ValueError as exc:
+        raise sc.build_error(exc, ("plant",)) from None
+
+
+def plant(sc, sys_: StrictFeedbackSystem | None = None) -> Plant:
+    """The true plant (simulation only)."""
+    states, dist = sc.states, sc.disturbance
+
+    def disturbance(x, t, c):
+        env = {s: x[i] for i, s in enumerate(states)}
+        env["t"] = t
+        env.update(c)
+        return [e(env) for e in dist]
+
+    dz = sc.deadzone
+    try:
+        return Plant(system=sys_ or system(sc), theta=[t.true for t in sc.theta],
+                     deadzone=DeadZone(dz["mr"], dz["ml"], dz["br"], dz["bl"]), x0=sc.x0,
+                     disturbance=disturbance, constants=dict(sc.constants))
+    except _expr.ExpressionError as exc:
+        raise sc.error(("plant", "disturbance"), exc.reason) from None
+    except ValueError as exc:
+        raise sc.build_error(exc, ("plant", "deadzone")) from None
+
+
+def reference(sc) -> Reference:
+    """The reference ``y_d(t)``."""
+    e = sc.reference_expr
+    try:
+        return Reference(lambda t: e({"t": t}), text=e.text)
+    except ValueError as exc:
+        raise sc.error(("reference", "expression"), str(exc)) from None
+
+
+def controller(sc):
+    """The controller specification, ``controller_spec(type, **fields)``."""
+    try:
+        return controller_spec(sc.controller_type, **sc.controller_fields)
+    except TypeError as exc:  # e.g. a field the type fixes itself, or a value of a wrong type
+        raise sc.error(("controller",), f"type {sc.controller_type!r}: {exc}") from None
+    except ValueError as exc:
+        raise sc.build_error(exc, ("controller",)) from None
+
+
+def law(sc, sys_: StrictFeedbackSystem | None = None):
+    """The synthesised controller for the scenario's system."""
+    try:
+        return controller(sc).synthesize(sys_ or system(sc))
+    except ValueError as exc:
+        raise sc.build_error(exc, ("controller",)) from None
+
+
+def loop(sc) -> ClosedLoop:
+    """The closed loop: plant, controller and reference."""
+    sys_ = system(sc)
+    lw = law(sc, sys_)
+    try:
+        return ClosedLoop(plant(sc, sys_), lw, reference(sc))
+    except ParameterError as exc:
+        if "clash" in str(exc):
+            raise sc.error(("plant", "constants"), str(exc)) from None
+        raise sc.build_error(exc, ("plant",)) from None
+
+
+def truth(sc) -> dict[str, float]:
+    """True values of the estimated signals, for plots (``theta_hat[j]``, ``eta_hat[j]``)."""
+    out = {f"theta_hat[{j}]": t.true for j, t in enumerate(sc.theta)}
+    dz = sc.deadzone
+    try:
+        eta = deadzone_model(sc).eta_of(DeadZone(dz["mr"], dz["ml"], dz["br"], dz["bl"]))
+    except ValueError:
+        return out
+    out.update({f"eta[{j}]": float(v) for j, v in enumerate(eta)})
+    out.update({f"eta_hat[{j}]": float(v) for j, v in enumerate(eta)})
+    return out

@@ -1,0 +1,126 @@
+"""Reading scenario files: the shipped ones by name, ``base`` files merged, TOML parsed.
+
+The shipped scenarios (Examples 1 and 2 of the paper, a campaign, a tuning study) are package
+data in this folder; :func:`load` finds them by name (``"example2"``) as well as by path.
+"""
+
+from __future__ import annotations
+
+import re
+import tomllib
+from importlib import resources
+from pathlib import Path
+
+from ..errors import ParameterError
+from .locations import Locator, ScenarioError, Source, kind, one_line
+from .positions import Positions
+from .schema import Scenario
+
+__all__ = ["load", "loads", "packaged", "packaged_names"]
+
+
+def packaged_names() -> list[str]:
+    """The scenario files shipped with rabc (without ``.toml``).
+
+    >>> "example1" in packaged_names()
+    True
+    """
+    folder = resources.files("rabc.scenarios")
+    return sorted(p.name[:-5] for p in folder.iterdir() if p.name.endswith(".toml"))
+
+
+def packaged(name: str) -> Path:
+    """The path of a shipped scenario file, e.g. ``packaged("example2")``."""
+    stem = name[:-5] if name.endswith(".toml") else name
+    p = resources.files("rabc.scenarios") / f"{stem}.toml"
+    if not p.is_file():
+        raise ParameterError("scenario", f"no shipped scenario {name!r}; shipped: "
+                                         f"{', '.join(packaged_names())}")
+    return Path(str(p))
+
+
+def _resolve_file(spec: str | Path, relative_to: Path | None = None) -> Path:
+    p = Path(spec)
+    if relative_to is not None and not p.is_absolute():
+        q = relative_to / p
+        if q.is_file():
+            return q
+    if p.is_file():
+        return p
+    if p.suffix in ("", ".toml") and p.parent == Path("."):
+        try:
+            return packaged(p.name)
+        except ValueError:
+            pass
+    raise ParameterError("scenario", f"scenario file {str(spec)!r} not found (shipped "
+                                     f"scenarios: {', '.join(packaged_names())})")
+
+
+def _read(path: Path, shown: str) -> tuple[dict, Source]:
+    try:
+        raw = path.read_bytes()
+    except OSError as exc:
+        raise ScenarioError(f"{shown}: cannot read: {exc.strerror}") from None
+    try:
+        text = raw.decode("utf-8")
+    except UnicodeDecodeError as exc:
+        raise ScenarioError(f"{shown}: not UTF-8 text (byte {exc.start})") from None
+    return _parse_toml(text, shown)
+
+
+def _parse_toml(text: str, shown: str) -> tuple[dict, Source]:
+    try:
+        data = tomllib.loads(text)
+    except tomllib.TOMLDecodeError as exc:
+        msg = str(exc)
+        m = re.search(r"\(at line (\d+), column (\d+)\)", msg)
+        where = f"{shown}:{m.group(1)}:{m.group(2)}" if m else f"{shown}:1:1"
+        msg = re.sub(r"\s*\(at (line \d+, column \d+|end of document)\)", "", msg)
+        raise ScenarioError(f"{where}: invalid TOML: {one_line(msg)}") from None
+    except RecursionError:
+        raise ScenarioError(f"{shown}:1:1: invalid TOML: nested too deeply") from None
+    return data, Source(shown, text, Positions(text))
+
+
+def _merge(base: dict, over: dict) -> dict:
+    out = dict(base)
+    for k, v in over.items():
+        out[k] = _merge(out[k], v) if isinstance(v, dict) and isinstance(out.get(k), dict) else v
+    return out
+
+
+def load(path: str | Path) -> Scenario:
+    """Read a scenario file (or a shipped one by name: ``"example1"``, ``"example2"``, …)."""
+    p = _resolve_file(path)
+    shown = str(path) if Path(path).is_file() else p.name
+    data, src = _read(p, shown)
+    return _from_data(data, [src], p.parent)
+
+
+def loads(text: str, name: str = "<scenario>", base_dir: str | Path | None = None) -> Scenario:
+    """Read a scenario from TOML text; ``name`` is used in messages."""
+    data, src = _parse_toml(text, name)
+    return _from_data(data, [src], Path(base_dir) if base_dir else Path.cwd())
+
+
+def _from_data(data: dict, sources: list[Source], folder: Path) -> Scenario:
+    seen = set()
+    while "base" in data:  # `base = "other.toml"`: this file's keys override the other's
+        where = Locator(sources)
+        spec = data["base"]
+        if not isinstance(spec, str):
+            raise where.error(("base",), f"must be a file name (a string), got {kind(spec)}")
+        try:
+            p = _resolve_file(spec, folder)
+        except ValueError as exc:
+            raise where.error(("base",), str(exc)) from None
+        key = p.resolve()
+        if key in seen or len(seen) > 8:
+            raise where.error(("base",), f"{spec!r} includes itself")
+        seen.add(key)
+        bdata, bsrc = _read(p, p.name)
+        data = {k: v for k, v in data.items() if k != "base"}
+        data = _merge(bdata, data)
+        sources = sources + [bsrc]
+        folder = p.parent
+    return Scenario(data, Locator(sources))

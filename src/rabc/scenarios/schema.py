@@ -1,0 +1,585 @@
+"""The scenario format: a checked :class:`Scenario` from merged TOML data.
+
+A scenario holds a plant (its order, states, unknown parameters with their true values,
+boxes and regressors, disturbances, dead-zone), a reference, a controller of any registered
+type, the simulation settings, optional metric windows and an optional campaign. Every key is
+checked when the scenario is made; a refusal is one :class:`~rabc.scenarios.locations.ScenarioError`
+line naming ``file:line:column``. The objects a Python user would build (system, plant,
+reference, controller, loop) come from :mod:`rabc.scenarios.builder`.
+
+The format (see ``docs/tutorial-scenario.md``)::
+
+    name = "example2"
+    [plant]
+    order = 2
+    states = ["x1", "x2"]          # optional, default x1 ... xn
+    x0 = [0.0, 0.0]                # optional, default zeros
+    disturbance = ["0", "d_amp * sin(t)"]      # d_i: states, t and constants
+    constants = { d_amp = 0.5 }    # inputs of the built loop: campaigns vary them
+    [plant.theta.sigma]            # one table per unknown parameter, in order
+    true = 3.0
+    min = 0.0
+    max = 10.0
+    phi = ["0", "-x2"]             # its regressor entry in step 1 ... n
+    [plant.deadzone]
+    mr = 1.0
+    ml = 1.0
+    br = 5.0
+    bl = -3.0
+    model = "known_slopes"         # symmetric | known_slopes | all_unknown
+    [reference]
+    expression = "atan(sin(t)) * (1 - exp(-0.01*t^3))"
+    [controller]
+    type = "rabc"                  # any registered controller type
+    k = [200.0, 20.0]              # ... the fields of its specification
+    delta = { a3 = 5000.0, a1 = 1.0, a2 = 1.0 }
+    [simulation]
+    t_final = 80.0                 # and optionally dt, rtol, atol, max_steps, state_bound
+    [metrics]
+    windows = [[50.0, 80.0]]       # max |e| over these time windows, in metrics.csv
+"""
+
+from __future__ import annotations
+
+import copy
+import dataclasses
+import difflib
+import functools
+import hashlib
+import json
+import re
+import typing
+from dataclasses import dataclass
+from collections.abc import Mapping, Sequence
+from pathlib import Path
+
+import numpy as np
+
+from ..analysis.certificate import certify
+from ..design.registry import CONTROLLER_TYPES
+from ..errors import ParameterError
+from ..model.delta import Delta
+from ..simulation.metrics import check_windows
+from ..simulation.options import SimOptions
+from . import builder
+from . import expr as _expr
+from .locations import (NAME, Checker, Locator, ScenarioError, Source, format_path, get, isnum,
+                        kind, one_line, parse_path, show)
+from .positions import Positions
+
+__all__ = ["Scenario", "TOP_KEYS", "SIMULATION_KEYS"]
+
+TOP_KEYS = ("name", "description", "base", "plant", "reference", "controller", "simulation",
+            "metrics", "campaign")
+PLANT_KEYS = ("order", "states", "x0", "disturbance", "constants", "theta", "deadzone")
+THETA_KEYS = ("true", "min", "max", "phi")
+DEADZONE_KEYS = ("mr", "ml", "br", "bl", "model", "m_min", "m_max", "b_max")
+DEADZONE_MODELS = ("symmetric", "known_slopes", "all_unknown")
+#: Keys of ``[simulation]`` besides ``t_final``: the fields of :class:`SimOptions` a file sets
+SIMULATION_KEYS = ("t_final", "dt", "rtol", "atol", "max_steps", "state_bound")
+#: plant inputs of a built loop that a constant may not be named after
+_RESERVED = {"t", "theta", "mr", "ml", "br", "bl"}
+_FILE_NAME = re.compile(r"[A-Za-z0-9_-][A-Za-z0-9_.-]{0,99}\Z")
+
+
+def _safe_name(file: str) -> str:
+    stem = re.sub(r"[^A-Za-z0-9_.-]", "_", Path(file).stem).lstrip(".")
+    return stem[:100] or "scenario"
+
+
+def _spec_class(factory):
+    """The dataclass a controller factory returns (the factory itself when it is one)."""
+    if isinstance(factory, type) and dataclasses.is_dataclass(factory):
+        return factory
+    try:
+        ret = typing.get_type_hints(factory).get("return")
+    except Exception:  # unresolvable annotations: no key checking beyond the factory's own
+        return None
+    return ret if isinstance(ret, type) and dataclasses.is_dataclass(ret) else None
+
+
+def _accepts(hint) -> set[str]:
+    """What TOML shapes a field annotation accepts: number, vector, bool, str, delta, deltas."""
+    out: set[str] = set()
+    args = typing.get_args(hint) if typing.get_origin(hint) in (typing.Union, _UnionType) \
+        else (hint,)
+    for a in args:
+        origin = typing.get_origin(a)
+        if a is bool:
+            out.add("bool")
+        elif a in (int, float):
+            out.add("number")
+        elif a is str:
+            out.add("str")
+        elif a is Delta:
+            out.add("delta")
+        elif a is np.ndarray or a is list:
+            out.add("vector")
+        elif origin in (Sequence, list, tuple):
+            inner = typing.get_args(a)
+            if inner and inner[0] is Delta:
+                out.add("deltas")
+            else:
+                out.add("vector")
+        elif a is type(None):
+            continue
+        else:
+            out.add("any")
+    return out
+
+
+_UnionType = type(int | str)
+
+
+@functools.lru_cache(maxsize=64)
+def _spec_info(factory) -> tuple[dict, tuple | None, tuple]:
+    """Field annotations, valid keys and required keys of a controller type's specification."""
+    cls = _spec_class(factory)
+    if cls is None:
+        return {}, None, ()
+    try:
+        hints = typing.get_type_hints(cls)
+    except Exception:
+        hints = {}
+    fields = [f for f in dataclasses.fields(cls) if f.init]
+    required = tuple(f.name for f in fields if f.default is dataclasses.MISSING
+                     and f.default_factory is dataclasses.MISSING)
+    return hints, tuple(f.name for f in fields), required
+
+
+@dataclass(frozen=True)
+class _Theta:
+    name: str
+    true: float
+    min: float
+    max: float
+    phi: tuple[_expr.Expression, ...]
+
+
+class Scenario:
+    """A checked scenario: build its system, plant, reference, controller and loop.
+
+    Use :func:`load` (a file or a shipped name) or :func:`loads` (TOML text). A scenario is
+    immutable; :meth:`with_values` returns a copy with some numeric fields changed (checked
+    again), which is how campaigns draw their runs.
+
+    Attributes
+    ----------
+    name : str
+    order : int
+        ``n``.
+    states : tuple of str
+    theta_names : tuple of str
+    controller_type : str
+    t_final : float
+    options : SimOptions
+        The settings of ``[simulation]`` (the defaults of :class:`SimOptions` where the file
+        sets none).
+    windows : tuple of (float, float)
+        The time windows of ``[metrics]``: ``max |e|`` over each is a column of the metrics.
+    data : dict
+        The merged TOML data (read only).
+    """
+
+    def __init__(self, data: dict, where: Locator, *, nominal: bool = True) -> None:
+        self.data = data
+        self._where = where
+        self._check = Checker(where)
+        self._nominal = nominal
+        self._parse()
+
+    def __reduce__(self):  # pickled as its data and source texts (for worker processes)
+        texts = [(s.name, s.text) for s in self._where.sources]
+        return (_rebuild, (self.data, texts, self._nominal))
+
+    # -- parsing ---------------------------------------------------------------------------
+    def _parse(self) -> None:
+        C, d = self._check, self.data
+        C.keys(d, (), TOP_KEYS)
+        self.name = C.string(d.get("name", _safe_name(self._where.sources[0].name)), ("name",))
+        if not _FILE_NAME.match(self.name):
+            raise C.err(("name",), f"must be 1 to 100 letters, digits, '-', '_' or '.', not "
+                                   f"starting with '.' (it names the output folder), got "
+                                   f"{show(self.name)}")
+        self.description = C.string(d.get("description", ""), ("description",))
+        self._parse_plant()
+        ref = C.table(d, ("reference",), ("expression",), ("expression",))
+        self.reference_expr = C.expression(ref["expression"], ("reference", "expression"),
+                                           ("t",), "the reference")
+        self._parse_controller()
+        self._parse_simulation()
+        met = C.table(d, ("metrics",), ("windows",))
+        self.windows = self._windows(met.get("windows", []), ("metrics", "windows"))
+        camp = d.get("campaign")
+        if camp is not None and not isinstance(camp, dict):
+            raise C.err(("campaign",), f"must be a table, got {kind(camp)}")
+        self.campaign = camp
+
+    def _parse_simulation(self) -> None:
+        C = self._check
+        sim = C.table(self.data, ("simulation",), SIMULATION_KEYS, ("t_final",))
+        self.t_final = C.number(sim["t_final"], ("simulation", "t_final"), lo=0, lo_open=True)
+        values = {}
+        for k in ("dt", "rtol", "atol", "state_bound"):
+            if k in sim:
+                values[k] = C.number(sim[k], ("simulation", k), lo=0, lo_open=True)
+        if "max_steps" in sim:
+            values["max_steps"] = int(C.number(sim["max_steps"], ("simulation", "max_steps"),
+                                               lo=1, integer=True))
+        self.options = SimOptions(**values)
+        if self.options.dt > self.t_final:
+            raise C.err(("simulation", "dt"), f"must be <= t_final = {self.t_final:g}, "
+                                              f"got {self.options.dt:g}")
+
+    def _windows(self, raw, path: tuple) -> tuple[tuple[float, float], ...]:
+        C = self._check
+        if not isinstance(raw, list):
+            raise C.err(path, f"must be an array of [t0, t1] pairs, got {kind(raw)}")
+        pairs = [C.numbers(w, path + (i,), 2, scalar_ok=False) for i, w in enumerate(raw)]
+        try:
+            return check_windows(pairs)
+        except ParameterError as exc:
+            raise C.err(path, str(exc)) from None
+
+    def _parse_plant(self) -> None:
+        C, d = self._check, self.data
+        pl = C.table(d, ("plant",), PLANT_KEYS, ("order", "theta", "deadzone"))
+        n = int(C.number(pl["order"], ("plant", "order"), lo=1, integer=True))
+        if n > 12:
+            raise C.err(("plant", "order"), f"must be <= 12, got {n}")
+        self.order = n
+        if "states" in pl:
+            st = pl["states"]
+            if not isinstance(st, list):
+                raise C.err(("plant", "states"), f"must be an array of names, got {kind(st)}")
+            if len(st) != n:
+                raise C.err(("plant", "states"), f"must have order = {n} names, got {len(st)}")
+            states = [C.name(s, ("plant", "states", i), "state name") for i, s in enumerate(st)]
+            dup = sorted({s for s in states if states.count(s) > 1})
+            if dup:
+                raise C.err(("plant", "states"), f"state name {dup[0]!r} appears twice")
+        else:
+            states = [f"x{i + 1}" for i in range(n)]
+        self.states = tuple(states)
+        self.x0 = (C.numbers(pl["x0"], ("plant", "x0"), n, scalar_ok=False) if "x0" in pl
+                   else [0.0] * n)
+
+        consts = pl.get("constants", {})
+        if not isinstance(consts, dict):
+            raise C.err(("plant", "constants"), f"must be a table of name = number, got "
+                                                f"{kind(consts)}")
+        self.constants = {}
+        for k, v in consts.items():
+            path = ("plant", "constants", k)
+            C.name(k, path, "constant")
+            if k in self.states or k in _RESERVED:
+                raise C.err(path, f"constant {k!r} clashes with a state or a plant input "
+                                  f"({', '.join(sorted(_RESERVED))})")
+            self.constants[k] = C.number(v, path)
+
+        th = pl["theta"]
+        if not isinstance(th, dict) or not th:
+            raise C.err(("plant", "theta"), "must hold one table per unknown parameter, e.g. "
+                                            "[plant.theta.a] with true, min, max and phi")
+        thetas = []
+        for nm, t in th.items():
+            path = ("plant", "theta", nm)
+            C.name(nm, path, "parameter name")
+            if not isinstance(t, dict):
+                raise C.err(path, f"must be a table with true, min, max and phi, got {kind(t)}")
+            C.keys(t, path, THETA_KEYS)
+            for k in THETA_KEYS:
+                if k not in t:
+                    raise C.err(path, f"missing key {k!r} in [{format_path(path)}]")
+            lo = C.number(t["min"], path + ("min",))
+            hi = C.number(t["max"], path + ("max",))
+            if lo > hi:
+                raise C.err(path + ("min",), f"min = {lo:g} exceeds max = {hi:g}")
+            true = C.number(t["true"], path + ("true",))
+            phi = t["phi"]
+            if isnum(phi) or isinstance(phi, str):
+                phi = [phi] if n == 1 else phi
+            if not isinstance(phi, list) or len(phi) != n:
+                got = f"{len(phi)} entries" if isinstance(phi, list) else kind(phi)
+                raise C.err(path + ("phi",), f"must be an array of order = {n} expressions "
+                                             f"(its regressor entry in each step), got {got}")
+            rows = []
+            for i, e in enumerate(phi):
+                # strict-feedback form: φ_i may use x_1 ... x_i and t only
+                rows.append(C.expression(e, path + ("phi", i), (*states[:i + 1], "t"),
+                                         f"regressor φ_{i + 1}"))
+            thetas.append(_Theta(nm, true, lo, hi, tuple(rows)))
+        self.theta = tuple(thetas)
+        self.theta_names = tuple(t.name for t in thetas)
+
+        dist = pl.get("disturbance", ["0"] * n)
+        if not isinstance(dist, list) or len(dist) != n:
+            got = f"{len(dist)} entries" if isinstance(dist, list) else kind(dist)
+            raise C.err(("plant", "disturbance"), f"must be an array of order = {n} "
+                                                  f"expressions d_1 ... d_{n}, got {got}")
+        names = (*states, "t", *self.constants)
+        self.disturbance = tuple(C.expression(e, ("plant", "disturbance", i), names,
+                                              f"disturbance d_{i + 1}")
+                                 for i, e in enumerate(dist))
+        self._parse_deadzone()
+
+    def _parse_deadzone(self) -> None:
+        C = self._check
+        path = ("plant", "deadzone")
+        dz = C.table(self.data, path, DEADZONE_KEYS, ("mr", "ml", "br", "bl", "model"))
+        mr = C.number(dz["mr"], path + ("mr",), lo=0, lo_open=True)
+        ml = C.number(dz["ml"], path + ("ml",), lo=0, lo_open=True)
+        br = C.number(dz["br"], path + ("br",), lo=0)
+        bl = C.number(dz["bl"], path + ("bl",), hi=0)
+        model = C.string(dz["model"], path + ("model",), DEADZONE_MODELS)
+        extra = [k for k in ("m_min", "m_max", "b_max") if k in dz]
+        if model != "all_unknown" and extra:
+            raise C.err(path + (extra[0],), f"{extra[0]} is used with model = 'all_unknown' "
+                                             f"only (here model = {model!r})")
+        self.deadzone = {"mr": mr, "ml": ml, "br": br, "bl": bl, "model": model}
+        if model == "all_unknown":
+            for k in ("m_min", "m_max", "b_max"):
+                if k not in dz:
+                    raise C.err(path, f"missing key {k!r}: model = 'all_unknown' needs m_min, "
+                                      "m_max (the slope box) and b_max (the breakpoint bound)")
+            self.deadzone["m_min"] = C.number(dz["m_min"], path + ("m_min",), lo=0,
+                                              lo_open=True)
+            self.deadzone["m_max"] = C.number(dz["m_max"], path + ("m_max",),
+                                              lo=self.deadzone["m_min"])
+            self.deadzone["b_max"] = C.number(dz["b_max"], path + ("b_max",), lo=0)
+        # the controller's known entries come from the true values of the file
+        if self._nominal and model == "symmetric" and (mr != ml or br != -bl):
+            raise C.err(path + ("model",), "model = 'symmetric' needs mr = ml and "
+                                           f"br = -bl (got mr = {mr:g}, ml = {ml:g}, "
+                                           f"br = {br:g}, bl = {bl:g})")
+
+    def _parse_controller(self) -> None:
+        C, d = self._check, self.data
+        path = ("controller",)
+        ctl = d.get("controller")
+        if ctl is None:
+            raise C.err((), "missing table [controller]")
+        if not isinstance(ctl, dict):
+            raise C.err(path, f"must be a table, got {kind(ctl)}")
+        if "type" not in ctl:
+            raise C.err(path, f"missing key 'type' in [controller] (one of "
+                              f"{', '.join(CONTROLLER_TYPES)})")
+        kind = C.string(ctl["type"], path + ("type",), tuple(CONTROLLER_TYPES))
+        hints, valid, required = _spec_info(CONTROLLER_TYPES[kind])
+        fields = {}
+        if valid is not None:
+            C.keys(ctl, path, ["type", *valid])
+            for k in required:
+                if k not in ctl:
+                    raise C.err(path, f"missing key {k!r} in [controller] (required by "
+                                      f"type {kind!r})")
+        for k, v in ctl.items():
+            if k == "type":
+                continue
+            fields[k] = self._field(v, path + (k,), _accepts(hints[k]) if k in hints else {"any"})
+        self.controller_type = kind
+        self.controller_fields = fields
+
+    def _field(self, v, path, acc: set[str]):
+        C = self._check
+        anyok = "any" in acc
+        if isinstance(v, bool):
+            if "bool" in acc or anyok:
+                return v
+            raise C.err(path, f"must be {_expect(acc)}, got a boolean")
+        if isnum(v):
+            if acc & {"number", "vector"} or anyok:
+                return C.number(v, path)
+            raise C.err(path, f"must be {_expect(acc)}, got {kind(v)}")
+        if isinstance(v, str):
+            if "str" in acc or anyok:
+                return v
+            raise C.err(path, f"must be {_expect(acc)}, got a string {show(v)}")
+        if isinstance(v, dict):
+            if acc & {"delta", "deltas"} or anyok:
+                return self._delta(v, path)
+            raise C.err(path, f"must be {_expect(acc)}, got a table")
+        if isinstance(v, list):
+            if v and all(isinstance(x, dict) for x in v) and ("deltas" in acc or anyok):
+                return [self._delta(x, path + (i,)) for i, x in enumerate(v)]
+            if "vector" in acc or anyok:
+                return C.numbers(v, path, scalar_ok=False)
+            raise C.err(path, f"must be {_expect(acc)}, got an array")
+        raise C.err(path, f"must be {_expect(acc)}, got {kind(v)}")
+
+    def _delta(self, v: dict, path):
+        C = self._check
+        C.keys(v, path, ("a3", "a1", "a2"))
+        vals = {k: C.number(v[k], path + (k,), lo=0, lo_open=True) for k in ("a3", "a1", "a2")
+                if k in v}
+        if "a3" not in vals:
+            raise C.err(path, "missing key 'a3' of δ(t) = a3 / (a1 t² + a2)")
+        return Delta(**vals)
+
+    # -- building (see rabc.scenarios.builder) ----------------------------------------------
+    def build_error(self, exc: Exception, default: tuple) -> ScenarioError:
+        """A refusal raised while building, placed at the key of the parameter it names."""
+        msg = one_line(str(exc))
+        name = getattr(exc, "name", "")
+        base = re.match(r"[A-Za-z_][A-Za-z0-9_]*", name or "")
+        word = base.group(0) if base else ""
+        if word in self.controller_fields:
+            return self._where.error(("controller", word), msg)
+        if word.startswith("delta") and "delta" in self.controller_fields:
+            return self._where.error(("controller", "delta"), msg)
+        if word in ("theta", "theta_min", "theta_max"):
+            return self._where.error(("plant", "theta"), msg)
+        if word == "reference":
+            return self._where.error(("reference", "expression"), msg)
+        return self._where.error(default, msg)
+
+    def deadzone_model(self):
+        """The controller's :class:`~rabc.model.deadzone.DeadZoneModel` (known entries from
+        the file)."""
+        return builder.deadzone_model(self)
+
+    def system(self):
+        """The known structure: a :class:`~rabc.model.system.StrictFeedbackSystem`."""
+        return builder.system(self)
+
+    def plant(self, system=None):
+        """The true plant: a :class:`~rabc.model.plant.Plant` (simulation only)."""
+        return builder.plant(self, system)
+
+    def reference(self):
+        """The reference: a :class:`~rabc.model.reference.Reference`."""
+        return builder.reference(self)
+
+    def controller(self):
+        """The controller specification (``controller_spec(type, **fields)``)."""
+        return builder.controller(self)
+
+    def law(self, system=None):
+        """The synthesised :class:`~rabc.design.law.ControllerLaw` for this scenario's system."""
+        return builder.law(self, system)
+
+    def loop(self):
+        """One :class:`~rabc.simulation.closedloop.ClosedLoop`: plant, controller, reference."""
+        return builder.loop(self)
+
+    def simulate(self, loop=None, *, certificate: bool = True, **overrides):
+        """Build the loop (unless given), run ``[simulation]`` and check Theorem 1 on it.
+
+        ``overrides`` change settings of :attr:`options` for this run (``dt=0.05``, …);
+        ``certificate=False`` skips :func:`rabc.certify`.
+        """
+        loop = loop or self.loop()
+        res = loop.simulate(self.t_final, options=self.options.replace(**overrides))
+        if certificate and res.time.size > 1:
+            certify(loop, res)
+        return res
+
+    def truth(self) -> dict[str, float]:
+        """True values of the estimated signals, for plots (``theta_hat[j]``, ``eta_hat[j]``)."""
+        return builder.truth(self)
+
+    # -- numeric fields --------------------------------------------------------------------
+    def numeric_fields(self) -> dict[str, float]:
+        """Every numeric field a campaign may draw, by dotted path, with its value here.
+
+        Fields of ``[simulation]`` and ``plant.order`` are not in it: they change the
+        integrator or the structure.
+        """
+        out: dict[str, float] = {}
+
+        def walk(v, path):
+            if isnum(v):
+                out[format_path(path)] = float(v)
+            elif isinstance(v, list):
+                for i, x in enumerate(v):
+                    walk(x, path + (i,))
+            elif isinstance(v, dict):
+                for k, x in v.items():
+                    walk(x, path + (k,))
+
+        for sec in ("plant", "controller"):
+            walk(self.data.get(sec, {}), (sec,))
+        out.pop("plant.order", None)
+        return out
+
+    def with_values(self, values: Mapping[str, float]) -> Scenario:
+        """A copy with numeric fields set by dotted path (``"plant.deadzone.br"``), checked.
+
+        Dead-zone entries the controller treats as known keep the values of this scenario in
+        the controller's model: a drawn slope changes the plant only.
+        """
+        data = copy.deepcopy(self.data)
+        fields = self.numeric_fields()
+        for key, val in values.items():
+            if key not in fields:
+                raise ParameterError(key, self.unknown_field(key, fields))
+            path = parse_path(key)
+            if isinstance(val, bool) or not isinstance(val, (int, float, np.number)):
+                raise TypeError(f"{key} must be set to a number, got {val!r}")
+            get(data, path[:-1])[path[-1]] = float(val)
+        return Scenario(data, self._where, nominal=False)
+
+    @property
+    def checker(self) -> Checker:
+        """The value checks bound to this scenario's file locations (for extensions such as
+        ``[campaign]`` and ``[tune]``)."""
+        return self._check
+
+    @property
+    def sources(self) -> list[str]:
+        """The names of the files this scenario was read from (the file first, then bases)."""
+        return [src.name for src in self._where.sources]
+
+    def unknown_field(self, key: str, fields: Mapping[str, float] | None = None) -> str:
+        """Why ``key`` is not a numeric field that can be set (for error messages)."""
+        fields = self.numeric_fields() if fields is None else fields
+        try:
+            path = parse_path(key)
+        except ValueError as exc:
+            return str(exc)
+        if path[:1] == ("simulation",) or key == "plant.order":
+            return (f"{key} cannot be drawn: it changes the integrator or the structure of "
+                    "the loop; run separate campaigns instead")
+        value = get(self.data, path[:-1] + (path[-1],)) if not isinstance(path[-1], int) \
+            else None
+        if isinstance(path[-1], int) and isnum(get(self.data, path[:-1])):
+            return (f"{format_path(path[:-1])} is a single number, not an array; draw it as "
+                    f"{format_path(path[:-1])}")
+        if isinstance(value, list):
+            return f"{key} is an array; draw one entry, e.g. {key}[0]"
+        best = difflib.get_close_matches(key, list(fields), n=1, cutoff=0.6)
+        hint = f"; did you mean {best[0]!r}?" if best else ""
+        return (f"{key} is not a numeric field set in the scenario (only fields the file sets "
+                f"can be drawn){hint}")
+
+    def fingerprint(self) -> str:
+        """SHA-256 of the merged data (without ``name`` and ``description``): what makes
+        results differ."""
+        d = {k: v for k, v in self.data.items() if k not in ("name", "description")}
+        return hashlib.sha256(json.dumps(d, sort_keys=True, default=str).encode()).hexdigest()
+
+    def where(self, path: Sequence) -> str:
+        """``file:line:col`` of a key path."""
+        return self._where.at(path)
+
+    def error(self, path: Sequence, reason: str) -> ScenarioError:
+        """A :class:`ScenarioError` located at ``path``."""
+        return self._where.error(path, reason)
+
+    def __repr__(self) -> str:
+        return (f"Scenario({self.name!r}: order {self.order}, θ = {list(self.theta_names)}, "
+                f"controller {self.controller_type})")
+
+
+def _rebuild(data: dict, texts: list, nominal: bool) -> Scenario:
+    where = Locator([Source(name, text, Positions(text)) for name, text in texts])
+    return Scenario(data, where, nominal=nominal)
+
+
+def _expect(acc: set[str]) -> str:
+    words = {"number": "a number", "vector": "an array of numbers", "bool": "true or false",
+             "str": "a string", "delta": "a table {a3, a1, a2}",
+             "deltas": "an array of tables {a3, a1, a2}"}
+    parts = [words[a] for a in ("number", "vector", "bool", "str", "delta", "deltas") if a in acc]
+    return " or ".join(parts) if parts else "a value"
+

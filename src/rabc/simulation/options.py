@@ -1,0 +1,247 @@
+"""Simulation settings: validated, frozen objects with their defaults in one place.
+
+:class:`SimOptions` holds what a continuous-time run needs besides the loop and its numbers:
+the output grid, the CVODES tolerances, the step budget, the state bounds that stop a run, and
+whether the closed loop is compiled to C. :class:`SampledOptions` does the same for a
+sampled-data run. Scenario files, the command line, campaigns and the paper's study all take
+their defaults from here.
+
+The CVODES method itself is fixed: BDF with Newton iterations on the exact Jacobian (from
+CasADi's algorithmic differentiation), solved by CasADi's sparse QR (:data:`CVODES_SETTINGS`).
+That choice was measured against the alternatives on Examples 1, 2 and a third-order plant
+(``benchmarks/solver_settings.py``; the table is in ``BENCHMARKS.md``).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from collections.abc import Mapping
+from dataclasses import dataclass
+from types import MappingProxyType
+
+import numpy as np
+
+from .. import _validate as V
+from ..design.discrete import check_method
+from ..errors import ParameterError
+
+__all__ = ["SimOptions", "SampledOptions", "CVODES_SETTINGS", "PLANT_INTEGRATORS"]
+
+#: The CVODES method of every continuous run (see the module docstring).
+CVODES_SETTINGS = MappingProxyType({
+    "linear_multistep_method": "bdf",
+    "nonlinear_solver_iteration": "newton",
+    "newton_scheme": "direct",
+    "linear_solver": "qr",
+})
+
+#: How the plant is integrated between samples of a sampled-data run.
+PLANT_INTEGRATORS = ("cvodes", "rk4")
+
+
+def _frozen_bound(name: str, value) -> float | Mapping[str, float]:
+    if isinstance(value, Mapping):
+        return MappingProxyType({str(k): V.positive(f"{name}[{k!r}]", v)
+                                 for k, v in value.items()})
+    return V.positive(name, value)
+
+
+class _Options:
+    """What both option objects share: ``replace`` and construction from keywords."""
+
+    def replace(self, **changes):
+        """A copy with some settings changed (validated again)."""
+        try:
+            return dataclasses.replace(self, **changes)
+        except TypeError as exc:
+            raise TypeError(f"{type(self).__name__}: {exc}") from None
+
+    @classmethod
+    def of(cls, options=None, **changes):
+        """``options`` (or the defaults) with ``changes``; unknown names are a ``TypeError``."""
+        if options is not None and not isinstance(options, cls):
+            raise TypeError(f"options must be a {cls.__name__}, got {type(options).__name__}")
+        known = {f.name for f in dataclasses.fields(cls)}
+        unknown = sorted(set(changes) - known)
+        if unknown:
+            raise TypeError(f"unknown simulation option(s): {', '.join(unknown)}; known: "
+                            f"{', '.join(sorted(known))}")
+        base = options if options is not None else cls()
+        return base.replace(**changes) if changes else base
+
+    def as_dict(self) -> dict:
+        out = {}
+        for f in dataclasses.fields(self):
+            v = getattr(self, f.name)
+            out[f.name] = dict(v) if isinstance(v, Mapping) else v
+        return out
+
+
+@dataclass(frozen=True)
+class SimOptions(_Options):
+    """Settings of a continuous-time simulation.
+
+    Parameters
+    ----------
+    dt : float
+        Output grid step, > 0 (adjusted down so that it divides ``t_final``). The integrator's
+        own steps do not depend on it.
+    rtol, atol : float
+        CVODES tolerances, > 0.
+    max_steps : int
+        Budget of integrator steps for the whole run.
+    state_bound : float or mapping of str to float
+        A run stops when a state exceeds its bound in magnitude. A number bounds every state;
+        a mapping bounds the states it names (e.g. ``{"x1": 5.0}``), the others keep ``1e8``.
+    compiled : bool or None
+        Compile the closed loop to C (``True``), evaluate it with CasADi's interpreter
+        (``False``), or compile where a C compiler is found (``None``, the default). Compiled
+        and interpreted runs give the same numbers.
+
+    Examples
+    --------
+    >>> SimOptions(rtol=1e-9).replace(dt=0.05).dt
+    0.05
+    >>> SimOptions(dt=-1.0)
+    Traceback (most recent call last):
+    ...
+    rabc.errors.ParameterError: dt must be > 0, got -1
+    """
+
+    dt: float = 0.01
+    rtol: float = 1e-8
+    atol: float = 1e-10
+    max_steps: int = 2_000_000
+    state_bound: float | Mapping[str, float] = 1e8
+    compiled: bool | None = None
+
+    def __post_init__(self) -> None:
+        set_ = object.__setattr__
+        for nm in ("dt", "rtol", "atol"):
+            set_(self, nm, V.positive(nm, getattr(self, nm)))
+        set_(self, "max_steps", V.integer("max_steps", self.max_steps))
+        set_(self, "state_bound", _frozen_bound("state_bound", self.state_bound))
+        if self.compiled not in (None, True, False):
+            raise TypeError(f"compiled must be True, False or None, got {self.compiled!r}")
+
+    def bounds(self, state_names: list[str]) -> np.ndarray:
+        """One bound per state, in the order of ``state_names``."""
+        b = self.state_bound
+        if isinstance(b, Mapping):
+            unknown = [k for k in b if k not in state_names]
+            if unknown:
+                raise ParameterError("state_bound",
+                                     f"state_bound names unknown state(s) "
+                                     f"{', '.join(map(repr, unknown))}; the states are "
+                                     f"{', '.join(state_names)}")
+            out = np.full(len(state_names), 1e8)
+            for k, v in b.items():
+                out[state_names.index(k)] = v
+            return out
+        return np.full(len(state_names), float(b))
+
+
+@dataclass(frozen=True)
+class SampledOptions(_Options):
+    """Settings of a sampled-data simulation: a digital controller on a continuous plant.
+
+    Parameters
+    ----------
+    Ts : float
+        Sample period, > 0; it must divide ``t_final`` unless ``truncate``.
+    method : {"euler", "rk4"}
+        Discretisation of the adaptation laws over one sample.
+    noise : float or tuple of float, optional
+        Standard deviation of Gaussian noise on each measured state (>= 0).
+    quantisation : float or tuple of float, optional
+        Quantisation step of each measured state (> 0), applied after the noise.
+    saturation : float, optional
+        Actuator limit ``v_max > 0``: the plant receives ``clip(v, −v_max, v_max)``.
+    delay : bool
+        One-sample computation delay.
+    seed : int or None
+        Seed of the noise draws; runs with one seed repeat.
+    truncate : bool
+        Allow a ``Ts`` that does not divide ``t_final``: the run ends at the last whole sample.
+    substeps : int
+        Points logged per period (>= 1).
+    plant_integrator : {"cvodes", "rk4"}
+        CVODES (BDF, any plant) or a fixed-step RK4 with ``rk_steps`` steps per logged interval.
+    rtol, atol : float
+        CVODES tolerances of the plant between samples. CVODES restarts every period, so the
+        local error of each period accumulates: the defaults are tighter than
+        :class:`SimOptions`'s.
+    rk_steps : int
+        RK4 steps per logged interval (``plant_integrator="rk4"``).
+    max_steps : int
+        CVODES step budget per period.
+    guard : bool
+        Clip the raw estimates to their projection sets after every step.
+    state_bound : float
+        A run stops when a state exceeds this in magnitude.
+    """
+
+    Ts: float = 1e-3
+    method: str = "euler"
+    noise: float | tuple[float, ...] | None = None
+    quantisation: float | tuple[float, ...] | None = None
+    saturation: float | None = None
+    delay: bool = False
+    seed: int | None = 0
+    truncate: bool = False
+    substeps: int = 1
+    plant_integrator: str = "cvodes"
+    rtol: float = 1e-10
+    atol: float = 1e-12
+    rk_steps: int = 4
+    max_steps: int = 100_000
+    guard: bool = True
+    state_bound: float = 1e8
+
+    def __post_init__(self) -> None:
+        set_ = object.__setattr__
+        set_(self, "Ts", V.positive("Ts", self.Ts))
+        set_(self, "method", check_method(self.method))
+        if self.plant_integrator not in PLANT_INTEGRATORS:
+            raise ParameterError("plant_integrator",
+                                 f"plant_integrator must be one of "
+                                 f"{', '.join(PLANT_INTEGRATORS)}, got {self.plant_integrator!r}")
+        if self.noise is not None:
+            arr = V.vector("noise", self.noise)
+            bad = np.flatnonzero(arr < 0)
+            if bad.size:
+                raise ParameterError("noise", f"noise (the measurement-noise standard "
+                                              f"deviation) must be >= 0, got {arr[bad[0]]:g}")
+            set_(self, "noise", float(arr[0]) if arr.size == 1 else tuple(arr.tolist()))
+        if self.quantisation is not None:
+            arr = V.positive_vector("quantisation", self.quantisation)
+            set_(self, "quantisation", float(arr[0]) if arr.size == 1 else tuple(arr.tolist()))
+        if self.saturation is not None:
+            set_(self, "saturation", V.positive("saturation", self.saturation))
+        if self.seed is not None:
+            set_(self, "seed", V.integer("seed", self.seed, lo=0))
+        for nm in ("substeps", "rk_steps", "max_steps"):
+            set_(self, nm, V.integer(nm, getattr(self, nm)))
+        for nm in ("rtol", "atol", "state_bound"):
+            set_(self, nm, V.positive(nm, getattr(self, nm)))
+        for nm in ("delay", "truncate", "guard"):
+            if not isinstance(getattr(self, nm), (bool, np.bool_)):
+                raise TypeError(f"{nm} must be true or false, got {getattr(self, nm)!r}")
+            set_(self, nm, bool(getattr(self, nm)))
+
+    def describe(self) -> str:
+        """The non-ideal effects applied, in words (for titles and summaries)."""
+        parts = [f"Ts = {self.Ts:g} s", self.method]
+        if self.noise is not None:
+            parts.append(f"noise σ = {_g(self.noise)}")
+        if self.quantisation is not None:
+            parts.append(f"quantisation {_g(self.quantisation)}")
+        if self.saturation is not None:
+            parts.append(f"|v| ≤ {self.saturation:g}")
+        if self.delay:
+            parts.append("one-sample delay")
+        return ", ".join(parts)
+
+
+def _g(v) -> str:
+    return f"{v:g}" if isinstance(v, float) else "[" + ", ".join(f"{x:g}" for x in v) + "]"

@@ -1,0 +1,411 @@
+"""Sampled-data simulation: the stepping controller on a continuously integrated plant.
+
+At each sample ``t_k = k Ts`` the controller reads the measured state, computes ``v_k`` and
+advances its adaptation states (the one-sample step of :mod:`rabc.design.discrete`, the same
+Function as the stepping controller and the C export). A zero-order hold keeps the command
+constant over ``[t_k, t_{k+1})`` while the plant alone (its own ODE,
+:meth:`~rabc.model.plant.Plant.function`) is integrated, with ``v`` as an input. Optional, and
+seeded:
+
+- Gaussian measurement noise on ``x`` (standard deviation per state),
+- quantisation of the measured ``x`` (round to the nearest multiple of a step),
+- actuator saturation ``|v| ≤ v_max``,
+- a one-sample computation delay (``v_k`` is applied over ``[t_{k+1}, t_{k+2})``; the command
+  before the first one arrives is 0).
+
+One period (measure → step → hold → integrate) is one CasADi Function; it is built once per
+setting, wrapped in ``mapaccum`` and called on pieces of the run, so no integrator is created
+per sample and the loop over samples runs in compiled code. The run is checked between pieces.
+"""
+
+from __future__ import annotations
+
+import math
+import time as _time
+import weakref
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass, field
+
+import casadi as ca
+import numpy as np
+
+from .. import _validate as V
+from ..design.discrete import step_function
+from ..errors import ParameterError
+from .failures import cvodes_flag
+from .options import SampledOptions
+from .result import IntegratorStats, Result, Status
+
+__all__ = ["simulate_sampled", "ts_sweep", "TsSweep", "SWEEP_TS"]
+
+#: The default sweep of sample periods (each divides the paper's 80 s horizon).
+SWEEP_TS = (1e-4, 2e-4, 5e-4, 1e-3, 2e-3, 2.5e-3, 4e-3, 5e-3, 1e-2)
+#: Pieces of a sampled run (the run is checked between them).
+PIECES = 16
+
+_ENGINES: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()
+
+
+class _Engine:
+    """What one loop needs for sampled runs, built lazily and cached per setting."""
+
+    def __init__(self, loop) -> None:
+        self.loop = loop
+        self.law = loop.law
+        self.plant = loop.plant
+        self.n = loop.plant.system.n
+        self.pp = loop.plant.params
+        self._ode = loop.plant.function()
+        t, x, v = ca.SX.sym("t"), ca.SX.sym("x", self.n), ca.SX.sym("v")
+        P = ca.SX.sym("pp", self.pp.size)
+        _, u, d = self._ode(t, x, v, P)
+        r = loop.reference.expressions(self.n, t)
+        #: the plant's signals on the logging grid: x, y_d and its derivatives, v, u, d
+        self.signals_fn = ca.Function("plant_signals", [t, x, v, P],
+                                      [ca.vertcat(x, *r, v, u, d)])
+        self._steps: dict = {}
+        self._periods: dict = {}
+        self._accs: dict = {}
+
+    def step(self, method: str, guard: bool) -> ca.Function:
+        key = (method, guard)
+        if key not in self._steps:
+            self._steps[key] = step_function(self.law, method, self.loop.reference, guard=guard)
+        return self._steps[key]
+
+    def plant_integrator(self, o: SampledOptions) -> ca.Function:
+        s, tau = ca.SX.sym("x", self.n), ca.SX.sym("tau")
+        P = ca.SX.sym("p", 2 + self.pp.size)  # [t_k; v; plant values]
+        ode = self._ode(P[0] + tau, s, P[1], P[2:])[0]
+        dae = {"x": s, "t": tau, "p": P, "ode": ode}
+        grid = [o.Ts * j / o.substeps for j in range(1, o.substeps + 1)]
+        if o.plant_integrator == "cvodes":
+            opts = {"abstol": o.atol, "reltol": o.rtol, "max_num_steps": o.max_steps}
+            return ca.integrator("plant", "cvodes", dae, 0.0, grid, opts)
+        opts = {"number_of_finite_elements": o.rk_steps, "simplify": True}
+        return ca.integrator("plant", "rk", dae, 0.0, grid, opts)
+
+    def period(self, o: SampledOptions) -> ca.Function:
+        """``(s_k, w_k, c) -> (s_{k+1}, y_k)`` for one sample period."""
+        key = _key(o)
+        if key in self._periods:
+            return self._periods[key]
+        n, nxi = self.n, self.law.n_states
+        npp, npc = self.pp.size, self.law.params.size
+        F = self.plant_integrator(o)
+        step = self.step(o.method, o.guard)
+        s = ca.MX.sym("s", n + nxi + 1)        # [x; ξ; command waiting to be applied]
+        w = ca.MX.sym("w", 1 + n)              # [t_k; noise_k]
+        c = ca.MX.sym("c", npp + npc + n + 1)  # [plant values; controller p; q; v_max]
+        x, xi, v_wait = s[:n], s[n:n + nxi], s[n + nxi]
+        t = w[0]
+        pp, pc = c[:npp], c[npp:npp + npc]
+        q, v_max = c[npp + npc:npp + npc + n], c[npp + npc + n]
+        x_meas = x + w[1:]
+        if o.quantisation is not None:
+            x_meas = q * ca.floor(x_meas / q + 0.5)
+        v_cmd, xi_next, sig = step(t, x_meas, xi, pc, o.Ts)
+        v_app = v_wait if o.delay else v_cmd
+        if o.saturation is not None:
+            v_app = ca.fmin(ca.fmax(v_app, -v_max), v_max)
+        xs = F(x0=x, p=ca.vertcat(t, v_app, pp))["xf"]  # (n, substeps)
+        s_next = ca.vertcat(xs[:, -1], xi_next, v_cmd)
+        y = ca.vertcat(x_meas, v_cmd, v_app, ca.vec(xs), sig)
+        G = ca.Function("sampled_period", [s, w, c], [s_next, y])
+        if o.plant_integrator == "rk4":
+            G = G.expand()
+        self._periods[key] = G
+        return G
+
+    def accumulated(self, o: SampledOptions, K: int) -> ca.Function:
+        key = (_key(o), K)
+        if key not in self._accs:
+            self._accs[key] = self.period(o).mapaccum("sampled_chunk", K)
+        return self._accs[key]
+
+
+def _key(o: SampledOptions) -> tuple:
+    """What the period Function depends on (noise values and seeds are inputs)."""
+    return (o.Ts, o.substeps, o.method, o.guard, o.delay, o.quantisation is not None,
+            o.saturation is not None, o.plant_integrator, o.rtol, o.atol, o.max_steps,
+            o.rk_steps)
+
+
+def _engine(loop) -> _Engine:
+    eng = _ENGINES.get(loop)
+    if eng is None:
+        eng = _ENGINES[loop] = _Engine(loop)
+    return eng
+
+
+def _samples(Ts: float, t_final: float, truncate: bool) -> int:
+    ratio = t_final / Ts
+    N = round(ratio)
+    if abs(ratio - N) <= 1e-9 * max(1.0, ratio) and N >= 1:
+        return int(N)
+    N = math.floor(ratio + 1e-9)
+    if not truncate:
+        raise ParameterError(
+            "Ts",
+            f"Ts = {Ts:g} does not divide t_final = {t_final:g} (t_final/Ts = {ratio:.6g}); "
+            f"choose a Ts that divides t_final, or pass truncate=True (--truncate) to end the "
+            f"run at the last whole sample, t = {N * Ts:.6g} s")
+    if N < 1:
+        raise ParameterError("Ts", f"Ts = {Ts:g} must be <= t_final = {t_final:g}")
+    return int(N)
+
+
+def simulate_sampled(loop, t_final: float = 80.0, *, params: Mapping[str, object] | None = None,
+                     x0=None, xi0=None, options: SampledOptions | None = None,
+                     **kwargs) -> Result:
+    """Simulate ``loop`` with its controller sampled every ``Ts`` and a zero-order hold.
+
+    Parameters
+    ----------
+    loop : ClosedLoop
+    t_final : float
+        Horizon, > 0; ``Ts`` must divide it unless ``truncate``.
+    params, x0, xi0
+        Overrides by name, initial plant and controller states (as in :func:`rabc.simulate`).
+    options : SampledOptions, optional
+        Settings of the run; keyword arguments (``Ts``, ``method``, ``noise``,
+        ``quantisation``, ``saturation``, ``delay``, ``seed``, …) override them one by one.
+
+    Returns
+    -------
+    Result
+        Signals on the grid ``t_k + j Ts/substeps``, named as in the continuous run where the
+        meaning is the same: ``x1 …`` (true plant state), ``yd …``, ``v`` (the command the plant
+        receives, after delay and saturation), ``u``, ``d1 …``, ``z1`` (true tracking error
+        ``x1 − y_d``), the controller's signals and states (held between samples; computed
+        from the measurement), and ``x1_meas …``, ``v_cmd`` (the controller's output),
+        ``z1_meas`` (the controller's own ``z1``). ``extra["samples"]`` holds the sequence at
+        the sample instants: ``t``, ``x_meas`` (N, n), ``v_cmd`` (N), ``xi`` (N + 1, n_xi).
+
+    Examples
+    --------
+    >>> from rabc.study import example2
+    >>> res = simulate_sampled(example2.loop("rabc"), 2.0, Ts=1e-2)
+    >>> res.success, res.extra["samples"]["t"].size, res["v"].shape
+    (True, 200, (201,))
+    """
+    o = SampledOptions.of(options, **kwargs)
+    t_final = V.positive("t_final", t_final)
+    n = loop.plant.system.n
+    std = np.zeros(n) if o.noise is None else V.vector("noise", o.noise, n)
+    q = np.ones(n) if o.quantisation is None else V.vector("quantisation", o.quantisation, n)
+    v_max = 1.0 if o.saturation is None else o.saturation
+    N = _samples(o.Ts, t_final, o.truncate)
+
+    eng = _engine(loop)
+    P = loop.pack(params)
+    npp = loop.plant.params.size
+    pp, pc = P[:npp], P[npp:]
+    c = np.concatenate([pp, pc, q, [v_max]])
+    s0 = np.concatenate([loop.initial_state(x0, xi0), [0.0]])
+    rng = np.random.default_rng(o.seed)
+    noise_k = (rng.standard_normal((n, N)) * std[:, None] if o.noise is not None
+               else np.zeros((n, N)))
+
+    nxi = loop.law.n_states
+    per = max(1, math.ceil(N / PIECES))
+    S_cols, Y_cols = [], []
+    status, message = Status.SUCCESS, "ok"
+    wall = _time.perf_counter()
+    k0, s = 0, s0
+    names = loop.state_names
+    while k0 < N:
+        K = min(per, N - k0)
+        Fk = eng.accumulated(o, K)
+        W = np.vstack([(k0 + np.arange(K)) * o.Ts, noise_k[:, k0:k0 + K]])
+        try:
+            Sk, Yk = Fk(s, W, c)
+        except RuntimeError as exc:
+            status = Status.INTEGRATOR_FAILURE
+            message = (f"plant integrator failed between t = {k0 * o.Ts:.6g} s and "
+                       f"{(k0 + K) * o.Ts:.6g} s ({cvodes_flag(str(exc))}); the sampled loop "
+                       "is likely unstable there (try a smaller Ts)")
+            break
+        Sk, Yk = np.asarray(Sk), np.asarray(Yk)
+        bad = ~np.isfinite(Sk[:n + nxi]) | (np.abs(Sk[:n + nxi]) > o.state_bound)
+        if bad.any():
+            col = int(np.min(np.flatnonzero(bad.any(axis=0))))
+            row = int(np.flatnonzero(bad[:, col])[0])
+            val = Sk[row, col]
+            finite = bool(np.isfinite(val))
+            status = Status.STATE_BOUND if finite else Status.NONFINITE
+            what = (f"left the bound ±{o.state_bound:g} (value {val:.4g})" if finite
+                    else "became NaN or Inf")
+            message = (f"state {names[row]} {what} at t = {(k0 + col + 1) * o.Ts:.6g} s; the "
+                       "sampled loop is unstable at this Ts")
+            S_cols.append(Sk[:, :col])
+            Y_cols.append(Yk[:, :col])
+            k0 += col
+            break
+        S_cols.append(Sk)
+        Y_cols.append(Yk)
+        s = Sk[:, -1]
+        k0 += K
+    wall = _time.perf_counter() - wall
+
+    done = k0  # periods completed
+    S = np.hstack(S_cols) if S_cols else np.zeros((s0.size, 0))
+    Y = np.hstack(Y_cols) if Y_cols else np.zeros((0, 0))
+    result = _assemble(loop, eng, done, o, s0, S, Y, pp, P, n, nxi)
+    result.status, result.message = status, message
+    result.stats = IntegratorStats(wall_s=wall)
+    result.options = o
+    if result.success:
+        for nm, arr in result.signals.items():
+            if not np.all(np.isfinite(arr)):
+                j = int(np.flatnonzero(~np.isfinite(arr))[0])
+                result.status = Status.NONFINITE
+                result.message = f"signal {nm} became NaN or Inf at t = {result.time[j]:.6g} s"
+                break
+    return result
+
+
+def _assemble(loop, eng: _Engine, N: int, o: SampledOptions, s0, S, Y, pp, P, n,
+              nxi) -> Result:
+    """Signals on the logging grid from the per-period outputs."""
+    law = loop.law
+    m, Ts = o.substeps, o.Ts
+    nsig = len(law.signal_names)
+    x_meas, v_cmd, v_app = Y[:n], Y[n] if N else np.zeros(0), Y[n + 1] if N else np.zeros(0)
+    xs = Y[n + 2:n + 2 + n * m] if N else np.zeros((n * m, 0))
+    sig = Y[n + 2 + n * m:n + 2 + n * m + nsig] if N else np.zeros((nsig, 0))
+    # true plant state: x_0, then the m logged points of every period
+    X = np.hstack([s0[:n, None], xs.T.reshape(N * m, n).T]) if N else s0[:n, None]
+    time = np.concatenate([[0.0], ((np.arange(N)[:, None] + np.arange(1, m + 1) / m) * Ts)
+                           .ravel()])
+
+    def held(a: np.ndarray) -> np.ndarray:  # one value per period → per logged point
+        if a.shape[-1] == 0:
+            return np.full(a.shape[:-1] + (1,), np.nan)
+        rep = np.repeat(a, m, axis=-1)
+        return np.concatenate([rep, a[..., -1:]], axis=-1)
+
+    v_grid = held(v_app[None, :])[0] if N else np.zeros(1)
+    nt = time.size
+    plant_sig = np.asarray(eng.signals_fn.map(nt, [False, False, False, True], [False])(
+        time[None, :], X, v_grid[None, :], pp))
+    plant_names = [nm for b in loop.signals[:5] for nm in b.names]  # x, yd, v, u, d
+    signals = {nm: plant_sig[i].copy() for i, nm in enumerate(plant_names)}
+    signals["z1"] = X[0] - signals["yd"]  # the true tracking error
+    ctrl = held(sig) if N else np.full((nsig, 1), np.nan)
+    for i, nm in enumerate(law.signal_names):
+        signals[nm if nm != "z1" else "z1_meas"] = ctrl[i]
+    xi_k = np.hstack([s0[n:n + nxi, None], S[n:n + nxi]]) if N else s0[n:n + nxi, None]
+    xi_grid = np.concatenate([np.repeat(xi_k[:, :-1], m, axis=1), xi_k[:, -1:]], axis=1)
+    for j, nm in enumerate(law.state_names):
+        signals.setdefault(nm, xi_grid[j])
+    for i in range(n):
+        signals[f"x{i + 1}_meas"] = held(x_meas[i:i + 1])[0] if N else np.full(1, np.nan)
+    signals["v_cmd"] = held(v_cmd[None, :])[0] if N else np.full(1, np.nan)
+    return Result(
+        time=time,
+        signals=signals,
+        params=loop.values(P),
+        controller=law.name,
+        state_labels=tuple(loop.state_names),
+        extra={"samples": {"t": np.arange(N) * Ts, "x_meas": x_meas.T.copy(),
+                           "v_cmd": np.asarray(v_cmd).copy(), "xi": xi_k.T.copy()}},
+    )
+
+
+@dataclass
+class TsSweep:
+    """Tracking of one loop against the sample period.
+
+    Attributes
+    ----------
+    Ts : ndarray
+        The sample periods.
+    max_abs_error, rms_error : ndarray
+        ``max |e|`` over :attr:`window` and the RMS error over the run, per ``Ts`` (NaN where
+        the run failed).
+    max_abs_v : ndarray
+        ``max |v|`` over :attr:`window` (NaN where the run failed).
+    max_abs_deviation : ndarray
+        ``max |e_sampled(t) − e_continuous(t)|`` over :attr:`window`, at the times the two
+        grids share (NaN where the run failed or no time is shared).
+    success : list of bool
+    messages : list of str
+    continuous : float
+        ``max |e|`` over the window of the continuous-time run.
+    window : tuple of float
+    results : list of Result
+        The runs (kept when ``keep_results``).
+    """
+
+    Ts: np.ndarray
+    max_abs_error: np.ndarray
+    rms_error: np.ndarray
+    max_abs_v: np.ndarray
+    max_abs_deviation: np.ndarray
+    success: list[bool]
+    messages: list[str]
+    continuous: float
+    window: tuple[float, float]
+    label: str = ""
+    results: list[Result] = field(default_factory=list)
+
+    def rows(self) -> list[dict]:
+        """One row per ``Ts`` (for tables and CSV)."""
+        return [{"Ts": float(T), "max_abs_error": float(e), "rms_error": float(r),
+                 "max_abs_v": float(vm), "max_abs_deviation": float(dv),
+                 "ratio_to_continuous": float(e / self.continuous), "success": ok}
+                for T, e, r, vm, dv, ok in zip(self.Ts, self.max_abs_error, self.rms_error,
+                                               self.max_abs_v, self.max_abs_deviation,
+                                               self.success)]
+
+
+def ts_sweep(loop, Ts: Sequence[float] = SWEEP_TS, t_final: float = 80.0, *,
+             window: tuple[float, float] = (50.0, 80.0), continuous: Result | None = None,
+             keep_results: bool = False, progress=None, label: str = "",
+             **kwargs) -> TsSweep:
+    """Run :func:`simulate_sampled` for each sample period and measure the tracking.
+
+    ``kwargs`` go to every sampled run (``method``, ``noise``, ``delay``, …). ``continuous``
+    is the continuous-time run to compare with (simulated when not given). ``progress`` is
+    called with a short message after each run.
+
+    Examples
+    --------
+    >>> from rabc.study import example2
+    >>> sw = ts_sweep(example2.loop("rabc"), [1e-2, 5e-3], t_final=1.0, window=(0.5, 1.0))
+    >>> sw.Ts.tolist(), all(sw.success)
+    ([0.01, 0.005], True)
+    """
+    Ts = [V.positive("Ts", T) for T in Ts]
+    if not Ts:
+        raise ParameterError("Ts", "Ts must hold at least one sample period")
+    cont = continuous if continuous is not None else loop.simulate(t_final)
+    e_c = cont.max_abs_error(*window)
+    errs, rms, vmax, dev, oks, msgs, kept = [], [], [], [], [], [], []
+    for T in Ts:
+        r = simulate_sampled(loop, t_final, Ts=T, **kwargs)
+        errs.append(r.max_abs_error(*window) if r.success else np.nan)
+        rms.append(r.rms_error() if r.success else np.nan)
+        vmax.append(float(np.max(np.abs(r["v"][r.window(*window)]))) if r.success else np.nan)
+        dev.append(_deviation(r, cont, window) if r.success else np.nan)
+        oks.append(r.success)
+        msgs.append(r.message)
+        if keep_results:
+            kept.append(r)
+        if progress:
+            progress(f"Ts = {T:g}: max|e|{list(window)} = {errs[-1]:.4g} "
+                     f"({r.stats.wall_s:.1f} s{'' if r.success else ', ' + r.message})")
+    return TsSweep(np.asarray(Ts), np.asarray(errs), np.asarray(rms), np.asarray(vmax),
+                   np.asarray(dev), oks, msgs, e_c,
+                   tuple(window), label or loop.law.name, kept)
+
+
+def _deviation(sampled: Result, continuous: Result, window: tuple[float, float]) -> float:
+    """``max |e_s − e_c|`` over ``window`` at the times both grids hold (no interpolation)."""
+    tc = continuous.time
+    j = np.clip(np.searchsorted(sampled.time, tc), 0, sampled.time.size - 1)
+    same = (np.abs(sampled.time[j] - tc) <= 1e-9 * max(1.0, tc[-1])) & continuous.window(*window)
+    if not same.any():
+        return float("nan")
+    return float(np.max(np.abs(sampled.error[j[same]] - continuous.error[same])))
