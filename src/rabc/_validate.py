@@ -14,8 +14,8 @@ import numpy as np
 
 from .errors import ParameterError
 
-__all__ = ["real", "positive", "nonnegative", "integer", "vector", "positive_vector",
-           "nonnegative_vector", "box", "no_extra"]
+__all__ = ["real", "positive", "nonnegative", "nonpositive", "integer", "vector",
+           "positive_vector", "nonnegative_vector", "nonpositive_vector", "box", "no_extra"]
 
 
 def real(name: str, value: object) -> float:
@@ -50,6 +50,14 @@ def nonnegative(name: str, value: object) -> float:
     f = real(name, value)
     if f < 0:
         raise ParameterError(name, f"{name} must be >= 0, got {f:g}")
+    return f
+
+
+def nonpositive(name: str, value: object) -> float:
+    """A finite real number <= 0."""
+    f = real(name, value)
+    if f > 0:
+        raise ParameterError(name, f"{name} must be <= 0, got {f:g}")
     return f
 
 
@@ -105,6 +113,16 @@ def nonnegative_vector(name: str, value: object, length: int | None = None) -> n
     if bad.size:
         i = int(bad[0])
         raise ParameterError(name, f"{name}[{i}] must be >= 0, got {arr[i]:g}")
+    return arr
+
+
+def nonpositive_vector(name: str, value: object, length: int | None = None) -> np.ndarray:
+    """A vector whose entries are all <= 0."""
+    arr = vector(name, value, length)
+    bad = np.flatnonzero(arr > 0)
+    if bad.size:
+        i = int(bad[0])
+        raise ParameterError(name, f"{name}[{i}] must be <= 0, got {arr[i]:g}")
     return arr
 
 

@@ -58,6 +58,7 @@ from dataclasses import dataclass, field
 import casadi as ca
 import numpy as np
 
+from ..design.gains import gain_condition
 from ..model.deadzone import DeadZone
 from ..model.delta import Delta
 from ..model.projection import projection_integral, smoothness_order
@@ -66,7 +67,7 @@ from ..simulation.buffers import GridFunction, block
 from ..simulation.closedloop import ClosedLoop
 from ..simulation.result import Result
 
-__all__ = ["INTEGRATOR_SAFETY", "ROUNDING_TOLERANCE", "Certificate", "certify"]
+__all__ = ["INTEGRATOR_SAFETY", "ROUNDING_TOLERANCE", "Certificate", "certify", "prepare"]
 
 #: Relative tolerance of the pointwise bound (57), in units of the scale ``S(t)``.
 ROUNDING_TOLERANCE = math.sqrt(np.finfo(float).eps)
@@ -260,6 +261,13 @@ def _symbolic(loop: ClosedLoop) -> tuple[ca.Function, ca.Function]:
             ca.Function("cert_main", [t, s, P, Theta, eta], [main]))
 
 
+def prepare(loop: ClosedLoop, compiled: bool | None = None) -> None:
+    """Build (or load from the cache) the certificate's functions for ``loop`` now, so that the
+    first :func:`certify` does not (e.g. before worker processes are forked)."""
+    if loop.law.certificate_applies:
+        _functions(loop, compiled)
+
+
 def _functions(loop: ClosedLoop, compiled: bool | None) -> _Functions:
     per_loop = _CACHE.setdefault(loop, {})
     key = compiled is not False
@@ -323,8 +331,9 @@ def _certify(loop: ClosedLoop, result: Result) -> Certificate:
     if missing:
         raise ValueError(f"the result does not come from this loop: it has no signal "
                          f"{missing[0]!r}")
-    P = loop.pack({k: v for k, v in result.params.items() if k in loop.params.sizes})
-    prm = loop.params.unpack(P)
+    # the values the run used (checked when it ran)
+    prm = {nm: np.asarray(result.params[nm], dtype=float) for nm in loop.params.names}
+    P = np.concatenate([prm[nm] for nm in loop.params.names])
     time = np.asarray(result.time, dtype=float)
     S = np.vstack([np.asarray(result.signals[nm], dtype=float) for nm in loop.state_names])
     compiled = getattr(result.options, "compiled", None)
@@ -357,7 +366,7 @@ def _certify(loop: ClosedLoop, result: Result) -> Certificate:
         for j in np.flatnonzero((eta < dzm.eta_min) | (eta > dzm.eta_max)):
             violations.append(f"η[{j}] = {eta[j]:g} lies outside its box "
                               f"[{dzm.eta_min[j]:g}, {dzm.eta_max[j]:g}]")
-    gc = law.gain_condition(result.params)
+    gc = gain_condition(prm["k"], prm["c"])
     if not gc.ok:
         violations.append(gc.message())
 

@@ -9,6 +9,7 @@ from __future__ import annotations
 import math
 import multiprocessing
 import os
+import sys
 import threading
 import time
 from collections.abc import Callable
@@ -18,7 +19,7 @@ from ..scenarios import Scenario
 from ..simulation.options import SimOptions
 from .worker import run_items, runner
 
-__all__ = ["run_local", "run_dask", "DASK_CONNECT_TIMEOUT"]
+__all__ = ["run_local", "run_dask", "start_method", "DASK_CONNECT_TIMEOUT"]
 
 #: How long to wait for a Dask scheduler to answer.
 DASK_CONNECT_TIMEOUT = "20s"
@@ -59,17 +60,30 @@ def _chunks(pending: list, workers: int, most: int) -> list[list]:
     return [pending[i:i + size] for i in range(0, len(pending), size)]
 
 
+def start_method(requested: str | None = None) -> str:
+    """How worker processes start: ``fork`` where it is safe (Linux, this process running no
+    other thread: the workers then begin with everything already imported), else
+    ``forkserver``, else ``spawn`` (e.g. Windows)."""
+    methods = multiprocessing.get_all_start_methods()
+    if requested:
+        return requested if requested in methods else "spawn"
+    if sys.platform.startswith("linux") and threading.active_count() == 1:
+        return "fork"
+    return "forkserver" if "forkserver" in methods else "spawn"
+
+
 def run_local(scenario: Scenario, options: SimOptions, pending: list, workers: int,
-              record: Record, mp_context: str = "forkserver") -> None:
-    """Run ``pending`` on a pool of ``workers`` processes."""
+              record: Record, mp_context: str | None = None) -> None:
+    """Run ``pending`` on a pool of ``workers`` processes (started by :func:`start_method`)."""
     from concurrent.futures import ProcessPoolExecutor, as_completed
     from concurrent.futures.process import BrokenProcessPool
 
-    if mp_context not in multiprocessing.get_all_start_methods():
-        mp_context = "spawn"  # e.g. no forkserver on Windows
+    mp_context = start_method(mp_context)
     ctx = multiprocessing.get_context(mp_context)
     if mp_context == "forkserver":
         ctx.set_forkserver_preload(["rabc.campaign"])
+    elif mp_context == "fork":
+        runner(scenario, options)  # built here once: the forked workers start with it
     workers = min(workers, len(pending))
     ex = ProcessPoolExecutor(max_workers=workers, mp_context=ctx, initializer=_local_init,
                              initargs=(scenario, options, os.getpid()))

@@ -3,6 +3,10 @@
 from __future__ import annotations
 
 import math
+import multiprocessing
+import sys
+import threading
+from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
 
 import numpy as np
@@ -92,18 +96,36 @@ def write_report(store: Store, out: Path) -> list[str]:
         if len(bad) > 20:
             md.append(f"| … | | {len(bad) - 20} more in {STORE_NAME} | |")
     if M:
-        plots.save(plots.fig_campaign_histograms(M), out / "histograms.png")
-        files.append("histograms.png")
+        varying = {k: v for k, v in M.items() if np.nanmax(v) > np.nanmin(v)}
+        jobs = [("histograms.png", "fig_campaign_histograms", (varying or M,))]
         md += ["", "## Figures", "", "![Histograms of the metrics](histograms.png)"]
         for k in dict.fromkeys([rank_by, "rms_error", "max_abs_v"]):
             if k in M and params:
                 fname = f"scatter_{k}.png"
-                plots.save(plots.fig_campaign_scatter(X, M[k], k), out / fname)
-                files.append(fname)
+                jobs.append((fname, "fig_campaign_scatter", (X, M[k], k)))
                 md.append(f"![{k} against each drawn parameter]({fname})")
+        _draw(jobs, out)
+        files += [name for name, _, _ in jobs]
     md += ["", f"Rebuild with `rabc campaign-report {out}`; every run is in `{STORE_NAME}`.", ""]
     atomic_write_text(out / "summary.md", "\n".join(md))
     return ["summary.md", *files]
+
+
+def _draw_one(name: str, fig: str, args: tuple, out: Path) -> None:
+    plots.save(getattr(plots, fig)(*args), out / name, tight=False)
+
+
+def _draw(jobs: list, out: Path) -> None:
+    """Draw and save the figures, two at a time in forked processes where that is possible
+    (each figure is independent; drawing is most of the report's time)."""
+    if len(jobs) > 1 and sys.platform.startswith("linux") and threading.active_count() == 1:
+        ctx = multiprocessing.get_context("fork")
+        with ProcessPoolExecutor(max_workers=2, mp_context=ctx) as ex:
+            for fut in [ex.submit(_draw_one, *job, out) for job in jobs]:
+                fut.result()
+        return
+    for job in jobs:
+        _draw_one(*job, out)
 
 
 def _total(camp: dict) -> int:

@@ -67,7 +67,7 @@ def run_campaign(scenario: Scenario, out: str | Path, *, workers: int | None = N
                  scheduler: str | None = None, retry_failed: bool = False,
                  progress: bool = True, chunk_size: int | None = None,
                  compiled: bool | None = None,
-                 mp_context: str = "forkserver") -> CampaignSummary:
+                 mp_context: str | None = None) -> CampaignSummary:
     """Run (or resume) the campaign of ``scenario`` into the folder ``out``.
 
     Every run is certified (Theorem 1) and recorded in the store as it finishes.
@@ -91,6 +91,9 @@ def run_campaign(scenario: Scenario, out: str | Path, *, workers: int | None = N
     compiled : bool, optional
         Compile the loop to C (``True``), interpret it (``False``), or compile where a C
         compiler is found (default). The results are the same.
+    mp_context : str, optional
+        How local workers start (``fork``, ``forkserver``, ``spawn``); default: ``fork`` on
+        Linux when this process runs no other thread, else ``forkserver`` where available.
 
     Returns
     -------
@@ -131,7 +134,8 @@ def run_campaign(scenario: Scenario, out: str | Path, *, workers: int | None = N
                 counts[st] += 1
         t0 = time.perf_counter()
         if pending:
-            bar = _progress(len(design), len(design) - len(pending), counts, progress)
+            bar = _progress(len(design), len(design) - len(pending), counts, progress,
+                            monitor=False)
 
             def record(row: dict) -> None:
                 store.put(row)
@@ -171,9 +175,11 @@ def _cores() -> int:
         return os.cpu_count() or 1
 
 
-def _progress(total: int, initial: int, counts: dict, enabled: bool):
+def _progress(total: int, initial: int, counts: dict, enabled: bool, monitor: bool = True):
     from tqdm.auto import tqdm
 
+    if not monitor:  # no monitoring thread (so that local workers can start by fork)
+        tqdm.monitor_interval = 0
     bar = tqdm(total=total, initial=initial, unit="run", desc="campaign", file=sys.stderr,
                dynamic_ncols=True, mininterval=0.5, smoothing=0.05, disable=not enabled)
     bar.set_postfix_str(f"ok={counts['ok']} failed={counts['failed'] + counts['error']}",

@@ -37,8 +37,7 @@ def runner(scenario: Scenario, options: SimOptions) -> ScenarioRunner:
         with _RUNNERS_LOCK:
             with warnings.catch_warnings():  # reported once by the calling process
                 warnings.simplefilter("ignore")
-                r = ScenarioRunner(scenario, options=options)
-                r.loop.library(options.compiled)  # compile (or load) now, not in the first run
+                r = ScenarioRunner(scenario, options=options).prepare()  # code ready before runs
             _RUNNERS[key] = r
             BUILDS += 1
     return r

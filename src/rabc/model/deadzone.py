@@ -11,6 +11,7 @@ Every function here accepts NumPy arrays and CasADi symbols alike.
 
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass, field
 
@@ -249,6 +250,10 @@ class DeadZoneModel:
         A = np.array([[0.0], [m], [0.0], [-m]])
         return cls(A, np.array([m, 0.0, m, 0.0]), ("b",), kind="symmetric")
 
+    @functools.cached_property
+    def _pinv(self) -> np.ndarray:
+        return np.linalg.pinv(self.A)
+
     def theta_d(self, eta):
         """``θ_d = A η + a`` as a 4-list (symbolic or numeric)."""
         return [
@@ -271,7 +276,7 @@ class DeadZoneModel:
         Raises ``ValueError`` when the dead-zone does not fit this model (a known slope that
         differs from the true one, or an asymmetric breakpoint for :meth:`symmetric`).
         """
-        eta, *_ = np.linalg.lstsq(self.A, dz.theta_d - self.a, rcond=None)
+        eta = self._pinv @ (dz.theta_d - self.a)  # least squares: A has full column rank
         mismatch = self.A @ eta + self.a - dz.theta_d
         if np.max(np.abs(mismatch)) > 1e-9 * max(1.0, np.max(np.abs(dz.theta_d))):
             raise ParameterError(

@@ -36,7 +36,8 @@ class ParamLayout:
     checks: dict[str, str] = field(default_factory=dict)
 
     def add(self, name: str, default, check: str = "real") -> None:
-        """Declare ``name`` with a default value; ``check`` is ``real``, ``positive`` or ``nonnegative``."""
+        """Declare ``name`` with a default value; ``check`` is ``real``, ``positive``,
+        ``nonnegative`` or ``nonpositive``."""
         if name in self.sizes:
             raise ValueError(f"parameter {name!r} declared twice")
         value = np.atleast_1d(np.asarray(default, dtype=float)).ravel()
@@ -60,11 +61,12 @@ class ParamLayout:
     def _checked(self, name: str, value) -> np.ndarray:
         size = self.sizes[name]
         if size == 1 and np.size(value) == 1:
-            scalar = {"real": V.real, "positive": V.positive,
-                      "nonnegative": V.nonnegative}[self.checks[name]]
+            scalar = {"real": V.real, "positive": V.positive, "nonnegative": V.nonnegative,
+                      "nonpositive": V.nonpositive}[self.checks[name]]
             return np.array([scalar(name, np.asarray(value, dtype=float).ravel()[0])])
         check = {"real": V.vector, "positive": V.positive_vector,
-                 "nonnegative": V.nonnegative_vector}[self.checks[name]]
+                 "nonnegative": V.nonnegative_vector,
+                 "nonpositive": V.nonpositive_vector}[self.checks[name]]
         return check(name, value, size)
 
     def pack(self, values: Mapping[str, object] | None = None) -> np.ndarray:

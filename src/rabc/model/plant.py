@@ -122,7 +122,7 @@ class Plant:
         lay.add("mr", dz.mr, "positive")
         lay.add("ml", dz.ml, "positive")
         lay.add("br", dz.br, "nonnegative")
-        lay.add("bl", dz.bl)
+        lay.add("bl", dz.bl, "nonpositive")
         for nm, val in self.constants.items():
             lay.add(nm, val)
         return lay

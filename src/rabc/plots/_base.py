@@ -30,7 +30,8 @@ def figure(rows: int = 1, cols: int = 1, height: float = 3.2, width: float = 7.0
     return fig, axes
 
 
-def save(fig: Figure, path, dpi: int = 120) -> None:
-    """Write ``fig`` as PNG atomically."""
+def save(fig: Figure, path, dpi: int = 120, tight: bool = True) -> None:
+    """Write ``fig`` as PNG atomically; ``tight`` trims the margins to what is drawn (which
+    draws the figure twice: figures laid out to fit their canvas can skip it)."""
     atomic_write(path, lambda tmp: fig.savefig(tmp, dpi=dpi, format="png",
-                                               bbox_inches="tight"))
+                                               bbox_inches="tight" if tight else None))

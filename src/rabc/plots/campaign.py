@@ -6,6 +6,7 @@ import math
 
 import numpy as np
 from matplotlib.figure import Figure
+from matplotlib.ticker import MaxNLocator
 
 from ._base import figure
 
@@ -13,9 +14,16 @@ __all__ = ["fig_campaign_histograms", "fig_campaign_scatter"]
 
 
 def _campaign_grid(k: int, width: float = 10.0, panel_h: float = 2.6):
+    """A grid of ``k`` panels, three to a row, with fixed margins (a regular grid needs no
+    layout engine, which would cost a full draw per figure)."""
     cols = min(3, max(1, k))
     rows = math.ceil(k / cols)
     fig, axes = figure(rows, cols, height=panel_h, width=width)
+    h = panel_h * rows
+    fig.subplots_adjust(left=0.07, right=0.98, bottom=0.5 / h, top=1 - 0.8 / h,
+                        wspace=0.3, hspace=0.6 * 2.6 / panel_h)
+    for ax in axes.ravel():
+        ax.xaxis.set_major_locator(MaxNLocator(nbins=4))  # readable ticks in narrow panels
     for ax in axes.ravel()[k:]:
         ax.set_visible(False)
     return fig, axes.ravel()
@@ -55,8 +63,7 @@ def fig_campaign_histograms(metrics: dict[str, np.ndarray], bins: int = 30) -> F
         ax.tick_params(labelsize="small")
         ax.grid(alpha=0.3)
     fig.suptitle("Campaign metrics (dashed: median; dotted: 5th and 95th percentiles)",
-                 fontsize="medium")
-    fig.tight_layout()
+                 fontsize="medium", y=1 - 0.25 / fig.get_figheight())
     return fig
 
 
@@ -85,6 +92,6 @@ def fig_campaign_scatter(drawn: dict[str, np.ndarray], metric: np.ndarray,
         ax.set_ylabel(name, fontsize="small")
         ax.tick_params(labelsize="small")
         ax.grid(alpha=0.3)
-    fig.suptitle(f"{name} against each drawn parameter", fontsize="medium")
-    fig.tight_layout()
+    fig.suptitle(f"{name} against each drawn parameter", fontsize="medium",
+                 y=1 - 0.25 / fig.get_figheight())
     return fig

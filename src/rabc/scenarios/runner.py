@@ -5,9 +5,12 @@ from __future__ import annotations
 import re
 from collections.abc import Mapping
 
-from ..analysis.certificate import certify
+import numpy as np
+
+from ..analysis.certificate import certify, prepare
 from ..errors import ParameterError
 from ..simulation.result import Result
+from .locations import parse_path
 
 __all__ = ["ScenarioRunner", "is_truth_field"]
 
@@ -57,8 +60,22 @@ class ScenarioRunner:
         law = self.loop.law
         self._layout = (list(law.params.names), dict(law.params.sizes), law.n_states)
 
+    def prepare(self) -> ScenarioRunner:
+        """Compile (or load) the loop's and the certificate's code now, before the first run."""
+        self.loop.library(self.options.compiled)
+        if self.certificate:
+            prepare(self.loop, self.options.compiled)
+        return self
+
     def inputs(self, values: Mapping[str, float] | None = None) -> dict:
-        """``params``, ``x0`` and ``xi0`` of :meth:`ClosedLoop.simulate` for ``values``."""
+        """``params``, ``x0`` and ``xi0`` of :meth:`ClosedLoop.simulate` for ``values``.
+
+        True plant values go straight to the loop's inputs (which check their ranges); any
+        other field makes a checked copy of the scenario and re-derives the controller's
+        inputs from its specification.
+        """
+        if values and all(is_truth_field(k) for k in values):
+            return self._truth_inputs(values)
         sc = self.scenario.with_values(values) if values else self.scenario
         dz = sc.deadzone
         params: dict[str, object] = {"theta": [t.true for t in sc.theta], "mr": dz["mr"],
@@ -75,6 +92,37 @@ class ScenarioRunner:
             params.update({k: v.tolist() for k, v in law.params.defaults.items()})
             xi0 = law.xi0
         return {"params": params, "x0": sc.x0, "xi0": xi0}
+
+    def _truth_inputs(self, values: Mapping[str, float]) -> dict:
+        sc = self.scenario
+        dz = sc.deadzone
+        theta = [t.true for t in sc.theta]
+        params: dict[str, object] = {"mr": dz["mr"], "ml": dz["ml"], "br": dz["br"],
+                                     "bl": dz["bl"], **sc.constants}
+        x0 = list(sc.x0)
+        keys = {}  # input name -> the dotted key that set it
+        for key, val in values.items():
+            if isinstance(val, bool) or not isinstance(val, (int, float, np.number)):
+                raise TypeError(f"{key} must be set to a number, got {val!r}")
+            path = parse_path(key)
+            if path[1] == "theta":
+                theta[sc.theta_names.index(path[2])] = float(val)
+                keys["theta"] = key
+            elif path[1] == "x0":
+                x0[path[2]] = float(val)
+            else:  # plant.deadzone.<mr|ml|br|bl>, plant.constants.<name>
+                params[path[2]] = float(val)
+                keys[path[2]] = key
+        params["theta"] = theta
+        try:  # the loop's inputs check every range (mr > 0, br >= 0, bl <= 0, finite values)
+            self.loop.pack(params)
+        except ParameterError as exc:
+            base = exc.name.split("[")[0]
+            key = keys.get(base, exc.name)
+            reason = str(exc)[len(exc.name):].strip() if str(exc).startswith(exc.name) \
+                else str(exc)
+            raise ParameterError(key, f"{key}: {reason}") from None
+        return {"params": params, "x0": x0, "xi0": None}
 
     def run(self, values: Mapping[str, float] | None = None, *, t_final: float | None = None,
             **overrides) -> Result:
