@@ -27,8 +27,10 @@ VARIANTS = {
     "Newton: nonlin_conv_coeff 0.2": {"nonlin_conv_coeff": 0.2},
     "Newton: nonlin_conv_coeff 0.05": {"nonlin_conv_coeff": 0.05},
     "BDF order <= 4": {"max_multistep_order": 4},
-    "GMRES (Jacobian-free)": {"newton_scheme": "gmres"},
+    "GMRES (Jacobian-free; interpreted)": {"newton_scheme": "gmres"},
 }
+#: variants that need derivative functions the compiled library does not hold
+_INTERPRETED = {"GMRES (Jacobian-free; interpreted)"}
 
 
 def _cases():
@@ -42,11 +44,12 @@ def _cases():
              (0.8 * THIRD_ORDER_T, THIRD_ORDER_T))]
 
 
-def _run(loop, tout, opts, repeats):
-    """The fastest of ``repeats`` runs of the loop's compiled oracle with CVODES ``opts``."""
+def _run(loop, tout, opts, repeats, compiled=True):
+    """The fastest of ``repeats`` runs of the loop's compiled oracle (or the interpreted one)
+    with CVODES ``opts``."""
     base = {"abstol": 1e-10, "reltol": 1e-8, "max_num_steps": 2_000_000,
             "disable_internal_warnings": True, "show_eval_warnings": False, **opts}
-    lib = loop.library()  # compiled (or loaded from the cache) once
+    lib = loop.library() if compiled else None  # compiled (or loaded from the cache) once
     sym = loop.symbols
     oracle = lib.function("dae") if lib is not None else {
         "x": sym.s, "t": sym.t, "p": sym.p, "ode": sym.ode}
@@ -79,7 +82,7 @@ def compare(repeats: int = 5, log=print) -> dict:
         rows = {}
         for vname, opts in VARIANTS.items():
             try:
-                wall, st, X = _run(loop, grid[1:], opts, repeats)
+                wall, st, X = _run(loop, grid[1:], opts, repeats, vname not in _INTERPRETED)
             except RuntimeError as exc:
                 rows[vname] = {"error": str(exc).strip().splitlines()[-1][:200]}
                 continue

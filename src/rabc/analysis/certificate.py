@@ -182,21 +182,18 @@ class _Functions:
     settings)."""
 
     def __init__(self, loop: ClosedLoop, compiled: bool | None) -> None:
-        delta, main = _symbolic(loop)
-        lib = (_compiled.build([delta, main, block(delta), block(main)],
-                               label=f"certificate-{loop.law.name}", required=bool(compiled))
+        main = _symbolic(loop)
+        lib = (_compiled.build([main, block(main)], label=f"certificate-{loop.law.name}",
+                               required=bool(compiled))
                if compiled is not False else None)
-        if lib is not None:
-            self.delta = GridFunction(lib.function("cert_delta"), lib.function("cert_delta_block"))
-            self.main = GridFunction(lib.function("cert_main"), lib.function("cert_main_block"))
-        else:
-            self.delta, self.main = GridFunction(delta), GridFunction(main)
+        self.main = (GridFunction(lib.function("cert_main"), lib.function("cert_main_block"))
+                     if lib is not None else GridFunction(main))
         self.compiled = lib is not None
 
 
-def _symbolic(loop: ClosedLoop) -> tuple[ca.Function, ca.Function]:
-    """``cert_delta(t, s, p, η) -> Δ`` and ``cert_main(t, s, p, Θ, η) -> [V_z, V̇, bound (57),
-    residual, S, |∂V/∂s|]``, from the loop's symbolic description."""
+def _symbolic(loop: ClosedLoop) -> ca.Function:
+    """``cert_main(t, s, p, Θ, η) -> [V_z, V̇, bound (57), residual, S, |∂V/∂s|]``, from the
+    loop's symbolic description."""
     sym = loop.symbols
     law, sysk = loop.law, loop.plant.system
     n, q = sysk.n, sysk.deadzone.q
@@ -206,19 +203,6 @@ def _symbolic(loop: ClosedLoop) -> tuple[ca.Function, ca.Function]:
     c, k, k_s = sym.param("c"), sym.param("k"), sym.param("k_s")
     z, delta = sym.signal("z"), sym.signal("delta")
     Theta_hat = sym.signal("Theta_hat")
-    d = sym.signal("d")
-    eta_hat = sym.signal("eta_hat")
-    omega = sym.signal("omega_reg")
-    dax = sym.signal("dalpha_dx")  # row i holds ∂α_{i-1}/∂x_j, j < i
-
-    # lumped uncertainty (15), with d_ω = u - u_d + θ̃_dᵀ ω̂ at step n (10)
-    d_omega = sym.signal("u")[0] - sym.signal("u_d")[0] + sum(
-        ((eta_hat[j] - eta[j]) * omega[j] for j in range(q)), ca.SX(0))
-    Delta, row = [], 0
-    for i in range(n):
-        Di = d[i] - sum((dax[row + j] * d[j] for j in range(i)), ca.SX(0))
-        row += i
-        Delta.append(Di + (d_omega if i == n - 1 else 0))
 
     # V̇ by the chain rule along [1; ode]: the quadratic part by forward AD, the projection
     # integrals and the dead-zone term by their exact gradients (23), (27)
@@ -257,8 +241,7 @@ def _symbolic(loop: ClosedLoop) -> tuple[ca.Function, ca.Function]:
     gVz = ca.gradient(Vz, s)
     gV = ca.vertcat(*[ca.fabs(gVz[m]) + gV_abs[m] for m in range(s.numel())])
     main = ca.vertcat(Vz, V_dot, bound, residual, scale, gV)
-    return (ca.Function("cert_delta", [t, s, P, eta], [ca.vertcat(*Delta)]),
-            ca.Function("cert_main", [t, s, P, Theta, eta], [main]))
+    return ca.Function("cert_main", [t, s, P, Theta, eta], [main])
 
 
 def prepare(loop: ClosedLoop, compiled: bool | None = None) -> None:
@@ -350,7 +333,7 @@ def _certify(loop: ClosedLoop, result: Result) -> Certificate:
         violations.append(str(exc))
         eta, *_ = np.linalg.lstsq(dzm.A, DeadZone(prm["mr"][0], prm["ml"][0], prm["br"][0],
                                                   prm["bl"][0]).theta_d - dzm.a, rcond=None)
-    lumped = fns.delta(time, S, P, eta)
+    lumped = _lumped(loop, result, eta)
     Delta_sup = np.max(np.abs(lumped), axis=1)
     Th_lo, Th_hi = prm["Theta_min"], prm["Theta_max"]
     Theta = np.maximum(Delta_sup, Th_lo)
@@ -443,6 +426,28 @@ def _certify(loop: ClosedLoop, result: Result) -> Certificate:
         worst_margin_58=float(margin_58[i58]), worst_time_58=float(time[i58]),
         lambda_min=gc.lambda_min,
     )
+
+
+def _lumped(loop: ClosedLoop, result: Result, eta: np.ndarray) -> np.ndarray:
+    """The lumped uncertainty (15) of each step on the grid, ``(n, N)``, from the run's
+    signals: ``Δ_i = d_i − Σ_{j<i} ∂α_{i−1}/∂x_j d_j``, with ``d_ω = u − u_d + θ̃_dᵀ ω̂`` (10)
+    added at step n."""
+    sig = result.signals
+
+    def block(name: str) -> list[np.ndarray]:
+        return [np.asarray(sig[nm], dtype=float) for nm in loop.signals[name].names]
+
+    d, dax = block("d"), block("dalpha_dx")  # row i of dalpha_dx: ∂α_{i-1}/∂x_j, j < i
+    eta_hat, omega = block("eta_hat"), block("omega_reg")
+    n = len(d)
+    d_omega = (np.asarray(sig["u"]) - np.asarray(sig["u_d"])
+               + sum(((eh - e) * w for eh, e, w in zip(eta_hat, eta, omega)), 0.0))
+    out, row = np.empty((n, result.time.size)), 0
+    for i in range(n):
+        out[i] = d[i] - sum((dax[row + j] * d[j] for j in range(i)), 0.0)
+        row += i
+    out[n - 1] += d_omega
+    return out
 
 
 def _delta_i(prm: dict, i: int) -> Delta:

@@ -6,7 +6,8 @@ import argparse
 from pathlib import Path
 
 from .._io import ensure_writable_dir
-from ..campaign import campaign_def, run_campaign
+from ..campaign import campaign_options, run_campaign
+from ..campaign.worker import runner
 from .simulate import load_scenario, one_line_warnings
 
 __all__ = ["add_parser", "run"]
@@ -45,14 +46,16 @@ def run(args) -> int:
     if args.chunk_size is not None and args.chunk_size < 1:
         raise ValueError(f"--chunk-size must be >= 1, got {args.chunk_size}")
     scenario = load_scenario(args.file)
-    campaign_def(scenario)  # check [campaign] before building anything
+    compiled = False if args.no_compile else None
+    options = campaign_options(scenario, compiled)  # checks [campaign] before building
     with one_line_warnings("campaign"):
-        scenario.loop()  # build once here: a scenario that cannot be built fails now
+        # built (and its code compiled) once here: a scenario that cannot be built fails
+        # now, and local workers started by fork begin with this runner
+        runner(scenario, options).prepare()
     out = ensure_writable_dir(args.out or Path("rabc-out") / scenario.name)
     summary = run_campaign(scenario, out, workers=args.workers, scheduler=args.scheduler,
                            retry_failed=args.retry_failed, progress=not args.no_progress,
-                           chunk_size=args.chunk_size,
-                           compiled=False if args.no_compile else None)
+                           chunk_size=args.chunk_size, compiled=compiled)
     print(f"{scenario.name}: {summary.line()}")
     print(f"wrote {', '.join(summary.files)} to {out}")
     return 0

@@ -105,8 +105,8 @@ def loop(sc) -> ClosedLoop:
     try:
         return ClosedLoop(plant(sc, sys_), lw, reference(sc))
     except ParameterError as exc:
-        if "clash" in str(exc):
-            raise sc.error(("plant", "constants"), str(exc)) from None
+        if exc.name in sc.constants:  # a constant named like a controller parameter
+            raise sc.error(("plant", "constants", exc.name), str(exc)) from None
         raise sc.build_error(exc, ("plant",)) from None
 
 

@@ -249,7 +249,7 @@ _ALL = frozenset()
 _RABC_FAMILY = frozenset({(1, "rabc"), (1, "abc"), (2, "rabc"), (2, "rabc1")})
 _RAC = frozenset({(1, "rac"), (2, "rac")})
 
-#: The choices marked [resolved] in the design restatement (EQUATIONS.md).
+#: The choices marked [resolved] in rabc's account of the design (docs/theory.md).
 RESOLVED = (
     Choice("§3 Known entries of the dead-zone",
            "Only the unknown entries are estimated, θ_d = A η + a. Example 1: known slopes "
@@ -288,7 +288,7 @@ RESOLVED_UNUSED = (
     "§6 Smooth Θ̂ laws for n ≥ 3: both examples have n ≤ 2.",
 )
 
-#: Choices of this implementation beyond EQUATIONS.md.
+#: Choices of this implementation beyond those of docs/theory.md.
 IMPLEMENTATION = (
     Choice("AVSC inverse width", "The paper gives no ε for AVSC; RABC's ε = 0.01 of the same "
            "example is used (the same smooth inverse as RABC's).", frozenset({(1, "avsc")})),
@@ -450,7 +450,7 @@ def render_report(runs: Runs, figures: Mapping[int, Sequence[str]] | None = None
             lines += _claim_md(c)
 
     lines += ["## Choices this run depends on", "",
-              "### Marked [resolved] in the design restatement (EQUATIONS.md)", ""]
+              "### Marked [resolved] in rabc's account of the design (docs/theory.md)", ""]
     lines += [f"- **{ch.topic}.** {ch.text}" for ch in resolved_choices(runs)]
     lines += ["", "Marked [resolved] there but not used by this run:", ""]
     lines += [f"- {t}" for t in RESOLVED_UNUSED]
