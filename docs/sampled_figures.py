@@ -9,9 +9,8 @@ import sys
 import time
 from pathlib import Path
 
-from rabc import plots
-from rabc.paper import example2
-from rabc.sampled import simulate_sampled, ts_sweep
+from rabc import plots, simulate_sampled, ts_sweep
+from rabc.study import example2
 
 out = Path(sys.argv[1] if len(sys.argv) > 1 else "docs/img")
 out.mkdir(parents=True, exist_ok=True)

@@ -313,7 +313,7 @@ def test_hostile_file_through_the_real_cli(tmp_path):
 # -- the tutorial's scenario runs as documented ----------------------------------------------
 def test_tutorial_scenario_runs_as_documented():
     doc = (ROOT / "docs" / "tutorial-scenario.md").read_text()
-    blocks = re.findall(r"```toml\n(.*?)```", doc, re.S)
+    blocks = re.findall(r"```toml[^\n]*\n(.*?)```", doc, re.S)
     first = loads(blocks[0], "motor-arm.toml")
     assert first.order == 3
     r = first.simulate()
@@ -458,3 +458,17 @@ def test_a_window_after_an_early_stop_is_empty(tmp_path):
 def test_bad_metrics_windows_are_refused(windows, pattern):
     with pytest.raises(ScenarioError, match=pattern):
         loads(with_windows(windows), "w.toml")
+
+
+def test_state_bound_as_a_table_of_plant_states(tmp_path, capsys):
+    text = short(t_final=5.0).replace("t_final = 5.0", "t_final = 5.0\nstate_bound = { x1 = 0.05 }")
+    sc = loads(text, "s.toml")
+    assert dict(sc.options.state_bound) == {"x1": 0.05}
+    r = sc.simulate()
+    assert not r.success and r.status == rabc.Status.STATE_BOUND, r.message
+    assert "x1" in r.message and np.abs(r["x1"]).max() <= 0.05 * 1.05
+    err = _bad(tmp_path, text.replace("{ x1 = 0.05 }", "{ x9 = 1.0 }"), capsys)
+    assert re.search(r"bad\.toml:\d+:\d+: simulation\.state_bound\.x9: is not a state of the "
+                     r"plant \(the states are x1, x2\)", err), err
+    err = _bad(tmp_path, text.replace("{ x1 = 0.05 }", "{ x1 = -1.0 }"), capsys)
+    assert "simulation.state_bound.x1" in err and "> 0" in err, err

@@ -220,9 +220,11 @@ class Scenario:
         sim = C.table(self.data, ("simulation",), SIMULATION_KEYS, ("t_final",))
         self.t_final = C.number(sim["t_final"], ("simulation", "t_final"), lo=0, lo_open=True)
         values = {}
-        for k in ("dt", "rtol", "atol", "state_bound"):
+        for k in ("dt", "rtol", "atol"):
             if k in sim:
                 values[k] = C.number(sim[k], ("simulation", k), lo=0, lo_open=True)
+        if "state_bound" in sim:
+            values["state_bound"] = self._state_bound(sim["state_bound"])
         if "max_steps" in sim:
             values["max_steps"] = int(C.number(sim["max_steps"], ("simulation", "max_steps"),
                                                lo=1, integer=True))
@@ -230,6 +232,19 @@ class Scenario:
         if self.options.dt > self.t_final:
             raise C.err(("simulation", "dt"), f"must be <= t_final = {self.t_final:g}, "
                                               f"got {self.options.dt:g}")
+
+    def _state_bound(self, raw) -> float | dict[str, float]:
+        """A number for every state, or a table naming plant states (``{ q = 3.2 }``)."""
+        C, path = self._check, ("simulation", "state_bound")
+        if not isinstance(raw, dict):
+            return C.number(raw, path, lo=0, lo_open=True)
+        out = {}
+        for k, v in raw.items():
+            if k not in self.states:
+                raise C.err(path + (k,), f"is not a state of the plant (the states are "
+                                         f"{', '.join(self.states)})")
+            out[f"x{self.states.index(k) + 1}"] = C.number(v, path + (k,), lo=0, lo_open=True)
+        return out
 
     def _windows(self, raw, path: tuple) -> tuple[tuple[float, float], ...]:
         C = self._check
