@@ -16,6 +16,11 @@ times; ``perf record`` samples it, and each sampled symbol is put in one group:
 
 The shares of the integration exclude the last group. Without ``perf`` (or where it may not
 sample), the section records why and is skipped.
+
+:func:`cpu_clock_cost` measures the largest item of the first group directly: the same child
+is timed as it is, and with ``clock()`` replaced by a stub that returns 0 (a two-line C file
+compiled here and put in front with ``LD_PRELOAD``; a diagnostic only, the numbers of the
+integration are unchanged).
 """
 
 from __future__ import annotations
@@ -28,7 +33,7 @@ import sys
 import tempfile
 from pathlib import Path
 
-__all__ = ["callback_overhead", "GROUPS"]
+__all__ = ["callback_overhead", "cpu_clock_cost", "GROUPS"]
 
 _CHILD = r"""
 import sys, numpy as np
@@ -41,8 +46,12 @@ tout = np.linspace(0.0, mod.T_FINAL, int(round(mod.T_FINAL / o.dt)) + 1)[1:]
 F = loop.integrator(0.0, tout, o.rtol, o.atol, o.max_steps)
 s0, P = loop.initial_state(), loop.pack()
 X = np.empty((s0.size, tout.size), order="F")
+call(F, [s0, None, P], [X.reshape(-1, order="F")])
+import time
+t0 = time.perf_counter()
 for _ in range(int(sys.argv[2])):
     call(F, [s0, None, P], [X.reshape(-1, order="F")])
+print((time.perf_counter() - t0) / int(sys.argv[2]), float(X[0, -1]))
 """
 
 #: kernel symbols of the process-CPU-clock system call (``clock_gettime`` of
@@ -77,10 +86,7 @@ def callback_overhead(example: int, runs: int = 300) -> dict:
     perf = shutil.which("perf")
     if perf is None:
         return {"skipped": "perf is not installed"}
-    env = dict(os.environ)
-    src = str(Path(__file__).resolve().parent.parent / "src")
-    env["PYTHONPATH"] = os.pathsep.join([src, env.get("PYTHONPATH", "")])
-    env["OPENBLAS_NUM_THREADS"] = "1"
+    env = _child_env()
     with tempfile.TemporaryDirectory() as tmp:
         data = Path(tmp) / "perf.data"
         rec = subprocess.run([perf, "record", "-q", "-o", str(data), "--", sys.executable,
@@ -108,3 +114,38 @@ def callback_overhead(example: int, runs: int = 300) -> dict:
         return {"skipped": "perf recorded no samples of the integration"}
     return {"runs": runs, "percent_of_process": {**shares, "python_and_startup": other},
             "share_of_integration": {g: v / total for g, v in shares.items()}}
+
+
+def _child_env() -> dict:
+    env = dict(os.environ)
+    src = str(Path(__file__).resolve().parent.parent / "src")
+    env["PYTHONPATH"] = os.pathsep.join([src, env.get("PYTHONPATH", "")])
+    env["OPENBLAS_NUM_THREADS"] = "1"
+    return env
+
+
+def cpu_clock_cost(example: int, runs: int = 100, rounds: int = 3) -> dict:
+    """Time of one integration of Example ``example`` with and without CasADi's ``clock()``.
+
+    Alternating rounds of ``runs`` integrations each, the best round of each kind.
+    """
+    cc = os.environ.get("CC") or shutil.which("cc") or shutil.which("gcc")
+    if cc is None or not sys.platform.startswith("linux"):
+        return {"skipped": "needs Linux and a C compiler"}
+    with tempfile.TemporaryDirectory() as tmp:
+        stub = Path(tmp) / "noclock.c"
+        stub.write_text("#include <time.h>\nclock_t clock(void) { return 0; }\n")
+        lib = Path(tmp) / "noclock.so"
+        subprocess.run([cc, "-O2", "-shared", "-fPIC", str(stub), "-o", str(lib)], check=True)
+        best = {"with_clock_s": float("inf"), "clock_stubbed_s": float("inf")}
+        final = {}
+        for _ in range(rounds):
+            for key, extra in (("with_clock_s", {}), ("clock_stubbed_s", {"LD_PRELOAD": str(lib)})):
+                out = subprocess.run([sys.executable, "-c", _CHILD, str(example), str(runs)],
+                                     capture_output=True, text=True, check=True,
+                                     env={**_child_env(), **extra}).stdout.split()
+                best[key] = min(best[key], float(out[0]))
+                final[key] = float(out[1])
+    return {**best, "runs": runs, "rounds": rounds,
+            "clock_share": 1.0 - best["clock_stubbed_s"] / best["with_clock_s"],
+            "same_result": final["with_clock_s"] == final["clock_stubbed_s"]}

@@ -144,6 +144,19 @@ def _profile_md(res: dict) -> list[str]:
                  f"| {100 * s['linear_algebra']:.0f} % | {100 * s['cvodes']:.0f} % | "
                  f"{p['python_and_startup']:.0f} % |")
     L.append("")
+    clock = {k: v for k, v in (res.get("cpu_clock") or {}).items() if "clock_share" in v}
+    if clock:
+        L += ["The largest item of that overhead, measured directly: the same integration timed "
+              "as it is and with the C library's `clock()` replaced by a stub (`LD_PRELOAD`; a "
+              "diagnostic, the results are unchanged). CasADi reads the process CPU clock "
+              "before and after every right-hand-side and Jacobian call it makes for CVODES.", "",
+              "| loop | one integration | with `clock()` stubbed | share of `clock()` | "
+              "same result |", "|---|---|---|---|---|"]
+        for k, v in clock.items():
+            L.append(f"| {k} | {1e3 * v['with_clock_s']:.2f} ms | "
+                     f"{1e3 * v['clock_stubbed_s']:.2f} ms | {100 * v['clock_share']:.0f} % | "
+                     f"{'yes' if v['same_result'] else 'no'} |")
+        L.append("")
     return L
 
 

@@ -184,6 +184,9 @@ def main(argv: list[str] | None = None) -> int:
         res["profile"] = {f"example{ex}": profile.callback_overhead(ex, 100 if args.quick
                                                                     else 300)
                           for ex in (1, 2)}
+        log("profile: the cost of CasADi's CPU-clock reads …")
+        res["cpu_clock"] = {f"example{ex}": profile.cpu_clock_cost(ex, 30 if args.quick else 100)
+                            for ex in (1, 2)}
     if "scaling" in sections:
         rows, keep = [], {}
         for n in range(1, args.max_order + 1):
