@@ -169,3 +169,20 @@ def test_import_selects_no_matplotlib_backend():
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
                          check=True, env={"PATH": "", "MPLBACKEND": ""})
     assert json.loads(out.stdout) == {"pyplot": False, "backend": None}
+
+
+def test_every_required_dependency_is_used_by_the_package():
+    """A required dependency is one ``src/`` imports; the others belong in an extra."""
+    import re
+    import tomllib
+
+    deps = tomllib.loads((SRC.parents[1] / "pyproject.toml").read_text())["project"]
+    names = {re.split(r"[<>=!~\[ ;]", d, maxsplit=1)[0].lower() for d in deps["dependencies"]}
+    imported = set()
+    for path in MODULES.values():
+        for node in ast.walk(ast.parse(path.read_text())):
+            if isinstance(node, ast.Import):
+                imported |= {a.name.split(".")[0] for a in node.names}
+            elif isinstance(node, ast.ImportFrom) and node.level == 0 and node.module:
+                imported.add(node.module.split(".")[0])
+    assert names and names <= imported, sorted(names - imported)

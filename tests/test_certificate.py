@@ -105,7 +105,7 @@ def test_certificate_holds_for_the_paper_examples(paper_runs, ex):
     assert row["assumption_violations"] == ""
     assert row["gain_lambda_min"] == cert.lambda_min > 0
     print(f"Example {ex}: worst margin of (57) {cert.worst_margin:.4g} at "
-          f"t = {cert.worst_time:.4g} s; of (58) {cert.worst_margin_58:.4g}; "
+          f"t = {cert.worst_time:.4g} s; (58) growth used {cert.peak_growth_58:.4g}; "
           f"Θ = {cert.Theta.round(4).tolist()}; V(0) = {cert.V[0]:.4g}, V(80) = {cert.V[-1]:.4g}")
 
 
@@ -126,6 +126,23 @@ def test_certificate_columns_reach_metrics_csv(paper_runs, tmp_path):
     assert float(row["certificate_worst_margin"]) > 0
     assert 0 <= float(row["certificate_worst_time"]) <= 80
     assert row["assumption_violations"] == ""
+
+
+@pytest.mark.parametrize("ex", [1, 2])
+def test_the_cumulative_bound_is_reported_as_the_growth_it_allows(paper_runs, ex):
+    """(58) is an equality at t = 0 and nearly one just after; what carries information is the
+    share of the allowed growth V_n used: (V(t) − V(0)) / (bound(t) − V(0)), over t > 0."""
+    _, res, cert = paper_runs[ex]
+    V, B = cert.V, cert.bound_58
+    direct = (V[1:] - V[0]) / (B[1:] - V[0])
+    assert np.isnan(cert.growth_58[0])
+    np.testing.assert_allclose(cert.growth_58[1:], direct, rtol=1e-12, atol=0)
+    assert cert.peak_growth_58 == np.max(direct) <= 1.0
+    assert res.metrics()["certificate_growth_58"] == cert.peak_growth_58
+    if ex == 1:  # V_n rises (Θ̂ overshoots): the peak is at the end, far below the bound
+        assert cert.peak_time_58 == 80.0 and 1e-6 < cert.peak_growth_58 < 1e-3
+    else:  # V_n only falls: the share is negative throughout
+        assert cert.peak_growth_58 < 0 and V[-1] < V[0]
 
 
 def test_V_dot_integrates_to_the_change_of_V():

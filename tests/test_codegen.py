@@ -163,7 +163,7 @@ def test_the_templates_render_completely(loop2, tmp_path, inside):
 
 def test_a_non_empty_folder_is_refused_unless_forced(loop2, tmp_path):
     (tmp_path / "notes.txt").write_text("keep me")
-    with pytest.raises(ValueError, match="exists and is not empty.*--force"):
+    with pytest.raises(ValueError, match="exists and is not empty.*force=True"):
         export_c(loop2.law, tmp_path, reference=loop2.reference)
     export_c(loop2.law, tmp_path, reference=loop2.reference, force=True)
     assert (tmp_path / "notes.txt").read_text() == "keep me"
@@ -182,7 +182,8 @@ def test_export_c_command(tmp_path, capsys):
     assert main(["export-c", "example2", "--out", str(out)]) == 0
     assert "wrote 8 files" in capsys.readouterr().out
     assert main(["export-c", "example2", "--out", str(out)]) == 2
-    assert "exists and is not empty" in capsys.readouterr().err
+    err = capsys.readouterr().err  # in the command line's spelling
+    assert "exists and is not empty" in err and "give --force" in err and "=True" not in err
     assert main(["export-c", "example2", "--out", str(out), "--force", "--method", "rk4",
                  "--prefix", "ctl"]) == 0
     assert "int ctl_step(" in (out / "ctl.h").read_text()

@@ -161,10 +161,39 @@ def test_plot_functions_take_results_and_reject_nothing_to_draw(ex1):
         plots.fig_error_panels([])
 
 
+def test_every_check_is_in_the_summary_table_and_on_the_terminal(study, tmp_path, capsys):
+    checks = study.checks()
+    assert {c.key for c in checks} >= {"fig3", "fig6", "fig7", "rabc_best"}
+    text = (study.out / "report.md").read_text()
+    summary = text.split("## Summary")[1].split("\n## ")[0]
+    for c in checks:
+        assert f"| {c.statement.replace('|', chr(92) + '|')} | {c.verdict} |" in summary, c.key
+    assert main(["reproduce", "--out", str(tmp_path)]) == 0
+    out = capsys.readouterr().out
+    for c in checks:
+        assert f"{c.verdict:15s} {c.where}: {c.statement}" in out, c.key
+
+
+def test_a_claim_whose_evidence_was_not_computed_is_not_checked(study):
+    only2 = {2: study.runs[2]}
+    claims = {c.key: c for c in paper_claims(only2)}
+    # about both examples: checked from Example 2 alone it must not read as reproduced
+    assert claims["rac_transient"].verdict == "not checked"
+    assert claims["rac_transient"].missing == ("Example 1 (RABC, RAC, ABC, AVSC) was not run",)
+    assert claims["rac_transient"].checks  # the part that could be checked is still shown
+    for key in ("rabc_best", "abc_worse", "avsc_rho1"):
+        assert claims[key].verdict == "not checked" and not claims[key].holds
+    assert claims["rabc_vs_rabc1"].verdict in ("reproduced", "not reproduced")
+    text = render_report(only2)
+    assert "Not checked: Example 1 (RABC, RAC, ABC, AVSC) was not run." in text
+    assert text.count("| not checked |") == 5  # four claims and Fig. 3
+
+
 def test_cli_reproduce_one_example(tmp_path, capsys):
     assert main(["reproduce", "--example", "2", "--out", str(tmp_path)]) == 0
     out = capsys.readouterr().out
     assert "reproduced" in out and "report.md" in out
+    assert "not checked     §IV Example 1 (Fig. 2) and Example 2 (Fig. 6)" in out
     assert sorted(p.name for p in tmp_path.glob("fig*.png")) == [f"fig{k}.png"
                                                                  for k in (6, 7, 8, 9)]
     assert (tmp_path / "report.md").exists()

@@ -61,3 +61,25 @@ def ensure_writable_dir(path, name: str = "output folder", param: str = "out") -
         raise ParameterError(param, f"{name} {str(p)!r} is not writable: "
                                     f"{exc.strerror}") from None
     return p
+
+
+def check_writable_dir(path, name: str = "output folder", param: str = "out") -> Path:
+    """Check that ``path`` could be created and written in, without creating anything.
+
+    For commands that check their arguments before they compute, so that a refusal leaves
+    no empty folder behind; :func:`ensure_writable_dir` creates it when there is something to
+    write.
+    """
+    p = Path(path)
+    if p.exists() and not p.is_dir():
+        raise ParameterError(param, f"{name} {str(p)!r} exists and is not a folder")
+    q = p
+    while not q.exists():
+        q = q.parent
+    if not q.is_dir():
+        raise ParameterError(param, f"{name} {str(p)!r} cannot be created: {str(q)!r} is "
+                                    "not a folder")
+    if not os.access(q, os.W_OK | os.X_OK):
+        raise ParameterError(param, f"{name} {str(p)!r} is not writable: permission denied "
+                                    f"in {str(q)!r}")
+    return p

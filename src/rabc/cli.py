@@ -13,6 +13,7 @@ import re
 import sys
 
 from . import __version__, commands
+from .commands._exit import EXIT_BAD_INPUT, EXIT_INTERRUPTED
 
 __all__ = ["main"]
 
@@ -46,20 +47,21 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def main(argv: list[str] | None = None) -> int:
-    """Entry point: errors in the user's terms, one line, exit status 2."""
+    """Entry point: errors in the user's terms, one line; exit statuses in
+    :mod:`rabc.commands._exit`."""
     parser = build_parser()
     args = parser.parse_args(argv)
     if not getattr(args, "_run", None):
         parser.print_help()
-        return 2
+        return EXIT_BAD_INPUT
     try:
         return int(args._run(args) or 0)
     except (ValueError, TypeError, OSError) as exc:
         print(f"rabc {args.command}: error: {exc}", file=sys.stderr)
-        return 2
+        return EXIT_BAD_INPUT
     except KeyboardInterrupt:
         print(f"rabc {args.command}: interrupted", file=sys.stderr)
-        return 130
+        return EXIT_INTERRUPTED
 
 
 if __name__ == "__main__":

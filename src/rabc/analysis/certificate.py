@@ -115,10 +115,16 @@ class Certificate:
         The terms of ``V_n``: ``"z"`` (``Σ c z²/2``), ``"theta"``, ``"Theta"``, ``"eta"``.
     violations : list of str
         Assumptions of Theorem 1 that the run violates.
+    bound_failures : list of str
+        Where (57) or (58) fails, in words (empty when both hold).
     worst_margin, worst_time : float
         Smallest ``margin_57`` and when it occurs.
-    worst_margin_58, worst_time_58 : float
-        Smallest ``margin_58`` and when it occurs.
+    growth_58 : ndarray (N)
+        ``(V_n(t) − V_n(0)) / (bound_58(t) − V_n(0))``: the share of the growth of ``V_n``
+        that (58) allows which the run used (NaN at ``t = 0``, where both are zero). At most 1
+        where (58) holds; negative where ``V_n`` is below its start.
+    peak_growth_58, peak_time_58 : float
+        Largest ``growth_58`` over ``t > 0``, and when it occurs.
     lambda_min : float
         ``λ_min(Λ)`` of the gain condition (53) with the run's gains.
     rounding_tolerance : float
@@ -146,10 +152,12 @@ class Certificate:
     Delta_sup: np.ndarray = field(default_factory=lambda: np.zeros(0))
     parts: dict = field(default_factory=dict)
     violations: list = field(default_factory=list)
+    bound_failures: list = field(default_factory=list)
     worst_margin: float = float("nan")
     worst_time: float = float("nan")
-    worst_margin_58: float = float("nan")
-    worst_time_58: float = float("nan")
+    growth_58: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    peak_growth_58: float = float("nan")
+    peak_time_58: float = float("nan")
     lambda_min: float = float("nan")
     rounding_tolerance: float = ROUNDING_TOLERANCE
 
@@ -159,13 +167,13 @@ class Certificate:
         if not self.applies:
             return {"gain_lambda_min": lam, "certificate_ok": "n/a",
                     "certificate_worst_margin": None, "certificate_worst_time": None,
-                    "certificate_worst_margin_58": None, "assumption_violations": None}
+                    "certificate_growth_58": None, "assumption_violations": None}
         return {
             "gain_lambda_min": lam,
             "certificate_ok": bool(self.ok),
             "certificate_worst_margin": float(self.worst_margin),
             "certificate_worst_time": float(self.worst_time),
-            "certificate_worst_margin_58": float(self.worst_margin_58),
+            "certificate_growth_58": float(self.peak_growth_58),
             "assumption_violations": "; ".join(self.violations),
         }
 
@@ -391,27 +399,33 @@ def _certify(loop: ClosedLoop, result: Result) -> Certificate:
     ok57 = finite and bool(np.all(margin_57 >= -tol_57))
     ok58 = finite and bool(np.all(margin_58 >= -tol_58))
     i57 = int(np.nanargmin(margin_57)) if np.isfinite(margin_57).any() else 0
-    # (58) is an equality at t = 0: its worst margin is taken over t > 0
-    i58 = (1 + int(np.nanargmin(margin_58[1:]))) if np.isfinite(margin_58[1:]).any() else 0
+    # (58) is an equality at t = 0; after it, the growth of V_n against the growth allowed
+    allowed = bound_58 - V[0]
+    with np.errstate(divide="ignore", invalid="ignore"):
+        growth_58 = np.where(allowed > 0, (V - V[0]) / allowed, np.nan)
+    growth_58[:1] = np.nan
+    i58 = (1 + int(np.nanargmax(growth_58[1:]))) if np.isfinite(growth_58[1:]).any() else 0
     bounds_hold = ok57 and ok58
     ok = bounds_hold and not violations and result.success
+    bound_failures = []
+    if not finite:
+        bound_failures.append("V or V̇ is not finite")
+    if finite and not ok57:
+        bad = np.flatnonzero(margin_57 < -tol_57)
+        jb = bad[np.argmin(margin_57[bad] / np.maximum(tol_57[bad], 1e-300))]
+        bound_failures.append(f"(57) fails at {bad.size} of {time.size} points; first at t = "
+                              f"{time[bad[0]]:.4g} s; worst V̇ - bound = {-margin_57[jb]:.3g} "
+                              f"(tolerance {tol_57[jb]:.3g}) at t = {time[jb]:.4g} s")
+    if finite and not ok58:
+        bad = np.flatnonzero(margin_58 < -tol_58)
+        bound_failures.append(f"(58) fails at {bad.size} of {time.size} points; first at t = "
+                              f"{time[bad[0]]:.4g} s")
     if ok:
         message = (f"Theorem 1 holds along the run: worst margin of (57) {margin_57[i57]:.3g} "
-                   f"at t = {time[i57]:.4g} s, of (58) {margin_58[i58]:.3g}")
+                   f"at t = {time[i57]:.4g} s; V_n used at most {growth_58[i58]:.3g} of the "
+                   f"growth (58) allows (at t = {time[i58]:.4g} s)")
     else:
-        why = []
-        if not finite:
-            why.append("V or V̇ is not finite")
-        if finite and not ok57:
-            bad = np.flatnonzero(margin_57 < -tol_57)
-            jb = bad[np.argmin(margin_57[bad] / np.maximum(tol_57[bad], 1e-300))]
-            why.append(f"(57) fails at {bad.size} of {time.size} points; first at t = "
-                       f"{time[bad[0]]:.4g} s; worst V̇ - bound = {-margin_57[jb]:.3g} "
-                       f"(tolerance {tol_57[jb]:.3g}) at t = {time[jb]:.4g} s")
-        if finite and not ok58:
-            bad = np.flatnonzero(margin_58 < -tol_58)
-            why.append(f"(58) fails at {bad.size} of {time.size} points; first at t = "
-                       f"{time[bad[0]]:.4g} s")
+        why = list(bound_failures)
         if not result.success:
             why.append(f"the run stopped early ({result.message})")
         if violations:
@@ -422,8 +436,10 @@ def _certify(loop: ClosedLoop, result: Result) -> Certificate:
         time=time, V=V, V_dot=V_dot, bound_57=bound, margin_57=margin_57, tol_57=tol_57,
         bound_58=bound_58, margin_58=margin_58, tol_58=tol_58, scale=scale, residual=residual,
         Delta=lumped, Theta=Theta, Delta_sup=Delta_sup, parts=parts, violations=violations,
+        bound_failures=bound_failures,
         worst_margin=float(margin_57[i57]), worst_time=float(time[i57]),
-        worst_margin_58=float(margin_58[i58]), worst_time_58=float(time[i58]),
+        growth_58=growth_58, peak_growth_58=float(growth_58[i58]),
+        peak_time_58=float(time[i58]),
         lambda_min=gc.lambda_min,
     )
 

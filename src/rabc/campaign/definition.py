@@ -159,7 +159,7 @@ def metric_names(scenario: Scenario) -> list[str]:
     base = [k for k in BASE_METRICS if k not in ("success", "status")]
     return base + [window_key(*w) for w in scenario.windows] + [
         "gain_lambda_min", "certificate_worst_margin", "certificate_worst_time",
-        "certificate_worst_margin_58"]
+        "certificate_growth_58"]
 
 
 def campaign_def(scenario: Scenario) -> CampaignDef:

@@ -26,7 +26,9 @@ class CampaignSummary:
     """What a campaign call did: the output folder, the counts and the files written.
 
     ``counts`` holds the runs in the store by status (``ok``, ``failed``, ``error``);
-    ``kinds`` the failed and refused runs by how they ended (``state_bound``, ``error``, …).
+    ``kinds`` the failed and refused runs by how they ended (``state_bound``, ``error``, …);
+    ``certificate_failed`` the runs that reached ``t_final`` but whose certificate (Theorem 1)
+    does not hold (runs to which none applies do not count).
     """
 
     out: Path
@@ -36,6 +38,7 @@ class CampaignSummary:
     wall_s: float
     files: list = field(default_factory=list)
     kinds: dict = field(default_factory=dict)
+    certificate_failed: int = 0
 
     @property
     def complete(self) -> bool:
@@ -49,8 +52,10 @@ class CampaignSummary:
         bad = c["failed"] + c["error"]
         how = (" (" + ", ".join(f"{k} {v}" for k, v in sorted(self.kinds.items())) + ")"
                if bad and self.kinds else "")
+        cert = (f"; the certificate fails in {self.certificate_failed} of the {c['ok']} runs "
+                "that finished" if self.certificate_failed else "")
         return (f"{c['ok']} ok, {c['failed']} failed, {c['error']} errors{how} of "
-                f"{self.total} runs ({now})")
+                f"{self.total} runs{cert} ({now})")
 
 
 def campaign_options(scenario: Scenario, compiled: bool | None = None) -> SimOptions:
@@ -159,11 +164,15 @@ def run_campaign(scenario: Scenario, out: str | Path, *, workers: int | None = N
         wall = time.perf_counter() - t0
         files = write_report(store, out)
         kinds: dict = {}
+        cert_failed = 0
         for row in store.rows():
             if row["status"] != "ok":
                 kinds[row["kind"] or row["status"]] = kinds.get(row["kind"] or row["status"],
                                                                 0) + 1
-        return CampaignSummary(out, len(design), counts, len(pending), wall, files, kinds)
+            elif (row["metrics"] or {}).get("certificate_ok") is False:
+                cert_failed += 1
+        return CampaignSummary(out, len(design), counts, len(pending), wall, files, kinds,
+                               cert_failed)
     finally:
         store.close()
 

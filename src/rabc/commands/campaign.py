@@ -3,11 +3,14 @@
 from __future__ import annotations
 
 import argparse
+import sqlite3
+import sys
 from pathlib import Path
 
 from .._io import ensure_writable_dir
-from ..campaign import campaign_options, run_campaign
+from ..campaign import STORE_NAME, Store, campaign_def, campaign_options, run_campaign
 from ..campaign.worker import runner
+from ._exit import EXIT_CHECK_FAILED, EXIT_INTERRUPTED
 from .simulate import load_scenario, one_line_warnings
 
 __all__ = ["add_parser", "run"]
@@ -53,9 +56,30 @@ def run(args) -> int:
         # now, and local workers started by fork begin with this runner
         runner(scenario, options).prepare()
     out = ensure_writable_dir(args.out or Path("rabc-out") / scenario.name)
-    summary = run_campaign(scenario, out, workers=args.workers, scheduler=args.scheduler,
-                           retry_failed=args.retry_failed, progress=not args.no_progress,
-                           chunk_size=args.chunk_size, compiled=compiled)
+    try:
+        summary = run_campaign(scenario, out, workers=args.workers, scheduler=args.scheduler,
+                               retry_failed=args.retry_failed, progress=not args.no_progress,
+                               chunk_size=args.chunk_size, compiled=compiled)
+    except KeyboardInterrupt:
+        saved = _saved(out)
+        print(f"rabc campaign: interrupted; {saved} of {campaign_def(scenario).total} runs are saved "
+              f"in {out / STORE_NAME}; run the same command again to resume", file=sys.stderr)
+        return EXIT_INTERRUPTED
     print(f"{scenario.name}: {summary.line()}")
     print(f"wrote {', '.join(summary.files)} to {out}")
+    if summary.counts["ok"] == 0 and summary.total:
+        print(f"rabc campaign: no run of {summary.total} reached t_final (exit status "
+              f"{EXIT_CHECK_FAILED}; see {out / 'summary.md'})", file=sys.stderr)
+        return EXIT_CHECK_FAILED
     return 0
+
+
+def _saved(out: Path) -> int:
+    try:
+        store = Store(out, readonly=True)
+    except (OSError, ValueError, sqlite3.Error):
+        return 0
+    try:
+        return len(store.statuses())
+    finally:
+        store.close()

@@ -6,6 +6,7 @@ import argparse
 
 from .. import _validate as V
 from ..deploy.codegen import export_c
+from ..errors import ParameterError
 from ..scenarios import load
 from ..study import EXAMPLES
 
@@ -57,10 +58,19 @@ def add_parser(sub) -> argparse.ArgumentParser:
 def run(args) -> int:
     V.positive("--sample-time", args.sample_time)
     loop, label = load_loop(args.file, args.controller)
-    files = export_c(loop.law, args.out,
-                     reference=None if args.reference_input else loop.reference,
-                     Ts=args.sample_time, method=args.method, guard=not args.no_guard,
-                     prefix=args.prefix, force=args.force, title=label)
+    try:
+        files = export_c(loop.law, args.out,
+                         reference=None if args.reference_input else loop.reference,
+                         Ts=args.sample_time, method=args.method, guard=not args.no_guard,
+                         prefix=args.prefix, force=args.force, title=label)
+    except ParameterError as exc:  # in the command line's spelling
+        if exc.name == "force":
+            raise ValueError(f"--out {args.out}: the folder exists and is not empty; choose "
+                             "another --out, or give --force to overwrite rabc's files in "
+                             "it (other files are left alone)") from None
+        if exc.name == "prefix":
+            raise ValueError(f"--prefix: {exc}") from None
+        raise
     print(f"wrote {len(files)} files to {args.out} ({', '.join(f.name for f in files)}); "
           f"build with: make -C {args.out}")
     return 0

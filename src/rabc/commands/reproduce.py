@@ -6,7 +6,9 @@ import argparse
 import sys
 import time
 
+from ..analysis.verdict import verdict
 from ..study.reproduce import reproduce
+from ._exit import EXIT_CHECK_FAILED
 
 __all__ = ["add_parser", "run"]
 
@@ -15,7 +17,10 @@ def add_parser(sub) -> argparse.ArgumentParser:
     p = sub.add_parser("reproduce", help="re-run the paper's Examples 1 and 2",
                        description="Re-run the paper's comparative study and write "
                                    "fig1.png … fig9.png, metrics.csv and report.md into a "
-                                   "folder.")
+                                   "folder. Every run is certified; the exit status is 1 "
+                                   "when a run stops early or a check of it fails. A claim "
+                                   "of the paper that is not reproduced is a finding, "
+                                   "reported, not an error.")
     p.add_argument("--out", default="rabc-out", help="output folder (default: rabc-out)")
     p.add_argument("--example", type=int, choices=(1, 2), action="append",
                    help="run only this example (may be repeated)")
@@ -30,13 +35,21 @@ def run(args) -> int:
         print(f"[{time.perf_counter() - t0:6.1f} s] {msg}", file=sys.stderr, flush=True)
 
     study = reproduce(args.out, examples, progress=progress)
+    failed = []
     for ex, res in study.runs.items():
         for name, r in res.items():
-            status = "ok" if r.success else f"FAILED ({r.message})"
+            v = verdict(r, study.loops[ex][name].law)
+            if not v.ok:
+                failed.append(f"example {ex} {name}")
             print(f"example {ex} {name:6s} max|e| = {r.max_abs_error():.3e}  "
-                  f"max|e|[70,80] = {r.max_abs_error(70, 80):.3e}  {status}")
-    for claim in study.claims():
-        print(f"{claim.verdict:15s} {claim.where}: {claim.statement}")
+                  f"max|e|[70,80] = {r.max_abs_error(70, 80):.3e}  {v.line()}")
+    for claim in study.checks():
+        print(f"{claim.verdict:15s} {claim.where}: {claim.statement}"
+              + (f" ({'; '.join(claim.missing)})" if claim.missing else ""))
     print(f"wrote figures, {args.out}/metrics.csv and {args.out}/report.md in "
           f"{time.perf_counter() - t0:.1f} s")
+    if failed:
+        print(f"rabc reproduce: a run stopped early or a check did not hold: "
+              f"{', '.join(failed)} (exit status {EXIT_CHECK_FAILED})", file=sys.stderr)
+        return EXIT_CHECK_FAILED
     return 0

@@ -1,8 +1,9 @@
 """``rabc simulate FILE``: run one scenario and write metrics, signals and figures.
 
-The steps are separate functions so that other ways of running a loop (sampled-data, noise,
-saturation, …) can reuse the loading and the outputs: :func:`load_scenario`,
-:func:`build_loop`, :func:`simulate_scenario` and :func:`write_outputs`.
+Every option is checked before anything is computed or written, so a refusal leaves no
+folder behind. The summary line says what holds (:func:`rabc.analysis.verdict.verdict`): the
+integration, the gain condition (53) and the certificate; the exit status is 0 only when none
+of them fails (see :mod:`rabc.commands._exit`).
 """
 
 from __future__ import annotations
@@ -15,14 +16,17 @@ from contextlib import contextmanager
 from pathlib import Path
 
 from .. import plots
-from .._io import atomic_write, ensure_writable_dir
+from .._io import atomic_write, check_writable_dir, ensure_writable_dir
+from ..analysis.verdict import verdict
 from ..scenarios import load
 from ..simulation.metrics import write_metrics_csv
+from ..simulation.options import SampledOptions
 from ..simulation.sampled import simulate_sampled
 from ._sampled import add_sampled_arguments, sampled_options
+from ._exit import EXIT_CHECK_FAILED
 
-__all__ = ["add_parser", "run", "load_scenario", "build_loop", "simulate_scenario",
-           "write_outputs", "one_line_warnings"]
+__all__ = ["add_parser", "run", "load_scenario", "build_loop", "write_outputs",
+           "one_line_warnings", "default_out"]
 
 _GREEK = {"alpha", "beta", "gamma", "delta", "epsilon", "zeta", "eta", "theta", "iota",
           "kappa", "lambda", "mu", "nu", "xi", "pi", "rho", "sigma", "tau", "phi", "chi",
@@ -67,18 +71,6 @@ def build_loop(scenario, command: str = "simulate"):
         return scenario.loop()
 
 
-def simulate_scenario(scenario, loop, args=None):
-    """Run ``[simulation]`` of ``scenario`` on ``loop`` and certify it; returns a Result.
-
-    With ``--sample-time`` the run is sampled-data: the controller runs every ``Ts`` with a
-    zero-order hold on the command (no certificate applies to a sampled run).
-    """
-    opts = sampled_options(args) if args is not None else None
-    if opts is not None:
-        return simulate_sampled(loop, scenario.t_final, options=opts)
-    return scenario.simulate(loop)
-
-
 def _label(name: str) -> str:
     return rf"$\hat\{name}$" if name in _GREEK else rf"$\hat{{{name}}}$"
 
@@ -120,24 +112,38 @@ def write_outputs(result, scenario, out: Path) -> list[str]:
     return written
 
 
+def default_out(scenario, sampled: SampledOptions | None) -> Path:
+    """``rabc-out/<name>``, and ``rabc-out/<name>-sampled-Ts<TS>`` for a sampled-data run, so
+    that the two never write over each other."""
+    if sampled is None:
+        return Path("rabc-out") / scenario.name
+    return Path("rabc-out") / f"{scenario.name}-sampled-Ts{sampled.Ts:g}"
+
+
 def run(args) -> int:
     t0 = time.perf_counter()
     scenario = load_scenario(args.file)
-    out = ensure_writable_dir(args.out or Path("rabc-out") / scenario.name)
+    sampled = sampled_options(args)  # every option is checked before anything is written
+    out = check_writable_dir(args.out or default_out(scenario, sampled))
     loop = build_loop(scenario)
-    result = simulate_scenario(scenario, loop, args)
+    if sampled is None:
+        result = scenario.simulate(loop)
+    else:
+        result = simulate_sampled(loop, scenario.t_final, options=sampled)
+    ensure_writable_dir(out)
     written = write_outputs(result, scenario, out)
-    if getattr(args, "sample_time", None) is not None:  # beside the continuous run
+    if sampled is not None:  # beside the continuous run
         continuous = scenario.simulate(loop)
         plots.save(plots.fig_sampled_vs_continuous(result, continuous),
                    out / "sampled_vs_continuous.png")
         written.append("sampled_vs_continuous.png")
         print(f"continuous run: max|e| = {continuous.max_abs_error():.3e}")
-    status = "ok" if result.success else f"FAILED: {result.message}"
-    print(f"{scenario.name} {result.controller}: max|e| = {result.max_abs_error():.3e}, "
-          f"{result.stats.nsteps} steps, {status}")
+    v = verdict(result, loop.law)
+    print(f"{scenario.name} {result.controller}: max|e| = {result.max_abs_error():.3e}; "
+          f"{v.line()}")
     print(f"wrote {', '.join(written)} to {out} in {time.perf_counter() - t0:.1f} s")
-    if not result.success:
-        print(f"rabc simulate: error: the run stopped early: {result.message}", file=sys.stderr)
-        return 1
+    if not v.ok:
+        print(f"rabc simulate: {' and '.join(v.failed)}: not as required (exit status "
+              f"{EXIT_CHECK_FAILED}; every output was written)", file=sys.stderr)
+        return EXIT_CHECK_FAILED
     return 0

@@ -154,7 +154,7 @@ def export_c(
     if out.is_dir() and any(out.iterdir()) and not force:
         raise ParameterError("force", f"export folder {str(out)!r} exists and is not empty; "
                                       "choose another folder, or overwrite rabc's files in it "
-                                      "(force=True; --force on the command line)")
+                                      "with force=True")
     p = law.params.pack(params)
     xi_init = law.xi0 if xi0 is None else V.vector("xi0", xi0, law.n_states)
     P_arr, XI_arr = _c_array(p), _c_array(xi_init)  # check finiteness before writing anything

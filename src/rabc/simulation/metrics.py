@@ -2,7 +2,9 @@
 
 Every run gets the same columns: whether it succeeded and how it ended, the horizon reached,
 ``max |e|``, the RMS error, IAE ``∫|e|``, ISE ``∫e²``, ``max |v|``, the total variation of the
-command ``TV(v)`` (a chattering index), ``∫v²`` and the integrator's step count. Windowed maxima
+command ``TV(v)`` (a chattering index), ``∫v²`` and the integrator's step count (a sampled-data
+run adds ``samples``, the controller's samples, and leaves ``nsteps`` empty unless its plant
+integrator's steps are counted: the fixed-step ``rk4`` one). Windowed maxima
 ``max |e|`` over ``[t0, t1]`` are added for the windows a caller asks for (a scenario's
 ``[metrics] windows``, the paper's windows in the study): the column is
 ``max_abs_error_<t0>_<t1>``. A window the run does not cover (it ends after the run's last
@@ -79,6 +81,9 @@ def metrics(result, windows: Sequence[tuple[float, float]] = ()) -> dict[str, ob
         "int_v2": integral(v**2, t) if v.size == t.size else float("nan"),
         "nsteps": int(result.stats.nsteps),
     }
+    if result.stats.samples:  # sampled data: the controller's samples; plant steps if counted
+        row["nsteps"] = int(result.stats.nsteps) or None
+        row["samples"] = int(result.stats.samples)
     for t0, t1 in check_windows(windows):
         covered = t.size > 0 and t1 <= t_end + 1e-9 * max(1.0, abs(t_end))
         row[window_key(t0, t1)] = result.max_abs_error(t0, t1) if covered else None

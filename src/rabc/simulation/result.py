@@ -63,6 +63,10 @@ class IntegratorStats:
     n_error_test_failures, n_convergence_failures : int
         Steps rejected by the local error test, and by a failed Newton iteration.
     n_newton_iterations : int
+    samples : int
+        Controller samples of a sampled-data run (0 for a continuous run). There ``nsteps``
+        counts the plant integrator's steps where they are known (the fixed-step ``rk4``
+        plant integrator) and is 0 otherwise.
     wall_s : float
         Wall time of the integration (and, for sampled data, of the controller steps).
     """
@@ -74,6 +78,7 @@ class IntegratorStats:
     n_error_test_failures: int = 0
     n_convergence_failures: int = 0
     n_newton_iterations: int = 0
+    samples: int = 0
     wall_s: float = 0.0
 
     @classmethod

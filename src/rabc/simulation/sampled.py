@@ -253,7 +253,9 @@ def simulate_sampled(loop, t_final: float = 80.0, *, params: Mapping[str, object
     Y = np.hstack(Y_cols) if Y_cols else np.zeros((0, 0))
     result = _assemble(loop, eng, done, o, s0, S, Y, pp, P, n, nxi)
     result.status, result.message = status, message
-    result.stats = IntegratorStats(wall_s=wall)
+    result.stats = IntegratorStats(
+        nsteps=done * o.rk_steps if o.plant_integrator == "rk4" else 0, samples=done,
+        wall_s=wall)
     result.options = o
     if result.success:
         for nm, arr in result.signals.items():

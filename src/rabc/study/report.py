@@ -71,13 +71,17 @@ class Claim:
     statement: str
     checks: tuple[Check, ...]
     notes: tuple[str, ...] = ()
+    missing: tuple[str, ...] = ()
+    """Evidence the claim needs that was not computed (runs that were not made)."""
 
     @property
     def holds(self) -> bool:
-        return bool(self.checks) and all(c.holds for c in self.checks)
+        return not self.missing and bool(self.checks) and all(c.holds for c in self.checks)
 
     @property
     def verdict(self) -> str:
+        if self.missing:
+            return "not checked"
         return "reproduced" if self.holds else "not reproduced"
 
 
@@ -120,6 +124,13 @@ def _has(runs: Runs, ex: int, names: Iterable[str]) -> bool:
     return ex in runs and all(n in runs[ex] for n in names)
 
 
+def _missing(runs: Runs, ex: int, names: Sequence[str]) -> tuple[str, ...]:
+    """The evidence ``(example, controllers)`` that ``runs`` lacks, in words."""
+    if _has(runs, ex, names):
+        return ()
+    return (f"Example {ex} ({', '.join(map(_name, names))}) was not run",)
+
+
 def _transient(r: Result) -> float:
     return r.max_abs_error(0.0, 10.0)
 
@@ -129,40 +140,51 @@ def _steady(r: Result) -> float:
 
 
 def paper_claims(runs: Runs, avsc_sweep: Mapping[float, Result] | None = None) -> list[Claim]:
-    """The claims of the paper's §IV, each checked against the runs (skipped if a run is missing).
+    """The claims of the paper's §IV, each checked against the runs.
 
     ``runs`` maps example → controller name → Result; ``avsc_sweep`` maps further values of
-    ρ1 to AVSC runs of Example 1.
+    ρ1 to AVSC runs of Example 1. Every claim is listed; one whose runs were not made is
+    "not checked" (:attr:`Claim.missing` says which), never reproduced from part of its
+    evidence.
     """
-    claims: list[Claim] = []
     ex1 = runs.get(1, {})
     ex2 = runs.get(2, {})
     four = ("rabc", "rac", "abc", "avsc")
-    if _has(runs, 1, four):
-        others = ["rac", "abc", "avsc"]
-        claims.append(Claim(
-            "rabc_best", "§IV Example 1, Figs. 2 and 3",
-            "The proposed RABC controller achieves the best tracking performance in both "
-            "transient and steady state.",
-            (_smallest(ex1, "rabc", others, _transient, "transient, max |e| over [0, 10] s"),
-             _smallest(ex1, "rabc", others, _steady, "steady state, max |e| over [70, 80] s")),
-        ))
-    if _has(runs, 1, ("rabc", "abc")):
+    claims: list[Claim] = []
+
+    where, text = ("§IV Example 1, Figs. 2 and 3", "The proposed RABC controller achieves the "
+                   "best tracking performance in both transient and steady state.")
+    miss = _missing(runs, 1, four)
+    others = ["rac", "abc", "avsc"]
+    claims.append(Claim("rabc_best", where, text, () if miss else (
+        _smallest(ex1, "rabc", others, _transient, "transient, max |e| over [0, 10] s"),
+        _smallest(ex1, "rabc", others, _steady, "steady state, max |e| over [70, 80] s")),
+        missing=miss))
+
+    where, text = ("§IV Example 1, Figs. 2 and 3", "Without the robust feedback term to "
+                   "attenuate the effect of the disturbance, the ABC controller has larger "
+                   "tracking error than that of RABC.")
+    miss = _missing(runs, 1, ("rabc", "abc"))
+    if miss:
+        claims.append(Claim("abc_worse", where, text, (), missing=miss))
+    else:
         ratio = _transient(ex1["abc"]) / _transient(ex1["rabc"])
         claims.append(Claim(
-            "abc_worse", "§IV Example 1, Figs. 2 and 3",
-            "Without the robust feedback term to attenuate the effect of the disturbance, the "
-            "ABC controller has larger tracking error than that of RABC.",
+            "abc_worse", where, text,
             (_smallest(ex1, "rabc", ["abc"], lambda r: r.iae(),
                        "whole run, integral of |e| (IAE)"),
              _smallest(ex1, "rabc", ["abc"], _steady, "steady state, max |e| over [70, 80] s")),
             notes=(f"In the transient the two are alike: max |e| over [0, 10] s of ABC is "
-                   f"{ratio:.6f} × RABC's (while δ(t) is large the robust term is small).",),
-        ))
-    if _has(runs, 1, ("avsc",)):
+                   f"{ratio:.6f} × RABC's (while δ(t) is large the robust term is small).",)))
+
+    where, text = ("§IV Example 1, Fig. 3", "The AVSC controller can only guarantee uniformly "
+                   "bounded tracking performance and the steady state tracking error is "
+                   "dominated by the selecting of ρ1.")
+    miss = _missing(runs, 1, ("avsc",))
+    checks = []
+    if not miss:
         rho0 = float(ex1["avsc"].params["rho1"][0])
         sweep = {rho0: ex1["avsc"], **dict(avsc_sweep or {})}
-        checks = []
         for rho in sorted(sweep):
             r = sweep[rho]
             e = _steady(r)
@@ -171,13 +193,13 @@ def paper_claims(runs: Runs, avsc_sweep: Mapping[float, Result] | None = None) -
                 "0.5 ≤ max |e| over [70, 80] s / ρ1 ≤ 2",
                 {"max |e| [70, 80]": e, "ratio to ρ1": e / rho},
                 bool(r.success and 0.5 <= e / rho <= 2.0)))
-        claims.append(Claim(
-            "avsc_rho1", "§IV Example 1, Fig. 3",
-            "The AVSC controller can only guarantee uniformly bounded tracking performance and "
-            "the steady state tracking error is dominated by the selecting of ρ1.",
-            tuple(checks),
-            notes=("AVSC is re-run from the same built loop with only ρ1 changed.",),
-        ))
+    claims.append(Claim("avsc_rho1", where, text, tuple(checks), missing=miss,
+                        notes=() if miss else ("AVSC is re-run from the same built loop with "
+                                               "only ρ1 changed.",)))
+
+    # one claim about both examples: each part is checked where its runs exist, and the
+    # claim is not checked unless both were run
+    miss = _missing(runs, 1, four) + _missing(runs, 2, ("rac", "rabc", "rabc1"))
     rac_checks = []
     if _has(runs, 1, four):
         rac_checks.append(_much_larger(ex1, "rac", ["rabc", "abc", "avsc"], _transient,
@@ -189,50 +211,50 @@ def paper_claims(runs: Runs, avsc_sweep: Mapping[float, Result] | None = None) -
         peak = ex2["rac"].max_abs_error()
         rac_checks.append(Check("Example 2: RAC peak error within [0.3, 1.5] (Fig. 6: ≈ 0.7)",
                                 {"RAC": peak}, bool(0.3 <= peak <= 1.5)))
-    if rac_checks:
-        claims.append(Claim(
-            "rac_transient", "§IV Example 1 (Fig. 2) and Example 2 (Fig. 6)",
-            "The transient tracking error of RAC is rather large because of lacking model "
-            "compensation (Example 1); the tracking error of RAC is much larger than that of "
-            "the other two controllers (Example 2).",
-            tuple(rac_checks),
-        ))
-    if _has(runs, 2, ("rabc", "rabc1")):
-        claims.append(Claim(
-            "rabc_vs_rabc1", "§IV Example 2, Fig. 7",
-            "The proposed RABC controller outperforms the RABC1 controller in terms of "
-            "transient and final tracking errors.",
-            (_smallest(ex2, "rabc", ["rabc1"], _transient, "transient, max |e| over [0, 10] s"),
-             _smallest(ex2, "rabc", ["rabc1"], _steady, "final, max |e| over [70, 80] s")),
-        ))
+    claims.append(Claim(
+        "rac_transient", "§IV Example 1 (Fig. 2) and Example 2 (Fig. 6)",
+        "The transient tracking error of RAC is rather large because of lacking model "
+        "compensation (Example 1); the tracking error of RAC is much larger than that of "
+        "the other two controllers (Example 2).", tuple(rac_checks), missing=miss))
+
+    where, text = ("§IV Example 2, Fig. 7", "The proposed RABC controller outperforms the "
+                   "RABC1 controller in terms of transient and final tracking errors.")
+    miss = _missing(runs, 2, ("rabc", "rabc1"))
+    claims.append(Claim("rabc_vs_rabc1", where, text, () if miss else (
+        _smallest(ex2, "rabc", ["rabc1"], _transient, "transient, max |e| over [0, 10] s"),
+        _smallest(ex2, "rabc", ["rabc1"], _steady, "final, max |e| over [70, 80] s")),
+        missing=miss))
     return claims
 
 
 def figure_facts(runs: Runs) -> list[Claim]:
-    """What the paper's figures show in numbers (axis ranges), checked against the runs."""
-    facts: list[Claim] = []
+    """What the paper's figures show in numbers (axis ranges), checked against the runs
+    ("not checked" where the runs were not made)."""
     ex1, ex2 = runs.get(1, {}), runs.get(2, {})
-    if _has(runs, 1, ("rabc", "rac", "abc", "avsc")):
-        facts.append(Claim(
-            "fig3", "Fig. 3", "Over the last 10 s all four errors are within ±1·10⁻³.",
-            tuple(_within(ex1[c], 1e-3, 70.0, 80.0, "[70, 80] s")
-                  for c in ("rabc", "rac", "abc", "avsc"))))
-    if _has(runs, 2, ("rac",)):
+    four = ("rabc", "rac", "abc", "avsc")
+    facts: list[Claim] = []
+    miss = _missing(runs, 1, four)
+    facts.append(Claim(
+        "fig3", "Fig. 3", "Over the last 10 s all four errors are within ±1·10⁻³.",
+        () if miss else tuple(_within(ex1[c], 1e-3, 70.0, 80.0, "[70, 80] s") for c in four),
+        missing=miss))
+    miss = _missing(runs, 2, ("rac",))
+    checks = ()
+    if not miss:
         e_min = float(ex2["rac"].error.min())
-        facts.append(Claim(
-            "fig6", "Fig. 6",
-            "RAC's error runs between about −0.1 and 0.7 (the axis range) and stays within "
-            "about ±2·10⁻³ over 50–80 s (inset).",
-            (Check("whole run: RAC min e ≥ −0.1", {"RAC": e_min}, bool(e_min >= -0.1)),
-             _within(ex2["rac"], 2e-3, 50.0, 80.0, "[50, 80] s"))))
-    if _has(runs, 2, ("rabc", "rabc1")):
-        facts.append(Claim(
-            "fig7", "Fig. 7",
-            "RABC and RABC1 stay within ±1.5·10⁻³; over 50–80 s (inset) the errors are on a "
-            "10⁻⁵ scale (read as max |e| < 10⁻⁴).",
-            tuple([_within(ex2[c], 1.5e-3, None, None, "whole run") for c in ("rabc", "rabc1")]
-                  + [_within(ex2[c], 1e-4, 50.0, 80.0, "[50, 80] s")
-                     for c in ("rabc", "rabc1")])))
+        checks = (Check("whole run: RAC min e ≥ −0.1", {"RAC": e_min}, bool(e_min >= -0.1)),
+                  _within(ex2["rac"], 2e-3, 50.0, 80.0, "[50, 80] s"))
+    facts.append(Claim(
+        "fig6", "Fig. 6", "RAC's error runs between about −0.1 and 0.7 (the axis range) and "
+        "stays within about ±2·10⁻³ over 50–80 s (inset).", checks, missing=miss))
+    miss = _missing(runs, 2, ("rabc", "rabc1"))
+    facts.append(Claim(
+        "fig7", "Fig. 7", "RABC and RABC1 stay within ±1.5·10⁻³; over 50–80 s (inset) the "
+        "errors are on a 10⁻⁵ scale (read as max |e| < 10⁻⁴).",
+        () if miss else tuple(
+            [_within(ex2[c], 1.5e-3, None, None, "whole run") for c in ("rabc", "rabc1")]
+            + [_within(ex2[c], 1e-4, 50.0, 80.0, "[50, 80] s") for c in ("rabc", "rabc1")]),
+        missing=miss))
     return facts
 
 
@@ -356,7 +378,7 @@ def _certificate_md(all_runs: Sequence[tuple[str, Result]]) -> list[str]:
              "against the pointwise bound (57) and the cumulative bound (58); see "
              "`docs/certificate.md`.", "",
              "| example | controller | certificate | worst margin (57) | at t (s) | "
-             "worst margin (58) | assumption violations |",
+             "growth used (58) | assumption violations |",
              "|---|---|---|---|---|---|---|"]
     for ex, r, c in rows:
         if not c.applies:
@@ -364,15 +386,20 @@ def _certificate_md(all_runs: Sequence[tuple[str, Result]]) -> list[str]:
             continue
         lines.append(f"| {ex} | {_name(r.controller)} | "
                      f"{'holds' if c.ok else 'FAILS'} | {_fmt(c.worst_margin)} | "
-                     f"{c.worst_time:g} | {_fmt(c.worst_margin_58)} | "
+                     f"{c.worst_time:g} | {_fmt(c.peak_growth_58)} | "
                      f"{_cell('; '.join(c.violations)) or 'none'} |")
     lines.append("")
     return lines
 
 
 def _claim_md(c: Claim) -> list[str]:
-    lines = [f"### {c.where}: **{c.verdict}**", "", f"> {c.statement}", "",
-             "| check | numbers | holds |", "|---|---|---|"]
+    lines = [f"### {c.where}: **{c.verdict}**", "", f"> {c.statement}", ""]
+    if c.missing:
+        lines += [f"Not checked: {'; '.join(c.missing)}."
+                  + (" The part that could be checked:" if c.checks else ""), ""]
+    if not c.checks:
+        return lines
+    lines += ["| check | numbers | holds |", "|---|---|---|"]
     for ch in c.checks:
         nums = ", ".join(f"{k} = {_fmt(v)}" for k, v in ch.numbers.items())
         held = "yes" if ch.holds else "no" + (f" ({ch.detail})" if ch.detail else "")
@@ -407,10 +434,13 @@ def render_report(runs: Runs, figures: Mapping[int, Sequence[str]] | None = None
     lines.append("")
 
     claims = paper_claims(runs, avsc_sweep)
-    if claims:
-        lines += ["## Summary", "", "| claim | verdict |", "|---|---|"]
-        lines += [f"| {_cell(c.statement)} | {c.verdict} |" for c in claims]
-        lines.append("")
+    facts = figure_facts(runs)
+    lines += ["## Summary", "",
+              "Every check of this report: the claims of §IV, then what the paper's figures "
+              "show (their axis ranges).", "", "| where | claim | verdict |", "|---|---|---|"]
+    lines += [f"| {_cell(c.where)} | {_cell(c.statement)} | {c.verdict} |"
+              for c in claims + facts]
+    lines.append("")
 
     figs = [f for ex in sorted(figures or {}) for f in (figures or {})[ex]]
     if figs:
@@ -441,13 +471,10 @@ def render_report(runs: Runs, figures: Mapping[int, Sequence[str]] | None = None
     for c in claims:
         lines += _claim_md(c)
 
-    facts = figure_facts(runs)
-    if facts:
-        lines += ["## What the paper's figures show", "",
-                  "The axis ranges of the paper's figures, read as bounds, against this run.",
-                  ""]
-        for c in facts:
-            lines += _claim_md(c)
+    lines += ["## What the paper's figures show", "",
+              "The axis ranges of the paper's figures, read as bounds, against this run.", ""]
+    for c in facts:
+        lines += _claim_md(c)
 
     lines += ["## Choices this run depends on", "",
               "### Marked [resolved] in rabc's account of the design (docs/theory.md)", ""]

@@ -21,12 +21,13 @@ from matplotlib.figure import Figure
 from .. import plots
 from .._io import ensure_writable_dir
 from ..analysis.certificate import certify
+from ..simulation.closedloop import ClosedLoop
 from ..simulation.metrics import write_metrics_csv
 from ..simulation.options import SimOptions
 from ..simulation.result import Result
 from . import EXAMPLES
 from .common import WINDOWS
-from .report import paper_claims, write_report
+from .report import figure_facts, paper_claims, write_report
 
 __all__ = [
     "run_example",
@@ -48,12 +49,14 @@ RHO1_FACTORS = (0.5, 2.0)
 def run_example(example: int, controllers: Iterable[str] | None = None,
                 progress: Callable[[str], None] | None = None, *,
                 options: SimOptions | None = None, t_final: float | None = None,
-                certificate: bool = True) -> dict[str, Result]:
+                certificate: bool = True,
+                loops: dict[str, ClosedLoop] | None = None) -> dict[str, Result]:
     """Simulate Example ``example`` (1 or 2) with each of its controllers, and certify them.
 
     The settings are the example's scenario file's (``[simulation]``) unless ``options`` is
     given. Returns a controller name → :class:`Result` dict, in the paper's order; each
-    result carries its certificate (or why none applies).
+    result carries its certificate (or why none applies). The loops are put in ``loops``
+    when one is given.
 
     Examples
     --------
@@ -73,6 +76,8 @@ def run_example(example: int, controllers: Iterable[str] | None = None,
         if progress:
             progress(f"Example {example}: {name.upper()}")
         loop = mod.loop(name)
+        if loops is not None:
+            loops[name] = loop
         out[name] = loop.simulate(t_final, options=opts)
         if certificate:
             certify(loop, out[name])
@@ -179,6 +184,8 @@ class Study:
         Wall time of the runs and figures.
     out : Path
         The output folder.
+    loops : dict
+        example → controller name → the :class:`ClosedLoop` of each run.
     """
 
     runs: dict[int, dict[str, Result]]
@@ -186,10 +193,16 @@ class Study:
     figures: dict[int, list[str]] = field(default_factory=dict)
     wall_s: float = 0.0
     out: Path | None = None
+    loops: dict[int, dict[str, ClosedLoop]] = field(default_factory=dict)
 
     def claims(self):
         """The paper's claims checked against these runs (:func:`rabc.study.report.paper_claims`)."""
         return paper_claims(self.runs, self.avsc_sweep)
+
+    def checks(self):
+        """Every check of the report: the claims, then the figures' facts
+        (:func:`rabc.study.report.figure_facts`)."""
+        return self.claims() + figure_facts(self.runs)
 
 
 def reproduce(out: str | Path = "rabc-out", examples: Iterable[int] = (1, 2),
@@ -202,8 +215,9 @@ def reproduce(out: str | Path = "rabc-out", examples: Iterable[int] = (1, 2),
         raise ValueError(f"examples must be 1 and/or 2, got {bad[0]!r}")
     out = ensure_writable_dir(out)
     t0 = time.perf_counter()
-    results: dict[int, dict[str, Result]] = {ex: run_example(ex, progress=progress)
-                                             for ex in examples}
+    loops: dict[int, dict[str, ClosedLoop]] = {ex: {} for ex in examples}
+    results: dict[int, dict[str, Result]] = {
+        ex: run_example(ex, progress=progress, loops=loops[ex]) for ex in examples}
     sweep = {}
     if 1 in results and "avsc" in results[1]:
         if progress:
@@ -218,7 +232,7 @@ def reproduce(out: str | Path = "rabc-out", examples: Iterable[int] = (1, 2),
             plots.save(fig, out / name)
             figures[ex].append(name)
     write_metrics_csv(out / "metrics.csv", metrics_rows(results))
-    study = Study(results, sweep, figures, time.perf_counter() - t0, out)
+    study = Study(results, sweep, figures, time.perf_counter() - t0, out, loops)
     if report:
         write_report(out / "report.md", results, figures=figures, avsc_sweep=sweep,
                      wall_s=study.wall_s)

@@ -1,0 +1,122 @@
+"""What holds for one run: the integration, the gain condition (53), the certificate.
+
+The command line prints a run's verdict as one line and sets its exit status from it; a report
+or a campaign summary can list the same checks.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..design.law import ControllerLaw
+from ..simulation.result import Result
+
+__all__ = ["Check", "Verdict", "verdict", "HOLDS", "FAILS", "NOT_APPLICABLE", "NOT_CHECKED"]
+
+HOLDS, FAILS, NOT_APPLICABLE, NOT_CHECKED = "holds", "FAILS", "does not apply", "not checked"
+
+
+@dataclass(frozen=True)
+class Check:
+    """One check of a run: its name, its outcome (:data:`HOLDS`, :data:`FAILS`,
+    :data:`NOT_APPLICABLE` or :data:`NOT_CHECKED`) and the numbers behind it."""
+
+    name: str
+    outcome: str
+    detail: str = ""
+    word: str = ""
+    """How the outcome reads after the name (default: the outcome itself)."""
+
+    def __str__(self) -> str:
+        return (f"{self.name} {self.word or self.outcome}"
+                + (f" ({self.detail})" if self.detail else ""))
+
+
+@dataclass(frozen=True)
+class Verdict:
+    """The checks of one run, in order: integration, gain condition (53), certificate."""
+
+    checks: tuple[Check, ...]
+
+    @property
+    def ok(self) -> bool:
+        """No check failed (checks that do not apply, or were not made, do not count)."""
+        return all(c.outcome != FAILS for c in self.checks)
+
+    @property
+    def failed(self) -> list[str]:
+        return [c.name for c in self.checks if c.outcome == FAILS]
+
+    def line(self) -> str:
+        """The checks as one line, ``; ``-separated."""
+        return "; ".join(map(str, self.checks))
+
+
+def _integration(result: Result) -> Check:
+    st = result.stats
+    if st.samples:
+        count = f"{st.samples} samples of Ts = {result.options.Ts:g} s"
+        if st.nsteps:
+            count += f", {st.nsteps} plant steps"
+    else:
+        count = f"{st.nsteps} steps"
+    if result.success:
+        return Check("integration", HOLDS, count, word="ok")
+    return Check("integration", FAILS, f"{result.message}; {count}", word="STOPPED EARLY")
+
+
+def _gains(result: Result, law: ControllerLaw) -> Check:
+    name = "gain condition (53)"
+    gc = law.gain_condition(result.params)
+    if gc is None:
+        return Check(name, NOT_APPLICABLE, f"not part of {law.name.upper()}'s design")
+    if gc.ok:
+        return Check(name, HOLDS, f"λ_min(Λ) = {gc.lambda_min:.4g}")
+    return Check(name, FAILS, gc.message().split(": ", 1)[1])
+
+
+def _certificate(result: Result, law: ControllerLaw) -> Check:
+    name = "certificate (Theorem 1)"
+    cert = result.certificate
+    if getattr(result.options, "Ts", None) is not None and cert is None:
+        return Check(name, NOT_APPLICABLE, "Theorem 1 is about the continuous-time loop; this "
+                                           "is a sampled-data run")
+    if not law.certificate_applies:
+        return Check(name, NOT_APPLICABLE, law.certificate_reason or
+                     f"Theorem 1 does not cover {law.name.upper()}")
+    if cert is None:
+        return Check(name, NOT_CHECKED, "call rabc.certify(loop, result)" if result.success
+                     else "the run did not finish")
+    where = (f"worst margin of (57) {cert.worst_margin:.3g} at t = {cert.worst_time:.4g} s"
+             if np.isfinite(cert.worst_margin) else "")
+    if cert.ok:
+        return Check(name, HOLDS, f"{where}; growth used of (58) {cert.peak_growth_58:.3g}")
+    why = list(cert.bound_failures)
+    if not result.success:
+        why.append("the run did not finish")
+    if cert.violations:  # the gain condition has a check of its own
+        why.append("assumptions violated: " + "; ".join(
+            "the gain condition (53)" if v.startswith("gain condition (53)") else v
+            for v in cert.violations))
+    return Check(name, FAILS, "; ".join(why))
+
+
+def verdict(result: Result, law: ControllerLaw) -> Verdict:
+    """The verdict of ``result``, a run of a loop with controller ``law``.
+
+    Examples
+    --------
+    >>> import rabc
+    >>> from rabc.study import example2
+    >>> loop = example2.loop("rabc")
+    >>> res = rabc.simulate(loop, 2.0)
+    >>> v = verdict(res, loop.law)
+    >>> [c.outcome for c in v.checks]
+    ['holds', 'holds', 'not checked']
+    >>> _ = rabc.certify(loop, res)
+    >>> verdict(res, loop.law).ok
+    True
+    """
+    return Verdict((_integration(result), _gains(result, law), _certificate(result, law)))

@@ -1,0 +1,156 @@
+"""What the command line says and how it exits: the verdict of a run, by check; exit statuses
+(0 all held, 1 a run failed or a check did not hold, 2 bad input, 130 interrupted); refusals
+that leave nothing behind; a campaign's summary and interruption."""
+
+from __future__ import annotations
+
+import csv
+import re
+from pathlib import Path
+
+import pytest
+
+from rabc.campaign import worker
+from rabc.cli import main
+from rabc.scenarios import packaged
+
+
+def short(name: str = "example2", t_final: float = 2.0, extra_sim: str = "") -> str:
+    text = packaged(name).read_text()
+    return text.replace("t_final = 80.0", f"t_final = {t_final}{extra_sim}")
+
+
+def metrics_row(out: Path) -> dict:
+    with open(out / "metrics.csv", newline="") as fh:
+        return next(csv.DictReader(fh))
+
+
+def test_a_run_whose_checks_hold_says_so_by_name_and_exits_0(tmp_path, capsys):
+    f = tmp_path / "s.toml"
+    f.write_text(short())
+    assert main(["simulate", str(f), "--out", str(tmp_path / "o")]) == 0
+    line = capsys.readouterr().out.splitlines()[0]
+    assert re.search(r"integration ok \(\d+ steps\)", line), line
+    assert re.search(r"gain condition \(53\) holds \(λ_min\(Λ\) = [0-9.]+\)", line), line
+    assert re.search(r"certificate \(Theorem 1\) holds \(worst margin of \(57\) [0-9.e+-]+ at "
+                     r"t = [0-9.]+ s; growth used of \(58\) [0-9.e+-]+\)", line), line
+
+
+def test_a_failed_check_is_named_with_its_numbers_and_exits_1_with_outputs(tmp_path, capsys):
+    f = tmp_path / "s.toml"
+    f.write_text(short().replace("k = [200.0, 20.0]", "k = [0.1, 0.1]"))
+    out = tmp_path / "o"
+    assert main(["simulate", str(f), "--out", str(out)]) == 1
+    cap = capsys.readouterr()
+    line = cap.out.splitlines()[0]
+    assert "integration ok" in line
+    assert re.search(r"gain condition \(53\) FAILS \(λ_min\(Λ\) = -[0-9.]+ <= 0.*raise k\[0\]",
+                     line), line
+    assert re.search(r"certificate \(Theorem 1\) FAILS \(.*assumptions violated: .*the gain "
+                     r"condition \(53\)", line), line
+    assert "exit status 1; every output was written" in cap.err
+    assert metrics_row(out)["certificate_ok"] == "False"
+    assert {p.name for p in out.iterdir()} >= {"metrics.csv", "signals.csv", "control.png"}
+
+
+def test_a_run_that_stops_early_exits_1(tmp_path, capsys):
+    f = tmp_path / "s.toml"
+    f.write_text(short(extra_sim="\nstate_bound = 1e-6"))
+    assert main(["simulate", str(f), "--out", str(tmp_path / "o")]) == 1
+    line = capsys.readouterr().out.splitlines()[0]
+    assert re.search(r"integration STOPPED EARLY \(state x\d left the bound", line), line
+    assert "certificate (Theorem 1) not checked (the run did not finish)" in line
+
+
+def test_a_controller_without_a_certificate_says_it_does_not_apply(tmp_path, capsys):
+    f = tmp_path / "s.toml"
+    f.write_text(short().replace('type = "rabc"', 'type = "rabc1"'))
+    assert main(["simulate", str(f), "--out", str(tmp_path / "o")]) == 0
+    line = capsys.readouterr().out.splitlines()[0]
+    assert "certificate (Theorem 1) does not apply (" in line, line
+
+
+def test_a_sampled_run_counts_samples_has_its_own_folder_and_no_certificate(
+        tmp_path, capsys, monkeypatch):
+    monkeypatch.chdir(tmp_path)
+    f = tmp_path / "s.toml"
+    f.write_text(short())
+    assert main(["simulate", str(f)]) == 0
+    assert main(["simulate", str(f), "--sample-time", "1e-3"]) == 0
+    out = capsys.readouterr().out
+    line = [ln for ln in out.splitlines() if ln.startswith("example2 rabc")][-1]
+    assert "integration ok (2000 samples of Ts = 0.001 s)" in line, line
+    assert ("certificate (Theorem 1) does not apply (Theorem 1 is about the continuous-time "
+            "loop; this is a sampled-data run)") in line
+    cont, samp = tmp_path / "rabc-out" / "example2", tmp_path / "rabc-out" / "example2-sampled-Ts0.001"
+    assert (cont / "metrics.csv").is_file() and (samp / "sampled_vs_continuous.png").is_file()
+    assert not (cont / "sampled_vs_continuous.png").exists()
+    rc, rs = metrics_row(cont), metrics_row(samp)
+    assert int(rc["nsteps"]) > 0 and "samples" not in rc
+    assert rs["samples"] == "2000" and rs["nsteps"] == ""
+
+
+@pytest.mark.parametrize("argv, message", [
+    (["--noise", "1e-3"], "--noise need(s) --sample-time"),
+    (["--sample-time", "-1e-3"], "--sample-time must be > 0"),
+    (["--sample-time", "1e-3", "--quantisation", "0"], "--quantisation"),
+])
+def test_refused_options_leave_no_folder(tmp_path, capsys, argv, message):
+    f = tmp_path / "s.toml"
+    f.write_text(short())
+    out = tmp_path / "deep" / "o"
+    assert main(["simulate", str(f), "--out", str(out), *argv]) == 2
+    err = capsys.readouterr().err.strip()
+    assert message in err and len(err.splitlines()) == 1, err
+    assert not (tmp_path / "deep").exists()
+
+
+def test_a_refused_scenario_leaves_no_folder(tmp_path, capsys, monkeypatch):
+    monkeypatch.chdir(tmp_path)
+    f = tmp_path / "s.toml"
+    f.write_text(short().replace("k = [200.0, 20.0]", "k = [200.0, -20.0]"))
+    assert main(["simulate", str(f)]) == 2
+    assert "controller.k" in capsys.readouterr().err
+    assert not (tmp_path / "rabc-out").exists()
+
+
+def _campaign(tmp_path: Path, runs: int = 4, extra_sim: str = "") -> Path:
+    f = tmp_path / "c.toml"
+    f.write_text(f'base = "example2.toml"\nname = "small"\n[simulation]\nt_final = 1.0'
+                 f'{extra_sim}\n[campaign]\nruns = {runs}\nseed = 3\n[campaign.parameters]\n'
+                 '"plant.deadzone.br" = { dist = "uniform", low = 4.0, high = 6.0 }\n')
+    return f
+
+
+def test_a_campaign_in_which_no_run_succeeded_exits_1(tmp_path, capsys):
+    f = _campaign(tmp_path, extra_sim="\nstate_bound = 1e-6")
+    code = main(["campaign", str(f), "--out", str(tmp_path / "o"), "--workers", "1",
+                 "--no-progress", "--no-compile"])
+    cap = capsys.readouterr()
+    assert code == 1
+    assert "small: 0 ok, 4 failed, 0 errors (state_bound 4) of 4 runs" in cap.out, cap.out
+    assert "no run of 4 reached t_final" in cap.err
+
+
+def test_an_interrupted_campaign_says_what_is_saved_and_how_to_resume(tmp_path, capsys,
+                                                                     monkeypatch):
+    f = _campaign(tmp_path, runs=5)
+    real, calls = worker.run_one, []
+
+    def interrupt_at_third(r, idx, values):
+        calls.append(idx)
+        if len(calls) == 3:
+            raise KeyboardInterrupt
+        return real(r, idx, values)
+
+    monkeypatch.setattr("rabc.campaign.runner.run_one", interrupt_at_third)
+    out = tmp_path / "o"
+    argv = ["campaign", str(f), "--out", str(out), "--workers", "1", "--no-progress",
+            "--no-compile"]
+    assert main(argv) == 130
+    err = capsys.readouterr().err
+    assert (f"rabc campaign: interrupted; 2 of 5 runs are saved in {out / 'campaign.sqlite'}; "
+            "run the same command again to resume") in err, err
+    monkeypatch.setattr("rabc.campaign.runner.run_one", real)
+    assert main(argv) == 0
+    assert "5 ok, 0 failed, 0 errors of 5 runs (3 simulated now" in capsys.readouterr().out
