@@ -115,6 +115,8 @@ def test_shipped_campaign_is_the_documented_one():
      r"unknown key 'clamp'.*did you mean 'clip'"),
     (lambda p: p + '"simulation.t_final" = { dist = "uniform", low = 1.0, high = 2.0 }\n',
      r"simulation.t_final cannot be drawn"),
+    (lambda p: p.replace('{ dist = "uniform", low = 3.5, high = 6.5 }', "5.0"),
+     r"must be a table \{ dist = \"uniform\", low = \.\.\., high = \.\.\. \}, got a number"),
 ])
 def test_bad_campaign_tables_are_one_line_errors(tmp_path, capsys, edit, pattern):
     import re
@@ -355,3 +357,115 @@ def test_compiled_campaign_gives_the_same_runs(tmp_path, monkeypatch):
     assert [r["drawn"] for r in vm] == [r["drawn"] for r in cc]
     assert [r["metrics"] for r in vm] == [r["metrics"] for r in cc]  # bit for bit
     assert not list((tmp_path / "cwd").iterdir())  # nothing left in the working folder
+
+
+# -- nothing left behind ------------------------------------------------------------------------
+def _session(sid: int) -> list[str]:
+    """The live processes of a session (Linux), as ``pid command`` strings."""
+    out = []
+    for d in Path("/proc").iterdir():
+        if not d.name.isdigit():
+            continue
+        try:
+            stat = (d / "stat").read_text()
+            cmd = (d / "cmdline").read_bytes().replace(b"\0", b" ").decode()[:100]
+        except OSError:
+            continue
+        fields = stat[stat.rindex(")") + 2:].split()
+        if int(fields[3]) == sid and fields[0] not in "ZX":  # zombies have exited
+            out.append(f"{d.name} {cmd}")
+    return out
+
+
+def _start(tmp_path: Path, how: str) -> tuple[subprocess.Popen, Path, Path]:
+    f = campaign_file(tmp_path, runs=60, t_final=20.0, dt=0.1)
+    out, tmp = tmp_path / "out", tmp_path / "tmp"
+    tmp.mkdir()
+    env = {**os.environ, "PYTHONPATH": str(Path(rabc.__file__).parents[1]), "TMPDIR": str(tmp)}
+    if how == "cli":  # the command line: workers forked from the prepared runner
+        cmd = [sys.executable, "-m", "rabc", "campaign", str(f), "--out", str(out),
+               "--workers", "2", "--no-progress"]
+    else:  # from Python, with a forkserver (as in a process that runs other threads)
+        script = tmp_path / "run.py"
+        script.write_text("from rabc.campaign import run_campaign\nfrom rabc.scenarios import "
+                          f"load\nif __name__ == '__main__':\n    run_campaign(load({str(f)!r}), "
+                          f"{str(out)!r}, workers=2, progress=False, mp_context={how!r})\n")
+        cmd = [sys.executable, str(script)]
+    proc = subprocess.Popen(cmd, env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                            text=True, start_new_session=True)
+    db, deadline = out / C.STORE_NAME, time.monotonic() + 120
+    while time.monotonic() < deadline and proc.poll() is None:
+        try:
+            con = sqlite3.connect(f"file:{db}?mode=ro", uri=True, timeout=5)
+            done = con.execute("SELECT count(*) FROM runs").fetchone()[0]
+            con.close()
+            if done >= 3:
+                break
+        except sqlite3.OperationalError:
+            pass
+        time.sleep(0.01)
+    assert proc.poll() is None, "the campaign ended before it could be stopped"
+    return proc, out, tmp
+
+
+def _gone_within(sid: int, seconds: float) -> list[str]:
+    deadline = time.monotonic() + seconds
+    while (left := _session(sid)) and time.monotonic() < deadline:
+        time.sleep(0.1)
+    return left
+
+
+@pytest.mark.skipif(not sys.platform.startswith("linux"), reason="reads /proc")
+@pytest.mark.parametrize("how", ["cli", "forkserver"])
+def test_a_killed_campaign_leaves_no_process_and_no_temporary_file(tmp_path, how):
+    proc, out, tmp = _start(tmp_path, how)
+    try:
+        assert len(_session(proc.pid)) >= 3  # the command and its two workers (and helpers)
+        os.kill(proc.pid, signal.SIGKILL)
+        proc.wait(timeout=30)
+        left = _gone_within(proc.pid, 5.0)  # workers, forkserver, resource tracker
+        assert not left, left
+        assert sorted(p.name for p in tmp.iterdir()) == []
+    finally:
+        try:
+            os.killpg(proc.pid, signal.SIGKILL)
+        except ProcessLookupError:
+            pass
+
+
+@pytest.mark.skipif(not sys.platform.startswith("linux"), reason="reads /proc")
+def test_ctrl_c_stops_the_workers_at_once_and_keeps_the_finished_runs(tmp_path):
+    proc, out, tmp = _start(tmp_path, "cli")
+    try:
+        os.killpg(proc.pid, signal.SIGINT)  # what Ctrl-C in a terminal does
+        _, err = proc.communicate(timeout=30)
+        assert proc.returncode == 130
+        saved = len(rows(out))
+        assert (f"rabc campaign: interrupted; {saved} of 60 runs are saved in "
+                f"{out / C.STORE_NAME}; run the same command again to resume") in err, err
+        assert "KeyboardInterrupt" not in err and "Traceback" not in err
+        assert all(r["status"] == "ok" for r in rows(out))  # no run cut short as failed
+        assert not _gone_within(proc.pid, 5.0)
+        assert sorted(p.name for p in tmp.iterdir()) == []
+    finally:
+        try:
+            os.killpg(proc.pid, signal.SIGKILL)
+        except ProcessLookupError:
+            pass
+
+
+@pytest.mark.parametrize("how", ["cli", "forkserver"])
+def test_a_finished_campaign_leaves_no_temporary_file(tmp_path, how):
+    f = campaign_file(tmp_path, runs=4)
+    out, tmp = tmp_path / "out", tmp_path / "tmp"
+    tmp.mkdir()
+    env = {**os.environ, "PYTHONPATH": str(Path(rabc.__file__).parents[1]), "TMPDIR": str(tmp)}
+    code = ("from rabc.campaign import run_campaign\nfrom rabc.scenarios import load\n"
+            f"run_campaign(load({str(f)!r}), {str(out)!r}, workers=2, progress=False, "
+            f"mp_context={'fork' if how == 'cli' else how!r})\n")
+    cmd = ([sys.executable, "-m", "rabc", "campaign", str(f), "--out", str(out), "--workers",
+            "2", "--no-progress"] if how == "cli" else [sys.executable, "-c", code])
+    proc = subprocess.run(cmd, env=env, capture_output=True, text=True, timeout=300)
+    assert proc.returncode == 0, proc.stderr
+    assert len(rows(out)) == 4
+    assert sorted(p.name for p in tmp.iterdir()) == []

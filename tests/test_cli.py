@@ -154,3 +154,13 @@ def test_an_interrupted_campaign_says_what_is_saved_and_how_to_resume(tmp_path, 
     monkeypatch.setattr("rabc.campaign.runner.run_one", real)
     assert main(argv) == 0
     assert "5 ok, 0 failed, 0 errors of 5 runs (3 simulated now" in capsys.readouterr().out
+
+
+def test_version(capsys):
+    import rabc
+
+    with pytest.raises(SystemExit) as exc:
+        main(["--version"])
+    assert exc.value.code == 0
+    assert capsys.readouterr().out.strip() == f"rabc {rabc.__version__}"
+    assert re.fullmatch(r"\d+\.\d+\.\d+.*", rabc.__version__)

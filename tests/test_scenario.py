@@ -247,8 +247,8 @@ CASES = [
      "().__class__"),
     ("unknown function", lambda t: t.replace('"-x2"', '"-x2 + foo(x1)"'),
      r"plant\.theta\.sigma\.phi\[1\]: unknown function 'foo'", "foo(x1)"),
-    ("a million characters", lambda t: t.replace('"-x2"', '"' + "x2+" * 333_333 + 'x2"'),
-     r"plant\.theta\.sigma\.phi\[1\]: regressor φ_2 is 1,000,001 characters long; the limit "
+    ("twenty thousand characters", lambda t: t.replace('"-x2"', '"' + "x2+" * 6_666 + 'x2"'),
+     r"plant\.theta\.sigma\.phi\[1\]: regressor φ_2 is 20,000 characters long; the limit "
      r"is 10,000", "x2+x2+"),
     ("strict-feedback form", lambda t: t.replace('phi = ["0", "-x2"]', 'phi = ["x2", "-x2"]'),
      r"plant\.theta\.sigma\.phi\[0\]: unknown name 'x2' \(this expression may use t, x1, pi\)",
@@ -472,3 +472,84 @@ def test_state_bound_as_a_table_of_plant_states(tmp_path, capsys):
                      r"plant \(the states are x1, x2\)", err), err
     err = _bad(tmp_path, text.replace("{ x1 = 0.05 }", "{ x1 = -1.0 }"), capsys)
     assert "simulation.state_bound.x1" in err and "> 0" in err, err
+
+
+# -- large and hostile files ------------------------------------------------------------------
+def test_a_file_over_the_size_limit_is_refused_before_it_is_read(tmp_path, capsys):
+    from rabc.scenarios.files import MAX_BYTES
+
+    f = tmp_path / "big.toml"
+    f.write_text(short().replace('name = "example2"', 'name = "big"\ndescription = "'
+                                 + "a" * MAX_BYTES + '"', 1))
+    code = main(["simulate", str(f), "--out", str(tmp_path / "o")])
+    err = capsys.readouterr().err.strip()
+    assert code == 2 and len(err.splitlines()) == 1 and "Traceback" not in err
+    assert f"big.toml: the file is {f.stat().st_size:,} bytes; a scenario file may have at most " \
+           f"{MAX_BYTES:,} bytes" in err
+    with pytest.raises(ScenarioError, match="may have at most"):
+        loads("x" * (MAX_BYTES + 1))
+    assert not (tmp_path / "o").exists()
+
+
+def test_the_position_scanner_uses_memory_linear_in_the_text():
+    """One string of 200 kB: the scanner's peak allocation is a small multiple of the text
+    (the regular expressions keep no state per character)."""
+    import tracemalloc
+
+    from rabc.scenarios.positions import Positions
+
+    for text in (f'a = "{"x" * 200_000}"\nb = 1\n', f"a = '{'x' * 200_000}'\nb = 1\n",
+                 f'a = """\n{"x" * 200_000}"""\nb = 1\n', f"a = '''{'x' * 200_000}'''\nb = 1\n"):
+        tracemalloc.start()
+        p = Positions(text)
+        peak = tracemalloc.get_traced_memory()[1]
+        tracemalloc.stop()
+        assert p.value(("b",)) == (text.count("\n"), 5)
+        assert peak < 2 * len(text), peak
+
+
+def test_multi_line_strings_end_at_the_first_unescaped_triple_quote():
+    import tomllib
+
+    from rabc.scenarios.positions import Positions
+
+    text = 'a = """x\\"""y"""\nb = \'\'\'q\'\'\'\'\nc = """z"""""\nd = 1\n'
+    assert tomllib.loads(text) == {"a": 'x"""y', "b": "q'", "c": 'z""', "d": 1}
+    p = Positions(text)
+    assert [p.value((k,)) for k in "abcd"] == [(1, 5), (2, 5), (3, 5), (4, 5)]
+
+
+@pytest.mark.parametrize("phi, pattern", [
+    ("-x2**10**10", r"phi\[1\]: cannot evaluate: the exponent 1e\+10 is too large: the power "
+                    r"is not finite once the base is >= 2 in magnitude"),
+    ("-x2 * x1^(-2000)", r"phi\[1\]: cannot evaluate: the exponent -2000 is too large"),
+    ("-x2 + log(x1)", r"phi\[1\]: is not finite where the run starts \(t = 0, x1 = 0, x2 = 0\): "
+                      r"the value of log\(...\) is not finite"),
+    ("-x2 + 1/t", r"phi\[1\]: is not finite where the run starts .*division by zero"),
+])
+def test_expressions_that_cannot_be_finite_are_refused_when_read(tmp_path, capsys, phi,
+                                                                 pattern):
+    text = short().replace('phi = ["0", "-x2"]', f'phi = ["0", "{phi}"]')
+    err = _bad(tmp_path, text, capsys)
+    line = _line_of(text, phi)
+    assert re.search(rf"bad\.toml:{line}:\d+: plant\.theta\.sigma\.{pattern}", err), err
+
+
+def test_an_expression_that_overflows_during_a_run_is_reported_by_the_run(tmp_path, capsys):
+    """Finite where the run starts, but not along it: the run stops, names the time and says
+    so; the outputs up to there are written."""
+    text = short(t_final=5.0).replace('phi = ["0", "-x2"]', 'phi = ["0", "-x2 * exp(1e3 * t)"]')
+    text = text.replace("t_final = 5.0", "t_final = 5.0\nmax_steps = 20000")
+    f = tmp_path / "s.toml"
+    f.write_text(text)
+    assert main(["simulate", str(f), "--out", str(tmp_path / "o")]) == 1
+    line = capsys.readouterr().out.splitlines()[0]
+    assert "integration STOPPED EARLY (" in line and " at t = " in line, line
+    assert (tmp_path / "o" / "metrics.csv").is_file()
+
+
+def test_a_controller_that_is_not_a_table_is_a_clean_error(tmp_path, capsys):
+    text = "controller = 3\n" + re.sub(r"^\[controller\].*?(?=^\[)", "", short(),
+                                       flags=re.S | re.M)
+    assert re.search(r"bad\.toml:1:14: controller: must be a table, got an integer",
+                     _bad(tmp_path, text, capsys))

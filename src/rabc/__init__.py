@@ -27,15 +27,46 @@ except PackageNotFoundError:  # a source tree that is not installed
 from .analysis import Certificate, certify
 from .campaign import run_campaign
 from .deploy import ControllerRuntime, export_c, to_nlsys
-from .design import (ABC, AVSC, RABC, RABC1, RAC, ControllerLaw, GainCondition,
-                     GainConditionWarning, gain_condition, step_function)
+from .design import (
+    ABC,
+    AVSC,
+    RABC,
+    RABC1,
+    RAC,
+    ControllerLaw,
+    GainCondition,
+    GainConditionWarning,
+    gain_condition,
+    step_function,
+)
 from .errors import ParameterError
-from .model import (DeadZone, DeadZoneModel, Delta, Plant, Reference, StrictFeedbackSystem,
-                    lemma1_bound, omega_hat, phi_l, phi_r, project, smooth_inverse)
+from .model import (
+    DeadZone,
+    DeadZoneModel,
+    Delta,
+    Plant,
+    Reference,
+    StrictFeedbackSystem,
+    lemma1_bound,
+    omega_hat,
+    phi_l,
+    phi_r,
+    project,
+    smooth_inverse,
+)
 from .scenarios import Scenario, ScenarioError
 from .scenarios import load as load_scenario
-from .simulation import (ClosedLoop, CompiledCodeWarning, IntegratorStats, Result,
-                         SampledOptions, SimOptions, Status, simulate, write_metrics_csv)
+from .simulation import (
+    ClosedLoop,
+    CompiledCodeWarning,
+    IntegratorStats,
+    Result,
+    SampledOptions,
+    SimOptions,
+    Status,
+    simulate,
+    write_metrics_csv,
+)
 from .simulation.sampled import simulate_sampled, ts_sweep
 
 __all__ = [

@@ -8,7 +8,10 @@ from __future__ import annotations
 
 import math
 import multiprocessing
+import multiprocessing.util
 import os
+import shutil
+import signal
 import sys
 import threading
 import time
@@ -29,24 +32,30 @@ Record = Callable[[dict], None]
 _LOCAL: dict = {}
 
 
-def _watch_parent(main: int) -> None:
+def _watch_parent(main: int, mp_tmp: str | None) -> None:
     """Exit this worker soon after the process that started the pool is gone (killed, even
-    with SIGKILL, so that no idle worker is left behind)."""
+    with SIGKILL, so that no idle worker is left behind), removing the temporary folder of
+    multiprocessing that the dead process can no longer remove (the forkserver's socket)."""
     first = os.getppid()  # the main process, or the forkserver it started
     while True:
         time.sleep(0.5)
         try:
             os.kill(main, 0)
-        except ProcessLookupError:
-            os._exit(0)
-        except PermissionError:  # the pid now belongs to another user's process
-            os._exit(0)
-        if os.getppid() != first:
+            alive = os.getppid() == first
+        except (ProcessLookupError, PermissionError):  # gone (or the pid was reused)
+            alive = False
+        if not alive:
+            if mp_tmp:
+                shutil.rmtree(mp_tmp, ignore_errors=True)
             os._exit(0)
 
 
-def _local_init(scenario: Scenario, options: SimOptions, parent: int) -> None:
-    threading.Thread(target=_watch_parent, args=(parent,), daemon=True).start()
+def _local_init(scenario: Scenario, options: SimOptions, parent: int,
+                mp_tmp: str | None = None) -> None:
+    # Ctrl-C reaches the whole process group; it is the parent's to handle (it stops the
+    # workers), so that no run is cut short and recorded as failed
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    threading.Thread(target=_watch_parent, args=(parent, mp_tmp), daemon=True).start()
     _LOCAL["args"] = (scenario, options)
     runner(scenario, options)  # build the loop once per worker process
 
@@ -85,8 +94,12 @@ def run_local(scenario: Scenario, options: SimOptions, pending: list, workers: i
     elif mp_context == "fork":
         runner(scenario, options)  # built here once: the forked workers start with it
     workers = min(workers, len(pending))
+    # forkserver and spawn keep a socket in a temporary folder of multiprocessing, which it
+    # removes at exit; if this process is killed, the workers remove it
+    mp_tmp = multiprocessing.util.get_temp_dir() if mp_context != "fork" else None
+    before = set(multiprocessing.active_children())
     ex = ProcessPoolExecutor(max_workers=workers, mp_context=ctx, initializer=_local_init,
-                             initargs=(scenario, options, os.getpid()))
+                             initargs=(scenario, options, os.getpid(), mp_tmp))
     try:
         futs = [ex.submit(_local_run, ch) for ch in _chunks(pending, workers, 8)]
         for fut in as_completed(futs):
@@ -96,6 +109,10 @@ def run_local(scenario: Scenario, options: SimOptions, pending: list, workers: i
         raise RuntimeError("a worker process died (out of memory, or killed); the finished "
                            "runs are in the store: run the same command again to resume") \
             from None
+    except KeyboardInterrupt:  # stop the runs in flight now; the finished ones are stored
+        for proc in set(multiprocessing.active_children()) - before:
+            proc.terminate()
+        raise
     finally:
         ex.shutdown(wait=True, cancel_futures=True)
 

@@ -198,22 +198,22 @@ def campaign_def(scenario: Scenario) -> CampaignDef:
                                f"got {kind(spec)}")
         if "dist" not in spec:
             raise C.err(kpath, f"missing key 'dist' (one of {', '.join(DISTRIBUTIONS)})")
-        kind = C.string(spec["dist"], kpath + ("dist",), tuple(DISTRIBUTIONS))
-        req, opt = DISTRIBUTIONS[kind]
+        dname = C.string(spec["dist"], kpath + ("dist",), tuple(DISTRIBUTIONS))
+        req, opt = DISTRIBUTIONS[dname]
         C.keys(spec, kpath, ("dist", *req, *opt))
         for k in req:
             if k not in spec:
-                raise C.err(kpath, f"missing key {k!r}: a {kind} distribution needs "
+                raise C.err(kpath, f"missing key {k!r}: a {dname} distribution needs "
                                    f"{', '.join(req)}")
         args: dict = {}
-        if kind in ("uniform", "loguniform"):
+        if dname in ("uniform", "loguniform"):
             lo = C.number(spec["low"], kpath + ("low",),
-                          lo=0 if kind == "loguniform" else None, lo_open=True)
+                          lo=0 if dname == "loguniform" else None, lo_open=True)
             hi = C.number(spec["high"], kpath + ("high",))
             if hi < lo:
                 raise C.err(kpath + ("high",), f"high = {hi:g} is below low = {lo:g}")
             args = {"low": lo, "high": hi}
-        elif kind == "normal":
+        elif dname == "normal":
             args = {"mean": C.number(spec["mean"], kpath + ("mean",)),
                     "std": C.number(spec["std"], kpath + ("std",), lo=0, lo_open=True)}
             if "clip" in spec:
@@ -227,7 +227,7 @@ def campaign_def(scenario: Scenario) -> CampaignDef:
             if not isinstance(vals, list) or not vals or not all(isnum(v) for v in vals):
                 raise C.err(kpath + ("values",), "must be a non-empty array of numbers")
             args = {"values": [float(v) for v in vals]}
-        dist = Distribution(kind, args)
+        dist = Distribution(dname, args)
         for x in dist.extremes():  # a value the draw can reach must make a valid scenario
             try:
                 scenario.with_values({name: x})

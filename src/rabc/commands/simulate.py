@@ -22,8 +22,8 @@ from ..scenarios import load
 from ..simulation.metrics import write_metrics_csv
 from ..simulation.options import SampledOptions
 from ..simulation.sampled import simulate_sampled
-from ._sampled import add_sampled_arguments, sampled_options
 from ._exit import EXIT_CHECK_FAILED
+from ._sampled import add_sampled_arguments, sampled_options
 
 __all__ = ["add_parser", "run", "load_scenario", "build_loop", "write_outputs",
            "one_line_warnings", "default_out"]

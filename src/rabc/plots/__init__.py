@@ -8,8 +8,15 @@ from ._base import save
 from .campaign import fig_campaign_histograms, fig_campaign_scatter
 from .certificate import fig_certificate
 from .sampled import fig_sampled_vs_continuous, fig_ts_sweep
-from .time import (fig_control, fig_error_inset, fig_error_panels, fig_estimates, fig_reference,
-                   fig_result, fig_tracking_error)
+from .time import (
+                   fig_control,
+                   fig_error_inset,
+                   fig_error_panels,
+                   fig_estimates,
+                   fig_reference,
+                   fig_result,
+                   fig_tracking_error,
+)
 
 __all__ = [
     "fig_campaign_histograms",

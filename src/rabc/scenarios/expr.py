@@ -36,13 +36,18 @@ from dataclasses import dataclass, field
 
 import casadi as ca
 
-__all__ = ["Expression", "ExpressionError", "parse", "FUNCTIONS", "CONSTANTS", "MAX_LENGTH"]
+__all__ = ["Expression", "ExpressionError", "parse", "FUNCTIONS", "CONSTANTS", "MAX_LENGTH",
+           "MAX_EXPONENT"]
 
 #: Longest accepted expression, in characters.
 MAX_LENGTH = 10_000
 
 #: Deepest accepted nesting of operations (a longer chain is refused, never a RecursionError).
 MAX_DEPTH = 500
+
+#: Largest magnitude of a constant exponent of a variable: beyond it ``x**p`` is not a finite
+#: double for any ``|x| >= 2`` (``|x| <= 1/2`` for a negative exponent).
+MAX_EXPONENT = 1024.0
 
 
 def _fold(op: Callable) -> Callable:
@@ -195,12 +200,16 @@ def _apply(node: ast.AST, args: list, env: Mapping[str, object]):
             return a / b
         if isinstance(a, float) and isinstance(b, float) and a < 0 and not b.is_integer():
             raise ValueError("a negative number to a fractional power")
+        if isinstance(b, float) and not isinstance(a, float) and abs(b) > MAX_EXPONENT:
+            raise ValueError(f"the exponent {b:g} is too large: the power is not finite once "
+                             f"the base is {'>= 2' if b > 0 else '<= 1/2'} in magnitude "
+                             f"(exponents of a variable are limited to ±{MAX_EXPONENT:g})")
         return a**b
     if isinstance(node, ast.Call):
         fn = FUNCTIONS[node.func.id][0]
         value = fn(*args)
         if isinstance(value, float) and not math.isfinite(value):
-            raise ValueError(f"{node.func.id}(...) of a constant is not finite")
+            raise ValueError(f"the value of {node.func.id}(...) is not finite")
         return value
     raise TypeError(f"unexpected node {type(node).__name__}")  # unreachable after checking
 

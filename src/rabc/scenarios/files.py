@@ -16,7 +16,16 @@ from .locations import Locator, ScenarioError, Source, kind, one_line
 from .positions import Positions
 from .schema import Scenario
 
-__all__ = ["load", "loads", "packaged", "packaged_names"]
+__all__ = ["load", "loads", "packaged", "packaged_names", "MAX_BYTES"]
+
+#: The largest scenario file read (256 KiB: scenarios are a few kilobytes; the limit keeps a
+#: wrong or hostile file from costing time and memory before it is refused).
+MAX_BYTES = 256 << 10
+
+
+def _too_large(shown: str, size: int) -> ScenarioError:
+    return ScenarioError(f"{shown}: the file is {size:,} bytes; a scenario file may have at "
+                         f"most {MAX_BYTES:,} bytes")
 
 
 def packaged_names() -> list[str]:
@@ -58,9 +67,15 @@ def _resolve_file(spec: str | Path, relative_to: Path | None = None) -> Path:
 
 def _read(path: Path, shown: str) -> tuple[dict, Source]:
     try:
-        raw = path.read_bytes()
+        size = path.stat().st_size
+        if size > MAX_BYTES:
+            raise _too_large(shown, size)
+        with open(path, "rb") as fh:
+            raw = fh.read(MAX_BYTES + 1)  # a file that grows, or reports no size
     except OSError as exc:
         raise ScenarioError(f"{shown}: cannot read: {exc.strerror}") from None
+    if len(raw) > MAX_BYTES:
+        raise _too_large(shown, len(raw))
     try:
         text = raw.decode("utf-8")
     except UnicodeDecodeError as exc:
@@ -99,6 +114,8 @@ def load(path: str | Path) -> Scenario:
 
 def loads(text: str, name: str = "<scenario>", base_dir: str | Path | None = None) -> Scenario:
     """Read a scenario from TOML text; ``name`` is used in messages."""
+    if len(text) > MAX_BYTES or len(text.encode("utf-8")) > MAX_BYTES:
+        raise _too_large(name, len(text.encode("utf-8")))
     data, src = _parse_toml(text, name)
     return _from_data(data, [src], Path(base_dir) if base_dir else Path.cwd())
 

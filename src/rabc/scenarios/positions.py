@@ -14,10 +14,10 @@ import re
 __all__ = ["Positions"]
 
 _BARE = re.compile(r"[A-Za-z0-9_-]+")
-_BASIC = re.compile(r'"(?:[^"\\\n]|\\.)*"')
-_LITERAL = re.compile(r"'[^'\n]*'")
-_ML_BASIC = re.compile(r'"""(?:[^\\]|\\.)*?"""(?!"{3})"{0,2}', re.S)
-_ML_LITERAL = re.compile(r"'''.*?'''(?!'{3})'{0,2}", re.S)
+# Unrolled and possessive, so that matching keeps no state per character: memory stays linear
+# in the text with a small constant, even for one string of megabytes.
+_BASIC = re.compile(r'"[^"\\\n]*+(?:\\.[^"\\\n]*+)*+"')
+_LITERAL = re.compile(r"'[^'\n]*+'")
 
 
 class Positions:
@@ -158,10 +158,22 @@ class Positions:
         """Index after the string literal starting at ``i``."""
         s = self.text
         q = s[i]
-        if s.startswith(q * 3, i):
-            m = (_ML_BASIC if q == '"' else _ML_LITERAL).match(s, i)
-        else:
-            m = (_BASIC if q == '"' else _LITERAL).match(s, i)
+        if s.startswith(q * 3, i):  # multi-line: the first closing triple quote not escaped
+            j = i + 3
+            while True:
+                j = s.find(q * 3, j)
+                if j < 0:
+                    raise ValueError("unterminated string")
+                k = j
+                while q == '"' and k > i + 3 and s[k - 1] == "\\":
+                    k -= 1
+                if (j - k) % 2 == 0:
+                    end = j + 3
+                    while end < len(s) and s[end] == q and end - j < 5:  # """"" ends with ""
+                        end += 1
+                    return end
+                j += 1
+        m = (_BASIC if q == '"' else _LITERAL).match(s, i)
         if not m:
             raise ValueError("unterminated string")
         return m.end()

@@ -42,15 +42,12 @@ The format (see ``docs/tutorial-scenario.md``)::
 from __future__ import annotations
 
 import copy
-import dataclasses
 import difflib
-import functools
 import hashlib
 import json
 import re
-import typing
-from dataclasses import dataclass
 from collections.abc import Mapping, Sequence
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
@@ -63,9 +60,22 @@ from ..simulation.metrics import check_windows
 from ..simulation.options import SimOptions
 from . import builder
 from . import expr as _expr
-from .locations import (NAME, Checker, Locator, ScenarioError, Source, format_path, get, isnum,
-                        kind, one_line, parse_path, show)
+from .initial import check_initial_values
+from .locations import (
+    Checker,
+    Locator,
+    ScenarioError,
+    Source,
+    format_path,
+    get,
+    isnum,
+    kind,
+    one_line,
+    parse_path,
+    show,
+)
 from .positions import Positions
+from .specs import accepts, expect, spec_info
 
 __all__ = ["Scenario", "TOP_KEYS", "SIMULATION_KEYS"]
 
@@ -85,66 +95,6 @@ _FILE_NAME = re.compile(r"[A-Za-z0-9_-][A-Za-z0-9_.-]{0,99}\Z")
 def _safe_name(file: str) -> str:
     stem = re.sub(r"[^A-Za-z0-9_.-]", "_", Path(file).stem).lstrip(".")
     return stem[:100] or "scenario"
-
-
-def _spec_class(factory):
-    """The dataclass a controller factory returns (the factory itself when it is one)."""
-    if isinstance(factory, type) and dataclasses.is_dataclass(factory):
-        return factory
-    try:
-        ret = typing.get_type_hints(factory).get("return")
-    except Exception:  # unresolvable annotations: no key checking beyond the factory's own
-        return None
-    return ret if isinstance(ret, type) and dataclasses.is_dataclass(ret) else None
-
-
-def _accepts(hint) -> set[str]:
-    """What TOML shapes a field annotation accepts: number, vector, bool, str, delta, deltas."""
-    out: set[str] = set()
-    args = typing.get_args(hint) if typing.get_origin(hint) in (typing.Union, _UnionType) \
-        else (hint,)
-    for a in args:
-        origin = typing.get_origin(a)
-        if a is bool:
-            out.add("bool")
-        elif a in (int, float):
-            out.add("number")
-        elif a is str:
-            out.add("str")
-        elif a is Delta:
-            out.add("delta")
-        elif a is np.ndarray or a is list:
-            out.add("vector")
-        elif origin in (Sequence, list, tuple):
-            inner = typing.get_args(a)
-            if inner and inner[0] is Delta:
-                out.add("deltas")
-            else:
-                out.add("vector")
-        elif a is type(None):
-            continue
-        else:
-            out.add("any")
-    return out
-
-
-_UnionType = type(int | str)
-
-
-@functools.lru_cache(maxsize=64)
-def _spec_info(factory) -> tuple[dict, tuple | None, tuple]:
-    """Field annotations, valid keys and required keys of a controller type's specification."""
-    cls = _spec_class(factory)
-    if cls is None:
-        return {}, None, ()
-    try:
-        hints = typing.get_type_hints(cls)
-    except Exception:
-        hints = {}
-    fields = [f for f in dataclasses.fields(cls) if f.init]
-    required = tuple(f.name for f in fields if f.default is dataclasses.MISSING
-                     and f.default_factory is dataclasses.MISSING)
-    return hints, tuple(f.name for f in fields), required
 
 
 @dataclass(frozen=True)
@@ -206,6 +156,7 @@ class Scenario:
         ref = C.table(d, ("reference",), ("expression",), ("expression",))
         self.reference_expr = C.expression(ref["expression"], ("reference", "expression"),
                                            ("t",), "the reference")
+        check_initial_values(self)
         self._parse_controller()
         self._parse_simulation()
         met = C.table(d, ("metrics",), ("windows",))
@@ -379,20 +330,20 @@ class Scenario:
         if "type" not in ctl:
             raise C.err(path, f"missing key 'type' in [controller] (one of "
                               f"{', '.join(CONTROLLER_TYPES)})")
-        kind = C.string(ctl["type"], path + ("type",), tuple(CONTROLLER_TYPES))
-        hints, valid, required = _spec_info(CONTROLLER_TYPES[kind])
+        ctype = C.string(ctl["type"], path + ("type",), tuple(CONTROLLER_TYPES))
+        hints, valid, required = spec_info(CONTROLLER_TYPES[ctype])
         fields = {}
         if valid is not None:
             C.keys(ctl, path, ["type", *valid])
             for k in required:
                 if k not in ctl:
                     raise C.err(path, f"missing key {k!r} in [controller] (required by "
-                                      f"type {kind!r})")
+                                      f"type {ctype!r})")
         for k, v in ctl.items():
             if k == "type":
                 continue
-            fields[k] = self._field(v, path + (k,), _accepts(hints[k]) if k in hints else {"any"})
-        self.controller_type = kind
+            fields[k] = self._field(v, path + (k,), accepts(hints[k]) if k in hints else {"any"})
+        self.controller_type = ctype
         self.controller_fields = fields
 
     def _field(self, v, path, acc: set[str]):
@@ -401,26 +352,26 @@ class Scenario:
         if isinstance(v, bool):
             if "bool" in acc or anyok:
                 return v
-            raise C.err(path, f"must be {_expect(acc)}, got a boolean")
+            raise C.err(path, f"must be {expect(acc)}, got a boolean")
         if isnum(v):
             if acc & {"number", "vector"} or anyok:
                 return C.number(v, path)
-            raise C.err(path, f"must be {_expect(acc)}, got {kind(v)}")
+            raise C.err(path, f"must be {expect(acc)}, got {kind(v)}")
         if isinstance(v, str):
             if "str" in acc or anyok:
                 return v
-            raise C.err(path, f"must be {_expect(acc)}, got a string {show(v)}")
+            raise C.err(path, f"must be {expect(acc)}, got a string {show(v)}")
         if isinstance(v, dict):
             if acc & {"delta", "deltas"} or anyok:
                 return self._delta(v, path)
-            raise C.err(path, f"must be {_expect(acc)}, got a table")
+            raise C.err(path, f"must be {expect(acc)}, got a table")
         if isinstance(v, list):
             if v and all(isinstance(x, dict) for x in v) and ("deltas" in acc or anyok):
                 return [self._delta(x, path + (i,)) for i, x in enumerate(v)]
             if "vector" in acc or anyok:
                 return C.numbers(v, path, scalar_ok=False)
-            raise C.err(path, f"must be {_expect(acc)}, got an array")
-        raise C.err(path, f"must be {_expect(acc)}, got {kind(v)}")
+            raise C.err(path, f"must be {expect(acc)}, got an array")
+        raise C.err(path, f"must be {expect(acc)}, got {kind(v)}")
 
     def _delta(self, v: dict, path):
         C = self._check
@@ -589,12 +540,3 @@ class Scenario:
 def _rebuild(data: dict, texts: list, nominal: bool) -> Scenario:
     where = Locator([Source(name, text, Positions(text)) for name, text in texts])
     return Scenario(data, where, nominal=nominal)
-
-
-def _expect(acc: set[str]) -> str:
-    words = {"number": "a number", "vector": "an array of numbers", "bool": "true or false",
-             "str": "a string", "delta": "a table {a3, a1, a2}",
-             "deltas": "an array of tables {a3, a1, a2}"}
-    parts = [words[a] for a in ("number", "vector", "bool", "str", "delta", "deltas") if a in acc]
-    return " or ".join(parts) if parts else "a value"
-
