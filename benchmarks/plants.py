@@ -4,8 +4,16 @@ from __future__ import annotations
 
 import casadi as ca
 
-from rabc import (RABC, ClosedLoop, DeadZone, DeadZoneModel, Delta, Plant, Reference,
-                  StrictFeedbackSystem)
+from rabc import (
+    RABC,
+    ClosedLoop,
+    DeadZone,
+    DeadZoneModel,
+    Delta,
+    Plant,
+    Reference,
+    StrictFeedbackSystem,
+)
 
 __all__ = ["third_order_loop", "THIRD_ORDER_T"]
 

@@ -20,7 +20,7 @@ from rabc import (
     StrictFeedbackSystem,
     write_metrics_csv,
 )
-from rabc.analysis.certificate import ROUNDING_TOLERANCE, certify
+from rabc.analysis.certificate import certify
 from rabc.design.rabc import GainConditionWarning
 from rabc.plots import fig_certificate
 from rabc.study import example1, example2
@@ -315,10 +315,17 @@ def test_gain_warning_names_lambda_min_and_the_gain_to_raise():
 def test_certificate_figure(paper_runs):
     _, res, cert = paper_runs[1]
     fig = fig_certificate(res, cert)
-    top, _, bottom = fig.axes
+    top, mid, bottom = fig.axes
     assert "holds" in top.get_title()
-    assert bottom.get_yscale() == "symlog"
-    assert np.isclose(bottom.lines[1].get_ydata()[0], -ROUNDING_TOLERANCE)
+    # scales a reader can follow: log for V and for the slack of (57), linear for (58)
+    assert [a.get_yscale() for a in fig.axes] == ["log", "log", "linear"]
+    np.testing.assert_array_equal(mid.lines[1].get_ydata(), cert.tol_57)
+    np.testing.assert_array_equal(bottom.lines[0].get_ydata(), cert.growth_58)
+    # every symbol is defined in a legend
+    legends = " ".join(t.get_text() for a in fig.axes for t in a.get_legend().get_texts())
+    for words in ("Lyapunov function (54)", "bound (58)", "slack of (57)", "S$: the size of",
+                  "at most 1"):
+        assert words in legends, legends
 
 
 def test_a_controller_can_say_why_no_certificate_applies():

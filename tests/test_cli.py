@@ -82,7 +82,8 @@ def test_a_sampled_run_counts_samples_has_its_own_folder_and_no_certificate(
     assert "integration ok (2000 samples of Ts = 0.001 s)" in line, line
     assert ("certificate (Theorem 1) does not apply (Theorem 1 is about the continuous-time "
             "loop; this is a sampled-data run)") in line
-    cont, samp = tmp_path / "rabc-out" / "example2", tmp_path / "rabc-out" / "example2-sampled-Ts0.001"
+    cont = tmp_path / "rabc-out" / "example2"
+    samp = tmp_path / "rabc-out" / "example2-sampled-Ts0.001"
     assert (cont / "metrics.csv").is_file() and (samp / "sampled_vs_continuous.png").is_file()
     assert not (cont / "sampled_vs_continuous.png").exists()
     rc, rs = metrics_row(cont), metrics_row(samp)
@@ -164,3 +165,26 @@ def test_version(capsys):
     assert exc.value.code == 0
     assert capsys.readouterr().out.strip() == f"rabc {rabc.__version__}"
     assert re.fullmatch(r"\d+\.\d+\.\d+.*", rabc.__version__)
+
+
+def test_the_simulate_figures_name_estimates_and_the_sampled_settings(tmp_path, capsys):
+    from matplotlib.image import imread
+
+    f = tmp_path / "s.toml"
+    f.write_text(short())
+    out = tmp_path / "o"
+    argv = ["simulate", str(f), "--out", str(out), "--sample-time", "1e-3", "--noise", "1e-5",
+            "--saturation", "20", "--delay"]
+    assert main(argv) == 0
+    assert imread(out / "sampled_vs_continuous.png").shape[0] > 500
+    from rabc import plots, simulate_sampled
+    from rabc.scenarios import loads
+
+    sc = loads(short(), "s.toml")
+    loop = sc.loop()
+    s = simulate_sampled(loop, 2.0, Ts=1e-3, noise=1e-5, saturation=20.0, delay=True)
+    fig = plots.fig_sampled_vs_continuous(s, sc.simulate(loop))
+    assert ("Ts = 0.001 s, euler, noise σ = 1e-05, |v| ≤ 20, one-sample delay"
+            in fig.axes[0].get_title())
+    est = plots.fig_estimates(s, aliases={"theta_hat[0]": r"$\hat\sigma$"})
+    assert est.axes[0].get_ylabel() == r"$\hat\theta_1$ = $\hat\sigma$"

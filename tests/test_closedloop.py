@@ -6,8 +6,17 @@ import numpy as np
 import pytest
 from scipy.integrate import solve_ivp
 
-from rabc import RABC, ClosedLoop, DeadZone, DeadZoneModel, Delta, Plant, Reference, SimOptions
-from rabc import StrictFeedbackSystem
+from rabc import (
+    RABC,
+    ClosedLoop,
+    DeadZone,
+    DeadZoneModel,
+    Delta,
+    Plant,
+    Reference,
+    SimOptions,
+    StrictFeedbackSystem,
+)
 from rabc.study import example1, example2
 
 OPTIONS = example1.scenario().options  # the study's: dt 0.01, rtol 1e-8, atol 1e-10

@@ -8,8 +8,16 @@ import casadi as ca
 import numpy as np
 import pytest
 
-from rabc import (RABC, ClosedLoop, DeadZone, DeadZoneModel, Plant, Reference, Status,
-                  StrictFeedbackSystem)
+from rabc import (
+    RABC,
+    ClosedLoop,
+    DeadZone,
+    DeadZoneModel,
+    Plant,
+    Reference,
+    Status,
+    StrictFeedbackSystem,
+)
 from rabc.simulation.failures import describe_failure
 from rabc.study import example1
 

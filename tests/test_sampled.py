@@ -7,8 +7,7 @@ import numpy as np
 import pytest
 from scipy.integrate import solve_ivp
 
-from rabc import (ControllerRuntime, SampledOptions, load_scenario, plots, simulate_sampled,
-                  ts_sweep)
+from rabc import ControllerRuntime, SampledOptions, load_scenario, plots, simulate_sampled, ts_sweep
 from rabc.cli import main
 from rabc.scenarios import packaged
 from rabc.study import example1, example2

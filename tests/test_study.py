@@ -155,8 +155,8 @@ def test_report_lists_only_the_choices_its_runs_depend_on(study):
 def test_plot_functions_take_results_and_reject_nothing_to_draw(ex1):
     fig = plots.fig_error_panels(list(ex1.values()))
     assert len([a for a in fig.axes if a.get_visible()]) == 4
-    fig = plots.fig_error_inset(ex1["rac"], inset=(50, 80))
-    assert len(fig.axes[0].child_axes) == 1
+    fig = plots.fig_error_zoom(ex1["rac"], zoom=(50, 80))
+    assert len(fig.axes) == 2 and fig.axes[1].get_xlim() == (50, 80)
     with pytest.raises(ValueError, match="at least one Result"):
         plots.fig_error_panels([])
 
@@ -211,3 +211,50 @@ def test_estimates_are_logged_under_their_names(ex1, ex2):
     for nm in ("eta_hat[1]", "Theta_hat[1]"):
         assert nm in ex2["rabc"].signals
     assert ex1["rabc"]["eta_hat[0]"][-1] == pytest.approx(1.0, abs=0.1)  # b_r = 1
+
+
+# -- the figures read as the paper's --------------------------------------------------------
+@pytest.fixture(scope="module")
+def figures(study):
+    from rabc.study.reproduce import FIGURES
+
+    out = {}
+    for ex, res in study.runs.items():
+        out.update(FIGURES[ex](res))
+    for fig in out.values():
+        fig.canvas.draw()  # lay out, so that offset texts and labels are final
+    return out
+
+
+def test_fig3_separates_errors_that_differ_by_orders_of_magnitude(figures, ex1):
+    lin, log = figures["fig3.png"].axes
+    assert log.get_yscale() == "log" and log.get_ylabel() == "$|e|$ (log scale)"
+    steady = {c: ex1[c].max_abs_error(70, 80) for c in ("rabc", "abc", "avsc")}
+    assert max(steady.values()) / min(steady.values()) > 5  # they differ that much ...
+    lo, hi = log.get_ylim()
+    assert lo < min(steady.values()) / 10 and hi > ex1["rac"].max_abs_error(70, 80)  # ... shown
+
+
+def test_no_offset_text_and_units_or_symbols_on_every_axis(figures):
+    for name, fig in figures.items():
+        for ax in fig.axes:
+            if not ax.get_visible():
+                continue
+            assert ax.yaxis.get_offset_text().get_text() == "", (name, ax.get_ylabel())
+            assert ax.get_ylabel(), name
+        assert fig.axes[-1].get_xlabel() == "time (s)", name
+
+
+def test_zoomed_windows_hide_no_data(figures):
+    for name in ("fig6.png", "fig7.png"):
+        fig = figures[name]
+        assert all(not ax.child_axes for ax in fig.axes), name  # no inset over the data
+        assert fig.axes[1].get_xlim() == (50.0, 80.0)
+
+
+def test_estimates_carry_1_based_paper_names(figures):
+    labels = [ax.get_ylabel() for ax in figures["fig8.png"].axes]
+    assert labels == [r"$\hat\eta_1$ = $\widehat{m_r b_r}$", r"$\hat\eta_2$ = $\widehat{m_l b_l}$",
+                      r"$\hat\theta_1$ = $\hat\sigma$", r"$\hat\Theta_1$", r"$\hat\Theta_2$"]
+    assert [ax.get_ylabel() for ax in figures["fig4.png"].axes] == [
+        r"$\hat\eta_1$ = $\hat b_r$", r"$\hat\theta_1$ = $\hat a$", r"$\hat\Theta_1$"]

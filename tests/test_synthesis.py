@@ -14,7 +14,6 @@ import pytest
 from rabc import RABC, DeadZoneModel, Delta, StrictFeedbackSystem
 from rabc.model.projection import smoothness_order  # noqa: F401  (documents what π uses)
 
-
 VT_LO, VT_HI = [-1.2, -0.05], [1.2, 2.05]
 
 

@@ -280,7 +280,7 @@ def certify(loop: ClosedLoop, result: Result, *, attach: bool = True) -> Certifi
     attach : bool
         Store the certificate in ``result.certificate``, so that ``result.metrics()`` and
         ``metrics.csv`` carry ``certificate_ok``, ``certificate_worst_margin``,
-        ``certificate_worst_time``, ``certificate_worst_margin_58``,
+        ``certificate_worst_time``, ``certificate_growth_58``,
         ``assumption_violations`` and ``gain_lambda_min``.
 
     Returns

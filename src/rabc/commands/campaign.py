@@ -61,9 +61,9 @@ def run(args) -> int:
                                retry_failed=args.retry_failed, progress=not args.no_progress,
                                chunk_size=args.chunk_size, compiled=compiled)
     except KeyboardInterrupt:
-        saved = _saved(out)
-        print(f"rabc campaign: interrupted; {saved} of {campaign_def(scenario).total} runs are saved "
-              f"in {out / STORE_NAME}; run the same command again to resume", file=sys.stderr)
+        saved, total = _saved(out), campaign_def(scenario).total
+        print(f"rabc campaign: interrupted; {saved} of {total} runs are saved in "
+              f"{out / STORE_NAME}; run the same command again to resume", file=sys.stderr)
         return EXIT_INTERRUPTED
     print(f"{scenario.name}: {summary.line()}")
     print(f"wrote {', '.join(summary.files)} to {out}")

@@ -102,9 +102,9 @@ def write_outputs(result, scenario, out: Path) -> list[str]:
         "control.png": plots.fig_control(result, title=f"{scenario.name}: control input of {ctl}"),
     }
     if any(k.startswith(("theta_hat[", "eta_hat[", "Theta_hat[")) for k in result.signals):
-        labels = {f"theta_hat[{j}]": _label(nm) for j, nm in enumerate(scenario.theta_names)}
+        aliases = {f"theta_hat[{j}]": _label(nm) for j, nm in enumerate(scenario.theta_names)}
         figs["estimates.png"] = plots.fig_estimates(
-            result, labels=labels, truth=scenario.truth(),
+            result, aliases=aliases, truth=scenario.truth(),
             title=f"{scenario.name}: parameter estimates of {ctl}")
     for name, fig in figs.items():
         plots.save(fig, out / name)

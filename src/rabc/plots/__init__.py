@@ -10,8 +10,8 @@ from .certificate import fig_certificate
 from .sampled import fig_sampled_vs_continuous, fig_ts_sweep
 from .time import (
                    fig_control,
-                   fig_error_inset,
                    fig_error_panels,
+                   fig_error_zoom,
                    fig_estimates,
                    fig_reference,
                    fig_result,
@@ -23,8 +23,8 @@ __all__ = [
     "fig_campaign_scatter",
     "fig_certificate",
     "fig_control",
-    "fig_error_inset",
     "fig_error_panels",
+    "fig_error_zoom",
     "fig_estimates",
     "fig_reference",
     "fig_result",

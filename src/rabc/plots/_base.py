@@ -6,20 +6,57 @@ selects or starts a GUI backend; saving uses Agg through :meth:`Figure.savefig`.
 
 from __future__ import annotations
 
+import math
+
+import numpy as np
 from matplotlib.figure import Figure
+from matplotlib.ticker import FuncFormatter
 
 from .._io import atomic_write
 
-__all__ = ["figure", "save", "LABELS"]
+__all__ = ["figure", "save", "estimate_label", "scaled_yaxis", "time_axis"]
 
-#: Axis labels of estimates by block name (1-based paper names are added per entry).
-LABELS = {
-    "theta_hat": r"$\hat\theta$",
-    "Theta_hat": r"$\hat\Theta$",
-    "eta_hat": r"$\hat\eta$",
-    "D_hat": r"$\hat D$",
-    "beta_hat": r"$\hat\beta$",
-}
+#: The paper's symbol of each block of estimates.
+_SYMBOLS = {"theta_hat": r"\hat\theta", "Theta_hat": r"\hat\Theta", "eta_hat": r"\hat\eta",
+            "D_hat": r"\hat D", "beta_hat": r"\hat\beta"}
+
+
+def estimate_label(name: str, alias: str | None = None) -> str:
+    r"""The paper's 1-based name of an estimate signal, with what it estimates.
+
+    >>> print(estimate_label("theta_hat[0]"), estimate_label("eta_hat[1]", r"$\widehat{m_l b_l}$"))
+    $\hat\theta_1$ $\hat\eta_2$ = $\widehat{m_l b_l}$
+    """
+    base, _, idx = name.partition("[")
+    sym = _SYMBOLS.get(base)
+    if sym is None:
+        return alias or name
+    sub = f"_{int(idx.rstrip(']')) + 1}" if idx else ""
+    return f"${sym}{sub}$" + (f" = {alias}" if alias else "")
+
+
+def scaled_yaxis(ax, values, label: str) -> None:
+    """Label the y axis ``label (×10^k)`` and its ticks in units of ``10^k`` when the values
+    are very small or large, instead of Matplotlib's offset text above the axis (which can
+    collide with a title or an inset)."""
+    v = np.abs(np.asarray(values, dtype=float).ravel())
+    v = v[np.isfinite(v)]
+    top = float(v.max()) if v.size else 0.0
+    k = math.floor(math.log10(top)) if top > 0 else 0
+    if -2 <= k <= 3:
+        ax.set_ylabel(label)
+        return
+    ax.yaxis.set_major_formatter(
+        FuncFormatter(lambda y, _: f"{y / 10.0**k:g}".replace("-", "\N{MINUS SIGN}")))
+    ax.set_ylabel(f"{label} (×10$^{{{k}}}$)")
+
+
+def time_axis(ax, time) -> None:
+    """``time (s)`` over the run's span (nothing to span for a run of one point)."""
+    ax.set_xlabel("time (s)")
+    t = np.asarray(time, dtype=float)
+    if t.size > 1 and t[-1] > t[0]:
+        ax.set_xlim(t[0], t[-1])
 
 
 def figure(rows: int = 1, cols: int = 1, height: float = 3.2, width: float = 7.0,

@@ -8,7 +8,7 @@ import numpy as np
 from matplotlib.figure import Figure
 from matplotlib.ticker import MaxNLocator
 
-from ._base import figure
+from ._base import figure, scaled_yaxis
 
 __all__ = ["fig_campaign_histograms", "fig_campaign_scatter"]
 
@@ -86,10 +86,13 @@ def fig_campaign_scatter(drawn: dict[str, np.ndarray], metric: np.ndarray,
     for ax, p in zip(axes, params):
         ax.scatter(np.asarray(drawn[p], dtype=float), y, s=6, alpha=0.6, color="C0",
                    edgecolors="none")
+        ax.set_xlabel(p, fontsize="small")
         if logy:
             ax.set_yscale("log")
-        ax.set_xlabel(p, fontsize="small")
-        ax.set_ylabel(name, fontsize="small")
+            ax.set_ylabel(name, fontsize="small")
+        else:
+            scaled_yaxis(ax, y[np.isfinite(y)], name)
+            ax.yaxis.label.set_fontsize("small")
         ax.tick_params(labelsize="small")
         ax.grid(alpha=0.3)
     fig.suptitle(f"{name} against each drawn parameter", fontsize="medium",

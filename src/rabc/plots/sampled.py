@@ -5,51 +5,56 @@ from __future__ import annotations
 import numpy as np
 from matplotlib.figure import Figure
 
-from ._base import figure
+from ._base import figure, scaled_yaxis, time_axis
 
 __all__ = ["fig_sampled_vs_continuous", "fig_ts_sweep"]
 
 
 def fig_sampled_vs_continuous(sampled, continuous,
-                              window: tuple[float, float] = (50.0, 80.0),
+                              window: tuple[float, float] | None = None,
                               title: str = "Sampled-data against continuous-time") -> Figure:
     """The tracking error of a sampled-data run and of the continuous run, whole and zoomed.
 
-    Panels: both errors over the run; both over ``window``; their difference over ``window``
-    at the times the two grids share; the commands ``v`` over the window (the sampled run's
-    held command as steps).
+    Panels: both errors over the run; both over ``window`` (default: the last 3/8 of the
+    run, 50–80 s of an 80 s run); their difference over ``window`` at the times the two grids
+    share; the commands ``v`` over the window (the sampled run's held command as steps). The
+    title names what the sampled run applied (sample time, method, noise, quantisation,
+    saturation, delay).
     """
-    Ts = getattr(sampled.options, "Ts", None)
-    lab_s = f"sampled, Ts = {Ts:g} s" if Ts else "sampled"
-    fig, axes = figure(4, 1, height=2.2)
+    o = sampled.options
+    lab_s = f"sampled, Ts = {o.Ts:g} s" if getattr(o, "Ts", None) else "sampled"
+    t_end = float(continuous.time[-1])
+    window = window or (5 * t_end / 8, t_end)
+    fig, axes = figure(4, 1, height=2.2, width=7.6)
     ax0, ax1, ax2, ax3 = axes[:, 0]
-    for ax, m_s, m_c in ((ax0, slice(None), slice(None)),
-                         (ax1, sampled.window(*window), continuous.window(*window))):
+    ms, mc = sampled.window(*window), continuous.window(*window)
+    for ax, m_s, m_c in ((ax0, slice(None), slice(None)), (ax1, ms, mc)):
         ax.plot(continuous.time[m_c], continuous.error[m_c], color="C0", lw=1.0,
                 label="continuous")
         ax.plot(sampled.time[m_s], sampled.error[m_s], color="C3", lw=0.8, alpha=0.8,
                 label=lab_s)
-        ax.set_ylabel("e = y - y_d")
-        ax.ticklabel_format(axis="y", style="sci", scilimits=(-2, 2))
+        scaled_yaxis(ax, np.concatenate([continuous.error[m_c], sampled.error[m_s]]),
+                     "e" if ax is ax0 else f"e, {window[0]:g}–{window[1]:g} s")
         ax.grid(alpha=0.3)
-    ax0.set_title(title)
+    ax0.set_title(f"{title}\n{o.describe()}" if hasattr(o, "describe") else title,
+                  fontsize="medium")
     ax0.legend(loc="upper right", fontsize="small")
     # difference where the grids meet (no interpolation)
     j = np.clip(np.searchsorted(sampled.time, continuous.time), 0, sampled.time.size - 1)
-    same = np.abs(sampled.time[j] - continuous.time) <= 1e-9 * max(1.0, continuous.time[-1])
-    same &= continuous.window(*window)
-    ax2.plot(continuous.time[same], sampled.error[j[same]] - continuous.error[same],
-             color="C2", lw=0.8)
-    ax2.set_ylabel("difference")
-    ax2.ticklabel_format(axis="y", style="sci", scilimits=(-2, 2))
+    same = np.abs(sampled.time[j] - continuous.time) <= 1e-9 * max(1.0, t_end)
+    same &= mc
+    diff = sampled.error[j[same]] - continuous.error[same]
+    ax2.plot(continuous.time[same], diff, color="C2", lw=0.8)
+    scaled_yaxis(ax2, diff, "difference")
     ax2.grid(alpha=0.3)
-    m_s, m_c = sampled.window(*window), continuous.window(*window)
-    ax3.plot(continuous.time[m_c], continuous["v"][m_c], color="C0", lw=1.0, label="continuous")
-    ax3.step(sampled.time[m_s], sampled["v"][m_s], where="post", color="C3", lw=0.6, alpha=0.8,
+    ax3.plot(continuous.time[mc], continuous["v"][mc], color="C0", lw=1.0, label="continuous")
+    ax3.step(sampled.time[ms], sampled["v"][ms], where="post", color="C3", lw=0.6, alpha=0.8,
              label=lab_s)
     ax3.set_ylabel("command v")
     ax3.set_xlabel("time (s)")
     ax3.grid(alpha=0.3)
+    time_axis(ax0, continuous.time)
+    ax0.set_xlabel("")
     for ax in (ax1, ax2, ax3):
         ax.set_xlim(*window)
     fig.tight_layout()
@@ -60,8 +65,8 @@ def fig_ts_sweep(sweeps, title: str = "Tracking against the sample period") -> F
     """Three log–log panels against ``Ts``, over the sweep's window: ``max |e|``, the largest
     deviation of the error from the continuous run's, and ``max |v|``.
 
-    ``sweeps`` is one :class:`rabc.simulation.sampled.TsSweep` or a sequence of them (e.g. with and without
-    a computation delay), one line each. The continuous-time level is dashed; a run that
+    ``sweeps`` is one :class:`rabc.simulation.sampled.TsSweep` or a sequence of them (e.g.
+    with and without a computation delay), one line each. The continuous-time level is dashed; a run that
     diverged is marked with × at the top of each panel.
     """
     sweeps = [sweeps] if hasattr(sweeps, "Ts") else list(sweeps)

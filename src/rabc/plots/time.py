@@ -11,10 +11,10 @@ from collections.abc import Sequence
 import numpy as np
 from matplotlib.figure import Figure
 
-from ._base import LABELS, figure
+from ._base import estimate_label, figure, scaled_yaxis, time_axis
 
 __all__ = ["fig_reference", "fig_tracking_error", "fig_estimates", "fig_control",
-           "fig_error_panels", "fig_error_inset", "fig_result"]
+           "fig_error_panels", "fig_error_zoom", "fig_result"]
 
 
 def _runs(results) -> list:
@@ -26,36 +26,55 @@ def fig_reference(result, title: str = "Desired trajectory") -> Figure:
     fig, ax = figure()
     ax = ax[0, 0]
     ax.plot(result.time, result["yd"], color="C0", label=r"$y_d$")
-    ax.set_xlabel("time (s)")
-    ax.set_ylabel(r"$y_d$")
+    ax.set_ylabel(r"$y_d(t)$")
     ax.set_title(title)
-    ax.set_xlim(result.time[0], result.time[-1])
+    time_axis(ax, result.time)
     ax.grid(alpha=0.3)
     fig.tight_layout()
     return fig
 
 
+_E = r"$e = x_1 - y_d$"
+
+
 def fig_tracking_error(results, title: str = "Tracking error",
-                       window: tuple[float, float] | None = None) -> Figure:
-    """The tracking error ``e = y - y_d`` of one or more runs, overlaid.
+                       window: tuple[float, float] | None = None,
+                       log_panel: bool = False) -> Figure:
+    """The tracking error ``e = x1 - y_d`` of one or more runs, overlaid.
 
     ``window`` restricts the time axis (e.g. ``(70, 80)`` for the last ten seconds).
+    ``log_panel`` adds ``|e|`` on a logarithmic scale below, where errors that differ by
+    orders of magnitude stay apart (the paper's Fig. 3 compares such errors).
     """
     results = _runs(results)
-    fig, ax = figure()
-    ax = ax[0, 0]
+    fig, axes = figure(2 if log_panel else 1, 1, height=2.9 if log_panel else 3.2,
+                       sharex=True)
+    ax = axes[0, 0]
+    shown = []
     for k, r in enumerate(results):
         m = r.window(*window) if window else slice(None)
         ax.plot(r.time[m], r.error[m], color=f"C{k}", lw=1.0, label=r.controller.upper())
-    ax.set_xlabel("time (s)")
-    ax.set_ylabel("tracking error e (-)")
+        shown.append(r.error[m])
+        if log_panel:
+            tiny = np.finfo(float).tiny
+            axes[1, 0].semilogy(r.time[m], np.maximum(np.abs(r.error[m]), tiny),
+                                color=f"C{k}", lw=0.9)
+    scaled_yaxis(ax, np.concatenate(shown) if shown else [], _E)
     ax.set_title(title)
-    ax.ticklabel_format(axis="y", style="sci", scilimits=(-2, 2))
-    ax.grid(alpha=0.3)
+    last = axes[-1, 0]
+    time_axis(last, results[0].time)
+    if log_panel:
+        last.set_ylabel(r"$|e|$ (log scale)")
+        lo = min(float(np.percentile(np.abs(e)[np.abs(e) > 0], 1)) for e in shown
+                 if np.any(np.abs(e) > 0))
+        last.set_ylim(bottom=lo / 2)
+        ax.set_xlabel("")
     if window:
-        ax.set_xlim(*window)
+        last.set_xlim(*window)
+    for a in axes[:, 0]:
+        a.grid(alpha=0.3)
     if len(results) > 1:
-        ax.legend(loc="center left", bbox_to_anchor=(1.01, 0.5))
+        ax.legend(loc="center left", bbox_to_anchor=(1.01, 0.5 if not log_panel else 0.0))
     elif results[0].controller:
         ax.legend(loc="best")
     fig.tight_layout()
@@ -69,17 +88,19 @@ def _estimate_names(result) -> list[str]:
     return sorted(keys, key=lambda k: (order[k.split("[")[0]], k))
 
 
-def fig_estimates(result, labels: dict[str, str] | None = None,
+def fig_estimates(result, aliases: dict[str, str] | None = None,
                   truth: dict[str, float] | None = None,
                   title: str = "Parameter estimation of RABC",
                   names: Sequence[str] | None = None) -> Figure:
-    """Figs. 4 and 8: each estimate in its own panel, with its true value dashed.
+    r"""Figs. 4 and 8: each estimate in its own panel, with its true value dashed.
 
-    ``labels`` maps signal names to axis labels (e.g. ``{"eta_hat[0]": "b̂"}``); ``truth``
-    maps them to the true value (drawn as a dashed line where known); ``names`` chooses the
-    estimates and their order, top to bottom (default: every estimate of the run).
+    Each panel is labelled with the paper's 1-based name of the estimate (``θ̂_1``, ``η̂_2``,
+    ``Θ̂_1``), followed by what it estimates where ``aliases`` says (e.g.
+    ``{"theta_hat[0]": r"$\hat\sigma$"}``); ``truth`` maps signal names to the true value
+    (drawn dashed where known); ``names`` chooses the estimates and their order, top to
+    bottom (default: every estimate of the run).
     """
-    labels, truth = labels or {}, truth or {}
+    aliases, truth = aliases or {}, truth or {}
     names = list(names) if names is not None else _estimate_names(result)
     fig, axes = figure(len(names), 1, height=2.0, sharex=True)
     for ax, nm in zip(axes[:, 0], names):
@@ -87,12 +108,10 @@ def fig_estimates(result, labels: dict[str, str] | None = None,
         if nm in truth:
             ax.axhline(truth[nm], color="C3", ls="--", lw=1.0, label="true value")
             ax.legend(loc="best", fontsize="small")
-        base, _, idx = nm.partition("[")
-        ax.set_ylabel(labels.get(nm, LABELS.get(base, base) + (f"[{idx}" if idx else "")))
+        ax.set_ylabel(estimate_label(nm, aliases.get(nm)))
         ax.grid(alpha=0.3)
     axes[0, 0].set_title(title)
-    axes[-1, 0].set_xlabel("time (s)")
-    axes[-1, 0].set_xlim(result.time[0], result.time[-1])
+    time_axis(axes[-1, 0], result.time)
     fig.tight_layout()
     return fig
 
@@ -101,26 +120,17 @@ def fig_control(result, title: str = "Control input of RABC") -> Figure:
     """Figs. 5 and 9: the command ``v`` (and the dead-zone output ``u``)."""
     fig, ax = figure()
     ax = ax[0, 0]
-    ax.plot(result.time, result["v"], color="C0", lw=1.0, label="command v")
+    ax.plot(result.time, result["v"], color="C0", lw=1.0, label="command v (dead-zone input)")
     if "u" in result.signals:
         ax.plot(result.time, result["u"], color="C1", lw=0.8, alpha=0.8,
-                label="dead-zone output u")
-    ax.set_xlabel("time (s)")
-    ax.set_ylabel("control input")
+                label="u = DZ(v) (dead-zone output)")
+    ax.set_ylabel("v, u")
     ax.set_title(title)
-    ax.set_xlim(result.time[0], result.time[-1])
+    time_axis(ax, result.time)
     ax.grid(alpha=0.3)
     ax.legend(loc="upper center", bbox_to_anchor=(0.5, -0.2), ncol=2, frameon=False)
     fig.tight_layout()
     return fig
-
-
-def _error_axes(ax, r, color: str, label: str | None = None, lw: float = 1.0,
-                window: tuple[float, float] | None = None) -> None:
-    m = r.window(*window) if window else slice(None)
-    ax.plot(r.time[m], r.error[m], color=color, lw=lw, label=label)
-    ax.ticklabel_format(axis="y", style="sci", scilimits=(-2, 2))
-    ax.grid(alpha=0.3)
 
 
 def fig_error_panels(results,
@@ -141,53 +151,44 @@ def fig_error_panels(results,
             ax.set_visible(False)
             continue
         r = results[k]
-        _error_axes(ax, r, f"C{k}")
-        ax.set_ylabel(f"{r.controller.upper()}\ne (-)")
-        ax.set_xlim(r.time[0], r.time[-1])
-        if k >= len(results) - cols:
-            ax.set_xlabel("time (s)")
+        ax.plot(r.time, r.error, color=f"C{k}", lw=1.0)
+        ax.grid(alpha=0.3)
+        scaled_yaxis(ax, r.error, f"{r.controller.upper()}: e")
+        time_axis(ax, r.time)
+        if k < len(results) - cols:
+            ax.set_xlabel("")
     fig.suptitle(title)
     fig.tight_layout()
     return fig
 
 
-def fig_error_inset(results, inset: tuple[float, float] = (50, 80),
-                    title: str = "Tracking error",
-                    bounds: tuple[float, float] = (0.42, 0.52, 0.54, 0.40)) -> Figure:
-    """Figs. 6 and 7: tracking errors over the whole run, with an inset zoomed on ``inset``.
+def fig_error_zoom(results, zoom: tuple[float, float] = (50, 80),
+                   title: str = "Tracking error") -> Figure:
+    """Figs. 6 and 7: tracking errors over the whole run, and below them zoomed on ``zoom``.
 
-    ``bounds`` places the inset in axes coordinates ``(x0, y0, width, height)``.
+    The paper shows the zoom as an inset; a panel of its own hides none of the data and
+    gives the small late errors their own scale. The zoomed window is shaded above.
     """
     results = _runs(results)
-    fig, ax = figure(height=3.8)
-    ax = ax[0, 0]
-    sub = ax.inset_axes(list(bounds))
+    fig, axes = figure(2, 1, height=2.6)
+    ax, sub = axes[:, 0]
     for k, r in enumerate(results):
-        _error_axes(ax, r, f"C{k}", label=r.controller.upper())
-        _error_axes(sub, r, f"C{k}", lw=0.8, window=inset)
-    ax.set_xlabel("time (s)")
-    ax.set_ylabel("tracking error e (-)")
-    ax.set_title(title, pad=14)
-    t_lo, t_hi = results[0].time[0], results[0].time[-1]
-    ax.set_xlim(t_lo, t_hi)
-    # raise the top of the main axes so that no data runs under the inset
-    x0, y0, w, _ = bounds
-    span = (t_lo + x0 * (t_hi - t_lo), t_lo + (x0 + w) * (t_hi - t_lo))
-    under = [r.error[r.window(*span)] for r in results]
-    top = max(float(np.max(e)) for e in under if e.size) if any(e.size for e in under) else 0.0
-    lo, hi = ax.get_ylim()
-    need = lo + (top - lo) / max(y0 - 0.04, 0.05)
-    ax.set_ylim(lo, max(hi, need))
-    sub.set_xlim(*inset)
-    sub.set_title(f"{inset[0]:g}–{inset[1]:g} s", fontsize="small")
-    sub.tick_params(labelsize="small")
-    sub.yaxis.get_offset_text().set_fontsize("small")
-    if len(results) > 1:
-        ax.legend(loc="lower right")
+        ax.plot(r.time, r.error, color=f"C{k}", lw=1.0, label=r.controller.upper())
+        m = r.window(*zoom)
+        sub.plot(r.time[m], r.error[m], color=f"C{k}", lw=0.9)
+    ax.axvspan(*zoom, color="0.85", alpha=0.5, lw=0, label=f"{zoom[0]:g}–{zoom[1]:g} s, below")
+    scaled_yaxis(ax, np.concatenate([r.error for r in results]), _E)
+    scaled_yaxis(sub, np.concatenate([r.error[r.window(*zoom)] for r in results]),
+                 f"{_E}, {zoom[0]:g}–{zoom[1]:g} s")
+    ax.set_title(title)
+    time_axis(ax, results[0].time)
+    time_axis(sub, results[0].time)
+    sub.set_xlim(*zoom)
+    for a in (ax, sub):
+        a.grid(alpha=0.3)
+    ax.legend(loc="upper right", fontsize="small")
     fig.tight_layout()
     return fig
-
-
 
 
 def fig_result(result, title: str | None = None) -> Figure:
@@ -207,15 +208,12 @@ def fig_result(result, title: str | None = None) -> Figure:
     ax0.set_ylabel("output")
     ax0.legend(loc="best", fontsize="small")
     ax1.plot(result.time, result.error, color="C3", lw=1.0)
-    ax1.set_ylabel("e = y − y_d")
-    ax1.ticklabel_format(axis="y", style="sci", scilimits=(-2, 2))
+    scaled_yaxis(ax1, result.error, "e = y − y_d")
     ax2.plot(result.time, result.signals["v"], color="C0", lw=0.8)
     ax2.set_ylabel("command v")
-    ax2.set_xlabel("time (s)")
     for ax in axes[:, 0]:
         ax.grid(alpha=0.3)
-    if result.time.size:
-        ax2.set_xlim(result.time[0], result.time[-1])
+    time_axis(ax2, result.time)
     status = "" if result.success else f" (stopped: {result.status.label})"
     ax0.set_title(title or f"{result.controller.upper()}{status}")
     fig.tight_layout()

@@ -230,7 +230,13 @@ class SampledOptions(_Options):
             set_(self, nm, bool(getattr(self, nm)))
 
     def describe(self) -> str:
-        """The non-ideal effects applied, in words (for titles and summaries)."""
+        """The sample time, the method and the non-ideal effects applied, in words.
+
+        >>> SampledOptions(Ts=1e-3, noise=1e-4, delay=True).describe()
+        'Ts = 0.001 s, euler, noise σ = 0.0001, one-sample delay'
+        >>> SampledOptions().describe()
+        'Ts = 0.001 s, euler, no noise, quantisation, saturation or delay'
+        """
         parts = [f"Ts = {self.Ts:g} s", self.method]
         if self.noise is not None:
             parts.append(f"noise σ = {_g(self.noise)}")
@@ -240,6 +246,8 @@ class SampledOptions(_Options):
             parts.append(f"|v| ≤ {self.saturation:g}")
         if self.delay:
             parts.append("one-sample delay")
+        if len(parts) == 2:
+            parts.append("no noise, quantisation, saturation or delay")
         return ", ".join(parts)
 
 

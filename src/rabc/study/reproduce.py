@@ -110,12 +110,11 @@ def figures_example1(res: dict[str, Result]) -> dict[str, Figure]:
         "fig2.png": plots.fig_error_panels(
             order, title="Fig. 2 — Example 1: tracking errors of the four controllers"),
         "fig3.png": plots.fig_tracking_error(
-            order, window=(70.0, 80.0),
+            order, window=(70.0, 80.0), log_panel=True,
             title="Fig. 3 — Example 1: tracking errors during the last 10 s"),
         "fig4.png": plots.fig_estimates(
             r, names=["eta_hat[0]", "theta_hat[0]", "Theta_hat[0]"],
-            labels={"theta_hat[0]": r"$\hat a$", "eta_hat[0]": r"$\hat\theta_d = \hat b_r$",
-                    "Theta_hat[0]": r"$\hat\Theta$"},
+            aliases={"theta_hat[0]": r"$\hat a$", "eta_hat[0]": r"$\hat b_r$"},
             truth={"theta_hat[0]": 1.0, "eta_hat[0]": 1.0},
             title="Fig. 4 — Example 1: parameter estimation of RABC"),
         "fig5.png": plots.fig_control(r, title="Fig. 5 — Example 1: control input of RABC"),
@@ -128,17 +127,16 @@ def figures_example2(res: dict[str, Result]) -> dict[str, Figure]:
     r = res["rabc"]
     figs = {}
     if "rac" in res:
-        figs["fig6.png"] = plots.fig_error_inset(
-            res["rac"], inset=(50.0, 80.0), title="Fig. 6 — Example 2: tracking error of RAC")
+        figs["fig6.png"] = plots.fig_error_zoom(
+            res["rac"], zoom=(50.0, 80.0), title="Fig. 6 — Example 2: tracking error of RAC")
     if "rabc1" in res:
-        figs["fig7.png"] = plots.fig_error_inset(
-            [r, res["rabc1"]], inset=(50.0, 80.0),
+        figs["fig7.png"] = plots.fig_error_zoom(
+            [r, res["rabc1"]], zoom=(50.0, 80.0),
             title="Fig. 7 — Example 2: RABC (with inverse) and RABC1 (without)")
     figs["fig8.png"] = plots.fig_estimates(
         r, names=["eta_hat[0]", "eta_hat[1]", "theta_hat[0]", "Theta_hat[0]", "Theta_hat[1]"],
-        labels={"theta_hat[0]": r"$\hat\sigma$", "eta_hat[0]": r"$\widehat{m_r b_r}$",
-                "eta_hat[1]": r"$\widehat{m_l b_l}$", "Theta_hat[0]": r"$\hat\Theta_1$",
-                "Theta_hat[1]": r"$\hat\Theta_2$"},
+        aliases={"theta_hat[0]": r"$\hat\sigma$", "eta_hat[0]": r"$\widehat{m_r b_r}$",
+                 "eta_hat[1]": r"$\widehat{m_l b_l}$"},
         truth={"theta_hat[0]": 3.0, "eta_hat[0]": 5.0, "eta_hat[1]": -3.0},
         title="Fig. 8 — Example 2: parameter estimation of RABC")
     figs["fig9.png"] = plots.fig_control(r, title="Fig. 9 — Example 2: control input of RABC")
@@ -196,7 +194,8 @@ class Study:
     loops: dict[int, dict[str, ClosedLoop]] = field(default_factory=dict)
 
     def claims(self):
-        """The paper's claims checked against these runs (:func:`rabc.study.report.paper_claims`)."""
+        """The paper's claims checked against these runs
+        (:func:`rabc.study.report.paper_claims`)."""
         return paper_claims(self.runs, self.avsc_sweep)
 
     def checks(self):
