@@ -1,4 +1,4 @@
-"""Re-create the figures and the table of docs/sampled-data.md (about 8 minutes on one core).
+"""Re-create the figures and the table of docs/sampled-data.md (about 4 minutes on one core).
 
     PYTHONPATH=src python docs/sampled_figures.py [OUTDIR]
 """

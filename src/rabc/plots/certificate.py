@@ -48,7 +48,7 @@ def fig_certificate(result, cert, title: str | None = None) -> Figure:
     ax1.semilogy(t, np.maximum(cert.bound_58, tiny), color="C3", ls="--", lw=1.0,
                  label=r"bound (58): $V_n(0) + \sum_i (c_i/k_{si}) \int_0^t \delta_i$")
     ax1.set_ylabel(r"$V_n$")
-    ax1.legend(loc="lower right", fontsize="small")
+    ax1.legend(loc="center right", fontsize="small")  # between V_n and the bound
 
     slack, tol = cert.margin_57, cert.tol_57
     pos = slack > 0
