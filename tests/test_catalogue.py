@@ -385,7 +385,9 @@ CASES = [
              "simulation.max_steps", "must be >= 1, got 0"),
     scenario("scenario-chunks-is-gone", ScenarioEdit("dt = 0.01", "dt = 0.01\nchunks = 4"),
              "simulation.chunks", "unknown key 'chunks' in [simulation]; valid keys: t_final, "
-                                  "dt, rtol, atol, max_steps, state_bound"),
+                                  "dt, rtol, atol, max_steps, state_bound, sample_time, method, "
+                                  "noise, quantisation, saturation, delay, noise_seed, "
+                                  "plant_integrator"),
     scenario("scenario-reference-abs",
              ScenarioEdit('expression = "atan(sin(t)) * (1 - exp(-0.01*t^3))"',
                           'expression = "abs(sin(t))"'),

@@ -188,3 +188,69 @@ def test_the_simulate_figures_name_estimates_and_the_sampled_settings(tmp_path, 
             in fig.axes[0].get_title())
     est = plots.fig_estimates(s, aliases={"theta_hat[0]": r"$\hat\sigma$"})
     assert est.axes[0].get_ylabel() == r"$\hat\theta_1$ = $\hat\sigma$"
+
+
+# -- sampled-data scenarios ---------------------------------------------------------------------
+SAMPLED = ("\nsample_time = 1e-3\nnoise = 1e-4\nsaturation = 20.0\nplant_integrator = \"rk4\""
+           "\nnoise_seed = 5")
+
+
+def test_a_sampled_data_scenario_runs_sampled_everywhere(tmp_path, capsys):
+    from rabc.scenarios import loads
+
+    sc = loads(short(extra_sim=SAMPLED), "s.toml")
+    assert (sc.sampled.Ts, sc.sampled.noise, sc.sampled.saturation, sc.sampled.seed) == (
+        1e-3, 1e-4, 20.0, 5)
+    res = sc.simulate()
+    assert res.stats.samples == 2000 and res.certificate is None
+    assert res.options.describe() == "Ts = 0.001 s, euler, noise σ = 0.0001, |v| ≤ 20"
+    assert sc.simulate(continuous=True).stats.samples == 0
+    f = tmp_path / "s.toml"
+    f.write_text(short(extra_sim=SAMPLED))
+    assert main(["simulate", str(f), "--out", str(tmp_path / "o")]) == 0
+    line = capsys.readouterr().out.splitlines()[1]
+    assert "integration ok (2000 samples of Ts = 0.001 s, 8000 plant steps)" in line, line
+    assert "certificate (Theorem 1) does not apply" in line
+
+
+def test_a_sampled_campaign_repeats_and_gives_each_run_its_own_noise(tmp_path, capsys):
+    from rabc.campaign import worker
+
+    f = _campaign(tmp_path, runs=3, extra_sim=SAMPLED.replace("noise_seed = 5", ""))
+    argv = ["campaign", str(f), "--workers", "1", "--no-progress", "--no-compile", "--out"]
+    assert main(argv + [str(tmp_path / "a")]) == 0
+    assert main(argv + [str(tmp_path / "b")]) == 0
+    capsys.readouterr()
+    import sqlite3
+
+    def metrics(folder):
+        con = sqlite3.connect(folder / "campaign.sqlite")
+        rows = con.execute("SELECT metrics FROM runs ORDER BY idx").fetchall()
+        con.close()
+        return rows
+
+    a, b = metrics(tmp_path / "a"), metrics(tmp_path / "b")
+    assert a == b  # the same file gives the same runs
+    from rabc.scenarios import load
+
+    sc = load(f)
+    seeds = [worker.noise_seed(sc, i) for i in range(3)]
+    assert len(set(seeds)) == 3  # each run its own noise
+    assert '"samples": 1000' in a[0][0]
+
+
+@pytest.mark.parametrize("extra, pattern", [
+    ("\nnoise = 1e-4", r"simulation\.noise: needs sample_time"),
+    ("\nsample_time = 3e-3", r"simulation\.sample_time: must divide t_final = 2"),
+    ("\nsample_time = 1e-3\nmethod = \"rk5\"", r"simulation\.method: must be one of 'euler', "
+                                                r"'rk4', got 'rk5'; did you mean 'rk4'\?"),
+    ("\nsample_time = 1e-3\nnoise = -1.0", r"simulation\.noise: must be >= 0"),
+    ("\nsample_time = 1e-3\ndelay = 1", r"simulation\.delay: must be true or false"),
+])
+def test_bad_sampled_data_settings_are_refused_with_their_key(tmp_path, capsys, extra, pattern):
+    f = tmp_path / "s.toml"
+    f.write_text(short(extra_sim=extra))
+    assert main(["simulate", str(f), "--out", str(tmp_path / "o")]) == 2
+    err = capsys.readouterr().err
+    assert re.search(pattern, err), err
+    assert not (tmp_path / "o").exists()

@@ -71,3 +71,12 @@ def test_the_campaign_file_shown_is_the_shipped_one():
     shown = re.search(r"```toml\n(base = .*?)```", doc, re.S).group(1)
     shipped = files("rabc.scenarios").joinpath("campaign-example2.toml").read_text()
     assert tomllib.loads(shown) == tomllib.loads(shipped)
+
+
+def test_the_sampled_data_settings_shown_are_accepted():
+    from rabc.scenarios import loads
+
+    doc = (ROOT / "docs" / "sampled-data.md").read_text()
+    shown = re.search(r"```toml\n(\[simulation\].*?)```", doc, re.S).group(1)
+    sc = loads('base = "example2.toml"\n' + shown, "shown.toml")
+    assert sc.sampled.Ts == 1e-3 and sc.sampled.saturation == 20.0 and sc.sampled.seed == 1

@@ -10,8 +10,8 @@ of the output folder (:mod:`~rabc.campaign.store`); a re-run skips what is there
 
 from .definition import CampaignDef, Distribution, campaign_def
 from .report import rebuild_report
-from .runner import CampaignSummary, campaign_options, run_campaign
+from .runner import CampaignSummary, campaign_options, execute, run_campaign
 from .store import STORE_NAME, Store
 
 __all__ = ["CampaignDef", "CampaignSummary", "Distribution", "STORE_NAME", "Store",
-           "campaign_def", "campaign_options", "rebuild_report", "run_campaign"]
+           "campaign_def", "campaign_options", "execute", "rebuild_report", "run_campaign"]

@@ -143,9 +143,9 @@ def run_dask(scenario: Scenario, options: SimOptions, pending: list, address: st
                 rows = fut.result()
             except Exception as exc:  # a lost worker, …: those runs are errors, retryable
                 msg = f"Dask task failed: {type(exc).__name__}: {' '.join(str(exc).split())}"
-                rows = [{"idx": i, "status": "error", "kind": "error", "drawn": v,
-                         "metrics": None, "message": msg[:500], "worker": ""}
-                        for i, v in items[fut.key]]
+                rows = [{"idx": item[0], "status": "error", "kind": "error",
+                         "drawn": item[1], "metrics": None, "message": msg[:500], "worker": ""}
+                        for item in items[fut.key]]
             for row in rows:
                 record(row)
     finally:

@@ -18,7 +18,7 @@ from .report import write_report
 from .store import Store
 from .worker import run_one, runner
 
-__all__ = ["CampaignSummary", "run_campaign", "campaign_options"]
+__all__ = ["CampaignSummary", "run_campaign", "campaign_options", "execute"]
 
 
 @dataclass
@@ -150,15 +150,8 @@ def run_campaign(scenario: Scenario, out: str | Path, *, workers: int | None = N
                 bar.update(1)
 
             try:
-                if scheduler:
-                    run_dask(scenario, options, pending, scheduler, record, chunk_size)
-                elif (workers or _cores()) <= 1:
-                    r = runner(scenario, options)
-                    for idx, values in pending:
-                        record(run_one(r, idx, values))
-                else:
-                    run_local(scenario, options, pending, workers or _cores(), record,
-                              mp_context)
+                execute(scenario, options, pending, record, workers=workers,
+                        scheduler=scheduler, chunk_size=chunk_size, mp_context=mp_context)
             finally:
                 bar.close()
         wall = time.perf_counter() - t0
@@ -175,6 +168,22 @@ def run_campaign(scenario: Scenario, out: str | Path, *, workers: int | None = N
                                cert_failed)
     finally:
         store.close()
+
+
+def execute(scenario: Scenario, options: SimOptions, pending: list, record, *,
+            workers: int | None = None, scheduler: str | None = None,
+            chunk_size: int | None = None, mp_context: str | None = None) -> None:
+    """Run ``pending`` ``(idx, values[, noise seed])`` items of ``scenario`` on a backend and
+    hand each row to ``record`` as it finishes (in this process, on a local pool, or on a
+    Dask cluster; see :func:`run_campaign` for the arguments)."""
+    if scheduler:
+        run_dask(scenario, options, pending, scheduler, record, chunk_size)
+    elif (workers or _cores()) <= 1:
+        r = runner(scenario, options)
+        for item in pending:
+            record(run_one(r, *item))
+    else:
+        run_local(scenario, options, pending, workers or _cores(), record, mp_context)
 
 
 def _cores() -> int:

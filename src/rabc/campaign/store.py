@@ -26,8 +26,9 @@ class Store:
     The ``meta`` table holds the campaign's fingerprint and definition.
     """
 
-    def __init__(self, folder: str | Path, *, readonly: bool = False) -> None:
-        self.path = Path(folder) / STORE_NAME
+    def __init__(self, folder: str | Path, *, readonly: bool = False,
+                 name: str = STORE_NAME) -> None:
+        self.path = Path(folder) / name
         if readonly and not self.path.is_file():
             raise ParameterError("out", f"no campaign store {str(self.path)!r}; run "
                                         "`rabc campaign` first")

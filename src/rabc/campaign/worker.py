@@ -19,7 +19,7 @@ from ..scenarios import Scenario, ScenarioRunner
 from ..simulation.options import SimOptions
 from .definition import strip_location
 
-__all__ = ["runner", "run_one", "run_items", "BUILDS"]
+__all__ = ["runner", "run_one", "run_items", "noise_seed", "BUILDS"]
 
 #: Loops built in this process, by (scenario fingerprint, options, thread): workers build once.
 _RUNNERS: dict[tuple, ScenarioRunner] = {}
@@ -53,17 +53,34 @@ def _plain(v):
     return float(v)
 
 
-def run_one(run: ScenarioRunner, idx: int, values: Mapping[str, float]) -> dict:
-    """Run one drawn scenario; never raises: a problem is recorded in the row."""
+def noise_seed(scenario: Scenario, idx: int) -> int:
+    """The measurement-noise seed of run ``idx`` of a sampled-data campaign: from the
+    campaign's seed, the file's ``noise_seed`` and the run index, so that runs repeat and
+    differ from each other."""
+    camp = scenario.campaign if isinstance(scenario.campaign, dict) else {}
+    base = [int(camp.get("seed", 0)), int(scenario.sampled.seed or 0), int(idx)]
+    return int(np.random.SeedSequence(base).generate_state(1)[0])
+
+
+def run_one(run: ScenarioRunner, idx: int, values: Mapping[str, float],
+            seed: int | None = None) -> dict:
+    """Run one drawn scenario; never raises: a problem is recorded in the row.
+
+    A sampled-data run's noise seed is ``seed``, or :func:`noise_seed` of its index.
+    """
     t0 = time.perf_counter()
-    compiled = run.loop.library(run.options.compiled) is not None
+    compiled = (run.sampled is None and run.loop.library(run.options.compiled) is not None)
     row: dict = {"idx": int(idx), "drawn": dict(values), "metrics": None, "message": "",
                  "kind": "", "worker": f"{socket.gethostname()}:{os.getpid()}"
                                        + ("/compiled" if compiled else "")}
     try:
         with warnings.catch_warnings():  # e.g. the gain condition (53) of drawn gains:
             warnings.simplefilter("ignore")  # not repeated on the console for every run
-            res = run.run(values)
+            if run.sampled is not None:
+                res = run.run(values, seed=noise_seed(run.scenario, idx) if seed is None
+                              else seed)
+            else:
+                res = run.run(values)
         row["metrics"] = {k: _plain(v) for k, v in res.metrics(run.scenario.windows).items()}
         row["status"] = "ok" if res.success else "failed"
         row["kind"] = "" if res.success else res.status.label
@@ -79,6 +96,7 @@ def run_one(run: ScenarioRunner, idx: int, values: Mapping[str, float]) -> dict:
 
 
 def run_items(scenario: Scenario, options: SimOptions, items: list) -> list[dict]:
-    """A chunk of ``(idx, values)`` runs (a Dask task); the loop is built once per thread."""
+    """A chunk of ``(idx, values)`` or ``(idx, values, noise seed)`` runs (a Dask task); the
+    loop is built once per thread."""
     r = runner(scenario, options)
-    return [run_one(r, idx, values) for idx, values in items]
+    return [run_one(r, *item) for item in items]

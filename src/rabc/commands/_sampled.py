@@ -24,7 +24,9 @@ def add_sampled_arguments(parser: argparse.ArgumentParser) -> None:
     >>> o.Ts, o.noise, o.delay, o.method
     (0.001, 1e-05, True, 'euler')
     """
-    g = parser.add_argument_group("sampled data (a digital controller on a continuous plant)")
+    g = parser.add_argument_group(
+        "sampled data (a digital controller on a continuous plant; these options replace the "
+        "file's sample_time, noise, … of [simulation])")
     g.add_argument("--sample-time", type=float, metavar="TS", default=None,
                    help="run the controller every TS seconds with a zero-order hold")
     g.add_argument("--method", choices=("euler", "rk4"), default=None,

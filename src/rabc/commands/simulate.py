@@ -123,7 +123,9 @@ def default_out(scenario, sampled: SampledOptions | None) -> Path:
 def run(args) -> int:
     t0 = time.perf_counter()
     scenario = load_scenario(args.file)
-    sampled = sampled_options(args)  # every option is checked before anything is written
+    # every option is checked before anything is written; the command line's sampled-data
+    # options replace the file's
+    sampled = sampled_options(args) or scenario.sampled
     out = check_writable_dir(args.out or default_out(scenario, sampled))
     loop = build_loop(scenario)
     if sampled is None:
@@ -133,7 +135,7 @@ def run(args) -> int:
     ensure_writable_dir(out)
     written = write_outputs(result, scenario, out)
     if sampled is not None:  # beside the continuous run
-        continuous = scenario.simulate(loop)
+        continuous = scenario.simulate(loop, continuous=True)
         plots.save(plots.fig_sampled_vs_continuous(result, continuous),
                    out / "sampled_vs_continuous.png")
         written.append("sampled_vs_continuous.png")

@@ -17,8 +17,10 @@ from .time import (
                    fig_result,
                    fig_tracking_error,
 )
+from .tuning import fig_before_after, fig_sobol_indices, fig_tune_convergence
 
 __all__ = [
+    "fig_before_after",
     "fig_campaign_histograms",
     "fig_campaign_scatter",
     "fig_certificate",
@@ -28,8 +30,10 @@ __all__ = [
     "fig_estimates",
     "fig_reference",
     "fig_result",
+    "fig_sobol_indices",
     "fig_sampled_vs_continuous",
     "fig_tracking_error",
     "fig_ts_sweep",
+    "fig_tune_convergence",
     "save",
 ]

@@ -213,16 +213,22 @@ class Checker:
             raise self.err(path, f"must be <= {hi:g}, got {v:g}")
         return f
 
-    def numbers(self, v, path, length: int | None = None, scalar_ok: bool = True) -> list:
+    def numbers(self, v, path, length: int | None = None, scalar_ok: bool = True, *,
+                lo: float | None = None, lo_open: bool = False) -> list:
         if isnum(v) and scalar_ok:
-            self.number(v, path)
+            self.number(v, path, lo=lo, lo_open=lo_open)
             return [float(v)] * (length or 1)
         if not isinstance(v, list):
             raise self.err(path, f"must be {'a number or ' if scalar_ok else ''}an array of "
                                  f"numbers, got {kind(v)}")
         if length is not None and len(v) != length:
             raise self.err(path, f"must have {length} entries, got {len(v)}")
-        return [self.number(x, path + (i,)) for i, x in enumerate(v)]
+        return [self.number(x, path + (i,), lo=lo, lo_open=lo_open) for i, x in enumerate(v)]
+
+    def boolean(self, v, path) -> bool:
+        if not isinstance(v, bool):
+            raise self.err(path, f"must be true or false, got {kind(v)} {show(v)}")
+        return v
 
     def string(self, v, path, choices: Sequence[str] | None = None) -> str:
         if not isinstance(v, str):

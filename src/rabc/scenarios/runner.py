@@ -10,6 +10,7 @@ import numpy as np
 from ..analysis.certificate import certify, prepare
 from ..errors import ParameterError
 from ..simulation.result import Result
+from ..simulation.sampled import prepare_sampled, simulate_sampled
 from .locations import parse_path
 
 __all__ = ["ScenarioRunner", "is_truth_field"]
@@ -39,9 +40,12 @@ class ScenarioRunner:
     ----------
     scenario : Scenario
     options : SimOptions, optional
-        Settings of every run (default: the scenario's ``[simulation]``).
+        Settings of every continuous-time run (default: the scenario's ``[simulation]``).
     certificate : bool
-        Check Theorem 1 on every run (:func:`rabc.certify`; on by default).
+        Check Theorem 1 on every continuous-time run (:func:`rabc.certify`; on by default).
+    sampled : SampledOptions or None or "scenario"
+        Run sampled-data with these settings; ``None`` runs the continuous-time loop; the
+        default is the scenario's own (its ``sample_time``, noise, … in ``[simulation]``).
 
     Examples
     --------
@@ -52,16 +56,23 @@ class ScenarioRunner:
     (True, [4.0], True)
     """
 
-    def __init__(self, scenario, *, options=None, certificate: bool = True) -> None:
+    def __init__(self, scenario, *, options=None, certificate: bool = True,
+                 sampled="scenario") -> None:
         self.scenario = scenario
         self.loop = scenario.loop()
         self.options = scenario.options if options is None else options
         self.certificate = bool(certificate)
+        self.sampled = scenario.sampled if isinstance(sampled, str) else sampled
+        if self.sampled is not None and options is not None:
+            self.sampled = self.sampled.replace(compiled=self.options.compiled)
         law = self.loop.law
         self._layout = (list(law.params.names), dict(law.params.sizes), law.n_states)
 
     def prepare(self) -> ScenarioRunner:
         """Compile (or load) the loop's and the certificate's code now, before the first run."""
+        if self.sampled is not None:
+            prepare_sampled(self.loop, self.sampled)
+            return self
         self.loop.library(self.options.compiled)
         if self.certificate:
             prepare(self.loop, self.options.compiled)
@@ -125,13 +136,17 @@ class ScenarioRunner:
         return {"params": params, "x0": x0, "xi0": None}
 
     def run(self, values: Mapping[str, float] | None = None, *, t_final: float | None = None,
-            **overrides) -> Result:
+            seed: int | None = None, **overrides) -> Result:
         """Simulate with ``values`` (dotted path -> number), certified unless turned off.
 
-        ``overrides`` change settings of :attr:`options` for this run.
+        A sampled-data runner uses ``seed`` for the measurement noise (default: its
+        options'); ``overrides`` change settings of the run's options.
         """
         inp = self.inputs(values)
         t_final = self.scenario.t_final if t_final is None else t_final
+        if self.sampled is not None:
+            o = self.sampled.replace(**overrides, **({} if seed is None else {"seed": seed}))
+            return simulate_sampled(self.loop, t_final, options=o, **inp)
         res = self.loop.simulate(t_final, options=self.options.replace(**overrides), **inp)
         if self.certificate and res.time.size > 1:
             certify(self.loop, res)

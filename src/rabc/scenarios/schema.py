@@ -57,7 +57,8 @@ from ..design.registry import CONTROLLER_TYPES
 from ..errors import ParameterError
 from ..model.delta import Delta
 from ..simulation.metrics import check_windows
-from ..simulation.options import SimOptions
+from ..simulation.options import PLANT_INTEGRATORS, SampledOptions, SimOptions
+from ..simulation.sampled import simulate_sampled
 from . import builder
 from . import expr as _expr
 from .initial import check_initial_values
@@ -80,13 +81,16 @@ from .specs import accepts, expect, spec_info
 __all__ = ["Scenario", "TOP_KEYS", "SIMULATION_KEYS"]
 
 TOP_KEYS = ("name", "description", "base", "plant", "reference", "controller", "simulation",
-            "metrics", "campaign")
+            "metrics", "campaign", "tune")
 PLANT_KEYS = ("order", "states", "x0", "disturbance", "constants", "theta", "deadzone")
 THETA_KEYS = ("true", "min", "max", "phi")
 DEADZONE_KEYS = ("mr", "ml", "br", "bl", "model", "m_min", "m_max", "b_max")
 DEADZONE_MODELS = ("symmetric", "known_slopes", "all_unknown")
 #: Keys of ``[simulation]`` besides ``t_final``: the fields of :class:`SimOptions` a file sets
 SIMULATION_KEYS = ("t_final", "dt", "rtol", "atol", "max_steps", "state_bound")
+#: ``[simulation]`` keys of a sampled-data run (a digital controller on the continuous plant)
+SAMPLED_KEYS = ("sample_time", "method", "noise", "quantisation", "saturation", "delay",
+                "noise_seed", "plant_integrator")
 #: plant inputs of a built loop that a constant may not be named after
 _RESERVED = {"t", "theta", "mr", "ml", "br", "bl"}
 _FILE_NAME = re.compile(r"[A-Za-z0-9_-][A-Za-z0-9_.-]{0,99}\Z")
@@ -165,10 +169,15 @@ class Scenario:
         if camp is not None and not isinstance(camp, dict):
             raise C.err(("campaign",), f"must be a table, got {kind(camp)}")
         self.campaign = camp
+        tune = d.get("tune")
+        if tune is not None and not isinstance(tune, dict):
+            raise C.err(("tune",), f"must be a table, got {kind(tune)}")
+        self.tune = tune
 
     def _parse_simulation(self) -> None:
         C = self._check
-        sim = C.table(self.data, ("simulation",), SIMULATION_KEYS, ("t_final",))
+        sim = C.table(self.data, ("simulation",), SIMULATION_KEYS + SAMPLED_KEYS,
+                      ("t_final",))
         self.t_final = C.number(sim["t_final"], ("simulation", "t_final"), lo=0, lo_open=True)
         values = {}
         for k in ("dt", "rtol", "atol"):
@@ -183,6 +192,41 @@ class Scenario:
         if self.options.dt > self.t_final:
             raise C.err(("simulation", "dt"), f"must be <= t_final = {self.t_final:g}, "
                                               f"got {self.options.dt:g}")
+        self.sampled = self._sampled(sim)
+
+    def _sampled(self, sim: dict) -> SampledOptions | None:
+        """The sampled-data settings of ``[simulation]`` (``None`` for a continuous run)."""
+        C, path = self._check, ("simulation",)
+        given = [k for k in SAMPLED_KEYS if k in sim]
+        if "sample_time" not in sim:
+            if given:
+                raise C.err(path + (given[0],), "needs sample_time (a sampled-data run)")
+            return None
+        n = self.order
+        Ts = C.number(sim["sample_time"], path + ("sample_time",), lo=0, lo_open=True)
+        v: dict = {"Ts": Ts}
+        if "method" in sim:
+            v["method"] = C.string(sim["method"], path + ("method",), ("euler", "rk4"))
+        if "plant_integrator" in sim:
+            v["plant_integrator"] = C.string(sim["plant_integrator"],
+                                             path + ("plant_integrator",), PLANT_INTEGRATORS)
+        for k, lo, open_ in (("noise", 0, False), ("quantisation", 0, True)):
+            if k in sim:
+                vals = C.numbers(sim[k], path + (k,), n, lo=lo, lo_open=open_)
+                v[k] = vals[0] if len(set(vals)) == 1 else tuple(vals)
+        if "saturation" in sim:
+            v["saturation"] = C.number(sim["saturation"], path + ("saturation",), lo=0,
+                                       lo_open=True)
+        if "delay" in sim:
+            v["delay"] = C.boolean(sim["delay"], path + ("delay",))
+        if "noise_seed" in sim:
+            v["seed"] = int(C.number(sim["noise_seed"], path + ("noise_seed",), lo=0,
+                                     integer=True))
+        ratio = self.t_final / Ts
+        if abs(ratio - round(ratio)) > 1e-9 * max(1.0, ratio):
+            raise C.err(path + ("sample_time",), f"must divide t_final = {self.t_final:g}, "
+                                                 f"got {Ts:g}")
+        return SampledOptions(**v, compiled=self.options.compiled)
 
     def _state_bound(self, raw) -> float | dict[str, float]:
         """A number for every state, or a table naming plant states (``{ q = 3.2 }``)."""
@@ -428,13 +472,19 @@ class Scenario:
         """One :class:`~rabc.simulation.closedloop.ClosedLoop`: plant, controller, reference."""
         return builder.loop(self)
 
-    def simulate(self, loop=None, *, certificate: bool = True, **overrides):
+    def simulate(self, loop=None, *, certificate: bool = True, continuous: bool = False,
+                 **overrides):
         """Build the loop (unless given), run ``[simulation]`` and check Theorem 1 on it.
 
-        ``overrides`` change settings of :attr:`options` for this run (``dt=0.05``, …);
+        A sampled-data scenario (``sample_time`` in ``[simulation]``) runs sampled, and no
+        certificate applies; ``continuous=True`` runs its continuous-time loop instead.
+        ``overrides`` change settings of the run's options (``dt=0.05``, …);
         ``certificate=False`` skips :func:`rabc.certify`.
         """
         loop = loop or self.loop()
+        if self.sampled is not None and not continuous:
+            return simulate_sampled(loop, self.t_final,
+                                    options=self.sampled.replace(**overrides))
         res = loop.simulate(self.t_final, options=self.options.replace(**overrides))
         if certificate and res.time.size > 1:
             certify(loop, res)
@@ -519,9 +569,9 @@ class Scenario:
                 f"can be drawn){hint}")
 
     def fingerprint(self) -> str:
-        """SHA-256 of the merged data (without ``name`` and ``description``): what makes
-        results differ."""
-        d = {k: v for k, v in self.data.items() if k not in ("name", "description")}
+        """SHA-256 of the merged data (without ``name``, ``description`` and ``[tune]``, which
+        no run reads): what makes results differ."""
+        d = {k: v for k, v in self.data.items() if k not in ("name", "description", "tune")}
         return hashlib.sha256(json.dumps(d, sort_keys=True, default=str).encode()).hexdigest()
 
     def where(self, path: Sequence) -> str:

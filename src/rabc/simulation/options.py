@@ -179,6 +179,10 @@ class SampledOptions(_Options):
         Clip the raw estimates to their projection sets after every step.
     state_bound : float
         A run stops when a state exceeds this in magnitude.
+    compiled : bool or None
+        With the ``rk4`` plant integrator, the whole period (measurement, controller step,
+        hold, integration) is one SX Function, compiled to C where a compiler is found
+        (``None``), always (``True``) or never (``False``); the numbers are the same.
     """
 
     Ts: float = 1e-3
@@ -197,6 +201,7 @@ class SampledOptions(_Options):
     max_steps: int = 100_000
     guard: bool = True
     state_bound: float = 1e8
+    compiled: bool | None = None
 
     def __post_init__(self) -> None:
         set_ = object.__setattr__
@@ -224,6 +229,8 @@ class SampledOptions(_Options):
             set_(self, nm, V.integer(nm, getattr(self, nm)))
         for nm in ("rtol", "atol", "state_bound"):
             set_(self, nm, V.positive(nm, getattr(self, nm)))
+        if self.compiled not in (None, True, False):
+            raise TypeError(f"compiled must be true, false or None, got {self.compiled!r}")
         for nm in ("delay", "truncate", "guard"):
             if not isinstance(getattr(self, nm), (bool, np.bool_)):
                 raise TypeError(f"{nm} must be true or false, got {getattr(self, nm)!r}")

@@ -32,11 +32,13 @@ import numpy as np
 from .. import _validate as V
 from ..design.discrete import step_function
 from ..errors import ParameterError
+from . import compiled as _compiled
+from .buffers import call
 from .failures import cvodes_flag
 from .options import SampledOptions
 from .result import IntegratorStats, Result, Status
 
-__all__ = ["simulate_sampled", "ts_sweep", "TsSweep", "SWEEP_TS"]
+__all__ = ["simulate_sampled", "prepare_sampled", "ts_sweep", "TsSweep", "SWEEP_TS"]
 
 #: The default sweep of sample periods (each divides the paper's 80 s horizon).
 SWEEP_TS = (1e-4, 2e-4, 5e-4, 1e-3, 2e-3, 2.5e-3, 4e-3, 5e-3, 1e-2)
@@ -66,6 +68,23 @@ class _Engine:
         self._steps: dict = {}
         self._periods: dict = {}
         self._accs: dict = {}
+        self._signal_maps: dict = {}
+
+    def plant_signals(self, time: np.ndarray, X: np.ndarray, v: np.ndarray,
+                      pp: np.ndarray) -> np.ndarray:
+        """The plant's signals at every logged point, ``(n_signals, N)``, in one mapped call."""
+        nt = time.size
+        F = self._signal_maps.get(nt)
+        if F is None:
+            if len(self._signal_maps) >= 4:
+                self._signal_maps.pop(next(iter(self._signal_maps)))
+            F = self._signal_maps[nt] = self.signals_fn.map(nt, [False, False, False, True],
+                                                            [False])
+        out = np.empty((self.signals_fn.size1_out(0), nt), order="F")
+        call(F, [np.ascontiguousarray(time, dtype=float), np.asfortranarray(X).ravel(order="F"),
+                 np.ascontiguousarray(v, dtype=float), np.ascontiguousarray(pp, dtype=float)],
+             [out.reshape(-1, order="F")])
+        return out
 
     def step(self, method: str, guard: bool) -> ca.Function:
         key = (method, guard)
@@ -78,12 +97,13 @@ class _Engine:
         P = ca.SX.sym("p", 2 + self.pp.size)  # [t_k; v; plant values]
         ode = self._ode(P[0] + tau, s, P[1], P[2:])[0]
         dae = {"x": s, "t": tau, "p": P, "ode": ode}
-        grid = [o.Ts * j / o.substeps for j in range(1, o.substeps + 1)]
-        if o.plant_integrator == "cvodes":
+        if o.plant_integrator == "cvodes":  # the logged points of a period as its output grid
+            grid = [o.Ts * j / o.substeps for j in range(1, o.substeps + 1)]
             opts = {"abstol": o.atol, "reltol": o.rtol, "max_num_steps": o.max_steps}
             return ca.integrator("plant", "cvodes", dae, 0.0, grid, opts)
+        # one logged interval, called `substeps` times: it expands to plain SX (compilable)
         opts = {"number_of_finite_elements": o.rk_steps, "simplify": True}
-        return ca.integrator("plant", "rk", dae, 0.0, grid, opts)
+        return ca.integrator("plant", "rk", dae, 0.0, [o.Ts / o.substeps], opts)
 
     def period(self, o: SampledOptions) -> ca.Function:
         """``(s_k, w_k, c) -> (s_{k+1}, y_k)`` for one sample period."""
@@ -108,19 +128,37 @@ class _Engine:
         v_app = v_wait if o.delay else v_cmd
         if o.saturation is not None:
             v_app = ca.fmin(ca.fmax(v_app, -v_max), v_max)
-        xs = F(x0=x, p=ca.vertcat(t, v_app, pp))["xf"]  # (n, substeps)
+        if o.plant_integrator == "cvodes":
+            xs = F(x0=x, p=ca.vertcat(t, v_app, pp))["xf"]  # (n, substeps)
+        else:
+            h, cols, xj = o.Ts / o.substeps, [], x
+            for j in range(o.substeps):
+                xj = F(x0=xj, p=ca.vertcat(t + j * h, v_app, pp))["xf"]
+                cols.append(xj)
+            xs = ca.horzcat(*cols)
         s_next = ca.vertcat(xs[:, -1], xi_next, v_cmd)
         y = ca.vertcat(x_meas, v_cmd, v_app, ca.vec(xs), sig)
         G = ca.Function("sampled_period", [s, w, c], [s_next, y])
-        if o.plant_integrator == "rk4":
+        if o.plant_integrator == "rk4":  # all SX: compiled where a compiler is found
             G = G.expand()
+            lib = (_compiled.build([G], label=f"sampled-{self.law.name}",
+                                   required=bool(o.compiled))
+                   if o.compiled is not False else None)
+            if lib is not None:
+                G = lib.function("sampled_period")
         self._periods[key] = G
         return G
 
     def accumulated(self, o: SampledOptions, K: int) -> ca.Function:
+        """``K`` periods in one call: ``(s_k, [w_k … w_{k+K-1}], c) -> (states, outputs)``."""
         key = (_key(o), K)
         if key not in self._accs:
-            self._accs[key] = self.period(o).mapaccum("sampled_chunk", K)
+            G = self.period(o)
+            acc = G.mapaccum("sampled_periods", K)
+            s, w, c = (ca.MX.sym(nm, G.size1_in(i), 1 if i != 1 else K)
+                       for i, nm in enumerate(("s", "w", "c")))
+            self._accs[key] = ca.Function("sampled_chunk", [s, w, c],
+                                          acc(s, w, ca.repmat(c, 1, K)))
         return self._accs[key]
 
 
@@ -128,7 +166,7 @@ def _key(o: SampledOptions) -> tuple:
     """What the period Function depends on (noise values and seeds are inputs)."""
     return (o.Ts, o.substeps, o.method, o.guard, o.delay, o.quantisation is not None,
             o.saturation is not None, o.plant_integrator, o.rtol, o.atol, o.max_steps,
-            o.rk_steps)
+            o.rk_steps, o.compiled)
 
 
 def _engine(loop) -> _Engine:
@@ -153,6 +191,11 @@ def _samples(Ts: float, t_final: float, truncate: bool) -> int:
     if N < 1:
         raise ParameterError("Ts", f"Ts = {Ts:g} must be <= t_final = {t_final:g}")
     return int(N)
+
+
+def prepare_sampled(loop, options: SampledOptions) -> None:
+    """Build (and compile, where it applies) the one-period Function of ``loop`` now."""
+    _engine(loop).period(options)
 
 
 def simulate_sampled(loop, t_final: float = 80.0, *, params: Mapping[str, object] | None = None,
@@ -218,15 +261,17 @@ def simulate_sampled(loop, t_final: float = 80.0, *, params: Mapping[str, object
         K = min(per, N - k0)
         Fk = eng.accumulated(o, K)
         W = np.vstack([(k0 + np.arange(K)) * o.Ts, noise_k[:, k0:k0 + K]])
+        Sk = np.empty((s0.size, K), order="F")
+        Yk = np.empty((Fk.size1_out(1), K), order="F")
         try:
-            Sk, Yk = Fk(s, W, c)
+            call(Fk, [s, W.ravel(order="F"), c],
+                 [Sk.reshape(-1, order="F"), Yk.reshape(-1, order="F")])
         except RuntimeError as exc:
             status = Status.INTEGRATOR_FAILURE
             message = (f"plant integrator failed between t = {k0 * o.Ts:.6g} s and "
                        f"{(k0 + K) * o.Ts:.6g} s ({cvodes_flag(str(exc))}); the sampled loop "
                        "is likely unstable there (try a smaller Ts)")
             break
-        Sk, Yk = np.asarray(Sk), np.asarray(Yk)
         bad = ~np.isfinite(Sk[:n + nxi]) | (np.abs(Sk[:n + nxi]) > o.state_bound)
         if bad.any():
             col = int(np.min(np.flatnonzero(bad.any(axis=0))))
@@ -244,7 +289,7 @@ def simulate_sampled(loop, t_final: float = 80.0, *, params: Mapping[str, object
             break
         S_cols.append(Sk)
         Y_cols.append(Yk)
-        s = Sk[:, -1]
+        s = Sk[:, -1].copy()
         k0 += K
     wall = _time.perf_counter() - wall
 
@@ -289,8 +334,7 @@ def _assemble(loop, eng: _Engine, N: int, o: SampledOptions, s0, S, Y, pp, P, n,
 
     v_grid = held(v_app[None, :])[0] if N else np.zeros(1)
     nt = time.size
-    plant_sig = np.asarray(eng.signals_fn.map(nt, [False, False, False, True], [False])(
-        time[None, :], X, v_grid[None, :], pp))
+    plant_sig = eng.plant_signals(time, X, v_grid, pp)
     plant_names = [nm for b in loop.signals[:5] for nm in b.names]  # x, yd, v, u, d
     signals = {nm: plant_sig[i].copy() for i, nm in enumerate(plant_names)}
     signals["z1"] = X[0] - signals["yd"]  # the true tracking error

@@ -1,0 +1,213 @@
+"""Gain tuning and sensitivity: the [tune] table, constraint handling, resuming after SIGKILL,
+the tuned file, and Sobol indices that find the one parameter a metric depends on."""
+
+from __future__ import annotations
+
+import json
+import os
+import re
+import signal
+import sqlite3
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+
+import rabc
+from rabc.cli import main
+from rabc.scenarios import load, loads
+
+pytest.importorskip("cma")
+pytest.importorskip("SALib")
+
+from rabc.tuning import tune_def  # noqa: E402
+from rabc.tuning.sensitivity import run_sensitivity  # noqa: E402
+
+#: A short continuous-time Example 2 with one uncertain plant value and a small tune.
+SMALL = """base = "example2.toml"
+name = "small"
+[simulation]
+t_final = 2.0
+[campaign]
+runs = 4
+seed = 3
+[campaign.parameters]
+"plant.deadzone.br" = {{ dist = "uniform", low = 4.0, high = 6.0 }}
+[tune]
+seed = 5
+train = {train}
+holdout = 4
+generations = {generations}
+popsize = 4
+objective = {{ iae = 1.0 }}
+aggregate = "max"
+[tune.parameters]
+"controller.k[0]" = {{ low = {k0_low}, high = {k0_high}, scale = "log" }}
+"controller.k[1]" = {{ low = {k1_low}, high = {k1_high}, scale = "log" }}
+[[tune.constraints]]
+check = "gain_condition"
+[[tune.constraints]]
+check = "no_failed_runs"
+[[tune.constraints]]
+metric = "max_abs_v"
+max_ratio = 3.0
+"""
+
+
+def small(tmp_path: Path, name: str = "t.toml", **kw) -> Path:
+    args = dict(train=3, generations=3, k0_low=50.0, k0_high=800.0, k1_low=5.0, k1_high=80.0)
+    args.update(kw)
+    f = tmp_path / name
+    f.write_text(SMALL.format(**args))
+    return f
+
+
+def test_the_tune_table_is_checked_with_file_and_line(tmp_path):
+    f = small(tmp_path)
+    td = tune_def(load(f))
+    assert [p.path for p in td.parameters] == ["controller.k[0]", "controller.k[1]"]
+    assert td.describe_objective() == "worst case of iae"
+    bad = f.read_text().replace('"controller.k[1]"', '"plant.deadzone.bl"')
+    with pytest.raises(ValueError, match=r't\.toml:\d+:\d+: tune\.parameters\."plant\.deadzone'
+                                         r'\.bl": only controller fields are tuned'):
+        tune_def(loads(bad, "t.toml", base_dir=tmp_path))
+    bad = f.read_text().replace('metric = "max_abs_v"', 'metric = "max_abs_vv"')
+    with pytest.raises(ValueError, match=r"tune\.constraints\[2\]\.metric: must be one of .*did "
+                                         r"you mean 'max_abs_v'"):
+        tune_def(loads(bad, "t.toml", base_dir=tmp_path))
+    bad = f.read_text().replace("low = 50.0, high = 800.0", "low = 800.0, high = 50.0")
+    with pytest.raises(ValueError, match=r"high = 50 must exceed low = 800"):
+        tune_def(loads(bad, "t.toml", base_dir=tmp_path))
+
+
+def test_a_tune_improves_its_objective_and_writes_a_runnable_file(tmp_path, capsys):
+    f = small(tmp_path)
+    out = tmp_path / "o"
+    code = main(["tune", str(f), "--out", str(out), "--workers", "1", "--no-progress"])
+    cap = capsys.readouterr()
+    assert code == 0, cap.err
+    data = json.loads((out / "tune.json").read_text())
+    base, tuned = data["baseline"], data["tuned"]
+    assert tuned["train"]["objective"] < base["train"]["objective"]
+    assert all(c["ok"] for c in tuned["train"]["constraints"])
+    assert tuned["train"]["feasible"] and tuned["holdout"]["feasible"]
+    tuned_file = out / "small-tuned.toml"
+    assert {"small-tuned.toml", "tune.md", "convergence.png", "nominal.png"} <= {
+        p.name for p in out.iterdir()}
+    sc = load(tuned_file)  # self-contained (no base), with the tuned values
+    assert "base" not in sc.data
+    assert sc.numeric_fields()["controller.k[0]"] == pytest.approx(
+        tuned["values"]["controller.k[0]"], rel=1e-12)
+    assert main(["simulate", str(tuned_file), "--out", str(tmp_path / "s")]) == 0
+    assert "on 4 held-out draws" in cap.out
+
+
+def test_bounds_that_force_the_gain_condition_to_fail_give_no_tuned_controller(tmp_path,
+                                                                              capsys):
+    # Λ = [[k1, -1/2], [-1/2, k2]] (c = 1) is not positive definite for k1, k2 <= 0.2
+    f = small(tmp_path, k0_low=0.05, k0_high=0.2, k1_low=0.05, k1_high=0.2)
+    out = tmp_path / "o"
+    assert main(["tune", str(f), "--out", str(out), "--workers", "1", "--no-progress"]) == 1
+    cap = capsys.readouterr()
+    assert "no candidate met every constraint in 3 generations" in cap.out
+    assert "rabc tune: no candidate met every constraint" in cap.err
+    assert not (out / "small-tuned.toml").exists()
+    md = (out / "tune.md").read_text()
+    assert "no tuned controller is written" in md
+    assert "| the gain condition (53) holds | 0 of 12 candidates |" in md
+    # no candidate failing (53) was simulated: only the baseline's and the held-out runs
+    con = sqlite3.connect(out / "tune.sqlite")
+    n = con.execute("SELECT count(*) FROM runs WHERE idx < 1000000000").fetchone()[0]
+    con.close()
+    assert n == 3  # the baseline's three training runs
+
+
+def _result(out: Path) -> dict:
+    data = json.loads((out / "tune.json").read_text())
+    return {"values": data["tuned"]["values"], "objective": data["tuned"]["train"]["objective"],
+            "evaluations": data["evaluations"]}
+
+
+def test_a_tune_killed_with_sigkill_continues_and_reaches_the_same_result(tmp_path):
+    f = small(tmp_path, train=3, generations=6)
+    env = {**os.environ, "PYTHONPATH": str(Path(rabc.__file__).parents[1])}
+    cmd = [sys.executable, "-m", "rabc", "tune", str(f), "--workers", "1", "--no-progress",
+           "--no-compile", "--out"]
+    ref = tmp_path / "ref"
+    subprocess.run(cmd + [str(ref)], env=env, check=True, capture_output=True, timeout=600)
+    out = tmp_path / "killed"
+    proc = subprocess.Popen(cmd + [str(out)], env=env, stdout=subprocess.DEVNULL,
+                            stderr=subprocess.DEVNULL, start_new_session=True)
+    db = out / "tune.sqlite"
+    try:
+        deadline = time.monotonic() + 300
+        while time.monotonic() < deadline and proc.poll() is None:
+            try:
+                con = sqlite3.connect(f"file:{db}?mode=ro", uri=True, timeout=5)
+                n = con.execute("SELECT count(*) FROM runs WHERE idx < 1000000000").fetchone()[0]
+                con.close()
+                if n >= 3 + 2 * 4 * 3 + 2:  # the baseline, two generations and a bit
+                    break
+            except sqlite3.OperationalError:
+                pass
+            time.sleep(0.02)
+        assert proc.poll() is None, "the tune ended before it could be killed"
+        os.kill(proc.pid, signal.SIGKILL)
+        proc.wait(timeout=30)
+    finally:
+        try:
+            os.killpg(proc.pid, signal.SIGKILL)
+        except ProcessLookupError:
+            pass
+    assert not (out / "tune.json").exists()
+    done = subprocess.run(cmd + [str(out)], env=env, check=True, capture_output=True, text=True,
+                          timeout=600)
+    assert _result(out) == _result(ref), done.stdout
+
+
+def test_a_sampled_scenario_file_is_also_a_plain_campaign(tmp_path, capsys):
+    """tune-example2 as a campaign: its [tune] table is ignored, the paper's gains run."""
+    f = tmp_path / "c.toml"
+    f.write_text('base = "tune-example2.toml"\nname = "tc"\n[simulation]\nt_final = 1.0\n'
+                 "[campaign]\nruns = 2\n")
+    assert main(["campaign", str(f), "--out", str(tmp_path / "o"), "--workers", "1",
+                 "--no-progress"]) == 0
+    assert "tc: 2 ok, 0 failed, 0 errors of 2 runs" in capsys.readouterr().out
+    td = tune_def(load("tune-example2"))
+    assert len(td.parameters) == 7 and td.holdout == 200 and td.quantile == 0.9
+
+
+def test_sobol_indices_find_the_one_parameter_a_metric_depends_on(tmp_path):
+    """IAE depends on b_r; a declared constant no expression uses has no effect at all."""
+    f = tmp_path / "s.toml"
+    f.write_text('base = "example2.toml"\nname = "sens"\n[simulation]\nt_final = 5.0\n'
+                 "[plant]\nconstants = { d_amp = 0.5, unused = 1.0 }\n"
+                 "[campaign]\nruns = 1\nseed = 3\n[campaign.parameters]\n"
+                 '"plant.deadzone.br" = { dist = "uniform", low = 3.0, high = 7.0 }\n'
+                 '"plant.constants.unused" = { dist = "normal", mean = 1.0, std = 0.3 }\n')
+    res = run_sensitivity(load(f), tmp_path / "o", metrics=("iae", "max_abs_error"),
+                          samples=64, workers=1, progress=False)
+    assert res.runs == 64 * 4
+    for m in ("iae", "max_abs_error"):
+        s = res.indices[m]
+        assert res.ranking[m][0] == "plant.deadzone.br"
+        assert s["plant.deadzone.br"]["ST"] == pytest.approx(1.0, abs=0.1)
+        assert abs(s["plant.constants.unused"]["ST"]) < 0.02
+        assert abs(s["plant.constants.unused"]["S1"]) < 0.02
+    assert main(["sensitivity", str(f), "--out", str(tmp_path / "o"), "--samples", "64",
+                 "--metrics", "iae", "--workers", "1", "--no-progress"]) == 0  # resumed
+    md = (tmp_path / "o" / "sensitivity.md").read_text()
+    assert re.search(r"\| 1 \| `plant\.deadzone\.br` \| [01]\.\d+ ± ", md)
+
+
+def test_sensitivity_refuses_what_sobol_indices_cannot_take(tmp_path, capsys):
+    f = tmp_path / "s.toml"
+    f.write_text('base = "example2.toml"\nname = "sens"\n[simulation]\nt_final = 1.0\n'
+                 "[campaign]\nruns = 1\nseed = 3\n[campaign.parameters]\n"
+                 '"plant.deadzone.br" = { dist = "choice", values = [4.0, 5.0] }\n')
+    assert main(["sensitivity", str(f), "--out", str(tmp_path / "o")]) == 2
+    assert "a choice parameter takes discrete values" in capsys.readouterr().err
+    assert main(["sensitivity", str(f), "--samples", "100"]) == 2
+    assert "samples must be a power of 2" in capsys.readouterr().err
