@@ -82,7 +82,9 @@ def test_the_tune_table_is_checked_with_file_and_line(tmp_path):
         tune_def(loads(bad, "t.toml", base_dir=tmp_path))
 
 
-def test_a_tune_improves_its_objective_and_writes_a_runnable_file(tmp_path, capsys):
+def test_a_tune_improves_its_objective_and_writes_a_runnable_file(tmp_path, capsys,
+                                                                  monkeypatch):
+    monkeypatch.chdir(tmp_path)  # nothing is written outside --out (cma logs nothing)
     f = small(tmp_path)
     out = tmp_path / "o"
     code = main(["tune", str(f), "--out", str(out), "--workers", "1", "--no-progress"])
@@ -102,6 +104,7 @@ def test_a_tune_improves_its_objective_and_writes_a_runnable_file(tmp_path, caps
         tuned["values"]["controller.k[0]"], rel=1e-12)
     assert main(["simulate", str(tuned_file), "--out", str(tmp_path / "s")]) == 0
     assert "on 4 held-out draws" in cap.out
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["o", "s", "t.toml"]
 
 
 def test_bounds_that_force_the_gain_condition_to_fail_give_no_tuned_controller(tmp_path,

@@ -262,7 +262,9 @@ def run_tune(scenario: Scenario, out: str | Path, *, workers: int | None = None,
         with warnings.catch_warnings():  # cma's notices of its own setup, not the user's
             warnings.simplefilter("ignore")
             fitness = cma.ConstrainedFitnessAL(lambda x: scores[tuple(x)][0],
-                                               lambda x: scores[tuple(x)][1], archives=False)
+                                               lambda x: scores[tuple(x)][1], archives=False,
+                                               dimension=len(x0), logging=0)
+            _quiet_al(fitness)
         bar = _bar(td.generations, progress)
         history: list[list[Candidate]] = []
         best: Candidate | None = None
@@ -351,3 +353,19 @@ def _bar(total: int, enabled: bool):
     tqdm.monitor_interval = 0  # no monitoring thread (so that local workers can fork)
     return tqdm(total=total, unit="gen", desc="tune", file=sys.stderr, dynamic_ncols=True,
                 disable=not enabled)
+
+
+def _quiet_al(fitness) -> None:
+    """Create the augmented Lagrangian of ``fitness`` without its file loggers.
+
+    cma's ``AugmentedLagrangian`` opens loggers in ``outcmaes/`` of the working directory when
+    it is created, before ``logging=0`` reaches it; its module names ``_Logger`` as the switch.
+    """
+    from cma import constraints_handler as ch
+    from cma.logger import LoggerDummy
+
+    saved, ch._Logger = ch._Logger, LoggerDummy
+    try:
+        fitness.al  # noqa: B018 - the property creates it
+    finally:
+        ch._Logger = saved
