@@ -5,19 +5,30 @@ import re
 import shutil
 import subprocess
 
+import casadi as ca
 import numpy as np
 import pytest
 
-from rabc import ControllerRuntime, export_c, simulate_sampled
+from rabc import (
+    RABC,
+    ControllerRuntime,
+    DeadZoneModel,
+    Delta,
+    Reference,
+    StrictFeedbackSystem,
+    export_c,
+    simulate_sampled,
+)
 from rabc.cli import main
 from rabc.deploy import CFLAGS
+from rabc.deploy.codegen import MAX_STATEMENTS
 from rabc.study import example1, example2
 
 gcc = shutil.which("gcc")
 needs_gcc = pytest.mark.skipif(gcc is None, reason="gcc is not installed")
 
 FILES = {"rabc_step_casadi.c", "rabc_step_casadi.h", "rabc.h", "rabc.c", "main.c", "replay.c",
-         "Makefile", "README.md"}
+         "bench.c", "Makefile", "README.md"}
 
 
 def build(folder, target):
@@ -75,7 +86,7 @@ def test_c_step_equals_python_over_a_full_sampled_run_of_example2(loop2, tmp_pat
 
 @needs_gcc
 def test_rk4_export_with_the_reference_as_an_input(loop2, tmp_path):
-    export_c(loop2.law, tmp_path, reference=None, Ts=2e-3, method="rk4")
+    export_c(loop2.law, tmp_path, reference=None, Ts=2e-3, method="rk4", report=False)
     replay_exe = build(tmp_path, "replay")
     build(tmp_path, "main")
     res = simulate_sampled(loop2, 10.0, Ts=2e-3, method="rk4", noise=1e-4,
@@ -95,7 +106,7 @@ def test_rk4_export_with_the_reference_as_an_input(loop2, tmp_path):
 @needs_gcc
 def test_example1_exports_and_the_code_keeps_no_state(tmp_path):
     loop1 = example1.loop("rabc")
-    files = export_c(loop1.law, tmp_path, reference=loop1.reference)
+    files = export_c(loop1.law, tmp_path, reference=loop1.reference, report=False)
     assert {f.name for f in files} == FILES
     for name in ("rabc.c", "rabc_step_casadi.c"):
         src = (tmp_path / name).read_text()
@@ -123,17 +134,18 @@ MAKE_VARIABLES = {"$(CC)", "$(CFLAGS)", "$@"}
 @pytest.mark.parametrize("inside", [True, False], ids=["reference-inside", "reference-input"])
 def test_the_templates_render_completely(loop2, tmp_path, inside):
     export_c(loop2.law, tmp_path, reference=loop2.reference if inside else None, Ts=2e-3,
-             method="rk4", prefix="ctl", title="Example 2 rig")
+             method="rk4", prefix="ctl", title="Example 2 rig", report=False)
     names = {f.name for f in tmp_path.iterdir()}
     assert names == {nm.replace("rabc.", "ctl.").replace("rabc_", "ctl_") for nm in FILES}
     text = {nm: (tmp_path / nm).read_text() for nm in names}
-    for nm in ("ctl.h", "ctl.c", "main.c", "replay.c", "README.md"):
+    for nm in ("ctl.h", "ctl.c", "main.c", "replay.c", "bench.c", "README.md"):
         assert "$" not in text[nm], (nm, re.findall(r".*\$.*", text[nm])[:3])
     assert set(re.findall(r"\$\(\w+\)|\$\W|\$\w+", text["Makefile"])) == MAKE_VARIABLES
     make = text["Makefile"]
     assert f"CFLAGS ?= {CFLAGS}\n" in make
     assert "-o $@ main.c ctl.c ctl_step_casadi.c -lm" in make
     assert "-o $@ replay.c ctl.c ctl_step_casadi.c -lm" in make
+    assert "-o $@ bench.c ctl.c ctl_step_casadi.c -lm" in make
     readme = text["README.md"]
     assert readme.startswith("# Example 2 rig: C export of the rabc controller step\n")
     assert "`CTL_TS = 0.002`" in readme and "by rk4 with the inputs held" in readme
@@ -153,7 +165,7 @@ def test_the_templates_render_completely(loop2, tmp_path, inside):
     main_c, replay_c = text["main.c"], text["replay.c"]
     assert ("read_reference(t, r);" in main_c) is not inside
     assert ("#define NIN (1 + CTL_N + 0)" if inside else "#define NIN (1 + CTL_N + 3)") in replay_c
-    assert ("in + 1 + CTL_N, ctl_p_default" in replay_c) is not inside
+    assert ("rin + 1 + CTL_N, ctl_p_default" in replay_c) is not inside
     if gcc:
         build_all = [gcc, *CFLAGS.split(), "-o", "replay", "replay.c", "ctl.c",
                      "ctl_step_casadi.c", "-lm"]
@@ -165,7 +177,7 @@ def test_a_non_empty_folder_is_refused_unless_forced(loop2, tmp_path):
     (tmp_path / "notes.txt").write_text("keep me")
     with pytest.raises(ValueError, match="exists and is not empty.*force=True"):
         export_c(loop2.law, tmp_path, reference=loop2.reference)
-    export_c(loop2.law, tmp_path, reference=loop2.reference, force=True)
+    export_c(loop2.law, tmp_path, reference=loop2.reference, force=True, report=False)
     assert (tmp_path / "notes.txt").read_text() == "keep me"
     assert (tmp_path / "rabc.h").exists()
     with pytest.raises(ValueError, match="Ts must be > 0"):
@@ -180,12 +192,12 @@ def test_a_non_empty_folder_is_refused_unless_forced(loop2, tmp_path):
 def test_export_c_command(tmp_path, capsys):
     out = tmp_path / "ctrl"
     assert main(["export-c", "example2", "--out", str(out)]) == 0
-    assert "wrote 8 files" in capsys.readouterr().out
+    assert "wrote 9 files" in capsys.readouterr().out
     assert main(["export-c", "example2", "--out", str(out)]) == 2
     err = capsys.readouterr().err  # in the command line's spelling
     assert "exists and is not empty" in err and "give --force" in err and "=True" not in err
     assert main(["export-c", "example2", "--out", str(out), "--force", "--method", "rk4",
-                 "--prefix", "ctl"]) == 0
+                 "--prefix", "ctl", "--no-report"]) == 0
     assert "int ctl_step(" in (out / "ctl.h").read_text()
     assert main(["export-c", "example2", "--out", str(tmp_path / "z"),
                  "--sample-time", "-1"]) == 2
@@ -194,3 +206,80 @@ def test_export_c_command(tmp_path, capsys):
     err = capsys.readouterr().err
     assert "'no-such-scenario.toml' not found" in err and "example2" in err
     assert not (tmp_path / "w").exists()
+
+
+@needs_gcc
+def test_a_float_export_is_single_precision_throughout_and_stays_close(loop2, tmp_path):
+    export_c(loop2.law, tmp_path / "f", reference=loop2.reference, real="float", report=False)
+    export_c(loop2.law, tmp_path / "d", reference=loop2.reference, report=False)
+    strict = [*CFLAGS.split(), "-Wdouble-promotion", "-Wfloat-conversion"]
+    for src in ("rabc.c", "rabc_step_casadi.c", "main.c", "replay.c", "bench.c"):
+        out = subprocess.run([gcc, *strict, "-c", src], cwd=tmp_path / "f",
+                             capture_output=True, text=True)
+        assert out.returncode == 0, (src, out.stderr[:2000])  # no value becomes a double
+    header = (tmp_path / "f" / "rabc.h").read_text()
+    assert "float *v, float xi_next[RABC_NXI]" in header
+    assert "double" not in (tmp_path / "f" / "rabc_step_casadi.c").read_text().split(
+        "casadi_f0")[-1]
+    res = simulate_sampled(loop2, 5.0, Ts=1e-3, plant_integrator="rk4")
+    s = res.extra["samples"]
+    rows = np.column_stack([s["t"], s["x_meas"]])
+    single = replay(build(tmp_path / "f", "replay"), rows)
+    double = replay(build(tmp_path / "d", "replay"), rows)
+    assert np.isfinite(single).all()
+    # the same inputs: v agrees to single precision's resolution of the law
+    dv = np.abs(single[:, 0] - double[:, 0])
+    assert np.median(dv) < 1e-4 * np.abs(double[:, 0]).max()
+    assert np.array_equal(double[:, 0], s["v_cmd"])  # the double export is the run's
+
+
+@needs_gcc
+def test_the_readme_reports_the_measured_resources(loop2, tmp_path):
+    export_c(loop2.law, tmp_path, reference=loop2.reference)
+    readme = (tmp_path / "README.md").read_text()
+    section = readme.split("## Resources")[1]
+    step = re.search(r"\| one step \| ([\d.e+-]+) µs", section)
+    assert step and 0 < float(step.group(1)) < 1e3
+    assert re.search(r"\| compiling the step \| [\d.]+ s, peak \d+ MB", section)
+    assert ".data 0 bytes, .bss 0 bytes" in section or "Static memory not measured" in section
+    frames = re.search(r"largest frame (\d+) bytes", section)
+    assert frames and int(frames.group(1)) > 0
+    header = (tmp_path / "rabc.h").read_text()
+    sz_w = int(re.search(r"#define RABC_SZ_W\s+(\d+)", header).group(1))
+    sz_iw = int(re.search(r"#define RABC_SZ_IW\s+(\d+)", header).group(1))
+    assert f"(`work`) | {8 * sz_w + 4 * sz_iw} bytes |" in section  # doubles and ints
+
+
+def chain_law(n):
+    """An n-th order chain, one unknown parameter per step (a law of several thousand
+    instructions at n = 4, so that its body is cut into parts)."""
+    system = StrictFeedbackSystem(
+        n=n, phi=lambda x, t: [[ca.sin(x[i]) if j == i else 0.0 * x[0] for j in range(n)]
+                               for i in range(n)],
+        theta_min=[-1.0] * n, theta_max=[1.0] * n, deadzone=DeadZoneModel.known_slopes(1, 1))
+    spec = RABC(k=1.0, c=1.0, k_s=1.0, Gamma=0.01, gamma=1.0, M=10.0, eps=0.1,
+                delta=Delta(5000.0, 1.0, 1.0), Theta_min=0.0, Theta_max=5.0)
+    return spec.synthesize(system)
+
+
+@needs_gcc
+def test_long_generated_functions_are_cut_into_parts_with_the_same_result(tmp_path):
+    law = chain_law(4)
+    ref = Reference(lambda t: 0.2 * ca.sin(0.5 * t))
+    export_c(law, tmp_path, reference=ref, report=False)
+    src = (tmp_path / "rabc_step_casadi.c").read_text()
+    parts = re.findall(r"^static void (casadi_f0_part\d+)\(", src, re.M)
+    assert len(parts) >= 3
+    body = src.split("static int casadi_f0(")[1]
+    assert all(f"  {p}(arg, res, w);" in body for p in parts)
+    for chunk in src.split("static void ")[1:]:  # each part: at most MAX_STATEMENTS statements
+        part = chunk.split("\n}")[0].split("\n")[1:]
+        assert len([ln for ln in part if ln.endswith(";") and "(void)" not in ln]) <= \
+            MAX_STATEMENTS
+    rng = np.random.default_rng(3)
+    T = np.arange(2000) * 1e-3
+    X = 0.1 * np.sin(np.outer(T, [1.0, 1.3, 0.7, 2.0])) + 1e-3 * rng.standard_normal((2000, 4))
+    c_out = replay(build(tmp_path, "replay"), np.column_stack([T, X]))
+    ctrl = ControllerRuntime(law, 1e-3, reference=ref)
+    py = np.array([[ctrl.step(t, x), *ctrl.state] for t, x in zip(T, X)])
+    assert_bitwise_equal(c_out, py, "cut C vs the Python stepping object")

@@ -26,7 +26,7 @@ except PackageNotFoundError:  # a source tree that is not installed
 
 from .analysis import Certificate, certify
 from .campaign import run_campaign
-from .deploy import ControllerRuntime, export_c, to_nlsys
+from .deploy import ControllerRuntime, export_c, export_fmu, to_nlsys
 from .design import (
     ABC,
     AVSC,
@@ -98,6 +98,7 @@ __all__ = [
     "StrictFeedbackSystem",
     "certify",
     "export_c",
+    "export_fmu",
     "gain_condition",
     "lemma1_bound",
     "load_scenario",

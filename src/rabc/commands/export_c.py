@@ -5,12 +5,13 @@ from __future__ import annotations
 import argparse
 
 from .. import _validate as V
-from ..deploy.codegen import export_c
+from ..deploy.codegen import REALS, export_c
 from ..errors import ParameterError
 from ..scenarios import load
 from ..study import EXAMPLES
 
-__all__ = ["add_parser", "run", "load_loop"]
+__all__ = ["add_parser", "run", "load_loop", "add_export_options", "export_kwargs",
+           "cli_errors"]
 
 PAPER = {"example1": 1, "example2": 2}
 
@@ -30,12 +31,8 @@ def load_loop(source: str, controller: str | None = None):
     return sc.loop(), sc.name
 
 
-def add_parser(sub) -> argparse.ArgumentParser:
-    p = sub.add_parser(
-        "export-c", help="write the controller step as C99 source",
-        description="Write C99 source and a header for one sample of the controller "
-                    "(inputs t, x and the controller state; outputs v and the next state), "
-                    "with an example 1 kHz loop, a replay check, a Makefile and a README.")
+def add_export_options(p: argparse.ArgumentParser) -> None:
+    """The options ``export-c`` and ``export-fmu`` share."""
     p.add_argument("file", metavar="FILE", help="a scenario file, or example1 / example2")
     p.add_argument("--out", required=True, metavar="DIR", help="export folder")
     p.add_argument("--force", action="store_true",
@@ -46,31 +43,62 @@ def add_parser(sub) -> argparse.ArgumentParser:
                    help="sample period of the export (default 1e-3 s)")
     p.add_argument("--method", choices=("euler", "rk4"), default="euler",
                    help="discretisation of the adaptation laws (default euler)")
+    p.add_argument("--real", choices=REALS, default="double",
+                   help="arithmetic of the code: double (default) or float (single precision "
+                        "throughout)")
     p.add_argument("--reference-input", action="store_true",
                    help="take [y_d, y_d', ..., y_d^(n)] as an input instead of computing the "
                         "scenario's reference from t")
     p.add_argument("--no-guard", action="store_true",
                    help="do not clip the raw estimates to their projection sets")
+    p.add_argument("--no-report", action="store_true",
+                   help="do not compile and measure the export for its README's resource "
+                        "report")
     p.add_argument("--prefix", default="rabc", help="C name prefix (default rabc)")
+
+
+def export_kwargs(args) -> tuple[object, dict]:
+    """``(law, keyword arguments)`` of an export from the parsed options."""
+    V.positive("--sample-time", args.sample_time)
+    loop, label = load_loop(args.file, args.controller)
+    kw = dict(reference=None if args.reference_input else loop.reference,
+              Ts=args.sample_time, method=args.method, guard=not args.no_guard,
+              real=args.real, prefix=args.prefix, force=args.force, title=label,
+              report=not args.no_report)
+    return loop.law, kw
+
+
+def cli_errors(exc: ParameterError, out: str) -> ValueError | ParameterError:
+    """A library error in the command line's spelling."""
+    if exc.name == "force":
+        return ValueError(f"--out {out}: the folder exists and is not empty; choose another "
+                          "--out, or give --force to overwrite rabc's files in it (other "
+                          "files are left alone)")
+    if exc.name == "prefix":
+        return ValueError(f"--prefix: {exc}")
+    return exc
+
+
+def add_parser(sub) -> argparse.ArgumentParser:
+    p = sub.add_parser(
+        "export-c", help="write the controller step as C99 source",
+        description="Write C99 source and a header for one sample of the controller "
+                    "(inputs t, x and the controller state; outputs v and the next state), "
+                    "with an example 1 kHz loop, a replay check, a step benchmark, a Makefile "
+                    "and a README with the export's measured resources.")
+    add_export_options(p)
     return p
 
 
 def run(args) -> int:
-    V.positive("--sample-time", args.sample_time)
-    loop, label = load_loop(args.file, args.controller)
+    law, kw = export_kwargs(args)
+    if not args.no_report:
+        print("compiling the export to measure its resources (--no-report skips this)",
+              flush=True)
     try:
-        files = export_c(loop.law, args.out,
-                         reference=None if args.reference_input else loop.reference,
-                         Ts=args.sample_time, method=args.method, guard=not args.no_guard,
-                         prefix=args.prefix, force=args.force, title=label)
-    except ParameterError as exc:  # in the command line's spelling
-        if exc.name == "force":
-            raise ValueError(f"--out {args.out}: the folder exists and is not empty; choose "
-                             "another --out, or give --force to overwrite rabc's files in "
-                             "it (other files are left alone)") from None
-        if exc.name == "prefix":
-            raise ValueError(f"--prefix: {exc}") from None
-        raise
+        files = export_c(law, args.out, **kw)
+    except ParameterError as exc:
+        raise cli_errors(exc, args.out) from None
     print(f"wrote {len(files)} files to {args.out} ({', '.join(f.name for f in files)}); "
           f"build with: make -C {args.out}")
     return 0

@@ -11,7 +11,10 @@ example: main.c ${objs} ${P}.h ${core}.h
 replay: replay.c ${objs} ${P}.h ${core}.h
 	$$(CC) $$(CFLAGS) -o $$@ replay.c ${objs} -lm
 
+bench: bench.c ${objs} ${P}.h ${core}.h
+	$$(CC) $$(CFLAGS) -o $$@ bench.c ${objs} -lm
+
 clean:
-	rm -f example replay
+	rm -f example replay bench
 
 .PHONY: all clean

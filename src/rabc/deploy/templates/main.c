@@ -6,33 +6,33 @@
 #include "${P}.h"
 
 /* The measured state at t (here: a stub that reads zeros). */
-static void read_state(double t, double x[${PU}_N]) {
+static void read_state(${real} t, ${real} x[${PU}_N]) {
   int i;
-  for (i = 0; i < ${PU}_N; ++i) x[i] = 0.0 * t;
+  for (i = 0; i < ${PU}_N; ++i) x[i] = 0 * t;
 }
 ${ref_stub}
 /* Send the command to the actuator (here: nothing). */
-static void apply_command(double v) { (void)v; }
+static void apply_command(${real} v) { (void)v; }
 
 /* Block until the next sample instant (here: return at once). */
 static void wait_for_next_tick(void) { }
 
 int main(void) {
-  double x[${PU}_N], xi[${PU}_NXI], xi_next[${PU}_NXI], v = 0.0;
+  ${real} x[${PU}_N], xi[${PU}_NXI], xi_next[${PU}_NXI], v = 0;
 ${ref_decl}  ${P}_work work;
-  long k, samples = (long)(1.0 / ${PU}_TS + 0.5); /* one second of samples */
+  long k, samples = ${samples}; /* one second of samples */
   memcpy(xi, ${P}_xi0, sizeof xi);
   for (k = 0; k < samples; ++k) {
-    double t = k * ${PU}_TS;
+    ${real} t = (${real})k * ${PU}_TS;
     read_state(t, x);
 ${ref_read}    if (${P}_step(t, x, xi, ${ref_arg}${P}_p_default, ${PU}_TS, &v, xi_next, &work) != 0) {
-      fprintf(stderr, "${P}_step failed at t = %g\n", t);
+      fprintf(stderr, "${P}_step failed at t = %g\n", (double)t);
       return 1;
     }
     apply_command(v);
     memcpy(xi, xi_next, sizeof xi);
     wait_for_next_tick();
   }
-  printf("%ld samples, last command v = %.6g\n", samples, v);
+  printf("%ld samples, last command v = %.6g\n", samples, (double)v);
   return 0;
 }

@@ -2,8 +2,8 @@
  * (see ${P}.h). */
 #include "${P}.h"
 
-const double ${P}_p_default[${PU}_NP] = ${p_default};
-const double ${P}_xi0[${PU}_NXI] = ${xi0};
+const ${real} ${P}_p_default[${PU}_NP] = ${p_default};
+const ${real} ${P}_xi0[${PU}_NXI] = ${xi0};
 
 ${signature} {
   const casadi_real *arg[${PU}_SZ_ARG];

@@ -31,6 +31,7 @@ ${state_comment}
 #define ${PU}_SZ_IW  ${sz_iw}
 #define ${PU}_SZ_W   ${sz_w}
 #define ${PU}_REFERENCE_INSIDE ${ref_inside}
+/* Arithmetic of the export: every value is a ${real} (casadi_real). */
 
 /* Offsets of the named parameters in p (see README.md). */
 ${offsets}
@@ -42,8 +43,8 @@ typedef struct {
 } ${P}_work;
 
 /* The parameters and the initial controller state the export was made with. */
-extern const double ${P}_p_default[${PU}_NP];
-extern const double ${P}_xi0[${PU}_NXI];
+extern const ${real} ${P}_p_default[${PU}_NP];
+extern const ${real} ${P}_xi0[${PU}_NXI];
 
 ${signature};
 

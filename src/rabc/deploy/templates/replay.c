@@ -9,17 +9,19 @@
 #define NIN (1 + ${PU}_N + ${nr_in})
 
 int main(void) {
-  double in[NIN], xi[${PU}_NXI], xi_next[${PU}_NXI], v;
+  double in[NIN];
+  ${real} rin[NIN], xi[${PU}_NXI], xi_next[${PU}_NXI], v;
   ${P}_work work;
   int i;
   memcpy(xi, ${P}_xi0, sizeof xi);
   for (;;) {
     for (i = 0; i < NIN; ++i)
       if (scanf("%lf", &in[i]) != 1) return i == 0 ? 0 : 2;
-    if (${P}_step(in[0], in + 1, xi, ${r_arg}${P}_p_default, ${PU}_TS, &v, xi_next, &work) != 0)
+    for (i = 0; i < NIN; ++i) rin[i] = (${real})in[i];
+    if (${P}_step(rin[0], rin + 1, xi, ${r_arg}${P}_p_default, ${PU}_TS, &v, xi_next, &work) != 0)
       return 1;
-    printf("%.17g", v);
-    for (i = 0; i < ${PU}_NXI; ++i) printf(" %.17g", xi_next[i]);
+    printf("%.17g", (double)v);
+    for (i = 0; i < ${PU}_NXI; ++i) printf(" %.17g", (double)xi_next[i]);
     printf("\n");
     memcpy(xi, xi_next, sizeof xi);
   }

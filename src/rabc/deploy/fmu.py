@@ -1,0 +1,265 @@
+"""FMI 2.0 co-simulation FMU of the controller step.
+
+The FMU wraps the files of the C export (:func:`~rabc.deploy.codegen.c_sources`, the same
+``rabc_step()``) in the FMI 2.0 co-simulation interface (``fmu.c``), with a second generated
+function for the outputs that are not the command (``u_d`` and the estimates). It carries
+``modelDescription.xml``, the library compiled for this platform under ``binaries/`` and
+every source under ``sources/``, so that an importer on another platform can rebuild it.
+
+Variables (value references in this order): the parameter ``Ts``; the inputs ``x[1] … x[n]``
+(and ``r[1] … r[n+1]`` = ``y_d, …, y_d^(n)`` when the reference is an input); the outputs
+``v``, ``u_d`` and the estimates (``theta_hat[j]``, ``Theta_hat[i]``, ``eta_hat[j]``,
+1-based); the controller's parameters, tunable, one scalar per entry (``k[1]``,
+``Gamma[1]``, …) with the export's values as start values.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import subprocess
+import sys
+import tempfile
+import zipfile
+from collections.abc import Mapping
+from importlib.resources import files as package_files
+from pathlib import Path
+from xml.sax.saxutils import quoteattr
+
+import casadi as ca
+
+from .._io import atomic_write, atomic_write_text
+from ..design.law import ControllerLaw
+from ..errors import ParameterError
+from ..model.reference import Reference
+from .codegen import CFLAGS, c_sources, check_folder, generate, render_template
+from .resources import NOT_MEASURED, compiler, measure
+
+__all__ = ["export_fmu", "fmu_variables", "FMI_HEADERS"]
+
+#: The FMI 2.0 headers (Modelica Association, 2-clause BSD) shipped in ``sources/``.
+FMI_HEADERS = ("fmi2Functions.h", "fmi2FunctionTypes.h", "fmi2TypesPlatform.h")
+
+
+def _platform() -> tuple[str, str]:
+    """FMI's name for this platform's binaries folder, and the library suffix."""
+    bits = "64" if sys.maxsize > 2**32 else "32"
+    if sys.platform.startswith("linux"):
+        return f"linux{bits}", ".so"
+    if sys.platform == "darwin":
+        return f"darwin{bits}", ".dylib"
+    if sys.platform in ("win32", "cygwin"):
+        return f"win{bits}", ".dll"
+    raise ParameterError("platform", f"no FMI binaries folder is defined for {sys.platform!r}")
+
+
+def _estimates(law: ControllerLaw) -> list[tuple[str, int]]:
+    """The law's estimates: ``(signal block name, size)`` in state order."""
+    return [(b.estimate, b.size) for b in law.states if b.estimate]
+
+
+def fmu_variables(law: ControllerLaw, reference_input: bool) -> list[dict]:
+    """The FMU's variables in value-reference order (name, causality, variability, …).
+
+    Examples
+    --------
+    >>> from rabc.study import example2
+    >>> law = example2.rabc().synthesize(example2.system())
+    >>> [v["name"] for v in fmu_variables(law, False)][:8]
+    ['Ts', 'x[1]', 'x[2]', 'v', 'u_d', 'theta_hat[1]', 'Theta_hat[1]', 'Theta_hat[2]']
+    """
+    n = law.system.n
+    out = [dict(name="Ts", causality="parameter", variability="fixed",
+                description="sample period (s)")]
+    out += [dict(name=f"x[{i + 1}]", causality="input", variability="continuous",
+                 description=f"measured state x{i + 1}") for i in range(n)]
+    if reference_input:
+        out += [dict(name=f"r[{i + 1}]", causality="input", variability="continuous",
+                     description=("y_d" if i == 0 else f"y_d derivative {i}"))
+                for i in range(n + 1)]
+    out.append(dict(name="v", causality="output", variability="discrete",
+                    description="command v sent to the actuator (held between samples)"))
+    out.append(dict(name="u_d", causality="output", variability="discrete",
+                    description="desired actuator output u_d, before the dead-zone inverse"))
+    for blk, size in _estimates(law):
+        out += [dict(name=f"{blk}[{j + 1}]", causality="output", variability="discrete",
+                     description=f"estimate {blk} {j + 1}") for j in range(size)]
+    for nm in law.params.names:
+        out += [dict(name=f"{nm}[{j + 1}]", causality="parameter", variability="tunable",
+                     description=f"controller parameter {nm}, entry {j + 1}", param=(nm, j))
+                for j in range(law.params.sizes[nm])]
+    names = [v["name"] for v in out]
+    if len(set(names)) != len(names):  # pragma: no cover - a law with clashing names
+        raise ValueError(f"FMU variable names are not unique: {names}")
+    return out
+
+
+def _outputs_function(law: ControllerLaw, reference: Reference | None, name: str) -> ca.Function:
+    """``(t, x, xi, [r,] p) -> [u_d; estimates]`` at the sample, as one SX Function."""
+    n = law.system.n
+    f = law.function.expand()
+    t, x = ca.SX.sym("t"), ca.SX.sym("x", n)
+    xi, p = ca.SX.sym("xi", law.n_states), ca.SX.sym("p", law.params.size)
+    r_in = ca.SX.sym("r", n + 1) if reference is None else None
+    r = r_in if r_in is not None else ca.vertcat(*reference.expressions(n, t))
+    sig = f(t, x, xi, r, p)[2]
+    idx = [law.signals["u_d"].offset] + [i for blk, _ in _estimates(law)
+                                         for i in law.signals[blk].indices]
+    ins = [t, x, xi] + ([r_in] if r_in is not None else []) + [p]
+    names = ["t", "x", "xi"] + (["r"] if r_in is not None else []) + ["p"]
+    return ca.Function(name, ins, [ca.vertcat(*[sig[i] for i in idx])], names, ["y"])
+
+
+def _model_description(law, variables, ctx, sources) -> str:
+    def attrs(**kw) -> str:
+        return " ".join(f"{k}={quoteattr(str(v))}" for k, v in kw.items())
+
+    rows, outputs = [], []
+    p_values = law.params.unpack(ctx["p_values"])
+    for vr, var in enumerate(variables):
+        a = dict(name=var["name"], valueReference=vr, description=var["description"],
+                 causality=var["causality"], variability=var["variability"])
+        if var["causality"] == "parameter":
+            a["initial"] = "exact"
+            start = ctx["Ts_value"] if var["name"] == "Ts" else float(
+                p_values[var["param"][0]][var["param"][1]])
+            real = f'<Real start="{float(start)!r}"/>'
+        elif var["causality"] == "input":
+            real = '<Real start="0.0"/>'
+        else:
+            outputs.append(vr + 1)  # ModelStructure indices are 1-based
+            real = "<Real/>"
+        rows.append(f"    <ScalarVariable {attrs(**a)}>\n      {real}\n    </ScalarVariable>")
+    srcs = "\n".join(f'        <File name="{s}"/>' for s in sources)
+    unknowns = "\n".join(f'      <Unknown index="{i}"/>' for i in outputs)
+    head = attrs(fmiVersion="2.0", modelName=f"{ctx['law']} controller ({ctx['title']})",
+                 guid=ctx["guid"], description=f"the {ctx['law']} controller step exported by rabc "
+                                        f"({ctx['method']}, {ctx['real']})",
+                 generationTool="rabc", variableNamingConvention="structured",
+                 numberOfEventIndicators=0)
+    cs = attrs(modelIdentifier=ctx["P"], needsExecutionTool="false",
+               canHandleVariableCommunicationStepSize="true",
+               canBeInstantiatedOnlyOncePerProcess="false",
+               canNotUseMemoryManagementFunctions="false", canGetAndSetFMUstate="false",
+               canSerializeFMUstate="false", providesDirectionalDerivative="false")
+    return f"""<?xml version="1.0" encoding="UTF-8"?>
+<fmiModelDescription {head}>
+  <CoSimulation {cs}>
+    <SourceFiles>
+{srcs}
+    </SourceFiles>
+  </CoSimulation>
+  <DefaultExperiment startTime="0.0" stepSize="{ctx['Ts_value']!r}"/>
+  <ModelVariables>
+{chr(10).join(rows)}
+  </ModelVariables>
+  <ModelStructure>
+    <Outputs>
+{unknowns}
+    </Outputs>
+    <InitialUnknowns>
+{unknowns}
+    </InitialUnknowns>
+  </ModelStructure>
+</fmiModelDescription>
+"""
+
+
+def export_fmu(
+    law: ControllerLaw,
+    out,
+    *,
+    reference: Reference | None = None,
+    Ts: float = 1e-3,
+    method: str = "euler",
+    params: Mapping[str, object] | None = None,
+    xi0=None,
+    guard: bool = True,
+    real: str = "double",
+    prefix: str = "rabc",
+    force: bool = False,
+    title: str = "",
+    report: bool = True,
+) -> Path:
+    """Write an FMI 2.0 co-simulation FMU of the controller step into the folder ``out``.
+
+    Writes ``<prefix>.fmu`` and a ``README.md`` with its variables and resources. Arguments
+    as in :func:`~rabc.deploy.codegen.export_c`; ``prefix`` is the FMU's model identifier.
+    Building the FMU's binary needs a C compiler (``$CC``, ``cc`` or ``gcc``).
+
+    Returns
+    -------
+    Path
+        The ``.fmu`` file.
+
+    Examples
+    --------
+    >>> import tempfile
+    >>> from rabc.study import example2
+    >>> law = example2.rabc().synthesize(example2.system())
+    >>> fmu = export_fmu(law, tempfile.mkdtemp(), reference=example2.reference(),
+    ...                  report=False)
+    >>> fmu.name
+    'rabc.fmu'
+    """
+    out = check_folder(out, force)
+    cc = compiler()
+    if cc is None:
+        raise ParameterError("compiler", "export-fmu needs a C compiler to build the FMU's "
+                                         "binary: set CC, or install cc or gcc (rabc export-c "
+                                         "writes the C sources without one)")
+    files, ctx = c_sources(law, reference=reference, Ts=Ts, method=method, params=params,
+                           xi0=xi0, guard=guard, real=real, prefix=prefix, title=title)
+    resources = measure(files, ctx).markdown() if report else NOT_MEASURED
+    for template in ("main.c", "replay.c", "bench.c", "Makefile"):  # the FMU has its own
+        del files[template]
+    P = ctx["P"]
+    outputs = f"{P}_outputs_casadi"
+    ofn = _outputs_function(law, reference, outputs)
+    files[f"{outputs}.c"], files[f"{outputs}.h"] = generate(ofn, real)
+    variables = fmu_variables(law, reference is None)
+    args = ["&t", "m->x", "m->xi"] + ([] if reference is not None else ["m->r"]) + ["m->p"]
+    ctx.update({
+        "outputs": outputs, "ny": 1 + sum(s for _, s in _estimates(law)),
+        "fmu_r_arg": "" if reference is not None else "m->r, ",
+        "osz_arg": ofn.sz_arg(), "osz_res": ofn.sz_res(), "osz_iw": max(1, ofn.sz_iw()),
+        "osz_w": max(1, ofn.sz_w()), "Ts_double": repr(float(Ts)), "Ts_value": float(Ts),
+        "set_outputs_args": "\n".join(f"  arg[{i}] = {a};" for i, a in enumerate(args)),
+    })
+    sources = [f"{P}.c", f"{ctx['core']}.c", f"{outputs}.c", "fmu.c"]
+    h = hashlib.sha256(repr((sorted(files.items()), variables, ctx["Ts_value"])).encode())
+    h = h.hexdigest()
+    ctx["guid"] = "{" + f"{h[:8]}-{h[8:12]}-{h[12:16]}-{h[16:20]}-{h[20:32]}" + "}"
+    files["fmu.c"] = render_template("fmu.c", ctx)
+    for hdr in FMI_HEADERS:
+        files[hdr] = (package_files("rabc.deploy") / "templates" / "fmi2" / hdr).read_text()
+    md = _model_description(law, variables, ctx, sources)
+
+    platform, suffix = _platform()
+    with tempfile.TemporaryDirectory(prefix="rabc-fmu-") as tmp:
+        d = Path(tmp)
+        for name, text in files.items():
+            (d / name).write_text(text)
+        lib = d / f"{P}{suffix}"
+        cmd = [cc, *CFLAGS.split(), "-fPIC", "-shared", "-o", str(lib), *sources, "-lm"]
+        proc = subprocess.run(cmd, cwd=d, capture_output=True, text=True, check=False)
+        if proc.returncode != 0:
+            raise RuntimeError(f"building the FMU's binary failed:\n{proc.stderr[-4000:]}")
+        out.mkdir(parents=True, exist_ok=True)
+        target = out / f"{P}.fmu"
+
+        def write_zip(path: str) -> None:
+            with zipfile.ZipFile(path, "w", zipfile.ZIP_DEFLATED) as z:
+                z.writestr("modelDescription.xml", md)
+                z.write(lib, f"binaries/{platform}/{lib.name}")
+                for name in files:
+                    z.write(d / name, f"sources/{name}")
+
+        atomic_write(target, write_zip)
+    ctx["resources"] = resources
+    ctx["variable_rows"] = "\n".join(
+        f"| {vr} | `{v['name']}` | {v['causality']} | {v['variability']} | "
+        f"{v['description']} |" for vr, v in enumerate(variables))
+    ctx["platform"] = platform
+    atomic_write_text(out / "README.md", render_template("fmu_README.md", ctx))
+    return target
+

@@ -1,0 +1,169 @@
+"""What an export costs, measured on the machine that writes it.
+
+Every C export (and FMU) reports in its README the size of its source, the memory the caller
+provides, the static memory and stack frames of the compiled objects (``-fstack-usage``), the
+time and peak memory of compiling the step with the export's flags, and the time of one step
+(the export's own ``bench.c``). Where no C compiler is found, or a tool is missing, the report
+says which figures were not measured and why.
+"""
+
+from __future__ import annotations
+
+import os
+import re
+import shutil
+import subprocess
+import sys
+import tempfile
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+
+__all__ = ["Resources", "measure", "compiler", "NOT_MEASURED"]
+
+#: The README's resource section when the export was written with ``report=False``.
+NOT_MEASURED = "Not measured (the export was written without its resource report)."
+
+#: Seconds a compile or the step benchmark may take before the report gives up on it.
+TIMEOUT_S = 1800.0
+
+
+def compiler() -> str | None:
+    """The C compiler an export is built with: ``$CC``, else ``cc`` or ``gcc`` on the path."""
+    cc = os.environ.get("CC")
+    if cc and shutil.which(cc):
+        return cc
+    return shutil.which("cc") or shutil.which("gcc")
+
+
+@dataclass
+class Resources:
+    """The resources of one export (``None`` where a figure was not measured)."""
+
+    source_bytes: int
+    instructions: int
+    work_bytes: int
+    real: str
+    compiler: str | None = None
+    compile_s: float | None = None
+    compile_peak_mb: float | None = None
+    sections: dict[str, int] | None = None
+    frames: dict[str, int] = field(default_factory=dict)
+    step_us: float | None = None
+    notes: list[str] = field(default_factory=list)
+
+    def markdown(self) -> str:
+        """The README's resource section."""
+        rows = [
+            ("C source of the step", f"{self.source_bytes / 1024:.1f} KiB"),
+            ("CasADi instructions in one step", f"{self.instructions}"),
+            ("work memory the caller provides (`work`)", f"{self.work_bytes} bytes"),
+            ("arithmetic", f"`{self.real}`"),
+        ]
+        if self.compile_s is not None:
+            rows.append(("compiling the step", f"{self.compile_s:.1f} s, peak "
+                         + (f"{self.compile_peak_mb:.0f} MB" if self.compile_peak_mb
+                            else "memory not measured") + f" (`{self.compiler}`)"))
+        if self.sections:
+            rows.append(("static memory of the objects", ", ".join(
+                f"{k} {v} bytes" for k, v in self.sections.items())))
+        if self.frames:
+            big = max(self.frames, key=self.frames.get)
+            rows.append(("stack", f"largest frame {self.frames[big]} bytes (`{big}`); all "
+                         f"{len(self.frames)} frames together {sum(self.frames.values())} "
+                         "bytes (a bound on the deepest call chain: nothing recurses)"))
+        if self.step_us is not None:
+            rows.append(("one step", f"{self.step_us:.3g} µs (`bench`, fastest of five "
+                                     "rounds)"))
+        lines = ["| | |", "|---|---|"] + [f"| {a} | {b} |" for a, b in rows]
+        if self.notes:
+            lines += [""] + [f"- {n}" for n in self.notes]
+        return "\n".join(lines)
+
+
+def _run(cmd: list[str], cwd: Path) -> tuple[float, float | None, str]:
+    """Run ``cmd``: (seconds, peak memory of the process tree in MB or None, stderr)."""
+    with tempfile.TemporaryFile() as err:
+        t0 = time.perf_counter()
+        proc = subprocess.Popen(cmd, cwd=cwd, stdout=subprocess.DEVNULL, stderr=err)
+        peak = None
+        try:
+            if hasattr(os, "wait4"):
+                deadline = t0 + TIMEOUT_S
+                while True:
+                    pid, status, usage = os.wait4(proc.pid, os.WNOHANG)
+                    if pid:
+                        proc.returncode = os.waitstatus_to_exitcode(status)
+                        scale = 1.0 if sys.platform == "darwin" else 1024.0  # bytes vs KiB
+                        peak = usage.ru_maxrss * scale / 1e6
+                        break
+                    if time.perf_counter() > deadline:
+                        raise subprocess.TimeoutExpired(cmd, TIMEOUT_S)
+                    time.sleep(0.01)
+            else:  # pragma: no cover - not POSIX
+                proc.wait(TIMEOUT_S)
+        except BaseException:
+            proc.kill()
+            proc.wait()
+            raise
+        seconds = time.perf_counter() - t0
+        err.seek(0)
+        text = err.read().decode(errors="replace")
+    if proc.returncode != 0:
+        raise RuntimeError(f"{' '.join(cmd)} failed:\n{text[-2000:]}")
+    return seconds, peak, text
+
+
+_SU = re.compile(r"^[^\t]*:(?P<fn>\w+)\t(?P<bytes>\d+)\t", re.M)
+
+
+def measure(files: dict[str, str], ctx: dict) -> Resources:
+    """Compile the export ``files`` (``{name: text}``) in a scratch folder and measure it.
+
+    ``ctx`` holds the export's values (``core``, ``P``, ``real``, ``sz_w``, ``sz_iw``,
+    ``instructions``, ``cflags``). The step's two sources are compiled with the export's flags and
+    ``-fstack-usage``; ``bench.c`` is linked against them and run.
+    """
+    core, P = ctx["core"], ctx["P"]
+    real_size = 4 if ctx["real"] == "float" else 8
+    res = Resources(
+        source_bytes=sum(len(files[f].encode()) for f in (f"{core}.c", f"{P}.c")),
+        instructions=int(ctx["instructions"]),
+        work_bytes=int(ctx["sz_w"]) * real_size + int(ctx["sz_iw"]) * 4,
+        real=ctx["real"])
+    cc = compiler()
+    if cc is None:
+        res.notes.append("Compile time, static memory, stack and step time not measured: no C "
+                         "compiler was found (set CC, or install cc/gcc).")
+        return res
+    res.compiler = Path(cc).name
+    with tempfile.TemporaryDirectory(prefix="rabc-export-") as tmp:
+        d = Path(tmp)
+        for name, text in files.items():
+            (d / name).write_text(text)
+        flags = ctx["cflags"].split()
+        total, peak = 0.0, 0.0
+        for src in (f"{core}.c", f"{P}.c"):
+            s, mb, _ = _run([cc, *flags, "-fstack-usage", "-c", src], d)
+            total += s
+            peak = max(peak, mb or 0.0)
+        res.compile_s, res.compile_peak_mb = total, peak or None
+        for su in d.glob("*.su"):
+            for m in _SU.finditer(su.read_text()):
+                res.frames[m["fn"]] = int(m["bytes"])
+        size = shutil.which("size")
+        if size:
+            out = subprocess.run([size, "-A", f"{core}.o", f"{P}.o"], cwd=d, text=True,
+                                 capture_output=True, check=False).stdout
+            sec: dict[str, int] = {}
+            for m in re.finditer(r"^(\.text|\.rodata\S*|\.data|\.bss)\s+(\d+)", out, re.M):
+                key = ".rodata" if m[1].startswith(".rodata") else m[1]
+                sec[key] = sec.get(key, 0) + int(m[2])
+            res.sections = {k: sec.get(k, 0) for k in (".text", ".rodata", ".data", ".bss")}
+        else:
+            res.notes.append("Static memory not measured: binutils' `size` was not found.")
+        _run([cc, *flags, "-o", "bench", "bench.c", f"{core}.o", f"{P}.o", "-lm"], d)
+        out = subprocess.run([str(d / "bench")], cwd=d, text=True, capture_output=True,
+                             timeout=TIMEOUT_S, check=True).stdout
+        res.step_us = float(out.split()[0])
+    return res

@@ -1,0 +1,173 @@
+"""The FMI 2.0 co-simulation FMU: FMPy's validation, and a closed loop driven through FMPy that
+matches the Python stepping controller."""
+
+import shutil
+import subprocess
+import zipfile
+
+import casadi as ca
+import numpy as np
+import pytest
+
+from rabc import ControllerRuntime, export_fmu
+from rabc.cli import main
+from rabc.deploy import CFLAGS
+from rabc.study import example2
+
+fmpy = pytest.importorskip("fmpy", reason="FMPy is the optional extra rabc[fmu]")
+from fmpy import extract, read_model_description  # noqa: E402
+from fmpy.fmi2 import FMU2Slave  # noqa: E402
+from fmpy.validation import validate_fmu  # noqa: E402
+
+pytestmark = pytest.mark.skipif(shutil.which("cc") is None and shutil.which("gcc") is None,
+                                reason="building an FMU needs a C compiler")
+
+
+@pytest.fixture(scope="module")
+def loop2():
+    return example2.loop("rabc")
+
+
+def plant_step(loop, Ts: float, substeps: int = 4) -> ca.Function:
+    """``(t, x, v) -> x(t + Ts)``: the plant's own ODE by classical RK4 with v held."""
+    f, pp = loop.plant.function(), loop.plant.params.pack()
+    t, x, v = ca.SX.sym("t"), ca.SX.sym("x", loop.plant.system.n), ca.SX.sym("v")
+    h, xk = Ts / substeps, x
+    for j in range(substeps):
+        tj = t + j * h
+        k1 = f(tj, xk, v, pp)[0]
+        k2 = f(tj + h / 2, xk + h / 2 * k1, v, pp)[0]
+        k3 = f(tj + h / 2, xk + h / 2 * k2, v, pp)[0]
+        k4 = f(tj + h, xk + h * k3, v, pp)[0]
+        xk = xk + h / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
+    return ca.Function("plant_step", [t, x, v], [xk])
+
+
+def open_fmu(path, name="ctrl"):
+    md = read_model_description(str(path))
+    fmu = FMU2Slave(guid=md.guid, unzipDirectory=extract(str(path)),
+                    modelIdentifier=md.coSimulation.modelIdentifier, instanceName=name)
+    fmu.instantiate()
+    fmu.setupExperiment(startTime=0.0)
+    fmu.enterInitializationMode()
+    fmu.exitInitializationMode()
+    return fmu, {v.name: v.valueReference for v in md.modelVariables}, md
+
+
+def test_the_fmu_passes_fmpys_validation_and_declares_its_variables(loop2, tmp_path):
+    path = export_fmu(loop2.law, tmp_path, reference=loop2.reference, report=False)
+    assert validate_fmu(str(path)) == []
+    md = read_model_description(str(path))
+    by = {v.name: v for v in md.modelVariables}
+    assert [v.name for v in md.modelVariables if v.causality == "input"] == ["x[1]", "x[2]"]
+    assert [v.name for v in md.modelVariables if v.causality == "output"] == [
+        "v", "u_d", "theta_hat[1]", "Theta_hat[1]", "Theta_hat[2]", "eta_hat[1]", "eta_hat[2]"]
+    assert by["Ts"].variability == "fixed" and float(by["Ts"].start) == 1e-3
+    p = loop2.law.params.unpack(loop2.law.params.pack())
+    assert float(by["k[1]"].start) == p["k"][0] and by["k[1]"].variability == "tunable"
+    assert float(by["Gamma[1]"].start) == p["Gamma"][0]
+    names = set(zipfile_names(path))
+    assert {"modelDescription.xml", "binaries/linux64/rabc.so", "sources/fmu.c",
+            "sources/rabc_step_casadi.c", "sources/fmi2Functions.h"} <= names
+    listed = md.buildConfigurations[0].sourceFileSets[0].sourceFiles
+    assert {f"sources/{s}" for s in listed} <= names
+    src = tmp_path / "unzipped"  # the sources rebuild the library on their own
+    with zipfile.ZipFile(path) as z:
+        z.extractall(src)
+    cc = shutil.which("cc") or shutil.which("gcc")
+    subprocess.run([cc, *CFLAGS.split(), "-fPIC", "-shared", "-o", "rebuilt.so", *listed, "-lm"],
+                   cwd=src / "sources", check=True)
+    readme = (tmp_path / "README.md").read_text()
+    assert "| 0 | `Ts` | parameter | fixed |" in readme
+
+
+def zipfile_names(path):
+    with zipfile.ZipFile(path) as z:
+        return z.namelist()
+
+
+def test_a_closed_loop_through_fmpy_matches_the_python_stepping_controller(loop2, tmp_path):
+    """Example 2, 80 s at 1 kHz: the plant integrated in Python, the controller the FMU."""
+    Ts, N = 1e-3, 80_000
+    fmu, vr, _ = open_fmu(export_fmu(loop2.law, tmp_path, reference=loop2.reference, Ts=Ts,
+                                     report=False))
+    ctrl = ControllerRuntime.from_loop(loop2, Ts)
+    step = plant_step(loop2, Ts)
+    xs = [vr["x[1]"], vr["x[2]"]]
+    outs = [vr["v"], vr["u_d"], vr["theta_hat[1]"]]
+    x = np.array(loop2.plant.x0, dtype=float)
+    worst, X = 0.0, np.empty((N, 2))
+    for k in range(N):
+        t = k * Ts
+        X[k] = x
+        fmu.setReal(xs, list(x))
+        v, u_d, theta = fmu.getReal(outs)
+        v_py = ctrl.step(t, x)
+        sig = ctrl.signals()
+        worst = max(worst, abs(v - v_py) / max(1.0, abs(v_py)),
+                    abs(u_d - sig["u_d"]) / max(1.0, abs(sig["u_d"])),
+                    abs(theta - sig["theta_hat[0]"]))
+        fmu.doStep(currentCommunicationPoint=t, communicationStepSize=Ts)
+        x = np.asarray(step(t, x, v)).ravel()
+    fmu.terminate()
+    fmu.freeInstance()
+    assert worst <= 1e-12
+    T = np.arange(N) * Ts
+    e = X[:, 0] - np.asarray(loop2.reference(T)).ravel()
+    assert np.abs(e[T >= 50]).max() < 1e-4  # and it tracks, as the paper's run does
+
+
+def test_steps_longer_than_the_sample_and_tunable_gains(loop2, tmp_path):
+    Ts = 1e-3
+    fmu, vr, _ = open_fmu(export_fmu(loop2.law, tmp_path, reference=loop2.reference, Ts=Ts,
+                                     report=False))
+    ctrl = ControllerRuntime.from_loop(loop2, Ts)
+    x = [0.1, -0.2]
+    fmu.setReal([vr["x[1]"], vr["x[2]"]], x)
+    v0 = fmu.getReal([vr["v"]])[0]
+    assert v0 == ctrl.step(0.0, x)
+    fmu.doStep(currentCommunicationPoint=0.0, communicationStepSize=5 * Ts)  # five samples
+    for k in range(1, 5):
+        ctrl.step(k * Ts, x)  # inputs held over the communication step
+    v5 = ctrl.step(5 * Ts, x)
+    assert fmu.getReal([vr["v"]])[0] == v5
+    fmu.doStep(currentCommunicationPoint=5 * Ts, communicationStepSize=Ts / 2)
+    assert fmu.getReal([vr["v"]])[0] == v5  # between samples the output holds
+    fmu.doStep(currentCommunicationPoint=5.5 * Ts, communicationStepSize=Ts / 2)
+    assert fmu.getReal([vr["v"]])[0] == ctrl.step(6 * Ts, x)  # the next sample is due
+    k_vr = vr["k[1]"]
+    fmu.setReal([k_vr], [400.0])  # a tunable gain, changed during the run
+    assert fmu.getReal([k_vr])[0] == 400.0
+    fmu.terminate()
+    fmu.freeInstance()
+
+
+def test_export_fmu_command_single_precision(tmp_path, capsys):
+    out = tmp_path / "fmu"
+    assert main(["export-fmu", "example2", "--out", str(out), "--real", "float",
+                 "--no-report"]) == 0
+    assert "rabc.fmu" in capsys.readouterr().out
+    assert validate_fmu(str(out / "rabc.fmu")) == []
+    assert main(["export-fmu", "example2", "--out", str(out)]) == 2
+    assert "give --force" in capsys.readouterr().err
+
+
+def test_an_fmu_with_the_reference_as_an_input(loop2, tmp_path):
+    Ts = 2e-3
+    path = export_fmu(loop2.law, tmp_path, reference=None, Ts=Ts, method="rk4", report=False)
+    assert validate_fmu(str(path)) == []
+    fmu, vr, md = open_fmu(path)
+    assert [v.name for v in md.modelVariables if v.causality == "input"] == [
+        "x[1]", "x[2]", "r[1]", "r[2]", "r[3]"]
+    ctrl = ControllerRuntime(loop2.law, Ts, "rk4")
+    ins = [vr[nm] for nm in ("x[1]", "x[2]", "r[1]", "r[2]", "r[3]")]
+    derivs = loop2.reference.derivatives(2)
+    for k in range(200):
+        t = k * Ts
+        x = [0.1 * np.sin(t), 0.1 * np.cos(t)]
+        r = np.asarray(derivs(t)).ravel()
+        fmu.setReal(ins, [*x, *r])
+        assert fmu.getReal([vr["v"]])[0] == ctrl.step(t, x, yd_derivs=r)
+        fmu.doStep(currentCommunicationPoint=t, communicationStepSize=Ts)
+    fmu.terminate()
+    fmu.freeInstance()
