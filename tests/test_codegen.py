@@ -283,3 +283,13 @@ def test_long_generated_functions_are_cut_into_parts_with_the_same_result(tmp_pa
     ctrl = ControllerRuntime(law, 1e-3, reference=ref)
     py = np.array([[ctrl.step(t, x), *ctrl.state] for t, x in zip(T, X)])
     assert_bitwise_equal(c_out, py, "cut C vs the Python stepping object")
+
+
+def test_an_export_whose_compiler_fails_is_still_written_and_says_so(loop2, tmp_path,
+                                                                     monkeypatch):
+    monkeypatch.setenv("CC", "false")  # a "compiler" that always fails
+    files = export_c(loop2.law, tmp_path, reference=loop2.reference)
+    assert {f.name for f in files} == FILES
+    section = (tmp_path / "README.md").read_text().split("## Resources")[1]
+    assert "Measuring stopped where `false` or the benchmark failed" in section
+    assert "| one step |" not in section and "| C source of the step |" in section

@@ -171,3 +171,11 @@ def test_an_fmu_with_the_reference_as_an_input(loop2, tmp_path):
         fmu.doStep(currentCommunicationPoint=t, communicationStepSize=Ts)
     fmu.terminate()
     fmu.freeInstance()
+
+
+def test_a_compiler_that_fails_leaves_nothing_behind(tmp_path, capsys, monkeypatch):
+    monkeypatch.setenv("CC", "false")
+    out = tmp_path / "fmu"
+    assert main(["export-fmu", "example2", "--out", str(out), "--no-report"]) == 1
+    assert "building the FMU's binary failed" in capsys.readouterr().err
+    assert not out.exists()

@@ -5,7 +5,8 @@
        condition (53), the certificate of Theorem 1). ``rabc campaign``: at least one run
        succeeded (failed runs are results of a robustness study, counted in its summary).
 1      A run stopped early or a check did not hold; every output was still written.
-       ``rabc campaign``: no run succeeded.
+       ``rabc campaign``: no run succeeded. ``rabc export-fmu``: the compiler did not build
+       the FMU's library (nothing was written).
 2      Bad input (a file, an option, a value): nothing was run and nothing was written.
 130    Interrupted (Ctrl-C); a campaign keeps every finished run and resumes.
 =====  ========================================================================================

@@ -3,9 +3,11 @@
 from __future__ import annotations
 
 import argparse
+import sys
 
 from ..deploy.fmu import export_fmu
 from ..errors import ParameterError
+from ._exit import EXIT_CHECK_FAILED
 from .export_c import add_export_options, cli_errors, export_kwargs
 
 __all__ = ["add_parser", "run"]
@@ -32,5 +34,8 @@ def run(args) -> int:
         path = export_fmu(law, args.out, **kw)
     except ParameterError as exc:
         raise cli_errors(exc, args.out) from None
+    except RuntimeError as exc:  # the compiler refused the FMU's sources: nothing was written
+        print(f"rabc export-fmu: error: {exc}", file=sys.stderr)
+        return EXIT_CHECK_FAILED
     print(f"wrote {path} and {path.parent / 'README.md'}")
     return 0

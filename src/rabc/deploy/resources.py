@@ -138,32 +138,42 @@ def measure(files: dict[str, str], ctx: dict) -> Resources:
         return res
     res.compiler = Path(cc).name
     with tempfile.TemporaryDirectory(prefix="rabc-export-") as tmp:
-        d = Path(tmp)
-        for name, text in files.items():
-            (d / name).write_text(text)
-        flags = ctx["cflags"].split()
-        total, peak = 0.0, 0.0
-        for src in (f"{core}.c", f"{P}.c"):
-            s, mb, _ = _run([cc, *flags, "-fstack-usage", "-c", src], d)
-            total += s
-            peak = max(peak, mb or 0.0)
-        res.compile_s, res.compile_peak_mb = total, peak or None
-        for su in d.glob("*.su"):
-            for m in _SU.finditer(su.read_text()):
-                res.frames[m["fn"]] = int(m["bytes"])
-        size = shutil.which("size")
-        if size:
-            out = subprocess.run([size, "-A", f"{core}.o", f"{P}.o"], cwd=d, text=True,
-                                 capture_output=True, check=False).stdout
-            sec: dict[str, int] = {}
-            for m in re.finditer(r"^(\.text|\.rodata\S*|\.data|\.bss)\s+(\d+)", out, re.M):
-                key = ".rodata" if m[1].startswith(".rodata") else m[1]
-                sec[key] = sec.get(key, 0) + int(m[2])
-            res.sections = {k: sec.get(k, 0) for k in (".text", ".rodata", ".data", ".bss")}
-        else:
-            res.notes.append("Static memory not measured: binutils' `size` was not found.")
-        _run([cc, *flags, "-o", "bench", "bench.c", f"{core}.o", f"{P}.o", "-lm"], d)
-        out = subprocess.run([str(d / "bench")], cwd=d, text=True, capture_output=True,
-                             timeout=TIMEOUT_S, check=True).stdout
-        res.step_us = float(out.split()[0])
+        try:
+            _measure_in(Path(tmp), cc, files, ctx, res)
+        except (RuntimeError, OSError, ValueError, subprocess.SubprocessError) as exc:
+            first = str(exc).strip().splitlines()[0] if str(exc).strip() else type(exc).__name__
+            res.notes.append(f"Measuring stopped where `{res.compiler}` or the benchmark failed "
+                             f"({first}); the figures above are those measured before.")
     return res
+
+
+def _measure_in(d: Path, cc: str, files: dict[str, str], ctx: dict, res: Resources) -> None:
+    """Compile, inspect and time the export in the scratch folder ``d``, filling ``res``."""
+    core, P = ctx["core"], ctx["P"]
+    for name, text in files.items():
+        (d / name).write_text(text)
+    flags = ctx["cflags"].split()
+    total, peak = 0.0, 0.0
+    for src in (f"{core}.c", f"{P}.c"):
+        s, mb, _ = _run([cc, *flags, "-fstack-usage", "-c", src], d)
+        total += s
+        peak = max(peak, mb or 0.0)
+    res.compile_s, res.compile_peak_mb = total, peak or None
+    for su in d.glob("*.su"):
+        for m in _SU.finditer(su.read_text()):
+            res.frames[m["fn"]] = int(m["bytes"])
+    size = shutil.which("size")
+    if size:
+        out = subprocess.run([size, "-A", f"{core}.o", f"{P}.o"], cwd=d, text=True,
+                             capture_output=True, check=False).stdout
+        sec: dict[str, int] = {}
+        for m in re.finditer(r"^(\.text|\.rodata\S*|\.data|\.bss)\s+(\d+)", out, re.M):
+            key = ".rodata" if m[1].startswith(".rodata") else m[1]
+            sec[key] = sec.get(key, 0) + int(m[2])
+        res.sections = {k: sec.get(k, 0) for k in (".text", ".rodata", ".data", ".bss")}
+    else:
+        res.notes.append("Static memory not measured: binutils' `size` was not found.")
+    _run([cc, *flags, "-o", "bench", "bench.c", f"{core}.o", f"{P}.o", "-lm"], d)
+    out = subprocess.run([str(d / "bench")], cwd=d, text=True, capture_output=True,
+                         timeout=TIMEOUT_S, check=True).stdout
+    res.step_us = float(out.split()[0])
