@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 from matplotlib.figure import Figure
+from matplotlib.ticker import MaxNLocator
 
 from ._base import figure, scaled_yaxis, time_axis
 
@@ -41,6 +42,7 @@ def fig_tune_convergence(objectives: list[list[float]], feasible: list[list[bool
     ax.axhline(baseline, color="k", ls="--", lw=1.0, label="baseline (the file's values)")
     ax.set_yscale("log")
     ax.set_xlabel("generation")
+    ax.xaxis.set_major_locator(MaxNLocator(integer=True))  # generations are whole numbers
     ax.set_ylabel(what)
     ax.set_title("Convergence of the tuning (CMA-ES)")
     ax.grid(alpha=0.3, which="both")
