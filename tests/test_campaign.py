@@ -378,15 +378,17 @@ def _session(sid: int) -> list[str]:
 
 
 def _start(tmp_path: Path, how: str) -> tuple[subprocess.Popen, Path, Path]:
-    # long enough (about 30 s on two workers) that it cannot end before the test stops it,
-    # however long this process is descheduled between reading the store and the signal
-    f = campaign_file(tmp_path, runs=600, t_final=20.0, dt=0.1)
+    f = campaign_file(tmp_path, runs=60, t_final=20.0, dt=0.1)
     out, tmp = tmp_path / "out", tmp_path / "tmp"
     tmp.mkdir()
     env = {**os.environ, "PYTHONPATH": str(Path(rabc.__file__).parents[1]), "TMPDIR": str(tmp)}
     if how == "cli":  # the command line: workers forked from the prepared runner
-        cmd = [sys.executable, "-m", "rabc", "campaign", str(f), "--out", str(out),
-               "--workers", "2", "--no-progress"]
+        # Ctrl-C as in a terminal: a process started in the background by a shell (as a CI
+        # job may be) inherits SIGINT ignored, and so would the command
+        cmd = [sys.executable, "-c", "import signal, sys; signal.signal(signal.SIGINT, "
+               "signal.default_int_handler); from rabc.cli import main; "
+               "sys.exit(main(sys.argv[1:]))",
+               "campaign", str(f), "--out", str(out), "--workers", "2", "--no-progress"]
     else:  # from Python, with a forkserver (as in a process that runs other threads)
         script = tmp_path / "run.py"
         script.write_text("from rabc.campaign import run_campaign\nfrom rabc.scenarios import "
@@ -443,7 +445,7 @@ def test_ctrl_c_stops_the_workers_at_once_and_keeps_the_finished_runs(tmp_path):
         _, err = proc.communicate(timeout=30)
         assert proc.returncode == 130, err
         saved = len(rows(out))
-        assert (f"rabc campaign: interrupted; {saved} of 600 runs are saved in "
+        assert (f"rabc campaign: interrupted; {saved} of 60 runs are saved in "
                 f"{out / C.STORE_NAME}; run the same command again to resume") in err, err
         assert "KeyboardInterrupt" not in err and "Traceback" not in err
         assert all(r["status"] == "ok" for r in rows(out))  # no run cut short as failed
