@@ -251,7 +251,8 @@ CASES = [
      r"plant\.theta\.sigma\.phi\[1\]: regressor φ_2 is 20,000 characters long; the limit "
      r"is 10,000", "x2+x2+"),
     ("strict-feedback form", lambda t: t.replace('phi = ["0", "-x2"]', 'phi = ["x2", "-x2"]'),
-     r"plant\.theta\.sigma\.phi\[0\]: unknown name 'x2' \(this expression may use t, x1, pi\)",
+     r"plant\.theta\.sigma\.phi\[0\]: regressor φ_1 uses x2, a later state: in strict-feedback "
+     r"form step 1 sees x1 and t only",
      'phi = ["x2"'),
     ("bad dead-zone sign", lambda t: t.replace("bl = -3.0", "bl = 3.0"),
      r"plant\.deadzone\.bl: must be <= 0, got 3", "bl = 3.0"),

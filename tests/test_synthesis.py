@@ -17,9 +17,16 @@ from rabc.model.projection import smoothness_order  # noqa: F401  (documents wha
 VT_LO, VT_HI = [-1.2, -0.05], [1.2, 2.05]
 
 
-def random_system(rng, n):
+FORMS = ["paper", "constant g", "state-dependent g"]
+
+
+def random_system(rng, n, form="paper"):
+    """A random system of order n; ``form`` adds random known dynamics f_i and couplings g_i
+    (constant, or depending on x̄_i and t, of either sign)."""
     p = 2
     a = rng.uniform(0.5, 1.5, size=(n, 3))
+    b = rng.uniform(0.5, 1.5, size=(n, 4))
+    sign = rng.choice([-1.0, 1.0], size=n)
 
     def phi(x, t):
         rows = []
@@ -28,8 +35,19 @@ def random_system(rng, n):
                          x[i] * ca.cos(a[i, 2] * t) + 0.3 * x[0] ** 2])
         return rows
 
+    def f(x, t):  # f_i of x̄_i and t
+        return [b[i, 0] * ca.sin(b[i, 1] * x[i] + x[0]) - b[i, 2] * x[i] * ca.cos(t)
+                for i in range(n)]
+
+    def g(x, t):
+        if form == "constant g":
+            return [sign[i] * (1 + b[i, 3]) for i in range(n)]
+        return [sign[i] * (1.5 + 0.5 * ca.cos(b[i, 3] * x[i] + x[0]) + 0.2 * ca.sin(t))
+                for i in range(n)]
+
+    model = {} if form == "paper" else {"f": f, "g": g}
     return StrictFeedbackSystem(n, phi, theta_min=[-1.0, 0.0], theta_max=[1.0, 2.0],
-                                deadzone=DeadZoneModel.known_slopes(1.0, 1.0)), p
+                                deadzone=DeadZoneModel.known_slopes(1.0, 1.0), **model), p
 
 
 def random_spec(rng, n, p):
@@ -61,11 +79,12 @@ class Evaluator:
         return s["u_d"] if i == self.n else s[f"alpha{i}"]
 
 
+@pytest.mark.parametrize("form", FORMS)
 @pytest.mark.parametrize("n", [1, 2, 3, 4])
 @pytest.mark.parametrize("seed", [0, 1])
-def test_virtual_controls_match_finite_difference_recursion(n, seed):
+def test_virtual_controls_match_finite_difference_recursion(n, seed, form):
     rng = np.random.default_rng(100 * n + seed)
-    system, p = random_system(rng, n)
+    system, p = random_system(rng, n, form)
     spec = random_spec(rng, n, p)
     law = spec.synthesize(system)
     ev = Evaluator(law)
@@ -83,6 +102,9 @@ def test_virtual_controls_match_finite_difference_recursion(n, seed):
     theta_hat = np.array([sig[f"theta_hat[{m}]"] for m in range(p)])
     Theta_hat = np.array([sig[f"Theta_hat[{i}]"] for i in range(n)])
     phi = np.array([[float(e) for e in row] for row in system.regressors(list(x), t)])
+    known = system.known(list(x), t)
+    f = np.zeros(n) if known is None else np.array([float(e) for e in known])
+    g = np.array([float(e) for e in system.couplings(list(x), t)])
     delta = [d(t) for d in spec.delta]
 
     h = 1e-5
@@ -114,10 +136,11 @@ def test_virtual_controls_match_finite_difference_recursion(n, seed):
         g_x = np.array([fd(i - 1, unit(1, j)) for j in range(i - 1)])
         wi = phi[i - 1] - (g_x @ phi[: i - 1] if i > 1 else 0.0)
         tau = tau + c[i - 1] * wi * zi
-        # the calculable flow: t -> 1, x_j -> x_{j+1} + θ̂ᵀφ_j, ϑ -> Γ τ_i, κ_j -> κ̇_j, r_k -> r_{k+1}
+        # the calculable flow: t -> 1, x_j -> f_j + g_j x_{j+1} + θ̂ᵀφ_j, ϑ -> Γ τ_i,
+        # κ_j -> κ̇_j, r_k -> r_{k+1}
         dx = np.zeros(n)
         for j in range(i - 1):
-            dx[j] = x[j + 1] + theta_hat @ phi[j]
+            dx[j] = f[j] + g[j] * x[j + 1] + theta_hat @ phi[j]
         dxi = np.zeros(law.n_states)
         dxi[:p] = Gam * tau
         dxi[p:p + i - 1] = kappa_dot
@@ -128,7 +151,8 @@ def test_virtual_controls_match_finite_difference_recursion(n, seed):
                   for kk in range(2, i))
         Th, dl = Theta_hat[i - 1], delta[i - 1]
         robust = ks[i - 1] * zi * Th**2 / (ks[i - 1] * zi * np.tanh(zi / dl) * Th + dl)
-        expected = adot_c - theta_hat @ phi[i - 1] - k[i - 1] * zi - robust + rho  # (43)
+        expected = (adot_c - f[i - 1] - theta_hat @ phi[i - 1] - k[i - 1] * zi - robust
+                    + rho) / g[i - 1]  # (43), divided by the coupling
         got = ev.alpha(i, t, x, xi, r)
         scale = max(1.0, abs(adot_c), abs(got))
         assert got == pytest.approx(expected, abs=1e-6 * scale), f"α_{i} of n = {n}"
@@ -145,6 +169,10 @@ def test_virtual_controls_match_finite_difference_recursion(n, seed):
     xi_dot = np.asarray(xi_dot).ravel()
     np.testing.assert_allclose(xi_dot[:p], Gam * tau, rtol=1e-9, atol=1e-12)
     np.testing.assert_allclose(xi_dot[p:p + n], kappa_dot, rtol=1e-9, atol=1e-12)
+    # (52): the dead-zone law carries the input gain g_n
+    reg = np.array([sig[f"omega_reg[{j}]"] for j in range(q)])
+    np.testing.assert_allclose(xi_dot[p + n:], c[-1] * reg * g[-1] * z[-1], rtol=1e-9,
+                               atol=1e-12)
 
 
 def test_variants_drop_what_they_should():

@@ -197,6 +197,19 @@ class _Functions:
         self.main = (GridFunction(lib.function("cert_main"), lib.function("cert_main_block"))
                      if lib is not None else GridFunction(main))
         self.compiled = lib is not None
+        g = _couplings(loop)
+        self.couplings = GridFunction(g) if g is not None else None
+
+
+def _couplings(loop: ClosedLoop) -> ca.Function | None:
+    """``g(t, s) -> [g_1 … g_n]`` of the nominal model on the loop's state (``None`` when the
+    system has no couplings: all one)."""
+    sysk, sym = loop.plant.system, loop.symbols
+    if sysk.g is None:
+        return None
+    x = [sym.s[i] for i in range(sysk.n)]
+    return ca.Function("cert_g", [sym.t, sym.s],
+                       [ca.vertcat(*map(ca.SX, sysk.couplings(x, sym.t)))])
 
 
 def _symbolic(loop: ClosedLoop) -> ca.Function:
@@ -227,9 +240,13 @@ def _symbolic(loop: ClosedLoop) -> ca.Function:
             gV_abs[idx] = ca.fabs(est[j] - tru[j]) / rate[j]
     V_dot = ca.jtimes(Vz, ts, tdot) + sum(terms, ca.SX(0))
 
-    # right-hand side of (57), with the smooth-law residual of steps j <= n - 2
-    ZLZ = sum((k[i] * c[i] * z[i] ** 2 for i in range(n)), ca.SX(0)) - sum(
-        (c[i] * z[i] * z[i + 1] for i in range(n - 1)), ca.SX(0))
+    # right-hand side of (57), with the smooth-law residual of steps j <= n - 2; the cross
+    # term of steps i, i+1 carries the nominal coupling g_i
+    cz = [c[i] * z[i] * z[i + 1] for i in range(n - 1)]
+    if sysk.g is not None:
+        g = sysk.couplings([s[i] for i in range(n)], t)
+        cz = [g[i] * cz[i] for i in range(n - 1)]
+    ZLZ = sum((k[i] * c[i] * z[i] ** 2 for i in range(n)), ca.SX(0)) - sum(cz, ca.SX(0))
     robust = sum((c[i] * delta[i] / k_s[i] for i in range(n)), ca.SX(0))
     residual = sum((c[j] * ca.fabs(Theta_hat[j] - Theta[j])
                     * (ca.fabs(z[j]) - z[j] * ca.tanh(z[j] / delta[j]))
@@ -242,7 +259,7 @@ def _symbolic(loop: ClosedLoop) -> ca.Function:
     scale = sum((c[i] * ca.fabs(z[i]) * zdot_mag[i] for i in range(n)), ca.SX(0))
     scale += sum((ca.fabs(tm) for tm in terms), ca.SX(0))
     scale += sum((k[i] * c[i] * z[i] ** 2 for i in range(n)), ca.SX(0))
-    scale += sum((c[i] * ca.fabs(z[i] * z[i + 1]) for i in range(n - 1)), ca.SX(0))
+    scale += sum((ca.fabs(e) for e in cz), ca.SX(0))
     scale += robust + residual
 
     # |∂V/∂s| for the integrator tolerance of (58)
@@ -341,7 +358,8 @@ def _certify(loop: ClosedLoop, result: Result) -> Certificate:
         violations.append(str(exc))
         eta, *_ = np.linalg.lstsq(dzm.A, DeadZone(prm["mr"][0], prm["ml"][0], prm["br"][0],
                                                   prm["bl"][0]).theta_d - dzm.a, rcond=None)
-    lumped = _lumped(loop, result, eta)
+    g_run = fns.couplings(time, S) if fns.couplings is not None else None
+    lumped = _lumped(loop, result, eta, None if g_run is None else g_run[-1])
     Delta_sup = np.max(np.abs(lumped), axis=1)
     Th_lo, Th_hi = prm["Theta_min"], prm["Theta_max"]
     Theta = np.maximum(Delta_sup, Th_lo)
@@ -357,7 +375,9 @@ def _certify(loop: ClosedLoop, result: Result) -> Certificate:
         for j in np.flatnonzero((eta < dzm.eta_min) | (eta > dzm.eta_max)):
             violations.append(f"η[{j}] = {eta[j]:g} lies outside its box "
                               f"[{dzm.eta_min[j]:g}, {dzm.eta_max[j]:g}]")
-    gc = gain_condition(prm["k"], prm["c"])
+    # (53) with the largest |g_i| met along the run (and on the system's operating region)
+    gc = gain_condition(prm["k"], prm["c"], None if g_run is None else np.maximum(
+        np.max(np.abs(g_run), axis=1), sysk.coupling_bound))
     if not gc.ok:
         violations.append(gc.message())
 
@@ -444,10 +464,12 @@ def _certify(loop: ClosedLoop, result: Result) -> Certificate:
     )
 
 
-def _lumped(loop: ClosedLoop, result: Result, eta: np.ndarray) -> np.ndarray:
+def _lumped(loop: ClosedLoop, result: Result, eta: np.ndarray,
+            g_n: np.ndarray | None = None) -> np.ndarray:
     """The lumped uncertainty (15) of each step on the grid, ``(n, N)``, from the run's
-    signals: ``Δ_i = d_i − Σ_{j<i} ∂α_{i−1}/∂x_j d_j``, with ``d_ω = u − u_d + θ̃_dᵀ ω̂`` (10)
-    added at step n."""
+    signals: ``Δ_i = d_i − Σ_{j<i} ∂α_{i−1}/∂x_j d_j``, with ``g_n d_ω``,
+    ``d_ω = u − u_d + θ̃_dᵀ ω̂`` (10), added at step n (``g_n``, the input gain, on the grid;
+    ``None`` for 1). ``d_i`` is what the nominal model leaves unexplained of ``ẋ_i``."""
     sig = result.signals
 
     def block(name: str) -> list[np.ndarray]:
@@ -462,7 +484,7 @@ def _lumped(loop: ClosedLoop, result: Result, eta: np.ndarray) -> np.ndarray:
     for i in range(n):
         out[i] = d[i] - sum((dax[row + j] * d[j] for j in range(i)), 0.0)
         row += i
-    out[n - 1] += d_omega
+    out[n - 1] += d_omega if g_n is None else g_n * d_omega
     return out
 
 

@@ -15,7 +15,9 @@ parameter, the dead-zone and a disturbance bound; its error is only driven into 
     f1 = 1 if |z| >= ρ1 else 0
     sg(z) = z/|z| if |z| >= ρ1 else z³ / ((ρ1² − z²)² + |z|³)               (65)
 
-with ``z = x − y_d``. In Example 1 the dead-zone has known slopes ``m = 1`` and the symmetric
+with ``z = x − y_d``. For a plant in physical form, ``ẋ = f_1 + g_1 u + θᵀφ_1 + d``, the
+known dynamics are cancelled and the input gain divided out: ``u_d = (ū − f_1)/(b g_1)``
+(``g_1 > 0``). In Example 1 the dead-zone has known slopes ``m = 1`` and the symmetric
 breakpoint ``η = b_r``; then ``Aᵀω̂ = m (Φ_l(v) − Φ_r(v))``, the regressor of (64).
 
 Choices where the paper's text is unreadable or silent (see ``docs/theory.md``):
@@ -138,6 +140,9 @@ class AVSC:
         if system.n != 1:
             raise ParameterError("n", f"AVSC is given by the paper for order n = 1 only, got "
                                       f"n = {system.n}")
+        if system.g is not None and np.any(_coupling_sign(system) < 0):
+            raise ParameterError("g", "AVSC's adaptation laws assume a positive input gain "
+                                      "(b g_1 > 0); this system's g_1 is negative")
         p, dzm = system.p, system.deadzone
         q = dzm.q
         params = ParamLayout()
@@ -170,7 +175,12 @@ class AVSC:
         u_bar = (-(l1 + 1) * (ca.fabs(z) - rho1) * g
                  - sum((th * ph for th, ph in zip(theta_hat, phi)), ca.SX(0))
                  - D_hat * g + r[1])  # (63)
+        known = system.known([x[0]], t)
+        if known is not None:  # the known dynamics f_1, cancelled
+            u_bar -= known[0]
         u_d = u_bar / b  # (63)
+        if system.g is not None:  # the input gain g_1 of the physical form
+            u_d /= system.couplings([x[0]], t)[0]
         thd_hat = dzm.theta_d(eta_hat)
         v = smooth_inverse(u_d, thd_hat, eps)  # (9)
         reg = dzm.regressor(v, eps)
@@ -200,3 +210,10 @@ class AVSC:
             certificate_reason=_NO_CERTIFICATE,
             spec=self,
         )
+
+
+def _coupling_sign(system: StrictFeedbackSystem) -> np.ndarray:
+    """The sign of ``g_1`` on the system's operating region (it keeps one sign there)."""
+    xs, ts = ca.SX.sym("x", 1), ca.SX.sym("t")
+    g = ca.Function("g", [xs, ts], [system.couplings([xs[0]], ts)[0]])
+    return np.sign(np.asarray(g(system.sample_points()[0], 0.0)).ravel())

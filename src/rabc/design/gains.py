@@ -15,7 +15,8 @@ class GainConditionWarning(UserWarning):
 
 @dataclass(frozen=True)
 class GainCondition:
-    """``Λ`` (tridiagonal, ``Λ_ii = k_i c_i``, ``Λ_{i,i+1} = -c_i/2``) and its smallest eigenvalue.
+    """``Λ`` (tridiagonal, ``Λ_ii = k_i c_i``, ``Λ_{i,i+1} = -c_i ḡ_i/2``) and its smallest
+    eigenvalue (``ḡ_i`` bounds the coupling ``|g_i|``; 1 in the paper's class).
 
     ``weakest_step`` is the step whose gain weighs most in the eigenvector of ``λ_min``;
     ``c`` holds the weights ``c_i``.
@@ -60,8 +61,13 @@ class GainCondition:
         )
 
 
-def gain_condition(k, c) -> GainCondition:
+def gain_condition(k, c, g=None) -> GainCondition:
     """Build ``Λ`` of (53) and check it.
+
+    ``g`` bounds the couplings ``|g_i|`` where the plant operates (``n`` entries, the last
+    unused; default ones, the paper's class). The cross term of steps i and i+1 in ``V̇`` is
+    ``c_i g_i z_i z_{i+1}``; ``λ_min(Λ)`` falls as ``|g_i|`` grows, so the bound covers every
+    state of the region.
 
     Examples
     --------
@@ -74,9 +80,10 @@ def gain_condition(k, c) -> GainCondition:
     k = np.asarray(k, dtype=float).ravel()
     c = np.asarray(c, dtype=float).ravel()
     n = k.size
+    gb = np.ones(n) if g is None else np.abs(np.asarray(g, dtype=float).ravel())
     L = np.diag(k * c)
     for i in range(n - 1):
-        L[i, i + 1] = L[i + 1, i] = -c[i] / 2
+        L[i, i + 1] = L[i + 1, i] = -c[i] / 2 if g is None else -c[i] * gb[i] / 2
     w, vecs = np.linalg.eigh(L)
     weakest = int(np.argmax(np.abs(vecs[:, 0])))
     return GainCondition(L, float(w[0]), weakest, c)

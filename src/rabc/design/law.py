@@ -217,7 +217,8 @@ class ControllerLaw:
             return None
         prm = self.params.unpack(self.params.pack(
             {k: v for k, v in (values or {}).items() if k in ("k", "c")}))
-        return gain_condition(prm["k"], prm["c"])
+        return gain_condition(prm["k"], prm["c"],
+                              None if self.system.g is None else self.system.coupling_bound)
 
     def evaluate(self, t: float, x, xi=None, r=None, params: dict | None = None) -> dict:
         """Evaluate the controller once, numerically: a name → value dict of every signal."""

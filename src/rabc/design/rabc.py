@@ -182,7 +182,8 @@ class RABC:
             xi0.append(eta0)
             blocks.append(Block.indexed("eta", q, estimate="eta_hat", rate="M", box=box))
 
-        gc = gain_condition(params.defaults["k"], params.defaults["c"])
+        gc = gain_condition(params.defaults["k"], params.defaults["c"],
+                            None if system.g is None else system.coupling_bound)
         if not gc.ok:
             if self.strict:
                 raise ParameterError("k", gc.message())
@@ -256,6 +257,13 @@ def _build(system, spec: RABC, params: ParamLayout, n, p, q, nk, comp):
                  for j in range(p)]
     Gam = pr["Gamma"]
     phi = system.regressors(x, t)  # n rows of p
+    f_kn = system.known(x, t)  # the known dynamics f_i (None: all zero)
+    g_cp = None if system.g is None else system.couplings(x, t)  # g_i (None: all one)
+
+    def drift(j):
+        """The nominal ``f_j + g_j x_{j+1}`` of state j's derivative (without θᵀφ_j)."""
+        out = x[j + 1] if g_cp is None else g_cp[j] * x[j + 1]
+        return out if f_kn is None else f_kn[j] + out
     c, k = pr["c"], pr["k"]
     if nk:
         Theta_hat = [project(ka[i], pr["Theta_min"][i], pr["Theta_max"][i],
@@ -282,7 +290,7 @@ def _build(system, spec: RABC, params: ParamLayout, n, p, q, nk, comp):
         tau = [tau[m] + c[i] * wi[m] * zi for m in range(p)]  # τ_i
         # calculable part of α̇_{i-1} (42), with ϑ̇ ≈ Γ τ_i (tuning functions)
         adot_c = g_t + dot(g_r, r[1:i + 2])
-        adot_c += dot(g_x, [x[j + 1] + dot(theta_hat, phi[j]) for j in range(i)])
+        adot_c += dot(g_x, [drift(j) + dot(theta_hat, phi[j]) for j in range(i)])
         adot_c += dot(g_vt, [Gam[m] * tau[m] for m in range(p)])
         adot_c += dot(g_ka, kappa_dot[:i])
         # ρ_i: cancels the cross terms of using τ_i for τ_n
@@ -299,6 +307,10 @@ def _build(system, spec: RABC, params: ParamLayout, n, p, q, nk, comp):
                 kappa_dot.append(pr["gamma"][i] * c[i] * zi * ca.tanh(zi / dl))
             else:
                 kappa_dot.append(pr["gamma"][i] * c[i] * ca.fabs(zi))  # (51)
+        if f_kn is not None:  # cancel the known dynamics
+            a_i -= f_kn[i]
+        if g_cp is not None:  # g_i α_i is what steps 1 … i ask of x_{i+1}
+            a_i /= g_cp[i]
         z.append(zi)
         w_reg.append(wi)
         dalpha_dvt.append(g_vt)
@@ -326,7 +338,8 @@ def _build(system, spec: RABC, params: ParamLayout, n, p, q, nk, comp):
         thd_hat = dzm.theta_d(eta_hat)
         v = smooth_inverse(u_d, thd_hat, eps)  # (9)
         reg = dzm.regressor(v, eps)
-        eta_dot = [c[n - 1] * pr["M"][j] * reg[j] * z[-1] for j in range(q)]  # (52)
+        gz = z[-1] if g_cp is None else g_cp[n - 1] * z[-1]  # the input gain g_n multiplies u
+        eta_dot = [c[n - 1] * pr["M"][j] * reg[j] * gz for j in range(q)]  # (52)
         blocks += [Block.indexed("eta_hat", q), Block.indexed("theta_d_hat", 4),
                    Block.indexed("omega_reg", q)]
         sig += eta_hat + [ca.MX(e) for e in thd_hat] + reg

@@ -35,7 +35,8 @@ class PlantDynamics(NamedTuple):
     u: object
     """The dead-zone output ``u = DZ(v)`` (2), the plant's real input."""
     d: list
-    """The disturbances ``d_1 … d_n``."""
+    """``d_1 … d_n``: what the controller's nominal model does not explain of each ``ẋ_i``,
+    the disturbance plus any mismatch of the true ``f_i``, ``g_i`` against the nominal ones."""
 
 
 @dataclass(frozen=True)
@@ -56,7 +57,13 @@ class Plant:
         maps each name in ``constants`` to a symbol, so that those values can change between
         runs of one built loop.
     constants : mapping of str to float, optional
-        Named numeric values used by ``disturbance`` (amplitudes, frequencies, …).
+        Named numeric values used by ``disturbance``, ``f`` and ``g`` (amplitudes, masses,
+        resistances, …); they are inputs of a built loop, so runs can change them.
+    f, g : callable, optional
+        The true known dynamics and couplings, ``f(x, t, c)`` and ``g(x, t, c)`` (or of
+        ``(x, t)``), when they may differ from the nominal ``system.f``, ``system.g`` the
+        controller is synthesised from (e.g. a resistance drawn in a campaign). Default: the
+        nominal ones. The mismatch acts on the loop as a disturbance.
 
     Examples
     --------
@@ -79,6 +86,8 @@ class Plant:
     x0: Sequence[float] | np.ndarray
     disturbance: Disturbances | None = None
     constants: Mapping[str, float] = field(default_factory=dict)
+    f: Disturbances | None = None
+    g: Disturbances | None = None
 
     def __post_init__(self) -> None:
         if not isinstance(self.system, StrictFeedbackSystem):
@@ -106,6 +115,30 @@ class Plant:
             raise ParameterError(
                 "disturbance",
                 f"disturbance must return n = {self.system.n} entries, got {len(d)}")
+        for name in ("f", "g"):
+            fn = getattr(self, name)
+            if fn is not None and not callable(fn):
+                raise TypeError(f"{name} must be a callable {name}(x, t, c)")
+        self._true(name="f", x=x, t=ca.SX.sym("t"), c={k: ca.SX.sym(k) for k in consts})
+        self._true(name="g", x=x, t=ca.SX.sym("t"), c={k: ca.SX.sym(k) for k in consts})
+        sysk = self.system
+        if self.g is not None or sysk.g is not None:  # couplings keep their sign from x0 on
+            pts = sysk.sample_points(self.x0)
+            sysk.check_couplings(pts, where="on the operating region (the nominal model)")
+            if self.g is not None:
+                xs, ts = ca.SX.sym("x", sysk.n), ca.SX.sym("t")
+                gt = self._true("g", xs, ts, consts)
+                fn = ca.Function("g_true", [xs, ts], [ca.vertcat(*map(ca.SX, gt))])
+                vals = np.asarray(fn.map(len(pts))(pts.T, 0.0))
+                gn = np.asarray(ca.Function("g", [xs, ts], [ca.vertcat(*map(
+                    ca.SX, sysk.couplings(xs, ts)))]).map(len(pts))(pts.T, 0.0))
+                bad = np.argwhere(~(np.sign(vals) == np.sign(gn)) | ~np.isfinite(vals))
+                if bad.size:
+                    i, j = bad[0]
+                    raise ParameterError(
+                        "g", f"the true coupling g{i + 1} = {vals[i, j]:g} at x = "
+                        f"({', '.join(f'{v:g}' for v in pts[j])}) has not the sign of the "
+                        f"nominal one ({gn[i, j]:g}); the controller relies on that sign")
 
     @property
     def eta(self) -> np.ndarray:
@@ -145,6 +178,26 @@ class Plant:
                                  f"disturbance(x, t, c) could not be evaluated: {exc}") from None
         return entries(d) if not isinstance(d, (list, tuple)) else list(d)
 
+    def _true(self, name: str, x, t, c: Mapping[str, object]) -> list | None:
+        """The true ``f`` or ``g`` at ``x``, ``t`` with constants ``c`` (``None``: nominal)."""
+        fn = getattr(self, name)
+        if fn is None:
+            return None
+        n = self.system.n
+        xs = [x[i] for i in range(n)]
+        try:
+            nargs = len(inspect.signature(fn).parameters)
+            out = fn(xs, t, c) if nargs >= 3 else fn(xs, t)
+            out = list(out) if isinstance(out, (list, tuple)) else entries(out)
+        except KeyError as exc:
+            raise ParameterError(name, f"{name} uses the constant {exc.args[0]!r}, which is not "
+                                       f"in constants (known: {sorted(c)})") from None
+        except Exception as exc:
+            raise ParameterError(name, f"{name}(x, t, c) could not be evaluated: {exc}") from None
+        if len(out) != n:
+            raise ParameterError(name, f"{name} must return n = {n} entries, got {len(out)}")
+        return out
+
     def dynamics(self, t, x: Sequence, v, pp: Mapping[str, Sequence]) -> PlantDynamics:
         """The right-hand side of (1) driven by the command ``v`` through the dead-zone (2).
 
@@ -163,12 +216,26 @@ class Plant:
         u = evaluate(v, pp["mr"][0], pp["ml"][0], pp["br"][0], pp["bl"][0])  # (2)
         phi = sysk.regressors(list(x), t)
         theta = pp["theta"]
-        d = self.disturbances(list(x), t, {nm: pp[nm][0] for nm in self.constants})
-        xdot = []
-        for i in range(n):  # (1)
+        c = {nm: pp[nm][0] for nm in self.constants}
+        d = self.disturbances(list(x), t, c)
+        f_nom = sysk.known(list(x), t)
+        g_nom = None if sysk.g is None else sysk.couplings(list(x), t)
+        f_true, g_true = self._true("f", x, t, c), self._true("g", x, t, c)
+        xdot, d_eff = [], []
+        for i in range(n):  # (1), with the known dynamics and couplings
             drive = x[i + 1] if i < n - 1 else u
-            xdot.append(drive + sum(theta[m] * phi[i][m] for m in range(p)) + d[i])
-        return PlantDynamics(xdot, u, d)
+            fi = f_true[i] if f_true is not None else (f_nom[i] if f_nom is not None else None)
+            gi = g_true[i] if g_true is not None else (g_nom[i] if g_nom is not None else None)
+            rhs = drive if gi is None else gi * drive
+            rhs = rhs if fi is None else fi + rhs
+            xdot.append(rhs + sum(theta[m] * phi[i][m] for m in range(p)) + d[i])
+            di = d[i]  # what the nominal model leaves unexplained
+            if f_true is not None:
+                di = di + (f_true[i] - (f_nom[i] if f_nom is not None else 0))
+            if g_true is not None:
+                di = di + (g_true[i] - (g_nom[i] if g_nom is not None else 1)) * drive
+            d_eff.append(di)
+        return PlantDynamics(xdot, u, d_eff)
 
     def function(self) -> ca.Function:
         """``(t, x, v, pp) -> (xdot, u, d)`` as one CasADi Function (``pp`` from :attr:`params`)."""

@@ -7,6 +7,8 @@ simulation object; a refusal raised while building is turned into a
 
 from __future__ import annotations
 
+from collections.abc import Mapping
+
 from ..design.registry import controller_spec
 from ..errors import ParameterError
 from ..model.deadzone import DeadZone, DeadZoneModel
@@ -43,11 +45,53 @@ def system(sc) -> StrictFeedbackSystem:
         return StrictFeedbackSystem(
             n=sc.order, phi=phi,
             theta_min=[t.min for t in thetas], theta_max=[t.max for t in thetas],
-            deadzone=deadzone_model(sc), state_names=states, theta_names=sc.theta_names)
+            deadzone=deadzone_model(sc), state_names=states, theta_names=sc.theta_names,
+            f=_terms(sc, sc.known, nominal=True), g=_terms(sc, sc.coupling, nominal=True),
+            region=_region(sc))
     except _expr.ExpressionError as exc:
         raise sc.error(("plant", "theta"), exc.reason) from None
     except ValueError as exc:
-        raise sc.build_error(exc, ("plant",)) from None
+        raise sc.build_error(exc, _MODEL_KEYS.get(getattr(exc, "name", ""), ("plant",))) \
+            from None
+
+
+#: where a refusal of the nominal model is placed in the file
+_MODEL_KEYS = {"f": ("plant", "known"), "g": ("plant", "coupling")}
+
+
+def _terms(sc, exprs, *, nominal: bool):
+    """``f`` or ``g`` from ``[plant] known`` / ``coupling``: for the controller (``nominal``),
+    a callable of ``(x, t)`` with the constants as written; for the plant, a callable of
+    ``(x, t, c)`` with the run's constants, or ``None`` when no entry uses a constant (the
+    truth is then the nominal model)."""
+    if exprs is None:
+        return None
+    states = sc.states
+    if nominal:
+        consts = dict(sc.constants)
+
+        def nominal_terms(x, t):
+            return [e({**dict(zip(states, x)), "t": t, **consts}) for e in exprs]
+
+        return nominal_terms
+    if not any(e.names & set(sc.constants) for e in exprs):
+        return None
+
+    def true_terms(x, t, c):
+        return [e({**dict(zip(states, x)), "t": t, **c}) for e in exprs]
+
+    return true_terms
+
+
+def _region(sc):
+    """The operating region from ``[simulation] state_bound`` (``None`` when the file sets
+    none)."""
+    if "state_bound" not in sc.data.get("simulation", {}):
+        return None
+    sb = sc.options.state_bound
+    given = sb if isinstance(sb, Mapping) else {f"x{i + 1}": sb for i in range(sc.order)}
+    return [(-given[f"x{i + 1}"], given[f"x{i + 1}"]) if f"x{i + 1}" in given else None
+            for i in range(sc.order)]
 
 
 def plant(sc, sys_: StrictFeedbackSystem | None = None) -> Plant:
@@ -64,11 +108,14 @@ def plant(sc, sys_: StrictFeedbackSystem | None = None) -> Plant:
     try:
         return Plant(system=sys_ or system(sc), theta=[t.true for t in sc.theta],
                      deadzone=DeadZone(dz["mr"], dz["ml"], dz["br"], dz["bl"]), x0=sc.x0,
-                     disturbance=disturbance, constants=dict(sc.constants))
+                     disturbance=disturbance, constants=dict(sc.constants),
+                     f=_terms(sc, sc.known, nominal=False),
+                     g=_terms(sc, sc.coupling, nominal=False))
     except _expr.ExpressionError as exc:
         raise sc.error(("plant", "disturbance"), exc.reason) from None
     except ValueError as exc:
-        raise sc.build_error(exc, ("plant", "deadzone")) from None
+        raise sc.build_error(exc, _MODEL_KEYS.get(getattr(exc, "name", ""),
+                                                  ("plant", "deadzone"))) from None
 
 
 def reference(sc) -> Reference:

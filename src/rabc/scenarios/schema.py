@@ -16,6 +16,8 @@ The format (see ``docs/tutorial-scenario.md``)::
     x0 = [0.0, 0.0]                # optional, default zeros
     disturbance = ["0", "d_amp * sin(t)"]      # d_i: states, t and constants
     constants = { d_amp = 0.5 }    # inputs of the built loop: campaigns vary them
+    known = ["0", "0"]             # optional f_i: the known part of each ẋ_i (default "0")
+    coupling = ["1", "1"]          # optional g_i: coefficient of x_{i+1}, last: of u (default "1")
     [plant.theta.sigma]            # one table per unknown parameter, in order
     true = 3.0
     min = 0.0
@@ -82,7 +84,8 @@ __all__ = ["Scenario", "TOP_KEYS", "SIMULATION_KEYS"]
 
 TOP_KEYS = ("name", "description", "base", "plant", "reference", "controller", "simulation",
             "metrics", "campaign", "tune")
-PLANT_KEYS = ("order", "states", "x0", "disturbance", "constants", "theta", "deadzone")
+PLANT_KEYS = ("order", "states", "x0", "disturbance", "constants", "known", "coupling",
+              "theta", "deadzone")
 THETA_KEYS = ("true", "min", "max", "phi")
 DEADZONE_KEYS = ("mr", "ml", "br", "bl", "model", "m_min", "m_max", "b_max")
 DEADZONE_MODELS = ("symmetric", "known_slopes", "all_unknown")
@@ -313,11 +316,8 @@ class Scenario:
                 got = f"{len(phi)} entries" if isinstance(phi, list) else kind(phi)
                 raise C.err(path + ("phi",), f"must be an array of order = {n} expressions "
                                              f"(its regressor entry in each step), got {got}")
-            rows = []
-            for i, e in enumerate(phi):
-                # strict-feedback form: φ_i may use x_1 ... x_i and t only
-                rows.append(C.expression(e, path + ("phi", i), (*states[:i + 1], "t"),
-                                         f"regressor φ_{i + 1}"))
+            rows = [self._stepwise(e, path + ("phi", i), i, ("t",), f"regressor φ_{i + 1}",
+                                   last_sees_all=False) for i, e in enumerate(phi)]
             thetas.append(_Theta(nm, true, lo, hi, tuple(rows)))
         self.theta = tuple(thetas)
         self.theta_names = tuple(t.name for t in thetas)
@@ -331,7 +331,42 @@ class Scenario:
         self.disturbance = tuple(C.expression(e, ("plant", "disturbance", i), names,
                                               f"disturbance d_{i + 1}")
                                  for i, e in enumerate(dist))
+        self.known = self._model_terms(pl, "known", "known dynamics f")
+        self.coupling = self._model_terms(pl, "coupling", "coupling g")
         self._parse_deadzone()
+
+    def _stepwise(self, e, path: tuple, i: int, extra: tuple, what: str, *,
+                  last_sees_all: bool = True) -> _expr.Expression:
+        """An expression of step ``i`` (0-based) in strict-feedback form: it may use
+        ``x1 … x_{i+1}`` (every state at the last step when ``last_sees_all``) and ``extra``."""
+        C, states, n = self._check, self.states, self.order
+        expr = C.expression(e, path, (*states, *extra), what)
+        seen = states if (last_sees_all and i == n - 1) else states[:i + 1]
+        later = [s for s in states if s in expr.names and s not in seen]
+        if later:
+            upto = ", ".join(seen[:1] + (("…",) if len(seen) > 2 else ()) + seen[-1:]) \
+                if len(seen) > 1 else seen[0]
+            raise C.err(path, f"{what} uses {later[0]}, a later state: in strict-feedback "
+                              f"form step {i + 1} sees {upto} and t only"
+                              + ("" if not last_sees_all else
+                                 f" (the last step, {n}, sees every state)"))
+        return expr
+
+    def _model_terms(self, pl: dict, key: str, what: str) -> tuple | None:
+        """``[plant] known`` or ``coupling``: ``order`` expressions in the states, t and the
+        constants (``None`` when the key is absent)."""
+        C, n = self._check, self.order
+        if key not in pl:
+            return None
+        raw = pl[key]
+        if isnum(raw) or isinstance(raw, str):
+            raw = [raw] if n == 1 else raw
+        if not isinstance(raw, list) or len(raw) != n:
+            got = f"{len(raw)} entries" if isinstance(raw, list) else kind(raw)
+            raise C.err(("plant", key), f"must be an array of order = {n} expressions "
+                                        f"({what}1 … {what}{n}), got {got}")
+        return tuple(self._stepwise(e, ("plant", key, i), i, ("t", *self.constants),
+                                    f"{what}{i + 1}") for i, e in enumerate(raw))
 
     def _parse_deadzone(self) -> None:
         C = self._check
