@@ -39,7 +39,8 @@ Terms = Callable[[Sequence, object], Sequence]
 
 @dataclass(frozen=True)
 class StrictFeedbackSystem:
-    """The known structure of ``ẋ_i = f_i + g_i x_{i+1} + θᵀφ_i + d_i``, ``ẋ_n = f_n + g_n u + θᵀφ_n + d_n``.
+    """The known structure of ``ẋ_i = f_i + g_i x_{i+1} + θᵀφ_i + d_i`` (i < n) and
+    ``ẋ_n = f_n + g_n u + θᵀφ_n + d_n``.
 
     Parameters
     ----------
