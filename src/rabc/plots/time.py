@@ -108,7 +108,9 @@ def fig_estimates(result, aliases: dict[str, str] | None = None,
         if nm in truth:
             ax.axhline(truth[nm], color="C3", ls="--", lw=1.0, label="true value")
             ax.legend(loc="best", fontsize="small")
-        ax.set_ylabel(estimate_label(nm, aliases.get(nm)))
+        ax.ticklabel_format(axis="y", useOffset=False)  # a point box: its value, not an offset
+        scaled_yaxis(ax, result[nm], estimate_label(nm, aliases.get(nm)))
+        _pad_flat(ax, result[nm])
         ax.grid(alpha=0.3)
     axes[0, 0].set_title(title)
     time_axis(axes[-1, 0], result.time)
@@ -116,19 +118,36 @@ def fig_estimates(result, aliases: dict[str, str] | None = None,
     return fig
 
 
+def _pad_flat(ax, values) -> None:
+    """A signal that does not move gets a visible range around its value (Matplotlib would
+    otherwise zoom into rounding noise)."""
+    v = np.asarray(values, dtype=float)
+    v = v[np.isfinite(v)]
+    if v.size and np.ptp(v) <= 1e-9 * max(1.0, float(np.max(np.abs(v)))):
+        c = float(v.mean())
+        half = max(0.05 * abs(c), 1e-3)
+        ax.set_ylim(c - half, c + half)
+
+
 def fig_control(result, title: str = "Control input of RABC") -> Figure:
-    """Figs. 5 and 9: the command ``v`` (and the dead-zone output ``u``)."""
-    fig, ax = figure()
-    ax = ax[0, 0]
-    ax.plot(result.time, result["v"], color="C0", lw=1.0, label="command v (dead-zone input)")
-    if "u" in result.signals:
-        ax.plot(result.time, result["u"], color="C1", lw=0.8, alpha=0.8,
-                label="u = DZ(v) (dead-zone output)")
-    ax.set_ylabel("v, u")
+    """Figs. 5 and 9: the command ``v`` and, on its own axes, the dead-zone output ``u``.
+
+    With a plant in its own units the two can differ in scale (a dead-zone with slopes far
+    from one), so each has its axis.
+    """
+    has_u = "u" in result.signals
+    fig, axes = figure(2 if has_u else 1, 1, height=2.4 if has_u else 3.2, sharex=True)
+    ax = axes[0, 0]
+    ax.plot(result.time, result["v"], color="C0", lw=1.0)
+    ax.set_ylabel("command v")
     ax.set_title(title)
-    time_axis(ax, result.time)
     ax.grid(alpha=0.3)
-    ax.legend(loc="upper center", bbox_to_anchor=(0.5, -0.2), ncol=2, frameon=False)
+    if has_u:
+        au = axes[1, 0]
+        au.plot(result.time, result["u"], color="C1", lw=0.9)
+        au.set_ylabel("u = DZ(v)")
+        au.grid(alpha=0.3)
+    time_axis(axes[-1, 0], result.time)
     fig.tight_layout()
     return fig
 
