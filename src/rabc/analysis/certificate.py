@@ -234,6 +234,10 @@ def _symbolic(loop: ClosedLoop) -> ca.Function:
     residual = sum((c[j] * ca.fabs(Theta_hat[j] - Theta[j])
                     * (ca.fabs(z[j]) - z[j] * ca.tanh(z[j] / delta[j]))
                     for j in range(n - 2)), ca.SX(0))
+    mod_scale = None
+    if "adapt_gain" in law.signals:  # the modified laws' terms (an Adaptation)
+        mod, mod_scale = _modification(sym, law, truth)
+        residual = residual + mod
     bound = -ZLZ + robust + residual
 
     # scale of the cancelling terms, for the rounding tolerance
@@ -244,12 +248,37 @@ def _symbolic(loop: ClosedLoop) -> ca.Function:
     scale += sum((k[i] * c[i] * z[i] ** 2 for i in range(n)), ca.SX(0))
     scale += sum((c[i] * ca.fabs(z[i] * z[i + 1]) for i in range(n - 1)), ca.SX(0))
     scale += robust + residual
+    if mod_scale is not None:
+        scale += mod_scale - mod
 
     # |∂V/∂s| for the integrator tolerance of (58)
     gVz = ca.gradient(Vz, s)
     gV = ca.vertcat(*[ca.fabs(gVz[m]) + gV_abs[m] for m in range(s.numel())])
     main = ca.vertcat(Vz, V_dot, bound, residual, scale, gV)
     return ca.Function("cert_main", [t, s, P, Theta, eta], [main])
+
+
+def _modification(sym, law, truth: dict) -> tuple:
+    """With an :class:`~rabc.design.adaptation.Adaptation`: the terms the modified laws add to
+    the bound (57), and their magnitude.
+
+    A law ``ξ̇_m = s_m ξ̇₀_m - ℓ_m (x̂_m - x̂⁰_m)`` leaves in ``V̇`` what the unmodified law
+    cancels: ``(s_m - 1) x̃_m ξ̇₀_m / r_m <= (1 - s_m) |x̃_m ξ̇₀_m| / r_m`` (the dead-band) and
+    ``-ℓ_m x̃_m (x̂_m - x̂⁰_m) / r_m <= ℓ_m ((x_m - x̂⁰_m)² - x̃_m²) / (2 r_m)`` (the leakage),
+    with ``x̃ = x̂ - x`` and ``r_m`` its rate (``docs/theory.md``, "Adaptation under noise").
+    """
+    law0, gain = sym.signal("adapt_law"), sym.signal("adapt_gain")
+    ell, nominal = sym.param("leakage"), sym.param("adapt_nominal")
+    dead, leak, m = [], [], 0
+    for b in law.states:
+        est, rate, tru = sym.signal(b.estimate), sym.param(b.rate), truth[b.estimate]
+        for j in range(b.size):
+            err = est[j] - tru[j]
+            dead.append((1 - gain[m]) * ca.fabs(err * law0[m]) / rate[j])
+            leak.append(ell[m] * ((tru[j] - nominal[m]) ** 2 - err**2) / (2 * rate[j]))
+            m += 1
+    total = sum(dead, ca.SX(0)) + sum(leak, ca.SX(0))
+    return total, sum(dead, ca.SX(0)) + sum((ca.fabs(x) for x in leak), ca.SX(0))
 
 
 def prepare(loop: ClosedLoop, compiled: bool | None = None) -> None:

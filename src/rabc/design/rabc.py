@@ -23,6 +23,8 @@ from ..model.delta import Delta
 from ..model.params import ParamLayout
 from ..model.projection import project, smoothness_order
 from ..model.system import StrictFeedbackSystem
+from . import adaptation as _ad
+from .adaptation import Adaptation
 from .gains import GainConditionWarning, gain_condition
 from .law import Block, ControllerLaw, Layout
 
@@ -71,6 +73,9 @@ class RABC:
         ``False`` leaves out ``ρ_i``; only for showing that the certificate then fails.
     strict : bool
         Raise instead of warn when the gain condition (53) fails.
+    adaptation : Adaptation, optional
+        Robust modifications of the laws (50)–(52): a dead-band and leakage
+        (:class:`~rabc.design.adaptation.Adaptation`); ``None`` (the default) is the paper's law.
 
     Examples
     --------
@@ -100,6 +105,7 @@ class RABC:
     compensate_deadzone: bool = True
     tuning_correction: bool = True
     strict: bool = False
+    adaptation: Adaptation | None = None
 
     @property
     def name(self) -> str:
@@ -181,6 +187,10 @@ class RABC:
                 _inside("eta_hat0", eta0, dzm.eta_min, dzm.eta_max)
             xi0.append(eta0)
             blocks.append(Block.indexed("eta", q, estimate="eta_hat", rate="M", box=box))
+        if self.adaptation is not None:
+            if not isinstance(self.adaptation, Adaptation):
+                raise TypeError("adaptation must be an Adaptation (rabc.design.adaptation)")
+            self.adaptation.add_params(params, n, np.concatenate(xi0), [p, nk, q])
 
         gc = gain_condition(params.defaults["k"], params.defaults["c"])
         if not gc.ok:
@@ -255,6 +265,11 @@ def _build(system, spec: RABC, params: ParamLayout, n, p, q, nk, comp):
     theta_hat = [project(vt[j], pr["theta_min"][j], pr["theta_max"][j], pr["width_theta"][j], K)
                  for j in range(p)]
     Gam = pr["Gamma"]
+    ad = spec.adaptation is not None
+    if ad:  # the dead-band of ϑ̇ on z_1, inside the tuning functions (adaptation.py)
+        N = n + 1
+        s_ad = [_ad.deadband_factor(x[0] - r[0], _ad.threshold(pr, 0, []), N)]
+        Gam = [s_ad[0] * G for G in Gam]
     phi = system.regressors(x, t)  # n rows of p
     c, k = pr["c"], pr["k"]
     if nk:
@@ -267,6 +282,7 @@ def _build(system, spec: RABC, params: ParamLayout, n, p, q, nk, comp):
         return sum((ai * bi for ai, bi in zip(a, b)), ca.MX(0))
 
     z, alpha, w_reg, kappa_dot, dalpha_dvt = [], [], [], [], []
+    kappa_dot0: list = []  # the unmodified κ̇ (with an Adaptation)
     dalpha_dx: list[list] = []
     tau = [ca.MX(0)] * p
     alpha_prev = r[0]  # α_0 = y_d
@@ -299,6 +315,10 @@ def _build(system, spec: RABC, params: ParamLayout, n, p, q, nk, comp):
                 kappa_dot.append(pr["gamma"][i] * c[i] * zi * ca.tanh(zi / dl))
             else:
                 kappa_dot.append(pr["gamma"][i] * c[i] * ca.fabs(zi))  # (51)
+            if ad:
+                s_ad.append(_ad.deadband_factor(zi, _ad.threshold(pr, i, g_x), N))
+                kappa_dot0.append(kappa_dot[-1])
+                kappa_dot[-1] = _ad.modified(kappa_dot[-1], s_ad[-1], pr, p + i, Th)
         z.append(zi)
         w_reg.append(wi)
         dalpha_dvt.append(g_vt)
@@ -327,11 +347,23 @@ def _build(system, spec: RABC, params: ParamLayout, n, p, q, nk, comp):
         v = smooth_inverse(u_d, thd_hat, eps)  # (9)
         reg = dzm.regressor(v, eps)
         eta_dot = [c[n - 1] * pr["M"][j] * reg[j] * z[-1] for j in range(q)]  # (52)
+        eta_dot0 = eta_dot
+        if ad:
+            s_n = _ad.deadband_factor(z[-1], _ad.threshold(pr, n - 1, dalpha_dx[-1]), N)
+            eta_dot = [_ad.modified(eta_dot[j], s_n, pr, p + nk + j, eta_hat[j])
+                       for j in range(q)]
         blocks += [Block.indexed("eta_hat", q), Block.indexed("theta_d_hat", 4),
                    Block.indexed("omega_reg", q)]
         sig += eta_hat + [ca.MX(e) for e in thd_hat] + reg
     else:
         v = u_d
+    if ad:  # what the certificate needs of the modification: ξ̇ without it, and each factor s
+        xi_dot0 = ([pr["Gamma"][m] * tau[m] for m in range(p)] + kappa_dot0
+                   + (eta_dot0 if comp else []))
+        gains = [s_ad[0]] * p + s_ad[1:] + ([s_n] * q if comp else [])
+        blocks += [Block.indexed("adapt_law", len(xi_dot0)), Block.indexed("adapt_gain",
+                                                                            len(gains))]
+        sig += xi_dot0 + gains
     # what the certificate needs: the regressors w_i (row i, entry m at i*p + m) and the
     # partial derivatives ∂α_{i-1}/∂x_j, j < i (row by row)
     blocks.append(Block("w", tuple(f"w{i + 1}[{m}]" for i in range(n) for m in range(p))))

@@ -237,18 +237,42 @@ class DeadZoneModel:
         )
 
     @classmethod
-    def known_slopes(cls, mr: float, ml: float) -> DeadZoneModel:
-        """Known slopes, unknown ``η = [m_r b_r, m_l b_l]`` (Example 2)."""
+    def known_slopes(cls, mr: float, ml: float, br_max: float | None = None,
+                     bl_min: float | None = None) -> DeadZoneModel:
+        """Known slopes, unknown ``η = [m_r b_r, m_l b_l]`` (Example 2).
+
+        With declared bounds of the dead band, ``b_r ∈ [0, br_max]`` and ``b_l ∈ [bl_min, 0]``,
+        the estimates are projected into ``[0, m_r br_max]`` and ``[m_l bl_min, 0]``; without
+        them they are not projected (the paper's law).
+
+        Examples
+        --------
+        >>> DeadZoneModel.known_slopes(1.0, 2.0, br_max=10.0, bl_min=-5.0).eta_min.tolist()
+        [0.0, -10.0]
+        """
         mr, ml = V.positive("mr", mr), V.positive("ml", ml)
         A = np.array([[0.0, 0.0], [1.0, 0.0], [0.0, 0.0], [0.0, 1.0]])
-        return cls(A, np.array([mr, 0.0, ml, 0.0]), ("mr_br", "ml_bl"), kind="known_slopes")
+        lo = hi = None
+        if (br_max is None) != (bl_min is None):
+            raise ParameterError("br_max", "br_max and bl_min must be given together")
+        if br_max is not None:
+            br_max, bl_min = V.nonnegative("br_max", br_max), V.nonpositive("bl_min", bl_min)
+            lo, hi = np.array([0.0, ml * bl_min]), np.array([mr * br_max, 0.0])
+        return cls(A, np.array([mr, 0.0, ml, 0.0]), ("mr_br", "ml_bl"), lo, hi,
+                   kind="known_slopes")
 
     @classmethod
-    def symmetric(cls, m: float) -> DeadZoneModel:
-        """Known equal slopes ``m`` and a symmetric breakpoint ``η = b = b_r = -b_l`` (Example 1)."""
+    def symmetric(cls, m: float, b_max: float | None = None) -> DeadZoneModel:
+        """Known equal slopes ``m`` and a symmetric breakpoint ``η = b = b_r = -b_l`` (Example 1).
+
+        With a declared bound ``b ∈ [0, b_max]`` the estimate is projected into that box.
+        """
         m = V.positive("m", m)
         A = np.array([[0.0], [m], [0.0], [-m]])
-        return cls(A, np.array([m, 0.0, m, 0.0]), ("b",), kind="symmetric")
+        lo = hi = None
+        if b_max is not None:
+            lo, hi = np.zeros(1), np.array([V.nonnegative("b_max", b_max)])
+        return cls(A, np.array([m, 0.0, m, 0.0]), ("b",), lo, hi, kind="symmetric")
 
     @functools.cached_property
     def _pinv(self) -> np.ndarray:

@@ -14,6 +14,7 @@ from ..model.plant import Plant
 from ..model.reference import Reference
 from ..model.system import StrictFeedbackSystem
 from ..simulation.closedloop import ClosedLoop
+from . import adaptation as _adaptation
 from . import expr as _expr
 
 __all__ = ["deadzone_model", "system", "plant", "reference", "controller", "law", "loop",
@@ -22,11 +23,11 @@ __all__ = ["deadzone_model", "system", "plant", "reference", "controller", "law"
 
 def deadzone_model(sc) -> DeadZoneModel:
     """The controller's dead-zone model; its known entries come from the file's values."""
-    dz = sc.deadzone
+    dz, box = sc.deadzone, _adaptation.deadzone_box(sc)
     if dz["model"] == "symmetric":
-        return DeadZoneModel.symmetric(dz["mr"])
+        return DeadZoneModel.symmetric(dz["mr"], **box)
     if dz["model"] == "known_slopes":
-        return DeadZoneModel.known_slopes(dz["mr"], dz["ml"])
+        return DeadZoneModel.known_slopes(dz["mr"], dz["ml"], **box)
     return DeadZoneModel.all_unknown(dz["m_min"], dz["m_max"], dz["b_max"])
 
 
@@ -82,8 +83,11 @@ def reference(sc) -> Reference:
 
 def controller(sc):
     """The controller specification, ``controller_spec(type, **fields)``."""
+    fields = dict(sc.controller_fields)
+    if sc.adaptation is not None:
+        fields["adaptation"] = _adaptation.spec(sc)
     try:
-        return controller_spec(sc.controller_type, **sc.controller_fields)
+        return controller_spec(sc.controller_type, **fields)
     except TypeError as exc:  # e.g. a field the type fixes itself, or a value of a wrong type
         raise sc.error(("controller",), f"type {sc.controller_type!r}: {exc}") from None
     except ValueError as exc:

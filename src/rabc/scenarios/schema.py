@@ -59,6 +59,7 @@ from ..model.delta import Delta
 from ..simulation.metrics import check_windows
 from ..simulation.options import PLANT_INTEGRATORS, SampledOptions, SimOptions
 from ..simulation.sampled import simulate_sampled
+from . import adaptation as _adaptation
 from . import builder
 from . import expr as _expr
 from .initial import check_initial_values
@@ -383,8 +384,9 @@ class Scenario:
                 if k not in ctl:
                     raise C.err(path, f"missing key {k!r} in [controller] (required by "
                                       f"type {ctype!r})")
+        self.adaptation = _adaptation.parse(C, ctl, self.order, self.deadzone)
         for k, v in ctl.items():
-            if k == "type":
+            if k in ("type", "adaptation"):
                 continue
             fields[k] = self._field(v, path + (k,), accepts(hints[k]) if k in hints else {"any"})
         self.controller_type = ctype

@@ -1,0 +1,75 @@
+"""The ``[controller.adaptation]`` table: robust modifications of the adaptation laws.
+
+::
+
+    [controller.adaptation]
+    deadband = "auto"        # or a number (or one per step): the threshold d_i on z_i
+    leakage = 0.0            # ℓ of the σ-modification, per second
+    br_max = 10.0            # declared bounds of the dead band: b_r in [0, br_max],
+    bl_min = -10.0           # b_l in [bl_min, 0]; they bound the dead-zone estimates
+
+``"auto"`` sets the threshold from the declared measurement noise of a sampled scenario
+(``[simulation] noise``) and the gains (:mod:`rabc.design.adaptation`); a continuous scenario
+declares no noise, so there ``"auto"`` is the unmodified law. With the table, the dead-zone
+estimates of ``known_slopes`` and ``symmetric`` are projected into the box of the declared
+bounds; without ``br_max`` and ``bl_min`` the bounds default to twice the wider of the file's
+breakpoints, ``br_max = -bl_min = 2 max(br, -bl)`` (``symmetric``: ``b <= min(br_max,
+-bl_min)``). ``all_unknown`` has its box from ``m_min``, ``m_max`` and ``b_max`` already.
+"""
+
+from __future__ import annotations
+
+from ..design.adaptation import Adaptation
+from .locations import isnum
+
+__all__ = ["ADAPTATION_KEYS", "parse", "spec", "deadzone_box"]
+
+ADAPTATION_KEYS = ("deadband", "leakage", "br_max", "bl_min")
+
+
+def parse(C, ctl: dict, n: int, deadzone: dict) -> dict | None:
+    """The checked table (``None`` when the file has none)."""
+    path = ("controller", "adaptation")
+    if "adaptation" not in ctl:
+        return None
+    raw = C.table({"controller": ctl}, path, ADAPTATION_KEYS)
+    out: dict = {"deadband": 0.0, "leakage": 0.0}
+    db = raw.get("deadband", 0.0)
+    if isinstance(db, str):
+        out["deadband"] = C.string(db, path + ("deadband",), ("auto",))
+    elif isnum(db):
+        out["deadband"] = C.number(db, path + ("deadband",), lo=0)
+    else:
+        out["deadband"] = C.numbers(db, path + ("deadband",), n, lo=0)
+    if "leakage" in raw:
+        out["leakage"] = C.number(raw["leakage"], path + ("leakage",), lo=0)
+    given = [k for k in ("br_max", "bl_min") if k in raw]
+    if given and deadzone["model"] == "all_unknown":
+        raise C.err(path + (given[0],), "model = 'all_unknown' has its box from m_min, m_max "
+                                        "and b_max in [plant.deadzone]")
+    if len(given) == 1:
+        raise C.err(path, f"{given[0]} needs {'bl_min' if given[0] == 'br_max' else 'br_max'}"
+                          " too (the declared bounds of the dead band)")
+    wide = 2.0 * max(deadzone["br"], -deadzone["bl"])
+    out["br_max"] = (C.number(raw["br_max"], path + ("br_max",), lo=0) if given else wide)
+    out["bl_min"] = (C.number(raw["bl_min"], path + ("bl_min",), hi=0) if given else -wide)
+    return out
+
+
+def spec(sc) -> Adaptation:
+    """The :class:`~rabc.design.adaptation.Adaptation` of a scenario (``"auto"`` resolved)."""
+    a = sc.adaptation
+    if a["deadband"] == "auto":
+        noise = sc.sampled.noise if sc.sampled is not None else 0.0
+        return Adaptation(noise=noise, leakage=a["leakage"])
+    return Adaptation(deadband=a["deadband"], leakage=a["leakage"])
+
+
+def deadzone_box(sc) -> dict:
+    """Keyword arguments of the dead-zone model's box (empty without the table)."""
+    a, model = sc.adaptation, sc.deadzone["model"]
+    if a is None or model == "all_unknown":
+        return {}
+    if model == "symmetric":
+        return {"b_max": min(a["br_max"], -a["bl_min"])}
+    return {"br_max": a["br_max"], "bl_min": a["bl_min"]}
