@@ -70,14 +70,19 @@ def main() -> None:
     ap.add_argument("--seeds", type=int, default=20)
     args = ap.parse_args()
     seeds = range(args.seeds)
+    paper = None  # the unmodified law's noiseless run
     for label, db in (("unmodified", None), ('deadband = "auto"', "auto")):
         clean, rows = measure(db, seeds)
-        print(f"\n== {label}: {len(rows)} seeds")
+        paper = paper or clean
+        print(f"\n== {label}: {len(rows)} seeds (deviation from the noiseless run of the same "
+              "controller; of the unmodified law)")
         for nm in ESTIMATES:
             vals = np.array([r[nm] for r in rows])
             dev = np.abs(vals - clean[nm]) / abs(clean[nm])
+            dev0 = np.abs(vals - paper[nm]) / abs(paper[nm])
             print(f"{nm:14s} noiseless {clean[nm]:9.4g}  noisy min {vals.min():9.4g} max "
-                  f"{vals.max():9.4g}  worst deviation {100 * dev.max():6.1f} %")
+                  f"{vals.max():9.4g}  worst deviation {100 * dev.max():6.1f} %; "
+                  f"{100 * dev0.max():6.1f} %")
         r = np.array([[x["tv_10_20"], x["tv_50_80"], x["max_e_50_80"]] for x in rows])
         ratio = r[:, 1] / r[:, 0]
         print(f"TV(v)/sample [10,20] {r[:, 0].min():.3g}..{r[:, 0].max():.3g}; [50,80] "

@@ -1,0 +1,127 @@
+"""Adaptation under noise: the dead-band, leakage, the dead-zone box and the certificate."""
+
+import casadi as ca
+import numpy as np
+import pytest
+
+from benchmarks.adaptation import ESTIMATES, measure, scenario
+from rabc import certify, simulate_sampled
+from rabc.design.adaptation import Adaptation, deadband_factor
+from rabc.errors import ParameterError
+from rabc.model.deadzone import DeadZoneModel
+from rabc.scenarios import ScenarioError, load, loads
+from rabc.simulation.closedloop import ClosedLoop
+from rabc.study import example2
+
+
+def _with(table: str, base: str = "example2") -> str:
+    return f'base = "{load(base).sources[0]}"\nname = "x"\n[controller.adaptation]\n{table}\n'
+
+
+def test_deadband_factor_is_off_below_d_on_above_2d_and_smooth():
+    z, d = ca.SX.sym("z"), 0.5
+    s = deadband_factor(z, d, 3)
+    f = ca.Function("f", [z], [s, ca.jacobian(s, z), ca.jacobian(ca.jacobian(s, z), z)])
+    for zz in (0.0, 0.3, -0.49, 1.0001, -2.0, 5.0):
+        v, d1, d2 = (float(x) for x in f(zz))
+        assert v == (0.0 if abs(zz) <= d else 1.0) and d1 == 0.0 and d2 == 0.0
+    # between the joins: increasing, derivative matches a central difference
+    zs = np.linspace(0.51, 0.99, 25)
+    vals = np.array([float(f(x)[0]) for x in zs])
+    assert np.all(np.diff(vals) > 0)
+    h = 1e-6
+    fd = (float(f(0.7 + h)[0]) - float(f(0.7 - h)[0])) / (2 * h)
+    assert abs(fd - float(f(0.7)[1])) < 1e-6 * abs(fd)
+    assert float(deadband_factor(1e-12, 0.0, 3)) == 1.0  # d = 0: the law unchanged
+
+
+def test_zero_modification_is_the_paper_law_bit_for_bit():
+    sc = example2.scenario()
+    law = example2.rabc(adaptation=Adaptation()).synthesize(example2.system())
+    r1 = ClosedLoop(sc.plant(), law, sc.reference()).simulate(10.0)
+    r0 = example2.loop("rabc").simulate(10.0)
+    for nm in r0.signals:
+        assert np.array_equal(r0.signals[nm], r1.signals[nm]), nm
+
+
+def test_deadzone_box_of_every_model():
+    m = DeadZoneModel.known_slopes(2.0, 0.5, br_max=4.0, bl_min=-6.0)
+    assert m.eta_min.tolist() == [0.0, -3.0] and m.eta_max.tolist() == [8.0, 0.0]
+    s = DeadZoneModel.symmetric(1.0, b_max=3.0)
+    assert s.eta_min.tolist() == [0.0] and s.eta_max.tolist() == [3.0]
+    assert DeadZoneModel.known_slopes(1.0, 1.0).eta_min is None  # no bounds declared
+    with pytest.raises(ParameterError, match="together"):
+        DeadZoneModel.known_slopes(1.0, 1.0, br_max=4.0)
+
+
+def test_scenario_table_defaults_and_auto():
+    sc = loads(_with('deadband = "auto"'), name="x.toml")  # continuous: no noise declared
+    p = sc.law().params.defaults
+    assert p["noise"].tolist() == [0.0, 0.0] and p["deadband"].tolist() == [0.0, 0.0]
+    # the box: twice the wider nominal breakpoint, 2 max(5, 3) = 10 on each side
+    assert p["eta_min"].tolist() == [0.0, -10.0] and p["eta_max"].tolist() == [10.0, 0.0]
+    tp = loads(_with('deadband = "auto"\nleakage = 0.01\nbr_max = 8.0\nbl_min = -4.0',
+                     "tune-example2"), name="x.toml").law().params.defaults
+    assert tp["noise"].tolist() == [1e-4, 1e-4]
+    assert tp["eta_max"].tolist() == [8.0, 0.0] and tp["eta_min"].tolist() == [0.0, -4.0]
+    assert tp["leakage"].tolist() == [0.0, 0.01, 0.01, 0.01, 0.01]  # none on θ̂
+    # a number is tunable: it is a numeric field of the scenario
+    sc2 = loads(_with("deadband = 0.002"), name="x.toml")
+    assert "controller.adaptation.deadband" in sc2.numeric_fields()
+    assert sc2.with_values({"controller.adaptation.deadband": 0.004}).law().params.defaults[
+        "deadband"].tolist() == [0.004, 0.004]
+
+
+@pytest.mark.parametrize("table, match", [
+    ('deadband = "on"', "deadband"),
+    ("deadband = -1.0", "deadband"),
+    ("leakage = -0.1", "leakage"),
+    ("br_max = 3.0", "bl_min"),
+    ("deadbnad = 1.0", "did you mean 'deadband'"),
+])
+def test_scenario_table_errors(table, match):
+    with pytest.raises(ScenarioError, match=match):
+        loads(_with(table), name="x.toml")
+
+
+def test_all_unknown_keeps_its_own_box():
+    text = _with("br_max = 3.0\nbl_min = -3.0").replace(
+        "[controller.adaptation]",
+        '[plant.deadzone]\nmodel = "all_unknown"\nm_min = 0.5\nm_max = 2.0\nb_max = 8.0\n'
+        "[controller.adaptation]")
+    with pytest.raises(ScenarioError, match="all_unknown"):
+        loads(text, name="x.toml")
+
+
+@pytest.mark.slow
+def test_boxes_hold_under_10x_noise_and_the_modified_inequality_holds():
+    sc = scenario("auto", noise_scale=10.0)
+    loop = sc.loop()
+    res = simulate_sampled(loop, 40.0, options=sc.sampled.replace(seed=5))
+    assert res.success, res.message
+    prm = loop.law.params.defaults
+    boxes = {"theta_hat": ("theta_min", "theta_max", "width_theta"),
+             "Theta_hat": ("Theta_min", "Theta_max", "width_Theta"),
+             "eta_hat": ("eta_min", "eta_max", "width_eta")}
+    for b, (lo, hi, w) in boxes.items():
+        for j in range(prm[lo].size):
+            x = res.signals[f"{b}[{j}]"]
+            assert prm[lo][j] - prm[w][j] <= x.min() and x.max() <= prm[hi][j] + prm[w][j]
+    # the dead-band is at work on most of the run (the modified laws are what is certified)
+    gain = np.vstack([res.signals[f"adapt_gain[{m}]"] for m in range(5)])
+    assert np.mean(gain < 1.0) > 0.5
+    cert = certify(loop, res)
+    assert cert.ok, cert.message
+    assert np.all(cert.margin_57 >= -cert.tol_57) and np.all(cert.margin_58 >= -cert.tol_58)
+
+
+@pytest.mark.slow
+def test_estimates_do_not_drift_under_noise():
+    """tune-example2, the paper's gains, deadband = "auto", two seeds (benchmarks/adaptation.py
+    runs 20): the estimates at 80 s near the same controller's noiseless values, no growth of
+    the command's chatter."""
+    clean, rows = measure("auto", [0, 1])
+    for r in rows:
+        for nm in ESTIMATES:
+            assert abs(r[nm] - clean[nm]) <= 0.25 * abs(clean[nm]), (nm, r[nm], clean[nm])
+        assert r["tv_50_80"] <= 1.2 * r["tv_10_20"]
