@@ -125,3 +125,12 @@ def test_estimates_do_not_drift_under_noise():
         for nm in ESTIMATES:
             assert abs(r[nm] - clean[nm]) <= 0.25 * abs(clean[nm]), (nm, r[nm], clean[nm])
         assert r["tv_50_80"] <= 1.2 * r["tv_10_20"]
+
+
+def test_continuous_auto_is_the_paper_law_up_to_the_box():
+    """No noise declared: "auto" is d = 0; only the new dead-zone box can act (it does not
+    bind after the first seconds), so max |e| over [50, 80] s stays within 1 %."""
+    r = loads(_with('deadband = "auto"'), name="x.toml").simulate(certificate=False)
+    r0 = load("example2").simulate(certificate=False)
+    e, e0 = r.max_abs_error(50, 80), r0.max_abs_error(50, 80)
+    assert abs(e - e0) <= 0.01 * e0

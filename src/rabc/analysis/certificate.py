@@ -248,7 +248,7 @@ def _symbolic(loop: ClosedLoop) -> ca.Function:
     scale += sum((k[i] * c[i] * z[i] ** 2 for i in range(n)), ca.SX(0))
     scale += sum((c[i] * ca.fabs(z[i] * z[i + 1]) for i in range(n - 1)), ca.SX(0))
     scale += robust + residual
-    if mod_scale is not None:
+    if mod_scale is not None:  # the modification's terms by magnitude, not signed
         scale += mod_scale - mod
 
     # |∂V/∂s| for the integrator tolerance of (58)
