@@ -61,6 +61,7 @@ from ..model.delta import Delta
 from ..simulation.metrics import check_windows
 from ..simulation.options import PLANT_INTEGRATORS, SampledOptions, SimOptions
 from ..simulation.sampled import simulate_sampled
+from . import adaptation as _adaptation
 from . import builder
 from . import expr as _expr
 from .initial import check_initial_values
@@ -79,6 +80,7 @@ from .locations import (
 )
 from .positions import Positions
 from .specs import accepts, expect, spec_info
+from .strict import model_terms, stepwise
 
 __all__ = ["Scenario", "TOP_KEYS", "SIMULATION_KEYS"]
 
@@ -316,8 +318,9 @@ class Scenario:
                 got = f"{len(phi)} entries" if isinstance(phi, list) else kind(phi)
                 raise C.err(path + ("phi",), f"must be an array of order = {n} expressions "
                                              f"(its regressor entry in each step), got {got}")
-            rows = [self._stepwise(e, path + ("phi", i), i, ("t",), f"regressor φ_{i + 1}",
-                                   last_sees_all=False) for i, e in enumerate(phi)]
+            rows = [stepwise(C, e, path + ("phi", i), i, states, ("t",),
+                             f"regressor φ_{i + 1}", last_sees_all=False)
+                    for i, e in enumerate(phi)]
             thetas.append(_Theta(nm, true, lo, hi, tuple(rows)))
         self.theta = tuple(thetas)
         self.theta_names = tuple(t.name for t in thetas)
@@ -331,42 +334,9 @@ class Scenario:
         self.disturbance = tuple(C.expression(e, ("plant", "disturbance", i), names,
                                               f"disturbance d_{i + 1}")
                                  for i, e in enumerate(dist))
-        self.known = self._model_terms(pl, "known", "known dynamics f")
-        self.coupling = self._model_terms(pl, "coupling", "coupling g")
+        self.known = model_terms(C, pl, "known", "known dynamics f", states, self.constants)
+        self.coupling = model_terms(C, pl, "coupling", "coupling g", states, self.constants)
         self._parse_deadzone()
-
-    def _stepwise(self, e, path: tuple, i: int, extra: tuple, what: str, *,
-                  last_sees_all: bool = True) -> _expr.Expression:
-        """An expression of step ``i`` (0-based) in strict-feedback form: it may use
-        ``x1 … x_{i+1}`` (every state at the last step when ``last_sees_all``) and ``extra``."""
-        C, states, n = self._check, self.states, self.order
-        expr = C.expression(e, path, (*states, *extra), what)
-        seen = states if (last_sees_all and i == n - 1) else states[:i + 1]
-        later = [s for s in states if s in expr.names and s not in seen]
-        if later:
-            upto = ", ".join(seen[:1] + (("…",) if len(seen) > 2 else ()) + seen[-1:]) \
-                if len(seen) > 1 else seen[0]
-            raise C.err(path, f"{what} uses {later[0]}, a later state: in strict-feedback "
-                              f"form step {i + 1} sees {upto} and t only"
-                              + ("" if not last_sees_all else
-                                 f" (the last step, {n}, sees every state)"))
-        return expr
-
-    def _model_terms(self, pl: dict, key: str, what: str) -> tuple | None:
-        """``[plant] known`` or ``coupling``: ``order`` expressions in the states, t and the
-        constants (``None`` when the key is absent)."""
-        C, n = self._check, self.order
-        if key not in pl:
-            return None
-        raw = pl[key]
-        if isnum(raw) or isinstance(raw, str):
-            raw = [raw] if n == 1 else raw
-        if not isinstance(raw, list) or len(raw) != n:
-            got = f"{len(raw)} entries" if isinstance(raw, list) else kind(raw)
-            raise C.err(("plant", key), f"must be an array of order = {n} expressions "
-                                        f"({what}1 … {what}{n}), got {got}")
-        return tuple(self._stepwise(e, ("plant", key, i), i, ("t", *self.constants),
-                                    f"{what}{i + 1}") for i, e in enumerate(raw))
 
     def _parse_deadzone(self) -> None:
         C = self._check
@@ -418,8 +388,9 @@ class Scenario:
                 if k not in ctl:
                     raise C.err(path, f"missing key {k!r} in [controller] (required by "
                                       f"type {ctype!r})")
+        self.adaptation = _adaptation.parse(C, ctl, self.order, self.deadzone)
         for k, v in ctl.items():
-            if k == "type":
+            if k in ("type", "adaptation"):
                 continue
             fields[k] = self._field(v, path + (k,), accepts(hints[k]) if k in hints else {"any"})
         self.controller_type = ctype
