@@ -257,3 +257,100 @@ def test_paper_class_is_the_default():
     assert sysk.nominal_form and sysk.known([0.0, 0.0], 0.0) is None
     assert sysk.couplings([0.0, 0.0], 0.0) == [1.0, 1.0]
     np.testing.assert_array_equal(sysk.coupling_bound, [1.0, 1.0])
+
+
+# -- scenario files ---------------------------------------------------------------------
+MOTOR = """
+name = "motor"
+[plant]
+order = 3
+states = ["q", "w", "i"]
+constants = { J = 0.05, B = 0.1, Kt = 0.6, Kb = 0.6, R = 2.0, L = 0.02 }
+known = ["0", "-B/J * w", "-(R*i + Kb*w)/L"]
+coupling = ["1", "Kt/J", "1/L"]
+[plant.theta.gravity]
+true = 19.6
+min = 0.0
+max = 40.0
+phi = ["0", "-sin(q)", "0"]
+[plant.deadzone]
+mr = 1.0
+ml = 1.0
+br = 0.6
+bl = -0.5
+model = "known_slopes"
+[reference]
+expression = "0.5 * sin(t)"
+[controller]
+type = "rabc"
+k = [30.0, 30.0, 30.0]
+eps = 0.05
+Gamma = 5.0
+M = 1.0
+Theta_max = 50.0
+delta = { a3 = 1.0, a1 = 0.01, a2 = 1.0 }
+[simulation]
+t_final = 2.0
+"""
+
+
+def _motor(edits=None):
+    from rabc.scenarios import loads
+    text = MOTOR
+    for old, new in (edits or {}).items():
+        assert old in text, old  # an edit that misses its line would test nothing
+        text = text.replace(old, new)
+    return loads(text, "motor.toml")
+
+
+def test_a_scenario_in_physical_units_is_the_python_system():
+    sc = _motor()
+    sysk = sc.system()
+    x = [0.3, -0.2, 1.5]
+    np.testing.assert_allclose([float(e) for e in sysk.known(x, 0.0)],
+                               [0.0, -0.1 / 0.05 * -0.2, -(2.0 * 1.5 + 0.6 * -0.2) / 0.02])
+    np.testing.assert_allclose([float(e) for e in sysk.couplings(x, 0.0)], [1.0, 12.0, 50.0])
+    res = sc.simulate()
+    assert res.success and res.certificate.ok, res.certificate.message
+
+
+def test_a_drawn_constant_changes_the_plant_only():
+    from rabc.scenarios import ScenarioRunner
+    runner = ScenarioRunner(_motor())
+    nominal, drawn = runner.run(), runner.run({"plant.constants.R": 2.6})
+    assert nominal.success and drawn.success
+    np.testing.assert_array_equal(nominal["d3"], 0.0)  # the nominal model is the truth
+    # R 0.6 Ω above the nominal model: f3 is off by -0.6 i / L, seen as the disturbance d3
+    np.testing.assert_allclose(drawn["d3"], -0.6 * drawn["x3"] / 0.02, rtol=1e-9, atol=1e-12)
+    # and the controller is the same function of the measured state
+    law = runner.loop.law
+    k = drawn.time.size // 2
+    state = [drawn.states[j, k] for j in range(runner.loop.n_states)]
+    r = [float(e) for e in runner.loop.reference.expressions(3, drawn.time[k])]
+    gains = {nm: drawn.params[nm] for nm in law.params.names}
+    out = law.evaluate(drawn.time[k], state[:3], state[3:], r, gains)
+    assert out["v"] == pytest.approx(drawn["v"][k], rel=1e-12, abs=1e-12)
+
+
+@pytest.mark.parametrize("edits, pattern", [
+    ({'coupling = ["1", "Kt/J", "1/L"]': 'coupling = ["1", "Kt/J"]'},
+     r"plant\.coupling: must be an array of order = 3 expressions \(g1 … g3, the coupling\)"),
+    ({'known = ["0",': 'known = ["w",'},
+     r"plant\.known\[0\]: known dynamics f1 uses w, a later state: in strict-feedback form "
+     r"step 1 sees q and t only"),
+    ({'coupling = ["1", "Kt/J",': 'coupling = ["1", "Kt/J * i",'},
+     r"plant\.coupling\[1\]: coupling g2 uses i, a later state: in strict-feedback form step 2 "
+     r"sees q, w and t only"),
+    ({'coupling = ["1", "Kt/J",': 'coupling = ["1", "Kt/J * q",'},
+     r"plant\.coupling: coupling g2 is 0 at x = \(0, 0, 0\)"),
+    ({'coupling = ["1", "Kt/J",': 'coupling = ["1", "Kt/J * cos(q)",',
+      "t_final = 2.0": "t_final = 2.0\nstate_bound = { q = 3.0 }"},
+     r"plant\.coupling: coupling g2 changes sign at x = \(.*\) on the operating region"),
+    ({'known = ["0", "-B/J * w", "-(R*i + Kb*w)/L"]': "known = 3"},
+     r"plant\.known: must be an array of order = 3 expressions \(f1 … f3, the known "
+     r"dynamics\), got an integer"),
+])
+def test_scenario_refusals_name_the_entry(edits, pattern):
+    from rabc.scenarios import ScenarioError
+    with pytest.raises(ScenarioError, match=pattern):
+        _motor(edits).loop()

@@ -372,6 +372,8 @@ static void read_reference({R} t, {R} r[{PU}_NR]) {{
                         f"y_d^({c['n']})] at t."),
         "state_comment": "\n".join(f" *   xi[{i}] = {nm}"
                                    for i, nm in enumerate(law.state_names)),
+        "x_comment": "\n".join(f" *   x[{i}] = {nm}"
+                               for i, nm in enumerate(law.system.state_names)),
         "ref_inside": 1 if ref else 0,
         "offsets": "\n".join(offs),
         "set_args": "\n".join(f"  arg[{i}] = {a};" for i, a in enumerate(args)),
@@ -392,5 +394,7 @@ static void read_reference({R} t, {R} r[{PU}_NR]) {{
                      f"The caller passes `r = [y_d, y_d', …, y_d^({c['n']})]` at `t` "
                      f"(`{PU}_NR` entries)."),
         "state_rows": "\n".join(f"| {i} | `{nm}` |" for i, nm in enumerate(law.state_names)),
+        "x_rows": "\n".join(f"| {i} | `{nm}` |"
+                            for i, nm in enumerate(law.system.state_names)),
         "param_rows": "\n".join(rows),
     }

@@ -334,8 +334,8 @@ class Scenario:
         self.disturbance = tuple(C.expression(e, ("plant", "disturbance", i), names,
                                               f"disturbance d_{i + 1}")
                                  for i, e in enumerate(dist))
-        self.known = model_terms(C, pl, "known", "known dynamics f", states, self.constants)
-        self.coupling = model_terms(C, pl, "coupling", "coupling g", states, self.constants)
+        self.known = model_terms(C, pl, "known", "f", "known dynamics", states, self.constants)
+        self.coupling = model_terms(C, pl, "coupling", "g", "coupling", states, self.constants)
         self._parse_deadzone()
 
     def _parse_deadzone(self) -> None:

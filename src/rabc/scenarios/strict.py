@@ -33,8 +33,8 @@ def stepwise(C: Checker, e, path: tuple, i: int, states: Sequence[str], extra: t
     return expr
 
 
-def model_terms(C: Checker, pl: dict, key: str, what: str, states: Sequence[str],
-                constants: Mapping[str, float]) -> tuple | None:
+def model_terms(C: Checker, pl: dict, key: str, symbol: str, what: str,
+                states: Sequence[str], constants: Mapping[str, float]) -> tuple | None:
     """``[plant] known`` or ``coupling``: one expression per state in the states, ``t`` and the
     constants (``None`` when the key is absent)."""
     n = len(states)
@@ -45,7 +45,8 @@ def model_terms(C: Checker, pl: dict, key: str, what: str, states: Sequence[str]
         raw = [raw] if n == 1 else raw
     if not isinstance(raw, list) or len(raw) != n:
         got = f"{len(raw)} entries" if isinstance(raw, list) else kind(raw)
+        many = what if what.endswith("s") else what + "s"
         raise C.err(("plant", key), f"must be an array of order = {n} expressions "
-                                    f"({what}1 … {what}{n}), got {got}")
+                                    f"({symbol}1 … {symbol}{n}, the {many}), got {got}")
     return tuple(stepwise(C, e, ("plant", key, i), i, states, ("t", *constants),
-                          f"{what}{i + 1}") for i, e in enumerate(raw))
+                          f"{what} {symbol}{i + 1}") for i, e in enumerate(raw))

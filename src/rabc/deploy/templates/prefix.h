@@ -13,6 +13,9 @@ ${ref_comment}
  * caller owns (one per thread), and ${P}_p_default / ${P}_xi0 are constant data.
  * xi and xi_next must not overlap.
  *
+ * Measured state, in the plant's own units (as the scenario names them):
+${x_comment}
+ *
  * Controller state:
 ${state_comment}
  */
