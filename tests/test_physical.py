@@ -334,7 +334,7 @@ def test_a_drawn_constant_changes_the_plant_only():
 
 @pytest.mark.parametrize("edits, pattern", [
     ({'coupling = ["1", "Kt/J", "1/L"]': 'coupling = ["1", "Kt/J"]'},
-     r"plant\.coupling: must be an array of order = 3 expressions \(g1 … g3, the coupling\)"),
+     r"plant\.coupling: must be an array of order = 3 expressions \(g1 … g3, the couplings\)"),
     ({'known = ["0",': 'known = ["w",'},
      r"plant\.known\[0\]: known dynamics f1 uses w, a later state: in strict-feedback form "
      r"step 1 sees q and t only"),
