@@ -354,3 +354,26 @@ def test_scenario_refusals_name_the_entry(edits, pattern):
     from rabc.scenarios import ScenarioError
     with pytest.raises(ScenarioError, match=pattern):
         _motor(edits).loop()
+
+
+def test_avsc_cancels_the_known_dynamics_and_divides_by_the_input_gain():
+    from rabc import AVSC
+
+    def first_order(**kw):
+        return StrictFeedbackSystem(n=1, phi=lambda x, t: [[ca.tanh(x[0] / 2)]],
+                                    theta_min=[0.0], theta_max=[5.0],
+                                    deadzone=DeadZoneModel.symmetric(1.0), **kw)
+
+    paper = AVSC(b=2.0).synthesize(first_order())
+    physical = AVSC(b=1.0).synthesize(first_order(f=lambda x, t: [0.7 * ca.sin(x[0])],
+                                                  g=lambda x, t: [2.0]))
+    rng = np.random.default_rng(3)
+    for _ in range(5):
+        t, x, xi = rng.uniform(0, 3), rng.uniform(-1, 1, 1), rng.uniform(0, 1, 3)
+        r = rng.uniform(-1, 1, 2)
+        ud_paper = paper.evaluate(t, x, xi, r)["u_d"]
+        ud_phys = physical.evaluate(t, x, xi, r)["u_d"]
+        # u_d = (ū − f_1)/(b g_1): the same ū, shifted by the known dynamics
+        assert ud_phys == pytest.approx(ud_paper - 0.7 * np.sin(x[0]) / 2.0, rel=1e-12)
+    with pytest.raises(ParameterError, match="positive input gain"):
+        AVSC().synthesize(first_order(g=lambda x, t: [-1.0]))

@@ -46,7 +46,7 @@ from .. import _validate as V
 from ..errors import ParameterError
 from ..model.deadzone import smooth_inverse
 from ..model.params import ParamLayout
-from ..model.system import StrictFeedbackSystem
+from ..model.system import StrictFeedbackSystem, values_on
 from .law import Block, ControllerLaw, Layout
 
 __all__ = ["AVSC", "sg"]
@@ -213,7 +213,5 @@ class AVSC:
 
 
 def _coupling_sign(system: StrictFeedbackSystem) -> np.ndarray:
-    """The sign of ``g_1`` on the system's operating region (it keeps one sign there)."""
-    xs, ts = ca.SX.sym("x", 1), ca.SX.sym("t")
-    g = ca.Function("g", [xs, ts], [system.couplings([xs[0]], ts)[0]])
-    return np.sign(np.asarray(g(system.sample_points()[0], 0.0)).ravel())
+    """The sign of ``g_1`` at the origin of the operating region (it keeps one sign there)."""
+    return np.sign(values_on(system.sample_points()[:1], system.couplings, 1)[0])

@@ -20,7 +20,7 @@ from .. import _validate as V
 from ..errors import ParameterError
 from .deadzone import DeadZone, evaluate
 from .params import ParamLayout
-from .system import StrictFeedbackSystem, entries
+from .system import StrictFeedbackSystem, entries, values_on
 
 __all__ = ["Plant", "PlantDynamics"]
 
@@ -115,30 +115,32 @@ class Plant:
             raise ParameterError(
                 "disturbance",
                 f"disturbance must return n = {self.system.n} entries, got {len(d)}")
+        c_sym = {k: ca.SX.sym(k) for k in consts}
         for name in ("f", "g"):
             fn = getattr(self, name)
             if fn is not None and not callable(fn):
                 raise TypeError(f"{name} must be a callable {name}(x, t, c)")
-        self._true(name="f", x=x, t=ca.SX.sym("t"), c={k: ca.SX.sym(k) for k in consts})
-        self._true(name="g", x=x, t=ca.SX.sym("t"), c={k: ca.SX.sym(k) for k in consts})
+            self._true(name, x, ca.SX.sym("t"), c_sym)  # it evaluates, with n entries
+        if self.g is not None or self.system.g is not None:
+            self._check_couplings(consts)
+
+    def _check_couplings(self, consts: Mapping[str, float]) -> None:
+        """From ``x0`` over the operating region the nominal couplings keep one sign, away
+        from zero, and the true ones (with the plant's constants) have the same sign."""
         sysk = self.system
-        if self.g is not None or sysk.g is not None:  # couplings keep their sign from x0 on
-            pts = sysk.sample_points(self.x0)
-            sysk.check_couplings(pts, where="on the operating region (the nominal model)")
-            if self.g is not None:
-                xs, ts = ca.SX.sym("x", sysk.n), ca.SX.sym("t")
-                gt = self._true("g", xs, ts, consts)
-                fn = ca.Function("g_true", [xs, ts], [ca.vertcat(*map(ca.SX, gt))])
-                vals = np.asarray(fn.map(len(pts))(pts.T, 0.0))
-                gn = np.asarray(ca.Function("g", [xs, ts], [ca.vertcat(*map(
-                    ca.SX, sysk.couplings(xs, ts)))]).map(len(pts))(pts.T, 0.0))
-                bad = np.argwhere(~(np.sign(vals) == np.sign(gn)) | ~np.isfinite(vals))
-                if bad.size:
-                    i, j = bad[0]
-                    raise ParameterError(
-                        "g", f"the true coupling g{i + 1} = {vals[i, j]:g} at x = "
-                        f"({', '.join(f'{v:g}' for v in pts[j])}) has not the sign of the "
-                        f"nominal one ({gn[i, j]:g}); the controller relies on that sign")
+        pts = sysk.sample_points(self.x0)
+        sysk.check_couplings(pts, where="on the operating region (the nominal model)")
+        if self.g is None:
+            return
+        g_true = values_on(pts, lambda x, t: self._true("g", x, t, consts), sysk.n)
+        g_nom = values_on(pts, sysk.couplings, sysk.n)
+        bad = np.argwhere((np.sign(g_true) != np.sign(g_nom)) | ~np.isfinite(g_true))
+        if bad.size:
+            i, j = bad[0]
+            raise ParameterError(
+                "g", f"the true coupling g{i + 1} = {g_true[i, j]:g} at x = "
+                f"({', '.join(f'{v:g}' for v in pts[j])}) has not the sign of the nominal one "
+                f"({g_nom[i, j]:g}); the controller relies on that sign")
 
     @property
     def eta(self) -> np.ndarray:

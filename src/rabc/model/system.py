@@ -236,9 +236,7 @@ class StrictFeedbackSystem:
                         where: str = "on the operating region") -> np.ndarray:
         """Refuse a coupling that is zero or changes sign on ``points``; return the largest
         ``|g_i|`` found there (``(n,)``)."""
-        xs, ts = ca.SX.sym("x", self.n), ca.SX.sym("t")
-        G = ca.Function("g", [xs, ts], [ca.vertcat(*map(ca.SX, self.couplings(xs, ts)))])
-        vals = np.asarray(G.map(len(points))(np.asarray(points, dtype=float).T, t))
+        vals = values_on(points, self.couplings, self.n, t)
         for i, row in enumerate(vals):
             bad = ~np.isfinite(row) | (np.abs(row) <= 1e-12 * max(1.0, np.nanmax(np.abs(row))))
             at = None
@@ -290,6 +288,16 @@ class StrictFeedbackSystem:
     def regressors(self, x, t) -> list[list]:
         """``[φ_1, …, φ_n]`` at symbolic or numeric ``x`` (a length-``n`` sequence) and ``t``."""
         return self._phi_rows(x, t)
+
+
+def values_on(points, terms: Terms, n: int, t: float = 0.0) -> np.ndarray:
+    """``terms(x, t)`` (``n`` entries, e.g. the couplings) at each row of ``points``
+    (``(m, n)``), as an ``(n, m)`` array."""
+    xs, ts = ca.SX.sym("x", n), ca.SX.sym("t")
+    out = terms([xs[i] for i in range(n)], ts)
+    F = ca.Function("terms", [xs, ts], [ca.vertcat(*map(ca.SX, out))])
+    pts = np.atleast_2d(np.asarray(points, dtype=float))
+    return np.asarray(F.map(len(pts))(pts.T, t))
 
 
 def entries(r) -> list:
