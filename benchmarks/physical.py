@@ -3,8 +3,9 @@
 Examples 1 and 2 as shipped (the paper's class) against the same scenario files with the
 nominal model written out, ``[plant] known = "0"`` and ``coupling = "1"`` for every state:
 each loop compiled before timing (as after a user's first run), then timed interleaved, so
-that load from other processes falls on all alike. The ratio physical ÷ paper form of the same example is the cost
-of the generality (the written-out identity model is simplified away by CasADi, so expect 1).
+that load from other processes falls on all alike. The ratio physical ÷ paper form of the
+same example is the cost of the generality (the written-out identity model is simplified away
+by CasADi, so expect 1).
 
     python -m benchmarks.physical [--repeats 5]
 """
