@@ -22,7 +22,7 @@ needs_cc = pytest.mark.skipif(compiled.compiler() is None, reason="no C compiler
 def test_compiled_run_equals_the_interpreted_run_bit_for_bit(example):
     loop = example.loop("rabc")
     a = loop.simulate(10.0, compiled=False)
-    b = loop.simulate(10.0, compiled=True)
+    b = loop.simulate(10.0, compiled=True, integrator="casadi")  # CasADi's CVODES, compiled
     assert a.success and b.success
     assert loop.library() is not None
     assert a.stats.nsteps == b.stats.nsteps and a.stats.nfev == b.stats.nfev

@@ -5,8 +5,10 @@ from .closedloop import ClosedLoop, LoopSymbols
 from .compiled import CompiledCodeWarning
 from .continuous import simulate
 from .metrics import write_metrics_csv
+from .native import NativeIntegratorWarning
 from .options import SampledOptions, SimOptions
 from .result import IntegratorStats, Result, Status
 
-__all__ = ["ClosedLoop", "CompiledCodeWarning", "IntegratorStats", "LoopSymbols", "Result",
-           "SampledOptions", "SimOptions", "Status", "simulate", "write_metrics_csv"]
+__all__ = ["ClosedLoop", "CompiledCodeWarning", "IntegratorStats", "LoopSymbols",
+           "NativeIntegratorWarning", "Result", "SampledOptions", "SimOptions", "Status",
+           "simulate", "write_metrics_csv"]

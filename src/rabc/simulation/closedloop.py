@@ -15,9 +15,10 @@ from ..model.params import ParamLayout
 from ..model.plant import Plant
 from ..model.reference import Reference
 from . import compiled as _compiled
+from . import native as _native
 from .buffers import GridFunction, block
 from .continuous import simulate
-from .options import CVODES_SETTINGS
+from .options import CVODES_SETTINGS, MIN_STEP_SIZE
 
 __all__ = ["ClosedLoop", "LoopSymbols"]
 
@@ -28,8 +29,7 @@ _INTEGRATOR_OPTIONS = {
     # failures are reported in the Result's message instead
     "disable_internal_warnings": True,
     "show_eval_warnings": False,
-    # below this the step no longer advances t (a stall): fail at once
-    "min_step_size": 1e-13,
+    "min_step_size": MIN_STEP_SIZE,
 }
 
 
@@ -204,13 +204,22 @@ class ClosedLoop:
             fns = [oracle] + [probe.get_function(nm) for nm in probe.get_function()
                               if nm != oracle.name()] + [self.signals_fn,
                                                          block(self.signals_fn)]
-            self._library = _compiled.build(fns, label=f"loop-{self.law.name}",
-                                            required=bool(compiled))
+            self._library = _native.build(fns, self.symbols, label=f"loop-{self.law.name}",
+                                          required=bool(compiled))
             if self._library is not None:
                 self._oracle = self._library.function(oracle.name())
         return self._library
 
     # -- integrators and evaluation ----------------------------------------------------------
+    def native(self, integrator: str = "auto",
+               compiled: bool | None = None) -> _native.NativeIntegrator | None:
+        """The native CVODES driver of this loop (:mod:`rabc.simulation.native`), or ``None``
+        when ``integrator`` is ``"casadi"``, ``compiled`` is ``False`` or it is not available
+        (then with a one-line notice)."""
+        if integrator == "casadi" or compiled is False:
+            return None
+        return _native.load(self.library(compiled), integrator)
+
     def integrator(self, t0: float, tout: np.ndarray, rtol: float, atol: float,
                    max_steps: int, compiled: bool | None = None) -> ca.Function:
         """A CVODES integrator from ``t0`` with outputs at the times ``tout`` (cached)."""

@@ -37,8 +37,8 @@ from pathlib import Path
 
 import casadi as ca
 
-__all__ = ["CompiledCodeWarning", "Library", "build", "cache_dir", "compiler", "enabled",
-           "FLAGS", "MAX_SOURCE_BYTES"]
+__all__ = ["CompiledCodeWarning", "Extra", "Library", "build", "cache_dir", "compiler",
+           "enabled", "FLAGS", "MAX_SOURCE_BYTES"]
 
 #: Compiler flags: optimised, position-independent, and no floating-point contraction, so that
 #: compiled code gives the interpreter's results bit for bit on every platform.
@@ -97,6 +97,20 @@ def compiler() -> tuple[str, str] | None:
 
 
 @dataclass(frozen=True)
+class Extra:
+    """A hand-written C file compiled into a library beside the generated code.
+
+    ``cflags`` come before the sources (include folders, macros), ``libs`` after them (the
+    libraries it links, their folders).
+    """
+
+    name: str
+    code: str
+    cflags: tuple[str, ...] = ()
+    libs: tuple[str, ...] = ()
+
+
+@dataclass(frozen=True)
 class Library:
     """A compiled library of CasADi Functions, loaded from the cache."""
 
@@ -121,7 +135,7 @@ def generate(functions: Sequence[ca.Function]) -> str:
 
 
 def build(functions: Sequence[ca.Function], *, label: str = "loop",
-          required: bool = False) -> Library | None:
+          required: bool = False, extra: Extra | None = None) -> Library | None:
     """Compile ``functions`` into one library (or find it in the cache) and load it.
 
     Parameters
@@ -132,6 +146,8 @@ def build(functions: Sequence[ca.Function], *, label: str = "loop",
         A word for the file name and the notices (``"loop"``, ``"certificate"``).
     required : bool
         Raise instead of returning ``None`` when the code cannot be compiled.
+    extra : Extra, optional
+        A C file compiled and linked into the same library (part of the cache key).
 
     Returns
     -------
@@ -164,13 +180,15 @@ def build(functions: Sequence[ca.Function], *, label: str = "loop",
                                 f"{len(code) / 1e6:.1f} MB, too large to compile quickly; it "
                                 "is evaluated by CasADi's interpreter (same results, slower)")
         return None
-    key = hashlib.sha256("\0".join([code, cc[1], " ".join(FLAGS), ca.__version__,
-                                    platform.machine()]).encode()).hexdigest()
+    parts = [code, cc[1], " ".join(FLAGS), ca.__version__, platform.machine()]
+    if extra is not None:
+        parts += [extra.code, " ".join(extra.cflags), " ".join(extra.libs)]
+    key = hashlib.sha256("\0".join(parts).encode()).hexdigest()
     folder = cache_dir()
     path = folder / f"rabc-{label}-{key[:24]}{_suffix()}"
     if not path.is_file():
         try:
-            _compile(code, cc[0], folder, path)
+            _compile(code, cc[0], folder, path, extra)
         except (OSError, RuntimeError) as exc:
             refuse(f"rabc: compiling the {label} failed ({_first_line(exc)}); "
                                     "it is evaluated by CasADi's interpreter (same results, "
@@ -183,15 +201,20 @@ def _suffix() -> str:
     return {"Darwin": ".dylib", "Windows": ".dll"}.get(platform.system(), ".so")
 
 
-def _compile(code: str, cc: str, folder: Path, path: Path) -> None:
+def _compile(code: str, cc: str, folder: Path, path: Path, extra: Extra | None = None) -> None:
     folder.mkdir(parents=True, exist_ok=True)
     _remove_stale_builds(folder)
     tmp = Path(tempfile.mkdtemp(prefix=".build-", dir=folder))
     try:
         src = tmp / "lib.c"
         src.write_text(code)
+        sources, cflags, libs = [str(src)], [], []
+        if extra is not None:
+            (tmp / extra.name).write_text(extra.code)
+            sources.append(str(tmp / extra.name))
+            cflags, libs = list(extra.cflags), list(extra.libs)
         out = tmp / f"lib{_suffix()}"
-        proc = subprocess.run([cc, *FLAGS, str(src), "-o", str(out), "-lm"],
+        proc = subprocess.run([cc, *FLAGS, *cflags, *sources, "-o", str(out), *libs, "-lm"],
                               capture_output=True, text=True)
         if proc.returncode != 0:
             raise RuntimeError((proc.stderr or proc.stdout).strip() or

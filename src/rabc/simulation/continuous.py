@@ -1,4 +1,10 @@
-"""Continuous-time simulation of a closed loop: one CVODES session per run."""
+"""Continuous-time simulation of a closed loop: one CVODES session per run.
+
+The session runs in rabc's native driver of the system's SUNDIALS where it is available
+(:mod:`rabc.simulation.native`), or in CasADi's CVODES interface; both are a *runner*
+``run(t0, tout, s, P, max_steps, out) -> (stats, flag)`` (:func:`runner`), and the failure
+locating on top of them is shared.
+"""
 
 from __future__ import annotations
 
@@ -11,7 +17,7 @@ import numpy as np
 from .. import _validate as V
 from .buffers import call
 from .failures import check_states, cvodes_flag, describe_failure, locate_budget
-from .options import SimOptions
+from .options import MIN_STEP_SIZE, SimOptions
 from .result import IntegratorStats, Result, Status
 
 __all__ = ["simulate"]
@@ -29,6 +35,9 @@ def simulate(loop, t_final: float = 80.0, *, params: Mapping[str, object] | None
     integrator fails, or ``max_steps`` steps are used up; the partial result up to that point
     is kept. The run only integrates: check Theorem 1 on it with :func:`rabc.certify`.
 
+    CVODES runs in rabc's native driver where SUNDIALS is found (``integrator="auto"``, see
+    :class:`SimOptions`), or in CasADi's interface; the two agree to the tolerance.
+
     Parameters
     ----------
     loop : ClosedLoop
@@ -40,7 +49,7 @@ def simulate(loop, t_final: float = 80.0, *, params: Mapping[str, object] | None
         Initial plant and controller states.
     options : SimOptions, optional
         Settings of the run; keyword arguments (``dt``, ``rtol``, ``atol``, ``max_steps``,
-        ``state_bound``, ``compiled``) override them one by one.
+        ``state_bound``, ``compiled``, ``integrator``) override them one by one.
 
     Returns
     -------
@@ -90,16 +99,10 @@ def _integrate(loop, grid: np.ndarray, s0: np.ndarray, P: np.ndarray, opts: SimO
         return s0.reshape(-1, 1), IntegratorStats(), bad[1], f"{bad[2]} at t = 0 s (the " \
                                                              "initial state)"
     ns, N = s0.size, grid.size - 1
-    F = loop.integrator(0.0, grid[1:], opts.rtol, opts.atol, opts.max_steps, opts.compiled)
+    run = runner(loop, opts)
     X = np.full((ns, N + 1), np.nan, order="F")
     X[:, 0] = s0
-    flag = None
-    try:
-        buf = call(F, [np.ascontiguousarray(s0), None, np.ascontiguousarray(P)],
-                   [X.reshape(-1, order="F")[ns:]])
-    except RuntimeError as exc:
-        flag, buf = cvodes_flag(str(exc)), exc.buffer
-    st = buf.stats()
+    st, flag = run(0.0, grid[1:], s0, P, opts.max_steps, X[:, 1:])
     stats = IntegratorStats.from_cvodes(st)
     done = N  # output points written
     if flag is not None:
@@ -114,7 +117,7 @@ def _integrate(loop, grid: np.ndarray, s0: np.ndarray, P: np.ndarray, opts: SimO
     out_of_work = flag is not None and "TOO_MUCH_WORK" in flag
     if (flag is None or out_of_work) and stats.nsteps > opts.max_steps:
         # over budget before the end (or the failure): integrate again to say where
-        return locate_budget(loop, grid, s0, P, opts, bound)
+        return locate_budget(run, names, grid, s0, P, opts, bound)
     if flag is not None:
         if out_of_work:  # the interval used what was left of the budget, and more
             stats = IntegratorStats(**{**stats.as_dict(), "nsteps": opts.max_steps})
@@ -123,3 +126,27 @@ def _integrate(loop, grid: np.ndarray, s0: np.ndarray, P: np.ndarray, opts: SimO
                                        grid[1] - grid[0])
         return X, stats, status, msg
     return X, stats, Status.SUCCESS, "ok"
+
+
+def runner(loop, opts: SimOptions):
+    """``run(t0, tout, s, P, max_steps, out) -> (stats, flag)``: one CVODES session of ``loop``
+    from ``(t0, s)`` writing the states at ``tout`` into ``out`` (Fortran-ordered, one column
+    per output time), with the statistics (CasADi's names) and ``None`` or the failure's
+    ``CV_...`` flag; ``max_steps`` is the budget per output interval. The native driver where
+    ``opts.integrator`` allows and it is available, else CasADi's CVODES."""
+    native = loop.native(opts.integrator, opts.compiled)
+    if native is not None:
+        def run(t0, tout, s, P, max_steps, out):
+            return native(t0, tout, s, P, opts.rtol, opts.atol, max_steps, out,
+                          min_step=MIN_STEP_SIZE)
+        return run
+
+    def run_casadi(t0, tout, s, P, max_steps, out):
+        F = loop.integrator(t0, tout, opts.rtol, opts.atol, max_steps, opts.compiled)
+        try:
+            buf = call(F, [np.ascontiguousarray(s), None, np.ascontiguousarray(P)],
+                       [out.reshape(-1, order="F")])
+        except RuntimeError as exc:
+            return exc.buffer.stats(), cvodes_flag(str(exc))
+        return buf.stats(), None
+    return run_casadi

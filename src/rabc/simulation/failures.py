@@ -107,21 +107,20 @@ def describe_failure(loop, t_fail: float, t_last: float, s: np.ndarray, P: np.nd
         "is likely unstable or ill-conditioned there")
 
 
-def _call(F, s: np.ndarray, P: np.ndarray):
-    """Run ``F`` from ``s``; ``(states, stats, None)`` or ``(None, stats, flag)``."""
-    try:
-        out = F(x0=s, p=P)
-    except RuntimeError as exc:
-        return None, F.stats(), cvodes_flag(str(exc))
-    return np.asarray(out["xf"]), F.stats(), None
+def _call(run, t0: float, tout: np.ndarray, s: np.ndarray, P: np.ndarray, max_steps: int):
+    """Run a session from ``(t0, s)``; ``(states, stats, None)`` or ``(None, stats, flag)``."""
+    out = np.full((s.size, tout.size), np.nan, order="F")
+    st, flag = run(t0, tout, s, P, max_steps, out)
+    return (None if flag is not None else out), st, flag
 
 
-def locate_budget(loop, grid: np.ndarray, s0: np.ndarray, P: np.ndarray, opts,
+def locate_budget(run, names, grid: np.ndarray, s0: np.ndarray, P: np.ndarray, opts,
                   bound: np.ndarray):
     """Integrate again in :data:`CHUNKS` pieces until ``opts.max_steps`` steps are used up.
 
-    For a run that reached ``t_final`` with more than ``max_steps`` steps. The piece in which
-    the budget runs out is redone one output step at a time. Returns
+    For a run that reached ``t_final`` with more than ``max_steps`` steps; ``run`` is the
+    run's CVODES session (:func:`rabc.simulation.continuous.runner`), ``names`` its states'.
+    The piece in which the budget runs out is redone one output step at a time. Returns
     ``(columns, stats, status, message)``: the states on ``grid[:columns.shape[1]]``.
     """
     N = grid.size - 1
@@ -129,12 +128,10 @@ def locate_budget(loop, grid: np.ndarray, s0: np.ndarray, P: np.ndarray, opts,
     budget = opts.max_steps
     cols, stats, used = [s0[:, None]], IntegratorStats(), 0
     k0, s = 0, s0
-    names = loop.state_names
     while k0 < N:
         m = min(per, N - k0)
-        F = loop.integrator(grid[k0], grid[k0 + 1:k0 + m + 1], opts.rtol, opts.atol,
-                            max(1, budget - used), opts.compiled)
-        xs, st, flag = _call(F, s, P)
+        xs, st, flag = _call(run, grid[k0], grid[k0 + 1:k0 + m + 1], s, P,
+                             max(1, budget - used))
         stats = stats + IntegratorStats.from_cvodes(st)
         if flag is None and used + int(st["nsteps"]) <= budget:
             used += int(st["nsteps"])
@@ -143,9 +140,8 @@ def locate_budget(loop, grid: np.ndarray, s0: np.ndarray, P: np.ndarray, opts,
             continue
         # this piece overruns: one output step at a time
         for j in range(m):
-            F = loop.integrator(grid[k0 + j], grid[k0 + j + 1:k0 + j + 2], opts.rtol,
-                                opts.atol, max(1, budget - used), opts.compiled)
-            xs, st, flag = _call(F, s, P)
+            xs, st, flag = _call(run, grid[k0 + j], grid[k0 + j + 1:k0 + j + 2], s, P,
+                                 max(1, budget - used))
             if flag is not None or used + int(st["nsteps"]) > budget:
                 count = (f"more than {budget}" if flag is not None
                          else str(used + int(st["nsteps"])))

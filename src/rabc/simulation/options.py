@@ -9,7 +9,9 @@ their defaults from here.
 The CVODES method itself is fixed: BDF with Newton iterations on the exact Jacobian (from
 CasADi's algorithmic differentiation), solved by CasADi's sparse QR (:data:`CVODES_SETTINGS`).
 That choice was measured against the alternatives on Examples 1, 2 and a third-order plant
-(``benchmarks/solver_settings.py``; the table is in ``BENCHMARKS.md``).
+(``benchmarks/solver_settings.py``; the table is in ``BENCHMARKS.md``). The same method runs
+either in CasADi's CVODES interface or in rabc's native driver of the system's SUNDIALS
+(:mod:`rabc.simulation.native`); :attr:`SimOptions.integrator` chooses.
 """
 
 from __future__ import annotations
@@ -25,7 +27,8 @@ from .. import _validate as V
 from ..design.discrete import check_method
 from ..errors import ParameterError
 
-__all__ = ["SimOptions", "SampledOptions", "CVODES_SETTINGS", "PLANT_INTEGRATORS"]
+__all__ = ["SimOptions", "SampledOptions", "CVODES_SETTINGS", "PLANT_INTEGRATORS",
+           "INTEGRATORS", "MIN_STEP_SIZE"]
 
 #: The CVODES method of every continuous run (see the module docstring).
 CVODES_SETTINGS = MappingProxyType({
@@ -34,6 +37,12 @@ CVODES_SETTINGS = MappingProxyType({
     "newton_scheme": "direct",
     "linear_solver": "qr",
 })
+
+#: Below this step size CVODES no longer advances t (a stall): a run fails at once.
+MIN_STEP_SIZE = 1e-13
+
+#: Where a continuous run's CVODES runs (:attr:`SimOptions.integrator`).
+INTEGRATORS = ("auto", "native", "casadi")
 
 #: How the plant is integrated between samples of a sampled-data run.
 PLANT_INTEGRATORS = ("cvodes", "rk4")
@@ -97,6 +106,13 @@ class SimOptions(_Options):
         Compile the closed loop to C (``True``), evaluate it with CasADi's interpreter
         (``False``), or compile where a C compiler is found (``None``, the default). Compiled
         and interpreted runs give the same numbers.
+    integrator : {"auto", "native", "casadi"}
+        Who drives CVODES: rabc's native driver of the system's SUNDIALS, compiled with the
+        loop (``"native"``; see :mod:`rabc.simulation.native`), or CasADi's CVODES interface
+        (``"casadi"``). ``"auto"`` (the default) is ``"native"`` where SUNDIALS and a C compiler
+        are found. Where the native path is not available, a one-line notice says so and
+        CasADi's runs instead. The two agree to the integration tolerance; the native path is
+        several times faster.
 
     Examples
     --------
@@ -114,9 +130,17 @@ class SimOptions(_Options):
     max_steps: int = 2_000_000
     state_bound: float | Mapping[str, float] = 1e8
     compiled: bool | None = None
+    integrator: str = "auto"
 
     def __post_init__(self) -> None:
         set_ = object.__setattr__
+        if self.integrator not in INTEGRATORS:
+            raise ParameterError("integrator", f"integrator must be one of "
+                                               f"{', '.join(INTEGRATORS)}, got "
+                                               f"{self.integrator!r}")
+        if self.integrator == "native" and self.compiled is False:
+            raise ParameterError("integrator", "integrator='native' runs compiled code; it "
+                                               "cannot be combined with compiled=False")
         for nm in ("dt", "rtol", "atol"):
             set_(self, nm, V.positive(nm, getattr(self, nm)))
         set_(self, "max_steps", V.integer("max_steps", self.max_steps))

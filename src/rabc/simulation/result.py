@@ -83,9 +83,11 @@ class IntegratorStats:
 
     @classmethod
     def from_cvodes(cls, st: dict, wall_s: float = 0.0) -> IntegratorStats:
-        """From the statistics of a CasADi CVODES integrator (``Function.stats()``)."""
+        """From the statistics of a CVODES session (CasADi's ``Function.stats()`` names; the
+        native driver's also count the Jacobian evaluations, ``njevals``)."""
         nlu = int(st.get("nlinsetups", 0))
-        return cls(nsteps=int(st.get("nsteps", 0)), nfev=int(st.get("nfevals", 0)), njev=nlu,
+        return cls(nsteps=int(st.get("nsteps", 0)), nfev=int(st.get("nfevals", 0)),
+                   njev=int(st.get("njevals", nlu)),
                    nlu=nlu, n_error_test_failures=int(st.get("netfails", 0)),
                    n_convergence_failures=int(st.get("nncfails", 0)),
                    n_newton_iterations=int(st.get("nniters", 0)), wall_s=float(wall_s))
