@@ -21,6 +21,7 @@ from rabc.campaign import backends, worker
 from rabc.cli import main
 from rabc.scenarios import load, loads, packaged
 from rabc.simulation import compiled as compiled_code
+from rabc.simulation import native
 
 PARAMS = """
 [campaign.parameters]
@@ -342,20 +343,32 @@ def test_store_rows_have_kinds_and_window_metrics(tmp_path):
 
 def test_compiled_campaign_gives_the_same_runs(tmp_path, monkeypatch):
     """The one test of the compiled path: the same metrics as the interpreter, number for
-    number, from workers that say they ran compiled code."""
+    number, from workers that say they ran compiled code (CasADi's CVODES); and, where SUNDIALS
+    is found, the native driver's runs from workers that say so, the same to the tolerance."""
     if compiled_code.compiler() is None or not compiled_code.enabled():
         pytest.skip("no C compiler, or compiled code turned off")
     sc = load(campaign_file(tmp_path, runs=3))
     (tmp_path / "cwd").mkdir()
     monkeypatch.chdir(tmp_path / "cwd")
     vm = C.run_campaign(sc, tmp_path / "vm", workers=1, progress=False, compiled=False)
+    base = sc.options
+    sc.options = base.replace(integrator="casadi")
     cc = C.run_campaign(sc, tmp_path / "cc", workers=1, progress=False, compiled=True)
     assert vm.counts == cc.counts == {"ok": 3, "failed": 0, "error": 0}
     vm, cc = rows(tmp_path / "vm"), rows(tmp_path / "cc")
     assert all(r["worker"].endswith("/compiled") for r in cc)
-    assert not any(r["worker"].endswith("/compiled") for r in vm)
+    assert not any(r["worker"].endswith(("/compiled", "/native")) for r in vm)
     assert [r["drawn"] for r in vm] == [r["drawn"] for r in cc]
     assert [r["metrics"] for r in vm] == [r["metrics"] for r in cc]  # bit for bit
+    if isinstance(native.sundials(), native.Sundials):
+        sc.options = base
+        assert C.run_campaign(sc, tmp_path / "nc", workers=1, progress=False).counts["ok"] == 3
+        nc = rows(tmp_path / "nc")
+        assert all(r["worker"].endswith("/native") for r in nc)
+        unit = base.rtol + base.atol  # the tolerance on x1 (|x1| < 1), measured: 0.2 units
+        for a, b in zip(nc, cc):
+            assert abs(a["metrics"]["max_abs_error"] - b["metrics"]["max_abs_error"]) \
+                <= 10 * unit
     assert not list((tmp_path / "cwd").iterdir())  # nothing left in the working folder
 
 

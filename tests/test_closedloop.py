@@ -55,9 +55,10 @@ def test_example2_rabc_steady_state_and_transient(ex2):
 @pytest.mark.parametrize("example", [example1, example2])
 def test_one_cvodes_session_per_run(example):
     """simulate() takes exactly the steps of one plain CVODES call on the loop's right-hand side
-    (same tolerances, same output grid) and returns its states."""
+    (same tolerances, same output grid) and returns its states (CasADi's CVODES; the native
+    driver's steps are compared with these in test_native.py)."""
     loop = example.loop("rabc")
-    res = loop.simulate(20.0, options=OPTIONS)
+    res = loop.simulate(20.0, options=OPTIONS.replace(integrator="casadi"))
     sym = loop.symbols
     grid = res.time
     F = ca.integrator("plain", "cvodes", {"x": sym.s, "t": sym.t, "p": sym.p, "ode": sym.ode},

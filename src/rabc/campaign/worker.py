@@ -70,9 +70,10 @@ def run_one(run: ScenarioRunner, idx: int, values: Mapping[str, float],
     """
     t0 = time.perf_counter()
     compiled = (run.sampled is None and run.loop.library(run.options.compiled) is not None)
+    fast = compiled and run.loop.native(run.options.integrator, run.options.compiled)
     row: dict = {"idx": int(idx), "drawn": dict(values), "metrics": None, "message": "",
                  "kind": "", "worker": f"{socket.gethostname()}:{os.getpid()}"
-                                       + ("/compiled" if compiled else "")}
+                                       + ("/native" if fast else "/compiled" if compiled else "")}
     try:
         with warnings.catch_warnings():  # e.g. the gain condition (53) of drawn gains:
             warnings.simplefilter("ignore")  # not repeated on the console for every run
