@@ -8,6 +8,9 @@ Measures, and prints as JSON:
 - a serial loop over the same drawn runs on one built loop in this process (``--serial-runs``
   of them, extrapolated to the campaign's size), and the ratio serial / parallel; both use the
   compiled loop like the campaign's workers (``--no-compile``: CasADi's interpreter);
+- the same serial loop with CVODES in CasADi's interface (``integrator="casadi"``) beside the
+  default path (rabc's native driver where SUNDIALS is found), the two interleaved in rounds,
+  and the ratio of their per-run times;
 - the CPU seconds of the whole tree (sampled, so a lower bound by at most 0.1 s per
   process): on a machine shared with other work the wall time depends on the load, the CPU
   time much less;
@@ -80,25 +83,49 @@ def campaign_wall(out: Path, workers: int | None = None, compiled: bool = True) 
             "processes": len(cpu), "stdout": stdout.strip()}
 
 
-def serial_loop(n: int, compiled: bool = True) -> dict:
-    """The same drawn runs, one after the other on one built loop in this process."""
+def serial_loop(n: int, compiled: bool = True, integrator: str = "auto",
+                first: int = 0) -> dict:
+    """The drawn runs ``first … first + n - 1``, one after the other on one built loop in this
+    process (built by the first call, as a worker does; later calls reuse it)."""
     from rabc.campaign import campaign_def, campaign_options
     from rabc.campaign.worker import run_one, runner
     from rabc.scenarios import load
 
     sc = load("campaign-example2")
     cd = campaign_def(sc)
-    design = cd.design()[:n]
+    design = cd.design()[first:first + n]
     t0 = time.perf_counter()
-    r = runner(sc, campaign_options(sc, None if compiled else False))  # as the workers do
+    opts = campaign_options(sc, None if compiled else False).replace(integrator=integrator)
+    r = runner(sc, opts)  # as the workers do
     c0 = time.process_time()
-    rows = [run_one(r, i, v) for i, v in enumerate(design)]
+    rows = [run_one(r, first + i, v) for i, v in enumerate(design)]
     cpu = time.process_time() - c0
     wall = time.perf_counter() - t0
     bad = [row for row in rows if row["status"] != "ok"]
     return {"runs": n, "compiled": r.loop.library(r.options.compiled) is not None,
+            "native": r.loop.native(r.options.integrator, r.options.compiled) is not None,
             "wall_s": wall, "per_run_s": wall / n, "cpu_per_run_s": cpu / n,
             "extrapolated_s": wall / n * cd.total, "not_ok": len(bad)}
+
+
+def native_vs_casadi(n: int, rounds: int = 4) -> dict:
+    """Per-run time of the default path and of CasADi's CVODES on the same drawn runs, in
+    interleaved rounds of ``n // rounds`` runs each (loops built before timing)."""
+    serial_loop(1, integrator="auto")
+    serial_loop(1, integrator="casadi")
+    per = max(1, n // rounds)
+    wall = {"auto": 0.0, "casadi": 0.0}
+    native = None
+    for k in range(rounds):
+        for integ in wall:
+            r = serial_loop(per, integrator=integ, first=k * per)
+            wall[integ] += r["wall_s"]
+            native = r["native"] if integ == "auto" else native
+    out = {"runs_each": per * rounds, "default_is_native": native,
+           "per_run_s_default": wall["auto"] / (per * rounds),
+           "per_run_s_casadi": wall["casadi"] / (per * rounds)}
+    out["ratio"] = out["per_run_s_default"] / out["per_run_s_casadi"]
+    return out
 
 
 def grid_agreement(n: int) -> dict:
@@ -133,6 +160,7 @@ def main(argv=None) -> dict:
         par = campaign_wall(Path(tmp) / "campaign", args.workers, not args.no_compile)
     load1 = os.getloadavg()
     ser = serial_loop(args.serial_runs, not args.no_compile)
+    nvc = None if args.no_compile else native_vs_casadi(args.serial_runs)
     agree = grid_agreement(args.check_runs)
     out = {
         "benchmark": "campaign-example2 (1000 runs of Example 2, default backend)",
@@ -142,6 +170,10 @@ def main(argv=None) -> dict:
         "parallel": par,
         "serial": ser,
         "ratio_serial_over_parallel": ser["extrapolated_s"] / par["wall_s"],
+        "native_vs_casadi": nvc,
+        # the target: the default path's per-run time over CasADi's CVODES (<= 0.4)
+        "native_over_casadi_per_run": (nvc["ratio"] if nvc and nvc["default_is_native"]
+                                       else None),
         # what the wall time would be with every core free: the workers' CPU time shared by
         # the cores, plus the calling process's (imports, draws, store, report). An estimate.
         "estimate_wall_s_on_free_cores": (par["cpu_s_tree"] - par["cpu_s_main"])

@@ -2,12 +2,15 @@
 
 Every implementation integrates the same closed loop at the same rtol/atol and logs the same
 0.01 s grid. rabc is ``loop.simulate(80)`` as a user calls it, on the default path: the loop
-compiled to C (the cached library is built before timing, as after a user's first run) and no
-certificate (the baselines compute none); its run also evaluates every logged signal on the
-grid, which the baselines do not. The runs are interleaved (each implementation once, then
-again), so that load from other processes on a shared machine falls on all of them alike. The
-certificate is timed beside ``simulate`` on the same loop, and one plain CVODES call on the
-loop's right-hand side gives the step count a single uninterrupted session takes.
+compiled to C (the cached library is built before timing, as after a user's first run), CVODES
+driven by rabc's native driver where SUNDIALS is found (``rabc_native`` says whether it was),
+and no certificate (the baselines compute none); its run also evaluates every logged signal on
+the grid, which the baselines do not. Beside it: the same compiled loop in CasADi's CVODES
+(``integrator="casadi"``) and in CasADi's interpreter (``compiled=False``). The runs are
+interleaved (each implementation once, then again), so that load from other processes on a
+shared machine falls on all of them alike. The certificate is timed beside ``simulate`` on the
+same loop, and one plain CVODES call on the loop's right-hand side gives the step count a
+single uninterrupted session takes.
 """
 
 from __future__ import annotations
@@ -72,7 +75,10 @@ def bench_example(ex: int, repeats: int = 5, log=print) -> dict:
     loop, out["rabc_build_s"], _ = _timed(lambda: mod.loop("rabc"))
     lib, out["rabc_library_s"], _ = _timed(loop.library)  # compile, or load from the cache
     out["rabc_compiled"] = lib is not None
+    out["rabc_native"] = loop.native(opts.integrator, opts.compiled) is not None
     impl = {"rabc": lambda: loop.simulate(t_final, options=opts),
+            "rabc_casadi": lambda: loop.simulate(t_final,
+                                                 options=opts.replace(integrator="casadi")),
             "rabc_interpreted": lambda: loop.simulate(t_final,
                                                       options=opts.replace(compiled=False))}
     grid = np.linspace(0.0, t_final, int(round(t_final / dt)) + 1)
@@ -133,8 +139,8 @@ def bench_example(ex: int, repeats: int = 5, log=print) -> dict:
     out["steps_vs_single_call"] = results["rabc"].stats.nsteps / plain["nsteps"]
 
     # -- ratios of median wall (and CPU) times --------------------------------------------
-    for base in ("scipy", "control"):
-        for k in ("rabc", "rabc_interpreted"):
+    for base in ("scipy", "control", "rabc_casadi"):
+        for k in ("rabc", "rabc_casadi", "rabc_interpreted"):
             out[f"speedup_{k}_vs_{base}"] = (out["wall_s"][base]["median"]
                                              / out["wall_s"][k]["median"])
             out[f"cpu_speedup_{k}_vs_{base}"] = (out["cpu_s"][base]["median"]
@@ -143,7 +149,8 @@ def bench_example(ex: int, repeats: int = 5, log=print) -> dict:
 
 
 def third_order_steps() -> float:
-    """rabc's steps on the third-order plant (20 s) ÷ those of one plain CVODES call."""
+    """rabc's steps on the third-order plant (20 s, default path) ÷ those of one plain CVODES
+    call."""
     from .plants import THIRD_ORDER_T, third_order_loop
 
     loop = third_order_loop()

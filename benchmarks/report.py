@@ -23,7 +23,7 @@ def targets(res: dict) -> list[dict]:
         out.append({"target": target, "measured": measured, "met": met})
 
     for ex in (1, 2):
-        for base, key, need in (("SciPy LSODA", "scipy", 25.0),
+        for base, key, need in (("SciPy LSODA", "scipy", 40.0),
                                 ("python-control", "python_control", 50.0)):
             v = res.get(f"ex{ex}_speedup_vs_{key}")
             add(f"Example {ex}: rabc (default path) >= {need:g}x faster than {base}",
@@ -39,6 +39,9 @@ def targets(res: dict) -> list[dict]:
         r = _get(res, "steps_vs_single_call", key)
         add(f"{label}: steps ÷ one uninterrupted CVODES call <= 1.05",
             None if r is None else f"{r:.3f}", None if r is None else r <= 1.05)
+    cr = _get(res, "campaign", "native_over_casadi_per_run")
+    add("campaign-example2 per run: native CVODES <= 0.4x CasADi's CVODES (serial, compiled)",
+        None if cr is None else f"{cr:.2f}x", None if cr is None else cr <= 0.4)
     cw = _get(res, "campaign", "parallel", "wall_s")
     add("campaign-example2, 1000 runs, certificate on every run: <= 20 s wall",
         None if cw is None else f"{cw:.1f} s", None if cw is None else cw <= 20.0)
@@ -77,8 +80,12 @@ def _f(v, fmt="{:.3g}"):
 
 def _example_md(r: dict) -> list[str]:
     ex = r["example"]
-    names = [k for k in ("rabc", "rabc_interpreted", "scipy", "control") if k in r["wall_s"]]
-    label = {"rabc": "rabc, default (compiled)", "rabc_interpreted": "rabc, `compiled=False`",
+    names = [k for k in ("rabc", "rabc_casadi", "rabc_interpreted", "scipy", "control")
+             if k in r["wall_s"]]
+    default = "native CVODES" if r.get("rabc_native") else "CasADi's CVODES"
+    label = {"rabc": f"rabc, default (compiled, {default})",
+             "rabc_casadi": "rabc, compiled, `integrator=\"casadi\"`",
+             "rabc_interpreted": "rabc, `compiled=False`",
              "scipy": "SciPy `solve_ivp` LSODA, hand-written RHS",
              "control": "python-control `input_output_response` LSODA"}
     counts = r.get("solver_counts", {})
@@ -94,13 +101,15 @@ def _example_md(r: dict) -> list[str]:
         L.append(f"| {label[k]} | {w['median']:.4f} | {w['min']:.4f}–{w['max']:.4f} | "
                  f"{c['median']:.4f} | {r['first_run_s'][k]:.3f} | "
                  f"{r['max_abs_error_70_80'][k]:.6e} | {work} |")
-    L += ["", "| ratio (median wall; median CPU) | vs SciPy | vs python-control |",
-          "|---|---|---|"]
-    for k in ("rabc", "rabc_interpreted"):
-        L.append(f"| {label[k]} | {r[f'speedup_{k}_vs_scipy']:.1f}x; "
-                 f"{r[f'cpu_speedup_{k}_vs_scipy']:.1f}x | "
-                 f"{r[f'speedup_{k}_vs_control']:.1f}x; "
-                 f"{r[f'cpu_speedup_{k}_vs_control']:.1f}x |")
+    L += ["", "| ratio (median wall; median CPU) | vs SciPy | vs python-control | vs rabc's "
+          "CasADi CVODES |", "|---|---|---|---|"]
+    for k in ("rabc", "rabc_casadi", "rabc_interpreted"):
+        if f"speedup_{k}_vs_scipy" not in r:
+            continue
+        L.append(f"| {label[k]} | " + " | ".join(
+            f"{r[f'speedup_{k}_vs_{b}']:.1f}x; {r[f'cpu_speedup_{k}_vs_{b}']:.1f}x"
+            if f"speedup_{k}_vs_{b}" in r else "–" for b in ("scipy", "control", "rabc_casadi"))
+            + " |")
     cw = r["certify_wall_s"]
     sc = r["single_call"]
     L += ["", f"Certificate: `certify(loop, result)` on the same run takes {cw['median']:.4f} s "

@@ -8,13 +8,13 @@ import warnings
 import casadi as ca
 import numpy as np
 import pytest
+from test_closedloop import third_order_loop  # the benchmark's third-order plant
+from test_failures import first_order_loop, negate_command
 
 import rabc
 from rabc import ParameterError, SimOptions, Status
 from rabc.simulation import compiled, native
 from rabc.study import example1, example2
-from test_closedloop import third_order_loop  # the benchmark's third-order plant
-from test_failures import first_order_loop, negate_command
 
 _FOUND = native.sundials()
 needs_native = pytest.mark.skipif(
