@@ -174,6 +174,7 @@ RABC_EXPORT int rabc_cvodes_run(double t0, const double* tout, rabc_int n_out,
   y = N_VNew_Serial((sunindextype)n, ctx);
   if (!y) { flag = RABC_NO_MEMORY; goto cleanup; }
   memcpy(N_VGetArrayPointer(y), s0, sizeof(double) * (size_t)n);
+  N_VEnableFusedOps_Serial(y, SUNTRUE); /* fewer passes over the (short) vectors */
   A = SUNDenseMatrix((sunindextype)n, (sunindextype)n, ctx);
   if (!A) { flag = RABC_NO_MEMORY; goto cleanup; }
   LS = SUNLinSol_Dense(y, A, ctx);
