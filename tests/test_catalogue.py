@@ -315,11 +315,16 @@ CASES = [
          Exact("max_steps must be an integer >= 1, got 0")),
     # `chunks` is no longer an option (one CVODES session per run): an unknown keyword
     case("sim-chunks-is-gone", sim(chunks=0), TypeError, None,
-         Exact("unknown simulation option(s): chunks; known: atol, compiled, dt, max_steps, "
-               "rtol, state_bound")),
+         Exact("unknown simulation option(s): chunks; known: atol, compiled, dt, integrator, "
+               "max_steps, rtol, state_bound")),
     case("sim-unknown-keyword", sim(tolerance=1e-3), TypeError, None,
-         Exact("unknown simulation option(s): tolerance; known: atol, compiled, dt, max_steps, "
-               "rtol, state_bound")),
+         Exact("unknown simulation option(s): tolerance; known: atol, compiled, dt, "
+               "integrator, max_steps, rtol, state_bound")),
+    case("sim-integrator-unknown", sim(integrator="scipy"), ParameterError, "integrator",
+         Exact("integrator must be one of auto, native, casadi, got 'scipy'")),
+    case("sim-native-interpreted", sim(integrator="native", compiled=False), ParameterError,
+         "integrator", Exact("integrator='native' runs compiled code; it cannot be combined "
+                             "with compiled=False")),
     case("sim-unknown-parameter", sim(params={"kk": 1.0}), ParameterError, "kk",
          f"unknown parameter(s) kk; known: {PLANT_PARAMS}"),
     case("horizon-zero", sim(0.0), ParameterError, "t_final", Exact("t_final must be > 0, got 0")),

@@ -339,8 +339,10 @@ def test_name_cannot_leave_the_output_folder(tmp_path, capsys):
 
 def test_runs_reuse_one_loop_and_one_integrator(monkeypatch):
     """Many runs with other values must not build (and keep) new loops or integrators: one
-    built loop, and one integrator object for one horizon and grid (memory stays flat)."""
-    runner = ScenarioRunner(loads(short(t_final=3.0), "s.toml"))
+    built loop, and one integrator object for one horizon and grid (memory stays flat; CasADi's
+    CVODES: the native driver keeps no integrator object between runs)."""
+    sc = loads(short(t_final=3.0), "s.toml")
+    runner = ScenarioRunner(sc, options=sc.options.replace(integrator="casadi"))
     loop = runner.loop
     built = []
     init = ClosedLoop.__init__

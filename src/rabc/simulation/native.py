@@ -14,9 +14,10 @@ Newton iterations on the exact Jacobian, re-evaluated at every linear-solver set
 tolerances, step budget per output interval, minimum step and stop time, and a non-finite
 right-hand side treated as a recoverable failure. The one difference is the linear solver:
 CasADi's sparse QR is CasADi's own; the driver forms the Newton matrix ``I - γJ`` itself and
-solves it with SUNDIALS' dense LU, which every SUNDIALS build has. rabc's loops have a few
-dozen states at most (7 in Example 2, 16 at order 8): the LU of the dense matrix is a few
-percent of an integration (``benchmarks/profile.py``), less than a sparse solver's set-up.
+solves it with SUNDIALS' dense LU, which every SUNDIALS build has (KLU is optional). rabc's
+loops have few states (4 in Example 1, 7 in Example 2, 11 in the third-order benchmark plant):
+the dense LU is about 5 % of a native integration of Example 1 (``perf``), too little for a
+sparse solver to win back.
 The two paths agree to the integration tolerance and take about the same steps
 (``tests/test_native.py``).
 
