@@ -20,8 +20,8 @@ _FOUND = native.sundials()
 needs_native = pytest.mark.skipif(
     not isinstance(_FOUND, native.Sundials) or compiled.compiler() is None
     or not compiled.enabled(),
-    reason=f"native CVODES path not available here ({_FOUND if isinstance(_FOUND, str) else ''}"
-           "no C compiler, or compilation turned off)")
+    reason="native CVODES path not available here: " + (
+        _FOUND if isinstance(_FOUND, str) else "no C compiler, or compilation turned off"))
 
 
 def _cases():

@@ -55,10 +55,9 @@ enum { ST_NSTEPS, ST_NFEVALS, ST_NLINSETUPS, ST_NETFAILS, ST_NNITERS, ST_NNCFAIL
        ST_TCUR, ST_HCUR, ST_SIZE };
 
 typedef struct {
-  const double* p;
   double t;
-  const double* arg[3];
-  double* res[1];
+  const double** arg; /* t, s, p, then the generated code's own */
+  double** res;
   rabc_int* iw;
   double* w;
   const rabc_int* jsp; /* [nrow, ncol, colind[ncol + 1], row[nnz]] */
@@ -140,7 +139,7 @@ RABC_EXPORT int rabc_cvodes_run(double t0, const double* tout, rabc_int n_out,
                                 double* out, rabc_int* done, double* stats, char* flag_name,
                                 int flag_len) {
   const rabc_int n = rabc_ode_sparsity_in(1)[0];
-  rabc_int sz_arg, sz_res, sz_iw, sz_w, a2, r2, iw2, w2;
+  rabc_int sz_arg, sz_res, sz_iw, sz_w, a2, r2, iw2, w2, n_arg, n_res;
   rabc_data d;
   SUNContext ctx = NULL;
   N_Vector y = NULL;
@@ -155,8 +154,11 @@ RABC_EXPORT int rabc_cvodes_run(double t0, const double* tout, rabc_int n_out,
   memset(&d, 0, sizeof d);
   rabc_ode_work(&sz_arg, &sz_res, &sz_iw, &sz_w);
   rabc_ode_jac_work(&a2, &r2, &iw2, &w2);
-  if (a2 > 3 || r2 > 1 || sz_arg > 3 || sz_res > 1) return RABC_SETUP_FAILED;
-  d.p = p;
+  n_arg = 3 + (a2 > sz_arg ? a2 : sz_arg);
+  n_res = 1 + (r2 > sz_res ? r2 : sz_res);
+  d.arg = (const double**)calloc((size_t)n_arg, sizeof(double*));
+  d.res = (double**)calloc((size_t)n_res, sizeof(double*));
+  if (!d.arg || !d.res) { flag = RABC_NO_MEMORY; goto cleanup; }
   d.arg[0] = &d.t;
   d.arg[2] = p;
   d.jsp = rabc_ode_jac_sparsity_out(0);
@@ -239,6 +241,8 @@ cleanup:
   if (A) SUNMatDestroy(A);
   if (y) N_VDestroy(y);
   if (ctx) SUNContext_Free(&ctx);
+  free((void*)d.arg);
+  free(d.res);
   free(d.iw);
   free(d.w);
   free(d.jval);
