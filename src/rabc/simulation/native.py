@@ -209,6 +209,19 @@ class NativeIntegrator:
 
     Raises ``OSError`` when the library runs with another SUNDIALS than it was compiled for
     (another CVODES of the same name already loaded in the process).
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from rabc.study import example1
+    >>> loop = example1.loop("rabc")
+    >>> drv = loop.native()  # None (with a notice) where SUNDIALS is not found
+    >>> if drv is not None:
+    ...     tout = np.linspace(0.1, 1.0, 10)
+    ...     out = np.empty((loop.n_states, tout.size), order="F")
+    ...     stats, flag = drv(0.0, tout, loop.initial_state(), loop.pack(), 1e-8, 1e-10, 10_000,
+    ...                       out)
+    ...     assert flag is None and stats["done"] == 10 and stats["nsteps"] > 0
     """
 
     def __init__(self, path: str) -> None:
