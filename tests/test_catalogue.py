@@ -316,10 +316,12 @@ CASES = [
     # `chunks` is no longer an option (one CVODES session per run): an unknown keyword
     case("sim-chunks-is-gone", sim(chunks=0), TypeError, None,
          Exact("unknown simulation option(s): chunks; known: atol, compiled, dt, max_steps, "
-               "rtol, state_bound")),
+               "rtol, state_bound, timeout")),
     case("sim-unknown-keyword", sim(tolerance=1e-3), TypeError, None,
          Exact("unknown simulation option(s): tolerance; known: atol, compiled, dt, max_steps, "
-               "rtol, state_bound")),
+               "rtol, state_bound, timeout")),
+    case("sim-timeout", sim(timeout=0.0), ParameterError, "timeout",
+         Exact("timeout must be > 0, got 0")),
     case("sim-unknown-parameter", sim(params={"kk": 1.0}), ParameterError, "kk",
          f"unknown parameter(s) kk; known: {PLANT_PARAMS}"),
     case("horizon-zero", sim(0.0), ParameterError, "t_final", Exact("t_final must be > 0, got 0")),
@@ -385,7 +387,8 @@ CASES = [
              "simulation.max_steps", "must be >= 1, got 0"),
     scenario("scenario-chunks-is-gone", ScenarioEdit("dt = 0.01", "dt = 0.01\nchunks = 4"),
              "simulation.chunks", "unknown key 'chunks' in [simulation]; valid keys: t_final, "
-                                  "dt, rtol, atol, max_steps, state_bound, sample_time, method, "
+                                  "dt, rtol, atol, max_steps, state_bound, timeout, sample_time, "
+                                  "method, "
                                   "noise, quantisation, saturation, delay, noise_seed, "
                                   "plant_integrator"),
     scenario("scenario-reference-abs",

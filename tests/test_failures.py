@@ -108,24 +108,28 @@ def test_integrator_failure_names_time_and_largest_state(case):
         loop = negate_command(first_order_loop(phi=lambda x, t: [[x[0] ** 2]], x0=0.5))
     res = loop.simulate(10.0)
     assert_partial(res, 10.0, Status.INTEGRATOR_FAILURE)
-    m = re.fullmatch(r"integrator failed at " + TIME + r" \(CV_[A-Z_]+, step size [0-9.e+-]+\); "
+    # (a session that fails at its first step has no step size to give)
+    m = re.fullmatch(r"integrator failed at " + TIME + r" \(CV_[A-Z_]+(, step size [0-9.e+-]+)?\); "
                      r"the largest state at t = ([0-9.]+) s was (\S+) = ([0-9.e+-]+); the closed "
                      r"loop is likely unstable or ill-conditioned there", res.message)
     assert m, res.message
-    t_last, name, value = float(m.group(2)), m.group(3), float(m.group(4))
+    t_last, name, value = float(m.group(3)), m.group(4), float(m.group(5))
     assert t_last == pytest.approx(res.time[-1])
     assert value == pytest.approx(res.signals[name][-1], rel=1e-3)
     print(res.message, f"({res.stats.nsteps} steps)")
 
 
+BUDGET = (r"step budget exhausted at " + TIME + r" of t_final = 5 s: the next output step needs "
+          r"more steps than are left of max_steps = {} \(the default is 2 000 000\); the "
+          r"largest state at t = ([0-9.e+-]+) s was \S+ = [0-9.e+-]+; raise max_steps, or the "
+          r"loop is unstable there or too stiff for these gains")
+
+
 def test_an_output_step_that_needs_more_than_the_budget():
     res = example1.loop("rabc").simulate(5.0, dt=1.0, max_steps=60)
     assert res.status == Status.STEP_BUDGET and res.time.tolist() == [0.0]
-    assert re.fullmatch(r"step budget exhausted at " + TIME + r": the remaining steps of "
-                        r"max_steps = 60 did not reach the next output point after t = 0 s; the "
-                        r"largest state at t = 0 s was vartheta\[0\] = 0.5; the loop is likely "
-                        r"unstable there, or too stiff for these gains \(then raise max_steps\)",
-                        res.message), res.message
+    assert re.fullmatch(BUDGET.format(60), res.message), res.message
+    assert "the largest state at t = 0 s was vartheta[0] = 0.5" in res.message
     assert res.stats.nsteps == 60
 
 
@@ -134,7 +138,7 @@ def test_other_integrator_failures_name_time_and_largest_state():
     loop = example1.loop("rabc")
     s = loop.initial_state()
     status, msg = describe_failure(loop, 1.25, 1.2, s, loop.pack(), "CV_CONV_FAILURE",
-                                   {"hcur": 1e-9}, 42, 1000, 0.01)
+                                   {"hcur": 1e-9}, 0.01)
     assert status == Status.INTEGRATOR_FAILURE
     assert msg == ("integrator failed at t = 1.25 s (CV_CONV_FAILURE, step size 1e-09); the "
                    "largest state at t = 1.2 s was vartheta[0] = 0.5; the closed loop is likely "
@@ -142,14 +146,15 @@ def test_other_integrator_failures_name_time_and_largest_state():
 
 
 def test_step_budget():
-    # every output step needs far fewer than 50 steps, the run as a whole far more: it is
-    # integrated again in pieces to say where the budget runs out
-    res = example1.loop("rabc").simulate(5.0, max_steps=50)
-    assert_partial(res, 5.0, Status.STEP_BUDGET)
-    assert re.fullmatch(r"step budget exhausted at " + TIME + r": the next output step would "
-                        r"bring the count to (more than )?\d+ \(max_steps = 50\); raise max_steps, or the "
-                        r"loop is too stiff for these gains", res.message), res.message
-    assert res.stats.nsteps <= 50
+    # max_steps is the run's total, counted while integrating: the run stops before it would
+    # take more, and says where
+    loop = example1.loop("rabc")
+    full = loop.simulate(5.0).stats.nsteps
+    for budget in (50, full // 2, full - 1):
+        res = loop.simulate(5.0, max_steps=budget)
+        assert_partial(res, 5.0, Status.STEP_BUDGET)
+        assert re.fullmatch(BUDGET.format(budget), res.message), res.message
+        assert res.stats.nsteps == budget
 
 
 def test_a_generous_budget_is_not_hit():
@@ -163,6 +168,8 @@ def test_a_generous_budget_is_not_hit():
 def test_failed_runs_keep_their_parameters_and_stats():
     res = example1.loop("rabc").simulate(5.0, max_steps=50, params={"k": 50.0})
     assert not res.success and res.params["k"] == [50.0]
-    assert res.stats.nsteps > 0 and res.stats.nfev >= res.stats.nsteps
+    # nsteps counts every step taken, those of the output step that ran out included, whose
+    # evaluations CVODES does not report
+    assert res.stats.nsteps == 50 and res.stats.nfev > 0
     assert (res.options.rtol, res.options.atol, res.options.max_steps) == (1e-8, 1e-10, 50)
     assert "step_budget: step budget exhausted" in repr(res)

@@ -28,6 +28,7 @@ from rabc import (
 )
 from rabc.cli import main
 from rabc.scenarios import ScenarioError, ScenarioRunner, load, loads, packaged
+from rabc.simulation.budget import Budget
 
 ROOT = Path(__file__).resolve().parents[1]
 SIM = {"dt": 0.01, "rtol": 1e-8, "atol": 1e-10}
@@ -370,8 +371,9 @@ def test_runs_reuse_one_loop_and_one_integrator(monkeypatch):
     assert used[6] is used[0] and not built
     opts = runner.options
     grid = np.linspace(0.0, 3.0, 301)
-    assert integrator(0.0, grid[1:], opts.rtol, opts.atol, opts.max_steps,
-                      opts.compiled) is used[0]
+    m, cap = Budget(opts.max_steps, None, 3.0).plan(300)  # one session: the whole grid
+    assert m == 300
+    assert integrator(0.0, grid[1:], opts.rtol, opts.atol, cap, opts.compiled) is used[0]
 
 
 # -- [simulation] and [metrics] --------------------------------------------------------------

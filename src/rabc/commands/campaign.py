@@ -11,6 +11,7 @@ from .._io import ensure_writable_dir
 from ..campaign import STORE_NAME, Store, campaign_def, campaign_options, run_campaign
 from ..campaign.worker import runner
 from ._exit import EXIT_CHECK_FAILED, EXIT_INTERRUPTED
+from ._limits import add_timeout_argument
 from .simulate import load_scenario, one_line_warnings
 
 __all__ = ["add_parser", "run"]
@@ -40,6 +41,7 @@ def add_parser(sub) -> argparse.ArgumentParser:
                         "(by default it is compiled once, when a C compiler is found, and "
                         "cached; the results are the same)")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
+    add_timeout_argument(p)
     return p
 
 
@@ -48,7 +50,7 @@ def run(args) -> int:
         raise ValueError(f"--workers must be >= 1, got {args.workers}")
     if args.chunk_size is not None and args.chunk_size < 1:
         raise ValueError(f"--chunk-size must be >= 1, got {args.chunk_size}")
-    scenario = load_scenario(args.file)
+    scenario = load_scenario(args.file).with_timeout(args.timeout)
     compiled = False if args.no_compile else None
     options = campaign_options(scenario, compiled)  # checks [campaign] before building
     with one_line_warnings("campaign"):

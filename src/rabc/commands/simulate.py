@@ -23,6 +23,7 @@ from ..simulation.metrics import write_metrics_csv
 from ..simulation.options import SampledOptions
 from ..simulation.sampled import simulate_sampled
 from ._exit import EXIT_CHECK_FAILED
+from ._limits import add_timeout_argument, terminal_progress
 from ._sampled import add_sampled_arguments, sampled_options
 
 __all__ = ["add_parser", "run", "load_scenario", "build_loop", "write_outputs",
@@ -42,6 +43,7 @@ def add_parser(sub) -> argparse.ArgumentParser:
     p.add_argument("file", metavar="FILE", help="scenario file, or the name of a shipped one")
     p.add_argument("--out", metavar="DIR", default=None,
                    help="output folder (default: rabc-out/<scenario name>)")
+    add_timeout_argument(p)
     add_sampled_arguments(p)
     return p
 
@@ -122,20 +124,24 @@ def default_out(scenario, sampled: SampledOptions | None) -> Path:
 
 def run(args) -> int:
     t0 = time.perf_counter()
-    scenario = load_scenario(args.file)
+    scenario = load_scenario(args.file).with_timeout(args.timeout)
     # every option is checked before anything is written; the command line's sampled-data
     # options replace the file's
     sampled = sampled_options(args) or scenario.sampled
     out = check_writable_dir(args.out or default_out(scenario, sampled))
+    if args.timeout is not None:
+        sampled = sampled and sampled.replace(timeout=args.timeout)
     loop = build_loop(scenario)
-    if sampled is None:
-        result = scenario.simulate(loop)
-    else:
-        result = simulate_sampled(loop, scenario.t_final, options=sampled)
+    with terminal_progress("simulate"):
+        if sampled is None:
+            result = scenario.simulate(loop)
+        else:
+            result = simulate_sampled(loop, scenario.t_final, options=sampled)
     ensure_writable_dir(out)
     written = write_outputs(result, scenario, out)
     if sampled is not None:  # beside the continuous run
-        continuous = scenario.simulate(loop, continuous=True)
+        with terminal_progress("simulate"):
+            continuous = scenario.simulate(loop, continuous=True)
         plots.save(plots.fig_sampled_vs_continuous(result, continuous),
                    out / "sampled_vs_continuous.png")
         written.append("sampled_vs_continuous.png")

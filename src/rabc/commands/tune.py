@@ -8,6 +8,7 @@ from pathlib import Path
 
 from .._io import ensure_writable_dir
 from ._exit import EXIT_CHECK_FAILED, EXIT_INTERRUPTED
+from ._limits import add_timeout_argument
 from .simulate import load_scenario, one_line_warnings
 
 __all__ = ["add_parser", "run"]
@@ -35,6 +36,7 @@ def add_parser(sub) -> argparse.ArgumentParser:
     p.add_argument("--no-compile", action="store_true",
                    help="evaluate the loop with CasADi's interpreter instead of compiled C")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
+    add_timeout_argument(p)
     return p
 
 
@@ -55,7 +57,7 @@ def run(args) -> int:
         if v is not None and v < 1:
             raise ValueError(f"{flag} must be >= 1, got {v}")
     tuning = _tuning()
-    scenario = load_scenario(args.file)
+    scenario = load_scenario(args.file).with_timeout(args.timeout)
     tuning.tune_def(scenario)  # every key checked before anything runs or is written
     out = ensure_writable_dir(args.out or Path("rabc-out") / f"{scenario.name}-tune")
     try:

@@ -34,7 +34,7 @@ The format (see ``docs/tutorial-scenario.md``)::
     k = [200.0, 20.0]              # ... the fields of its specification
     delta = { a3 = 5000.0, a1 = 1.0, a2 = 1.0 }
     [simulation]
-    t_final = 80.0                 # and optionally dt, rtol, atol, max_steps, state_bound
+    t_final = 80.0                 # optional: dt, rtol, atol, max_steps, state_bound, timeout
     [metrics]
     windows = [[50.0, 80.0]]       # max |e| over these time windows, in metrics.csv
 """
@@ -87,7 +87,8 @@ THETA_KEYS = ("true", "min", "max", "phi")
 DEADZONE_KEYS = ("mr", "ml", "br", "bl", "model", "m_min", "m_max", "b_max")
 DEADZONE_MODELS = ("symmetric", "known_slopes", "all_unknown")
 #: Keys of ``[simulation]`` besides ``t_final``: the fields of :class:`SimOptions` a file sets
-SIMULATION_KEYS = ("t_final", "dt", "rtol", "atol", "max_steps", "state_bound")
+SIMULATION_KEYS = ("t_final", "dt", "rtol", "atol", "max_steps", "state_bound",
+                   "timeout")
 #: ``[simulation]`` keys of a sampled-data run (a digital controller on the continuous plant)
 SAMPLED_KEYS = ("sample_time", "method", "noise", "quantisation", "saturation", "delay",
                 "noise_seed", "plant_integrator")
@@ -180,7 +181,7 @@ class Scenario:
                       ("t_final",))
         self.t_final = C.number(sim["t_final"], ("simulation", "t_final"), lo=0, lo_open=True)
         values = {}
-        for k in ("dt", "rtol", "atol"):
+        for k in ("dt", "rtol", "atol", "timeout"):
             if k in sim:
                 values[k] = C.number(sim[k], ("simulation", k), lo=0, lo_open=True)
         if "state_bound" in sim:
@@ -226,7 +227,7 @@ class Scenario:
         if abs(ratio - round(ratio)) > 1e-9 * max(1.0, ratio):
             raise C.err(path + ("sample_time",), f"must divide t_final = {self.t_final:g}, "
                                                  f"got {Ts:g}")
-        return SampledOptions(**v, compiled=self.options.compiled)
+        return SampledOptions(**v, compiled=self.options.compiled, timeout=self.options.timeout)
 
     def _state_bound(self, raw) -> float | dict[str, float]:
         """A number for every state, or a table naming plant states (``{ q = 3.2 }``)."""
@@ -568,10 +569,17 @@ class Scenario:
         return (f"{key} is not a numeric field set in the scenario (only fields the file sets "
                 f"can be drawn){hint}")
 
+    def with_timeout(self, timeout: float | None) -> Scenario:
+        """A copy whose runs stop after ``timeout`` s of wall time (``None``: this one)."""
+        data = copy.deepcopy(self.data)
+        data["simulation"]["timeout"] = timeout
+        return self if timeout is None else Scenario(data, self._where, nominal=self._nominal)
+
     def fingerprint(self) -> str:
-        """SHA-256 of the merged data (without ``name``, ``description`` and ``[tune]``, which
-        no run reads): what makes results differ."""
+        """SHA-256 of the merged data (without ``name``, ``description``, ``[tune]`` and the
+        ``timeout``, which change no result): what makes results differ."""
         d = {k: v for k, v in self.data.items() if k not in ("name", "description", "tune")}
+        d["simulation"] = {k: v for k, v in d.get("simulation", {}).items() if k != "timeout"}
         return hashlib.sha256(json.dumps(d, sort_keys=True, default=str).encode()).hexdigest()
 
     def where(self, path: Sequence) -> str:

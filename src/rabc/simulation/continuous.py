@@ -9,8 +9,9 @@ from collections.abc import Mapping
 import numpy as np
 
 from .. import _validate as V
+from .budget import Budget
 from .buffers import call
-from .failures import check_states, cvodes_flag, describe_failure, locate_budget
+from .failures import check_states, cvodes_flag, describe_failure, largest_state
 from .options import SimOptions
 from .result import IntegratorStats, Result, Status
 
@@ -83,43 +84,66 @@ def simulate(loop, t_final: float = 80.0, *, params: Mapping[str, object] | None
 
 def _integrate(loop, grid: np.ndarray, s0: np.ndarray, P: np.ndarray, opts: SimOptions,
                bound: np.ndarray):
-    """``(states (n_s, K), stats, status, message)``: the states on ``grid[:K]``."""
+    """``(states (n_s, K), stats, status, message)``: the states on ``grid[:K]``.
+
+    The grid is integrated in sessions planned by a :class:`~.budget.Budget` (one session for
+    an ordinary run); the budget and the clock are checked between sessions.
+    """
     names = loop.state_names
     bad = check_states(s0.reshape(-1, 1), names, bound)
     if bad is not None:
         return s0.reshape(-1, 1), IntegratorStats(), bad[1], f"{bad[2]} at t = 0 s (the " \
                                                              "initial state)"
     ns, N = s0.size, grid.size - 1
-    F = loop.integrator(0.0, grid[1:], opts.rtol, opts.atol, opts.max_steps, opts.compiled)
+    budget = Budget(opts.max_steps, opts.timeout, grid[-1])
     X = np.full((ns, N + 1), np.nan, order="F")
     X[:, 0] = s0
-    flag = None
-    try:
-        buf = call(F, [np.ascontiguousarray(s0), None, np.ascontiguousarray(P)],
-                   [X.reshape(-1, order="F")[ns:]])
-    except RuntimeError as exc:
-        flag, buf = cvodes_flag(str(exc)), exc.buffer
-    st = buf.stats()
-    stats = IntegratorStats.from_cvodes(st)
-    done = N  # output points written
-    if flag is not None:
-        done = int(np.searchsorted(grid[1:], float(st.get("tcur", 0.0)), side="right"))
-        nan_cols = np.flatnonzero(np.isnan(X[:, 1:done + 1]).all(axis=0))
-        done = int(nan_cols[0]) if nan_cols.size else done
-    X = X[:, :done + 1]
-    bad = check_states(X, names, bound)
-    if bad is not None:
-        col, status, what = bad
-        return X[:, :col], stats, status, f"{what} at t = {grid[col]:.6g} s"
-    out_of_work = flag is not None and "TOO_MUCH_WORK" in flag
-    if (flag is None or out_of_work) and stats.nsteps > opts.max_steps:
-        # over budget before the end (or the failure): integrate again to say where
-        return locate_budget(loop, grid, s0, P, opts, bound)
-    if flag is not None:
-        if out_of_work:  # the interval used what was left of the budget, and more
-            stats = IntegratorStats(**{**stats.as_dict(), "nsteps": opts.max_steps})
-        status, msg = describe_failure(loop, float(st.get("tcur", grid[done])), grid[done],
-                                       X[:, done], P, flag, st, stats.nsteps, opts.max_steps,
-                                       grid[1] - grid[0])
-        return X, stats, status, msg
-    return X, stats, Status.SUCCESS, "ok"
+    flat = X.reshape(-1, order="F")
+    stats, j = IntegratorStats(), 0  # outputs up to grid[j] are done
+
+    def ended(status, message):
+        stats_ = IntegratorStats(**{**stats.as_dict(), "nsteps": budget.used})
+        return X[:, :j + 1], stats_, status, message
+
+    while j < N:
+        if budget.expired():
+            return ended(Status.TIMEOUT, budget.timeout_message(grid[j]))
+        m, cap = budget.plan(N - j)
+        F = loop.integrator(grid[j], grid[j + 1:j + m + 1], opts.rtol, opts.atol, cap,
+                            opts.compiled)
+        out = flat[ns * (j + 1):ns * (j + m + 1)]
+        out[:] = np.nan
+        flag = None
+        try:
+            buf = call(F, [np.ascontiguousarray(X[:, j]), None, np.ascontiguousarray(P)], [out])
+        except RuntimeError as exc:
+            flag, buf = cvodes_flag(str(exc)), exc.buffer
+        st = buf.stats()
+        done = m
+        if flag is not None:  # the outputs written before the failure
+            nan_cols = np.flatnonzero(np.isnan(X[:, j + 1:j + m + 1]).all(axis=0))
+            done = int(nan_cols[0]) if nan_cols.size else m
+        out_of_work = flag is not None and "TOO_MUCH_WORK" in flag
+        before = budget.used
+        budget.spend(int(st.get("nsteps", 0)) + (cap if out_of_work else 0))
+        if budget.overrun(before):  # past max_steps: this session again, in strict pieces
+            continue
+        stats = stats + IntegratorStats.from_cvodes(st)
+        bad = check_states(X[:, j + 1:j + done + 1], names, bound)
+        if bad is not None:
+            col, status, what = bad
+            j += col
+            return ended(status, f"{what} at t = {grid[j + 1]:.6g} s")
+        j += done
+        budget.reached(grid[j])
+        if flag is None:
+            budget.settle(int(st.get("nsteps", 0)), m)
+        elif out_of_work:
+            if budget.hit_cap(cap):
+                return ended(Status.STEP_BUDGET,
+                             budget.budget_message(grid[j], largest_state(loop, grid[j], X[:, j])))
+        else:
+            status, msg = describe_failure(loop, float(st.get("tcur", grid[j])), grid[j],
+                                           X[:, j], P, flag, st, grid[1] - grid[0])
+            return ended(status, msg)
+    return ended(Status.SUCCESS, "ok")

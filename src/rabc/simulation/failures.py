@@ -2,9 +2,8 @@
 
 A run is one CVODES session; when it fails, what it reached is kept and the failure is
 described: the state or signal that became NaN or Inf (with the time it starts, bisected), the
-state that left its bound, the step budget that ran out, or the integrator's own failure. Only
-a run that exceeds its step budget without failing is integrated again, in pieces, to say where
-the budget ran out.
+state that left its bound, or the integrator's own failure. The step budget and the wall-time
+limit are :mod:`rabc.simulation.budget`'s.
 """
 
 from __future__ import annotations
@@ -14,12 +13,9 @@ import re
 
 import numpy as np
 
-from .result import IntegratorStats, Status
+from .result import Status
 
-__all__ = ["check_states", "describe_failure", "cvodes_flag", "locate_budget", "CHUNKS"]
-
-#: Pieces of the horizon when a run that overran its step budget is integrated again.
-CHUNKS = 16
+__all__ = ["check_states", "describe_failure", "cvodes_flag", "largest_state"]
 
 
 def cvodes_flag(text: str) -> str:
@@ -48,13 +44,17 @@ def check_states(xs: np.ndarray, names, bound: np.ndarray):
                                      f"(state_bound; value {xs[row, col]:.4g})")
 
 
+def largest_state(loop, t: float, s: np.ndarray) -> str:
+    """``"the largest state at t = … s was x1 = …"``."""
+    j = int(np.argmax(np.abs(s)))
+    return f"the largest state at t = {t:.6g} s was {loop.state_names[j]} = {s[j]:.4g}"
+
+
 def describe_failure(loop, t_fail: float, t_last: float, s: np.ndarray, P: np.ndarray,
-                     flag: str, stats: dict, total_steps: int, max_steps: int,
-                     dt: float) -> tuple[Status, str]:
+                     flag: str, stats: dict, dt: float) -> tuple[Status, str]:
     """The status and message of an integrator failure at ``t_fail``.
 
-    ``s`` is the last good state, at ``t_last``; ``dt`` the output step; ``total_steps`` the
-    steps of the run so far.
+    ``s`` is the last good state, at ``t_last``; ``dt`` the output step.
     """
     def first_bad(t: float):
         sig = np.asarray(loop.signals_fn(t, s, P)).ravel()
@@ -86,15 +86,7 @@ def describe_failure(loop, t_fail: float, t_last: float, s: np.ndarray, P: np.nd
         what = first_bad(hi)
         return Status.NONFINITE, (f"{what} became NaN or Inf at t = {hi:.6g} s; the integrator "
                                   f"stopped at t = {t_fail:.6g} s ({flag})")
-    j = int(np.argmax(np.abs(s)))
-    largest = (f"the largest state at t = {t_last:.6g} s was {loop.state_names[j]} = "
-               f"{s[j]:.4g}")
-    if "TOO_MUCH_WORK" in flag:
-        return Status.STEP_BUDGET, (
-            f"step budget exhausted at t = {t_fail:.6g} s: the remaining steps of max_steps = "
-            f"{max_steps} did not reach the next output point after t = {t_last:.6g} s; "
-            f"{largest}; the loop is likely unstable there, or too stiff for these gains (then "
-            "raise max_steps)")
+    largest = largest_state(loop, t_last, s)
     if "RHSFUNC" in flag:
         return Status.NONFINITE, (
             f"the closed-loop right-hand side (or its Jacobian) became NaN or Inf at "
@@ -105,61 +97,3 @@ def describe_failure(loop, t_fail: float, t_last: float, s: np.ndarray, P: np.nd
     return Status.INTEGRATOR_FAILURE, (
         f"integrator failed at t = {t_fail:.6g} s ({flag}{step}); {largest}; the closed loop "
         "is likely unstable or ill-conditioned there")
-
-
-def _call(F, s: np.ndarray, P: np.ndarray):
-    """Run ``F`` from ``s``; ``(states, stats, None)`` or ``(None, stats, flag)``."""
-    try:
-        out = F(x0=s, p=P)
-    except RuntimeError as exc:
-        return None, F.stats(), cvodes_flag(str(exc))
-    return np.asarray(out["xf"]), F.stats(), None
-
-
-def locate_budget(loop, grid: np.ndarray, s0: np.ndarray, P: np.ndarray, opts,
-                  bound: np.ndarray):
-    """Integrate again in :data:`CHUNKS` pieces until ``opts.max_steps`` steps are used up.
-
-    For a run that reached ``t_final`` with more than ``max_steps`` steps. The piece in which
-    the budget runs out is redone one output step at a time. Returns
-    ``(columns, stats, status, message)``: the states on ``grid[:columns.shape[1]]``.
-    """
-    N = grid.size - 1
-    per = max(1, math.ceil(N / CHUNKS))
-    budget = opts.max_steps
-    cols, stats, used = [s0[:, None]], IntegratorStats(), 0
-    k0, s = 0, s0
-    names = loop.state_names
-    while k0 < N:
-        m = min(per, N - k0)
-        F = loop.integrator(grid[k0], grid[k0 + 1:k0 + m + 1], opts.rtol, opts.atol,
-                            max(1, budget - used), opts.compiled)
-        xs, st, flag = _call(F, s, P)
-        stats = stats + IntegratorStats.from_cvodes(st)
-        if flag is None and used + int(st["nsteps"]) <= budget:
-            used += int(st["nsteps"])
-            cols.append(xs)
-            s, k0 = xs[:, -1], k0 + m
-            continue
-        # this piece overruns: one output step at a time
-        for j in range(m):
-            F = loop.integrator(grid[k0 + j], grid[k0 + j + 1:k0 + j + 2], opts.rtol,
-                                opts.atol, max(1, budget - used), opts.compiled)
-            xs, st, flag = _call(F, s, P)
-            if flag is not None or used + int(st["nsteps"]) > budget:
-                count = (f"more than {budget}" if flag is not None
-                         else str(used + int(st["nsteps"])))
-                msg = (f"step budget exhausted at t = {grid[k0 + j]:.6g} s: the next output "
-                       f"step would bring the count to {count} (max_steps = {budget}); raise "
-                       "max_steps, or the loop is too stiff for these gains")
-                stats = IntegratorStats(**{**stats.as_dict(), "nsteps": used})
-                return np.hstack(cols), stats, Status.STEP_BUDGET, msg
-            used += int(st["nsteps"])
-            bad = check_states(xs, names, bound)
-            if bad is not None:
-                return (np.hstack(cols), stats, bad[1],
-                        f"{bad[2]} at t = {grid[k0 + j + 1]:.6g} s")
-            cols.append(xs)
-            s = xs[:, -1]
-        k0 += m
-    return np.hstack(cols), stats, Status.SUCCESS, "ok"

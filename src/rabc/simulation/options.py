@@ -89,7 +89,11 @@ class SimOptions(_Options):
     rtol, atol : float
         CVODES tolerances, > 0.
     max_steps : int
-        Budget of integrator steps for the whole run.
+        Budget of integrator steps for the whole run (default 2 000 000), counted while
+        integrating: the run stops with ``Status.STEP_BUDGET`` before it would exceed it.
+    timeout : float or None
+        Wall-clock limit of the run in seconds (> 0; ``None``: none). The run stops with
+        ``Status.TIMEOUT`` and keeps what it reached.
     state_bound : float or mapping of str to float
         A run stops when a state exceeds its bound in magnitude. A number bounds every state;
         a mapping bounds the states it names (e.g. ``{"x1": 5.0}``), the others keep ``1e8``.
@@ -114,12 +118,14 @@ class SimOptions(_Options):
     max_steps: int = 2_000_000
     state_bound: float | Mapping[str, float] = 1e8
     compiled: bool | None = None
+    timeout: float | None = None
 
     def __post_init__(self) -> None:
         set_ = object.__setattr__
         for nm in ("dt", "rtol", "atol"):
             set_(self, nm, V.positive(nm, getattr(self, nm)))
         set_(self, "max_steps", V.integer("max_steps", self.max_steps))
+        _timeout(self)
         set_(self, "state_bound", _frozen_bound("state_bound", self.state_bound))
         if self.compiled not in (None, True, False):
             raise TypeError(f"compiled must be True, False or None, got {self.compiled!r}")
@@ -175,6 +181,9 @@ class SampledOptions(_Options):
         RK4 steps per logged interval (``plant_integrator="rk4"``).
     max_steps : int
         CVODES step budget per period.
+    timeout : float or None
+        Wall-clock limit of the run in seconds (> 0; ``None``: none), checked between pieces
+        of the horizon; the run stops with ``Status.TIMEOUT`` and keeps what it reached.
     guard : bool
         Clip the raw estimates to their projection sets after every step.
     state_bound : float
@@ -202,10 +211,12 @@ class SampledOptions(_Options):
     guard: bool = True
     state_bound: float = 1e8
     compiled: bool | None = None
+    timeout: float | None = None
 
     def __post_init__(self) -> None:
         set_ = object.__setattr__
         set_(self, "Ts", V.positive("Ts", self.Ts))
+        _timeout(self)
         set_(self, "method", check_method(self.method))
         if self.plant_integrator not in PLANT_INTEGRATORS:
             raise ParameterError("plant_integrator",
@@ -256,6 +267,11 @@ class SampledOptions(_Options):
         if len(parts) == 2:
             parts.append("no noise, quantisation, saturation or delay")
         return ", ".join(parts)
+
+
+def _timeout(o) -> None:
+    if o.timeout is not None:
+        object.__setattr__(o, "timeout", V.positive("timeout", o.timeout))
 
 
 def _g(v) -> str:

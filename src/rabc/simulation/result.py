@@ -39,6 +39,8 @@ class Status(enum.IntEnum):
     """The integrator used up its step budget (``max_steps``)."""
     INTEGRATOR_FAILURE = 4
     """The integrator failed (error-test or convergence failures, a stalled step)."""
+    TIMEOUT = 5
+    """The run used up its wall time (``timeout``)."""
 
     @property
     def label(self) -> str:

@@ -33,6 +33,7 @@ from .. import _validate as V
 from ..design.discrete import step_function
 from ..errors import ParameterError
 from . import compiled as _compiled
+from .budget import Budget
 from .buffers import call
 from .failures import cvodes_flag
 from .options import SampledOptions
@@ -257,7 +258,11 @@ def simulate_sampled(loop, t_final: float = 80.0, *, params: Mapping[str, object
     wall = _time.perf_counter()
     k0, s = 0, s0
     names = loop.state_names
+    clock = Budget(0, o.timeout, N * o.Ts)
     while k0 < N:
+        if clock.expired():
+            status, message = Status.TIMEOUT, clock.timeout_message(k0 * o.Ts)
+            break
         K = min(per, N - k0)
         Fk = eng.accumulated(o, K)
         W = np.vstack([(k0 + np.arange(K)) * o.Ts, noise_k[:, k0:k0 + K]])
@@ -291,6 +296,7 @@ def simulate_sampled(loop, t_final: float = 80.0, *, params: Mapping[str, object
         Y_cols.append(Yk)
         s = Sk[:, -1].copy()
         k0 += K
+        clock.reached(k0 * o.Ts)
     wall = _time.perf_counter() - wall
 
     done = k0  # periods completed
@@ -333,7 +339,6 @@ def _assemble(loop, eng: _Engine, N: int, o: SampledOptions, s0, S, Y, pp, P, n,
         return np.concatenate([rep, a[..., -1:]], axis=-1)
 
     v_grid = held(v_app[None, :])[0] if N else np.zeros(1)
-    nt = time.size
     plant_sig = eng.plant_signals(time, X, v_grid, pp)
     plant_names = [nm for b in loop.signals[:5] for nm in b.names]  # x, yd, v, u, d
     signals = {nm: plant_sig[i].copy() for i, nm in enumerate(plant_names)}
