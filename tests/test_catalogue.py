@@ -444,7 +444,9 @@ def test_bad_input_is_refused_in_the_users_terms(c: Case, tmp_path, capsys):
         return
     with pytest.raises(c.exc) as info:
         c.call(tmp_path)
-    assert info.type is c.exc, repr(info.value)
+    # of the catalogued kind (pytest.raises), and one of rabc's own refusals: the command
+    # line exits 2 on it
+    assert issubclass(info.type, rabc.RabcError), repr(info.value)
     if c.exc is TypeError:
         assert c.name is None and getattr(info.value, "name", None) is None
     else:

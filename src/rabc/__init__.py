@@ -39,7 +39,7 @@ from .design import (
     gain_condition,
     step_function,
 )
-from .errors import ParameterError
+from .errors import InputError, InputTypeError, ParameterError, RabcError
 from .model import (
     DeadZone,
     DeadZoneModel,
@@ -84,6 +84,9 @@ __all__ = [
     "GainConditionWarning",
     "IntegratorStats",
     "ParameterError",
+    "RabcError",
+    "InputError",
+    "InputTypeError",
     "Plant",
     "RAC",
     "RABC",

@@ -12,7 +12,7 @@ from collections.abc import Mapping, Sequence
 
 import numpy as np
 
-from .errors import ParameterError
+from .errors import InputTypeError, ParameterError
 
 __all__ = ["real", "positive", "nonnegative", "nonpositive", "integer", "vector",
            "positive_vector", "nonnegative_vector", "nonpositive_vector", "box", "no_extra"]
@@ -27,11 +27,11 @@ def real(name: str, value: object) -> float:
     TypeError: eps must be a real number, got '0.1'
     """
     if isinstance(value, (str, bytes, bool, Mapping)) or value is None:
-        raise TypeError(f"{name} must be a real number, got {value!r}")
+        raise InputTypeError(f"{name} must be a real number, got {value!r}")
     try:
         f = float(value)  # type: ignore[arg-type]
     except (TypeError, ValueError):
-        raise TypeError(f"{name} must be a real number, got {value!r}") from None
+        raise InputTypeError(f"{name} must be a real number, got {value!r}") from None
     if not math.isfinite(f):
         raise ParameterError(name, f"{name} must be finite, got {f}")
     return f
@@ -64,7 +64,7 @@ def nonpositive(name: str, value: object) -> float:
 def integer(name: str, value: object, lo: int = 1) -> int:
     """An integer ``>= lo`` (a float with an integral value is accepted)."""
     if isinstance(value, bool) or not isinstance(value, (int, float, np.integer, np.floating)):
-        raise TypeError(f"{name} must be an integer, got {value!r}")
+        raise InputTypeError(f"{name} must be an integer, got {value!r}")
     if not float(value).is_integer():
         raise ParameterError(name, f"{name} must be an integer, got {value!r}")
     if int(value) < lo:
@@ -78,11 +78,11 @@ def vector(name: str, value: object, length: int | None = None) -> np.ndarray:
     A scalar is broadcast to ``length`` when a length is given.
     """
     if isinstance(value, (str, bytes, Mapping)) or value is None:
-        raise TypeError(f"{name} must be a number or a sequence of numbers, got {value!r}")
+        raise InputTypeError(f"{name} must be a number or a sequence of numbers, got {value!r}")
     try:
         arr = np.asarray(value, dtype=float)
     except (TypeError, ValueError):
-        raise TypeError(f"{name} must be a number or a sequence of numbers, got "
+        raise InputTypeError(f"{name} must be a number or a sequence of numbers, got "
                         f"{value!r}") from None
     if arr.ndim == 0 and length is not None:
         arr = np.full(length, float(arr))
@@ -144,4 +144,4 @@ def no_extra(kind: str, kwargs: dict, allowed: Sequence[str] = ()) -> None:
     """Reject unknown keyword arguments with ``TypeError`` (python-control style)."""
     extra = sorted(set(kwargs) - set(allowed))
     if extra:
-        raise TypeError(f"{kind} got unknown keyword argument(s): {', '.join(extra)}")
+        raise InputTypeError(f"{kind} got unknown keyword argument(s): {', '.join(extra)}")

@@ -11,9 +11,12 @@ import importlib
 import pkgutil
 import re
 import sys
+import tempfile
+import traceback
 
 from . import __version__, commands
-from .commands._exit import EXIT_BAD_INPUT, EXIT_INTERRUPTED
+from .commands._exit import EXIT_BAD_INPUT, EXIT_CHECK_FAILED, EXIT_INTERRUPTED
+from .errors import RabcError
 
 __all__ = ["main"]
 
@@ -48,7 +51,13 @@ def build_parser() -> argparse.ArgumentParser:
 
 def main(argv: list[str] | None = None) -> int:
     """Entry point: errors in the user's terms, one line; exit statuses in
-    :mod:`rabc.commands._exit`."""
+    :mod:`rabc.commands._exit`.
+
+    rabc's own refusals (:class:`~rabc.errors.RabcError`) and the operating system's
+    (``OSError``: a file that cannot be read or written) exit with status 2. Anything else is an
+    internal error of rabc: one line saying so, the traceback written to a file whose path is
+    printed, exit status 1.
+    """
     parser = build_parser()
     args = parser.parse_args(argv)
     if not getattr(args, "_run", None):
@@ -56,12 +65,30 @@ def main(argv: list[str] | None = None) -> int:
         return EXIT_BAD_INPUT
     try:
         return int(args._run(args) or 0)
-    except (ValueError, TypeError, OSError) as exc:
+    except (RabcError, OSError) as exc:
         print(f"rabc {args.command}: error: {exc}", file=sys.stderr)
         return EXIT_BAD_INPUT
     except KeyboardInterrupt:
         print(f"rabc {args.command}: interrupted", file=sys.stderr)
         return EXIT_INTERRUPTED
+    except Exception as exc:  # a bug of rabc's: say so, keep the traceback for the report
+        return _internal_error(args.command, exc)
+
+
+def _internal_error(command: str, exc: Exception) -> int:
+    text = "".join(traceback.format_exception(exc))
+    where = "(the traceback could not be written)"
+    try:
+        with tempfile.NamedTemporaryFile("w", prefix="rabc-internal-error-", suffix=".txt",
+                                         delete=False) as fh:
+            fh.write(f"rabc {__version__} {command}: {' '.join(sys.argv)}\n{text}")
+        where = f"the traceback is in {fh.name}"
+    except OSError:
+        pass
+    first = (str(exc).strip().splitlines() or [""])[0][:300]
+    print(f"rabc {command}: internal error: {type(exc).__name__}: {first} (a bug in rabc, "
+          f"please report it; {where})", file=sys.stderr)
+    return EXIT_CHECK_FAILED
 
 
 if __name__ == "__main__":

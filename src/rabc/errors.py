@@ -18,10 +18,23 @@ mr | mr must be > 0, got -1
 
 from __future__ import annotations
 
-__all__ = ["ParameterError"]
+__all__ = ["InputError", "InputTypeError", "ParameterError", "RabcError"]
 
 
-class ParameterError(ValueError):
+class RabcError(Exception):
+    """Base of the errors rabc raises for bad input: the ``rabc`` command reports them in one
+    line and exits with status 2. Any other exception is an internal error of rabc."""
+
+
+class InputError(RabcError, ValueError):
+    """A value was refused (a :class:`ValueError`)."""
+
+
+class InputTypeError(RabcError, TypeError):
+    """A value of the wrong type was refused (a :class:`TypeError`)."""
+
+
+class ParameterError(RabcError, ValueError):
     """A parameter value was refused.
 
     Parameters

@@ -59,6 +59,7 @@ import casadi as ca
 import numpy as np
 
 from ..design.gains import gain_condition
+from ..errors import InputError, InputTypeError
 from ..model.deadzone import DeadZone
 from ..model.delta import Delta
 from ..model.projection import projection_integral, smoothness_order
@@ -297,9 +298,9 @@ def certify(loop: ClosedLoop, result: Result, *, attach: bool = True) -> Certifi
     "no certificate applies to controller 'rabc1':"
     """
     if not isinstance(loop, ClosedLoop):
-        raise TypeError("certify() takes the ClosedLoop that produced the result")
+        raise InputTypeError("certify() takes the ClosedLoop that produced the result")
     if not isinstance(result, Result):
-        raise TypeError("certify() takes a Result of that loop")
+        raise InputTypeError("certify() takes a Result of that loop")
     law = loop.law
     if not law.certificate_applies:
         gc = law.gain_condition(result.params)
@@ -320,7 +321,7 @@ def _certify(loop: ClosedLoop, result: Result) -> Certificate:
     dzm = sysk.deadzone
     missing = [nm for nm in loop.state_names if nm not in result.signals]
     if missing:
-        raise ValueError(f"the result does not come from this loop: it has no signal "
+        raise InputError(f"the result does not come from this loop: it has no signal "
                          f"{missing[0]!r}")
     # the values the run used (checked when it ran)
     prm = {nm: np.asarray(result.params[nm], dtype=float) for nm in loop.params.names}

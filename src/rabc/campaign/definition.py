@@ -28,6 +28,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from ..errors import InputError
 from ..scenarios import Scenario
 from ..scenarios.locations import isnum, kind
 from ..simulation.metrics import BASE_METRICS, window_key
@@ -72,7 +73,7 @@ class Distribution:
             return np.clip(x, *a["clip"]) if "clip" in a else x
         if self.kind == "choice":
             return np.asarray(a["values"], dtype=float)[rng.integers(0, len(a["values"]), size)]
-        raise ValueError(f"a {self.kind} parameter is not drawn at random")
+        raise InputError(f"a {self.kind} parameter is not drawn at random")
 
     def extremes(self) -> list[float]:
         """The values a draw can reach at its ends (for checking them before running)."""

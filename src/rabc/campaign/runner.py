@@ -6,6 +6,7 @@ import json
 import os
 import sys
 import time
+import warnings
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -123,13 +124,16 @@ def run_campaign(scenario: Scenario, out: str | Path, *, workers: int | None = N
     cd = campaign_def(scenario)
     options = campaign_options(scenario, compiled)
     out = ensure_writable_dir(out)
-    store = Store(out)
+    store = Store(out, lock=True)
     try:
         definition = {"scenario": scenario.data, "campaign": cd.to_json(),
                       "sources": scenario.sources}
         store.claim(scenario.fingerprint(), json.loads(json.dumps(definition, default=str)))
         design = cd.design()
         have = store.statuses()
+        for idx, why in sorted(store.damaged.items()):
+            warnings.warn(f"{store.path}: the row of run {idx} is damaged ({why}); it is run "
+                          "again", stacklevel=2)
         redo = ("failed", "error") if retry_failed else ()
         pending = [(i, design[i]) for i in range(len(design))
                    if i not in have or have[i] in redo]

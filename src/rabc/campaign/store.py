@@ -2,7 +2,9 @@
 
 from __future__ import annotations
 
+import hashlib
 import json
+import os
 import sqlite3
 import time
 from collections.abc import Mapping
@@ -22,47 +24,98 @@ class Store:
     ``failed``: the simulation stopped early; ``error``: the run could not be made), ``kind``
     (how a failed run ended: a :class:`~rabc.simulation.result.Status` label such as
     ``state_bound``, or ``error``), ``drawn`` and ``metrics`` (JSON), ``message``, ``wall_s``,
-    ``worker``, ``attempts``, ``finished_at``.
-    The ``meta`` table holds the campaign's fingerprint and definition.
+    ``worker``, ``attempts``, ``finished_at`` and ``digest``, the SHA-256 of the row's results
+    (``idx`` … ``message``), checked whenever the row is read. The ``meta`` table holds the
+    campaign's fingerprint and definition.
+
+    A row that does not match its digest (or is not UTF-8 JSON) is *damaged*: :meth:`statuses`
+    leaves it out, so that a resumed campaign runs it again (:attr:`damaged` says why), and
+    :meth:`rows` refuses the store, naming the row. Rows written before digests existed are
+    read unchecked. ``lock=True`` holds an exclusive lock on the store (``<name>.lock``) until
+    :meth:`close`: a second campaign on the same folder is refused while it runs.
     """
 
     def __init__(self, folder: str | Path, *, readonly: bool = False,
-                 name: str = STORE_NAME) -> None:
+                 name: str = STORE_NAME, lock: bool = False) -> None:
         self.path = Path(folder) / name
+        self.damaged: dict[int, str] = {}
+        self._lock = _lock(self.path) if lock and not readonly else None
         if readonly and not self.path.is_file():
             raise ParameterError("out", f"no campaign store {str(self.path)!r}; run "
                                         "`rabc campaign` first")
         try:
             uri = f"file:{self.path}?mode=ro" if readonly else str(self.path)
             self.db = sqlite3.connect(uri, uri=readonly, timeout=60, isolation_level=None)
+            self.db.text_factory = bytes  # decoded here, so that a damaged row is named
             if not readonly:
                 self.db.execute("PRAGMA journal_mode=WAL")
                 self.db.execute("PRAGMA synchronous=NORMAL")  # WAL: safe against crashes
                 self.db.executescript(_SCHEMA)
-                cols = {r[1] for r in self.db.execute("PRAGMA table_info(runs)")}
-                if "kind" not in cols:  # a store written before failures had kinds
-                    self.db.execute("ALTER TABLE runs ADD COLUMN kind TEXT")
+            cols = {r[1].decode() for r in self.db.execute("PRAGMA table_info(runs)")}
+            for col in ("kind", "digest"):  # a store written before failures had kinds, or
+                if col not in cols and not readonly:  # before rows had digests
+                    self.db.execute(f"ALTER TABLE runs ADD COLUMN {col} TEXT")
+                    cols.add(col)
+            self._select = ", ".join(c if c in cols else "NULL" for c in _COLUMNS)
             self.db.execute("SELECT count(*) FROM runs").fetchone()
         except sqlite3.DatabaseError as exc:
+            self._release()
+            if _full(exc):
+                raise self._full_error(exc) from None
             raise ParameterError("out", f"{self.path} is not a campaign store ({exc})") from None
 
     def close(self) -> None:
         self.db.close()
+        self._release()
+
+    def _release(self) -> None:
+        if self._lock is not None:
+            self._lock.close()  # (closing the file releases the lock)
+            self._lock = None
+
+    def _full_error(self, exc: Exception) -> ParameterError:
+        try:
+            kept = self.db.execute("SELECT count(*) FROM runs").fetchone()[0]
+            what = f"the {kept} runs recorded before are kept in it"
+        except (sqlite3.Error, AttributeError):
+            what = "nothing was recorded"
+        return ParameterError("out", f"cannot write to {self.path}: {exc}; {what}. Free some "
+                                     "space and run the same command again to resume")
+
+    def _write(self, sql: str, args=()) -> None:
+        try:
+            self.db.execute(sql, args)
+        except sqlite3.OperationalError as exc:
+            if _full(exc):
+                raise self._full_error(exc) from None
+            raise
 
     def meta(self) -> dict:
-        return {k: json.loads(v) for k, v in self.db.execute("SELECT key, value FROM meta")}
+        out = {}
+        for k, v in self.db.execute("SELECT key, value FROM meta"):
+            try:
+                out[k.decode()] = json.loads(v.decode())
+            except (UnicodeDecodeError, ValueError) as exc:
+                raise ParameterError("out", f"{self.path}: the meta entry {k!r} is not UTF-8 "
+                                            f"JSON ({exc}); the store is damaged") from None
+        return out
 
     def claim(self, fingerprint: str, definition: dict) -> None:
-        """Bind the store to a campaign; refuse a different one."""
-        meta = self.meta()
-        if not meta:
-            with self.db:
-                self.db.execute("BEGIN")
+        """Bind the store to a campaign; refuse a different one (one transaction: concurrent
+        claims of one store agree)."""
+        self._write("BEGIN IMMEDIATE")
+        try:
+            meta = self.meta()
+            if not meta:
                 for k, v in (("fingerprint", fingerprint), ("definition", definition),
                              ("created", time.time())):
-                    self.db.execute("INSERT INTO meta VALUES (?, ?)", (k, json.dumps(v)))
-            return
-        if meta.get("fingerprint") != fingerprint:
+                    self._write("INSERT INTO meta VALUES (?, ?)", (k, json.dumps(v)))
+            self._write("COMMIT")
+        except BaseException:
+            if self.db.in_transaction:
+                self.db.execute("ROLLBACK")
+            raise
+        if meta and meta.get("fingerprint") != fingerprint:
             changes = _diff(meta.get("definition", {}), definition)
             raise ParameterError(
                 "out", f"{self.path} holds a different campaign (changed: {changes}); the results "
@@ -70,30 +123,110 @@ class Store:
                 "start over")
 
     def statuses(self) -> dict[int, str]:
-        return dict(self.db.execute("SELECT idx, status FROM runs"))
+        """The status of every sound row (damaged rows, in :attr:`damaged`, are left out)."""
+        out, self.damaged = {}, {}
+        for raw in self._raw():
+            try:
+                out[raw[0]] = _decode(raw)["status"]
+            except _Damaged as exc:
+                self.damaged[raw[0]] = str(exc)
+        return out
 
     def put(self, row: Mapping) -> None:
         """Insert or replace the row of one run, and commit."""
-        self.db.execute(
+        vals = (int(row["idx"]), row["status"], row.get("kind") or "", json.dumps(row["drawn"]),
+                None if row.get("metrics") is None else json.dumps(row["metrics"]),
+                row.get("message") or "")
+        self._write(
             "INSERT INTO runs (idx, status, kind, drawn, metrics, message, wall_s, worker, "
-            "attempts, finished_at) VALUES (?, ?, ?, ?, ?, ?, ?, ?, 1, ?) "
+            "attempts, finished_at, digest) VALUES (?, ?, ?, ?, ?, ?, ?, ?, 1, ?, ?) "
             "ON CONFLICT(idx) DO UPDATE SET status=excluded.status, kind=excluded.kind, "
             "drawn=excluded.drawn, metrics=excluded.metrics, message=excluded.message, "
             "wall_s=excluded.wall_s, worker=excluded.worker, attempts=attempts+1, "
-            "finished_at=excluded.finished_at",
-            (int(row["idx"]), row["status"], row.get("kind", ""), json.dumps(row["drawn"]),
-             None if row.get("metrics") is None else json.dumps(row["metrics"]),
-             row.get("message", ""), row.get("wall_s"), row.get("worker", ""), time.time()))
+            "finished_at=excluded.finished_at, digest=excluded.digest",
+            vals + (row.get("wall_s"), row.get("worker", ""), time.time(), _digest(vals)))
 
     def rows(self) -> list[dict]:
-        cur = self.db.execute("SELECT idx, status, kind, drawn, metrics, message, wall_s, "
-                              "worker, attempts, finished_at FROM runs ORDER BY idx")
+        """Every row, checked; a damaged row is a :class:`~rabc.errors.ParameterError` naming
+        the store and the row."""
         out = []
-        for idx, st, kd, dr, me, msg, w, wk, att, fin in cur:
-            out.append({"idx": idx, "status": st, "kind": kd or "", "drawn": json.loads(dr),
-                        "metrics": json.loads(me) if me else None, "message": msg or "",
-                        "wall_s": w, "worker": wk, "attempts": att, "finished_at": fin})
+        for raw in self._raw():
+            try:
+                out.append(_decode(raw))
+            except _Damaged as exc:
+                raise ParameterError("out", f"{self.path}: the row of run {raw[0]} is damaged "
+                                            f"({exc}); it is not summarised. Run the same "
+                                            "`rabc campaign` command again to compute it "
+                                            "again") from None
         return out
+
+    def _raw(self):
+        return self.db.execute(f"SELECT {self._select} FROM runs ORDER BY idx")
+
+
+_COLUMNS = ("idx", "status", "kind", "drawn", "metrics", "message", "wall_s", "worker",
+            "attempts", "finished_at", "digest")
+
+
+class _Damaged(Exception):
+    pass
+
+
+def _digest(vals: tuple) -> str:
+    """SHA-256 of a row's results: ``(idx, status, kind, drawn, metrics, message)``, the JSON
+    columns as stored."""
+    return hashlib.sha256(json.dumps(list(vals)).encode()).hexdigest()
+
+
+def _decode(raw: tuple) -> dict:
+    idx, *text, wall, worker, attempts, finished, digest = raw
+    vals = []
+    for nm, b in zip(("status", "kind", "drawn", "metrics", "message"), text):
+        try:
+            vals.append(b.decode("utf-8") if isinstance(b, bytes) else b)
+        except UnicodeDecodeError as exc:
+            raise _Damaged(f"its {nm} column is not UTF-8 text (byte {exc.start})") from None
+    st, kd, dr, me, msg = vals
+    if digest is not None and _digest((idx, st, kd or "", dr, me, msg or "")) != digest.decode():
+        raise _Damaged("it does not match its digest: it was changed after it was written")
+    try:
+        drawn, metrics = json.loads(dr), json.loads(me) if me else None
+    except (TypeError, ValueError) as exc:
+        raise _Damaged(f"its drawn or metrics column is not JSON: {exc}") from None
+    if isinstance(worker, bytes):
+        worker = worker.decode("utf-8", "replace")
+    return {"idx": idx, "status": st, "kind": kd or "", "drawn": drawn, "metrics": metrics,
+            "message": msg or "", "wall_s": wall, "worker": worker, "attempts": attempts,
+            "finished_at": finished}
+
+
+def _full(exc: Exception) -> bool:
+    return "full" in str(exc)
+
+
+def _lock(path: Path):
+    """An exclusive lock on ``<path>.lock`` (the open file; closing it releases the lock)."""
+    try:
+        import fcntl
+    except ImportError:  # (not POSIX: no lock)
+        return None
+    lock_path = path.with_name(path.name + ".lock")
+    fh = open(lock_path, "a+")
+    try:
+        fcntl.flock(fh, fcntl.LOCK_EX | fcntl.LOCK_NB)
+    except OSError:
+        fh.seek(0)
+        holder = fh.read().strip()
+        fh.close()
+        who = f" (process {holder})" if holder.isdigit() else ""
+        raise ParameterError("out", f"another campaign is running on {path}{who}: it holds "
+                                    f"{lock_path}. Wait for it to end (then run this command "
+                                    "again to resume), or use another --out folder") from None
+    fh.seek(0)
+    fh.truncate()
+    fh.write(str(os.getpid()))
+    fh.flush()
+    return fh
 
 
 _SCHEMA = """
@@ -108,7 +241,8 @@ CREATE TABLE IF NOT EXISTS runs (
     wall_s REAL,
     worker TEXT,
     attempts INTEGER NOT NULL DEFAULT 1,
-    finished_at REAL
+    finished_at REAL,
+    digest TEXT
 );
 """
 

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 
+from ..errors import InputError
 from ..simulation.options import SampledOptions
 
 __all__ = ["add_sampled_arguments", "sampled_options"]
@@ -63,7 +64,7 @@ def sampled_options(args: argparse.Namespace) -> SampledOptions | None:
               if val]
     if Ts is None:
         if given:
-            raise ValueError(f"{', '.join(given)} need(s) --sample-time (a sampled-data run)")
+            raise InputError(f"{', '.join(given)} need(s) --sample-time (a sampled-data run)")
         return None
     values = {"Ts": Ts, "method": args.method or "euler", "delay": bool(args.delay),
               "truncate": bool(args.truncate), "noise": args.noise,
@@ -76,5 +77,5 @@ def sampled_options(args: argparse.Namespace) -> SampledOptions | None:
         name = getattr(exc, "name", "")
         flag = _FLAGS.get(name, name)
         msg = str(exc)
-        raise ValueError(msg.replace(name, flag, 1) if name and msg.startswith(name)
+        raise InputError(msg.replace(name, flag, 1) if name and msg.startswith(name)
                          else f"{flag}: {msg}") from None

@@ -10,6 +10,7 @@ from pathlib import Path
 from .._io import ensure_writable_dir
 from ..campaign import STORE_NAME, Store, campaign_def, campaign_options, run_campaign
 from ..campaign.worker import runner
+from ..errors import InputError
 from ._exit import EXIT_CHECK_FAILED, EXIT_INTERRUPTED
 from ._limits import add_timeout_argument
 from .simulate import load_scenario, one_line_warnings
@@ -47,9 +48,9 @@ def add_parser(sub) -> argparse.ArgumentParser:
 
 def run(args) -> int:
     if args.workers is not None and args.workers < 1:
-        raise ValueError(f"--workers must be >= 1, got {args.workers}")
+        raise InputError(f"--workers must be >= 1, got {args.workers}")
     if args.chunk_size is not None and args.chunk_size < 1:
-        raise ValueError(f"--chunk-size must be >= 1, got {args.chunk_size}")
+        raise InputError(f"--chunk-size must be >= 1, got {args.chunk_size}")
     scenario = load_scenario(args.file).with_timeout(args.timeout)
     compiled = False if args.no_compile else None
     options = campaign_options(scenario, compiled)  # checks [campaign] before building
@@ -59,9 +60,11 @@ def run(args) -> int:
         runner(scenario, options).prepare()
     out = ensure_writable_dir(args.out or Path("rabc-out") / scenario.name)
     try:
-        summary = run_campaign(scenario, out, workers=args.workers, scheduler=args.scheduler,
-                               retry_failed=args.retry_failed, progress=not args.no_progress,
-                               chunk_size=args.chunk_size, compiled=compiled)
+        with one_line_warnings("campaign"):
+            summary = run_campaign(scenario, out, workers=args.workers,
+                                   scheduler=args.scheduler, retry_failed=args.retry_failed,
+                                   progress=not args.no_progress, chunk_size=args.chunk_size,
+                                   compiled=compiled)
     except KeyboardInterrupt:
         saved, total = _saved(out), campaign_def(scenario).total
         print(f"rabc campaign: interrupted; {saved} of {total} runs are saved in "

@@ -6,7 +6,7 @@ import argparse
 
 from .. import _validate as V
 from ..deploy.codegen import REALS, export_c
-from ..errors import ParameterError
+from ..errors import InputError, ParameterError
 from ..scenarios import load
 from ..study import EXAMPLES
 
@@ -24,7 +24,7 @@ def load_loop(source: str, controller: str | None = None):
     """
     if controller is not None:
         if source not in PAPER:
-            raise ValueError("--controller picks one of the paper's controllers of example1 "
+            raise InputError("--controller picks one of the paper's controllers of example1 "
                              "or example2; a scenario file names its own in [controller]")
         return EXAMPLES[PAPER[source]].loop(controller), source
     sc = load(source)

@@ -7,6 +7,7 @@ import sys
 from pathlib import Path
 
 from .._io import check_writable_dir
+from ..errors import InputError
 from ._exit import EXIT_INTERRUPTED
 from .simulate import load_scenario, one_line_warnings
 
@@ -46,10 +47,10 @@ def run(args) -> int:
     try:
         from ..tuning import sensitivity
     except ImportError as exc:  # SALib
-        raise ValueError(f"rabc sensitivity needs the tune extra ({exc.name} is missing): "
+        raise InputError(f"rabc sensitivity needs the tune extra ({exc.name} is missing): "
                          "pip install 'rabc[tune]'") from None
     if args.workers is not None and args.workers < 1:
-        raise ValueError(f"--workers must be >= 1, got {args.workers}")
+        raise InputError(f"--workers must be >= 1, got {args.workers}")
     scenario = load_scenario(args.file)
     metrics = tuple(m.strip() for m in args.metrics.split(",")) if args.metrics else None
     out = check_writable_dir(args.out or Path("rabc-out") / f"{scenario.name}-sensitivity")

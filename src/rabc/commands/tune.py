@@ -7,6 +7,7 @@ import sys
 from pathlib import Path
 
 from .._io import ensure_writable_dir
+from ..errors import InputError
 from ._exit import EXIT_CHECK_FAILED, EXIT_INTERRUPTED
 from ._limits import add_timeout_argument
 from .simulate import load_scenario, one_line_warnings
@@ -45,7 +46,7 @@ def _tuning():
         import cma  # noqa: F401
         import tomli_w  # noqa: F401
     except ImportError as exc:
-        raise ValueError(f"rabc tune needs the tune extra ({exc.name} is missing): "
+        raise InputError(f"rabc tune needs the tune extra ({exc.name} is missing): "
                          "pip install 'rabc[tune]'") from None
     from .. import tuning
 
@@ -55,7 +56,7 @@ def _tuning():
 def run(args) -> int:
     for flag, v in (("--workers", args.workers), ("--generations", args.generations)):
         if v is not None and v < 1:
-            raise ValueError(f"{flag} must be >= 1, got {v}")
+            raise InputError(f"{flag} must be >= 1, got {v}")
     tuning = _tuning()
     scenario = load_scenario(args.file).with_timeout(args.timeout)
     tuning.tune_def(scenario)  # every key checked before anything runs or is written

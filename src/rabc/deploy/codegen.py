@@ -27,7 +27,7 @@ from .. import _validate as V
 from .._io import atomic_write_text
 from ..design.discrete import check_method, step_function
 from ..design.law import ControllerLaw
-from ..errors import ParameterError
+from ..errors import InputError, ParameterError
 from ..model.reference import Reference
 from .resources import NOT_MEASURED, measure
 from .runtime import check_law_and_reference
@@ -86,7 +86,7 @@ def _c_array(values, real: str = "double") -> str:
     vals = [repr(float(v)) for v in np.asarray(values, dtype=float).ravel()]
     for v in vals:
         if v in ("inf", "-inf", "nan"):
-            raise ValueError(f"a parameter or initial state is not finite ({v}); "
+            raise InputError(f"a parameter or initial state is not finite ({v}); "
                              "the C export needs finite values")
     vals = [_literal(v, real) for v in vals]
     return "{" + ", ".join(vals) + "}" if vals else "{0.0}"

@@ -29,7 +29,7 @@ import casadi as ca
 
 from .._io import atomic_write, atomic_write_text
 from ..design.law import ControllerLaw
-from ..errors import ParameterError
+from ..errors import InputError, ParameterError
 from ..model.reference import Reference
 from .codegen import CFLAGS, c_sources, check_folder, generate, render_template
 from .resources import NOT_MEASURED, compiler, measure
@@ -89,7 +89,7 @@ def fmu_variables(law: ControllerLaw, reference_input: bool) -> list[dict]:
                 for j in range(law.params.sizes[nm])]
     names = [v["name"] for v in out]
     if len(set(names)) != len(names):  # pragma: no cover - a law with clashing names
-        raise ValueError(f"FMU variable names are not unique: {names}")
+        raise InputError(f"FMU variable names are not unique: {names}")
     return out
 
 

@@ -20,6 +20,7 @@ import casadi as ca
 import numpy as np
 
 from ..design.law import ControllerLaw
+from ..errors import InputError
 from ..model.reference import Reference
 from .runtime import check_law_and_reference
 
@@ -117,7 +118,7 @@ def to_nlsys(law: ControllerLaw, reference: Reference | None = None, *,
 
     xnames = list(input_names) if input_names is not None else [f"x{i + 1}" for i in range(n)]
     if len(xnames) != n:
-        raise ValueError(f"input_names must have n = {n} entries, got {len(xnames)}")
+        raise InputError(f"input_names must have n = {n} entries, got {len(xnames)}")
     inputs = xnames + ([] if reference is not None
                        else ["yd"] + [f"yd_d{k}" for k in range(1, n + 1)])
     sys_ = control.nlsys(updfcn, outfcn, inputs=inputs, outputs=["v"],

@@ -17,7 +17,7 @@ import numpy as np
 from .. import _validate as V
 from ..design.discrete import check_method, guard_bounds, step_function
 from ..design.law import ControllerLaw
-from ..errors import ParameterError
+from ..errors import InputTypeError, ParameterError
 from ..model.reference import Reference
 
 __all__ = ["ControllerRuntime", "check_law_and_reference"]
@@ -25,9 +25,9 @@ __all__ = ["ControllerRuntime", "check_law_and_reference"]
 def check_law_and_reference(law, reference) -> None:
     """The checks every wrapper of a :class:`ControllerLaw` makes of its arguments."""
     if not isinstance(law, ControllerLaw):
-        raise TypeError("law must be a ControllerLaw (from a controller's synthesize())")
+        raise InputTypeError("law must be a ControllerLaw (from a controller's synthesize())")
     if reference is not None and not isinstance(reference, Reference):
-        raise TypeError("reference must be a Reference or None")
+        raise InputTypeError("reference must be a Reference or None")
 
 
 class ControllerRuntime:
@@ -144,7 +144,7 @@ class ControllerRuntime:
         try:
             self._x[:] = x
         except (ValueError, TypeError):
-            raise TypeError(f"x must be {self._n} real number(s), got {x!r}") from None
+            raise InputTypeError(f"x must be {self._n} real number(s), got {x!r}") from None
         if yd_derivs is None:
             if self.reference is None:
                 raise ParameterError("yd_derivs", "yd_derivs is required: this controller has "

@@ -41,7 +41,7 @@ import casadi as ca
 import numpy as np
 
 from .. import _validate as V
-from ..errors import ParameterError
+from ..errors import InputTypeError, ParameterError
 from ..model.deadzone import smooth_inverse
 from ..model.params import ParamLayout
 from ..model.system import StrictFeedbackSystem
@@ -132,7 +132,7 @@ class AVSC:
     def synthesize(self, system: StrictFeedbackSystem) -> ControllerLaw:
         """Build the AVSC law for a first-order ``system``."""
         if not isinstance(system, StrictFeedbackSystem):
-            raise TypeError(
+            raise InputTypeError(
                 "synthesize() takes the StrictFeedbackSystem (known structure), not a Plant"
             )
         if system.n != 1:

@@ -19,7 +19,7 @@ from __future__ import annotations
 
 import casadi as ca
 
-from ..errors import ParameterError
+from ..errors import InputTypeError, ParameterError
 from ..model.reference import Reference
 from .law import ControllerLaw
 
@@ -83,9 +83,9 @@ def step_function(law: ControllerLaw, method: str = "euler", reference: Referenc
     """
     check_method(method)
     if not isinstance(law, ControllerLaw):
-        raise TypeError("law must be a ControllerLaw (from a controller's synthesize())")
+        raise InputTypeError("law must be a ControllerLaw (from a controller's synthesize())")
     if reference is not None and not isinstance(reference, Reference):
-        raise TypeError("reference must be a Reference or None")
+        raise InputTypeError("reference must be a Reference or None")
     n, nxi = law.system.n, law.n_states
     f = law.function.expand()
     t, Ts = ca.SX.sym("t"), ca.SX.sym("Ts")

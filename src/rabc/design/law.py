@@ -16,6 +16,7 @@ from dataclasses import dataclass, field, replace
 import casadi as ca
 import numpy as np
 
+from ..errors import InputError
 from ..model.params import ParamLayout
 from ..model.system import StrictFeedbackSystem
 from .gains import GainCondition, gain_condition
@@ -95,7 +96,7 @@ class Layout(Sequence):
         out, off = [], offset
         for b in blocks:
             if any(b.name == o.name for o in out):
-                raise ValueError(f"block {b.name!r} appears twice")
+                raise InputError(f"block {b.name!r} appears twice")
             out.append(replace(b, offset=off))
             off += b.size
         self._blocks = tuple(out)

@@ -17,7 +17,7 @@ import casadi as ca
 import numpy as np
 
 from .. import _validate as V
-from ..errors import ParameterError
+from ..errors import InputTypeError, ParameterError
 from ..model.deadzone import smooth_inverse
 from ..model.delta import Delta
 from ..model.params import ParamLayout
@@ -117,7 +117,7 @@ class RABC:
     def synthesize(self, system: StrictFeedbackSystem) -> ControllerLaw:
         """Synthesise the controller for ``system`` (its known structure only)."""
         if not isinstance(system, StrictFeedbackSystem):
-            raise TypeError(
+            raise InputTypeError(
                 "synthesize() takes the StrictFeedbackSystem (known structure), not a Plant"
             )
         n, p = system.n, system.p
@@ -155,7 +155,7 @@ class RABC:
                        "positive")
             deltas = ([self.delta] * n if isinstance(self.delta, Delta) else list(self.delta))
             if not all(isinstance(d, Delta) for d in deltas):
-                raise TypeError(f"delta must be a Delta or a sequence of n = {n} Delta")
+                raise InputTypeError(f"delta must be a Delta or a sequence of n = {n} Delta")
             if len(deltas) != n:
                 raise ParameterError("delta", f"delta must be a Delta or a sequence of n = {n} "
                                               f"Delta, got {len(deltas)}")

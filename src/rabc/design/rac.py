@@ -35,7 +35,7 @@ import casadi as ca
 import numpy as np
 
 from .. import _validate as V
-from ..errors import ParameterError
+from ..errors import InputTypeError, ParameterError
 from ..model.delta import Delta
 from ..model.params import ParamLayout
 from ..model.system import StrictFeedbackSystem
@@ -95,7 +95,7 @@ class RAC:
     def synthesize(self, system: StrictFeedbackSystem) -> ControllerLaw:
         """Build the RAC law for ``system`` (order 1 or 2; only ``φ_n`` is used)."""
         if not isinstance(system, StrictFeedbackSystem):
-            raise TypeError(
+            raise InputTypeError(
                 "synthesize() takes the StrictFeedbackSystem (known structure), not a Plant"
             )
         n = system.n
@@ -103,7 +103,7 @@ class RAC:
             raise ParameterError("n", f"RAC is given by the paper for order n = 1 or 2 only, "
                                       f"got n = {n}")
         if not isinstance(self.sigma, Delta):
-            raise TypeError("sigma must be a Delta, e.g. Delta(5000.0, 1.0, 1.0)")
+            raise InputTypeError("sigma must be a Delta, e.g. Delta(5000.0, 1.0, 1.0)")
         params = ParamLayout()
         params.add("alpha", V.positive("alpha", self.alpha), "positive")
         params.add("h", V.positive("h", self.h), "positive")

@@ -9,7 +9,7 @@ import casadi as ca
 import numpy as np
 
 from .. import _validate as V
-from ..errors import ParameterError
+from ..errors import InputError, ParameterError
 
 __all__ = ["ParamLayout"]
 
@@ -39,7 +39,7 @@ class ParamLayout:
         """Declare ``name`` with a default value; ``check`` is ``real``, ``positive``,
         ``nonnegative`` or ``nonpositive``."""
         if name in self.sizes:
-            raise ValueError(f"parameter {name!r} declared twice")
+            raise InputError(f"parameter {name!r} declared twice")
         value = np.atleast_1d(np.asarray(default, dtype=float)).ravel()
         self.names.append(name)
         self.sizes[name] = value.size
@@ -108,7 +108,7 @@ class ParamLayout:
         for lay in layouts:
             for nm in lay.names:
                 if nm in out.sizes:
-                    raise ValueError(f"parameter {nm!r} appears in two layouts")
+                    raise InputError(f"parameter {nm!r} appears in two layouts")
                 out.names.append(nm)
                 out.sizes[nm] = lay.sizes[nm]
                 out.checks[nm] = lay.checks[nm]

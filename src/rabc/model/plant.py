@@ -17,7 +17,7 @@ import casadi as ca
 import numpy as np
 
 from .. import _validate as V
-from ..errors import ParameterError
+from ..errors import InputTypeError, ParameterError
 from .deadzone import DeadZone, evaluate
 from .params import ParamLayout
 from .system import StrictFeedbackSystem, entries
@@ -82,9 +82,9 @@ class Plant:
 
     def __post_init__(self) -> None:
         if not isinstance(self.system, StrictFeedbackSystem):
-            raise TypeError("system must be a StrictFeedbackSystem")
+            raise InputTypeError("system must be a StrictFeedbackSystem")
         if not isinstance(self.deadzone, DeadZone):
-            raise TypeError("deadzone must be a DeadZone (the true dead-zone)")
+            raise InputTypeError("deadzone must be a DeadZone (the true dead-zone)")
         object.__setattr__(self, "theta", V.vector("theta", self.theta, self.system.p))
         object.__setattr__(self, "x0", V.vector("x0", self.x0, self.system.n))
         consts = {}
@@ -98,7 +98,7 @@ class Plant:
         object.__setattr__(self, "constants", consts)
         self.system.deadzone.eta_of(self.deadzone)  # raises if the truth does not fit
         if self.disturbance is not None and not callable(self.disturbance):
-            raise TypeError("disturbance must be a callable disturbance(x, t, c)")
+            raise InputTypeError("disturbance must be a callable disturbance(x, t, c)")
         x = ca.SX.sym("x", self.system.n)
         d = self.disturbances([x[i] for i in range(self.system.n)], ca.SX.sym("t"),
                               {k: ca.SX.sym(k) for k in consts})

@@ -7,7 +7,7 @@ from collections.abc import Callable
 import casadi as ca
 import numpy as np
 
-from ..errors import ParameterError
+from ..errors import InputTypeError, ParameterError
 
 __all__ = ["Reference"]
 
@@ -59,7 +59,7 @@ class Reference:
 
     def __init__(self, expr: Callable[[ca.SX], ca.SX], text: str | None = None) -> None:
         if not callable(expr):
-            raise TypeError(f"reference must be a callable of t, got {expr!r}")
+            raise InputTypeError(f"reference must be a callable of t, got {expr!r}")
         t = ca.SX.sym("t")
         try:
             y = expr(t)

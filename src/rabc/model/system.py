@@ -19,7 +19,7 @@ import casadi as ca
 import numpy as np
 
 from .. import _validate as V
-from ..errors import ParameterError
+from ..errors import InputTypeError, ParameterError
 from .deadzone import DeadZoneModel
 
 __all__ = ["StrictFeedbackSystem"]
@@ -66,14 +66,14 @@ class StrictFeedbackSystem:
 
     def __post_init__(self) -> None:
         if isinstance(self.n, bool) or not isinstance(self.n, (int, np.integer)):
-            raise TypeError(f"n (the order) must be an integer >= 1, got {self.n!r}")
+            raise InputTypeError(f"n (the order) must be an integer >= 1, got {self.n!r}")
         if self.n < 1:
             raise ParameterError("n", f"n (the order) must be an integer >= 1, got {self.n!r}")
         object.__setattr__(self, "n", int(self.n))
         if not callable(self.phi):
-            raise TypeError("phi must be a callable phi(x, t) returning n rows of p entries")
+            raise InputTypeError("phi must be a callable phi(x, t) returning n rows of p entries")
         if not isinstance(self.deadzone, DeadZoneModel):
-            raise TypeError("deadzone must be a DeadZoneModel (what the controller knows)")
+            raise InputTypeError("deadzone must be a DeadZoneModel (what the controller knows)")
         rows = self._phi_rows(ca.SX.sym("x", self.n), ca.SX.sym("t"))
         p = len(rows[0])
         object.__setattr__(self, "p", p)

@@ -5,6 +5,7 @@ from __future__ import annotations
 import numpy as np
 from matplotlib.figure import Figure
 
+from ..errors import InputError
 from ._base import figure, scaled_yaxis, time_axis
 
 __all__ = ["fig_certificate"]
@@ -37,7 +38,7 @@ def fig_certificate(result, cert, title: str | None = None) -> Figure:
     3
     """
     if not cert.applies:
-        raise ValueError(cert.message)
+        raise InputError(cert.message)
     t = cert.time
     tiny = np.finfo(float).tiny
     fig, axes = figure(3, 1, height=2.4, width=7.6, sharex=True)

@@ -11,6 +11,7 @@ from collections.abc import Sequence
 import numpy as np
 from matplotlib.figure import Figure
 
+from ..errors import InputError
 from ._base import estimate_label, figure, scaled_yaxis, time_axis
 
 __all__ = ["fig_reference", "fig_tracking_error", "fig_estimates", "fig_control",
@@ -142,7 +143,7 @@ def fig_error_panels(results,
     """
     results = list(results)
     if not results:
-        raise ValueError("fig_error_panels needs at least one Result")
+        raise InputError("fig_error_panels needs at least one Result")
     cols = 2 if len(results) > 1 else 1
     rows = -(-len(results) // cols)
     fig, axes = figure(rows, cols, height=2.9, width=9.0, sharex=True)

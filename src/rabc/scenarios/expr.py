@@ -259,6 +259,8 @@ def parse(text: str, names: Iterable[str] = (), *, what: str = "expression") -> 
     if "\x00" in text:
         raise ExpressionError(f"{what} contains a NUL character", 1, text.index("\x00") + 1)
     allowed = set(names)
+    # Python reads a lone '\r' (and '\r\n') as a line break: so do the positions
+    text = text.replace("\r\n", "\n").replace("\r", "\n")
     source, unmap = _prepare(text)
     try:
         tree = ast.parse(source, mode="eval")
@@ -328,8 +330,10 @@ def _check(node: ast.AST, allowed: set[str], used: set[str], source: str) -> str
             ok = math.isfinite(float(v))
         except OverflowError:
             ok = False
-        text = ast.get_source_segment(source, node) or str(v)
-        return None if ok else f"the number {_snippet(text, 20)} is too large"
+        if ok:
+            return None
+        text = ast.get_source_segment(source, node) or str(v)  # (only for a refusal: slow)
+        return f"the number {_snippet(text, 20)} is too large"
     if isinstance(node, ast.Name):
         nm = node.id
         if "__" in nm:

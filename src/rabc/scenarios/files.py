@@ -21,6 +21,8 @@ __all__ = ["load", "loads", "packaged", "packaged_names", "MAX_BYTES"]
 #: The largest scenario file read (256 KiB: scenarios are a few kilobytes; the limit keeps a
 #: wrong or hostile file from costing time and memory before it is refused).
 MAX_BYTES = 256 << 10
+#: Deepest nesting of tables and arrays a scenario file may use.
+MAX_NESTING = 32
 
 
 def _too_large(shown: str, size: int) -> ScenarioError:
@@ -84,6 +86,7 @@ def _read(path: Path, shown: str) -> tuple[dict, Source]:
 
 
 def _parse_toml(text: str, shown: str) -> tuple[dict, Source]:
+    _check_dotted(text, shown)
     try:
         data = tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:
@@ -94,7 +97,39 @@ def _parse_toml(text: str, shown: str) -> tuple[dict, Source]:
         raise ScenarioError(f"{where}: invalid TOML: {one_line(msg)}") from None
     except RecursionError:
         raise ScenarioError(f"{shown}:1:1: invalid TOML: nested too deeply") from None
-    return data, Source(shown, text, Positions(text))
+    src = Source(shown, text, Positions(text))
+    deep = _too_deep(data)
+    if deep is not None:  # refused here, before any recursive pass over the data
+        raise Locator([src]).error(deep, f"tables or arrays nested more than {MAX_NESTING} "
+                                         "levels deep (a scenario needs a few)")
+    return data, src
+
+
+def _check_dotted(text: str, shown: str) -> None:
+    """Refuse a table header or dotted key of more than :data:`MAX_NESTING` parts before
+    tomllib reads it (tomllib takes quadratic time in the parts)."""
+    for ln, line in enumerate(text.split("\n"), 1):
+        head = line.lstrip()
+        end = head.find("]") if head.startswith("[") else head.find("=")
+        head = head[:end]
+        if end > 0 and "," not in head and head.count(".") >= MAX_NESTING:
+            raise ScenarioError(f"{shown}:{ln}:1: a table header or key of more than "
+                                f"{MAX_NESTING} dotted parts (a scenario needs a few)")
+
+
+def _too_deep(data: dict) -> tuple | None:
+    """The path of the first value nested more than :data:`MAX_NESTING` levels, or ``None``
+    (iterative: any depth)."""
+    stack = [((), data)]
+    while stack:
+        path, v = stack.pop()
+        if len(path) > MAX_NESTING:
+            return path
+        if isinstance(v, dict):
+            stack.extend((path + (k,), x) for k, x in v.items())
+        elif isinstance(v, list):
+            stack.extend((path + (i,), x) for i, x in enumerate(v))
+    return None
 
 
 def _merge(base: dict, over: dict) -> dict:

@@ -12,6 +12,7 @@ import difflib
 import json
 import math
 import re
+import reprlib
 from collections.abc import Sequence
 from dataclasses import dataclass
 
@@ -260,9 +261,13 @@ class Checker:
             raise self.where.expression_error(path, exc, v) from None
 
 
+_SHORT = reprlib.Repr()  # (keyword arguments from Python 3.12 only)
+_SHORT.maxlevel, _SHORT.maxdict, _SHORT.maxlist, _SHORT.maxstring = 3, 3, 3, 40
+
+
 def show(v: object) -> str:
-    """A value as shown in messages (cut at 40 characters)."""
-    s = repr(v)
+    """A value as shown in messages (cut at 40 characters, tables and arrays at 3 levels)."""
+    s = _SHORT.repr(v) if isinstance(v, (dict, list)) else repr(v)
     return s if len(s) <= 40 else s[:39] + "…"
 
 

@@ -92,12 +92,19 @@ class Positions:
             i = self._eol(j)
 
     def _resolve(self, keys: tuple, aot: dict) -> tuple:
-        """Insert the current index of each array of tables along a header path."""
+        """Insert the current index of each array of tables along a header path (linear in
+        the path: only the arrays of tables seen are compared with it)."""
+        at = sorted((len(p), i) for p, i in aot.items()
+                    if len(p) < len(keys) and keys[:len(p)] == p)
+        if not at:
+            return keys
         out: list = []
-        for k in range(1, len(keys) + 1):
-            out.append(keys[k - 1])
-            if keys[:k] in aot and k < len(keys):
-                out.append(aot[keys[:k]])
+        prev = 0
+        for k, i in at:
+            out.extend(keys[prev:k])
+            out.append(i)
+            prev = k
+        out.extend(keys[prev:])
         return tuple(out)
 
     def _skip(self, i: int, newlines: bool = False) -> int:

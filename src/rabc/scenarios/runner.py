@@ -8,7 +8,7 @@ from collections.abc import Mapping
 import numpy as np
 
 from ..analysis.certificate import certify, prepare
-from ..errors import ParameterError
+from ..errors import InputTypeError, ParameterError
 from ..simulation.result import Result
 from ..simulation.sampled import prepare_sampled, simulate_sampled
 from .locations import parse_path
@@ -114,7 +114,7 @@ class ScenarioRunner:
         keys = {}  # input name -> the dotted key that set it
         for key, val in values.items():
             if isinstance(val, bool) or not isinstance(val, (int, float, np.number)):
-                raise TypeError(f"{key} must be set to a number, got {val!r}")
+                raise InputTypeError(f"{key} must be set to a number, got {val!r}")
             path = parse_path(key)
             if path[1] == "theta":
                 theta[sc.theta_names.index(path[2])] = float(val)

@@ -54,7 +54,7 @@ import numpy as np
 
 from ..analysis.certificate import certify
 from ..design.registry import CONTROLLER_TYPES
-from ..errors import ParameterError
+from ..errors import InputTypeError, ParameterError
 from ..model.delta import Delta
 from ..simulation.metrics import check_windows
 from ..simulation.options import PLANT_INTEGRATORS, SampledOptions, SimOptions
@@ -532,7 +532,7 @@ class Scenario:
                 raise ParameterError(key, self.unknown_field(key, fields))
             path = parse_path(key)
             if isinstance(val, bool) or not isinstance(val, (int, float, np.number)):
-                raise TypeError(f"{key} must be set to a number, got {val!r}")
+                raise InputTypeError(f"{key} must be set to a number, got {val!r}")
             get(data, path[:-1])[path[-1]] = float(val)
         return Scenario(data, self._where, nominal=False)
 

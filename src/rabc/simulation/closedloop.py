@@ -10,7 +10,7 @@ import numpy as np
 
 from .. import _validate as V
 from ..design.law import Block, ControllerLaw, Layout
-from ..errors import ParameterError
+from ..errors import InputTypeError, ParameterError
 from ..model.params import ParamLayout
 from ..model.plant import Plant
 from ..model.reference import Reference
@@ -113,11 +113,11 @@ class ClosedLoop:
 
     def __init__(self, plant: Plant, law: ControllerLaw, reference: Reference) -> None:
         if not isinstance(plant, Plant):
-            raise TypeError("plant must be a Plant (structure and true values)")
+            raise InputTypeError("plant must be a Plant (structure and true values)")
         if not isinstance(law, ControllerLaw):
-            raise TypeError("law must be a ControllerLaw (from a controller's synthesize())")
+            raise InputTypeError("law must be a ControllerLaw (from a controller's synthesize())")
         if not isinstance(reference, Reference):
-            raise TypeError("reference must be a Reference")
+            raise InputTypeError("reference must be a Reference")
         sysk = plant.system
         if law.system is not sysk and (law.system.n, law.system.p) != (sysk.n, sysk.p):
             raise ParameterError("law", "the controller was synthesised for a different system")

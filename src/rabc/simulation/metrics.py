@@ -22,7 +22,7 @@ from collections.abc import Iterable, Mapping, Sequence
 import numpy as np
 
 from .._io import atomic_write_text
-from ..errors import ParameterError
+from ..errors import InputTypeError, ParameterError
 
 __all__ = ["metrics", "window_key", "check_windows", "write_metrics_csv", "integral",
            "BASE_METRICS"]
@@ -48,7 +48,7 @@ def check_windows(windows: Iterable) -> tuple[tuple[float, float], ...]:
         try:
             t0, t1 = (float(v) for v in w)
         except (TypeError, ValueError):
-            raise TypeError(f"windows[{k}] must be a pair [t0, t1], got {w!r}") from None
+            raise InputTypeError(f"windows[{k}] must be a pair [t0, t1], got {w!r}") from None
         if not (math.isfinite(t0) and math.isfinite(t1) and 0 <= t0 < t1):
             raise ParameterError("windows", f"windows[{k}] = [{t0:g}, {t1:g}] must satisfy "
                                             "0 <= t0 < t1")

@@ -23,7 +23,7 @@ import numpy as np
 
 from .. import _validate as V
 from ..design.discrete import check_method
-from ..errors import ParameterError
+from ..errors import InputTypeError, ParameterError
 
 __all__ = ["SimOptions", "SampledOptions", "CVODES_SETTINGS", "PLANT_INTEGRATORS"]
 
@@ -54,17 +54,17 @@ class _Options:
         try:
             return dataclasses.replace(self, **changes)
         except TypeError as exc:
-            raise TypeError(f"{type(self).__name__}: {exc}") from None
+            raise InputTypeError(f"{type(self).__name__}: {exc}") from None
 
     @classmethod
     def of(cls, options=None, **changes):
         """``options`` (or the defaults) with ``changes``; unknown names are a ``TypeError``."""
         if options is not None and not isinstance(options, cls):
-            raise TypeError(f"options must be a {cls.__name__}, got {type(options).__name__}")
+            raise InputTypeError(f"options must be a {cls.__name__}, got {type(options).__name__}")
         known = {f.name for f in dataclasses.fields(cls)}
         unknown = sorted(set(changes) - known)
         if unknown:
-            raise TypeError(f"unknown simulation option(s): {', '.join(unknown)}; known: "
+            raise InputTypeError(f"unknown simulation option(s): {', '.join(unknown)}; known: "
                             f"{', '.join(sorted(known))}")
         base = options if options is not None else cls()
         return base.replace(**changes) if changes else base
@@ -128,7 +128,7 @@ class SimOptions(_Options):
         _timeout(self)
         set_(self, "state_bound", _frozen_bound("state_bound", self.state_bound))
         if self.compiled not in (None, True, False):
-            raise TypeError(f"compiled must be True, False or None, got {self.compiled!r}")
+            raise InputTypeError(f"compiled must be True, False or None, got {self.compiled!r}")
 
     def bounds(self, state_names: list[str]) -> np.ndarray:
         """One bound per state, in the order of ``state_names``."""
@@ -241,10 +241,10 @@ class SampledOptions(_Options):
         for nm in ("rtol", "atol", "state_bound"):
             set_(self, nm, V.positive(nm, getattr(self, nm)))
         if self.compiled not in (None, True, False):
-            raise TypeError(f"compiled must be true, false or None, got {self.compiled!r}")
+            raise InputTypeError(f"compiled must be true, false or None, got {self.compiled!r}")
         for nm in ("delay", "truncate", "guard"):
             if not isinstance(getattr(self, nm), (bool, np.bool_)):
-                raise TypeError(f"{nm} must be true or false, got {getattr(self, nm)!r}")
+                raise InputTypeError(f"{nm} must be true or false, got {getattr(self, nm)!r}")
             set_(self, nm, bool(getattr(self, nm)))
 
     def describe(self) -> str:

@@ -6,6 +6,7 @@ from functools import lru_cache
 
 from ..design.avsc import AVSC
 from ..design.rac import RAC
+from ..errors import InputError
 from ..model.delta import Delta
 from ..model.reference import Reference
 from ..scenarios import Scenario, load
@@ -53,4 +54,4 @@ def paper_baselines(example: int) -> dict:
         }
     if example == 2:
         return {"rac": RAC(alpha=2.0, h=2.0, h_z=2.0, lam=0.5, sigma=sigma, beta_hat0=0.0)}
-    raise ValueError(f"example must be 1 or 2, got {example!r}")
+    raise InputError(f"example must be 1 or 2, got {example!r}")

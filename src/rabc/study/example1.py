@@ -7,6 +7,7 @@ The plant, reference and RABC gains are those of the shipped scenario file
 from __future__ import annotations
 
 from ..design.rabc import RABC
+from ..errors import InputError
 from ..model.plant import Plant
 from ..model.reference import Reference
 from ..model.system import StrictFeedbackSystem
@@ -62,7 +63,7 @@ def loop(name: str = "rabc", **changes) -> ClosedLoop:
     """The closed loop of Example 1 with one of its controllers."""
     specs = controllers()
     if name not in specs:
-        raise ValueError(f"Example 1 has no controller {name!r}; choose one of {list(specs)}")
+        raise InputError(f"Example 1 has no controller {name!r}; choose one of {list(specs)}")
     spec = specs[name].with_(**changes) if changes else specs[name]
     sys_ = system()
     return ClosedLoop(plant(sys_), spec.synthesize(sys_), reference())

@@ -21,6 +21,7 @@ from matplotlib.figure import Figure
 from .. import plots
 from .._io import ensure_writable_dir
 from ..analysis.certificate import certify
+from ..errors import InputError
 from ..simulation.closedloop import ClosedLoop
 from ..simulation.metrics import write_metrics_csv
 from ..simulation.options import SimOptions
@@ -65,7 +66,7 @@ def run_example(example: int, controllers: Iterable[str] | None = None,
     (['rac'], True)
     """
     if example not in EXAMPLES:
-        raise ValueError(f"example must be 1 or 2, got {example!r}")
+        raise InputError(f"example must be 1 or 2, got {example!r}")
     mod = EXAMPLES[example]
     available = mod.controllers()
     names = list(controllers or [c for c in mod.CONTROLLERS if c in available])
@@ -211,7 +212,7 @@ def reproduce(out: str | Path = "rabc-out", examples: Iterable[int] = (1, 2),
     examples = list(examples)
     bad = [e for e in examples if e not in EXAMPLES]
     if bad:
-        raise ValueError(f"examples must be 1 and/or 2, got {bad[0]!r}")
+        raise InputError(f"examples must be 1 and/or 2, got {bad[0]!r}")
     out = ensure_writable_dir(out)
     t0 = time.perf_counter()
     loops: dict[int, dict[str, ClosedLoop]] = {ex: {} for ex in examples}

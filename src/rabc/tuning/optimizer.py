@@ -225,7 +225,7 @@ def run_tune(scenario: Scenario, out: str | Path, *, workers: int | None = None,
     options = scenario.options.replace(compiled=compiled) if compiled is not None \
         else scenario.options
     out = ensure_writable_dir(out)
-    store = Store(out, name=STORE_NAME)
+    store = Store(out, name=STORE_NAME, lock=True)
     try:
         store.claim(*fingerprint(scenario, td))
         ev = _Evaluator(scenario, td, options, store,

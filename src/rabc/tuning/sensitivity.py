@@ -136,7 +136,7 @@ def run_sensitivity(scenario: Scenario, out: str | Path, *,
     design = [{p: float(x) for p, x in zip(params, row)} for row in X]
 
     out = ensure_writable_dir(out)
-    store = Store(out, name=STORE_NAME)
+    store = Store(out, name=STORE_NAME, lock=True)
     ran = 0
     try:
         definition = {"scenario": scenario.fingerprint(), "of": of, "samples": samples,
