@@ -293,3 +293,116 @@ def test_an_export_whose_compiler_fails_is_still_written_and_says_so(loop2, tmp_
     section = (tmp_path / "README.md").read_text().split("## Resources")[1]
     assert "Measuring stopped where `false` or the benchmark failed" in section
     assert "| one step |" not in section and "| C source of the step |" in section
+
+
+BAD_VALUES_C = r"""
+#include <math.h>
+#include <stdio.h>
+#include <string.h>
+#include "rabc.h"
+
+#define SENTINEL 12345.0
+
+static rabc_work work;
+
+/* One call with the given values; prints the code, whether the outputs were left alone, and
+ * the code and v of a following call with finite values. */
+static void check(const char *name, double t, const double *x, const double *xi,
+                  const double *p, double Ts) {
+  double v = SENTINEL, xi_next[RABC_NXI], x0[RABC_N], v2 = SENTINEL, xi2[RABC_NXI];
+  int i, code, untouched = 1, code2;
+  for (i = 0; i < RABC_NXI; ++i) xi_next[i] = SENTINEL;
+  code = rabc_step(t, x, xi, p, Ts, &v, xi_next, &work);
+  if (code != RABC_OK) {
+    untouched = v == SENTINEL;
+    for (i = 0; i < RABC_NXI; ++i) untouched = untouched && xi_next[i] == SENTINEL;
+  }
+  for (i = 0; i < RABC_N; ++i) x0[i] = 0.01 * (i + 1);
+  code2 = rabc_step(0.5, x0, rabc_xi0, rabc_p_default, RABC_TS, &v2, xi2, &work);
+  printf("%s %d %d %d %d\n", name, code, untouched, code2, isfinite(v2) ? 1 : 0);
+}
+
+int main(void) {
+  double x[RABC_N], xi[RABC_NXI], p[RABC_NP], v, xi_next[RABC_NXI];
+  const double bad[] = {NAN, INFINITY, -INFINITY, 1e300, -1e300, 1e30};
+  const char *names[] = {"nan", "inf", "-inf", "1e300", "-1e300", "1e30"};
+  unsigned long seed = 12345;
+  int b, i, k, ok = 0, refused = 0, wrong = 0;
+  for (b = 0; b < 6; ++b) {
+    char name[64];
+    for (i = 0; i < RABC_N; ++i) x[i] = 0.01;
+    memcpy(xi, rabc_xi0, sizeof xi);
+    memcpy(p, rabc_p_default, sizeof p);
+    x[0] = bad[b]; snprintf(name, sizeof name, "x=%s", names[b]);
+    check(name, 0.5, x, xi, p, RABC_TS);
+    x[0] = 0.01; xi[0] = bad[b]; snprintf(name, sizeof name, "xi=%s", names[b]);
+    check(name, 0.5, x, xi, p, RABC_TS);
+    xi[0] = rabc_xi0[0]; p[0] = bad[b]; snprintf(name, sizeof name, "p=%s", names[b]);
+    check(name, 0.5, x, xi, p, RABC_TS);
+    p[0] = rabc_p_default[0]; snprintf(name, sizeof name, "t=%s", names[b]);
+    check(name, bad[b], x, xi, p, RABC_TS);
+    snprintf(name, sizeof name, "Ts=%s", names[b]);
+    check(name, 0.5, x, xi, p, bad[b]);
+  }
+  for (i = 0; i < RABC_N; ++i) x[i] = 0.01;
+  check("Ts=0", 0.5, x, rabc_xi0, rabc_p_default, 0.0);
+  check("Ts=-1e-3", 0.5, x, rabc_xi0, rabc_p_default, -1e-3);
+  /* fuzzed steps: finite values of every magnitude; a step either succeeds with a finite
+   * command and a next state within RABC_XI_MAX, or is refused without writing */
+  for (k = 0; k < 20000; ++k) {
+    int code, written = 1;
+    for (i = 0; i < RABC_N + RABC_NXI; ++i) {
+      double u, w, sign;
+      seed = seed * 6364136223846793005UL + 1442695040888963407UL;
+      u = (double)(seed >> 11) / 9007199254740992.0;
+      seed = seed * 6364136223846793005UL + 1442695040888963407UL;
+      w = (double)(seed >> 11) / 9007199254740992.0;
+      sign = (seed >> 7) & 1 ? 1.0 : -1.0;
+      /* measurements mostly of the loop's size, a quarter of any magnitude up to 1e307;
+       * controller states near their start */
+      if (i < RABC_N) x[i] = sign * pow(10.0, w < 0.75 ? -3.0 + 6.0 * u : -3.0 + 310.0 * u);
+      else xi[i - RABC_N] = rabc_xi0[i - RABC_N] + sign * pow(10.0, -3.0 + 4.0 * u);
+    }
+    v = SENTINEL;
+    for (i = 0; i < RABC_NXI; ++i) xi_next[i] = SENTINEL;
+    code = rabc_step(0.5, x, xi, rabc_p_default, RABC_TS, &v, xi_next, &work);
+    if (code == RABC_OK) {
+      ok++;
+      if (!isfinite(v)) wrong++;
+      for (i = 0; i < RABC_NXI; ++i) if (!(fabs(xi_next[i]) <= RABC_XI_MAX)) wrong++;
+    } else {
+      refused++;
+      written = v != SENTINEL;
+      for (i = 0; i < RABC_NXI; ++i) written = written || xi_next[i] != SENTINEL;
+      if (written) wrong++;
+    }
+  }
+  printf("fuzz %d %d %d\n", ok, refused, wrong);
+  return 0;
+}
+"""
+
+
+@needs_gcc
+def test_the_c_step_refuses_bad_values_and_writes_nothing(loop2, tmp_path):
+    export_c(loop2.law, tmp_path, reference=loop2.reference, report=False)
+    (tmp_path / "bad.c").write_text(BAD_VALUES_C)
+    out = subprocess.run([str(build(tmp_path, "bad"))], capture_output=True, text=True,
+                         check=True).stdout.splitlines()
+    codes = {line.split()[0]: [int(v) for v in line.split()[1:]] for line in out}
+    fuzz = codes.pop("fuzz")
+    expected = {"x": 1, "xi": 1, "t": 1, "p": 2, "Ts": 2}  # RABC_BAD_INPUT, _BAD_PARAMETER
+    for name, (code, untouched, code_after, finite_after) in codes.items():
+        what, value = name.split("=")
+        if value in ("nan", "inf", "-inf") or what == "Ts" and float(value) <= 0:
+            assert code == expected[what], name
+        else:  # huge but finite: a step that overflows is refused as non-finite
+            assert code in (0, 3), name
+        if code != 0:
+            assert untouched == 1, f"{name}: the step wrote its outputs although it failed"
+        assert (code_after, finite_after) == (0, 1), f"after {name}: no finite step"
+    assert codes["t=1e300"][0] == 3  # (the derivatives of the reference overflow there)
+    assert codes["x=1e300"][0] == 3  # (eta_hat, which has no projection set, would be -1e301)
+    ok, refused, wrong = fuzz
+    print(f"fuzzed steps: {ok} succeeded with finite results, {refused} refused")
+    assert wrong == 0 and ok + refused == 20000 and ok > 0 and refused > 0

@@ -12,6 +12,7 @@ import pytest
 from rabc import ControllerRuntime, export_fmu
 from rabc.cli import main
 from rabc.deploy import CFLAGS
+from rabc.deploy.fmu import MAX_SAMPLES
 from rabc.study import example2
 
 fmpy = pytest.importorskip("fmpy", reason="FMPy is the optional extra rabc[fmu]")
@@ -179,3 +180,88 @@ def test_a_compiler_that_fails_leaves_nothing_behind(tmp_path, capsys, monkeypat
     assert main(["export-fmu", "example2", "--out", str(out), "--no-report"]) == 1
     assert "building the FMU's binary failed" in capsys.readouterr().err
     assert not out.exists()
+
+
+def test_bad_values_are_refused_and_the_controller_keeps_its_state(loop2, tmp_path):
+    """NaN, Inf and huge inputs and parameters, and bad step sizes, through FMPy: each refused
+    (fmi2Error, or fmi2Discard for a step whose result would not be finite), the controller
+    state and the time as they were, and a finite input afterwards gives a finite v."""
+    from fmpy.fmi1 import FMICallException
+    from fmpy.fmi2 import fmi2Discard, fmi2Error, fmi2LastSuccessfulTime
+
+    path = export_fmu(loop2.law, tmp_path, reference=loop2.reference, report=False)
+    fmu, vr, md = open_fmu(path)
+    X, V = [vr["x[1]"], vr["x[2]"]], vr["v"]
+    est = [vr[v.name] for v in md.modelVariables if v.causality == "output"][1:]
+    t = [0.0]
+
+    def finite_step():
+        fmu.setReal(X, [0.05, -0.02])
+        v = fmu.getReal([V])[0]
+        fmu.doStep(t[0], 1e-3)
+        t[0] += 1e-3
+        return v
+
+    def refused(call, status=fmi2Error):
+        before = fmu.getReal(est)
+        with pytest.raises(FMICallException) as exc:
+            call()
+        assert exc.value.status == status
+        assert fmu.getReal(est) == before  # the controller state as it was
+        assert np.isfinite(finite_step())
+
+    for _ in range(5):
+        finite_step()
+    for bad in (np.nan, np.inf, -np.inf):
+        refused(lambda: fmu.setReal(X, [bad, 0.0]))
+        refused(lambda: fmu.setReal([vr["k[1]"]], [bad]))
+        refused(lambda: fmu.setReal([vr["Gamma[1]"]], [bad]))
+        refused(lambda: fmu.doStep(t[0], bad))
+        refused(lambda: fmu.doStep(bad, 1e-3))
+    refused(lambda: fmu.doStep(t[0], -1e-3))
+    refused(lambda: fmu.doStep(t[0], 1e6))  # 10^9 samples: more than one call may take
+    refused(lambda: fmu.doStep(t[0], 1e-3 * (MAX_SAMPLES + 2)))
+    fmu.doStep(t[0], 1e-3 * 1000)  # a long step within the bound is taken
+    t[0] += 1.0
+    # a huge but finite measurement: accepted as a value, but the step would throw eta_hat
+    # (no projection set) to about -1e301: refused, nothing changed
+    fmu.setReal(X, [0.05, -0.02])
+    before = fmu.getReal(est)
+    fmu.setReal(X, [1e300, 0.0])
+    for call, status in ((lambda: fmu.getReal([V]), fmi2Error),
+                         (lambda: fmu.doStep(t[0], 1e-3), fmi2Discard)):
+        with pytest.raises(FMICallException) as exc:
+            call()
+        assert exc.value.status == status
+    assert fmu.getRealStatus(fmi2LastSuccessfulTime) == pytest.approx(t[0])
+    fmu.setReal(X, [0.05, -0.02])
+    assert fmu.getReal(est) == before
+    v_after = [finite_step() for _ in range(100)]
+    assert np.all(np.isfinite(v_after)) and np.max(np.abs(v_after)) < 1e3
+    fmu.terminate()
+    fmu.freeInstance()
+
+
+def test_ts_is_checked(loop2, tmp_path):
+    from fmpy.fmi1 import FMICallException
+
+    path = export_fmu(loop2.law, tmp_path, reference=loop2.reference, report=False)
+    md = read_model_description(str(path))
+    vr = {v.name: v.valueReference for v in md.modelVariables}
+    fmu = FMU2Slave(guid=md.guid, unzipDirectory=extract(str(path)),
+                    modelIdentifier=md.coSimulation.modelIdentifier, instanceName="ts")
+    fmu.instantiate()
+    fmu.setupExperiment(startTime=0.0)
+    fmu.enterInitializationMode()
+    for bad in (0.0, -1e-3, np.inf, np.nan):
+        with pytest.raises(FMICallException):
+            fmu.setReal([vr["Ts"]], [bad])
+    fmu.setReal([vr["Ts"]], [1e-12])  # finite and > 0, but far below what a step can take
+    fmu.exitInitializationMode()
+    fmu.setReal([vr["x[1]"], vr["x[2]"]], [0.05, 0.0])
+    with pytest.raises(FMICallException):
+        fmu.doStep(0.0, 1e-3)  # 10^9 samples
+    fmu.doStep(0.0, 1e-7)  # 10^5 samples
+    assert np.isfinite(fmu.getReal([vr["v"]])[0])
+    fmu.terminate()
+    fmu.freeInstance()

@@ -68,14 +68,14 @@ def export_kwargs(args) -> tuple[object, dict]:
     return loop.law, kw
 
 
-def cli_errors(exc: ParameterError, out: str) -> ValueError | ParameterError:
+def cli_errors(exc: ParameterError, out: str) -> ParameterError:
     """A library error in the command line's spelling."""
     if exc.name == "force":
-        return ValueError(f"--out {out}: the folder exists and is not empty; choose another "
+        return ParameterError("--out", f"--out {out}: the folder exists and is not empty; choose another "
                           "--out, or give --force to overwrite rabc's files in it (other "
                           "files are left alone)")
     if exc.name == "prefix":
-        return ValueError(f"--prefix: {exc}")
+        return ParameterError("--prefix", f"--prefix: {exc}")
     return exc
 
 

@@ -373,6 +373,8 @@ static void read_reference({R} t, {R} r[{PU}_NR]) {{
         "state_comment": "\n".join(f" *   xi[{i}] = {nm}"
                                    for i, nm in enumerate(law.state_names)),
         "ref_inside": 1 if ref else 0,
+        "ref_or": "" if ref else " or r",
+        "r_check": "" if ref else f" || !all_finite(r, {PU}_NR)",
         "offsets": "\n".join(offs),
         "set_args": "\n".join(f"  arg[{i}] = {a};" for i, a in enumerate(args)),
         "ref_stub": ref_stub,

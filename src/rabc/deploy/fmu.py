@@ -40,6 +40,10 @@ __all__ = ["export_fmu", "fmu_variables", "FMI_HEADERS"]
 FMI_HEADERS = ("fmi2Functions.h", "fmi2FunctionTypes.h", "fmi2TypesPlatform.h")
 
 
+#: The most samples one ``fmi2DoStep`` call takes (a longer step is refused with fmi2Error).
+MAX_SAMPLES = 1_000_000
+
+
 def _platform() -> tuple[str, str]:
     """FMI's name for this platform's binaries folder, and the library suffix."""
     bits = "64" if sys.maxsize > 2**32 else "32"
@@ -224,6 +228,7 @@ def export_fmu(
         "osz_arg": ofn.sz_arg(), "osz_res": ofn.sz_res(), "osz_iw": max(1, ofn.sz_iw()),
         "osz_w": max(1, ofn.sz_w()), "Ts_double": repr(float(Ts)), "Ts_value": float(Ts),
         "set_outputs_args": "\n".join(f"  arg[{i}] = {a};" for i, a in enumerate(args)),
+        "max_samples": MAX_SAMPLES,
     })
     sources = [f"{P}.c", f"{ctx['core']}.c", f"{outputs}.c", "fmu.c"]
     h = hashlib.sha256(repr((sorted(files.items()), variables, ctx["Ts_value"])).encode())

@@ -5,7 +5,14 @@
  * the inputs set at that time (direct feedthrough: v, u_d and the estimates at (t_k, x_k,
  * xi_k)); fmi2DoStep over [t, t + h) then advances the controller state over every sample
  * in that interval, with the inputs held. Between samples the outputs hold their values.
- * Arithmetic of the controller: ${real}. */
+ * Arithmetic of the controller: ${real}.
+ *
+ * Every value set is checked: a NaN or an Inf (or Ts <= 0) is refused with fmi2Error and not
+ * stored. fmi2DoStep takes a finite h >= 0 and at most MAX_SAMPLES samples per call (fmi2Error
+ * otherwise); it is all or nothing: when a sample's command, next state or outputs would not
+ * be finite (an input far out of range), the step returns fmi2Discard and leaves the
+ * controller state and the time as they were, so that the step can be taken again once the
+ * inputs are finite. */
 #include <math.h>
 #include <stdio.h>
 #include <string.h>
@@ -27,6 +34,7 @@
 #define OSZ_RES ${osz_res}
 #define OSZ_IW ${osz_iw}
 #define OSZ_W ${osz_w}
+#define MAX_SAMPLES ${max_samples} /* samples per fmi2DoStep */
 
 enum { INSTANTIATED, INITIALISING, STEPPING, TERMINATED };
 
@@ -67,20 +75,32 @@ static void start(Instance *m) {
 
 static double sample_time(const Instance *m) { return m->t0 + (double)m->k * m->Ts; }
 
-/* v, xi_next and the outputs at the pending sample, from the inputs as they are now. */
+/* v, xi_next and the outputs at the pending sample, from the inputs as they are now; on a
+ * failure (the ${P}_step code, or ${PU}_NONFINITE for the outputs) nothing is written. */
 static int evaluate(Instance *m) {
-  ${real} t = (${real})sample_time(m), Ts = (${real})m->Ts;
+  ${real} t = (${real})sample_time(m), Ts = (${real})m->Ts, y[NY];
   const casadi_real *arg[OSZ_ARG];
   casadi_real *res[OSZ_RES];
-  int i;
-  if (${P}_step(t, m->x, m->xi, ${fmu_r_arg}m->p, Ts, &m->v, m->xi_next, &m->work) != 0) return 1;
+  int i, code;
+  code = ${P}_step(t, m->x, m->xi, ${fmu_r_arg}m->p, Ts, &m->v, m->xi_next, &m->work);
+  if (code != ${PU}_OK) return code;
   for (i = 0; i < OSZ_ARG; ++i) arg[i] = 0;
   for (i = 0; i < OSZ_RES; ++i) res[i] = 0;
 ${set_outputs_args}
-  res[0] = m->y;
-  if (${outputs}(arg, res, m->oiw, m->ow, 0) != 0) return 1;
+  res[0] = y;
+  if (${outputs}(arg, res, m->oiw, m->ow, 0) != 0) return ${PU}_NONFINITE;
+  for (i = 0; i < NY; ++i)
+    if (!isfinite(y[i])) return ${PU}_NONFINITE;
+  memcpy(m->y, y, sizeof y);
   m->fresh = 1;
-  return 0;
+  return ${PU}_OK;
+}
+
+static const char *failure(int code) {
+  return code == ${PU}_BAD_INPUT ? "${P}_step: an input is NaN or Inf"
+       : code == ${PU}_BAD_PARAMETER ? "${P}_step: a parameter is NaN or Inf, or Ts <= 0"
+       : "${P}_step: the command, the next state or an output would not be finite (an input "
+         "far out of range?); the controller state is kept";
 }
 
 static int due(const Instance *m) { return m->time >= sample_time(m) - 1e-9 * m->Ts; }
@@ -125,6 +145,10 @@ fmi2Status fmi2SetupExperiment(fmi2Component c, fmi2Boolean toleranceDefined,
                                fmi2Boolean stopTimeDefined, fmi2Real stopTime) {
   Instance *m = (Instance *)c;
   (void)toleranceDefined; (void)tolerance; (void)stopTimeDefined; (void)stopTime;
+  if (!isfinite(startTime)) {
+    say(m, fmi2Error, "fmi2SetupExperiment: the start time must be finite");
+    return fmi2Error;
+  }
   m->t0 = m->time = startTime;
   m->k = 0;
   m->fresh = 0;
@@ -157,9 +181,12 @@ fmi2Status fmi2GetReal(fmi2Component c, const fmi2ValueReference vr[], size_t nv
   size_t i;
   for (i = 0; i < nvr; ++i) {
     fmi2ValueReference j = vr[i];
-    if (j >= VR_V && j < VR_P && !m->fresh && due(m) && evaluate(m) != 0) {
-      say(m, fmi2Error, "${P}_step failed");
-      return fmi2Error;
+    if (j >= VR_V && j < VR_P && !m->fresh && due(m)) {
+      int code = evaluate(m);
+      if (code != ${PU}_OK) {
+        say(m, fmi2Error, failure(code));
+        return fmi2Error;
+      }
     }
     if (j == VR_TS) value[i] = m->Ts;
     else if (j < VR_R) value[i] = (fmi2Real)m->x[j - VR_X];
@@ -181,6 +208,10 @@ fmi2Status fmi2SetReal(fmi2Component c, const fmi2ValueReference vr[], size_t nv
   size_t i;
   for (i = 0; i < nvr; ++i) {
     fmi2ValueReference j = vr[i];
+    if (!isfinite(value[i])) {
+      say(m, fmi2Error, "fmi2SetReal: NaN or Inf refused (the value was not set)");
+      return fmi2Error;
+    }
     if (j == VR_TS) {
       if (m->mode == STEPPING || !(value[i] > 0.0)) {
         say(m, fmi2Error, "Ts is a positive number set before the run starts");
@@ -204,15 +235,37 @@ fmi2Status fmi2DoStep(fmi2Component c, fmi2Real currentCommunicationPoint,
                       fmi2Boolean noSetFMUStatePriorToCurrentPoint) {
   Instance *m = (Instance *)c;
   double end = currentCommunicationPoint + communicationStepSize;
+  ${real} xi[${PU}_NXI], v = m->v, y[NY];
+  long k = m->k, n = 0;
+  int code;
   (void)noSetFMUStatePriorToCurrentPoint;
+  if (!isfinite(currentCommunicationPoint) || !isfinite(communicationStepSize)
+      || communicationStepSize < 0) {
+    say(m, fmi2Error, "fmi2DoStep: the communication point and the step size h must be "
+                      "finite, and h >= 0");
+    return fmi2Error;
+  }
   if (fabs(currentCommunicationPoint - m->time) > 1e-9 * (1.0 + fabs(m->time))) {
     say(m, fmi2Error, "fmi2DoStep: the communication point is not the FMU's time");
     return fmi2Error;
   }
-  while (sample_time(m) < end - 1e-9 * m->Ts) { /* the samples in [t, t + h) */
-    if (!m->fresh && evaluate(m) != 0) {
-      say(m, fmi2Error, "${P}_step failed");
-      return fmi2Error;
+  if ((end - sample_time(m)) / m->Ts > (double)MAX_SAMPLES
+      || m->Ts <= 1e-12 * fabs(end)) {
+    say(m, fmi2Error, "fmi2DoStep: h spans more than MAX_SAMPLES (${max_samples}) samples of "
+                      "Ts (take shorter steps), or Ts is below 1e-12 of the time");
+    return fmi2Error;
+  }
+  memcpy(xi, m->xi, sizeof xi);
+  memcpy(y, m->y, sizeof y);
+  while (sample_time(m) < end - 1e-9 * m->Ts && n++ <= MAX_SAMPLES) { /* [t, t + h) */
+    if (!m->fresh && (code = evaluate(m)) != ${PU}_OK) {
+      memcpy(m->xi, xi, sizeof xi); /* all or nothing: as before the call */
+      memcpy(m->y, y, sizeof y);
+      m->k = k;
+      m->v = v;
+      m->fresh = 0;
+      say(m, fmi2Discard, failure(code));
+      return fmi2Discard;
     }
     memcpy(m->xi, m->xi_next, sizeof m->xi);
     m->k += 1;

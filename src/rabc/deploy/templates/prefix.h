@@ -7,7 +7,14 @@
  * state xi, and writes the state for the next sample into xi_next (adaptation laws advanced
  * over Ts by ${method}, inputs held; raw estimates clipped to their projection sets).
 ${ref_comment}
- * The return value is 0 on success.
+ * The return value is ${PU}_OK (0) on success. Otherwise nothing is written (neither *v nor
+ * xi_next), so the caller keeps its state and the next call with finite values works:
+ *   ${PU}_BAD_INPUT      1  t, x, xi${ref_or} hold a NaN or an Inf
+ *   ${PU}_BAD_PARAMETER  2  p holds a NaN or an Inf, or Ts is not a finite number > 0
+ *   ${PU}_NONFINITE      3  the command would not be finite, or a next state would not be
+ *                           finite or exceed ${PU}_XI_MAX in magnitude (an input far out of
+ *                           range: the step overflows, or one sample would throw an
+ *                           estimate without a projection set far off for good)
  *
  * No dynamic allocation, no state outside the caller's arrays: work is scratch memory the
  * caller owns (one per thread), and ${P}_p_default / ${P}_xi0 are constant data.
@@ -36,10 +43,23 @@ ${state_comment}
 /* Offsets of the named parameters in p (see README.md). */
 ${offsets}
 
+/* The largest magnitude of a next controller state (the default of rabc's state_bound);
+ * compile with -D${PU}_XI_MAX=... to change it. */
+#ifndef ${PU}_XI_MAX
+#define ${PU}_XI_MAX 1e8
+#endif
+
+/* Return values of ${P}_step (see above). */
+#define ${PU}_OK            0
+#define ${PU}_BAD_INPUT     1
+#define ${PU}_BAD_PARAMETER 2
+#define ${PU}_NONFINITE     3
+
 /* Scratch memory for one call; the caller owns it (stack, static or heap). */
 typedef struct {
   casadi_int iw[${PU}_SZ_IW];
   casadi_real w[${PU}_SZ_W];
+  casadi_real v, xi_next[${PU}_NXI];  /* the result, checked before it is written */
 } ${P}_work;
 
 /* The parameters and the initial controller state the export was made with. */
