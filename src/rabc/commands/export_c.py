@@ -71,9 +71,9 @@ def export_kwargs(args) -> tuple[object, dict]:
 def cli_errors(exc: ParameterError, out: str) -> ParameterError:
     """A library error in the command line's spelling."""
     if exc.name == "force":
-        return ParameterError("--out", f"--out {out}: the folder exists and is not empty; choose another "
-                          "--out, or give --force to overwrite rabc's files in it (other "
-                          "files are left alone)")
+        return ParameterError("--out", f"--out {out}: the folder exists and is not empty; "
+                                       "choose another --out, or give --force to overwrite "
+                                       "rabc's files in it (other files are left alone)")
     if exc.name == "prefix":
         return ParameterError("--prefix", f"--prefix: {exc}")
     return exc
