@@ -150,8 +150,17 @@ def test_a_million_characters_fail_fast_in_one_line(monkeypatch):
     assert "\n" not in str(info.value)
 
 
+def test_a_flat_sum_is_not_nested():
+    # one level for the whole chain, however long (up to what Python's parser takes)
+    for op, n, want in (("+", 2000, 2000 * 1.5), ("*", 1500, 1.0), ("-", 2500, -2498 * 1.5)):
+        text = op.join(["x"] * n)
+        assert parse(text, ["x"])({"x": 1.5 if op != "*" else 1.0}) == pytest.approx(want)
+    with pytest.raises(ExpressionError, match="more terms in one sum or product than "
+                                              "Python's parser takes"):
+        parse("x+" * 4000 + "x", ["x"])
+
+
 @pytest.mark.parametrize("text", [
-    "x+" * 4000 + "x",               # a long chain: no RecursionError
     "-" * 9000 + "x",                # a long unary chain
     "(" * 300 + "x" + ")" * 300,     # deep parentheses
     "sin(" * 1000 + "x" + ")" * 1000,

@@ -4,20 +4,35 @@ The figures take Results, certificates and arrays, never call ``plt.show()`` and
 Matplotlib backend; :func:`save` writes one atomically.
 """
 
-from ._base import save
-from .campaign import fig_campaign_histograms, fig_campaign_scatter
-from .certificate import fig_certificate
-from .sampled import fig_sampled_vs_continuous, fig_ts_sweep
-from .time import (
-                   fig_control,
-                   fig_error_panels,
-                   fig_error_zoom,
-                   fig_estimates,
-                   fig_reference,
-                   fig_result,
-                   fig_tracking_error,
-)
-from .tuning import fig_before_after, fig_sobol_indices, fig_tune_convergence
+import importlib
+
+#: Where each figure function lives: a submodule (and Matplotlib) is imported when one of its
+#: functions is first used, so that ``import rabc`` does not import Matplotlib.
+_WHERE = {
+    "save": "_base",
+    "fig_campaign_histograms": "campaign", "fig_campaign_scatter": "campaign",
+    "fig_certificate": "certificate",
+    "fig_sampled_vs_continuous": "sampled", "fig_ts_sweep": "sampled",
+    "fig_control": "time", "fig_error_panels": "time", "fig_error_zoom": "time",
+    "fig_estimates": "time", "fig_reference": "time", "fig_result": "time",
+    "fig_tracking_error": "time",
+    "fig_before_after": "tuning", "fig_sobol_indices": "tuning",
+    "fig_tune_convergence": "tuning",
+}
+
+
+def __getattr__(name: str):
+    where = _WHERE.get(name)
+    if where is None:
+        raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+    value = getattr(importlib.import_module(f".{where}", __name__), name)
+    globals()[name] = value
+    return value
+
+
+def __dir__() -> list[str]:
+    return sorted(set(globals()) | set(__all__))
+
 
 __all__ = [
     "fig_before_after",

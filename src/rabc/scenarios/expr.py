@@ -30,6 +30,7 @@ import ast
 import difflib
 import io
 import math
+import re
 import tokenize
 from collections.abc import Callable, Iterable, Mapping
 from dataclasses import dataclass, field
@@ -269,8 +270,7 @@ def parse(text: str, names: Iterable[str] = (), *, what: str = "expression") -> 
         msg = "" if exc.msg == "invalid syntax" else f" ({exc.msg})"
         raise ExpressionError(f"invalid syntax{msg}", line, col) from None
     except (RecursionError, MemoryError):
-        raise ExpressionError(f"{what} is nested too deeply (more than {MAX_DEPTH} levels)") \
-            from None
+        raise ExpressionError(_too_deep(source, what)) from None
 
     lines = source.split("\n")
 
@@ -280,7 +280,7 @@ def parse(text: str, names: Iterable[str] = (), *, what: str = "expression") -> 
         col = len(lines[ln - 1].encode("utf-8")[:cb].decode("utf-8", "replace"))
         return unmap(ln, col)
 
-    problems: list[tuple[int, tuple[int, int], int, str]] = []
+    problems: list[tuple] = []
     used: set[str] = set()
     depth = {id(tree.body): 1}
     callee: set[int] = set()  # the Name nodes of called functions, judged with their Call
@@ -290,7 +290,7 @@ def parse(text: str, names: Iterable[str] = (), *, what: str = "expression") -> 
             raise ExpressionError(
                 f"{what} is nested too deeply (more than {MAX_DEPTH} levels)", *pos(node))
         for k in ast.iter_child_nodes(node):
-            depth[id(k)] = d + 1
+            depth[id(k)] = d if _chained(node, k) else d + 1
         if isinstance(node, ast.Call) and isinstance(node.func, ast.Name):
             callee.add(id(node.func))
         if id(node) in callee and "__" not in node.id:
@@ -298,16 +298,42 @@ def parse(text: str, names: Iterable[str] = (), *, what: str = "expression") -> 
         reason = _check(node, allowed, used, source)
         if reason:
             hostile = isinstance(node, ast.Name) and "__" in node.id
-            problems.append((0 if hostile else 1, pos(node), d, reason))
+            where = (getattr(node, "lineno", 1), getattr(node, "col_offset", 0))
+            problems.append((0 if hostile else 1, where, d, reason, len(problems), node))
     if problems:  # the first in the text; a '__' name before anything else
-        _, (line, col), _, reason = min(problems)
-        raise ExpressionError(reason, line, col)
+        *_, reason, _, node = min(problems)
+        raise ExpressionError(reason, *pos(node))
     expr = Expression(text=text, names=frozenset(used), _tree=tree.body, _pos=pos)
     if expr.is_constant:
         value = expr({})  # evaluates numbers only; reports a division by zero and the like
         if not math.isfinite(float(value)):
             raise ExpressionError(f"{what} is not a finite number")
     return expr
+
+
+def _too_deep(source: str, what: str) -> str:
+    """Why Python's parser gave up: parentheses or signs nested too deeply, or one long
+    chain of terms."""
+    depth = top = 0
+    for c in source:
+        depth += (c == "(") - (c == ")")
+        top = max(top, depth)
+    if top > MAX_DEPTH or re.search(r"(?:[-+~]\s*){%d}" % MAX_DEPTH, source):
+        return f"{what} is nested too deeply (more than {MAX_DEPTH} levels)"
+    return (f"{what} has more terms in one sum or product than Python's parser takes (about "
+            "2 900): group them with parentheses, e.g. (a + b + …) + (c + d + …)")
+
+
+_FAMILIES = ((ast.Add, ast.Sub), (ast.Mult, ast.Div))
+
+
+def _chained(node: ast.AST, child: ast.AST) -> bool:
+    """``child`` is the left operand of ``node`` in a chain of one operator family
+    (``a + b - c + …``, ``a * b / c …``): a flat sum is one level deep, not one per term."""
+    if not (isinstance(node, ast.BinOp) and isinstance(child, ast.BinOp)
+            and child is node.left):
+        return False
+    return any(isinstance(node.op, f) and isinstance(child.op, f) for f in _FAMILIES)
 
 
 def _check(node: ast.AST, allowed: set[str], used: set[str], source: str) -> str | None:
