@@ -128,3 +128,28 @@ def test_anything_else_is_an_internal_error_with_its_traceback_in_a_file(
     assert trace.parent == tmp_path
     text = trace.read_text()
     assert "Traceback (most recent call last)" in text and "in run" in text
+
+
+@pytest.mark.parametrize("campaign, message", [
+    ('runs = 1e9\nseed = 1\n[campaign.parameters]\n"plant.deadzone.br" = { dist = '
+     '"uniform", low = 0.5, high = 1.5 }', "campaign.runs: "),
+    ('runs = 4\nseed = 1\n[campaign.parameters]\n"plant.deadzone.br" = { dist = '
+     '"uniform", low = 2.0, high = 1.0 }', "low"),
+])
+def test_simulate_checks_the_campaign_table_too(tmp_path, capsys, campaign, message):
+    f = tmp_path / "s.toml"
+    f.write_text(example1() + f"\n[campaign]\n{campaign}\n")
+    out = tmp_path / "o"
+    assert main(["campaign", str(f), "--out", str(tmp_path / "c")]) == 2  # as a campaign does
+    want = capsys.readouterr().err.split(": error: ", 1)[1]
+    assert main(["simulate", str(f), "--out", str(out)]) == 2
+    err = refused(capsys, out, message)
+    assert err.split(": error: ", 1)[1] == want
+
+
+def test_simulate_runs_a_file_with_valid_campaign_and_tune_tables(tmp_path, capsys):
+    f = tmp_path / "s.toml"
+    f.write_text(packaged("tune-example2").read_text().replace("t_final = 80.0",
+                                                               "t_final = 0.5"))
+    assert main(["simulate", str(f), "--out", str(tmp_path / "o")]) in (0, 1)
+    assert (tmp_path / "o" / "metrics.csv").exists()

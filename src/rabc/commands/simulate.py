@@ -18,10 +18,12 @@ from pathlib import Path
 from .. import plots
 from .._io import atomic_write, check_writable_dir, ensure_writable_dir
 from ..analysis.verdict import verdict
+from ..campaign import campaign_def
 from ..scenarios import load
 from ..simulation.metrics import write_metrics_csv
 from ..simulation.options import SampledOptions
 from ..simulation.sampled import simulate_sampled
+from ..tuning.definition import tune_def
 from ._exit import EXIT_CHECK_FAILED
 from ._limits import add_timeout_argument, terminal_progress
 from ._sampled import add_sampled_arguments, sampled_options
@@ -71,6 +73,15 @@ def build_loop(scenario, command: str = "simulate"):
     """The scenario's closed loop (warnings, e.g. the gain condition, as one line each)."""
     with one_line_warnings(command):
         return scenario.loop()
+
+
+def check_other_tables(scenario) -> None:
+    """The ``[campaign]`` and ``[tune]`` tables a simulation does not run are checked too, so
+    that a file is either valid as a whole or refused."""
+    if scenario.campaign is not None:
+        campaign_def(scenario)
+    if scenario.tune is not None:
+        tune_def(scenario)
 
 
 def _label(name: str) -> str:
@@ -125,6 +136,7 @@ def default_out(scenario, sampled: SampledOptions | None) -> Path:
 def run(args) -> int:
     t0 = time.perf_counter()
     scenario = load_scenario(args.file).with_timeout(args.timeout)
+    check_other_tables(scenario)
     # every option is checked before anything is written; the command line's sampled-data
     # options replace the file's
     sampled = sampled_options(args) or scenario.sampled
