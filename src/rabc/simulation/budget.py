@@ -29,6 +29,9 @@ SLICE = 1_000_000
 CAP_FLOOR = 100
 #: A run shows its progress on a terminal once it has lasted this long (seconds).
 PROGRESS_AFTER = 2.0
+#: With a timeout: the steps of the first session (before the rate of steps is known), and the
+#: longest a session may last (seconds, at the measured rate).
+FIRST_SESSION, SESSION_S = 20_000, 2.0
 
 _progress: contextvars.ContextVar[Callable | None] = contextvars.ContextVar("rabc_progress",
                                                                             default=None)
@@ -78,11 +81,14 @@ class Budget:
 
     def _allowance(self) -> int:
         """Steps the next session may take: what is left, and with a timeout what the measured
-        rate affords in the time left."""
+        rate affords in the time left (at most :data:`SESSION_S` seconds)."""
         left = self.steps_left
-        if self.timeout is not None and self.used > 0:
+        if self.timeout is not None:
+            if self.used == 0:
+                return min(left, FIRST_SESSION)
             rate = self.used / max(self.elapsed(), 1e-6)
-            left = min(left, max(1, math.ceil(rate * (self.timeout - self.elapsed()))))
+            span = min(self.timeout - self.elapsed(), SESSION_S)
+            left = min(left, max(1, math.ceil(rate * span)))
         return left
 
     def plan(self, intervals: int) -> tuple[int, int]:

@@ -95,6 +95,7 @@ def _integrate(loop, grid: np.ndarray, s0: np.ndarray, P: np.ndarray, opts: SimO
         return s0.reshape(-1, 1), IntegratorStats(), bad[1], f"{bad[2]} at t = 0 s (the " \
                                                              "initial state)"
     ns, N = s0.size, grid.size - 1
+    loop.library(opts.compiled)  # (compiled, if it is, before the clock starts)
     budget = Budget(opts.max_steps, opts.timeout, grid[-1])
     X = np.full((ns, N + 1), np.nan, order="F")
     X[:, 0] = s0
