@@ -1,4 +1,4 @@
-"""Continuous-time simulation of a closed loop: one CVODES session per run."""
+"""Continuous-time simulation of a closed loop: one CVODES session per ordinary run."""
 
 from __future__ import annotations
 
@@ -22,13 +22,16 @@ def simulate(loop, t_final: float = 80.0, *, params: Mapping[str, object] | None
              x0=None, xi0=None, options: SimOptions | None = None, **kwargs) -> Result:
     """Simulate ``loop`` on ``[0, t_final]`` and log every signal on a grid of step ``dt``.
 
-    The horizon is integrated in one CVODES session (BDF, Newton iterations on the exact
-    Jacobian from AD), which writes the states on the output grid straight into a NumPy
-    array; the signals are then evaluated on the whole grid at once. The run stops with
+    The horizon is integrated by CVODES (BDF, Newton iterations on the exact Jacobian from
+    AD), which writes the states on the output grid straight into a NumPy array; the signals
+    are then evaluated on the whole grid at once. An ordinary run is one CVODES session; a
+    stiff one is integrated in sessions that keep its total of steps within ``max_steps``
+    and stop it at its ``timeout`` (:mod:`rabc.simulation.budget`). The run stops with
     ``success=False``, a :class:`~rabc.simulation.result.Status` and a message naming the time
     and the signal when a value becomes NaN or Inf, a state leaves ``±state_bound``, the
-    integrator fails, or ``max_steps`` steps are used up; the partial result up to that point
-    is kept. The run only integrates: check Theorem 1 on it with :func:`rabc.certify`.
+    integrator fails, ``max_steps`` steps are used up, or the wall time runs out; the partial
+    result up to that point is kept. The run only integrates: check Theorem 1 on it with
+    :func:`rabc.certify`.
 
     Parameters
     ----------
@@ -41,7 +44,7 @@ def simulate(loop, t_final: float = 80.0, *, params: Mapping[str, object] | None
         Initial plant and controller states.
     options : SimOptions, optional
         Settings of the run; keyword arguments (``dt``, ``rtol``, ``atol``, ``max_steps``,
-        ``state_bound``, ``compiled``) override them one by one.
+        ``state_bound``, ``compiled``, ``timeout``) override them one by one.
 
     Returns
     -------
@@ -141,8 +144,8 @@ def _integrate(loop, grid: np.ndarray, s0: np.ndarray, P: np.ndarray, opts: SimO
             budget.settle(int(st.get("nsteps", 0)), m)
         elif out_of_work:
             if budget.hit_cap(cap):
-                return ended(Status.STEP_BUDGET,
-                             budget.budget_message(grid[j], largest_state(loop, grid[j], X[:, j])))
+                largest = largest_state(loop, grid[j], X[:, j])
+                return ended(Status.STEP_BUDGET, budget.budget_message(grid[j], largest))
         else:
             status, msg = describe_failure(loop, float(st.get("tcur", grid[j])), grid[j],
                                            X[:, j], P, flag, st, grid[1] - grid[0])
