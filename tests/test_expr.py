@@ -5,6 +5,7 @@ from __future__ import annotations
 import ast
 import builtins
 import math
+import sys
 import tokenize
 
 import casadi as ca
@@ -151,13 +152,20 @@ def test_a_million_characters_fail_fast_in_one_line(monkeypatch):
 
 
 def test_a_flat_sum_is_not_nested():
-    # one level for the whole chain, however long (up to what Python's parser takes)
-    for op, n, want in (("+", 2000, 2000 * 1.5), ("*", 1500, 1.0), ("-", 2500, -2498 * 1.5)):
-        text = op.join(["x"] * n)
-        assert parse(text, ["x"])({"x": 1.5 if op != "*" else 1.0}) == pytest.approx(want)
-    with pytest.raises(ExpressionError, match="more terms in one sum or product than "
-                                              "Python's parser takes"):
-        parse("x+" * 4000 + "x", ["x"])
+    # one level for the whole chain, however long: up to what Python's parser takes, at its
+    # default recursion limit here (other libraries may raise it)
+    old = sys.getrecursionlimit()
+    sys.setrecursionlimit(1000)
+    try:
+        for op, n, want in (("+", 2000, 2000 * 1.5), ("*", 1500, 1.0),
+                            ("-", 2500, -2498 * 1.5)):
+            text = op.join(["x"] * n)
+            assert parse(text, ["x"])({"x": 1.5 if op != "*" else 1.0}) == pytest.approx(want)
+        with pytest.raises(ExpressionError, match="more terms in one sum or product than "
+                                                  "Python's parser takes"):
+            parse("x+" * 4000 + "x", ["x"])
+    finally:
+        sys.setrecursionlimit(old)
 
 
 @pytest.mark.parametrize("text", [

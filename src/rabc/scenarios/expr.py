@@ -321,7 +321,8 @@ def _too_deep(source: str, what: str) -> str:
     if top > MAX_DEPTH or re.search(r"(?:[-+~]\s*){%d}" % MAX_DEPTH, source):
         return f"{what} is nested too deeply (more than {MAX_DEPTH} levels)"
     return (f"{what} has more terms in one sum or product than Python's parser takes (about "
-            "2 900): group them with parentheses, e.g. (a + b + …) + (c + d + …)")
+            "2 900 at its default recursion limit): group them with parentheses, e.g. "
+            "(a + b + …) + (c + d + …)")
 
 
 _FAMILIES = ((ast.Add, ast.Sub), (ast.Mult, ast.Div))
