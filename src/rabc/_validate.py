@@ -24,7 +24,7 @@ def real(name: str, value: object) -> float:
     >>> real("eps", "0.1")
     Traceback (most recent call last):
     ...
-    TypeError: eps must be a real number, got '0.1'
+    rabc.errors.InputTypeError: eps must be a real number, got '0.1'
     """
     if isinstance(value, (str, bytes, bool, Mapping)) or value is None:
         raise InputTypeError(f"{name} must be a real number, got {value!r}")

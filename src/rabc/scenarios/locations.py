@@ -58,14 +58,15 @@ def parse_path(text: str) -> tuple:
     ('plant', 'theta', 'sigma', 'true')
     """
     if not isinstance(text, str) or not text:
-        raise ParameterError("path", f"a field path must be a non-empty string like 'plant.deadzone.br', "
-                         f"got {text!r}")
+        raise ParameterError("path", "a field path must be a non-empty string like "
+                                     f"'plant.deadzone.br', got {text!r}")
     out: list = []
     for part in text.split("."):
         m = re.fullmatch(r"([A-Za-z_][A-Za-z0-9_]*)((?:\[\d+\])*)", part)
         if not m:
-            raise ParameterError("path", f"malformed field path {text!r}: each part is a name, optionally "
-                             "followed by [index], e.g. 'controller.k[1]'")
+            raise ParameterError("path", f"malformed field path {text!r}: each part is a "
+                                         "name, optionally followed by [index], e.g. "
+                                         "'controller.k[1]'")
         out.append(m.group(1))
         out += [int(k) for k in re.findall(r"\[(\d+)\]", m.group(2))]
     return tuple(out)
