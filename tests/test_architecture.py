@@ -171,6 +171,19 @@ def test_import_selects_no_matplotlib_backend():
     assert json.loads(out.stdout) == {"pyplot": False, "backend": None}
 
 
+def test_import_and_the_command_line_do_not_import_matplotlib():
+    # figures import it when they are drawn (it is most of the start-up time otherwise)
+    code = ("import json, sys, rabc, rabc.cli\n"
+            "rabc.cli.build_parser()\n"
+            "import rabc.plots\n"
+            "before = 'matplotlib' in sys.modules\n"
+            "rabc.plots.fig_result\n"
+            "print(json.dumps([before, 'matplotlib' in sys.modules]))")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                         check=True)
+    assert json.loads(out.stdout) == [False, True]
+
+
 def test_every_required_dependency_is_used_by_the_package():
     """A required dependency is one ``src/`` imports; the others belong in an extra."""
     import re

@@ -15,8 +15,7 @@ import time
 from collections.abc import Callable, Iterable
 from dataclasses import dataclass, field
 from pathlib import Path
-
-from matplotlib.figure import Figure
+from typing import TYPE_CHECKING
 
 from .. import plots
 from .._io import ensure_writable_dir
@@ -29,6 +28,9 @@ from ..simulation.result import Result
 from . import EXAMPLES
 from .common import WINDOWS
 from .report import figure_facts, paper_claims, write_report
+
+if TYPE_CHECKING:  # (Matplotlib is imported when a figure is drawn)
+    from matplotlib.figure import Figure
 
 __all__ = [
     "run_example",
