@@ -316,15 +316,17 @@ CASES = [
     # `chunks` is no longer an option (one CVODES session per run): an unknown keyword
     case("sim-chunks-is-gone", sim(chunks=0), TypeError, None,
          Exact("unknown simulation option(s): chunks; known: atol, compiled, dt, integrator, "
-               "max_steps, rtol, state_bound")),
+               "max_steps, rtol, state_bound, timeout")),
     case("sim-unknown-keyword", sim(tolerance=1e-3), TypeError, None,
          Exact("unknown simulation option(s): tolerance; known: atol, compiled, dt, "
-               "integrator, max_steps, rtol, state_bound")),
+               "integrator, max_steps, rtol, state_bound, timeout")),
     case("sim-integrator-unknown", sim(integrator="scipy"), ParameterError, "integrator",
          Exact("integrator must be one of auto, native, casadi, got 'scipy'")),
     case("sim-native-interpreted", sim(integrator="native", compiled=False), ParameterError,
          "integrator", Exact("integrator='native' runs compiled code; it cannot be combined "
                              "with compiled=False")),
+    case("sim-timeout", sim(timeout=0.0), ParameterError, "timeout",
+         Exact("timeout must be > 0, got 0")),
     case("sim-unknown-parameter", sim(params={"kk": 1.0}), ParameterError, "kk",
          f"unknown parameter(s) kk; known: {PLANT_PARAMS}"),
     case("horizon-zero", sim(0.0), ParameterError, "t_final", Exact("t_final must be > 0, got 0")),
@@ -390,7 +392,8 @@ CASES = [
              "simulation.max_steps", "must be >= 1, got 0"),
     scenario("scenario-chunks-is-gone", ScenarioEdit("dt = 0.01", "dt = 0.01\nchunks = 4"),
              "simulation.chunks", "unknown key 'chunks' in [simulation]; valid keys: t_final, "
-                                  "dt, rtol, atol, max_steps, state_bound, sample_time, method, "
+                                  "dt, rtol, atol, max_steps, state_bound, timeout, sample_time, "
+                                  "method, "
                                   "noise, quantisation, saturation, delay, noise_seed, "
                                   "plant_integrator"),
     scenario("scenario-reference-abs",
@@ -446,7 +449,9 @@ def test_bad_input_is_refused_in_the_users_terms(c: Case, tmp_path, capsys):
         return
     with pytest.raises(c.exc) as info:
         c.call(tmp_path)
-    assert info.type is c.exc, repr(info.value)
+    # of the catalogued kind (pytest.raises), and one of rabc's own refusals: the command
+    # line exits 2 on it
+    assert issubclass(info.type, rabc.RabcError), repr(info.value)
     if c.exc is TypeError:
         assert c.name is None and getattr(info.value, "name", None) is None
     else:

@@ -39,7 +39,7 @@ from .design import (
     gain_condition,
     step_function,
 )
-from .errors import ParameterError
+from .errors import InputError, InputTypeError, ParameterError, RabcError
 from .model import (
     DeadZone,
     DeadZoneModel,
@@ -86,6 +86,9 @@ __all__ = [
     "IntegratorStats",
     "NativeIntegratorWarning",
     "ParameterError",
+    "RabcError",
+    "InputError",
+    "InputTypeError",
     "Plant",
     "RAC",
     "RABC",

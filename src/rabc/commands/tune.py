@@ -7,7 +7,9 @@ import sys
 from pathlib import Path
 
 from .._io import ensure_writable_dir
+from ..errors import InputError
 from ._exit import EXIT_CHECK_FAILED, EXIT_INTERRUPTED
+from ._limits import add_timeout_argument
 from .simulate import load_scenario, one_line_warnings
 
 __all__ = ["add_parser", "run"]
@@ -35,6 +37,7 @@ def add_parser(sub) -> argparse.ArgumentParser:
     p.add_argument("--no-compile", action="store_true",
                    help="evaluate the loop with CasADi's interpreter instead of compiled C")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
+    add_timeout_argument(p)
     return p
 
 
@@ -43,7 +46,7 @@ def _tuning():
         import cma  # noqa: F401
         import tomli_w  # noqa: F401
     except ImportError as exc:
-        raise ValueError(f"rabc tune needs the tune extra ({exc.name} is missing): "
+        raise InputError(f"rabc tune needs the tune extra ({exc.name} is missing): "
                          "pip install 'rabc[tune]'") from None
     from .. import tuning
 
@@ -53,9 +56,9 @@ def _tuning():
 def run(args) -> int:
     for flag, v in (("--workers", args.workers), ("--generations", args.generations)):
         if v is not None and v < 1:
-            raise ValueError(f"{flag} must be >= 1, got {v}")
+            raise InputError(f"{flag} must be >= 1, got {v}")
     tuning = _tuning()
-    scenario = load_scenario(args.file)
+    scenario = load_scenario(args.file).with_timeout(args.timeout)
     tuning.tune_def(scenario)  # every key checked before anything runs or is written
     out = ensure_writable_dir(args.out or Path("rabc-out") / f"{scenario.name}-tune")
     try:

@@ -29,7 +29,7 @@ import casadi as ca
 
 from .._io import atomic_write, atomic_write_text
 from ..design.law import ControllerLaw
-from ..errors import ParameterError
+from ..errors import InputError, ParameterError
 from ..model.reference import Reference
 from .codegen import CFLAGS, c_sources, check_folder, generate, render_template
 from .resources import NOT_MEASURED, compiler, measure
@@ -38,6 +38,10 @@ __all__ = ["export_fmu", "fmu_variables", "FMI_HEADERS"]
 
 #: The FMI 2.0 headers (Modelica Association, 2-clause BSD) shipped in ``sources/``.
 FMI_HEADERS = ("fmi2Functions.h", "fmi2FunctionTypes.h", "fmi2TypesPlatform.h")
+
+
+#: The most samples one ``fmi2DoStep`` call takes (a longer step is refused with fmi2Error).
+MAX_SAMPLES = 1_000_000
 
 
 def _platform() -> tuple[str, str]:
@@ -89,7 +93,7 @@ def fmu_variables(law: ControllerLaw, reference_input: bool) -> list[dict]:
                 for j in range(law.params.sizes[nm])]
     names = [v["name"] for v in out]
     if len(set(names)) != len(names):  # pragma: no cover - a law with clashing names
-        raise ValueError(f"FMU variable names are not unique: {names}")
+        raise InputError(f"FMU variable names are not unique: {names}")
     return out
 
 
@@ -224,6 +228,7 @@ def export_fmu(
         "osz_arg": ofn.sz_arg(), "osz_res": ofn.sz_res(), "osz_iw": max(1, ofn.sz_iw()),
         "osz_w": max(1, ofn.sz_w()), "Ts_double": repr(float(Ts)), "Ts_value": float(Ts),
         "set_outputs_args": "\n".join(f"  arg[{i}] = {a};" for i, a in enumerate(args)),
+        "max_samples": MAX_SAMPLES,
     })
     sources = [f"{P}.c", f"{ctx['core']}.c", f"{outputs}.c", "fmu.c"]
     h = hashlib.sha256(repr((sorted(files.items()), variables, ctx["Ts_value"])).encode())

@@ -12,6 +12,7 @@ import difflib
 import json
 import math
 import re
+import reprlib
 from collections.abc import Sequence
 from dataclasses import dataclass
 
@@ -57,14 +58,15 @@ def parse_path(text: str) -> tuple:
     ('plant', 'theta', 'sigma', 'true')
     """
     if not isinstance(text, str) or not text:
-        raise ParameterError("path", f"a field path must be a non-empty string like 'plant.deadzone.br', "
-                         f"got {text!r}")
+        raise ParameterError("path", "a field path must be a non-empty string like "
+                                     f"'plant.deadzone.br', got {text!r}")
     out: list = []
     for part in text.split("."):
         m = re.fullmatch(r"([A-Za-z_][A-Za-z0-9_]*)((?:\[\d+\])*)", part)
         if not m:
-            raise ParameterError("path", f"malformed field path {text!r}: each part is a name, optionally "
-                             "followed by [index], e.g. 'controller.k[1]'")
+            raise ParameterError("path", f"malformed field path {text!r}: each part is a "
+                                         "name, optionally followed by [index], e.g. "
+                                         "'controller.k[1]'")
         out.append(m.group(1))
         out += [int(k) for k in re.findall(r"\[(\d+)\]", m.group(2))]
     return tuple(out)
@@ -260,9 +262,13 @@ class Checker:
             raise self.where.expression_error(path, exc, v) from None
 
 
+_SHORT = reprlib.Repr()  # (keyword arguments from Python 3.12 only)
+_SHORT.maxlevel, _SHORT.maxdict, _SHORT.maxlist, _SHORT.maxstring = 3, 3, 3, 40
+
+
 def show(v: object) -> str:
-    """A value as shown in messages (cut at 40 characters)."""
-    s = repr(v)
+    """A value as shown in messages (cut at 40 characters, tables and arrays at 3 levels)."""
+    s = _SHORT.repr(v) if isinstance(v, (dict, list)) else repr(v)
     return s if len(s) <= 40 else s[:39] + "…"
 
 

@@ -1,9 +1,9 @@
-"""Continuous-time simulation of a closed loop: one CVODES session per run.
+"""Continuous-time simulation of a closed loop: one CVODES session per ordinary run.
 
 The session runs in rabc's native driver of the system's SUNDIALS where it is available
 (:mod:`rabc.simulation.native`), or in CasADi's CVODES interface; both are a *runner*
-``run(t0, tout, s, P, max_steps, out) -> (stats, flag)`` (:func:`runner`), and the failure
-locating on top of them is shared.
+``run(t0, tout, s, P, max_steps, out) -> (stats, flag)`` (:func:`runner`), and the budget,
+the clock and the failure locating on top of them are shared.
 """
 
 from __future__ import annotations
@@ -15,8 +15,9 @@ from collections.abc import Mapping
 import numpy as np
 
 from .. import _validate as V
+from .budget import Budget
 from .buffers import call
-from .failures import check_states, cvodes_flag, describe_failure, locate_budget
+from .failures import check_states, cvodes_flag, describe_failure, largest_state
 from .options import MIN_STEP_SIZE, SimOptions
 from .result import IntegratorStats, Result, Status
 
@@ -27,16 +28,16 @@ def simulate(loop, t_final: float = 80.0, *, params: Mapping[str, object] | None
              x0=None, xi0=None, options: SimOptions | None = None, **kwargs) -> Result:
     """Simulate ``loop`` on ``[0, t_final]`` and log every signal on a grid of step ``dt``.
 
-    The horizon is integrated in one CVODES session (BDF, Newton iterations on the exact
-    Jacobian from AD), which writes the states on the output grid straight into a NumPy
-    array; the signals are then evaluated on the whole grid at once. The run stops with
+    The horizon is integrated by CVODES (BDF, Newton iterations on the exact Jacobian from
+    AD), which writes the states on the output grid straight into a NumPy array; the signals
+    are then evaluated on the whole grid at once. An ordinary run is one CVODES session; a
+    stiff one is integrated in sessions that keep its total of steps within ``max_steps``
+    and stop it at its ``timeout`` (:mod:`rabc.simulation.budget`). The run stops with
     ``success=False``, a :class:`~rabc.simulation.result.Status` and a message naming the time
     and the signal when a value becomes NaN or Inf, a state leaves ``±state_bound``, the
-    integrator fails, or ``max_steps`` steps are used up; the partial result up to that point
-    is kept. The run only integrates: check Theorem 1 on it with :func:`rabc.certify`.
-
-    CVODES runs in rabc's native driver where SUNDIALS is found (``integrator="auto"``, see
-    :class:`SimOptions`), or in CasADi's interface; the two agree to the tolerance.
+    integrator fails, ``max_steps`` steps are used up, or the wall time runs out; the partial
+    result up to that point is kept. The run only integrates: check Theorem 1 on it with
+    :func:`rabc.certify`.
 
     Parameters
     ----------
@@ -49,7 +50,7 @@ def simulate(loop, t_final: float = 80.0, *, params: Mapping[str, object] | None
         Initial plant and controller states.
     options : SimOptions, optional
         Settings of the run; keyword arguments (``dt``, ``rtol``, ``atol``, ``max_steps``,
-        ``state_bound``, ``compiled``, ``integrator``) override them one by one.
+        ``state_bound``, ``compiled``, ``integrator``, ``timeout``) override them one by one.
 
     Returns
     -------
@@ -92,47 +93,70 @@ def simulate(loop, t_final: float = 80.0, *, params: Mapping[str, object] | None
 
 def _integrate(loop, grid: np.ndarray, s0: np.ndarray, P: np.ndarray, opts: SimOptions,
                bound: np.ndarray):
-    """``(states (n_s, K), stats, status, message)``: the states on ``grid[:K]``."""
+    """``(states (n_s, K), stats, status, message)``: the states on ``grid[:K]``.
+
+    The grid is integrated in sessions planned by a :class:`~.budget.Budget` (one session for
+    an ordinary run); the budget and the clock are checked between sessions.
+    """
     names = loop.state_names
     bad = check_states(s0.reshape(-1, 1), names, bound)
     if bad is not None:
         return s0.reshape(-1, 1), IntegratorStats(), bad[1], f"{bad[2]} at t = 0 s (the " \
                                                              "initial state)"
     ns, N = s0.size, grid.size - 1
-    run = runner(loop, opts)
+    run = runner(loop, opts)  # (compiled, if it is, before the clock starts)
+    budget = Budget(opts.max_steps, opts.timeout, grid[-1])
     X = np.full((ns, N + 1), np.nan, order="F")
     X[:, 0] = s0
-    st, flag = run(0.0, grid[1:], s0, P, opts.max_steps, X[:, 1:])
-    stats = IntegratorStats.from_cvodes(st)
-    done = N  # output points written
-    if flag is not None:
-        done = int(np.searchsorted(grid[1:], float(st.get("tcur", 0.0)), side="right"))
-        nan_cols = np.flatnonzero(np.isnan(X[:, 1:done + 1]).all(axis=0))
-        done = int(nan_cols[0]) if nan_cols.size else done
-    X = X[:, :done + 1]
-    bad = check_states(X, names, bound)
-    if bad is not None:
-        col, status, what = bad
-        return X[:, :col], stats, status, f"{what} at t = {grid[col]:.6g} s"
-    out_of_work = flag is not None and "TOO_MUCH_WORK" in flag
-    if (flag is None or out_of_work) and stats.nsteps > opts.max_steps:
-        # over budget before the end (or the failure): integrate again to say where
-        return locate_budget(run, names, grid, s0, P, opts, bound)
-    if flag is not None:
-        if out_of_work:  # the interval used what was left of the budget, and more
-            stats = IntegratorStats(**{**stats.as_dict(), "nsteps": opts.max_steps})
-        status, msg = describe_failure(loop, float(st.get("tcur", grid[done])), grid[done],
-                                       X[:, done], P, flag, st, stats.nsteps, opts.max_steps,
-                                       grid[1] - grid[0])
-        return X, stats, status, msg
-    return X, stats, Status.SUCCESS, "ok"
+    stats, j = IntegratorStats(), 0  # outputs up to grid[j] are done
+
+    def ended(status, message):
+        stats_ = IntegratorStats(**{**stats.as_dict(), "nsteps": budget.used})
+        return X[:, :j + 1], stats_, status, message
+
+    while j < N:
+        if budget.expired():
+            return ended(Status.TIMEOUT, budget.timeout_message(grid[j]))
+        m, cap = budget.plan(N - j)
+        X[:, j + 1:j + m + 1] = np.nan
+        st, flag = run(grid[j], grid[j + 1:j + m + 1], np.ascontiguousarray(X[:, j]), P, cap,
+                       X[:, j + 1:j + m + 1])
+        done = m
+        if flag is not None:  # the outputs written before the failure
+            nan_cols = np.flatnonzero(np.isnan(X[:, j + 1:j + m + 1]).all(axis=0))
+            done = int(nan_cols[0]) if nan_cols.size else m
+        out_of_work = flag is not None and "TOO_MUCH_WORK" in flag
+        before = budget.used
+        budget.spend(int(st.get("nsteps", 0)))
+        if budget.overrun(before):  # past max_steps: this session again, in strict pieces
+            continue
+        stats = stats + IntegratorStats.from_cvodes(st)
+        bad = check_states(X[:, j + 1:j + done + 1], names, bound)
+        if bad is not None:
+            col, status, what = bad
+            j += col
+            return ended(status, f"{what} at t = {grid[j + 1]:.6g} s")
+        j += done
+        budget.reached(grid[j])
+        if flag is None:
+            budget.settle(int(st.get("nsteps", 0)), m)
+        elif out_of_work:
+            if budget.hit_cap(cap):
+                largest = largest_state(loop, grid[j], X[:, j])
+                return ended(Status.STEP_BUDGET, budget.budget_message(grid[j], largest))
+        else:
+            status, msg = describe_failure(loop, float(st.get("tcur", grid[j])), grid[j],
+                                           X[:, j], P, flag, st, grid[1] - grid[0])
+            return ended(status, msg)
+    return ended(Status.SUCCESS, "ok")
 
 
 def runner(loop, opts: SimOptions):
     """``run(t0, tout, s, P, max_steps, out) -> (stats, flag)``: one CVODES session of ``loop``
     from ``(t0, s)`` writing the states at ``tout`` into ``out`` (Fortran-ordered, one column
     per output time), with the statistics (CasADi's names) and ``None`` or the failure's
-    ``CV_...`` flag; ``max_steps`` is the budget per output interval. The native driver where
+    ``CV_...`` flag; ``max_steps`` is the budget per output interval, and ``nsteps`` counts every
+    step of the session (an interval that ran out of work included). The native driver where
     ``opts.integrator`` allows and it is available, else CasADi's CVODES."""
     native = loop.native(opts.integrator, opts.compiled)
     if native is not None:
@@ -147,6 +171,11 @@ def runner(loop, opts: SimOptions):
             buf = call(F, [np.ascontiguousarray(s), None, np.ascontiguousarray(P)],
                        [out.reshape(-1, order="F")])
         except RuntimeError as exc:
-            return exc.buffer.stats(), cvodes_flag(str(exc))
+            flag = cvodes_flag(str(exc))
+            st = exc.buffer.stats()
+            if "TOO_MUCH_WORK" in flag:  # CasADi counts the steps of the intervals completed;
+                # the one that ran out took max_steps more (the native driver counts them all)
+                st = {**st, "nsteps": int(st.get("nsteps", 0)) + int(max_steps)}
+            return st, flag
         return buf.stats(), None
     return run_casadi

@@ -25,7 +25,7 @@ import numpy as np
 
 from .. import _validate as V
 from ..design.discrete import check_method
-from ..errors import ParameterError
+from ..errors import InputTypeError, ParameterError
 
 __all__ = ["SimOptions", "SampledOptions", "CVODES_SETTINGS", "PLANT_INTEGRATORS",
            "INTEGRATORS", "MIN_STEP_SIZE"]
@@ -63,17 +63,17 @@ class _Options:
         try:
             return dataclasses.replace(self, **changes)
         except TypeError as exc:
-            raise TypeError(f"{type(self).__name__}: {exc}") from None
+            raise InputTypeError(f"{type(self).__name__}: {exc}") from None
 
     @classmethod
     def of(cls, options=None, **changes):
         """``options`` (or the defaults) with ``changes``; unknown names are a ``TypeError``."""
         if options is not None and not isinstance(options, cls):
-            raise TypeError(f"options must be a {cls.__name__}, got {type(options).__name__}")
+            raise InputTypeError(f"options must be a {cls.__name__}, got {type(options).__name__}")
         known = {f.name for f in dataclasses.fields(cls)}
         unknown = sorted(set(changes) - known)
         if unknown:
-            raise TypeError(f"unknown simulation option(s): {', '.join(unknown)}; known: "
+            raise InputTypeError(f"unknown simulation option(s): {', '.join(unknown)}; known: "
                             f"{', '.join(sorted(known))}")
         base = options if options is not None else cls()
         return base.replace(**changes) if changes else base
@@ -98,7 +98,11 @@ class SimOptions(_Options):
     rtol, atol : float
         CVODES tolerances, > 0.
     max_steps : int
-        Budget of integrator steps for the whole run.
+        Budget of integrator steps for the whole run (default 2 000 000), counted while
+        integrating: the run stops with ``Status.STEP_BUDGET`` before it would exceed it.
+    timeout : float or None
+        Wall-clock limit of the run in seconds (> 0; ``None``: none). The run stops with
+        ``Status.TIMEOUT`` and keeps what it reached.
     state_bound : float or mapping of str to float
         A run stops when a state exceeds its bound in magnitude. A number bounds every state;
         a mapping bounds the states it names (e.g. ``{"x1": 5.0}``), the others keep ``1e8``.
@@ -131,6 +135,7 @@ class SimOptions(_Options):
     state_bound: float | Mapping[str, float] = 1e8
     compiled: bool | None = None
     integrator: str = "auto"
+    timeout: float | None = None
 
     def __post_init__(self) -> None:
         set_ = object.__setattr__
@@ -144,9 +149,10 @@ class SimOptions(_Options):
         for nm in ("dt", "rtol", "atol"):
             set_(self, nm, V.positive(nm, getattr(self, nm)))
         set_(self, "max_steps", V.integer("max_steps", self.max_steps))
+        _timeout(self)
         set_(self, "state_bound", _frozen_bound("state_bound", self.state_bound))
         if self.compiled not in (None, True, False):
-            raise TypeError(f"compiled must be True, False or None, got {self.compiled!r}")
+            raise InputTypeError(f"compiled must be True, False or None, got {self.compiled!r}")
 
     def bounds(self, state_names: list[str]) -> np.ndarray:
         """One bound per state, in the order of ``state_names``."""
@@ -199,6 +205,9 @@ class SampledOptions(_Options):
         RK4 steps per logged interval (``plant_integrator="rk4"``).
     max_steps : int
         CVODES step budget per period.
+    timeout : float or None
+        Wall-clock limit of the run in seconds (> 0; ``None``: none), checked between pieces
+        of the horizon; the run stops with ``Status.TIMEOUT`` and keeps what it reached.
     guard : bool
         Clip the raw estimates to their projection sets after every step.
     state_bound : float
@@ -226,10 +235,12 @@ class SampledOptions(_Options):
     guard: bool = True
     state_bound: float = 1e8
     compiled: bool | None = None
+    timeout: float | None = None
 
     def __post_init__(self) -> None:
         set_ = object.__setattr__
         set_(self, "Ts", V.positive("Ts", self.Ts))
+        _timeout(self)
         set_(self, "method", check_method(self.method))
         if self.plant_integrator not in PLANT_INTEGRATORS:
             raise ParameterError("plant_integrator",
@@ -254,10 +265,10 @@ class SampledOptions(_Options):
         for nm in ("rtol", "atol", "state_bound"):
             set_(self, nm, V.positive(nm, getattr(self, nm)))
         if self.compiled not in (None, True, False):
-            raise TypeError(f"compiled must be true, false or None, got {self.compiled!r}")
+            raise InputTypeError(f"compiled must be true, false or None, got {self.compiled!r}")
         for nm in ("delay", "truncate", "guard"):
             if not isinstance(getattr(self, nm), (bool, np.bool_)):
-                raise TypeError(f"{nm} must be true or false, got {getattr(self, nm)!r}")
+                raise InputTypeError(f"{nm} must be true or false, got {getattr(self, nm)!r}")
             set_(self, nm, bool(getattr(self, nm)))
 
     def describe(self) -> str:
@@ -280,6 +291,11 @@ class SampledOptions(_Options):
         if len(parts) == 2:
             parts.append("no noise, quantisation, saturation or delay")
         return ", ".join(parts)
+
+
+def _timeout(o) -> None:
+    if o.timeout is not None:
+        object.__setattr__(o, "timeout", V.positive("timeout", o.timeout))
 
 
 def _g(v) -> str:

@@ -15,12 +15,12 @@ import time
 from collections.abc import Callable, Iterable
 from dataclasses import dataclass, field
 from pathlib import Path
-
-from matplotlib.figure import Figure
+from typing import TYPE_CHECKING
 
 from .. import plots
 from .._io import ensure_writable_dir
 from ..analysis.certificate import certify
+from ..errors import InputError
 from ..simulation.closedloop import ClosedLoop
 from ..simulation.metrics import write_metrics_csv
 from ..simulation.options import SimOptions
@@ -28,6 +28,9 @@ from ..simulation.result import Result
 from . import EXAMPLES
 from .common import WINDOWS
 from .report import figure_facts, paper_claims, write_report
+
+if TYPE_CHECKING:  # (Matplotlib is imported when a figure is drawn)
+    from matplotlib.figure import Figure
 
 __all__ = [
     "run_example",
@@ -65,7 +68,7 @@ def run_example(example: int, controllers: Iterable[str] | None = None,
     (['rac'], True)
     """
     if example not in EXAMPLES:
-        raise ValueError(f"example must be 1 or 2, got {example!r}")
+        raise InputError(f"example must be 1 or 2, got {example!r}")
     mod = EXAMPLES[example]
     available = mod.controllers()
     names = list(controllers or [c for c in mod.CONTROLLERS if c in available])
@@ -211,7 +214,7 @@ def reproduce(out: str | Path = "rabc-out", examples: Iterable[int] = (1, 2),
     examples = list(examples)
     bad = [e for e in examples if e not in EXAMPLES]
     if bad:
-        raise ValueError(f"examples must be 1 and/or 2, got {bad[0]!r}")
+        raise InputError(f"examples must be 1 and/or 2, got {bad[0]!r}")
     out = ensure_writable_dir(out)
     t0 = time.perf_counter()
     loops: dict[int, dict[str, ClosedLoop]] = {ex: {} for ex in examples}
