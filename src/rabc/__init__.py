@@ -30,6 +30,7 @@ from .deploy import ControllerRuntime, export_c, export_fmu, to_nlsys
 from .design import (
     ABC,
     AVSC,
+    CFRABC,
     RABC,
     RABC1,
     RAC,
@@ -72,6 +73,7 @@ from .simulation.sampled import simulate_sampled, ts_sweep
 __all__ = [
     "ABC",
     "AVSC",
+    "CFRABC",
     "Certificate",
     "ClosedLoop",
     "CompiledCodeWarning",

@@ -127,6 +127,10 @@ class Certificate:
         Largest ``growth_58`` over ``t > 0``, and when it occurs.
     lambda_min : float
         ``λ_min(Λ)`` of the gain condition (53) with the run's gains.
+    ultimate_bound : float
+        With a floor ``δ_min``: ``Σ c_i δ_min,i / k_si``, which bounds the mean of ``ZᵀΛZ``
+        over ``[0, t]`` up to ``V_n(0)/t`` (the cumulative bound then keeps ``∫ ZᵀΛZ``); NaN
+        without one.
     rounding_tolerance : float
         The relative tolerance of (57), :data:`ROUNDING_TOLERANCE`.
     """
@@ -159,6 +163,7 @@ class Certificate:
     peak_growth_58: float = float("nan")
     peak_time_58: float = float("nan")
     lambda_min: float = float("nan")
+    ultimate_bound: float = float("nan")
     rounding_tolerance: float = ROUNDING_TOLERANCE
 
     def metrics(self) -> dict[str, object]:
@@ -213,28 +218,28 @@ def _couplings(loop: ClosedLoop) -> ca.Function | None:
 
 
 def _symbolic(loop: ClosedLoop) -> ca.Function:
-    """``cert_main(t, s, p, Θ, η) -> [V_z, V̇, bound (57), residual, S, |∂V/∂s|]``, from the
-    loop's symbolic description."""
+    """``cert_main(t, s, p, Θ, η) -> [V_z, V̇, bound (57), residual, S, ZᵀΛZ, |∂V/∂s|]``,
+    from the loop's symbolic description and the design's :class:`CertificateSpec`."""
     sym = loop.symbols
-    law, sysk = loop.law, loop.plant.system
+    law, sysk, spec = loop.law, loop.plant.system, loop.law.certificate
     n, q = sysk.n, sysk.deadzone.q
     t, s, P, ode = sym.t, sym.s, sym.p, sym.ode
     Theta = ca.SX.sym("Theta", n)
     eta = ca.SX.sym("eta", q)
-    c, k, k_s = sym.param("c"), sym.param("k"), sym.param("k_s")
-    z, delta = sym.signal("z"), sym.signal("delta")
-    Theta_hat = sym.signal("Theta_hat")
+    c, k, k_s = sym.param(spec.weight), sym.param(spec.gain), sym.param(spec.robust_gain)
+    z, delta = sym.signal(spec.error), sym.signal(spec.delta)
+    Theta_hat = sym.signal(spec.bound_estimate)
 
     # V̇ by the chain rule along [1; ode]: the quadratic part by forward AD, the projection
     # integrals and the dead-zone term by their exact gradients (23), (27)
     ts = ca.vertcat(t, s)
     tdot = ca.vertcat(1, ode)
     Vz = sum((c[i] * z[i] ** 2 / 2 for i in range(n)), ca.SX(0))
-    truth = {"theta_hat": sym.param("theta"), "Theta_hat": [Theta[i] for i in range(n)],
-             "eta_hat": [eta[j] for j in range(q)]}
+    truth = {"theta": sym.param("theta"), "bound": [Theta[i] for i in range(n)],
+             "deadzone": [eta[j] for j in range(q)]}
     terms, gV_abs = [], [ca.SX(0)] * s.numel()
-    for b in law.states:
-        est, rate, tru = sym.signal(b.estimate), sym.param(b.rate), truth[b.estimate]
+    for b, kind in _adapted(law):
+        est, rate, tru = sym.signal(b.estimate), sym.param(b.rate), truth[kind]
         for j, idx in enumerate(sym.state(b.name)):
             terms.append((est[j] - tru[j]) / rate[j] * ode[idx])
             gV_abs[idx] = ca.fabs(est[j] - tru[j]) / rate[j]
@@ -242,17 +247,17 @@ def _symbolic(loop: ClosedLoop) -> ca.Function:
 
     # right-hand side of (57), with the smooth-law residual of steps j <= n - 2; the cross
     # term of steps i, i+1 carries the nominal coupling g_i
-    cz = [c[i] * z[i] * z[i + 1] for i in range(n - 1)]
-    if sysk.g is not None:
+    cz = [c[i] * z[i] * z[i + 1] for i in range(n - 1)] if spec.cross else []
+    if sysk.g is not None and spec.cross:
         g = sysk.couplings([s[i] for i in range(n)], t)
         cz = [g[i] * cz[i] for i in range(n - 1)]
     ZLZ = sum((k[i] * c[i] * z[i] ** 2 for i in range(n)), ca.SX(0)) - sum(cz, ca.SX(0))
     robust = sum((c[i] * delta[i] / k_s[i] for i in range(n)), ca.SX(0))
     residual = sum((c[j] * ca.fabs(Theta_hat[j] - Theta[j])
                     * (ca.fabs(z[j]) - z[j] * ca.tanh(z[j] / delta[j]))
-                    for j in range(n - 2)), ca.SX(0))
+                    for j in range(spec.smooth_steps)), ca.SX(0))
     mod_scale = None
-    if "adapt_gain" in law.signals:  # the modified laws' terms (an Adaptation)
+    if spec.modification is not None:  # the modified laws' terms (an Adaptation)
         mod, mod_scale = _modification(sym, law, truth)
         residual = residual + mod
     bound = -ZLZ + robust + residual
@@ -271,7 +276,7 @@ def _symbolic(loop: ClosedLoop) -> ca.Function:
     # |∂V/∂s| for the integrator tolerance of (58)
     gVz = ca.gradient(Vz, s)
     gV = ca.vertcat(*[ca.fabs(gVz[m]) + gV_abs[m] for m in range(s.numel())])
-    main = ca.vertcat(Vz, V_dot, bound, residual, scale, gV)
+    main = ca.vertcat(Vz, V_dot, bound, residual, scale, ZLZ, gV)
     return ca.Function("cert_main", [t, s, P, Theta, eta], [main])
 
 
@@ -284,11 +289,11 @@ def _modification(sym, law, truth: dict) -> tuple:
     ``-ℓ_m x̃_m (x̂_m - x̂⁰_m) / r_m <= ℓ_m ((x_m - x̂⁰_m)² - x̃_m²) / (2 r_m)`` (the leakage),
     with ``x̃ = x̂ - x`` and ``r_m`` its rate (``docs/theory.md``, "Adaptation under noise").
     """
-    law0, gain = sym.signal("adapt_law"), sym.signal("adapt_gain")
+    law0, gain = (sym.signal(nm) for nm in law.certificate.modification)
     ell, nominal = sym.param("leakage"), sym.param("adapt_nominal")
     dead, leak, m = [], [], 0
-    for b in law.states:
-        est, rate, tru = sym.signal(b.estimate), sym.param(b.rate), truth[b.estimate]
+    for b, kind in _adapted(law):
+        est, rate, tru = sym.signal(b.estimate), sym.param(b.rate), truth[kind]
         for j in range(b.size):
             err = est[j] - tru[j]
             dead.append((1 - gain[m]) * ca.fabs(err * law0[m]) / rate[j])
@@ -296,6 +301,11 @@ def _modification(sym, law, truth: dict) -> tuple:
             m += 1
     total = sum(dead, ca.SX(0)) + sum(leak, ca.SX(0))
     return total, sum(dead, ca.SX(0)) + sum((ca.fabs(x) for x in leak), ca.SX(0))
+
+
+def _adapted(law) -> list:
+    """``(state block, what it estimates)`` of the adaptation states, in state order."""
+    return [(law.states[name], kind) for name, kind in law.certificate.truths]
 
 
 def prepare(loop: ClosedLoop, compiled: bool | None = None) -> None:
@@ -361,7 +371,7 @@ def certify(loop: ClosedLoop, result: Result, *, attach: bool = True) -> Certifi
 
 
 def _certify(loop: ClosedLoop, result: Result) -> Certificate:
-    law, sysk = loop.law, loop.plant.system
+    law, sysk, spec = loop.law, loop.plant.system, loop.law.certificate
     n = sysk.n
     dzm = sysk.deadzone
     missing = [nm for nm in loop.state_names if nm not in result.signals]
@@ -390,13 +400,13 @@ def _certify(loop: ClosedLoop, result: Result) -> Certificate:
     g_run = fns.couplings(time, S) if fns.couplings is not None else None
     lumped = _lumped(loop, result, eta, None if g_run is None else g_run[-1])
     Delta_sup = np.max(np.abs(lumped), axis=1)
-    Th_lo, Th_hi = prm["Theta_min"], prm["Theta_max"]
+    Th_lo, Th_hi = (prm[nm] for nm in spec.bound_box)
     Theta = np.maximum(Delta_sup, Th_lo)
     for i in np.flatnonzero(Delta_sup > Th_hi):
         j = int(np.argmax(np.abs(lumped[i])))
         violations.append(
             f"Θ_{i + 1} = sup|Δ_{i + 1}| = {Delta_sup[i]:.4g} (at t = {time[j]:.4g} s) exceeds "
-            f"Theta_max[{i}] = {Th_hi[i]:g}")
+            f"{spec.bound_box[1]}[{i}] = {Th_hi[i]:g}")
     for j in np.flatnonzero((th < prm["theta_min"]) | (th > prm["theta_max"])):
         violations.append(f"θ[{j}] = {th[j]:g} lies outside its box "
                           f"[{prm['theta_min'][j]:g}, {prm['theta_max'][j]:g}]")
@@ -405,20 +415,23 @@ def _certify(loop: ClosedLoop, result: Result) -> Certificate:
             violations.append(f"η[{j}] = {eta[j]:g} lies outside its box "
                               f"[{dzm.eta_min[j]:g}, {dzm.eta_max[j]:g}]")
     # (53) with the largest |g_i| met along the run (and on the system's operating region)
-    gc = gain_condition(prm["k"], prm["c"], None if g_run is None else np.maximum(
+    # (cancelled cross terms: Λ is diagonal)
+    k, c = prm[spec.gain], prm[spec.weight]
+    gc = (gain_condition(k, c, None if g_run is None else np.maximum(
         np.max(np.abs(g_run), axis=1), sysk.coupling_bound))
+        if spec.cross else gain_condition(k, c, np.zeros(n)))
     if not gc.ok:
         violations.append(gc.message())
 
     out = fns.main(time, S, P, Theta, eta)
-    Vz, V_dot, bound, residual, scale = out[:5]
-    gV_abs = out[5:]
+    Vz, V_dot, bound, residual, scale, ZLZ = out[:6]
+    gV_abs = out[6:]
 
     # V_n (54): the projection integrals (22), (26) and the dead-zone term, vectorised
-    truths = {"theta_hat": th, "Theta_hat": Theta, "eta_hat": eta}
+    truths = {"theta": th, "bound": Theta, "deadzone": eta}
     parts = {"z": Vz}
-    for b in law.states:
-        tru, rate = truths[b.estimate], prm[b.rate]
+    for b, kind in _adapted(law):
+        tru, rate = truths[kind], prm[b.rate]
         total = np.zeros_like(time)
         for j in range(b.size):
             row = S[loop.states.index(b.name, j)]
@@ -427,19 +440,24 @@ def _certify(loop: ClosedLoop, result: Result) -> Certificate:
                 total += projection_integral(row, tru[j], lo, hi, w, K) / rate[j]
             else:
                 total += (row - tru[j]) ** 2 / (2 * rate[j])
-        parts[{"theta_hat": "theta", "Theta_hat": "Theta", "eta_hat": "eta"}[b.estimate]] = total
+        parts[{"theta": "theta", "bound": "Theta", "deadzone": "eta"}[kind]] = total
     V = sum(parts.values())
 
     # (57), pointwise
     margin_57 = bound - V_dot
     tol_57 = ROUNDING_TOLERANCE * scale
     # (58), cumulative: closed-form ∫δ (18) and the trapezoid rule for the residual
-    int_delta = sum((prm["c"][i] / prm["k_s"][i]
-                     * _delta_i(prm, i).integral(time) for i in range(n)), np.zeros_like(time))
-    int_res = np.concatenate([[0.0], np.cumsum(0.5 * (residual[1:] + residual[:-1])
-                                               * np.diff(time))])
+    k_s = prm[spec.robust_gain]
+    int_delta = sum((c[i] / k_s[i] * _delta_i(prm, spec, i).integral(time) for i in range(n)),
+                    np.zeros_like(time))
+    int_res = _cumtrapz(residual, time)
     bound_58 = V[0] + int_delta + int_res
-    margin_58 = bound_58 - V
+    # with a floor δ_min the decrease −ZᵀΛZ is kept: V(t) + ∫ZᵀΛZ <= V(0) + ∫(Σ c δ/k_s + ...)
+    # bounds the mean of ZᵀΛZ by Σ c δ_min/k_s (the ultimate bound, docs/theory.md §7b)
+    floor = spec.delta_floor is not None
+    dissipated = _cumtrapz(ZLZ, time) if floor else np.zeros_like(time)
+    ultimate = (float(np.sum(c * prm[spec.delta_floor] / k_s)) if floor else float("nan"))
+    margin_58 = bound_58 - V - dissipated
     rtol = float(getattr(result.options, "rtol", 1e-8))
     atol = float(getattr(result.options, "atol", 1e-10))
     tol_58 = INTEGRATOR_SAFETY * np.sum(gV_abs * (rtol * np.abs(S) + atol), axis=0)
@@ -451,7 +469,7 @@ def _certify(loop: ClosedLoop, result: Result) -> Certificate:
     # (58) is an equality at t = 0; after it, the growth of V_n against the growth allowed
     allowed = bound_58 - V[0]
     with np.errstate(divide="ignore", invalid="ignore"):
-        growth_58 = np.where(allowed > 0, (V - V[0]) / allowed, np.nan)
+        growth_58 = np.where(allowed > 0, (V + dissipated - V[0]) / allowed, np.nan)
     growth_58[:1] = np.nan
     i58 = (1 + int(np.nanargmax(growth_58[1:]))) if np.isfinite(growth_58[1:]).any() else 0
     bounds_hold = ok57 and ok58
@@ -470,7 +488,7 @@ def _certify(loop: ClosedLoop, result: Result) -> Certificate:
         bound_failures.append(f"(58) fails at {bad.size} of {time.size} points; first at t = "
                               f"{time[bad[0]]:.4g} s")
     if ok:
-        message = (f"Theorem 1 holds along the run: worst margin of (57) {margin_57[i57]:.3g} "
+        message = (f"{spec.theorem} holds along the run: worst margin of (57) {margin_57[i57]:.3g} "
                    f"at t = {time[i57]:.4g} s; V_n used at most {growth_58[i58]:.3g} of the "
                    f"growth (58) allows (at t = {time[i58]:.4g} s)")
     else:
@@ -489,7 +507,7 @@ def _certify(loop: ClosedLoop, result: Result) -> Certificate:
         worst_margin=float(margin_57[i57]), worst_time=float(time[i57]),
         growth_58=growth_58, peak_growth_58=float(growth_58[i58]),
         peak_time_58=float(time[i58]),
-        lambda_min=gc.lambda_min,
+        lambda_min=gc.lambda_min, ultimate_bound=ultimate,
     )
 
 
@@ -504,19 +522,39 @@ def _lumped(loop: ClosedLoop, result: Result, eta: np.ndarray,
     def block(name: str) -> list[np.ndarray]:
         return [np.asarray(sig[nm], dtype=float) for nm in loop.signals[name].names]
 
-    d, dax = block("d"), block("dalpha_dx")  # row i of dalpha_dx: ∂α_{i-1}/∂x_j, j < i
-    eta_hat, omega = block("eta_hat"), block("omega_reg")
+    spec = loop.law.certificate
+    d = block("d")
+    # row i of the mixing block: ∂α_{i-1}/∂x_j, j < i (none: Δ_i = d_i)
+    dax = block(spec.mixing) if spec.mixing is not None else None
+    eta_hat, omega = block(spec.deadzone_estimate), block(spec.deadzone_regressor)
     n = len(d)
-    d_omega = (np.asarray(sig["u"]) - np.asarray(sig["u_d"])
+    d_omega = (np.asarray(sig["u"]) - block(spec.actuator)[0]
                + sum(((eh - e) * w for eh, e, w in zip(eta_hat, eta, omega)), 0.0))
     out, row = np.empty((n, result.time.size)), 0
     for i in range(n):
-        out[i] = d[i] - sum((dax[row + j] * d[j] for j in range(i)), 0.0)
+        out[i] = d[i] - (sum((dax[row + j] * d[j] for j in range(i)), 0.0)
+                         if dax is not None else 0.0)
         row += i
     out[n - 1] += d_omega if g_n is None else g_n * d_omega
     return out
 
 
-def _delta_i(prm: dict, i: int) -> Delta:
-    """``δ_i`` with the run's constants."""
-    return Delta(prm["delta_a3"][i], prm["delta_a1"][i], prm["delta_a2"][i])
+class _Floored:
+    """``δ_i(t) = δ_min + a3/(a1 t² + a2)``: the integral of :class:`Delta` plus ``δ_min t``."""
+
+    def __init__(self, delta: Delta, floor: float) -> None:
+        self.delta, self.floor = delta, floor
+
+    def integral(self, t):
+        return self.delta.integral(t) + self.floor * np.asarray(t, dtype=float)
+
+
+def _delta_i(prm: dict, spec, i: int) -> Delta | _Floored:
+    """``δ_i`` with the run's constants (and floor)."""
+    d = Delta(*(prm[nm][i] for nm in spec.delta_params))
+    return d if spec.delta_floor is None else _Floored(d, float(prm[spec.delta_floor][i]))
+
+
+def _cumtrapz(y: np.ndarray, time: np.ndarray) -> np.ndarray:
+    """``∫_0^t y`` on the grid by the trapezoid rule."""
+    return np.concatenate([[0.0], np.cumsum(0.5 * (y[1:] + y[:-1]) * np.diff(time))])

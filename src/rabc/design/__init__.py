@@ -1,11 +1,14 @@
 """The design layer: controller synthesis, its structured description and its discretisation.
 
 :class:`RABC` and its :func:`ABC` / :func:`RABC1` variants, the baselines :class:`RAC` and
-:class:`AVSC`, the gain condition (53), the :class:`ControllerLaw` every later layer reads,
+:class:`AVSC`, the command-filtered :class:`CFRABC`, the gain condition (53), the
+:class:`CertificateSpec` of a certifiable design, the :class:`ControllerLaw` every later layer reads,
 and the one-sample step of :mod:`rabc.design.discrete`.
 """
 
 from .avsc import AVSC
+from .cfrabc import CFRABC
+from .contract import CertificateSpec
 from .discrete import METHODS, guard_bounds, step_function
 from .gains import GainCondition, GainConditionWarning, gain_condition
 from .law import Block, ControllerLaw, Layout
@@ -17,6 +20,8 @@ __all__ = [
     "ABC",
     "AVSC",
     "Block",
+    "CFRABC",
+    "CertificateSpec",
     "CONTROLLER_TYPES",
     "ControllerLaw",
     "GainCondition",

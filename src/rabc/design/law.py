@@ -18,6 +18,7 @@ import numpy as np
 
 from ..model.params import ParamLayout
 from ..model.system import StrictFeedbackSystem
+from .contract import CertificateSpec
 from .gains import GainCondition, gain_condition
 
 __all__ = ["Block", "Layout", "ControllerLaw"]
@@ -166,13 +167,16 @@ class ControllerLaw:
     params : ParamLayout
         Names, sizes and defaults of ``p``.
     certificate_applies : bool
-        Whether Theorem 1's Lyapunov certificate covers this controller.
+        Whether the design's Lyapunov certificate covers this controller.
     certificate_reason : str
         Why it does not, when it does not.
     has_gain_condition : bool
         Whether the gain condition (53) on ``k`` and ``c`` is part of the design.
     spec : object
         The specification it was synthesised from.
+    certificate : CertificateSpec, optional
+        The pieces of the design's Lyapunov inequality, which :func:`rabc.certify` evaluates
+        (``None`` for designs without one).
 
     Examples
     --------
@@ -195,6 +199,7 @@ class ControllerLaw:
     certificate_reason: str = ""
     has_gain_condition: bool = False
     spec: object = field(default=None, repr=False)
+    certificate: CertificateSpec | None = field(default=None, repr=False)
 
     @property
     def state_names(self) -> list[str]:

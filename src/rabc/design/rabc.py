@@ -25,10 +25,19 @@ from ..model.projection import project, smoothness_order
 from ..model.system import StrictFeedbackSystem
 from . import adaptation as _ad
 from .adaptation import Adaptation
+from .contract import CertificateSpec
 from .gains import GainConditionWarning, gain_condition
 from .law import Block, ControllerLaw, Layout
 
 __all__ = ["RABC", "ABC", "RABC1"]
+
+#: The assumptions of Theorem 1, in words.
+ASSUMPTIONS = (
+    "θ lies in its box [theta_min, theta_max] (Assumption 2)",
+    "the lumped uncertainty of each step is bounded by Θ_i <= Theta_max (Assumption 3)",
+    "the dead-zone's unknown entries fit the controller's model (and its box)",
+    "the gain condition (53) holds on the operating region",
+)
 
 
 Vec = float | Sequence[float] | np.ndarray
@@ -59,6 +68,10 @@ class RABC:
         Width ``ε > 0`` of the smooth dead-zone inverse (3).
     delta : Delta or sequence of Delta (n)
         ``δ_i(t)`` of the robust terms (18).
+    delta_min : float or array (n), optional
+        A floor ``δ_min,i > 0``: ``δ_i(t) = δ_min,i + a3/(a1 t² + a2)``, a bounded robust gain
+        with an ultimate bound on the errors instead of asymptotic tracking
+        (``docs/theory.md`` §7b). ``None`` (the default) is the paper's decaying ``δ``.
     Theta_min, Theta_max : float or array (n)
         Prior box of the lumped-uncertainty bounds ``Θ`` (Assumption 3); ``Theta_min >= 0``.
     theta_hat0, Theta_hat0, eta_hat0 : float or array
@@ -93,6 +106,7 @@ class RABC:
     M: Vec = 1.0
     eps: float = 0.01
     delta: Delta | Sequence[Delta] = field(default_factory=Delta)
+    delta_min: Vec | None = None
     Theta_min: Vec = 0.0
     Theta_max: Vec = 10.0
     theta_hat0: Vec | None = None
@@ -135,58 +149,7 @@ class RABC:
         params = ParamLayout()
         params.add("k", V.positive_vector("k", self.k, n), "positive")
         params.add("c", V.positive_vector("c", self.c, n), "positive")
-        params.add("Gamma", V.positive_vector("Gamma", self.Gamma, p), "positive")
-        params.add("theta_min", system.theta_min)
-        params.add("theta_max", system.theta_max)
-        params.add("width_theta", V.positive_vector("width_theta", self.width_theta, p),
-                   "positive")
-        theta0 = (0.5 * (system.theta_min + system.theta_max) if self.theta_hat0 is None
-                  else V.vector("theta_hat0", self.theta_hat0, p))
-        _inside("theta_hat0", theta0, system.theta_min, system.theta_max)
-        xi0 = [theta0]
-        # raw states; θ̂ = π(ϑ) is a signal
-        blocks = [Block.indexed("vartheta", p, estimate="theta_hat", rate="Gamma",
-                                box=("theta_min", "theta_max", "width_theta"))]
-        if self.robust:
-            params.add("k_s", V.positive_vector("k_s", self.k_s, n), "positive")
-            params.add("gamma", V.positive_vector("gamma", self.gamma, n), "positive")
-            lo, hi = V.box("Theta", self.Theta_min, self.Theta_max, n)
-            bad = np.flatnonzero(lo < 0)
-            if bad.size:
-                raise ParameterError("Theta_min", f"Theta_min[{bad[0]}] must be >= 0 (Θ bounds "
-                                                  f"a magnitude), got {lo[bad[0]]:g}")
-            params.add("Theta_min", lo)
-            params.add("Theta_max", hi)
-            params.add("width_Theta", V.positive_vector("width_Theta", self.width_Theta, n),
-                       "positive")
-            deltas = ([self.delta] * n if isinstance(self.delta, Delta) else list(self.delta))
-            if not all(isinstance(d, Delta) for d in deltas):
-                raise TypeError(f"delta must be a Delta or a sequence of n = {n} Delta")
-            if len(deltas) != n:
-                raise ParameterError("delta", f"delta must be a Delta or a sequence of n = {n} "
-                                              f"Delta, got {len(deltas)}")
-            params.add("delta_a3", [d.a3 for d in deltas], "positive")
-            params.add("delta_a1", [d.a1 for d in deltas], "positive")
-            params.add("delta_a2", [d.a2 for d in deltas], "positive")
-            Th0 = V.vector("Theta_hat0", self.Theta_hat0, n)
-            _inside("Theta_hat0", Th0, lo, hi)
-            xi0.append(Th0)
-            blocks.append(Block.indexed("kappa", n, estimate="Theta_hat", rate="gamma",
-                                        box=("Theta_min", "Theta_max", "width_Theta")))
-        if comp:
-            params.add("M", V.positive_vector("M", self.M, q), "positive")
-            params.add("eps", V.positive("eps", self.eps), "positive")
-            eta0 = V.vector("eta_hat0", self.eta_hat0, q)
-            box = None
-            if dzm.eta_min is not None:
-                box = ("eta_min", "eta_max", "width_eta")
-                params.add("eta_min", dzm.eta_min)
-                params.add("eta_max", dzm.eta_max)
-                params.add("width_eta", V.positive_vector("width_eta", self.width_eta, q),
-                           "positive")
-                _inside("eta_hat0", eta0, dzm.eta_min, dzm.eta_max)
-            xi0.append(eta0)
-            blocks.append(Block.indexed("eta", q, estimate="eta_hat", rate="M", box=box))
+        xi0, blocks = estimate_params(self, system, params, robust=self.robust, compensate=comp)
         if self.adaptation is not None:
             if not isinstance(self.adaptation, Adaptation):
                 raise TypeError("adaptation must be an Adaptation (rabc.design.adaptation)")
@@ -212,6 +175,11 @@ class RABC:
             certificate_reason=self._no_certificate(),
             has_gain_condition=True,
             spec=self,
+            certificate=(certificate_spec(
+                "Theorem 1", n, blocks, smooth_steps=max(n - 2, 0), cross=True,
+                mixing="dalpha_dx", actuator="u_d", modified=self.adaptation is not None,
+                delta_floor=self.delta_min is not None, assumptions=ASSUMPTIONS)
+                if self.robust and comp else None),
         )
 
     def _no_certificate(self) -> str:
@@ -235,6 +203,101 @@ def ABC(**kwargs) -> RABC:
 def RABC1(**kwargs) -> RABC:
     """The RABC1 baseline: RABC without dead-zone compensation (``v = u_d``, no ``η̂``)."""
     return RABC(compensate_deadzone=False, **kwargs)
+
+
+def estimate_params(spec, system: StrictFeedbackSystem, params: ParamLayout, *,
+                    robust: bool = True, compensate: bool = True) -> tuple[list, list]:
+    """Declare the rates, boxes, widths, robust gains and δ(t) of the estimates ``θ̂``, ``Θ̂``,
+    ``η̂`` (RABC's fields, shared by :class:`~rabc.design.cfrabc.CFRABC`) in ``params``.
+
+    Returns the initial raw states (one array per block) and the state blocks.
+    """
+    n, p = system.n, system.p
+    dzm = system.deadzone
+    params.add("Gamma", V.positive_vector("Gamma", spec.Gamma, p), "positive")
+    params.add("theta_min", system.theta_min)
+    params.add("theta_max", system.theta_max)
+    params.add("width_theta", V.positive_vector("width_theta", spec.width_theta, p), "positive")
+    theta0 = (0.5 * (system.theta_min + system.theta_max) if spec.theta_hat0 is None
+              else V.vector("theta_hat0", spec.theta_hat0, p))
+    _inside("theta_hat0", theta0, system.theta_min, system.theta_max)
+    xi0 = [theta0]
+    # raw states; θ̂ = π(ϑ) is a signal
+    blocks = [Block.indexed("vartheta", p, estimate="theta_hat", rate="Gamma",
+                            box=("theta_min", "theta_max", "width_theta"))]
+    if robust:
+        params.add("k_s", V.positive_vector("k_s", spec.k_s, n), "positive")
+        params.add("gamma", V.positive_vector("gamma", spec.gamma, n), "positive")
+        lo, hi = V.box("Theta", spec.Theta_min, spec.Theta_max, n)
+        bad = np.flatnonzero(lo < 0)
+        if bad.size:
+            raise ParameterError("Theta_min", f"Theta_min[{bad[0]}] must be >= 0 (Θ bounds "
+                                              f"a magnitude), got {lo[bad[0]]:g}")
+        params.add("Theta_min", lo)
+        params.add("Theta_max", hi)
+        params.add("width_Theta", V.positive_vector("width_Theta", spec.width_Theta, n),
+                   "positive")
+        deltas = ([spec.delta] * n if isinstance(spec.delta, Delta) else list(spec.delta))
+        if not all(isinstance(d, Delta) for d in deltas):
+            raise TypeError(f"delta must be a Delta or a sequence of n = {n} Delta")
+        if len(deltas) != n:
+            raise ParameterError("delta", f"delta must be a Delta or a sequence of n = {n} "
+                                          f"Delta, got {len(deltas)}")
+        params.add("delta_a3", [d.a3 for d in deltas], "positive")
+        params.add("delta_a1", [d.a1 for d in deltas], "positive")
+        params.add("delta_a2", [d.a2 for d in deltas], "positive")
+        if spec.delta_min is not None:  # δ_i(t) = δ_min,i + a3/(a1 t² + a2): a bounded gain
+            params.add("delta_min", V.positive_vector("delta_min", spec.delta_min, n),
+                       "positive")
+        Th0 = V.vector("Theta_hat0", spec.Theta_hat0, n)
+        _inside("Theta_hat0", Th0, lo, hi)
+        xi0.append(Th0)
+        blocks.append(Block.indexed("kappa", n, estimate="Theta_hat", rate="gamma",
+                                    box=("Theta_min", "Theta_max", "width_Theta")))
+    if compensate:
+        q = dzm.q
+        params.add("M", V.positive_vector("M", spec.M, q), "positive")
+        params.add("eps", V.positive("eps", spec.eps), "positive")
+        eta0 = V.vector("eta_hat0", spec.eta_hat0, q)
+        box = None
+        if dzm.eta_min is not None:
+            box = ("eta_min", "eta_max", "width_eta")
+            params.add("eta_min", dzm.eta_min)
+            params.add("eta_max", dzm.eta_max)
+            params.add("width_eta", V.positive_vector("width_eta", spec.width_eta, q),
+                       "positive")
+            _inside("eta_hat0", eta0, dzm.eta_min, dzm.eta_max)
+        xi0.append(eta0)
+        blocks.append(Block.indexed("eta", q, estimate="eta_hat", rate="M", box=box))
+    return xi0, blocks
+
+
+def deltas(t, pr: dict, n: int) -> list:
+    """``δ_i(t)`` (18) on symbols, with the floor ``δ_min,i`` when declared."""
+    out = [Delta.symbolic(t, pr["delta_a3"][i], pr["delta_a1"][i], pr["delta_a2"][i])
+           for i in range(n)]
+    if "delta_min" in pr:
+        out = [pr["delta_min"][i] + d for i, d in enumerate(out)]
+    return out
+
+
+def certificate_spec(theorem: str, n: int, blocks: list, *, smooth_steps: int, cross: bool,
+                     mixing: str | None, actuator: str, modified: bool,
+                     delta_floor: bool, assumptions: tuple[str, ...]) -> CertificateSpec:
+    """The :class:`~rabc.design.contract.CertificateSpec` of RABC and CF-RABC (the same
+    parameter and signal names; they differ in the errors, cross terms and mixing)."""
+    kinds = {"theta_hat": "theta", "Theta_hat": "bound", "eta_hat": "deadzone"}
+    return CertificateSpec(
+        theorem=theorem, error="z" if cross else "zbar", weight="c", gain="k",
+        robust_gain="k_s", cross=cross, delta="delta",
+        delta_params=("delta_a3", "delta_a1", "delta_a2"),
+        delta_floor="delta_min" if delta_floor else None,
+        bound_estimate="Theta_hat", bound_box=("Theta_min", "Theta_max"),
+        smooth_steps=smooth_steps,
+        truths=tuple((b.name, kinds[b.estimate]) for b in blocks if b.estimate in kinds),
+        actuator=actuator, deadzone_estimate="eta_hat", deadzone_regressor="omega_reg",
+        mixing=mixing, modification=("adapt_law", "adapt_gain") if modified else None,
+        assumptions=assumptions)
 
 
 def _inside(name: str, value: np.ndarray, lo: np.ndarray, hi: np.ndarray) -> None:
@@ -283,13 +346,12 @@ def _build(system, spec: RABC, params: ParamLayout, n, p, q, nk, comp):
     if nk:
         Theta_hat = [project(ka[i], pr["Theta_min"][i], pr["Theta_max"][i],
                              pr["width_Theta"][i], K) for i in range(n)]
-        delta = [Delta.symbolic(t, pr["delta_a3"][i], pr["delta_a1"][i], pr["delta_a2"][i])
-                 for i in range(n)]
+        delta = deltas(t, pr, n)
 
     def dot(a, b):
         return sum((ai * bi for ai, bi in zip(a, b)), ca.MX(0))
 
-    z, alpha, w_reg, kappa_dot, dalpha_dvt = [], [], [], [], []
+    z, alpha, kappa_dot, dalpha_dvt = [], [], [], []
     kappa_dot0: list = []  # the unmodified κ̇ (with an Adaptation)
     dalpha_dx: list[list] = []
     tau = [ca.MX(0)] * p
@@ -332,7 +394,6 @@ def _build(system, spec: RABC, params: ParamLayout, n, p, q, nk, comp):
         if g_cp is not None:  # g_i α_i is what steps 1 … i ask of x_{i+1}
             a_i /= g_cp[i]
         z.append(zi)
-        w_reg.append(wi)
         dalpha_dvt.append(g_vt)
         dalpha_dx.append(g_x)
         alpha.append(a_i)
@@ -377,10 +438,7 @@ def _build(system, spec: RABC, params: ParamLayout, n, p, q, nk, comp):
         blocks += [Block.indexed("adapt_law", len(xi_dot0)), Block.indexed("adapt_gain",
                                                                             len(gains))]
         sig += xi_dot0 + gains
-    # what the certificate needs: the regressors w_i (row i, entry m at i*p + m) and the
-    # partial derivatives ∂α_{i-1}/∂x_j, j < i (row by row)
-    blocks.append(Block("w", tuple(f"w{i + 1}[{m}]" for i in range(n) for m in range(p))))
-    sig += [w_reg[i][m] for i in range(n) for m in range(p)]
+    # what the certificate needs: the partial derivatives ∂α_{i-1}/∂x_j, j < i (row by row)
     blocks.append(Block("dalpha_dx", tuple(f"dalpha{i}_dx{j + 1}" for i in range(n)
                                            for j in range(i))))
     sig += [dalpha_dx[i][j] for i in range(n) for j in range(i)]

@@ -4,12 +4,13 @@ Every controller type is a frozen specification with ``synthesize(system) -> Con
 and ``with_(**changes)``; all share the same closed-loop assembly, Result and metrics. ABC and
 RABC1 are configurations of :class:`~rabc.design.rabc.RABC` (``robust=False`` and
 ``compensate_deadzone=False``); RAC (reference [26] of the paper) and AVSC (reference [7]) are
-their own specifications.
+their own specifications; CF-RABC (``"cf-rabc"``, the command-filtered design) is its own
+specification with RABC's fields and its filters'.
 
 Examples
 --------
 >>> sorted(CONTROLLER_TYPES)
-['abc', 'avsc', 'rabc', 'rabc1', 'rac']
+['abc', 'avsc', 'cf-rabc', 'rabc', 'rabc1', 'rac']
 >>> controller_spec("rac", alpha=6.0).name
 'rac'
 """
@@ -18,13 +19,15 @@ from __future__ import annotations
 
 from ..errors import ParameterError
 from .avsc import AVSC
+from .cfrabc import CFRABC
 from .rabc import ABC, RABC, RABC1
 from .rac import RAC
 
 __all__ = ["CONTROLLER_TYPES", "controller_spec"]
 
 #: name -> factory taking keyword parameters and returning a specification
-CONTROLLER_TYPES = {"rabc": RABC, "abc": ABC, "rabc1": RABC1, "rac": RAC, "avsc": AVSC}
+CONTROLLER_TYPES = {"rabc": RABC, "abc": ABC, "rabc1": RABC1, "rac": RAC, "avsc": AVSC,
+                    "cf-rabc": CFRABC}
 
 
 def controller_spec(kind: str, **params):

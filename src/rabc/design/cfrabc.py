@@ -1,0 +1,259 @@
+"""Command-filtered robust adaptive backstepping (CF-RABC) for plants in physical form.
+
+RABC differentiates each virtual control analytically: the graph grows by a constant factor per
+order and measurement noise reaches ``u_d`` through ``∂α_i/∂x``. The command-filtered design of
+Farrell, Polycarpou, Sharma and Dong (IEEE TAC 54(6), 2009; adaptive version Dong et al., IEEE
+TCST 20(3), 2012) passes each virtual control ``α_i⁰`` through a second-order filter instead,
+
+.. code-block:: text
+
+    ẍ_{i+1,c} = −2ζ_i ω_i ẋ_{i+1,c} − ω_i² (x_{i+1,c} − α_i⁰),     i = 1 … n−1,  x_{1,c} = y_d
+
+and removes the filter's error from the errors that drive the adaptation with compensating
+signals ``ξ̇_i = −k_i ξ_i + g_i ξ_{i+1} + g_i (x_{i+1,c} − α_i⁰)`` (``ξ_n = 0``; with a declared
+actuator limit ``ξ̇_n = −k_n ξ_n + g_n (û − u_d)``, ``û`` the actuator output at the limited
+command: the anti-windup). With ``z̃_i = x_i − x_{i,c}`` and ``z̄_i = z̃_i − ξ_i``,
+
+.. code-block:: text
+
+    α_i⁰ = [ẋ_{i,c} − f_i − θ̂ᵀφ_i − k_i z̃_i − (c_{i−1}/c_i) g_{i−1} z̄_{i−1}
+            − k_si z̄_i Θ̂_i² / (k_si z̄_i tanh(z̄_i/δ_i) Θ̂_i + δ_i)] / g_i,     u_d = α_n⁰
+    ϑ̇ = Γ Σ_i c_i φ_i z̄_i,   κ̇_i = γ_i c_i |z̄_i|,   η̂̇ = c_n M Aᵀ ω̂ g_n z̄_n
+
+and ``v = DI(u_d)`` (9). No derivative of a virtual control appears: the law costs O(n) per
+evaluation. ``docs/theory.md`` §6a derives the Lyapunov inequality the certificate checks.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass, field, replace
+
+import casadi as ca
+import numpy as np
+
+from .. import _validate as V
+from ..model.deadzone import omega_hat, smooth_inverse
+from ..model.delta import Delta
+from ..model.params import ParamLayout
+from ..model.projection import project, smoothness_order
+from ..model.system import StrictFeedbackSystem
+from . import adaptation as _ad
+from .adaptation import Adaptation
+from .law import Block, ControllerLaw, Layout
+from .rabc import certificate_spec, deltas, estimate_params
+
+__all__ = ["CFRABC"]
+
+Vec = float | Sequence[float] | np.ndarray
+
+#: The assumptions of the CF-RABC inequality, in words.
+ASSUMPTIONS = (
+    "θ lies in its box [theta_min, theta_max]",
+    "the disturbance of each step (with g_n d_ω at step n) is bounded by Θ_i <= Theta_max",
+    "the dead-zone's unknown entries fit the controller's model (and its box)",
+    "the couplings g_i keep their sign and stay away from zero",
+)
+
+
+@dataclass(frozen=True)
+class CFRABC:
+    """Specification of the command-filtered robust adaptive backstepping controller.
+
+    The fields shared with :class:`~rabc.design.rabc.RABC` mean the same (a scenario file
+    switches designs by its ``type`` alone); ``omega_n``, ``zeta`` and ``v_max`` are its own.
+
+    Parameters
+    ----------
+    k, c, k_s : float or array (n)
+        Feedback gains, Lyapunov weights and robust gains (all ``> 0``). The cross terms of
+        neighbouring steps are cancelled, so there is no gain condition beyond ``k_i > 0``.
+    Gamma, gamma, M, eps, delta, delta_min, Theta_min, Theta_max, theta_hat0, Theta_hat0, \
+eta_hat0, width_theta, width_Theta, width_eta
+        As in :class:`~rabc.design.rabc.RABC`.
+    omega_n : float or array (n - 1)
+        Natural frequencies ``ω_i > 0`` of the command filters (rad/s): the filter's error,
+        and so ``ξ``, is ``O(1/ω_i)``.
+    zeta : float or array (n - 1)
+        Damping ratios ``ζ_i > 0`` of the command filters.
+    v_max : float, optional
+        The actuator's limit ``|v| <= v_max``: the command is limited to it and ``ξ_n`` takes
+        up what the limit withholds, so that no adaptation law integrates it (anti-windup).
+    adaptation : Adaptation, optional
+        Dead-band and leakage of the adaptation laws, driven by ``z̄_i``.
+
+    Examples
+    --------
+    >>> from rabc.study import example2
+    >>> law = CFRABC(k=[4.0, 4.0]).synthesize(example2.system())
+    >>> law.state_names[3:]
+    ['eta[0]', 'eta[1]', 'x2c', 'x2c_dot', 'xi1']
+    """
+
+    k: Vec
+    c: Vec = 1.0
+    k_s: Vec = 1.0
+    Gamma: Vec = 1.0
+    gamma: Vec = 1.0
+    M: Vec = 1.0
+    eps: float = 0.01
+    delta: Delta | Sequence[Delta] = field(default_factory=Delta)
+    delta_min: Vec | None = None
+    Theta_min: Vec = 0.0
+    Theta_max: Vec = 10.0
+    theta_hat0: Vec | None = None
+    Theta_hat0: Vec = 0.0
+    eta_hat0: Vec = 0.0
+    width_theta: Vec = 0.1
+    width_Theta: Vec = 0.1
+    width_eta: Vec = 0.1
+    omega_n: Vec = 20.0
+    zeta: Vec = 1.0
+    v_max: float | None = None
+    adaptation: Adaptation | None = None
+
+    name = "cf-rabc"
+
+    def with_(self, **changes) -> CFRABC:
+        """A copy with some fields changed."""
+        return replace(self, **changes)
+
+    def synthesize(self, system: StrictFeedbackSystem) -> ControllerLaw:
+        """Synthesise the controller for ``system`` (its known structure only)."""
+        if not isinstance(system, StrictFeedbackSystem):
+            raise TypeError(
+                "synthesize() takes the StrictFeedbackSystem (known structure), not a Plant"
+            )
+        n, p, q = system.n, system.p, system.deadzone.q
+        sat = self.v_max is not None
+        params = ParamLayout()
+        params.add("k", V.positive_vector("k", self.k, n), "positive")
+        params.add("c", V.positive_vector("c", self.c, n), "positive")
+        xi0, blocks = estimate_params(self, system, params)
+        omega = V.positive_vector("omega_n", self.omega_n, max(n - 1, 1))
+        zeta = V.positive_vector("zeta", self.zeta, max(n - 1, 1))
+        if n > 1:  # a first-order plant has no virtual control to filter
+            params.add("omega_n", omega, "positive")
+            params.add("zeta", zeta, "positive")
+        if sat:
+            params.add("v_max", V.positive("v_max", self.v_max), "positive")
+        if self.adaptation is not None:
+            if not isinstance(self.adaptation, Adaptation):
+                raise TypeError("adaptation must be an Adaptation (rabc.design.adaptation)")
+            self.adaptation.add_params(params, n, np.concatenate(xi0), [p, n, q])
+        n_comp = n if sat else n - 1
+        blocks += [Block("xc", tuple(f"x{i + 2}c" for i in range(n - 1))),
+                   Block("xc_dot", tuple(f"x{i + 2}c_dot" for i in range(n - 1))),
+                   Block.numbered("xi", n_comp)]
+        xi0 += [np.zeros(2 * (n - 1) + n_comp)]
+        fn, signals = _build(system, self, params, Layout(blocks), sat)
+        return ControllerLaw(
+            name=self.name, system=system, function=fn, states=Layout(blocks), signals=signals,
+            xi0=np.concatenate(xi0), params=params, certificate_applies=True, spec=self,
+            certificate=certificate_spec(
+                "the CF-RABC bound", n, blocks, smooth_steps=0, cross=False, mixing=None,
+                actuator="u_hat" if sat else "u_d", modified=self.adaptation is not None,
+                delta_floor=self.delta_min is not None, assumptions=ASSUMPTIONS),
+        )
+
+
+def _build(system, spec: CFRABC, params: ParamLayout, states: Layout, sat: bool):
+    """The law on MX symbols: ``(t, x, xi, r, p) -> (v, xi_dot, signals)``."""
+    n, p = system.n, system.p
+    dzm, q = system.deadzone, system.deadzone.q
+    t, x = ca.MX.sym("t"), ca.MX.sym("x", n)
+    xi, r = ca.MX.sym("xi", states.size), ca.MX.sym("r", n + 1)
+    P = ca.MX.sym("p", params.size)
+    pr = params.split(P)
+    K = smoothness_order(n)
+
+    def st(block):
+        return [xi[i] for i in states[block].indices]
+
+    vt, ka, eta = st("vartheta"), st("kappa"), st("eta")
+    xc = [r[0]] + st("xc")  # x_{1,c} = y_d
+    xcd = [r[1]] + st("xc_dot")
+    comp = st("xi") + ([] if sat else [ca.MX(0)])  # ξ_n = 0 without a limit
+    theta_hat = [project(vt[j], pr["theta_min"][j], pr["theta_max"][j], pr["width_theta"][j], K)
+                 for j in range(p)]
+    Theta_hat = [project(ka[i], pr["Theta_min"][i], pr["Theta_max"][i], pr["width_Theta"][i], K)
+                 for i in range(n)]
+    if dzm.eta_min is not None:
+        eta_hat = [project(eta[j], pr["eta_min"][j], pr["eta_max"][j], pr["width_eta"][j], K)
+                   for j in range(q)]
+    else:
+        eta_hat = list(eta)
+    delta = deltas(t, pr, n)
+    xs = [x[i] for i in range(n)]
+    phi = system.regressors(xs, t)
+    f_kn = system.known(xs, t)
+    g = [ca.MX(1)] * n if system.g is None else list(system.couplings(xs, t))
+    c, k, k_s = pr["c"], pr["k"], pr["k_s"]
+
+    def dot(a, b):
+        return sum((ai * bi for ai, bi in zip(a, b)), ca.MX(0))
+
+    z = [xs[i] - xc[i] for i in range(n)]  # z̃_i
+    zb = [z[i] - comp[i] for i in range(n)]  # z̄_i = z̃_i − ξ_i
+    alpha0 = []
+    for i in range(n):
+        Th, ks, dl = Theta_hat[i], k_s[i], delta[i]
+        a = xcd[i] - dot(theta_hat, phi[i]) - k[i] * z[i]
+        a -= ks * zb[i] * Th**2 / (ks * zb[i] * ca.tanh(zb[i] / dl) * Th + dl)  # robust term
+        if i > 0:  # cancels the cross term c_{i-1} g_{i-1} z̄_{i-1} z̄_i of V̇
+            a -= c[i - 1] / c[i] * g[i - 1] * zb[i - 1]
+        if f_kn is not None:
+            a -= f_kn[i]
+        alpha0.append(a / g[i])
+    u_d = alpha0[-1]
+    thd_hat = dzm.theta_d(eta_hat)
+    v = smooth_inverse(u_d, thd_hat, pr["eps"][0])  # (9)
+    if sat:
+        v = ca.fmin(ca.fmax(v, -pr["v_max"][0]), pr["v_max"][0])
+    reg = dzm.regressor(v, pr["eps"][0])
+
+    vt_dot0 = [pr["Gamma"][m] * sum((c[i] * phi[i][m] * zb[i] for i in range(n)), ca.MX(0))
+               for m in range(p)]
+    ka_dot0 = [pr["gamma"][i] * c[i] * ca.fabs(zb[i]) for i in range(n)]
+    eta_dot0 = [c[n - 1] * pr["M"][j] * reg[j] * g[n - 1] * zb[n - 1] for j in range(q)]
+    law0 = vt_dot0 + ka_dot0 + eta_dot0
+    if spec.adaptation is not None:  # dead-band on z̄ (z̃_i carries only x_i's noise)
+        N = n + 1
+        s = [_ad.deadband_factor(zb[i], _ad.threshold(pr, i, []), N) for i in range(n)]
+        gains = [s[0]] * p + s + [s[-1]] * q
+        estimates = theta_hat + Theta_hat + eta_hat
+        adapt = [law0[m] if m < p else _ad.modified(law0[m], gains[m], pr, m, estimates[m])
+                 for m in range(len(law0))]
+        adapt[:p] = [s[0] * e for e in vt_dot0]
+    else:
+        adapt = law0
+
+    # command filters and compensating signals
+    xc_dot, xcd_dot, comp_dot = [], [], []
+    if n > 1:
+        om, ze = pr["omega_n"], pr["zeta"]
+        for i in range(n - 1):
+            xc_dot.append(xcd[i + 1])
+            xcd_dot.append(-2 * ze[i] * om[i] * xcd[i + 1] - om[i] ** 2 * (xc[i + 1] - alpha0[i]))
+            comp_dot.append(-k[i] * comp[i] + g[i] * comp[i + 1]
+                            + g[i] * (xc[i + 1] - alpha0[i]))
+    blocks = [Block.numbered("z", n), Block.numbered("zbar", n),
+              Block.numbered("alpha", n - 1), Block.scalar("u_d"), Block.indexed("theta_hat", p),
+              Block.indexed("Theta_hat", n), Block.numbered("delta", n),
+              Block.indexed("eta_hat", q), Block.indexed("theta_d_hat", 4),
+              Block.indexed("omega_reg", q)]
+    sig = z + zb + alpha0[:-1] + [u_d] + theta_hat + Theta_hat + delta + eta_hat \
+        + [ca.MX(e) for e in thd_hat] + reg
+    if sat:  # ξ_n takes up what the limit withholds: û − u_d, û = θ̂_dᵀ ω̂ at the limited v
+        u_hat = dot(thd_hat, omega_hat(v, pr["eps"][0]))
+        comp_dot.append(-k[n - 1] * comp[n - 1] + g[n - 1] * (u_hat - u_d))
+        blocks.append(Block.scalar("u_hat"))
+        sig.append(u_hat)
+    if spec.adaptation is not None:
+        blocks += [Block.indexed("adapt_law", len(law0)), Block.indexed("adapt_gain", len(law0))]
+        sig += law0 + gains
+    xi_dot = adapt + xc_dot + xcd_dot + comp_dot
+    fn = ca.Function(spec.name.replace("-", "_"), [t, x, xi, r, P],
+                     [v, ca.vertcat(*xi_dot), ca.vertcat(*[ca.MX(e) for e in sig])],
+                     ["t", "x", "xi", "r", "p"], ["v", "xi_dot", "signals"])
+    return fn, Layout(blocks)

@@ -1,0 +1,113 @@
+"""What a certifiable design tells the certificate: a typed, frozen description of its proof.
+
+A design whose stability proof is a Lyapunov inequality of the form
+
+.. code-block:: text
+
+    V   = Σ_i c_i e_i²/2 + Σ_b V_b(x̂_b − x_b)                        (estimates, rate r_b)
+    V̇  ≤ −Σ_i k_i c_i e_i² + [Σ_{i<n} c_i g_i e_i e_{i+1}] + Σ_i c_i δ_i(t)/k_si
+          + Σ_{j<smooth} c_j |Θ̃_j| (|e_j| − e_j tanh(e_j/δ_j)) + (modification terms)
+
+(RABC's (54), (57); CF-RABC's, ``docs/theory.md`` §6a) returns a :class:`CertificateSpec`
+with its synthesis. It names the signal blocks and parameters that hold each piece, so that
+:mod:`rabc.analysis.certificate` evaluates any such design without knowing its symbols: the
+errors ``e`` of ``V``, the weights ``c``, the gains ``k``, whether the cross terms of
+neighbouring steps are dominated (the gain condition (53)) or cancelled, the robust gains
+``k_s`` and ``δ_i(t)`` (with its constants and an optional floor ``δ_min``), the estimates and
+what each one estimates, the actuator output the design accounts for, and how the lumped
+uncertainty of each step mixes the disturbances.
+
+Examples
+--------
+>>> from rabc.study import example2
+>>> spec = example2.rabc().synthesize(example2.system()).certificate
+>>> spec.error, spec.cross, spec.mixing
+('z', True, 'dalpha_dx')
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+__all__ = ["CertificateSpec", "TRUTHS"]
+
+#: What an estimate may estimate: the plant's ``θ``, the bound ``Θ_i`` of the lumped
+#: uncertainty (taken as its supremum along the run), the unknown dead-zone entries ``η``.
+TRUTHS = ("theta", "bound", "deadzone")
+
+
+@dataclass(frozen=True)
+class CertificateSpec:
+    """The pieces of a design's Lyapunov inequality, by the names of its blocks and parameters.
+
+    Attributes
+    ----------
+    theorem : str
+        What is certified, as a verdict names it (``"Theorem 1"``).
+    error : str
+        Signal block of the errors ``e_i`` of ``V`` (``n`` entries).
+    weight, gain, robust_gain : str
+        Parameters ``c``, ``k`` and ``k_s`` (``n`` entries each); ``Λ_ii = k_i c_i``.
+    cross : bool
+        ``True``: the cross terms ``c_i g_i e_i e_{i+1}`` stay in ``V̇`` and are dominated
+        through the gain condition (53); ``False``: the design cancels them (``Λ`` diagonal).
+    delta : str
+        Signal block of ``δ_i(t)``.
+    delta_params : tuple of three str
+        Parameters ``(a3, a1, a2)`` of ``δ_i(t) − δ_min,i = a3 / (a1 t² + a2)`` (18).
+    delta_floor : str or None
+        Parameter ``δ_min`` (``None``: no floor, the paper's decaying ``δ``).
+    bound_estimate : str
+        Signal block of ``Θ̂_i``.
+    bound_box : tuple of two str
+        Parameters ``(Theta_min, Theta_max)``: the prior box of ``Θ`` (Assumption 3).
+    smooth_steps : int
+        Steps ``j < smooth_steps`` use the smooth law ``κ̇_j ∝ e_j tanh(e_j/δ_j)`` and leave the
+        residual above.
+    truths : tuple of (str, str)
+        For each adaptation state block, what its estimate estimates (one of :data:`TRUTHS`),
+        in state order. Other state blocks (filters, compensators) are not in ``V``.
+    actuator : str
+        Signal block of the actuator output the design accounts for (``u_d``): step n's
+        lumped uncertainty carries ``g_n d_ω``, ``d_ω = u − actuator + θ̃_dᵀ ω̂``.
+    deadzone_estimate, deadzone_regressor : str
+        Signal blocks of ``η̂`` and of its regressor ``Aᵀ ω̂``.
+    mixing : str or None
+        Signal block of ``∂α_{i−1}/∂x_j`` (``j < i``, row by row): the lumped uncertainty of
+        step i is ``d_i − Σ_j ∂α_{i−1}/∂x_j d_j`` (15). ``None``: ``Δ_i = d_i``.
+    modification : tuple of two str or None
+        Signal blocks ``(law, gain)`` of a modified adaptation (the unmodified ``ξ̇₀`` and the
+        dead-band factor ``s``), read with the parameters ``leakage`` and ``adapt_nominal``.
+    assumptions : tuple of str
+        The assumptions of the inequality, in words (for reports).
+    """
+
+    theorem: str
+    error: str
+    weight: str
+    gain: str
+    robust_gain: str
+    cross: bool
+    delta: str
+    delta_params: tuple[str, str, str]
+    delta_floor: str | None
+    bound_estimate: str
+    bound_box: tuple[str, str]
+    smooth_steps: int
+    truths: tuple[tuple[str, str], ...]
+    actuator: str
+    deadzone_estimate: str
+    deadzone_regressor: str
+    mixing: str | None = None
+    modification: tuple[str, str] | None = None
+    assumptions: tuple[str, ...] = ()
+
+    def __post_init__(self) -> None:
+        bad = [kind for _, kind in self.truths if kind not in TRUTHS]
+        if bad:
+            raise ValueError(f"unknown truth {bad[0]!r}; one of {', '.join(TRUTHS)}")
+
+    @property
+    def adaptation_blocks(self) -> tuple[str, ...]:
+        """The state blocks whose estimates enter ``V``, in state order."""
+        return tuple(b for b, _ in self.truths)
