@@ -71,9 +71,11 @@ class CFRABC:
     Gamma, gamma, M, eps, delta, delta_min, Theta_min, Theta_max, theta_hat0, Theta_hat0, \
 eta_hat0, width_theta, width_Theta, width_eta
         As in :class:`~rabc.design.rabc.RABC`.
-    omega_n : float or array (n - 1)
+    omega_n : float or array (n - 1), optional
         Natural frequencies ``ω_i > 0`` of the command filters (rad/s): the filter's error,
-        and so ``ξ``, is ``O(1/ω_i)``.
+        and so ``ξ``, is ``O(1/ω_i)``. The filter sits inside the loop of step i, which is
+        stable only for ``ω_i > k_i/(2ζ_i)`` (``docs/theory.md`` §6a); the default
+        ``ω_i = k_i/ζ_i`` is twice that.
     zeta : float or array (n - 1)
         Damping ratios ``ζ_i > 0`` of the command filters.
     v_max : float, optional
@@ -107,12 +109,13 @@ eta_hat0, width_theta, width_Theta, width_eta
     width_theta: Vec = 0.1
     width_Theta: Vec = 0.1
     width_eta: Vec = 0.1
-    omega_n: Vec = 20.0
-    zeta: Vec = 1.0
+    omega_n: Vec | None = None
+    zeta: Vec = 1.5
     v_max: float | None = None
     adaptation: Adaptation | None = None
 
-    name = "cf-rabc"
+    #: the law's name (an identifier: it names generated functions); the type is "cf-rabc"
+    name = "cf_rabc"
 
     def with_(self, **changes) -> CFRABC:
         """A copy with some fields changed."""
@@ -130,8 +133,10 @@ eta_hat0, width_theta, width_Theta, width_eta
         params.add("k", V.positive_vector("k", self.k, n), "positive")
         params.add("c", V.positive_vector("c", self.c, n), "positive")
         xi0, blocks = estimate_params(self, system, params)
-        omega = V.positive_vector("omega_n", self.omega_n, max(n - 1, 1))
-        zeta = V.positive_vector("zeta", self.zeta, max(n - 1, 1))
+        m = max(n - 1, 1)
+        zeta = V.positive_vector("zeta", self.zeta, m)
+        omega = (params.defaults["k"][:m] / zeta if self.omega_n is None
+                 else V.positive_vector("omega_n", self.omega_n, m))
         if n > 1:  # a first-order plant has no virtual control to filter
             params.add("omega_n", omega, "positive")
             params.add("zeta", zeta, "positive")
@@ -253,7 +258,7 @@ def _build(system, spec: CFRABC, params: ParamLayout, states: Layout, sat: bool)
         blocks += [Block.indexed("adapt_law", len(law0)), Block.indexed("adapt_gain", len(law0))]
         sig += law0 + gains
     xi_dot = adapt + xc_dot + xcd_dot + comp_dot
-    fn = ca.Function(spec.name.replace("-", "_"), [t, x, xi, r, P],
+    fn = ca.Function(spec.name, [t, x, xi, r, P],
                      [v, ca.vertcat(*xi_dot), ca.vertcat(*[ca.MX(e) for e in sig])],
                      ["t", "x", "xi", "r", "p"], ["v", "xi_dot", "signals"])
     return fn, Layout(blocks)

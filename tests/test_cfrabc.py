@@ -1,0 +1,213 @@
+"""CF-RABC: the command-filtered design (docs/theory.md §6a) and its certificate."""
+
+from __future__ import annotations
+
+import dataclasses
+
+import casadi as ca
+import numpy as np
+import pytest
+
+from rabc import (CFRABC, ClosedLoop, ControllerRuntime, DeadZone, DeadZoneModel, Delta, Plant,
+                  Reference, StrictFeedbackSystem, certify, to_nlsys)
+from rabc.design.cfrabc import CFRABC as CF
+from rabc.scenarios import load, loads
+from rabc.simulation.sampled import simulate_sampled
+from rabc.study import example1, example2
+
+SHARED = ("k", "c", "k_s", "eps", "Theta_min", "Theta_max", "theta_hat0", "Theta_hat0",
+          "eta_hat0", "Gamma", "gamma", "M", "delta")
+
+
+def cf_loop(mod, **changes) -> ClosedLoop:
+    """The example's loop with CF-RABC and the file's RABC gains."""
+    rab = mod.scenario().controller()
+    spec = CFRABC(**{**{k: getattr(rab, k) for k in SHARED}, **changes})
+    sys_ = mod.system()
+    return ClosedLoop(mod.plant(sys_), spec.synthesize(sys_), mod.reference())
+
+
+def chain_loop(n: int, **spec) -> ClosedLoop:
+    """A chain of integrators with ``φ_i = tanh(x_i)`` and a small ``δ`` (as in
+    tests/test_certificate.py), with CF-RABC."""
+    system = StrictFeedbackSystem(
+        n=n, phi=lambda x, t: [[ca.tanh(x[i])] for i in range(n)],
+        theta_min=[0.0], theta_max=[2.0], deadzone=DeadZoneModel.known_slopes(1.0, 1.0))
+    plant = Plant(system, theta=[0.5], deadzone=DeadZone(1.0, 1.0, 0.2, -0.1), x0=[0.0] * n,
+                  disturbance=lambda x, t, c: [c["A"] * ca.sin(t)] * n, constants={"A": 0.1})
+    law = CFRABC(k=5.0, Gamma=2.0, eps=0.05, delta=Delta(1.0), **spec).synthesize(system)
+    return ClosedLoop(plant, law, Reference(lambda t: 0.5 * ca.sin(t)))
+
+
+def mutated(loop: ClosedLoop, change) -> ClosedLoop:
+    """The loop with ``xi_dot`` (or ``xi``) of the law rewritten by ``change``."""
+    law, f = loop.law, loop.law.function
+    args = [ca.MX.sym(nm, f.size1_in(i)) for i, nm in enumerate(f.name_in())]
+    g = ca.Function(f.name(), args, change(law, f, *args), f.name_in(), f.name_out())
+    return ClosedLoop(loop.plant, dataclasses.replace(law, function=g), loop.reference)
+
+
+def flip(state):
+    def change(law, f, t, x, xi, r, p):
+        v, xid, sig = f(t, x, xi, r, p)
+        sign = np.ones(law.n_states)
+        sign[law.state_names.index(state)] = -1.0
+        return [v, xid * ca.DM(sign), sig]
+    return change
+
+
+def drop_xi(law, f, t, x, xi, r, p):
+    """The law computes z̄ = z̃: the compensating signals are never subtracted."""
+    keep = np.ones(law.n_states)
+    keep[law.states["xi"].slice] = 0.0
+    return list(f(t, x, xi * ca.DM(keep), r, p))
+
+
+def wrong_filter_gain(law, f, t, x, xi, r, p):
+    """ξ_1 filtered with the gain 0.2 k_1 instead of k_1 (ξ̇_1 = −0.2 k_1 ξ_1 + …)."""
+    v, xid, sig = f(t, x, xi, r, p)
+    i = law.states.index("xi", 0)
+    k1 = p[law.params.slice("k").start]
+    d = ca.DM.zeros(law.n_states)
+    d[i] = 1.0
+    return [v, xid + 0.8 * k1 * xi[i] * d, sig]
+
+
+@pytest.fixture(scope="module")
+def ex2_run():
+    loop = cf_loop(example2)
+    return loop, loop.simulate(80.0)
+
+
+@pytest.mark.parametrize("mod", [example1, example2])
+def test_certificate_holds_on_the_paper_examples(mod, ex2_run):
+    loop, res = ex2_run if mod is example2 else (cf_loop(mod),) * 2
+    if mod is example1:
+        res = loop.simulate(80.0)
+    cert = certify(loop, res)
+    assert res.success and cert.applies
+    assert cert.ok, cert.message
+    assert cert.message.startswith("the CF-RABC bound holds")
+    # Λ is diagonal: λ_min = min k_i c_i
+    prm = loop.law.params.defaults
+    assert cert.lambda_min == pytest.approx(np.min(prm["k"] * prm["c"]))
+
+
+def test_certificate_holds_on_a_third_order_plant():
+    loop = chain_loop(3)
+    cert = certify(loop, loop.simulate(20.0))
+    assert cert.ok, cert.message
+
+
+def test_V_dot_integrates_to_the_change_of_V(ex2_run):
+    """The chain-rule V̇ against the change of V along the run (an independent reference)."""
+    loop, res = ex2_run
+    cert = certify(loop, res, attach=False)
+    t, m = cert.time, cert.time <= 10.0
+    integral = np.concatenate([[0.0], np.cumsum(0.5 * (cert.V_dot[1:] + cert.V_dot[:-1])
+                                                * np.diff(t))])
+    err = np.abs((integral - (cert.V - cert.V[0]))[m])
+    assert np.max(err) <= 1e-2 * np.max(np.abs(cert.V[m] - cert.V[0])) + 1e-9
+
+
+#: gains low enough that the filter's error is not dominated by k_i z̃_i², and a small δ(t), so
+#: that the robust terms' allowance cannot hide a missing term (the paper's δ = 5000/(t² + 1)
+#: leaves room for a flipped sign, as for RABC)
+MUT = dict(k=[5.0, 5.0], omega_n=10.0, zeta=1.0, delta=Delta(1e-2))
+
+
+def test_unmutated_loop_with_small_delta_holds():
+    loop = cf_loop(example2, **MUT)
+    cert = certify(loop, loop.simulate(10.0))
+    assert cert.ok, cert.message
+
+
+@pytest.mark.parametrize("change", [flip("vartheta[0]"), flip("kappa[1]"), drop_xi,
+                                    wrong_filter_gain],
+                         ids=["flipped-theta-law", "flipped-Theta-law", "dropped-xi",
+                              "wrong-filter-gain"])
+def test_certificate_fails_under_mutations(change):
+    loop = mutated(cf_loop(example2, **MUT), change)
+    res = loop.simulate(10.0)
+    cert = certify(loop, res)
+    assert not cert.ok and not cert.bounds_hold, cert.message
+
+
+def test_compensating_signal_falls_as_one_over_omega_n():
+    """ξ = O(1/ω_n): max |ξ_1| over [50, 80] s times ω_n is constant; max |e| falls with ω_n
+    towards max |z̄_1|, the compensated error."""
+    rows = []
+    for om in (150.0, 300.0, 600.0):
+        res = cf_loop(example2, omega_n=om, zeta=1.0).simulate(80.0)
+        w = res.time >= 50.0
+        rows.append([om, *(np.max(np.abs(res.signals[nm][w])) for nm in ("xi1", "z1",
+                                                                         "zbar1"))])
+    om, xi1, e, zb = np.array(rows).T
+    assert np.ptp(xi1 * om) <= 0.05 * np.mean(xi1 * om)
+    assert np.all(np.diff(e) < 0)
+    # what is left of the error beyond z̄_1 falls like 1/ω_n too
+    extra = e - zb
+    assert np.all(np.abs(extra * om / np.mean(extra * om) - 1) <= 0.15)
+
+
+def test_no_derivative_of_a_virtual_control_the_cost_is_linear_in_n():
+    """Instructions of the law per order: a constant increment per step (RABC's grow by a
+    factor)."""
+    counts = []
+    for n in (2, 4, 8):
+        law = chain_loop(n).law
+        counts.append(law.function.expand().n_instructions())
+    d1, d2 = counts[1] - counts[0], (counts[2] - counts[1]) / 2
+    assert d2 <= 1.5 * d1
+
+
+def test_toml_type_and_defaults():
+    sc = loads(f'base = "{load("example2").sources[0]}"\nname = "cf"\n'
+               '[controller]\ntype = "cf-rabc"\nomega_n = 300.0\n', name="cf.toml")
+    law = sc.law()
+    assert law.name == "cf_rabc"
+    assert law.params.defaults["omega_n"].tolist() == [300.0]
+    # default ω_i = k_i / ζ_i
+    law = CF(k=[200.0, 20.0], zeta=2.0).synthesize(example2.system())
+    assert law.params.defaults["omega_n"].tolist() == [100.0]
+    with pytest.raises(ValueError, match="omega_n"):
+        CF(k=1.0, omega_n=-1.0).synthesize(example2.system())
+
+
+def test_saturation_feeds_the_last_compensating_signal():
+    """With v_max declared, the command stays within it and ξ_n takes up û − u_d; the
+    certificate (with û as the actuator output) holds."""
+    loop = cf_loop(example2, v_max=6.0)
+    res = loop.simulate(20.0)
+    assert res.success
+    assert np.max(np.abs(res.signals["v"])) <= 6.0 + 1e-12
+    assert "xi2" in loop.law.state_names and np.max(np.abs(res.signals["xi2"])) > 0.1
+    cert = certify(loop, res)
+    assert cert.ok, cert.message
+
+
+def test_delta_min_gives_the_ultimate_bound():
+    loop = cf_loop(example2, delta_min=0.5)
+    res = loop.simulate(40.0)
+    cert = certify(loop, res)
+    assert cert.ok, cert.message
+    prm = loop.law.params.defaults
+    assert cert.ultimate_bound == pytest.approx(np.sum(prm["c"] * 0.5 / prm["k_s"]))
+    assert np.all(np.asarray(res.signals["delta1"]) >= 0.5)
+
+
+def test_sampled_runtime_export_and_nlsys(tmp_path):
+    """CF-RABC goes wherever RABC goes: sampled runs with noise, the stepping controller,
+    the C export and python-control."""
+    loop = cf_loop(example2)
+    res = simulate_sampled(loop, 2.0, Ts=1e-3, noise=1e-4, saturation=20.0,
+                           plant_integrator="rk4")
+    assert res.success, res.message
+    ctrl = ControllerRuntime(loop.law, 1e-3, "euler", reference=loop.reference)
+    v = ctrl.step(0.0, [0.1, 0.0])
+    assert np.isfinite(v)
+    from rabc import export_c
+    files = export_c(loop.law, tmp_path, reference=loop.reference, report=False)
+    assert any(str(f).endswith(".c") for f in files)
+    sys_ = to_nlsys(loop.law, loop.reference)
+    assert sys_.nstates == loop.law.n_states
