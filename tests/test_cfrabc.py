@@ -8,8 +8,19 @@ import casadi as ca
 import numpy as np
 import pytest
 
-from rabc import (CFRABC, ClosedLoop, ControllerRuntime, DeadZone, DeadZoneModel, Delta, Plant,
-                  Reference, StrictFeedbackSystem, certify, to_nlsys)
+from rabc import (
+    CFRABC,
+    ClosedLoop,
+    ControllerRuntime,
+    DeadZone,
+    DeadZoneModel,
+    Delta,
+    Plant,
+    Reference,
+    StrictFeedbackSystem,
+    certify,
+    to_nlsys,
+)
 from rabc.design.cfrabc import CFRABC as CF
 from rabc.scenarios import load, loads
 from rabc.simulation.sampled import simulate_sampled
