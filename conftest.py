@@ -24,7 +24,7 @@ from sybil.parsers.markdown import CodeBlockParser, PythonCodeBlockParser, SkipP
 from sybil.parsers.markdown.lexers import RawFencedCodeBlockLexer
 
 ROOT = Path(__file__).resolve().parent
-collect_ignore = ["src/rabc/__main__.py", "docs/sampled_figures.py"]
+collect_ignore = ["src/rabc/__main__.py", "docs/sampled_figures.py", "docs/cf_figures.py"]
 
 _CACHE = tempfile.TemporaryDirectory(prefix="rabc-test-cache-")
 os.environ["RABC_CACHE_DIR"] = _CACHE.name

@@ -44,9 +44,10 @@ def replay(exe: Path, rows: np.ndarray) -> np.ndarray:
     return np.array([[float(v) for v in ln.split()] for ln in out.stdout.splitlines()])
 
 
-def order(n: int, seconds: float = 2.0) -> dict:
+def order(n: int, seconds: float = 2.0, spec=None) -> dict:
+    """The export of order ``n`` (RABC, or ``spec``: any design) measured; see above."""
     t0 = time.perf_counter()
-    law = chain_spec().synthesize(chain_system(n))
+    law = (spec or chain_spec()).synthesize(chain_system(n))
     synth = time.perf_counter() - t0
     loop = chain_loop(n, law)
     with tempfile.TemporaryDirectory() as tmp:

@@ -42,7 +42,7 @@ if (ROOT / "src" / "rabc").is_dir() and str(ROOT / "src") not in sys.path:
     sys.path.insert(0, str(ROOT / "src"))
 
 #: sibling modules whose sections are included when they exist
-OPTIONAL_SECTIONS = ("solver_settings", "campaign", "bench_step", "scenario_files")
+OPTIONAL_SECTIONS = ("solver_settings", "campaign", "bench_step", "scenario_files", "cf_rabc")
 
 RERUN = "python -m benchmarks"
 

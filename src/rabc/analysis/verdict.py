@@ -78,7 +78,8 @@ def _gains(result: Result, law: ControllerLaw) -> Check:
 
 
 def _certificate(result: Result, law: ControllerLaw) -> Check:
-    name = "certificate (Theorem 1)"
+    spec = law.certificate
+    name = f"certificate ({spec.theorem if spec is not None else 'Theorem 1'})"
     cert = result.certificate
     if getattr(result.options, "Ts", None) is not None and cert is None:
         return Check(name, NOT_APPLICABLE, "Theorem 1 is about the continuous-time loop; this "

@@ -7,6 +7,7 @@ Matplotlib backend; :func:`save` writes one atomically.
 from ._base import save
 from .campaign import fig_campaign_histograms, fig_campaign_scatter
 from .certificate import fig_certificate
+from .compare import fig_design_runs, fig_error_vs_omega
 from .sampled import fig_sampled_vs_continuous, fig_ts_sweep
 from .time import (
                    fig_control,
@@ -25,7 +26,9 @@ __all__ = [
     "fig_campaign_scatter",
     "fig_certificate",
     "fig_control",
+    "fig_design_runs",
     "fig_error_panels",
+    "fig_error_vs_omega",
     "fig_error_zoom",
     "fig_estimates",
     "fig_reference",

@@ -1,0 +1,254 @@
+"""CF-RABC against RABC, side by side in one run (``docs/cf-rabc.md``, issue 18).
+
+    python -m benchmarks.cf_rabc [--out DIR] [--quick]
+
+- ``noise``: the sampled ``tune-example2`` (Ts = 1 ms, σ = 1e-4 on each state, |v| <= 20,
+  seed 0), the file's gains, CF-RABC's default filters: the command's total variation per
+  sample over [50, 80] s (on ``v_cmd``, before saturation) and max |e| over [50, 80] s.
+- ``omega``: continuous Example 2 with CF-RABC (ζ = 1) for ω_n = 150 … 2400: max |e|,
+  max |ξ_1| and max |z̄_1| over [50, 80] s, against RABC's max |e|.
+- ``cost``: the chain plant of ``benchmarks/scaling.py`` at n = 1 … 8, both designs:
+  synthesis time, instructions of the law and one evaluation of it (fastest of repeats,
+  interleaved), and the geometric mean of the growth per order.
+- ``export``: the C step of CF-RABC at n = 8 (and RABC at n = 6 as the peer), through
+  ``benchmarks/bench_export.py``: compile time at -O2, one step, replay against Python.
+- ``certificate``: the CF-RABC certificate on Examples 1, 2 and a third-order chain.
+
+Results go to ``DIR/cf_rabc.json`` (default ``benchmarks/out``).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import time
+from pathlib import Path
+
+import casadi as ca
+import numpy as np
+
+__all__ = ["run", "markdown", "tv_per_sample", "example_cf", "noise_scenario"]
+
+SHARED = ("k", "c", "k_s", "eps", "Theta_min", "Theta_max", "theta_hat0", "Theta_hat0",
+          "eta_hat0", "Gamma", "gamma", "M", "delta")
+
+
+def tv_per_sample(t, v, a: float, b: float) -> float:
+    m = (t >= a - 1e-9) & (t <= b + 1e-9)
+    return float(np.sum(np.abs(np.diff(np.asarray(v)[m]))) / (m.sum() - 1))
+
+
+def example_cf(mod, **changes):
+    """The example's loop with CF-RABC and the file's RABC gains."""
+    from rabc import CFRABC, ClosedLoop
+
+    rab = mod.scenario().controller()
+    spec = CFRABC(**{**{k: getattr(rab, k) for k in SHARED}, **changes})
+    sys_ = mod.system()
+    return ClosedLoop(mod.plant(sys_), spec.synthesize(sys_), mod.reference())
+
+
+def noise_scenario(controller: str = ""):
+    """``tune-example2`` with extra ``[controller]`` lines (e.g. ``type = "cf-rabc"``)."""
+    from rabc.scenarios import load, loads
+
+    base = load("tune-example2")
+    text = f'base = "{base.sources[0]}"\nname = "noise"\n'
+    if controller:
+        text += "[controller]\n" + controller + "\n"
+    return loads(text, name="noise.toml")
+
+
+def noise() -> dict:
+    from rabc.simulation.sampled import simulate_sampled
+
+    out = {}
+    for label, extra in (("rabc", ""), ("cf_rabc", 'type = "cf-rabc"')):
+        sc = noise_scenario(extra)
+        res = simulate_sampled(sc.loop(), sc.t_final, options=sc.sampled.replace(seed=0))
+        t, s = res.time, res.signals
+        m = t >= 50 - 1e-9
+        out[label] = {"success": bool(res.success),
+                      "tv_v_per_sample_50_80": tv_per_sample(t, s["v_cmd"], 50, 80),
+                      "max_e_50_80": float(np.max(np.abs(np.asarray(s["z1"])[m]))),
+                      "std_v_50_80": float(np.std(np.asarray(s["v_cmd"])[m]))}
+    r, c = out["rabc"], out["cf_rabc"]
+    out["tv_ratio"] = c["tv_v_per_sample_50_80"] / r["tv_v_per_sample_50_80"]
+    out["error_ratio"] = c["max_e_50_80"] / r["max_e_50_80"]
+    out["ok"] = bool(out["tv_ratio"] <= 1 / 20 and out["error_ratio"] <= 3.0)
+    return out
+
+
+def omega(omegas=(150.0, 300.0, 600.0, 1200.0, 2400.0)) -> dict:
+    from rabc.study import example2
+
+    res = example2.loop("rabc").simulate(80.0)
+    w = res.time >= 50.0
+    rows = []
+    for om in omegas:
+        r = example_cf(example2, omega_n=om, zeta=1.0).simulate(80.0)
+        m = r.time >= 50.0
+        rows.append({"omega_n": om, **{f"max_{nm}_50_80": float(np.max(np.abs(r.signals[nm][m])))
+                                       for nm in ("z1", "xi1", "zbar1")}})
+    xi_om = [row["max_xi1_50_80"] * row["omega_n"] for row in rows]
+    return {"rabc_max_e_50_80": float(np.max(np.abs(res.signals["z1"][w]))), "rows": rows,
+            "xi1_times_omega_spread": float(np.ptp(xi_om) / np.mean(xi_om))}
+
+
+def _geomean(values) -> float:
+    vals = [v for v in values if v]
+    return float(math.exp(np.mean(np.log(vals)))) if vals else float("nan")
+
+
+def cost(orders=range(1, 9), repeats: int = 3) -> dict:
+    from rabc import CFRABC
+
+    from .scaling import chain_spec, chain_system, per_point_us, typical_point
+
+    base = chain_spec()
+    specs = {"rabc": base, "cf_rabc": CFRABC(**{k: getattr(base, k) for k in SHARED})}
+    rows = {k: [] for k in specs}
+    fns = {}
+    for n in orders:
+        for label, spec in specs.items():
+            t0 = time.perf_counter()
+            law = spec.synthesize(chain_system(n))
+            synth = time.perf_counter() - t0
+            fx = law.function.expand()
+            fns[label, n] = (fx, typical_point(law))
+            rows[label].append({"n": n, "synthesis_s": synth,
+                                "instructions": fx.n_instructions(), "eval_us": math.inf})
+    for _ in range(repeats):  # interleaved: load on the machine hits both designs alike
+        for i, n in enumerate(orders):
+            for label in specs:
+                fx, pt = fns[label, n]
+                rows[label][i]["eval_us"] = min(rows[label][i]["eval_us"],
+                                                per_point_us(fx, pt, budget_s=0.02, repeats=3))
+    out = {}
+    for label, rr in rows.items():
+        growth = [b["eval_us"] / a["eval_us"] for a, b in zip(rr[:-1], rr[1:])]
+        out[label] = {"rows": rr, "eval_growth_geomean": _geomean(growth),
+                      "instruction_growth_geomean": _geomean(
+                          [b["instructions"] / a["instructions"] for a, b in zip(rr[:-1],
+                                                                                  rr[1:])])}
+    out["cf_rabc_synthesis_n8_s"] = rows["cf_rabc"][-1]["synthesis_s"]
+    return out
+
+
+def export(n_cf: int = 8, n_rabc: int = 6) -> dict:
+    import shutil
+
+    if shutil.which("gcc") is None:
+        return {"skipped": "no gcc"}
+    from rabc import CFRABC
+
+    from .bench_export import order
+    from .scaling import chain_spec
+
+    base = chain_spec()
+    cf = CFRABC(**{k: getattr(base, k) for k in SHARED})
+    return {"cf_rabc": order(n_cf, spec=cf), "rabc": order(n_rabc)}
+
+
+def certificate() -> dict:
+    from rabc import (
+        ClosedLoop,
+        DeadZone,
+        DeadZoneModel,
+        Delta,
+        Plant,
+        Reference,
+        StrictFeedbackSystem,
+        certify,
+    )
+    from rabc.design.cfrabc import CFRABC
+    from rabc.study import example1, example2
+
+    n = 3
+    system = StrictFeedbackSystem(
+        n=n, phi=lambda x, t: [[ca.tanh(x[i])] for i in range(n)],
+        theta_min=[0.0], theta_max=[2.0], deadzone=DeadZoneModel.known_slopes(1.0, 1.0))
+    plant = Plant(system, theta=[0.5], deadzone=DeadZone(1.0, 1.0, 0.2, -0.1), x0=[0.0] * n,
+                  disturbance=lambda x, t, c: [c["A"] * ca.sin(t)] * n, constants={"A": 0.1})
+    third = ClosedLoop(plant, CFRABC(k=5.0, Gamma=2.0, eps=0.05, delta=Delta(1.0))
+                       .synthesize(system), Reference(lambda t: 0.5 * ca.sin(t)))
+    out = {}
+    for label, loop, T in (("example1", example_cf(example1), 80.0),
+                           ("example2", example_cf(example2), 80.0), ("third_order", third, 20.0)):
+        cert = certify(loop, loop.simulate(T))
+        out[label] = {"ok": bool(cert.ok), "worst_margin_57": cert.worst_margin,
+                      "message": cert.message}
+    return out
+
+
+def run(options: dict | None = None) -> dict:
+    quick = bool((options or {}).get("quick"))
+    out = {"noise": noise(), "omega": omega((150.0, 600.0) if quick else
+                                            (150.0, 300.0, 600.0, 1200.0, 2400.0)),
+           "cost": cost(range(1, 6) if quick else range(1, 9)),
+           "certificate": certificate()}
+    out["export"] = {"skipped": "quick"} if quick else export()
+    c = out["cost"]
+    out["summary"] = {
+        "cf_noise_tv_ratio": out["noise"]["tv_ratio"],
+        "cf_noise_error_ratio": out["noise"]["error_ratio"],
+        "cf_eval_growth_geomean": c["cf_rabc"]["eval_growth_geomean"],
+        "cf_synthesis_n8_s": c["cf_rabc_synthesis_n8_s"],
+        "cf_c_step_n8_us": out["export"].get("cf_rabc", {}).get("step_us"),
+        "cf_compile_n8_s": out["export"].get("cf_rabc", {}).get("compile_s"),
+    }
+    return out
+
+
+def markdown(r: dict) -> str:
+    nz, om, c = r["noise"], r["omega"], r["cost"]
+    lines = ["## CF-RABC against RABC", "",
+             "Noise (`tune-example2`, seed 0, the file's gains, CF-RABC's default filters):", "",
+             "| design | TV(v) per sample [50, 80] s | max \\|e\\| [50, 80] s |", "|---|---|---|"]
+    for k in ("rabc", "cf_rabc"):
+        lines.append(f"| {k} | {nz[k]['tv_v_per_sample_50_80']:.3g} | {nz[k]['max_e_50_80']:.3g} |")
+    lines += ["", f"ratios CF/RABC: TV {nz['tv_ratio']:.3g} (target <= 0.05), error "
+                  f"{nz['error_ratio']:.3g} (target <= 3)", "",
+              "Continuous Example 2, ζ = 1 (RABC max |e| [50, 80] s "
+              f"{om['rabc_max_e_50_80']:.3g}):", "",
+              "| ω_n | max \\|e\\| | max \\|ξ_1\\| | max \\|z̄_1\\| |", "|---|---|---|---|"]
+    for row in om["rows"]:
+        lines.append(f"| {row['omega_n']:g} | {row['max_z1_50_80']:.3g} | "
+                     f"{row['max_xi1_50_80']:.3g} | {row['max_zbar1_50_80']:.3g} |")
+    lines += ["", "Cost on the chain plant (one evaluation of the law, µs; instructions):", "",
+              "| n | RABC µs | CF µs | RABC instr. | CF instr. | CF synthesis s |",
+              "|---|---|---|---|---|---|"]
+    for a, b in zip(c["rabc"]["rows"], c["cf_rabc"]["rows"]):
+        lines.append(f"| {a['n']} | {a['eval_us']:.3g} | {b['eval_us']:.3g} | "
+                     f"{a['instructions']} | {b['instructions']} | {b['synthesis_s']:.3g} |")
+    g = {k: c[k]["eval_growth_geomean"] for k in ("rabc", "cf_rabc")}
+    lines += ["", f"growth per order (geometric mean): RABC {g['rabc']:.3g}, "
+                  f"CF-RABC {g['cf_rabc']:.3g} (target <= 1.6)", ""]
+    ex = r["export"]
+    if "cf_rabc" in ex:
+        for k in ("cf_rabc", "rabc"):
+            e = ex[k]
+            lines.append(f"- C export {k} n = {e['n']}: compile {e['compile_s']} s, one step "
+                         f"{e['step_us']} µs, replay max rel. deviation {e['max_rel_dev']:.3g}")
+    lines.append("")
+    for k, v in r["certificate"].items():
+        lines.append(f"- certificate {k}: {'holds' if v['ok'] else 'FAILS'} "
+                     f"(worst margin {v['worst_margin_57']:.3g})")
+    return "\n".join(lines) + "\n"
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--out", type=Path, default=Path(__file__).resolve().parent / "out")
+    ap.add_argument("--quick", action="store_true")
+    args = ap.parse_args(argv)
+    res = run({"quick": args.quick})
+    args.out.mkdir(parents=True, exist_ok=True)
+    (args.out / "cf_rabc.json").write_text(json.dumps(res, indent=2, default=float))
+    print(markdown(res))
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

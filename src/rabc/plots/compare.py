@@ -1,0 +1,64 @@
+"""Two designs side by side: runs on the same plant, and the error against the filter speed."""
+
+from __future__ import annotations
+
+from collections.abc import Mapping, Sequence
+
+import numpy as np
+from matplotlib.figure import Figure
+
+from ._base import figure
+
+__all__ = ["fig_design_runs", "fig_error_vs_omega"]
+
+
+def fig_design_runs(runs: Mapping[str, object], window: tuple[float, float] = (50.0, 80.0),
+                    zoom: float = 0.5, title: str = "") -> Figure:
+    """``|e|`` over ``window`` (log scale) and the command over its last ``zoom`` seconds,
+    one colour per run (label → Result); sampled runs show the command they sent
+    (``v_cmd``)."""
+    fig, axes = figure(2, 1, height=2.6, width=7.6)
+    ax0, ax1 = axes[:, 0]
+    for j, (label, res) in enumerate(runs.items()):
+        t = np.asarray(res.time)
+        m = (t >= window[0] - 1e-9) & (t <= window[1] + 1e-9)
+        ax0.semilogy(t[m], np.maximum(np.abs(np.asarray(res.signals["z1"])[m]), 1e-12),
+                     color=f"C{j}", lw=0.7, label=label)
+        v = np.asarray(res.signals["v_cmd"] if "v_cmd" in res.signals else res.signals["v"])
+        mz = (t >= window[1] - zoom - 1e-9) & (t <= window[1] + 1e-9)
+        ax1.step(t[mz], v[mz], where="post", color=f"C{j}", lw=0.7, label=label)
+    ax0.set_ylabel(f"|e|, {window[0]:g}–{window[1]:g} s")
+    ax0.set_xlabel("time (s)")
+    ax0.legend(fontsize="small", loc="upper right")
+    ax1.set_ylabel("command v")
+    ax1.set_xlabel("time (s)")
+    for ax in (ax0, ax1):
+        ax.grid(alpha=0.3)
+    if title:
+        ax0.set_title(title, fontsize="medium")
+    return fig
+
+
+def fig_error_vs_omega(omega: Sequence[float], series: Mapping[str, Sequence[float]],
+                       reference: float | None = None, reference_label: str = "",
+                       title: str = "") -> Figure:
+    """Maxima against the filter frequency ``ω_n`` on log–log axes, with a ``1/ω_n`` guide
+    through the first point of the first series and an optional horizontal reference."""
+    fig, axes = figure(1, 1, height=3.6, width=6.4)
+    ax = axes[0, 0]
+    om = np.asarray(omega, dtype=float)
+    for j, (label, vals) in enumerate(series.items()):
+        ax.loglog(om, vals, "o-", color=f"C{j}", label=label)
+    first = np.asarray(next(iter(series.values())), dtype=float)
+    ax.loglog(om, first[0] * om[0] / om, "k:", lw=1.0, label="∝ 1/ω_n")
+    if reference is not None:
+        ax.axhline(reference, color="0.4", ls="--", lw=1.0, label=reference_label)
+    ax.set_xlabel("ω_n (rad/s)")
+    ax.set_ylabel("max over 50–80 s")
+    ax.grid(alpha=0.3, which="both")
+    ax.legend(fontsize="small")
+    if title:
+        ax.set_title(title, fontsize="medium")
+    return fig
+
+
