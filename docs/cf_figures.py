@@ -42,7 +42,8 @@ table = {}
 runs = {"RABC": example2.loop("rabc").simulate(80.0), "CF-RABC": cf_loop().simulate(80.0)}
 table["continuous"] = {k: window_max(r, "z1") for k, r in runs.items()}
 say(f"continuous: {table['continuous']}")
-plots.save(plots.fig_design_runs(runs, title="Example 2, continuous, the file's gains"),
+plots.save(plots.fig_design_runs(runs, zoom=10.0,
+                                 title="Example 2, continuous, the file's gains"),
            out / "cf_continuous.png")
 
 # sampled with noise: tune-example2 (1 ms, σ = 1e-4, |v| <= 20), seed 0

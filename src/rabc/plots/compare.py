@@ -17,19 +17,22 @@ def fig_design_runs(runs: Mapping[str, object], window: tuple[float, float] = (5
     """``|e|`` over ``window`` (log scale) and the command over its last ``zoom`` seconds,
     one colour per run (label → Result); sampled runs show the command they sent
     (``v_cmd``)."""
-    fig, axes = figure(2, 1, height=2.6, width=7.6)
+    fig, axes = figure(2, 1, height=3.0, width=7.6)
     ax0, ax1 = axes[:, 0]
     for j, (label, res) in enumerate(runs.items()):
         t = np.asarray(res.time)
         m = (t >= window[0] - 1e-9) & (t <= window[1] + 1e-9)
         ax0.semilogy(t[m], np.maximum(np.abs(np.asarray(res.signals["z1"])[m]), 1e-12),
-                     color=f"C{j}", lw=0.7, label=label)
-        v = np.asarray(res.signals["v_cmd"] if "v_cmd" in res.signals else res.signals["v"])
+                     color=f"C{j}", lw=0.6, alpha=0.75, label=label)
+        held = "v_cmd" in res.signals  # a sampled run: the held command, as steps
+        v = np.asarray(res.signals["v_cmd" if held else "v"])
         mz = (t >= window[1] - zoom - 1e-9) & (t <= window[1] + 1e-9)
-        ax1.step(t[mz], v[mz], where="post", color=f"C{j}", lw=0.7, label=label)
+        if held:
+            ax1.step(t[mz], v[mz], where="post", color=f"C{j}", lw=0.7, label=label)
+        else:
+            ax1.plot(t[mz], v[mz], color=f"C{j}", lw=0.9, label=label)
     ax0.set_ylabel(f"|e|, {window[0]:g}–{window[1]:g} s")
-    ax0.set_xlabel("time (s)")
-    ax0.legend(fontsize="small", loc="upper right")
+    ax0.legend(fontsize="small", loc="lower right", ncol=len(runs))
     ax1.set_ylabel("command v")
     ax1.set_xlabel("time (s)")
     for ax in (ax0, ax1):
@@ -53,6 +56,9 @@ def fig_error_vs_omega(omega: Sequence[float], series: Mapping[str, Sequence[flo
     ax.loglog(om, first[0] * om[0] / om, "k:", lw=1.0, label="∝ 1/ω_n")
     if reference is not None:
         ax.axhline(reference, color="0.4", ls="--", lw=1.0, label=reference_label)
+    ax.set_xticks(om)
+    ax.set_xticks([], minor=True)
+    ax.set_xticklabels([f"{w:g}" for w in om])
     ax.set_xlabel("ω_n (rad/s)")
     ax.set_ylabel("max over 50–80 s")
     ax.grid(alpha=0.3, which="both")
