@@ -222,3 +222,17 @@ def test_sampled_runtime_export_and_nlsys(tmp_path):
     assert any(str(f).endswith(".c") for f in files)
     sys_ = to_nlsys(loop.law, loop.reference)
     assert sys_.nstates == loop.law.n_states
+
+
+def test_rabc_delta_min_keeps_the_paper_design_by_default_and_bounds_the_gain():
+    law = example2.rabc().synthesize(example2.system())
+    assert "delta_min" not in law.params.names and law.certificate.delta_floor is None
+    loop = example2.loop("rabc", delta_min=[0.5, 0.5])
+    res = loop.simulate(40.0)
+    cert = certify(loop, res)
+    assert cert.ok, cert.message
+    assert np.min(np.asarray(res.signals["delta2"])) >= 0.5
+    # (58-δ): V(t) + ∫ZᵀΛZ <= V(0) + Σ (c/k_s) ∫δ; the mean of ZᵀΛZ is then below ρ + V(0)/t
+    # + the decaying part: at 40 s, well below the bound of the paper's δ without a floor
+    prm = loop.law.params.defaults
+    assert cert.ultimate_bound == pytest.approx(np.sum(prm["c"] * 0.5 / prm["k_s"]))
