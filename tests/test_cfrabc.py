@@ -236,3 +236,16 @@ def test_rabc_delta_min_keeps_the_paper_design_by_default_and_bounds_the_gain():
     # + the decaying part: at 40 s, well below the bound of the paper's δ without a floor
     prm = loop.law.params.defaults
     assert cert.ultimate_bound == pytest.approx(np.sum(prm["c"] * 0.5 / prm["k_s"]))
+
+
+def test_modified_adaptation_keeps_the_certificate():
+    """A dead-band on z̄ and leakage (docs/theory.md §7a): the certificate checks (57') with
+    their terms, and holds."""
+    from rabc.design.adaptation import Adaptation
+
+    loop = cf_loop(example2, adaptation=Adaptation(deadband=1e-4, leakage=0.01))
+    assert "adapt_gain" in loop.law.signals
+    res = loop.simulate(20.0)
+    cert = certify(loop, res)
+    assert cert.ok, cert.message
+    assert np.min(np.asarray(res.signals["adapt_gain[0]"])) < 1.0  # the dead-band acted

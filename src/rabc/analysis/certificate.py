@@ -61,7 +61,7 @@ import numpy as np
 from ..design.gains import gain_condition
 from ..model.deadzone import DeadZone
 from ..model.delta import Delta
-from ..model.projection import projection_integral, smoothness_order
+from ..model.projection import projection_integral
 from ..simulation import compiled as _compiled
 from ..simulation.buffers import GridFunction, block
 from ..simulation.closedloop import ClosedLoop
@@ -357,6 +357,9 @@ def certify(loop: ClosedLoop, result: Result, *, attach: bool = True) -> Certifi
     if not isinstance(result, Result):
         raise TypeError("certify() takes a Result of that loop")
     law = loop.law
+    if law.certificate_applies and law.certificate is None:
+        raise ValueError(f"controller {law.name!r} says a certificate applies but describes no "
+                         f"inequality (ControllerLaw.certificate is None)")
     if not law.certificate_applies:
         gc = law.gain_condition(result.params)
         cert = Certificate(applies=False, ok=None, controller=law.name,
@@ -385,7 +388,7 @@ def _certify(loop: ClosedLoop, result: Result) -> Certificate:
     S = np.vstack([np.asarray(result.signals[nm], dtype=float) for nm in loop.state_names])
     compiled = getattr(result.options, "compiled", None)
     fns = _functions(loop, compiled)
-    K = smoothness_order(n)
+    K = spec.projection_order
 
     violations: list[str] = []
     # θ_i: the smallest admissible bound, sup |Δ_i| (15), raised to Θ_min if below it; η from
@@ -407,9 +410,10 @@ def _certify(loop: ClosedLoop, result: Result) -> Certificate:
         violations.append(
             f"Θ_{i + 1} = sup|Δ_{i + 1}| = {Delta_sup[i]:.4g} (at t = {time[j]:.4g} s) exceeds "
             f"{spec.bound_box[1]}[{i}] = {Th_hi[i]:g}")
-    for j in np.flatnonzero((th < prm["theta_min"]) | (th > prm["theta_max"])):
+    th_lo, th_hi = (prm[nm] for nm in spec.theta_box)
+    for j in np.flatnonzero((th < th_lo) | (th > th_hi)):
         violations.append(f"θ[{j}] = {th[j]:g} lies outside its box "
-                          f"[{prm['theta_min'][j]:g}, {prm['theta_max'][j]:g}]")
+                          f"[{th_lo[j]:g}, {th_hi[j]:g}]")
     if dzm.eta_min is not None:
         for j in np.flatnonzero((eta < dzm.eta_min) | (eta > dzm.eta_max)):
             violations.append(f"η[{j}] = {eta[j]:g} lies outside its box "

@@ -227,9 +227,10 @@ def _build(system, spec: CFRABC, params: ParamLayout, states: Layout, sat: bool)
         s = [_ad.deadband_factor(zb[i], _ad.threshold(pr, i, []), N) for i in range(n)]
         gains = [s[0]] * p + s + [s[-1]] * q
         estimates = theta_hat + Theta_hat + eta_hat
-        adapt = [law0[m] if m < p else _ad.modified(law0[m], gains[m], pr, m, estimates[m])
+        # no leakage on ϑ (as in RABC): its law is only switched by the dead-band
+        adapt = [gains[m] * law0[m] if m < p
+                 else _ad.modified(law0[m], gains[m], pr, m, estimates[m])
                  for m in range(len(law0))]
-        adapt[:p] = [s[0] * e for e in vt_dot0]
     else:
         adapt = law0
 

@@ -61,6 +61,11 @@ class CertificateSpec:
         Signal block of ``Θ̂_i``.
     bound_box : tuple of two str
         Parameters ``(Theta_min, Theta_max)``: the prior box of ``Θ`` (Assumption 3).
+    theta_box : tuple of two str
+        Parameters ``(theta_min, theta_max)``: the prior box of ``θ`` (Assumption 2).
+    projection_order : int
+        The ``K`` of the smooth projection of every projected estimate (§4), for the
+        projection integrals of ``V``.
     smooth_steps : int
         Steps ``j < smooth_steps`` use the smooth law ``κ̇_j ∝ e_j tanh(e_j/δ_j)`` and leave the
         residual above.
@@ -93,6 +98,8 @@ class CertificateSpec:
     delta_floor: str | None
     bound_estimate: str
     bound_box: tuple[str, str]
+    theta_box: tuple[str, str]
+    projection_order: int
     smooth_steps: int
     truths: tuple[tuple[str, str], ...]
     actuator: str

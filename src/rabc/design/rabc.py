@@ -293,6 +293,7 @@ def certificate_spec(theorem: str, n: int, blocks: list, *, smooth_steps: int, c
         delta_params=("delta_a3", "delta_a1", "delta_a2"),
         delta_floor="delta_min" if delta_floor else None,
         bound_estimate="Theta_hat", bound_box=("Theta_min", "Theta_max"),
+        theta_box=("theta_min", "theta_max"), projection_order=smoothness_order(n),
         smooth_steps=smooth_steps,
         truths=tuple((b.name, kinds[b.estimate]) for b in blocks if b.estimate in kinds),
         actuator=actuator, deadzone_estimate="eta_hat", deadzone_regressor="omega_reg",
