@@ -224,7 +224,8 @@ def _build(system, spec: CFRABC, params: ParamLayout, states: Layout, sat: bool)
     law0 = vt_dot0 + ka_dot0 + eta_dot0
     if spec.adaptation is not None:  # dead-band on z̄ (z̃_i carries only x_i's noise)
         N = n + 1
-        s = [_ad.deadband_factor(zb[i], _ad.threshold(pr, i, []), N) for i in range(n)]
+        s = [_ad.deadband_factor(zb[i], _ad.threshold(pr, i, [0.0] * i), N)
+             for i in range(n)]
         gains = [s[0]] * p + s + [s[-1]] * q
         estimates = theta_hat + Theta_hat + eta_hat
         # no leakage on ϑ (as in RABC): its law is only switched by the dead-band
