@@ -2,8 +2,8 @@
 
 :class:`RABC` and its :func:`ABC` / :func:`RABC1` variants, the baselines :class:`RAC` and
 :class:`AVSC`, the command-filtered :class:`CFRABC`, the gain condition (53), the
-:class:`CertificateSpec` of a certifiable design, the :class:`ControllerLaw` every later layer reads,
-and the one-sample step of :mod:`rabc.design.discrete`.
+:class:`CertificateSpec` of a certifiable design, the :class:`ControllerLaw` every later
+layer reads, and the one-sample step of :mod:`rabc.design.discrete`.
 """
 
 from .avsc import AVSC
