@@ -64,6 +64,7 @@ from ..simulation.sampled import simulate_sampled
 from . import adaptation as _adaptation
 from . import builder
 from . import expr as _expr
+from .deadzone import parse_deadzone
 from .initial import check_initial_values
 from .locations import (
     Checker,
@@ -89,8 +90,6 @@ TOP_KEYS = ("name", "description", "base", "plant", "reference", "controller", "
 PLANT_KEYS = ("order", "states", "x0", "disturbance", "constants", "known", "coupling",
               "theta", "deadzone")
 THETA_KEYS = ("true", "min", "max", "phi")
-DEADZONE_KEYS = ("mr", "ml", "br", "bl", "model", "m_min", "m_max", "b_max")
-DEADZONE_MODELS = ("symmetric", "known_slopes", "all_unknown")
 #: Keys of ``[simulation]`` besides ``t_final``: the fields of :class:`SimOptions` a file sets
 SIMULATION_KEYS = ("t_final", "dt", "rtol", "atol", "max_steps", "state_bound",
                    "timeout")
@@ -340,34 +339,7 @@ class Scenario:
         self._parse_deadzone()
 
     def _parse_deadzone(self) -> None:
-        C = self._check
-        path = ("plant", "deadzone")
-        dz = C.table(self.data, path, DEADZONE_KEYS, ("mr", "ml", "br", "bl", "model"))
-        mr = C.number(dz["mr"], path + ("mr",), lo=0, lo_open=True)
-        ml = C.number(dz["ml"], path + ("ml",), lo=0, lo_open=True)
-        br = C.number(dz["br"], path + ("br",), lo=0)
-        bl = C.number(dz["bl"], path + ("bl",), hi=0)
-        model = C.string(dz["model"], path + ("model",), DEADZONE_MODELS)
-        extra = [k for k in ("m_min", "m_max", "b_max") if k in dz]
-        if model != "all_unknown" and extra:
-            raise C.err(path + (extra[0],), f"{extra[0]} is used with model = 'all_unknown' "
-                                             f"only (here model = {model!r})")
-        self.deadzone = {"mr": mr, "ml": ml, "br": br, "bl": bl, "model": model}
-        if model == "all_unknown":
-            for k in ("m_min", "m_max", "b_max"):
-                if k not in dz:
-                    raise C.err(path, f"missing key {k!r}: model = 'all_unknown' needs m_min, "
-                                      "m_max (the slope box) and b_max (the breakpoint bound)")
-            self.deadzone["m_min"] = C.number(dz["m_min"], path + ("m_min",), lo=0,
-                                              lo_open=True)
-            self.deadzone["m_max"] = C.number(dz["m_max"], path + ("m_max",),
-                                              lo=self.deadzone["m_min"])
-            self.deadzone["b_max"] = C.number(dz["b_max"], path + ("b_max",), lo=0)
-        # the controller's known entries come from the true values of the file
-        if self._nominal and model == "symmetric" and (mr != ml or br != -bl):
-            raise C.err(path + ("model",), "model = 'symmetric' needs mr = ml and "
-                                           f"br = -bl (got mr = {mr:g}, ml = {ml:g}, "
-                                           f"br = {br:g}, bl = {bl:g})")
+        self.deadzone = parse_deadzone(self._check, self.data, self._nominal)
 
     def _parse_controller(self) -> None:
         C, d = self._check, self.data
