@@ -33,7 +33,8 @@ def fig_design_runs(runs: Mapping[str, object], window: tuple[float, float] = (5
             ax1.plot(t[mz], v[mz], color=f"C{j}", lw=0.9, label=label)
     ax0.set_ylabel(f"|e|, {window[0]:g}–{window[1]:g} s")
     ax0.legend(fontsize="small", loc="lower right", ncol=len(runs))
-    ax1.set_ylabel("command v")
+    sampled = any("v_cmd" in res.signals for res in runs.values())
+    ax1.set_ylabel("controller output v\n(before saturation)" if sampled else "command v")
     ax1.set_xlabel("time (s)")
     for ax in (ax0, ax1):
         ax.grid(alpha=0.3)
