@@ -167,7 +167,7 @@ def build(fns: list[ca.Function], symbols, *, label: str,
         try:
             return _compiled.build(fns + functions(symbols), label=label, required=True,
                                    extra=sun.extra())
-        except RuntimeError as exc:
+        except (RuntimeError, OSError) as exc:  # a failing build, or a driver source missing
             lib = _compiled.build(fns, label=label, required=required)
             if lib is not None:  # the driver was the problem
                 _notice(f"rabc: the native CVODES driver (SUNDIALS {sun.version}) did not "
