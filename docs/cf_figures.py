@@ -71,8 +71,8 @@ for om in omegas:
         rows[key].append(window_max(r, nm))
 table["omega"] = {"omega_n": omegas, **rows}
 say(f"omega: {rows}")
-series = {"max |ξ_1|": rows["max |ξ_1|"], "max |e|": rows["max |e|"],
-          "max |z̄_1|": rows["max |z̄_1|"]}
+series = {r"max $|\xi_1|$": rows["max |ξ_1|"], "max |e|": rows["max |e|"],
+          r"max $|\bar z_1|$ (compensated error)": rows["max |z̄_1|"]}
 plots.save(plots.fig_error_vs_omega(omegas, series, reference=table["continuous"]["RABC"],
                                     reference_label="RABC max |e|",
                                     title="Example 2, CF-RABC (ζ = 1): 50–80 s"),
