@@ -27,7 +27,7 @@ evaluation. ``docs/theory.md`` §6a derives the Lyapunov inequality the certific
 from __future__ import annotations
 
 from collections.abc import Sequence
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, replace
 
 import casadi as ca
 import numpy as np
@@ -35,14 +35,13 @@ import numpy as np
 from .. import _validate as V
 from ..errors import InputTypeError
 from ..model.deadzone import omega_hat, smooth_inverse
-from ..model.delta import Delta
 from ..model.params import ParamLayout
 from ..model.projection import project, smoothness_order
 from ..model.system import StrictFeedbackSystem
 from . import adaptation as _ad
 from .adaptation import Adaptation
 from .law import Block, ControllerLaw, Layout
-from .rabc import certificate_spec, deltas, estimate_params
+from .rabc import AdaptiveSpec, certificate_spec, deltas, estimate_params
 
 __all__ = ["CFRABC"]
 
@@ -58,7 +57,7 @@ ASSUMPTIONS = (
 
 
 @dataclass(frozen=True)
-class CFRABC:
+class CFRABC(AdaptiveSpec):
     """Specification of the command-filtered robust adaptive backstepping controller.
 
     The fields shared with :class:`~rabc.design.rabc.RABC` mean the same (a scenario file
@@ -93,23 +92,6 @@ eta_hat0, width_theta, width_Theta, width_eta
     ['eta[0]', 'eta[1]', 'x2c', 'x2c_dot', 'xi1']
     """
 
-    k: Vec
-    c: Vec = 1.0
-    k_s: Vec = 1.0
-    Gamma: Vec = 1.0
-    gamma: Vec = 1.0
-    M: Vec = 1.0
-    eps: float = 0.01
-    delta: Delta | Sequence[Delta] = field(default_factory=Delta)
-    delta_min: Vec | None = None
-    Theta_min: Vec = 0.0
-    Theta_max: Vec = 10.0
-    theta_hat0: Vec | None = None
-    Theta_hat0: Vec = 0.0
-    eta_hat0: Vec = 0.0
-    width_theta: Vec = 0.1
-    width_Theta: Vec = 0.1
-    width_eta: Vec = 0.1
     omega_n: Vec | None = None
     zeta: Vec = 1.5
     v_max: float | None = None

@@ -44,7 +44,31 @@ Vec = float | Sequence[float] | np.ndarray
 
 
 @dataclass(frozen=True)
-class RABC:
+class AdaptiveSpec:
+    """The fields RABC and CF-RABC share, in this order (they mean the same in both; see
+    :class:`RABC` for each)."""
+
+    k: Vec
+    c: Vec = 1.0
+    k_s: Vec = 1.0
+    Gamma: Vec = 1.0
+    gamma: Vec = 1.0
+    M: Vec = 1.0
+    eps: float = 0.01
+    delta: Delta | Sequence[Delta] = field(default_factory=Delta)
+    delta_min: Vec | None = None
+    Theta_min: Vec = 0.0
+    Theta_max: Vec = 10.0
+    theta_hat0: Vec | None = None
+    Theta_hat0: Vec = 0.0
+    eta_hat0: Vec = 0.0
+    width_theta: Vec = 0.1
+    width_Theta: Vec = 0.1
+    width_eta: Vec = 0.1
+
+
+@dataclass(frozen=True)
+class RABC(AdaptiveSpec):
     """Specification of the robust adaptive backstepping controller.
 
     Vector parameters take one entry per step (``n``), per unknown parameter (``p``) or per
@@ -98,23 +122,6 @@ class RABC:
     ['vartheta[0]', 'kappa[0]', 'kappa[1]', 'eta[0]', 'eta[1]']
     """
 
-    k: Vec
-    c: Vec = 1.0
-    k_s: Vec = 1.0
-    Gamma: Vec = 1.0
-    gamma: Vec = 1.0
-    M: Vec = 1.0
-    eps: float = 0.01
-    delta: Delta | Sequence[Delta] = field(default_factory=Delta)
-    delta_min: Vec | None = None
-    Theta_min: Vec = 0.0
-    Theta_max: Vec = 10.0
-    theta_hat0: Vec | None = None
-    Theta_hat0: Vec = 0.0
-    eta_hat0: Vec = 0.0
-    width_theta: Vec = 0.1
-    width_Theta: Vec = 0.1
-    width_eta: Vec = 0.1
     robust: bool = True
     compensate_deadzone: bool = True
     tuning_correction: bool = True
