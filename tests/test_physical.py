@@ -377,3 +377,21 @@ def test_avsc_cancels_the_known_dynamics_and_divides_by_the_input_gain():
         assert ud_phys == pytest.approx(ud_paper - 0.7 * np.sin(x[0]) / 2.0, rel=1e-12)
     with pytest.raises(ParameterError, match="positive input gain"):
         AVSC().synthesize(first_order(g=lambda x, t: [-1.0]))
+
+
+def test_the_deployed_controllers_take_the_physical_state():
+    """python-control and the stepping controller read the state as the plant writes it."""
+    ct = pytest.importorskip("control")
+    from rabc import ControllerRuntime, to_nlsys
+    sc = _motor()
+    law, ref = sc.law(), sc.reference()
+    x = np.array([0.05, -0.1, 0.8])  # rad, rad/s, A
+    t = 0.3
+    r = [float(e) for e in ref.expressions(3, t)]
+    want = law.evaluate(t, x, law.xi0, r)["v"]
+    sys_ = to_nlsys(law, ref)
+    assert isinstance(sys_, ct.NonlinearIOSystem)
+    assert float(sys_.output(t, law.xi0, x)[0]) == pytest.approx(want, rel=1e-12)
+    ctrl = ControllerRuntime(law, Ts=1e-3, method="euler", reference=ref)
+    assert ctrl.step(0.0, x) == pytest.approx(law.evaluate(0.0, x, law.xi0, [
+        float(e) for e in ref.expressions(3, 0.0)])["v"], rel=1e-12)
