@@ -16,7 +16,7 @@ import math
 
 import numpy as np
 
-__all__ = ["EX1", "EX2", "rhs_ex1", "rhs_ex2", "solve_scipy", "solve_control", "tracking_error"]
+__all__ = ["EX1", "EX2", "rhs_ex1", "rhs_ex2", "solve_control", "solve_scipy", "tracking_error"]
 
 # Example 1 (§7): gains, boxes, rates and the true plant
 EX1 = dict(k=100.0, c=1.0, ks=1.0, eps=0.01, a3=5000.0, a1=1.0, a2=1.0,

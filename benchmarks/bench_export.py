@@ -111,7 +111,7 @@ def fmu_loop(real: str, Ts: float, T: float) -> dict:
         fmu.enterInitializationMode()
         fmu.exitInitializationMode()
         step = _plant_step(loop, Ts)
-        N = int(round(T / Ts))
+        N = round(T / Ts)
         x = np.array(loop.plant.x0, dtype=float)
         X, V, TH = np.empty((N, 2)), np.empty(N), np.empty(N)
         xs, outs = [vr["x[1]"], vr["x[2]"]], [vr["v"], vr["theta_hat[1]"]]

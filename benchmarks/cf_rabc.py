@@ -20,6 +20,7 @@ Results go to ``DIR/cf_rabc.json`` (default ``benchmarks/out``).
 from __future__ import annotations
 
 import argparse
+import itertools
 import json
 import math
 import time
@@ -28,7 +29,7 @@ from pathlib import Path
 import casadi as ca
 import numpy as np
 
-__all__ = ["run", "markdown", "tv_per_sample", "example_cf", "noise_scenario"]
+__all__ = ["example_cf", "markdown", "noise_scenario", "run", "tv_per_sample"]
 
 SHARED = ("k", "c", "k_s", "eps", "Theta_min", "Theta_max", "theta_hat0", "Theta_hat0",
           "eta_hat0", "Gamma", "gamma", "M", "delta")
@@ -127,11 +128,11 @@ def cost(orders=range(1, 9), repeats: int = 3) -> dict:
                                                 per_point_us(fx, pt, budget_s=0.02, repeats=3))
     out = {}
     for label, rr in rows.items():
-        growth = [b["eval_us"] / a["eval_us"] for a, b in zip(rr[:-1], rr[1:])]
+        growth = [b["eval_us"] / a["eval_us"] for a, b in itertools.pairwise(rr)]
         out[label] = {"rows": rr, "eval_growth_geomean": _geomean(growth),
                       "instruction_growth_geomean": _geomean(
-                          [b["instructions"] / a["instructions"] for a, b in zip(rr[:-1],
-                                                                                  rr[1:])])}
+                          [b["instructions"] / a["instructions"]
+                           for a, b in itertools.pairwise(rr)])}
     out["cf_rabc_synthesis_n8_s"] = rows["cf_rabc"][-1]["synthesis_s"]
     return out
 
@@ -219,7 +220,7 @@ def markdown(r: dict) -> str:
     lines += ["", "Cost on the chain plant (one evaluation of the law, µs; instructions):", "",
               "| n | RABC µs | CF µs | RABC instr. | CF instr. | CF synthesis s |",
               "|---|---|---|---|---|---|"]
-    for a, b in zip(c["rabc"]["rows"], c["cf_rabc"]["rows"]):
+    for a, b in zip(c["rabc"]["rows"], c["cf_rabc"]["rows"], strict=True):
         lines.append(f"| {a['n']} | {a['eval_us']:.3g} | {b['eval_us']:.3g} | "
                      f"{a['instructions']} | {b['instructions']} | {b['synthesis_s']:.3g} |")
     g = {k: c[k]["eval_growth_geomean"] for k in ("rabc", "cf_rabc")}

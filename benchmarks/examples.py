@@ -22,7 +22,7 @@ import numpy as np
 
 from . import baselines as B
 
-__all__ = ["bench_example", "single_call_steps", "third_order_steps", "WINDOW"]
+__all__ = ["WINDOW", "bench_example", "single_call_steps", "third_order_steps"]
 
 WINDOW = (70.0, 80.0)
 
@@ -49,7 +49,7 @@ def single_call_steps(loop, t_final: float, dt: float, rtol: float, atol: float)
     """Steps of one plain, uninterrupted CasADi CVODES call on the loop's right-hand side
     (interpreted, default CasADi options besides the tolerances), on the same output grid."""
     sym = loop.symbols
-    grid = np.linspace(0.0, t_final, int(round(t_final / dt)) + 1)
+    grid = np.linspace(0.0, t_final, round(t_final / dt) + 1)
     F = ca.integrator("plain", "cvodes", {"x": sym.s, "t": sym.t, "p": sym.p, "ode": sym.ode},
                       0.0, grid[1:], {"abstol": atol, "reltol": rtol,
                                       "max_num_steps": 10_000_000})
@@ -81,7 +81,7 @@ def bench_example(ex: int, repeats: int = 5, log=print) -> dict:
                                                  options=opts.replace(integrator="casadi")),
             "rabc_interpreted": lambda: loop.simulate(t_final,
                                                       options=opts.replace(compiled=False))}
-    grid = np.linspace(0.0, t_final, int(round(t_final / dt)) + 1)
+    grid = np.linspace(0.0, t_final, round(t_final / dt) + 1)
     sysc, out["control_build_s"], _ = _timed(lambda: B.control_system(ex))
     impl["scipy"] = lambda: B.solve_scipy(ex, t_final, grid, rtol, atol)
     impl["control"] = lambda: B.solve_control(sysc, ex, grid, rtol, atol)

@@ -8,7 +8,7 @@ import resource
 import subprocess
 import sys
 
-__all__ = ["peak_rss_mb", "fresh_process_rss"]
+__all__ = ["fresh_process_rss", "peak_rss_mb"]
 
 _SCRIPT = r"""
 import json, resource, sys, time
@@ -50,8 +50,8 @@ def peak_rss_mb() -> float:
 def fresh_process_rss(variant: str = "default") -> dict:
     """Run Example 2 (RABC, 80 s) alone in a new interpreter and report its peak RSS.
 
-    ``variant`` is ``"default"`` (compiled) or ``"interpreted"``. The child inherits ``sys.path`` through
-    ``PYTHONPATH`` so that it imports the same rabc as this process. Its peak is read from
+    ``variant`` is ``"default"`` (compiled) or ``"interpreted"``. The child inherits ``sys.path``
+    through ``PYTHONPATH`` so that it imports the same rabc as this process. Its peak is read from
     ``/proc/self/status`` (``VmHWM``): on Linux ``ru_maxrss`` survives ``fork``/``exec`` and
     would report this process's own peak instead.
     """

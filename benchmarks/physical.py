@@ -17,7 +17,7 @@ import time
 
 import numpy as np
 
-__all__ = ["run", "markdown"]
+__all__ = ["markdown", "run"]
 
 _IDENTITY = 'base = "{base}"\n[plant]\nknown = {zeros}\ncoupling = {ones}\n'
 

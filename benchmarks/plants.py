@@ -15,7 +15,7 @@ from rabc import (
     StrictFeedbackSystem,
 )
 
-__all__ = ["third_order_loop", "THIRD_ORDER_T"]
+__all__ = ["THIRD_ORDER_T", "third_order_loop"]
 
 #: Horizon of the third-order runs (s).
 THIRD_ORDER_T = 20.0

@@ -33,7 +33,7 @@ import sys
 import tempfile
 from pathlib import Path
 
-__all__ = ["callback_overhead", "cpu_clock_cost", "GROUPS"]
+__all__ = ["GROUPS", "callback_overhead", "cpu_clock_cost"]
 
 _CHILD = r"""
 import sys, numpy as np

@@ -38,7 +38,7 @@ def _refuse(case, tmp: Path) -> str:
             return "refused" if code == 2 else f"exit status {code}"
         try:
             case.call(tmp)
-        except BaseException as exc:  # noqa: BLE001 - the refusal is the point
+        except BaseException as exc:
             return "refused" if isinstance(exc, case.exc) else type(exc).__name__
     return "not refused"
 

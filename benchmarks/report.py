@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import json
 
-__all__ = ["targets", "markdown", "generic_section"]
+__all__ = ["generic_section", "markdown", "targets"]
 
 
 def _get(d: dict, *keys, default=None):
@@ -263,7 +263,7 @@ def markdown(res: dict, extra: list[str] | None = None) -> str:
             if r.get("sim10_success") is False) or "none") + ".", ""]
         nv = [r for r in rows if "naive_instructions" in r]
         if nv:
-            L += ["### The naive reference (n ≤ %d)" % nv[-1]["n"], "",
+            L += [f"### The naive reference (n ≤ {nv[-1]['n']})", "",
                   "The same recursion built on SX symbols, every partial derivative of α_{i−1} "
                   "taken with `casadi.jacobian` — per variable group (t, x, ϑ, κ, y_d "
                   "derivatives), and per scalar variable as a hand derivation would. Both give "

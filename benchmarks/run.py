@@ -34,7 +34,7 @@ from pathlib import Path
 
 if __package__ in (None, ""):  # python benchmarks/run.py
     sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
-    __package__ = "benchmarks"  # noqa: A001
+    __package__ = "benchmarks"
 
 HERE = Path(__file__).resolve().parent
 ROOT = HERE.parent
@@ -93,7 +93,7 @@ def _optional_sections(options: dict, log) -> dict:
             log(f"section {name} …")
             try:
                 mod = importlib.import_module(f"benchmarks.{name}")
-            except Exception as exc:  # noqa: BLE001 - a broken sibling must not sink the run
+            except Exception as exc:
                 data = {"error": f"import failed: {type(exc).__name__}: {exc}"}
             if mod is not None and hasattr(mod, "run"):
                 data = mod.run(dict(options))
@@ -206,7 +206,7 @@ def main(argv: list[str] | None = None) -> int:
         for key in ("synthesis_s", "eval_us", "rhs_eval_us", "law_instructions",
                     "law_instructions_K3",
                     "naive_instructions", "naive_eval_us", "sim10_s"):
-            for row, g in zip(rows, scaling.growth(rows, key)):
+            for row, g in zip(rows, scaling.growth(rows, key), strict=True):
                 row[f"growth_{key}"] = g
         res["order_scaling"] = rows
         res["peak_rss_mb_after_scaling"] = memory.peak_rss_mb()

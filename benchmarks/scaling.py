@@ -21,6 +21,7 @@ variable as a hand derivation would — instead of one reverse sweep over one st
 from __future__ import annotations
 
 import gc
+import itertools
 import time
 
 import casadi as ca
@@ -39,7 +40,7 @@ from rabc import (
 from rabc.model.deadzone import smooth_inverse
 from rabc.model.projection import project, smoothness_order
 
-__all__ = ["chain_system", "chain_spec", "chain_loop", "naive_law", "measure_order"]
+__all__ = ["chain_loop", "chain_spec", "chain_system", "measure_order", "naive_law"]
 
 REF_AMP, REF_W = 0.2, 0.5
 
@@ -126,7 +127,7 @@ def naive_law(system: StrictFeedbackSystem, spec: RABC, law, per_scalar: bool = 
     Gam, c, k = pr["Gamma"], pr["c"], pr["k"]
 
     def dot(a, b):
-        return sum((ai * bi for ai, bi in zip(a, b)), ca.SX(0))
+        return sum((ai * bi for ai, bi in zip(a, b, strict=True)), ca.SX(0))
 
     z, kappa_dot, dalpha_dvt = [], [], []
     tau = [ca.SX(0)] * p
@@ -179,7 +180,7 @@ def check_naive(law, naive: ca.Function, samples: int = 20, seed: int = 1) -> fl
         r = rng.normal(0.0, 0.2, n + 1)
         a = law.function(t, x, xi, r, P)
         b = naive(t, x, xi, r, P)
-        for u, w in zip(a[:2], b[:2]):
+        for u, w in zip(a[:2], b[:2], strict=True):
             u, w = np.asarray(u).ravel(), np.asarray(w).ravel()
             worst = max(worst, float(np.max(np.abs(u - w) / (1.0 + np.abs(u)))))
     return worst
@@ -341,14 +342,14 @@ def _mx_nodes(f: ca.Function) -> int:
 def _inner_nodes(f: ca.Function, k: int) -> int:
     try:
         return f.instruction_MX(k).which_function().n_nodes()
-    except Exception:  # noqa: BLE001 - only a size statistic
+    except Exception:
         return 0
 
 
 def growth(rows: list[dict], key: str) -> list[float | None]:
     """``row[n][key] / row[n-1][key]`` (None where either is missing)."""
     out: list[float | None] = [None]
-    for a, b in zip(rows[:-1], rows[1:]):
+    for a, b in itertools.pairwise(rows):
         va, vb = a.get(key), b.get(key)
         out.append(vb / va if va and vb else None)
     return out

@@ -68,7 +68,7 @@ def compare(repeats: int = 5, log=print) -> dict:
     """Every variant on every case: ``{case: {variant: row}}``."""
     out = {}
     for name, loop, T, window in _cases():
-        grid = np.linspace(0.0, T, int(round(T / 0.01)) + 1)
+        grid = np.linspace(0.0, T, round(T / 0.01) + 1)
         sym = loop.symbols
         ref = ca.integrator("ref", "cvodes", {"x": sym.s, "t": sym.t, "p": sym.p,
                                               "ode": sym.ode}, 0.0, grid[1:],

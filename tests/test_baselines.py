@@ -95,7 +95,7 @@ def test_rac_example2_matches_numpy_reference_at_random_points(rac2):
                 "h_z": RNG.uniform(0, 5), "lam": RNG.uniform(0.1, 2),
                 "sigma_a3": RNG.uniform(1e-3, 1e4)}
         out = rac2.evaluate(t, x, [beta], r, pars)
-        v, bdot, z1, s, f = rac_ref(t, x, beta, r, pars["alpha"], pars["h"], pars["h_z"],
+        v, bdot, _z1, s, _f = rac_ref(t, x, beta, r, pars["alpha"], pars["h"], pars["h_z"],
                                     pars["sigma_a3"], 1.0, 1.0, pars["lam"])
         np.testing.assert_allclose(out["v"], v, rtol=1e-12, atol=1e-12)
         np.testing.assert_allclose(out["xi_dot"], [bdot], rtol=1e-12)

@@ -3,6 +3,7 @@ SIGKILL, resuming, refusing a changed definition, and the report."""
 
 from __future__ import annotations
 
+import contextlib
 import json
 import os
 import signal
@@ -55,10 +56,10 @@ def test_draws_are_reproducible_and_per_parameter(tmp_path):
     d1, d2 = cd.design(), cd.design()
     assert d1 == d2 and len(d1) == 500
     x = np.array([[r[p] for p in cd.parameters] for r in d1])
-    assert 3.5 <= x[:, 0].min() and x[:, 0].max() <= 6.5
-    assert 2.0 <= x[:, 1].min() and x[:, 1].max() <= 4.0
+    assert x[:, 0].min() >= 3.5 and x[:, 0].max() <= 6.5
+    assert x[:, 1].min() >= 2.0 and x[:, 1].max() <= 4.0
     assert abs(np.mean(x[:, 1]) - 3.0) < 0.1
-    assert 10.0 <= x[:, 2].min() and x[:, 2].max() <= 40.0
+    assert x[:, 2].min() >= 10.0 and x[:, 2].max() <= 40.0
     assert abs(np.median(np.log(x[:, 2])) - np.log(20.0)) < 0.15  # log-uniform median
     assert set(x[:, 3]) == {0.25, 0.5, 0.75}
     other = C.campaign_def(load(campaign_file(tmp_path, runs=500, seed=8, name="o.toml")))
@@ -207,10 +208,8 @@ def test_sigkill_mid_campaign_then_resume(tmp_path):
         os.kill(proc.pid, signal.SIGKILL)
         proc.wait(timeout=30)
     finally:
-        try:
+        with contextlib.suppress(ProcessLookupError):
             os.killpg(proc.pid, signal.SIGKILL)  # the workers this test started, if left
-        except ProcessLookupError:
-            pass
     before = {r["idx"]: r for r in rows(out)}
     assert 3 <= len(before) < n
     assert main(["campaign", str(f), "--out", str(out), "--workers", "2",
@@ -366,7 +365,7 @@ def test_compiled_campaign_gives_the_same_runs(tmp_path, monkeypatch):
         nc = rows(tmp_path / "nc")
         assert all(r["worker"].endswith("/native") for r in nc)
         unit = base.rtol + base.atol  # the tolerance on x1 (|x1| < 1), measured: 0.2 units
-        for a, b in zip(nc, cc):
+        for a, b in zip(nc, cc, strict=True):
             assert abs(a["metrics"]["max_abs_error"] - b["metrics"]["max_abs_error"]) \
                 <= 10 * unit
     assert not list((tmp_path / "cwd").iterdir())  # nothing left in the working folder
@@ -435,7 +434,7 @@ def _gone_within(sid: int, seconds: float) -> list[str]:
 @pytest.mark.skipif(not sys.platform.startswith("linux"), reason="reads /proc")
 @pytest.mark.parametrize("how", ["cli", "forkserver"])
 def test_a_killed_campaign_leaves_no_process_and_no_temporary_file(tmp_path, how):
-    proc, out, tmp = _start(tmp_path, how)
+    proc, _out, tmp = _start(tmp_path, how)
     try:
         assert len(_session(proc.pid)) >= 3  # the command and its two workers (and helpers)
         os.kill(proc.pid, signal.SIGKILL)
@@ -444,10 +443,8 @@ def test_a_killed_campaign_leaves_no_process_and_no_temporary_file(tmp_path, how
         assert not left, left
         assert sorted(p.name for p in tmp.iterdir()) == []
     finally:
-        try:
+        with contextlib.suppress(ProcessLookupError):
             os.killpg(proc.pid, signal.SIGKILL)
-        except ProcessLookupError:
-            pass
 
 
 @pytest.mark.skipif(not sys.platform.startswith("linux"), reason="reads /proc")
@@ -465,10 +462,8 @@ def test_ctrl_c_stops_the_workers_at_once_and_keeps_the_finished_runs(tmp_path):
         assert not _gone_within(proc.pid, 5.0)
         assert sorted(p.name for p in tmp.iterdir()) == []
     finally:
-        try:
+        with contextlib.suppress(ProcessLookupError):
             os.killpg(proc.pid, signal.SIGKILL)
-        except ProcessLookupError:
-            pass
 
 
 @pytest.mark.parametrize("how", ["cli", "forkserver"])

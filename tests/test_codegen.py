@@ -76,7 +76,7 @@ def test_c_step_equals_python_over_a_full_sampled_run_of_example2(loop2, tmp_pat
     py_run = np.column_stack([s["v_cmd"], s["xi"][1:]])
     ctrl = ControllerRuntime.from_loop(loop2, 1e-3, "euler")
     stepped = []
-    for t, x in zip(s["t"], s["x_meas"]):
+    for t, x in zip(s["t"], s["x_meas"], strict=True):
         v = ctrl.step(t, x)
         stepped.append([v, *ctrl.state])
     stepped = np.array(stepped)
@@ -99,7 +99,7 @@ def test_rk4_export_with_the_reference_as_an_input(loop2, tmp_path):
     assert_bitwise_equal(c_out, py, "C (r as an input) vs the sampled run")
     ctrl = ControllerRuntime(loop2.law, 2e-3, "rk4")  # no reference: r given per step
     stepped = np.array([[ctrl.step(t, x, yd_derivs=r), *ctrl.state]
-                        for t, x, r in zip(s["t"], s["x_meas"], R)])
+                        for t, x, r in zip(s["t"], s["x_meas"], R, strict=True)])
     assert_bitwise_equal(c_out, stepped, "C (r as an input) vs the Python stepping object")
 
 
@@ -175,7 +175,7 @@ def test_the_templates_render_completely(loop2, tmp_path, inside):
 
 def test_a_non_empty_folder_is_refused_unless_forced(loop2, tmp_path):
     (tmp_path / "notes.txt").write_text("keep me")
-    with pytest.raises(ValueError, match="exists and is not empty.*force=True"):
+    with pytest.raises(ValueError, match=r"exists and is not empty.*force=True"):
         export_c(loop2.law, tmp_path, reference=loop2.reference)
     export_c(loop2.law, tmp_path, reference=loop2.reference, force=True, report=False)
     assert (tmp_path / "notes.txt").read_text() == "keep me"
@@ -281,7 +281,7 @@ def test_long_generated_functions_are_cut_into_parts_with_the_same_result(tmp_pa
     X = 0.1 * np.sin(np.outer(T, [1.0, 1.3, 0.7, 2.0])) + 1e-3 * rng.standard_normal((2000, 4))
     c_out = replay(build(tmp_path, "replay"), np.column_stack([T, X]))
     ctrl = ControllerRuntime(law, 1e-3, reference=ref)
-    py = np.array([[ctrl.step(t, x), *ctrl.state] for t, x in zip(T, X)])
+    py = np.array([[ctrl.step(t, x), *ctrl.state] for t, x in zip(T, X, strict=True)])
     assert_bitwise_equal(c_out, py, "cut C vs the Python stepping object")
 
 
@@ -394,7 +394,7 @@ def test_the_c_step_refuses_bad_values_and_writes_nothing(loop2, tmp_path):
     expected = {"x": 1, "xi": 1, "t": 1, "p": 2, "Ts": 2}  # RABC_BAD_INPUT, _BAD_PARAMETER
     for name, (code, untouched, code_after, finite_after) in codes.items():
         what, value = name.split("=")
-        if value in ("nan", "inf", "-inf") or what == "Ts" and float(value) <= 0:
+        if value in ("nan", "inf", "-inf") or (what == "Ts" and float(value) <= 0):
             assert code == expected[what], name
         else:  # huge but finite: a step that overflows is refused as non-finite
             assert code in (0, 3), name

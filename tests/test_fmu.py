@@ -213,11 +213,11 @@ def test_bad_values_are_refused_and_the_controller_keeps_its_state(loop2, tmp_pa
     for _ in range(5):
         finite_step()
     for bad in (np.nan, np.inf, -np.inf):
-        refused(lambda: fmu.setReal(X, [bad, 0.0]))
-        refused(lambda: fmu.setReal([vr["k[1]"]], [bad]))
-        refused(lambda: fmu.setReal([vr["Gamma[1]"]], [bad]))
-        refused(lambda: fmu.doStep(t[0], bad))
-        refused(lambda: fmu.doStep(bad, 1e-3))
+        refused(lambda bad=bad: fmu.setReal(X, [bad, 0.0]))
+        refused(lambda bad=bad: fmu.setReal([vr["k[1]"]], [bad]))
+        refused(lambda bad=bad: fmu.setReal([vr["Gamma[1]"]], [bad]))
+        refused(lambda bad=bad: fmu.doStep(t[0], bad))
+        refused(lambda bad=bad: fmu.doStep(bad, 1e-3))
     refused(lambda: fmu.doStep(t[0], -1e-3))
     refused(lambda: fmu.doStep(t[0], 1e6))  # 10^9 samples: more than one call may take
     refused(lambda: fmu.doStep(t[0], 1e-3 * (MAX_SAMPLES + 2)))

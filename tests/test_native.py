@@ -49,7 +49,8 @@ def test_native_and_casadi_paths_agree_to_the_integration_error(case):
     diff = (np.abs(res["native"].states - res["casadi"].states).max(axis=1)) / unit
     # the paths differ by no more than twice the CasADi path's own global error, state by
     # state (measured: at most 1.03 times; a wrong term or parameter would be orders more)
-    assert (diff <= 2.0 * err_casadi).all(), dict(zip(loop.state_names, diff / err_casadi))
+    assert (diff <= 2.0 * err_casadi).all(), dict(zip(loop.state_names, diff / err_casadi,
+                                                        strict=True))
     a, b = res["native"].stats, res["casadi"].stats
     assert abs(a.nsteps / b.nsteps - 1) <= 0.05, (a, b)
     assert abs(a.nfev / b.nfev - 1) <= 0.05, (a, b)

@@ -1,5 +1,7 @@
 """Smooth projection (§4): identity on the box, bounded, smooth at the joins."""
 
+import itertools
+
 import casadi as ca
 import numpy as np
 import pytest
@@ -76,7 +78,7 @@ def test_projection_integral_against_adaptive_quadrature(K, w):
     for truth in truths:
         s = np.unique(np.append(grid, truth))
 
-        def f(x):
+        def f(x, truth=truth):
             return float(project(x, lo, hi, w, K)) - truth
 
         # SciPy integrates between consecutive nodes: the points, θ, the joins, where g has
@@ -94,7 +96,7 @@ def test_projection_integral_against_adaptive_quadrature(K, w):
         far = d > 5e-5 * max(1.0, abs(truth))
         epsabs = 1e-13 * np.min(d[far]) ** 2 / 2
         pieces = np.array([quad(f, a, b, epsabs=epsabs, epsrel=1e-13, limit=200)[:2]
-                           for a, b in zip(nodes[:-1], nodes[1:])])
+                           for a, b in itertools.pairwise(nodes)])
         # summed outwards from θ (never differenced: that would cancel)
         i0 = int(np.flatnonzero(nodes == truth)[0])
         ref, mag, err = (np.zeros(nodes.size) for _ in range(3))

@@ -133,7 +133,7 @@ def test_projection_is_smooth_at_the_joins(box, n, r):
         inside = [float(d) for d in f(join - sign * r * w)]
         outside = [float(d) for d in f(join + sign * r * w)]
         m = 2 * K + 3
-        for k, (a, b) in enumerate(zip(inside, outside), start=1):
+        for k, (a, b) in enumerate(zip(inside, outside, strict=True), start=1):
             allowed = 2 * math.factorial(m) / (math.factorial(m - k) * m) * r ** (m - k)
             assert abs(a - b) * w ** (k - 1) <= allowed + 1e-9, (k, a, b)
 
@@ -232,8 +232,9 @@ def test_every_cancellation_of_the_proof_holds_at_random_states(sysspec, data):
     P = loop.pack(params)
     # a one-point "run" at that state, certified through the public pass; the interpreter
     # evaluates it (compiled=False: no C library is built for each random structure)
-    sig = dict(zip(loop.state_names, s))  # the states, then every signal
-    sig.update(zip(loop.signal_names, loop.signals_on([t], s[:, None], P, compiled=False)[:, 0]))
+    sig = dict(zip(loop.state_names, s, strict=True))  # the states, then every signal
+    sig.update(zip(loop.signal_names, loop.signals_on([t], s[:, None], P, compiled=False)[:, 0],
+                   strict=True))
     res = Result(time=np.array([t]), signals={nm: np.array([v]) for nm, v in sig.items()},
                  params=loop.values(P), controller=loop.law.name,
                  state_labels=tuple(loop.state_names), options=SimOptions(compiled=False))

@@ -44,7 +44,7 @@ def test_rk4_step_matches_a_numpy_rk4_of_the_law(loop2):
     for t, x, xi in points(loop2, seed=2):
         r = np.asarray(ref.derivatives(2)(t)).ravel()
 
-        def f(s):
+        def f(s, t=t, x=x, r=r):
             return law.evaluate(t, x, s, r)["xi_dot"]
 
         k1 = f(xi)

@@ -52,7 +52,7 @@ def test_one_period_integrates_the_plants_own_ode(loop2):
         assert cv.success and rk.success
         v = cv["v"][0]
         assert rk["v"][0] == v  # the same command: the controller step is shared
-        sol = solve_ivp(lambda t, x: np.asarray(ode(t, x, v, pp)[0]).ravel(), (0.0, 1e-3), x0,
+        sol = solve_ivp(lambda t, x, v=v: np.asarray(ode(t, x, v, pp)[0]).ravel(), (0.0, 1e-3), x0,
                         method="DOP853", rtol=rtol / 10, atol=atol / 10)
         ref = sol.y[:, -1]
         a = np.array([cv["x1"][-1], cv["x2"][-1]])
@@ -106,7 +106,7 @@ def test_the_run_is_the_stepping_controller_on_the_measurements(loop2):
                            plant_integrator="rk4")
     s = res.extra["samples"]
     ctrl = ControllerRuntime.from_loop(loop2, 2e-3, "rk4")
-    for k, (t, x) in enumerate(zip(s["t"], s["x_meas"])):
+    for k, (t, x) in enumerate(zip(s["t"], s["x_meas"], strict=True)):
         assert ctrl.step(t, x) == pytest.approx(s["v_cmd"][k], rel=1e-12, abs=1e-12)
         np.testing.assert_allclose(ctrl.state, s["xi"][k + 1], rtol=1e-12, atol=1e-12)
 
@@ -158,11 +158,11 @@ def test_bad_input_names_the_parameter(loop2):
     for Ts in (0.0, -1e-3):
         with pytest.raises(ValueError, match="Ts must be > 0"):
             simulate_sampled(loop2, 1.0, Ts=Ts)
-    with pytest.raises(ValueError, match="Ts = 0.003 does not divide t_final = 1"):
+    with pytest.raises(ValueError, match=r"Ts = 0\.003 does not divide t_final = 1"):
         simulate_sampled(loop2, 1.0, Ts=3e-3)
     r = simulate_sampled(loop2, 1.0, Ts=3e-3, truncate=True, plant_integrator="rk4")
     assert r.extra["samples"]["t"].size == 333 and r.time[-1] == pytest.approx(0.999)
-    with pytest.raises(ValueError, match="noise .*standard deviation.* must be >= 0"):
+    with pytest.raises(ValueError, match=r"noise .*standard deviation.* must be >= 0"):
         simulate_sampled(loop2, 1.0, Ts=1e-3, noise=-1e-3)
     with pytest.raises(ValueError, match="noise must have length 2"):
         simulate_sampled(loop2, 1.0, Ts=1e-3, noise=[1e-3, 1e-3, 1e-3])
@@ -174,7 +174,7 @@ def test_bad_input_names_the_parameter(loop2):
         simulate_sampled(loop2, 1.0, Ts=1e-3, method="heun")
     with pytest.raises(ValueError, match="plant_integrator"):
         simulate_sampled(loop2, 1.0, Ts=1e-3, plant_integrator="idas")
-    with pytest.raises(TypeError, match="unknown simulation option.*dt"):
+    with pytest.raises(TypeError, match=r"unknown simulation option.*dt"):
         simulate_sampled(loop2, 1.0, Ts=1e-3, dt=0.1)
     with pytest.raises(TypeError, match="options must be a SampledOptions"):
         simulate_sampled(loop2, 1.0, options={"Ts": 1e-3})
@@ -184,7 +184,7 @@ def read_csv(path) -> dict:
     with open(path, newline="") as fh:
         rows = list(csv.reader(fh))
     cols = np.array([[float(v) for v in row] for row in rows[1:]]).T
-    return dict(zip(rows[0], cols))
+    return dict(zip(rows[0], cols, strict=True))
 
 
 @pytest.fixture

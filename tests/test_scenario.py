@@ -172,7 +172,7 @@ def test_with_values_checks_the_drawn_value():
     sc = load("example2")
     with pytest.raises(ScenarioError, match=r"plant\.deadzone\.br: must be >= 0"):
         sc.with_values({"plant.deadzone.br": -1.0})
-    with pytest.raises(ValueError, match="did you mean 'plant.deadzone.br'"):
+    with pytest.raises(ValueError, match=r"did you mean 'plant\.deadzone\.br'"):
         sc.with_values({"plant.deadzone.bx": 1.0})
     with pytest.raises(ValueError, match="cannot be drawn"):
         sc.with_values({"simulation.t_final": 1.0})

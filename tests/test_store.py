@@ -135,7 +135,7 @@ def test_concurrent_claims_agree(tmp_path):
                 s.claim("f" * 64, definition)
             finally:
                 s.close()
-        except Exception as exc:  # noqa: BLE001 (any failure is the finding)
+        except Exception as exc:
             errors.append(exc)
 
     threads = [threading.Thread(target=claim) for _ in range(200)]

@@ -227,7 +227,7 @@ def figures(study):
 
 
 def test_fig3_separates_errors_that_differ_by_orders_of_magnitude(figures, ex1):
-    lin, log = figures["fig3.png"].axes
+    _lin, log = figures["fig3.png"].axes
     assert log.get_yscale() == "log" and log.get_ylabel() == "$|e|$ (log scale)"
     steady = {c: ex1[c].max_abs_error(70, 80) for c in ("rabc", "abc", "avsc")}
     assert max(steady.values()) / min(steady.values()) > 5  # they differ that much ...

@@ -69,7 +69,7 @@ class Evaluator:
 
     def signals(self, t, x, xi, r):
         _, _, sig = self.law.function(t, x, xi, r, self.P)
-        return dict(zip(self.names, np.asarray(sig).ravel()))
+        return dict(zip(self.names, np.asarray(sig).ravel(), strict=True))
 
     def alpha(self, i, t, x, xi, r):
         """α_i (α_0 = y_d, α_n = u_d)."""

@@ -22,8 +22,10 @@ from rabc.scenarios import load, loads
 pytest.importorskip("cma")
 pytest.importorskip("SALib")
 
-from rabc.tuning import tune_def  # noqa: E402
-from rabc.tuning.sensitivity import run_sensitivity  # noqa: E402
+import contextlib
+
+from rabc.tuning import tune_def
+from rabc.tuning.sensitivity import run_sensitivity
 
 #: A short continuous-time Example 2 with one uncertain plant value and a small tune.
 SMALL = """base = "example2.toml"
@@ -160,10 +162,8 @@ def test_a_tune_killed_with_sigkill_continues_and_reaches_the_same_result(tmp_pa
         os.kill(proc.pid, signal.SIGKILL)
         proc.wait(timeout=30)
     finally:
-        try:
+        with contextlib.suppress(ProcessLookupError):
             os.killpg(proc.pid, signal.SIGKILL)
-        except ProcessLookupError:
-            pass
     assert not (out / "tune.json").exists()
     done = subprocess.run(cmd + [str(out)], env=env, check=True, capture_output=True, text=True,
                           timeout=600)

@@ -9,7 +9,7 @@ from pathlib import Path
 
 from .errors import ParameterError
 
-__all__ = ["atomic_write_text", "atomic_write", "ensure_writable_dir"]
+__all__ = ["atomic_write", "atomic_write_text", "ensure_writable_dir"]
 
 
 def atomic_write(path, write: Callable[[str], None]) -> None:

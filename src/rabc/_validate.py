@@ -14,8 +14,19 @@ import numpy as np
 
 from .errors import InputTypeError, ParameterError
 
-__all__ = ["real", "positive", "nonnegative", "nonpositive", "integer", "vector",
-           "positive_vector", "nonnegative_vector", "nonpositive_vector", "box", "no_extra"]
+__all__ = [
+    "box",
+    "integer",
+    "no_extra",
+    "nonnegative",
+    "nonnegative_vector",
+    "nonpositive",
+    "nonpositive_vector",
+    "positive",
+    "positive_vector",
+    "real",
+    "vector",
+]
 
 
 def real(name: str, value: object) -> float:

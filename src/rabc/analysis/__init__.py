@@ -2,4 +2,4 @@
 
 from .certificate import INTEGRATOR_SAFETY, ROUNDING_TOLERANCE, Certificate, certify
 
-__all__ = ["Certificate", "INTEGRATOR_SAFETY", "ROUNDING_TOLERANCE", "certify"]
+__all__ = ["INTEGRATOR_SAFETY", "ROUNDING_TOLERANCE", "Certificate", "certify"]

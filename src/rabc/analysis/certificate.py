@@ -534,7 +534,7 @@ def _lumped(loop: ClosedLoop, result: Result, eta: np.ndarray,
     eta_hat, omega = block(spec.deadzone_estimate), block(spec.deadzone_regressor)
     n = len(d)
     d_omega = (np.asarray(sig["u"]) - block(spec.actuator)[0]
-               + sum(((eh - e) * w for eh, e, w in zip(eta_hat, eta, omega)), 0.0))
+               + sum(((eh - e) * w for eh, e, w in zip(eta_hat, eta, omega, strict=True)), 0.0))
     out, row = np.empty((n, result.time.size)), 0
     for i in range(n):
         out[i] = d[i] - (sum((dax[row + j] * d[j] for j in range(i)), 0.0)

@@ -13,7 +13,7 @@ import numpy as np
 from ..design.law import ControllerLaw
 from ..simulation.result import Result
 
-__all__ = ["Check", "Verdict", "verdict", "HOLDS", "FAILS", "NOT_APPLICABLE", "NOT_CHECKED"]
+__all__ = ["FAILS", "HOLDS", "NOT_APPLICABLE", "NOT_CHECKED", "Check", "Verdict", "verdict"]
 
 HOLDS, FAILS, NOT_APPLICABLE, NOT_CHECKED = "holds", "FAILS", "does not apply", "not checked"
 

@@ -13,5 +13,15 @@ from .report import rebuild_report
 from .runner import CampaignSummary, campaign_options, execute, run_campaign
 from .store import STORE_NAME, Store
 
-__all__ = ["CampaignDef", "CampaignSummary", "Distribution", "STORE_NAME", "Store",
-           "campaign_def", "campaign_options", "execute", "rebuild_report", "run_campaign"]
+__all__ = [
+           "STORE_NAME",
+           "CampaignDef",
+           "CampaignSummary",
+           "Distribution",
+           "Store",
+           "campaign_def",
+           "campaign_options",
+           "execute",
+           "rebuild_report",
+           "run_campaign",
+]

@@ -22,7 +22,7 @@ from ..scenarios import Scenario
 from ..simulation.options import SimOptions
 from .worker import run_items, runner
 
-__all__ = ["run_local", "run_dask", "start_method", "DASK_CONNECT_TIMEOUT"]
+__all__ = ["DASK_CONNECT_TIMEOUT", "run_dask", "run_local", "start_method"]
 
 #: How long to wait for a Dask scheduler to answer.
 DASK_CONNECT_TIMEOUT = "20s"
@@ -137,7 +137,7 @@ def run_dask(scenario: Scenario, options: SimOptions, pending: list, address: st
         [sc_future] = client.scatter([scenario], broadcast=True)
         n = len(chunks)
         futs = client.map(run_items, [sc_future] * n, [options] * n, chunks, pure=False)
-        items = {f.key: ch for f, ch in zip(futs, chunks)}
+        items = {f.key: ch for f, ch in zip(futs, chunks, strict=True)}
         for fut in as_completed(futs):
             try:
                 rows = fut.result()

@@ -33,8 +33,16 @@ from ..scenarios import Scenario
 from ..scenarios.locations import isnum, kind
 from ..simulation.metrics import BASE_METRICS, window_key
 
-__all__ = ["Distribution", "CampaignDef", "campaign_def", "metric_names", "strip_location",
-           "CAMPAIGN_KEYS", "DISTRIBUTIONS", "MAX_RUNS"]
+__all__ = [
+    "CAMPAIGN_KEYS",
+    "DISTRIBUTIONS",
+    "MAX_RUNS",
+    "CampaignDef",
+    "Distribution",
+    "campaign_def",
+    "metric_names",
+    "strip_location",
+]
 
 CAMPAIGN_KEYS = ("runs", "seed", "dt", "rank_by", "parameters")
 DISTRIBUTIONS = {

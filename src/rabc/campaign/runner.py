@@ -19,7 +19,7 @@ from .report import write_report
 from .store import Store
 from .worker import run_one, runner
 
-__all__ = ["CampaignSummary", "run_campaign", "campaign_options", "execute"]
+__all__ = ["CampaignSummary", "campaign_options", "execute", "run_campaign"]
 
 
 @dataclass

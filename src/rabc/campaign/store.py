@@ -12,7 +12,7 @@ from pathlib import Path
 
 from ..errors import ParameterError
 
-__all__ = ["Store", "STORE_NAME"]
+__all__ = ["STORE_NAME", "Store"]
 
 STORE_NAME = "campaign.sqlite"
 
@@ -181,7 +181,7 @@ def _digest(vals: tuple) -> str:
 def _decode(raw: tuple) -> dict:
     idx, *text, wall, worker, attempts, finished, digest = raw
     vals = []
-    for nm, b in zip(("status", "kind", "drawn", "metrics", "message"), text):
+    for nm, b in zip(("status", "kind", "drawn", "metrics", "message"), text, strict=True):
         try:
             vals.append(b.decode("utf-8") if isinstance(b, bytes) else b)
         except UnicodeDecodeError as exc:
@@ -211,7 +211,7 @@ def _lock(path: Path):
     except ImportError:  # (not POSIX: no lock)
         return None
     lock_path = path.with_name(path.name + ".lock")
-    fh = open(lock_path, "a+")
+    fh = open(lock_path, "a+")  # noqa: SIM115 (held open: closing it releases the lock)
     try:
         fcntl.flock(fh, fcntl.LOCK_EX | fcntl.LOCK_NB)
     except OSError:

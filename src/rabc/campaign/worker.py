@@ -19,7 +19,7 @@ from ..scenarios import Scenario, ScenarioRunner
 from ..simulation.options import SimOptions
 from .definition import strip_location
 
-__all__ = ["runner", "run_one", "run_items", "noise_seed", "BUILDS"]
+__all__ = ["BUILDS", "noise_seed", "run_items", "run_one", "runner"]
 
 #: Loops built in this process, by (scenario fingerprint, options, thread): workers build once.
 _RUNNERS: dict[tuple, ScenarioRunner] = {}

@@ -10,8 +10,14 @@ from ..errors import InputError, ParameterError
 from ..scenarios import load
 from ..study import EXAMPLES
 
-__all__ = ["add_parser", "run", "load_loop", "add_export_options", "export_kwargs",
-           "cli_errors"]
+__all__ = [
+    "add_export_options",
+    "add_parser",
+    "cli_errors",
+    "export_kwargs",
+    "load_loop",
+    "run",
+]
 
 PAPER = {"example1": 1, "example2": 2}
 

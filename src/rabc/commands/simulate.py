@@ -28,8 +28,15 @@ from ._exit import EXIT_CHECK_FAILED
 from ._limits import add_timeout_argument, terminal_progress
 from ._sampled import add_sampled_arguments, sampled_options
 
-__all__ = ["add_parser", "run", "load_scenario", "build_loop", "write_outputs",
-           "one_line_warnings", "default_out"]
+__all__ = [
+    "add_parser",
+    "build_loop",
+    "default_out",
+    "load_scenario",
+    "one_line_warnings",
+    "run",
+    "write_outputs",
+]
 
 _GREEK = {"alpha", "beta", "gamma", "delta", "epsilon", "zeta", "eta", "theta", "iota",
           "kappa", "lambda", "mu", "nu", "xi", "pi", "rho", "sigma", "tau", "phi", "chi",

@@ -32,8 +32,16 @@ from ..model.reference import Reference
 from .resources import NOT_MEASURED, measure
 from .runtime import check_law_and_reference
 
-__all__ = ["export_c", "c_sources", "check_folder", "generate", "render_template", "CFLAGS",
-           "MAX_STATEMENTS", "REALS"]
+__all__ = [
+    "CFLAGS",
+    "MAX_STATEMENTS",
+    "REALS",
+    "c_sources",
+    "check_folder",
+    "export_c",
+    "generate",
+    "render_template",
+]
 
 #: The flags the exported code is checked with.
 CFLAGS = "-std=c99 -O2 -Wall -Wextra -Werror"

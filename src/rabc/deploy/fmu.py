@@ -34,7 +34,7 @@ from ..model.reference import Reference
 from .codegen import CFLAGS, c_sources, check_folder, generate, render_template
 from .resources import NOT_MEASURED, compiler, measure
 
-__all__ = ["export_fmu", "fmu_variables", "FMI_HEADERS"]
+__all__ = ["FMI_HEADERS", "export_fmu", "fmu_variables"]
 
 #: The FMI 2.0 headers (Modelica Association, 2-clause BSD) shipped in ``sources/``.
 FMI_HEADERS = ("fmi2Functions.h", "fmi2FunctionTypes.h", "fmi2TypesPlatform.h")

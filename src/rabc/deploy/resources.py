@@ -19,7 +19,7 @@ import time
 from dataclasses import dataclass, field
 from pathlib import Path
 
-__all__ = ["Resources", "measure", "compiler", "NOT_MEASURED"]
+__all__ = ["NOT_MEASURED", "Resources", "compiler", "measure"]
 
 #: The README's resource section when the export was written with ``report=False``.
 NOT_MEASURED = "Not measured (the export was written without its resource report)."

@@ -191,7 +191,7 @@ class ControllerRuntime:
 
     def signals(self) -> dict[str, float]:
         """The law's signals (``z1``, ``u_d``, ``theta_hat[0]``, …) of the last evaluation."""
-        return dict(zip(self.law.signal_names, self._sig.tolist()))
+        return dict(zip(self.law.signal_names, self._sig.tolist(), strict=True))
 
     @property
     def state(self) -> np.ndarray:

@@ -40,7 +40,7 @@ import numpy as np
 
 from .. import _validate as V
 
-__all__ = ["Adaptation", "NOISE_FACTOR", "deadband_factor", "modified", "smoothstep", "threshold"]
+__all__ = ["NOISE_FACTOR", "Adaptation", "deadband_factor", "modified", "smoothstep", "threshold"]
 
 #: ``κ``: the automatic threshold is ``κ`` standard deviations of the noise on ``z_i``
 NOISE_FACTOR = 3.0

@@ -173,7 +173,7 @@ class AVSC:
         g = sg(z, rho1)  # (65)
         dz_f1 = ca.fmax(ca.fabs(z) - rho1, 0)  # (|z| − ρ1) f1
         u_bar = (-(l1 + 1) * (ca.fabs(z) - rho1) * g
-                 - sum((th * ph for th, ph in zip(theta_hat, phi)), ca.SX(0))
+                 - sum((th * ph for th, ph in zip(theta_hat, phi, strict=True)), ca.SX(0))
                  - D_hat * g + r[1])  # (63)
         known = system.known([x[0]], t)
         if known is not None:  # the known dynamics f_1, cancelled

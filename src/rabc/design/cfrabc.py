@@ -179,7 +179,7 @@ def _build(system, spec: CFRABC, params: ParamLayout, states: Layout, sat: bool)
     c, k, k_s = pr["c"], pr["k"], pr["k_s"]
 
     def dot(a, b):
-        return sum((ai * bi for ai, bi in zip(a, b)), ca.MX(0))
+        return sum((ai * bi for ai, bi in zip(a, b, strict=True)), ca.MX(0))
 
     z = [xs[i] - xc[i] for i in range(n)]  # z̃_i
     zb = [z[i] - comp[i] for i in range(n)]  # z̄_i = z̃_i − ξ_i

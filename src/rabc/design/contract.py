@@ -29,7 +29,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-__all__ = ["CertificateSpec", "TRUTHS"]
+__all__ = ["TRUTHS", "CertificateSpec"]
 
 #: What an estimate may estimate: the plant's ``θ``, the bound ``Θ_i`` of the lumped
 #: uncertainty (taken as its supremum along the run), the unknown dead-zone entries ``η``.

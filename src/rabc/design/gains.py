@@ -74,8 +74,9 @@ def gain_condition(k, c, g=None) -> GainCondition:
     >>> gc = gain_condition([200.0, 20.0], [1.0, 1.0])
     >>> gc.ok, round(gc.lambda_min, 4)
     (True, 19.9986)
-    >>> print(gain_condition([0.1, 0.1], [1.0, 1.0]).message())
-    gain condition (53) fails: λ_min(Λ) = -0.4 <= 0, so Λ is not positive definite and Theorem 1 does not apply; raise k[0] (k1) above 2.5 (the other gains fixed)
+    >>> print(gain_condition([0.1, 0.1], [1.0, 1.0]).message())  # doctest: +NORMALIZE_WHITESPACE
+    gain condition (53) fails: λ_min(Λ) = -0.4 <= 0, so Λ is not positive definite and
+    Theorem 1 does not apply; raise k[0] (k1) above 2.5 (the other gains fixed)
     """
     k = np.asarray(k, dtype=float).ravel()
     c = np.asarray(c, dtype=float).ravel()

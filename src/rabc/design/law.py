@@ -22,7 +22,7 @@ from ..model.system import StrictFeedbackSystem
 from .contract import CertificateSpec
 from .gains import GainCondition, gain_condition
 
-__all__ = ["Block", "Layout", "ControllerLaw"]
+__all__ = ["Block", "ControllerLaw", "Layout"]
 
 
 @dataclass(frozen=True)
@@ -233,6 +233,6 @@ class ControllerLaw:
         r = np.zeros(n + 1) if r is None else np.asarray(r, dtype=float)
         v, xid, sig = self.function(t, np.asarray(x, dtype=float), xi, r, self.params.pack(params))
         out = {"v": float(v)}
-        out.update(zip(self.signal_names, np.asarray(sig).ravel().tolist()))
+        out.update(zip(self.signal_names, np.asarray(sig).ravel().tolist(), strict=True))
         out["xi_dot"] = np.asarray(xid).ravel()
         return out

@@ -29,7 +29,7 @@ from .contract import CertificateSpec
 from .gains import GainConditionWarning, gain_condition
 from .law import Block, ControllerLaw, Layout
 
-__all__ = ["RABC", "ABC", "RABC1"]
+__all__ = ["ABC", "RABC", "RABC1"]
 
 #: The assumptions of Theorem 1, in words.
 ASSUMPTIONS = (
@@ -357,7 +357,7 @@ def _build(system, spec: RABC, params: ParamLayout, n, p, q, nk, comp):
         delta = deltas(t, pr, n)
 
     def dot(a, b):
-        return sum((ai * bi for ai, bi in zip(a, b)), ca.MX(0))
+        return sum((ai * bi for ai, bi in zip(a, b, strict=True)), ca.MX(0))
 
     z, alpha, kappa_dot, dalpha_dvt = [], [], [], []
     kappa_dot0: list = []  # the unmodified κ̇ (with an Adaptation)

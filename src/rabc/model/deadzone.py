@@ -24,11 +24,11 @@ from ..errors import ParameterError
 __all__ = [
     "DeadZone",
     "DeadZoneModel",
-    "phi_r",
-    "phi_l",
-    "omega_hat",
-    "smooth_inverse",
     "lemma1_bound",
+    "omega_hat",
+    "phi_l",
+    "phi_r",
+    "smooth_inverse",
 ]
 
 

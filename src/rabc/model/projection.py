@@ -15,7 +15,7 @@ import numpy as np
 
 from ..errors import ParameterError
 
-__all__ = ["smoothness_order", "g", "project", "projection_integral"]
+__all__ = ["g", "project", "projection_integral", "smoothness_order"]
 
 _R_MAX = 30.0  # g(r) == 1 to double precision well before this; avoids overflow
 

@@ -220,8 +220,8 @@ class StrictFeedbackSystem:
         pts = [c]
         box = [r for r in (self.region or [None] * self.n)]
         if any(b is not None for b in box):
-            lo = np.array([b[0] if b else ci for b, ci in zip(box, c)])
-            hi = np.array([b[1] if b else ci for b, ci in zip(box, c)])
+            lo = np.array([b[0] if b else ci for b, ci in zip(box, c, strict=True)])
+            hi = np.array([b[1] if b else ci for b, ci in zip(box, c, strict=True)])
             for i in range(self.n):
                 for end in (lo, hi):
                     p = c.copy()

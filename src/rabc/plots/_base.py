@@ -14,7 +14,7 @@ from matplotlib.ticker import FuncFormatter
 
 from .._io import atomic_write
 
-__all__ = ["figure", "save", "estimate_label", "scaled_yaxis", "time_axis"]
+__all__ = ["estimate_label", "figure", "save", "scaled_yaxis", "time_axis"]
 
 #: The paper's symbol of each block of estimates.
 _SYMBOLS = {"theta_hat": r"\hat\theta", "Theta_hat": r"\hat\Theta", "eta_hat": r"\hat\eta",

@@ -66,7 +66,8 @@ def fig_ts_sweep(sweeps, title: str = "Tracking against the sample period") -> F
     deviation of the error from the continuous run's, and ``max |v|``.
 
     ``sweeps`` is one :class:`rabc.simulation.sampled.TsSweep` or a sequence of them (e.g.
-    with and without a computation delay), one line each. The continuous-time level is dashed; a run that
+    with and without a computation delay), one line each. The continuous-time level is dashed;
+    a run that
     diverged is marked with × at the top of each panel.
     """
     sweeps = [sweeps] if hasattr(sweeps, "Ts") else list(sweeps)
@@ -75,7 +76,7 @@ def fig_ts_sweep(sweeps, title: str = "Tracking against the sample period") -> F
     panels = (("max_abs_error", f"max |e| over [{lo:g}, {hi:g}] s"),
               ("max_abs_deviation", "max |e - e_continuous|"),
               ("max_abs_v", f"max |v| over [{lo:g}, {hi:g}] s"))
-    for ax, (attr, ylabel) in zip(axes[:, 0], panels):
+    for ax, (attr, ylabel) in zip(axes[:, 0], panels, strict=True):
         top = np.nanmax([np.nanmax(getattr(s, attr)) if np.isfinite(getattr(s, attr)).any()
                          else np.nan for s in sweeps])
         for k, sw in enumerate(sweeps):

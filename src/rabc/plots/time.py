@@ -14,8 +14,15 @@ from matplotlib.figure import Figure
 from ..errors import InputError
 from ._base import estimate_label, figure, scaled_yaxis, time_axis
 
-__all__ = ["fig_reference", "fig_tracking_error", "fig_estimates", "fig_control",
-           "fig_error_panels", "fig_error_zoom", "fig_result"]
+__all__ = [
+    "fig_control",
+    "fig_error_panels",
+    "fig_error_zoom",
+    "fig_estimates",
+    "fig_reference",
+    "fig_result",
+    "fig_tracking_error",
+]
 
 
 def _runs(results) -> list:
@@ -104,7 +111,7 @@ def fig_estimates(result, aliases: dict[str, str] | None = None,
     aliases, truth = aliases or {}, truth or {}
     names = list(names) if names is not None else _estimate_names(result)
     fig, axes = figure(len(names), 1, height=2.0, sharex=True)
-    for ax, nm in zip(axes[:, 0], names):
+    for ax, nm in zip(axes[:, 0], names, strict=True):
         ax.plot(result.time, result[nm], color="C0", lw=1.2, label="estimate")
         if nm in truth:
             ax.axhline(truth[nm], color="C3", ls="--", lw=1.0, label="true value")

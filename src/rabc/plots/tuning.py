@@ -8,7 +8,7 @@ from matplotlib.ticker import MaxNLocator
 
 from ._base import figure, scaled_yaxis, time_axis
 
-__all__ = ["fig_tune_convergence", "fig_before_after", "fig_sobol_indices"]
+__all__ = ["fig_before_after", "fig_sobol_indices", "fig_tune_convergence"]
 
 
 def fig_tune_convergence(objectives: list[list[float]], feasible: list[list[bool]],
@@ -25,7 +25,7 @@ def fig_tune_convergence(objectives: list[list[float]], feasible: list[list[bool
     fig, axes = figure(1, 1, height=3.4)
     ax = axes[0, 0]
     best, run_best = [], np.inf
-    for g, (objs, feas) in enumerate(zip(objectives, feasible)):
+    for g, (objs, feas) in enumerate(zip(objectives, feasible, strict=True)):
         o, f = np.asarray(objs, dtype=float), np.asarray(feas, dtype=bool)
         ok = np.isfinite(o)
         ax.plot(np.full((f & ok).sum(), g + 1), o[f & ok], "o", color="C0", ms=3, alpha=0.6,
@@ -91,7 +91,7 @@ def fig_sobol_indices(indices: dict[str, dict[str, dict]], parameters: list[str]
     fig, axes = figure(1, len(metrics), height=0.5 * len(parameters) + 1.8,
                        width=4.2 * len(metrics))
     y = np.arange(len(parameters))
-    for ax, m in zip(axes[0], metrics):
+    for ax, m in zip(axes[0], metrics, strict=True):
         s1 = [indices[m][p]["S1"] for p in parameters]
         st = [indices[m][p]["ST"] for p in parameters]
         ax.barh(y - 0.2, s1, height=0.4, xerr=[indices[m][p]["S1_conf"] for p in parameters],

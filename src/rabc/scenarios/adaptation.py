@@ -22,7 +22,7 @@ from __future__ import annotations
 from ..design.adaptation import Adaptation
 from .locations import isnum
 
-__all__ = ["ADAPTATION_KEYS", "parse", "spec", "deadzone_box"]
+__all__ = ["ADAPTATION_KEYS", "deadzone_box", "parse", "spec"]
 
 ADAPTATION_KEYS = ("deadband", "leakage", "br_max", "bl_min")
 

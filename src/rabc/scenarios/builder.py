@@ -19,8 +19,16 @@ from ..simulation.closedloop import ClosedLoop
 from . import adaptation as _adaptation
 from . import expr as _expr
 
-__all__ = ["deadzone_model", "system", "plant", "reference", "controller", "law", "loop",
-           "truth"]
+__all__ = [
+    "controller",
+    "deadzone_model",
+    "law",
+    "loop",
+    "plant",
+    "reference",
+    "system",
+    "truth",
+]
 
 
 def deadzone_model(sc) -> DeadZoneModel:
@@ -72,14 +80,14 @@ def _terms(sc, exprs, *, nominal: bool):
         consts = dict(sc.constants)
 
         def nominal_terms(x, t):
-            return [e({**dict(zip(states, x)), "t": t, **consts}) for e in exprs]
+            return [e({**dict(zip(states, x, strict=True)), "t": t, **consts}) for e in exprs]
 
         return nominal_terms
     if not any(e.names & set(sc.constants) for e in exprs):
         return None
 
     def true_terms(x, t, c):
-        return [e({**dict(zip(states, x)), "t": t, **c}) for e in exprs]
+        return [e({**dict(zip(states, x, strict=True)), "t": t, **c}) for e in exprs]
 
     return true_terms
 

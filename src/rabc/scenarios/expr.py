@@ -37,8 +37,15 @@ from dataclasses import dataclass, field
 
 import casadi as ca
 
-__all__ = ["Expression", "ExpressionError", "parse", "FUNCTIONS", "CONSTANTS", "MAX_LENGTH",
-           "MAX_EXPONENT"]
+__all__ = [
+    "CONSTANTS",
+    "FUNCTIONS",
+    "MAX_EXPONENT",
+    "MAX_LENGTH",
+    "Expression",
+    "ExpressionError",
+    "parse",
+]
 
 #: Longest accepted expression, in characters.
 MAX_LENGTH = 10_000
@@ -318,7 +325,7 @@ def _too_deep(source: str, what: str) -> str:
     for c in source:
         depth += (c == "(") - (c == ")")
         top = max(top, depth)
-    if top > MAX_DEPTH or re.search(r"(?:[-+~]\s*){%d}" % MAX_DEPTH, source):
+    if top > MAX_DEPTH or re.search(rf"(?:[-+~]\s*){{{MAX_DEPTH}}}", source):
         return f"{what} is nested too deeply (more than {MAX_DEPTH} levels)"
     return (f"{what} has more terms in one sum or product than Python's parser takes (about "
             "2 900 at its default recursion limit): group them with parentheses, e.g. "

@@ -16,7 +16,7 @@ from .locations import Locator, ScenarioError, Source, kind, one_line
 from .positions import Positions
 from .schema import Scenario
 
-__all__ = ["load", "loads", "packaged", "packaged_names", "MAX_BYTES"]
+__all__ = ["MAX_BYTES", "load", "loads", "packaged", "packaged_names"]
 
 #: The largest scenario file read (256 KiB: scenarios are a few kilobytes; the limit keeps a
 #: wrong or hostile file from costing time and memory before it is refused).

@@ -19,8 +19,8 @@ __all__ = ["check_initial_values"]
 
 def check_initial_values(scenario) -> None:
     """Refuse the first expression of ``scenario`` that is not finite at ``t = 0, x = x0``."""
-    env = {**dict(zip(scenario.states, scenario.x0)), "t": 0.0, **scenario.constants}
-    where = ", ".join(f"{s} = {v:g}" for s, v in zip(scenario.states, scenario.x0))
+    env = {**dict(zip(scenario.states, scenario.x0, strict=True)), "t": 0.0, **scenario.constants}
+    where = ", ".join(f"{s} = {v:g}" for s, v in zip(scenario.states, scenario.x0, strict=True))
     items = [(("plant", "theta", th.name, "phi", i), e)
              for th in scenario.theta for i, e in enumerate(th.phi)]
     items += [(("plant", "disturbance", i), e) for i, e in enumerate(scenario.disturbance)]

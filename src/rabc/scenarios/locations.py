@@ -20,8 +20,20 @@ from ..errors import ParameterError
 from . import expr as _expr
 from .positions import Positions
 
-__all__ = ["ScenarioError", "Source", "Locator", "Checker", "format_path", "parse_path",
-           "one_line", "kind", "isnum", "show", "get", "NAME"]
+__all__ = [
+    "NAME",
+    "Checker",
+    "Locator",
+    "ScenarioError",
+    "Source",
+    "format_path",
+    "get",
+    "isnum",
+    "kind",
+    "one_line",
+    "parse_path",
+    "show",
+]
 
 NAME = re.compile(r"[A-Za-z_][A-Za-z0-9_]*\Z")
 

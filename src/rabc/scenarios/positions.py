@@ -9,6 +9,7 @@ locates: the values themselves always come from tomllib.
 from __future__ import annotations
 
 import bisect
+import contextlib
 import re
 
 __all__ = ["Positions"]
@@ -35,10 +36,9 @@ class Positions:
         self._starts = [0] + [m.end() for m in re.finditer("\n", text)]
         self.keys: dict[tuple, int] = {}
         self.values: dict[tuple, int] = {}
-        try:
+        # best effort: keep what was found
+        with contextlib.suppress(IndexError, ValueError, RecursionError):
             self._scan()
-        except (IndexError, ValueError, RecursionError):  # best effort: keep what was found
-            pass
 
     # -- queries ---------------------------------------------------------------------------
     def linecol(self, index: int) -> tuple[int, int]:

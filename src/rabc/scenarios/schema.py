@@ -83,7 +83,7 @@ from .positions import Positions
 from .specs import accepts, expect, spec_info
 from .strict import model_terms, stepwise
 
-__all__ = ["Scenario", "TOP_KEYS", "SIMULATION_KEYS"]
+__all__ = ["SIMULATION_KEYS", "TOP_KEYS", "Scenario"]
 
 TOP_KEYS = ("name", "description", "base", "plant", "reference", "controller", "simulation",
             "metrics", "campaign", "tune")

@@ -16,7 +16,7 @@ import numpy as np
 
 from ..model.delta import Delta
 
-__all__ = ["spec_info", "accepts", "expect"]
+__all__ = ["accepts", "expect", "spec_info"]
 
 
 def _spec_class(factory):

@@ -12,7 +12,7 @@ from collections.abc import Mapping, Sequence
 from . import expr as _expr
 from .locations import Checker, isnum, kind
 
-__all__ = ["stepwise", "model_terms"]
+__all__ = ["model_terms", "stepwise"]
 
 
 def stepwise(C: Checker, e, path: tuple, i: int, states: Sequence[str], extra: tuple,

@@ -21,7 +21,7 @@ import math
 import time
 from collections.abc import Callable
 
-__all__ = ["Budget", "progress_to", "SLICE", "CAP_FLOOR", "PROGRESS_AFTER"]
+__all__ = ["CAP_FLOOR", "PROGRESS_AFTER", "SLICE", "Budget", "progress_to"]
 
 #: Worst-case steps of one integration session (between two checks of the budget and clock).
 SLICE = 1_000_000

@@ -7,7 +7,7 @@ import threading
 import casadi as ca
 import numpy as np
 
-__all__ = ["call", "GridFunction", "BLOCK", "block"]
+__all__ = ["BLOCK", "GridFunction", "block", "call"]
 
 #: Points per call of a compiled block function (see :func:`block`).
 BLOCK = 128

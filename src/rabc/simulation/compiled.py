@@ -32,13 +32,22 @@ import time
 import warnings
 from collections.abc import Sequence
 from dataclasses import dataclass
-from functools import lru_cache
+from functools import cache
 from pathlib import Path
 
 import casadi as ca
 
-__all__ = ["CompiledCodeWarning", "Extra", "Library", "build", "cache_dir", "compiler",
-           "enabled", "FLAGS", "MAX_SOURCE_BYTES"]
+__all__ = [
+    "FLAGS",
+    "MAX_SOURCE_BYTES",
+    "CompiledCodeWarning",
+    "Extra",
+    "Library",
+    "build",
+    "cache_dir",
+    "compiler",
+    "enabled",
+]
 
 #: Compiler flags: optimised, position-independent, and no floating-point contraction, so that
 #: compiled code gives the interpreter's results bit for bit on every platform.
@@ -74,7 +83,7 @@ def enabled() -> bool:
     return os.environ.get("RABC_COMPILE", "1").strip().lower() not in ("0", "false", "no", "off")
 
 
-@lru_cache(maxsize=None)
+@cache
 def _compiler(cc_env: str | None, path: str) -> tuple[str, str] | None:
     candidates = [cc_env] if cc_env else ["cc", "gcc", "clang"]
     for name in candidates:

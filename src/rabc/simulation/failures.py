@@ -15,7 +15,7 @@ import numpy as np
 
 from .result import Status
 
-__all__ = ["check_states", "describe_failure", "cvodes_flag", "largest_state"]
+__all__ = ["check_states", "cvodes_flag", "describe_failure", "largest_state"]
 
 
 def cvodes_flag(text: str) -> str:

@@ -24,8 +24,14 @@ import numpy as np
 from .._io import atomic_write_text
 from ..errors import InputTypeError, ParameterError
 
-__all__ = ["metrics", "window_key", "check_windows", "write_metrics_csv", "integral",
-           "BASE_METRICS"]
+__all__ = [
+    "BASE_METRICS",
+    "check_windows",
+    "integral",
+    "metrics",
+    "window_key",
+    "write_metrics_csv",
+]
 
 #: The columns every run has, before the windows and the certificate's.
 BASE_METRICS = ("success", "status", "t_final", "max_abs_error", "rms_error", "iae", "ise",

@@ -38,7 +38,7 @@ import sys
 import sysconfig
 import warnings
 from dataclasses import dataclass
-from functools import lru_cache
+from functools import cache, lru_cache
 from importlib import resources
 from pathlib import Path
 
@@ -47,8 +47,16 @@ import numpy as np
 
 from . import compiled as _compiled
 
-__all__ = ["NativeIntegratorWarning", "Sundials", "NativeIntegrator", "sundials", "build",
-           "load", "SUPPORTED", "WALL_CLOCK_FLAG"]
+__all__ = [
+    "SUPPORTED",
+    "WALL_CLOCK_FLAG",
+    "NativeIntegrator",
+    "NativeIntegratorWarning",
+    "Sundials",
+    "build",
+    "load",
+    "sundials",
+]
 
 #: SUNDIALS major versions the driver supports.
 SUPPORTED = (6, 7)
@@ -122,7 +130,7 @@ def _version(config: Path) -> str | None:
     return m.group(1) if m else None
 
 
-@lru_cache(maxsize=None)
+@cache
 def _find(prefixes: tuple[Path, ...]) -> Sundials | str:
     found = []
     for prefix in prefixes:
@@ -267,6 +275,7 @@ class NativeIntegrator:
                          P.ctypes.data_as(dp), float(rtol), float(atol), int(max_steps),
                          float(min_step), float(wall_limit), out.ctypes.data_as(dp),
                          ctypes.byref(done), stats.ctypes.data_as(dp), name, 64)
-        st = {k: (float(v) if k in ("tcur", "hcur") else int(v)) for k, v in zip(_STATS, stats)}
+        st = {k: (float(v) if k in ("tcur", "hcur") else int(v))
+              for k, v in zip(_STATS, stats, strict=True)}
         st["done"] = int(done.value)
         return st, (None if flag >= 0 else name.value.decode() or f"CVODE flag {flag}")

@@ -27,8 +27,14 @@ from .. import _validate as V
 from ..design.discrete import check_method
 from ..errors import InputTypeError, ParameterError
 
-__all__ = ["SimOptions", "SampledOptions", "CVODES_SETTINGS", "PLANT_INTEGRATORS",
-           "INTEGRATORS", "MIN_STEP_SIZE"]
+__all__ = [
+    "CVODES_SETTINGS",
+    "INTEGRATORS",
+    "MIN_STEP_SIZE",
+    "PLANT_INTEGRATORS",
+    "SampledOptions",
+    "SimOptions",
+]
 
 #: The CVODES method of every continuous run (see the module docstring).
 CVODES_SETTINGS = MappingProxyType({

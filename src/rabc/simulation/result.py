@@ -20,7 +20,7 @@ from .._io import atomic_write_text
 from .metrics import integral
 from .metrics import metrics as _metrics
 
-__all__ = ["Result", "Status", "IntegratorStats"]
+__all__ = ["IntegratorStats", "Result", "Status"]
 
 
 class Status(enum.IntEnum):
@@ -96,7 +96,7 @@ class IntegratorStats:
 
     def __add__(self, other: IntegratorStats) -> IntegratorStats:
         return IntegratorStats(*(a + b for a, b in zip(asdict(self).values(),
-                                                        asdict(other).values())))
+                                                        asdict(other).values(), strict=True)))
 
     def as_dict(self) -> dict:
         return asdict(self)

@@ -39,7 +39,7 @@ from .failures import cvodes_flag
 from .options import SampledOptions
 from .result import IntegratorStats, Result, Status
 
-__all__ = ["simulate_sampled", "prepare_sampled", "ts_sweep", "TsSweep", "SWEEP_TS"]
+__all__ = ["SWEEP_TS", "TsSweep", "prepare_sampled", "simulate_sampled", "ts_sweep"]
 
 #: The default sweep of sample periods (each divides the paper's 80 s horizon).
 SWEEP_TS = (1e-4, 2e-4, 5e-4, 1e-3, 2e-3, 2.5e-3, 4e-3, 5e-3, 1e-2)
@@ -408,7 +408,7 @@ class TsSweep:
                  "ratio_to_continuous": float(e / self.continuous), "success": ok}
                 for T, e, r, vm, dv, ok in zip(self.Ts, self.max_abs_error, self.rms_error,
                                                self.max_abs_v, self.max_abs_deviation,
-                                               self.success)]
+                                               self.success, strict=True)]
 
 
 def ts_sweep(loop, Ts: Sequence[float] = SWEEP_TS, t_final: float = 80.0, *,

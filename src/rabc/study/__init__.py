@@ -7,6 +7,6 @@
 
 from . import example1, example2
 
-__all__ = ["example1", "example2", "EXAMPLES"]
+__all__ = ["EXAMPLES", "example1", "example2"]
 
 EXAMPLES = {1: example1, 2: example2}

@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from functools import lru_cache
+from functools import cache
 
 from ..design.avsc import AVSC
 from ..design.rac import RAC
@@ -11,7 +11,7 @@ from ..model.delta import Delta
 from ..model.reference import Reference
 from ..scenarios import Scenario, load
 
-__all__ = ["T_FINAL", "WINDOWS", "scenario", "reference", "paper_baselines"]
+__all__ = ["T_FINAL", "WINDOWS", "paper_baselines", "reference", "scenario"]
 
 T_FINAL = 80.0
 
@@ -19,7 +19,7 @@ T_FINAL = 80.0
 WINDOWS = ((0.0, 10.0), (50.0, 80.0), (70.0, 80.0))
 
 
-@lru_cache(maxsize=None)
+@cache
 def scenario(name: str) -> Scenario:
     """The shipped scenario ``name`` (``"example1"`` or ``"example2"``), read once."""
     return load(name)

@@ -16,8 +16,18 @@ from ..simulation.closedloop import ClosedLoop
 from .common import T_FINAL, paper_baselines
 from .common import scenario as _scenario
 
-__all__ = ["system", "plant", "reference", "rabc", "abc", "controllers", "loop", "scenario",
-           "T_FINAL", "CONTROLLERS"]
+__all__ = [
+    "CONTROLLERS",
+    "T_FINAL",
+    "abc",
+    "controllers",
+    "loop",
+    "plant",
+    "rabc",
+    "reference",
+    "scenario",
+    "system",
+]
 
 CONTROLLERS = ("rabc", "rac", "abc", "avsc")
 

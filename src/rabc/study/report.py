@@ -26,15 +26,15 @@ from ..simulation.result import Result
 from .common import WINDOWS
 
 __all__ = [
+    "MUCH_LARGER",
+    "REL_MARGIN",
     "Check",
     "Claim",
-    "paper_claims",
     "figure_facts",
-    "resolved_choices",
+    "paper_claims",
     "render_report",
+    "resolved_choices",
     "write_report",
-    "REL_MARGIN",
-    "MUCH_LARGER",
 ]
 
 #: A value counts as smaller than another only when it is at least this fraction below it.

@@ -33,15 +33,15 @@ if TYPE_CHECKING:  # (Matplotlib is imported when a figure is drawn)
     from matplotlib.figure import Figure
 
 __all__ = [
-    "run_example",
-    "run_avsc_rho_sweep",
+    "FIGURES",
+    "RHO1_FACTORS",
+    "Study",
     "figures_example1",
     "figures_example2",
-    "FIGURES",
-    "reproduce",
     "metrics_rows",
-    "Study",
-    "RHO1_FACTORS",
+    "reproduce",
+    "run_avsc_rho_sweep",
+    "run_example",
 ]
 
 #: Multiples of the paper's ρ1 at which AVSC is re-run to test "the steady-state error is

@@ -37,8 +37,17 @@ from ..campaign.definition import CampaignDef, campaign_def, metric_names, strip
 from ..scenarios import Scenario
 from ..scenarios.locations import kind
 
-__all__ = ["TuneDef", "Parameter", "Constraint", "tune_def", "aggregate", "TUNE_KEYS",
-           "CHECKS", "AGGREGATES", "OBJECTIVE_METRICS"]
+__all__ = [
+    "AGGREGATES",
+    "CHECKS",
+    "OBJECTIVE_METRICS",
+    "TUNE_KEYS",
+    "Constraint",
+    "Parameter",
+    "TuneDef",
+    "aggregate",
+    "tune_def",
+]
 
 TUNE_KEYS = ("seed", "train", "holdout", "generations", "popsize", "sigma0", "objective",
              "aggregate", "quantile", "parameters", "constraints")
@@ -268,7 +277,7 @@ def tune_def(scenario: Scenario) -> TuneDef:
 
 def values_of(td: TuneDef, u: Sequence[float]) -> dict[str, float]:
     """The controller values of a point of the optimiser's unit cube."""
-    return {p.path: p.from_unit(x) for p, x in zip(td.parameters, u)}
+    return {p.path: p.from_unit(x) for p, x in zip(td.parameters, u, strict=True)}
 
 
 def baseline_of(td: TuneDef, scenario: Scenario) -> dict[str, float]:

@@ -45,7 +45,7 @@ from .definition import (
     values_of,
 )
 
-__all__ = ["Candidate", "TuneResult", "run_tune", "STORE_NAME"]
+__all__ = ["STORE_NAME", "Candidate", "TuneResult", "run_tune"]
 
 STORE_NAME = "tune.sqlite"
 #: Row indices of the store: each kind of run in a range of its own.
@@ -238,10 +238,10 @@ def run_tune(scenario: Scenario, out: str | Path, *, workers: int | None = None,
         def evaluate(cands: list[Candidate], bases: list[int], nominal: list[int],
                      reference, on_row=None) -> None:
             lams = [ev.gain_condition(c) for c in cands]
-            jobs = [(c, "train", b) for c, b, lam in zip(cands, bases, lams)
+            jobs = [(c, "train", b) for c, b, lam in zip(cands, bases, lams, strict=True)
                     if lam is None or lam > 0 or "gain_condition" not in ev.checks]
             ev.runs(jobs, on_row)
-            for c, b, k, lam in zip(cands, bases, nominal, lams):
+            for c, b, k, lam in zip(cands, bases, nominal, lams, strict=True):
                 ran = lam is None or lam > 0 or "gain_condition" not in ev.checks
                 metrics, failed = ev.metrics("train", b) if ran else ([], 0)
                 cert = ev.certificate(c, k) if "certificate" in ev.checks and ran else None
@@ -275,7 +275,7 @@ def run_tune(scenario: Scenario, out: str | Path, *, workers: int | None = None,
                 bases = [D + g * stride + c * D for c in range(popsize)]
                 nominal = [_NOMINAL + 1 + g * popsize + c for c in range(popsize)]
                 evaluate(cands, bases, nominal, reference)
-                for x, c in zip(X, cands):
+                for x, c in zip(X, cands, strict=True):
                     scores[tuple(x)] = _scores(c, base)
                 with warnings.catch_warnings():
                     warnings.simplefilter("ignore")

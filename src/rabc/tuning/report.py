@@ -14,7 +14,7 @@ from .._io import atomic_write_text
 from ..scenarios import Scenario, ScenarioRunner
 from .optimizer import Candidate, TuneResult
 
-__all__ = ["write_tune_report", "tuned_scenario_text"]
+__all__ = ["tuned_scenario_text", "write_tune_report"]
 
 
 def tuned_scenario_text(scenario: Scenario, values: dict[str, float], source: str) -> str:

@@ -32,8 +32,13 @@ from ..errors import ParameterError
 from ..scenarios import Scenario
 from .definition import tune_def
 
-__all__ = ["SensitivityResult", "run_sensitivity", "write_sensitivity_report", "STORE_NAME",
-           "DEFAULT_METRICS"]
+__all__ = [
+    "DEFAULT_METRICS",
+    "STORE_NAME",
+    "SensitivityResult",
+    "run_sensitivity",
+    "write_sensitivity_report",
+]
 
 STORE_NAME = "sensitivity.sqlite"
 DEFAULT_METRICS = ("iae", "max_abs_error_50_80")
@@ -133,7 +138,7 @@ def run_sensitivity(scenario: Scenario, out: str | Path, *,
     problem = {"num_vars": len(params), "names": params, "bounds": [[0.0, 1.0]] * len(params)}
     U = sample.sample(problem, samples, calc_second_order=False, seed=seed)
     X = np.column_stack([_from_unit(cols[p], U[:, j]) for j, p in enumerate(params)])
-    design = [{p: float(x) for p, x in zip(params, row)} for row in X]
+    design = [{p: float(x) for p, x in zip(params, row, strict=True)} for row in X]
 
     out = ensure_writable_dir(out)
     store = Store(out, name=STORE_NAME, lock=True)
