@@ -43,7 +43,7 @@ from .adaptation import Adaptation
 from .law import Block, ControllerLaw, Layout
 from .rabc import AdaptiveSpec, certificate_spec, deltas, estimate_params
 
-__all__ = ["CFRABC"]
+__all__ = ["CFRABC", "default_omega"]
 
 Vec = float | Sequence[float] | np.ndarray
 
@@ -73,11 +73,17 @@ eta_hat0, width_theta, width_Theta, width_eta
         As in :class:`~rabc.design.rabc.RABC`.
     omega_n : float or array (n - 1), optional
         Natural frequencies ``ω_i > 0`` of the command filters (rad/s): the filter's error,
-        and so ``ξ``, is ``O(1/ω_i)``. The filter sits inside the loop of step i, which is
-        stable only for ``ω_i > k_i/(2ζ_i)`` (``docs/theory.md`` §6a); the default
-        ``ω_i = k_i/ζ_i`` is twice that.
+        and so ``ξ``, is ``O(1/ω_i)``. The filters sit inside the loop, which is stable only
+        for fast enough filters (``docs/theory.md`` §6a); the default is
+        :func:`default_omega`: twice the smallest ``ω_i ∝ k_i/ζ_i`` that makes the nominal
+        loop stable (``ω_1 = k_1/ζ_1`` at n = 2).
     zeta : float or array (n - 1)
         Damping ratios ``ζ_i > 0`` of the command filters.
+    xc_max, xc_dot_max : float or array (n - 1), optional
+        Magnitude and rate limits of the filters' outputs ``x_{i+1,c}`` and ``ẋ_{i+1,c}``
+        (Farrell et al. 2009, with the smooth saturation ``L tanh(·/L)``): the virtual
+        control a step asks of the next stays within what its state may take. ``ξ_i`` takes
+        up what a limit withholds, so the adaptation never sees it.
     v_max : float, optional
         The actuator's limit ``|v| <= v_max``: the command is limited to it and ``ξ_n`` takes
         up what the limit withholds, so that no adaptation law integrates it (anti-windup).
@@ -94,6 +100,8 @@ eta_hat0, width_theta, width_Theta, width_eta
 
     omega_n: Vec | None = None
     zeta: Vec = 1.5
+    xc_max: Vec | None = None
+    xc_dot_max: Vec | None = None
     v_max: float | None = None
     adaptation: Adaptation | None = None
 
@@ -118,11 +126,14 @@ eta_hat0, width_theta, width_Theta, width_eta
         xi0, blocks = estimate_params(self, system, params)
         m = max(n - 1, 1)
         zeta = V.positive_vector("zeta", self.zeta, m)
-        omega = (params.defaults["k"][:m] / zeta if self.omega_n is None
+        omega = (default_omega(params.defaults["k"][:m], zeta) if self.omega_n is None
                  else V.positive_vector("omega_n", self.omega_n, m))
         if n > 1:  # a first-order plant has no virtual control to filter
             params.add("omega_n", omega, "positive")
             params.add("zeta", zeta, "positive")
+            for nm in ("xc_max", "xc_dot_max"):
+                if getattr(self, nm) is not None:
+                    params.add(nm, V.positive_vector(nm, getattr(self, nm), m), "positive")
         if sat:
             params.add("v_max", V.positive("v_max", self.v_max), "positive")
         if self.adaptation is not None:
@@ -143,6 +154,84 @@ eta_hat0, width_theta, width_Theta, width_eta
                 actuator="u_hat" if sat else "u_d", modified=self.adaptation is not None,
                 delta_floor=self.delta_min is not None, assumptions=ASSUMPTIONS),
         )
+
+
+def _sat(u, pr, name: str, i: int):
+    """The smooth saturation ``L tanh(u/L)`` at the limit ``pr[name][i]`` (none: ``u``)."""
+    if name not in pr:
+        return u
+    lim = pr[name][i]
+    return lim * ca.tanh(u / lim)
+
+
+def default_omega(k: Vec, zeta: Vec) -> np.ndarray:
+    """The default natural frequencies of the command filters: ``ω_i = a k_i/ζ_i``.
+
+    ``a`` is twice the smallest value for which the nominal loop is stable (the chain of
+    integrators with the gains ``k_i`` and the filters, constant couplings, estimates exact;
+    ``docs/theory.md`` §6a), and at least 1. On the manifold ``z̄ = 0``, whose own dynamics
+    are stable at any filter, what is left is the filters and the compensating signals,
+
+    .. code-block:: text
+
+        ẍ_{i+1,c} = −2ζ_i ω_i ẋ_{i+1,c} − ω_i² (x_{i+1,c} − α_i⁰),   α_i⁰ = ẋ_{i,c} − k_i ξ_i
+        ξ̇_i = −k_i ξ_i + ξ_{i+1} + x_{i+1,c} − α_i⁰,                  ẋ_{1,c} = 0, ξ_n = 0
+
+    a linear system whose stability depends only on ``k``, ``ζ`` and ``ω`` (constant
+    couplings scale the states). For n = 2 its boundary is ``ω_1 = k_1/(2ζ_1)`` (Routh), so
+    the default is ``k_1/ζ_1``; for longer chains the filters of neighbouring steps interact
+    and ``a`` grows with n.
+
+    Parameters
+    ----------
+    k, zeta : array (n - 1)
+        The gains and the filters' damping ratios of steps 1 … n − 1.
+
+    Examples
+    --------
+    >>> default_omega([200.0], [1.5])
+    array([133.33333333])
+    >>> bool(default_omega([1.0] * 7, [1.5] * 7)[0] > 50)  # an eighth-order chain
+    True
+    """
+    k, zeta = np.atleast_1d(np.asarray(k, float)), np.atleast_1d(np.asarray(zeta, float))
+    base = k / zeta
+    if len(k) == 1:  # Routh: s³ + 2ζω s² + ω² s + k ω² is stable for ω > k/(2ζ)
+        return base
+
+    def abscissa(a: float) -> float:
+        return float(np.max(np.linalg.eigvals(_reduced_loop(k, a * base, zeta)).real))
+
+    lo, hi = 0.0, 0.5
+    while abscissa(hi) >= 0.0:
+        lo, hi = hi, 2.0 * hi
+    for _ in range(50):  # bisection on the stability boundary, to a relative 1e-12
+        mid = 0.5 * (lo + hi)
+        lo, hi = (mid, hi) if abscissa(mid) >= 0.0 else (lo, mid)
+    return max(1.0, 2.0 * hi) * base
+
+
+def _reduced_loop(k: np.ndarray, om: np.ndarray, ze: np.ndarray) -> np.ndarray:
+    """The matrix of the loop on ``z̄ = 0`` (see :func:`default_omega`), states
+    ``[x_{i+1,c}; ẋ_{i+1,c}; ξ_i]``, i = 1 … n − 1."""
+    m = len(k)
+    A = np.zeros((3 * m, 3 * m))
+    for i in range(m):
+        q, p, x = i, m + i, 2 * m + i
+        alpha = np.zeros(3 * m)  # α_i⁰ = ẋ_{i,c} − k_i ξ_i
+        alpha[x] = -k[i]
+        if i:
+            alpha[p - 1] = 1.0
+        A[q, p] = 1.0
+        A[p] = om[i] ** 2 * alpha
+        A[p, p] -= 2 * ze[i] * om[i]
+        A[p, q] -= om[i] ** 2
+        A[x] = -alpha
+        A[x, x] -= k[i]
+        A[x, q] += 1.0
+        if i + 1 < m:
+            A[x, x + 1] += 1.0
+    return A
 
 
 def _build(system, spec: CFRABC, params: ParamLayout, states: Layout, sat: bool):
@@ -224,7 +313,13 @@ def _build(system, spec: CFRABC, params: ParamLayout, states: Layout, sat: bool)
         om, ze = pr["omega_n"], pr["zeta"]
         for i in range(n - 1):
             xc_dot.append(xcd[i + 1])
-            xcd_dot.append(-2 * ze[i] * om[i] * xcd[i + 1] - om[i] ** 2 * (xc[i + 1] - alpha0[i]))
+            if "xc_max" in pr or "xc_dot_max" in pr:  # Farrell et al. (2009), Fig. 2
+                a = _sat(alpha0[i], pr, "xc_max", i)
+                rate = _sat(om[i] / (2 * ze[i]) * (a - xc[i + 1]), pr, "xc_dot_max", i)
+                xcd_dot.append(2 * ze[i] * om[i] * (rate - xcd[i + 1]))
+            else:
+                xcd_dot.append(-2 * ze[i] * om[i] * xcd[i + 1]
+                               - om[i] ** 2 * (xc[i + 1] - alpha0[i]))
             comp_dot.append(-k[i] * comp[i] + g[i] * comp[i + 1]
                             + g[i] * (xc[i + 1] - alpha0[i]))
     blocks = [Block.numbered("z", n), Block.numbered("zbar", n),
