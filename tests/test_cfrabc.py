@@ -249,3 +249,104 @@ def test_modified_adaptation_keeps_the_certificate():
     cert = certify(loop, res)
     assert cert.ok, cert.message
     assert np.min(np.asarray(res.signals["adapt_gain[0]"])) < 1.0  # the dead-band acted
+
+
+# -- filter limits and the default filter frequencies -------------------------------------------
+def test_filter_limits_bound_the_filter_and_keep_the_certificate():
+    """Example 2 with limits that bind: the filter's output and rate stay within them (the
+    smooth saturation), ξ_1 takes up what they withhold, and (57-CF) still holds."""
+    loop = cf_loop(example2, xc_max=0.8, xc_dot_max=2.0)
+    free = cf_loop(example2).simulate(20.0)
+    res = loop.simulate(20.0)
+    assert res.success, res.message
+    s = res.signals
+    assert np.max(np.abs(free.signals["alpha1"])) > 0.8  # the limits bind on this run
+    assert np.max(np.abs(free.signals["x2c_dot"])) > 2.0
+    # to the integrator's tolerance: x_{2,c} approaches L tanh(α/L) < L from below
+    assert np.max(np.abs(s["x2c"])) <= 0.8 * (1 + 1e-6)
+    assert np.max(np.abs(s["x2c_dot"])) <= 2.0 * (1 + 1e-6)
+    assert np.max(np.abs(s["xi1"])) > 10 * np.max(np.abs(free.signals["xi1"]))
+    cert = certify(loop, res)
+    assert cert.ok, cert.message
+
+
+def test_far_limits_reproduce_the_unlimited_filter_and_no_limits_change_nothing():
+    """L tanh(u/L) -> u as L grows: limits far above the signals give the unlimited run to
+    within the integrator's tolerance; without limits the law has no limit parameters."""
+    free = cf_loop(example2)
+    assert "xc_max" not in free.law.params.names
+    assert "xc_dot_max" not in free.law.params.names
+    a, b = free.simulate(5.0), cf_loop(example2, xc_max=1e6, xc_dot_max=1e8).simulate(5.0)
+    assert np.max(np.abs(a["z1"] - b["z1"])) <= 1e-6 * np.max(np.abs(a["z1"])) + 1e-9
+    with pytest.raises(ValueError, match="xc_dot_max"):
+        CF(k=1.0, xc_dot_max=0.0).synthesize(example2.system())
+    with pytest.raises(ValueError, match="xc_max"):
+        CF(k=1.0, xc_max=[1.0, 2.0]).synthesize(example2.system())
+
+
+def test_filter_limits_from_toml():
+    sc = loads(f'base = "{load("example2").sources[0]}"\nname = "cf"\n'
+               '[controller]\ntype = "cf-rabc"\nxc_max = 3.0\nxc_dot_max = 50.0\n',
+               name="cf.toml")
+    prm = sc.law().params.defaults
+    assert prm["xc_max"].tolist() == [3.0] and prm["xc_dot_max"].tolist() == [50.0]
+
+
+def full_linear_loop(n: int, k: float, om: float, ze: float) -> np.ndarray:
+    """The Jacobian of the whole nominal CF loop on a chain of integrators (plant, filters,
+    ξ; y_d = 0, estimates exact), written from docs/theory.md §6a independently of the
+    reduced matrix of ``default_omega``."""
+    x, q, pp, xi = (ca.SX.sym(nm, m) for nm, m in (("x", n), ("q", n - 1), ("p", n - 1),
+                                                    ("xi", n - 1)))
+    xc, xcd = [0] + [q[i] for i in range(n - 1)], [0] + [pp[i] for i in range(n - 1)]
+    comp = [xi[i] for i in range(n - 1)] + [0]
+    z = [x[i] - xc[i] for i in range(n)]
+    zb = [z[i] - comp[i] for i in range(n)]
+    al = [xcd[i] - k * z[i] - (zb[i - 1] if i else 0) for i in range(n)]
+    f = ca.vertcat(*[x[i + 1] for i in range(n - 1)], al[-1], pp,
+                   *[-2 * ze * om * pp[i] - om ** 2 * (q[i] - al[i]) for i in range(n - 1)],
+                   *[-k * comp[i] + comp[i + 1] + q[i] - al[i] for i in range(n - 1)])
+    s = ca.vertcat(x, q, pp, xi)
+    return np.array(ca.Function("J", [s], [ca.jacobian(f, s)])(np.zeros(s.shape[0])))
+
+
+@pytest.mark.parametrize("n", [2, 3, 5, 8])
+def test_default_filter_frequency_is_twice_the_stability_boundary(n):
+    from rabc.design.cfrabc import default_omega
+
+    k, ze = 2.0, 1.5
+    om = default_omega([k] * (n - 1), [ze] * (n - 1))
+    assert np.ptp(om) == 0.0 and om[0] >= k / ze
+    if n == 2:
+        assert om[0] == k / ze  # Routh: the boundary is k/(2ζ)
+    else:
+        def abscissa(w):
+            return np.max(np.linalg.eigvals(full_linear_loop(n, k, w, ze)).real)
+        # the boundary is om/2: unstable just below it, stable above it
+        assert abscissa(0.49 * om[0]) > 0 > abscissa(0.51 * om[0])
+        assert abscissa(om[0]) < 0
+    assert default_omega([200.0], [1.5]).tolist() == [200.0 / 1.5]  # Example 2, unchanged
+
+
+def test_eighth_order_chain_runs_and_tracks_with_the_default_filters():
+    """The chain of benchmarks/scaling.py at n = 8 (k_i = 1): the default filters (ω ≈ 118)
+    keep the compiled closed loop stable and tracking from a start on the filter's manifold
+    (x_2(0) = x_{2,c}(0) = ẏ_d(0)); the filters at 20 rad/s, below the boundary, diverge."""
+    from benchmarks.scaling import chain_loop as bench_chain
+    from benchmarks.scaling import chain_spec, chain_system
+
+    n, base = 8, chain_spec()
+    spec = CF(**{nm: getattr(base, nm) for nm in SHARED})
+    rows = {}
+    for label, s in (("default", spec), ("slow", spec.with_(omega_n=20.0))):
+        loop = bench_chain(n, s.synthesize(chain_system(n)))
+        x0, xi0 = np.zeros(n), loop.law.xi0.copy()
+        x0[1] = xi0[loop.law.state_names.index("x2c")] = 0.1
+        res = loop.simulate(20.0, x0=x0, xi0=xi0)
+        m = res.time >= 10.0
+        rows[label] = (res, float(np.max(np.abs(res.signals["z1"][m]))) if m.any() else np.inf)
+    res, err = rows["default"]
+    assert res.success and res.time[-1] == 20.0
+    assert err < 0.02  # the reference's amplitude is 0.2
+    slow, err_slow = rows["slow"]
+    assert (not slow.success) or err_slow > 1.0
