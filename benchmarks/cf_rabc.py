@@ -6,7 +6,8 @@
   seed 0), the file's gains, CF-RABC's default filters: the command's total variation per
   sample over [50, 80] s (on ``v_cmd``, before saturation) and max |e| over [50, 80] s.
 - ``omega``: continuous Example 2 with CF-RABC (ζ = 1) for ω_n = 150 … 2400: max |e|,
-  max |ξ_1| and max |z̄_1| over [50, 80] s, against RABC's max |e|.
+  max |ξ_1| and max |z̄_1| over [50, 80] s, against RABC's max |e|, and the spread of
+  ``(max|e| − max|z̄_1|) ω_n`` (the filter's share of the error against ``1/ω_n``).
 - ``cost``: the chain plant of ``benchmarks/scaling.py`` at n = 1 … 8, both designs:
   synthesis time, instructions of the law and one evaluation of it (fastest of repeats,
   interleaved), and the geometric mean of the growth per order.
@@ -92,8 +93,11 @@ def omega(omegas=(150.0, 300.0, 600.0, 1200.0, 2400.0)) -> dict:
         rows.append({"omega_n": om, **{f"max_{nm}_50_80": float(np.max(np.abs(r.signals[nm][m])))
                                        for nm in ("z1", "xi1", "zbar1")}})
     xi_om = [row["max_xi1_50_80"] * row["omega_n"] for row in rows]
+    # the filter's share of the error, max|e| − max|z̄_1|, against 1/ω_n (max|e| levels at z̄_1)
+    extra_om = [(row["max_z1_50_80"] - row["max_zbar1_50_80"]) * row["omega_n"] for row in rows]
     return {"rabc_max_e_50_80": float(np.max(np.abs(res.signals["z1"][w]))), "rows": rows,
-            "xi1_times_omega_spread": float(np.ptp(xi_om) / np.mean(xi_om))}
+            "xi1_times_omega_spread": float(np.ptp(xi_om) / np.mean(xi_om)),
+            "excess_error_times_omega_spread": float(np.ptp(extra_om) / np.mean(extra_om))}
 
 
 def _geomean(values) -> float:

@@ -71,8 +71,11 @@ for om in omegas:
         rows[key].append(window_max(r, nm))
 table["omega"] = {"omega_n": omegas, **rows}
 say(f"omega: {rows}")
+# max |e| levels at the compensated error; what the filter adds above it falls as 1/ω_n
 series = {r"max $|\xi_1|$": rows["max |ξ_1|"], "max |e|": rows["max |e|"],
-          r"max $|\bar z_1|$ (compensated error)": rows["max |z̄_1|"]}
+          r"max $|\bar z_1|$ (compensated error)": rows["max |z̄_1|"],
+          r"max |e| $-$ max $|\bar z_1|$": [e - z for e, z in zip(rows["max |e|"],
+                                                                rows["max |z̄_1|"])]}
 plots.save(plots.fig_error_vs_omega(omegas, series, reference=table["continuous"]["RABC"],
                                     reference_label="RABC max |e|",
                                     title="Example 2, CF-RABC (ζ = 1): 50–80 s"),

@@ -156,9 +156,11 @@ def test_compensating_signal_falls_as_one_over_omega_n():
     om, xi1, e, zb = np.array(rows).T
     assert np.ptp(xi1 * om) <= 0.05 * np.mean(xi1 * om)
     assert np.all(np.diff(e) < 0)
-    # what is left of the error beyond z̄_1 falls like 1/ω_n too
+    # what is left of the error beyond z̄_1 falls like 1/ω_n too (within 2 % measured)
     extra = e - zb
-    assert np.all(np.abs(extra * om / np.mean(extra * om) - 1) <= 0.15)
+    assert np.all(np.abs(extra * om / np.mean(extra * om) - 1) <= 0.05)
+    # max |e| itself does not: it levels at the compensated error, the floor (docs/cf-rabc.md)
+    assert np.all(e > zb) and e[0] / e[-1] < 0.5 * om[-1] / om[0]
 
 
 def test_no_derivative_of_a_virtual_control_the_cost_is_linear_in_n():
