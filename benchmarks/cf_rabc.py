@@ -11,7 +11,8 @@
 - ``cost``: the chain plant of ``benchmarks/scaling.py`` at n = 1 … 8, both designs:
   synthesis time, instructions of the law and one evaluation of it (fastest of repeats,
   interleaved), and the geometric mean of the growth per order.
-- ``export``: the C step of CF-RABC at n = 8 (and RABC at n = 6 as the peer), through
+- ``export``: the C step of CF-RABC at n = 8 with filter limits (and RABC at n = 6 as the
+  peer), through
   ``benchmarks/bench_export.py``: compile time at -O2, one step, replay against Python.
 - ``certificate``: the CF-RABC certificate on Examples 1, 2 and a third-order chain.
 
@@ -151,7 +152,10 @@ def export(n_cf: int = 8, n_rabc: int = 6) -> dict:
     from .scaling import chain_spec
 
     base = chain_spec()
-    cf = CFRABC(**{k: getattr(base, k) for k in SHARED})
+    # the replay's sampled run starts on RABC's manifold with the filters at rest; the chain
+    # of default filters differentiates that start seven times (x8c_dot leaves 1e8 at 9 ms),
+    # so the filters are limited (docs/cf-rabc.md, "High orders")
+    cf = CFRABC(**{k: getattr(base, k) for k in SHARED}, xc_max=2.0, xc_dot_max=10.0)
     return {"cf_rabc": order(n_cf, spec=cf), "rabc": order(n_rabc)}
 
 

@@ -9,10 +9,12 @@ TCST 20(3), 2012) passes each virtual control ``α_i⁰`` through a second-order
 
     ẍ_{i+1,c} = −2ζ_i ω_i ẋ_{i+1,c} − ω_i² (x_{i+1,c} − α_i⁰),     i = 1 … n−1,  x_{1,c} = y_d
 
-and removes the filter's error from the errors that drive the adaptation with compensating
-signals ``ξ̇_i = −k_i ξ_i + g_i ξ_{i+1} + g_i (x_{i+1,c} − α_i⁰)`` (``ξ_n = 0``; with a declared
-actuator limit ``ξ̇_n = −k_n ξ_n + g_n (û − u_d)``, ``û`` the actuator output at the limited
-command: the anti-windup). With ``z̃_i = x_i − x_{i,c}`` and ``z̄_i = z̃_i − ξ_i``,
+(with optional smooth magnitude and rate limits, ``xc_max`` and ``xc_dot_max``: Farrell et
+al.'s Fig. 2) and removes the filter's error from the errors that drive the adaptation with
+compensating signals ``ξ̇_i = −k_i ξ_i + g_i ξ_{i+1} + g_i (x_{i+1,c} − α_i⁰)`` (``ξ_n = 0``;
+with a declared actuator limit ``ξ̇_n = −k_n ξ_n + g_n (û − u_d)``, ``û`` the actuator
+output at the limited command: the anti-windup). With ``z̃_i = x_i − x_{i,c}`` and
+``z̄_i = z̃_i − ξ_i``,
 
 .. code-block:: text
 
