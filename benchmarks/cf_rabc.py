@@ -6,11 +6,13 @@
   seed 0), the file's gains, CF-RABC's default filters: the command's total variation per
   sample over [50, 80] s (on ``v_cmd``, before saturation) and max |e| over [50, 80] s.
 - ``omega``: continuous Example 2 with CF-RABC (ζ = 1) for ω_n = 150 … 2400: max |e|,
-  max |ξ_1| and max |z̄_1| over [50, 80] s, against RABC's max |e|.
+  max |ξ_1| and max |z̄_1| over [50, 80] s, against RABC's max |e|, and the spread of
+  ``(max|e| − max|z̄_1|) ω_n`` (the filter's share of the error against ``1/ω_n``).
 - ``cost``: the chain plant of ``benchmarks/scaling.py`` at n = 1 … 8, both designs:
   synthesis time, instructions of the law and one evaluation of it (fastest of repeats,
   interleaved), and the geometric mean of the growth per order.
-- ``export``: the C step of CF-RABC at n = 8 (and RABC at n = 6 as the peer), through
+- ``export``: the C step of CF-RABC at n = 8 with filter limits (and RABC at n = 6 as the
+  peer), through
   ``benchmarks/bench_export.py``: compile time at -O2, one step, replay against Python.
 - ``certificate``: the CF-RABC certificate on Examples 1, 2 and a third-order chain.
 
@@ -93,8 +95,11 @@ def omega(omegas=(150.0, 300.0, 600.0, 1200.0, 2400.0)) -> dict:
         rows.append({"omega_n": om, **{f"max_{nm}_50_80": float(np.max(np.abs(r.signals[nm][m])))
                                        for nm in ("z1", "xi1", "zbar1")}})
     xi_om = [row["max_xi1_50_80"] * row["omega_n"] for row in rows]
+    # the filter's share of the error, max|e| − max|z̄_1|, against 1/ω_n (max|e| levels at z̄_1)
+    extra_om = [(row["max_z1_50_80"] - row["max_zbar1_50_80"]) * row["omega_n"] for row in rows]
     return {"rabc_max_e_50_80": float(np.max(np.abs(res.signals["z1"][w]))), "rows": rows,
-            "xi1_times_omega_spread": float(np.ptp(xi_om) / np.mean(xi_om))}
+            "xi1_times_omega_spread": float(np.ptp(xi_om) / np.mean(xi_om)),
+            "excess_error_times_omega_spread": float(np.ptp(extra_om) / np.mean(extra_om))}
 
 
 def _geomean(values) -> float:
@@ -148,7 +153,10 @@ def export(n_cf: int = 8, n_rabc: int = 6) -> dict:
     from .scaling import chain_spec
 
     base = chain_spec()
-    cf = CFRABC(**{k: getattr(base, k) for k in SHARED})
+    # the replay's sampled run starts on RABC's manifold with the filters at rest; the chain
+    # of default filters differentiates that start seven times (x8c_dot leaves 1e8 at 9 ms),
+    # so the filters are limited (docs/cf-rabc.md, "High orders")
+    cf = CFRABC(**{k: getattr(base, k) for k in SHARED}, xc_max=2.0, xc_dot_max=10.0)
     return {"cf_rabc": order(n_cf, spec=cf), "rabc": order(n_rabc)}
 
 
