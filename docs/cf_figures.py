@@ -75,7 +75,7 @@ say(f"omega: {rows}")
 series = {r"max $|\xi_1|$": rows["max |ξ_1|"], "max |e|": rows["max |e|"],
           r"max $|\bar z_1|$ (compensated error)": rows["max |z̄_1|"],
           r"max |e| $-$ max $|\bar z_1|$": [e - z for e, z in zip(rows["max |e|"],
-                                                                rows["max |z̄_1|"], strict=False)]}
+                                                                rows["max |z̄_1|"], strict=True)]}
 plots.save(plots.fig_error_vs_omega(omegas, series, reference=table["continuous"]["RABC"],
                                     reference_label="RABC max |e|",
                                     title="Example 2, CF-RABC (ζ = 1): 50–80 s"),
