@@ -24,7 +24,7 @@ try:
 except PackageNotFoundError:  # a source tree that is not installed
     __version__ = "0+unknown"
 
-from .analysis import Certificate, certify
+from .analysis import Certificate, Outcome, certify
 from .campaign import run_campaign
 from .deploy import ControllerRuntime, export_c, export_fmu, to_nlsys
 from .design import (
@@ -61,6 +61,7 @@ from .simulation import (
     ClosedLoop,
     CompiledCodeWarning,
     IntegratorStats,
+    Metrics,
     NativeIntegratorWarning,
     Result,
     SampledOptions,
@@ -91,7 +92,9 @@ __all__ = [
     "InputError",
     "InputTypeError",
     "IntegratorStats",
+    "Metrics",
     "NativeIntegratorWarning",
+    "Outcome",
     "ParameterError",
     "Plant",
     "RabcError",

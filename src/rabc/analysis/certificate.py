@@ -66,6 +66,7 @@ from ..model.projection import projection_integral
 from ..simulation import compiled as _compiled
 from ..simulation.buffers import GridFunction, block
 from ..simulation.closedloop import ClosedLoop
+from ..simulation.metrics import CertificateMetrics
 from ..simulation.result import Result
 
 __all__ = ["INTEGRATOR_SAFETY", "ROUNDING_TOLERANCE", "Certificate", "certify", "prepare"]
@@ -167,21 +168,15 @@ class Certificate:
     ultimate_bound: float = float("nan")
     rounding_tolerance: float = ROUNDING_TOLERANCE
 
-    def metrics(self) -> dict[str, object]:
+    def metrics(self) -> CertificateMetrics:
         """The certificate's columns of ``metrics.csv`` (empty cells where none applies)."""
         lam = None if math.isnan(self.lambda_min) else float(self.lambda_min)
         if not self.applies:
-            return {"gain_lambda_min": lam, "certificate_ok": "n/a",
-                    "certificate_worst_margin": None, "certificate_worst_time": None,
-                    "certificate_growth_58": None, "assumption_violations": None}
-        return {
-            "gain_lambda_min": lam,
-            "certificate_ok": bool(self.ok),
-            "certificate_worst_margin": float(self.worst_margin),
-            "certificate_worst_time": float(self.worst_time),
-            "certificate_growth_58": float(self.peak_growth_58),
-            "assumption_violations": "; ".join(self.violations),
-        }
+            return CertificateMetrics(applies=False, gain_lambda_min=lam)
+        return CertificateMetrics(
+            applies=True, ok=bool(self.ok), worst_margin=float(self.worst_margin),
+            worst_time=float(self.worst_time), growth_58=float(self.peak_growth_58),
+            assumption_violations="; ".join(self.violations), gain_lambda_min=lam)
 
     def __repr__(self) -> str:
         return f"Certificate({self.controller}: {self.message})"
@@ -324,7 +319,7 @@ def _functions(loop: ClosedLoop, compiled: bool | None) -> _Functions:
     return per_loop[key]
 
 
-def certify(loop: ClosedLoop, result: Result, *, attach: bool = True) -> Certificate:
+def certify(loop: ClosedLoop, result: Result) -> Certificate:
     """Evaluate Theorem 1 along ``result``, a run of ``loop``.
 
     Parameters
@@ -334,17 +329,15 @@ def certify(loop: ClosedLoop, result: Result, *, attach: bool = True) -> Certifi
     result : Result
         A run of ``loop`` (the true values and overrides it used are read from
         ``result.params``; its tolerances from ``result.options``).
-    attach : bool
-        Store the certificate in ``result.certificate``, so that ``result.metrics()`` and
-        ``metrics.csv`` carry ``certificate_ok``, ``certificate_worst_margin``,
-        ``certificate_worst_time``, ``certificate_growth_58``,
-        ``assumption_violations`` and ``gain_lambda_min``.
 
     Returns
     -------
     Certificate
         With ``applies=False`` and a message saying why, for a controller Theorem 1 does not
-        cover (ABC, RABC1, the baselines).
+        cover (ABC, RABC1, the baselines). ``result`` is not changed: pair the two in an
+        :class:`~rabc.analysis.outcome.Outcome` where both are needed (its metrics then carry
+        ``certificate_ok``, ``certificate_worst_margin``, ``certificate_worst_time``,
+        ``certificate_growth_58``, ``assumption_violations`` and ``gain_lambda_min``).
 
     Examples
     --------
@@ -369,8 +362,6 @@ def certify(loop: ClosedLoop, result: Result, *, attach: bool = True) -> Certifi
                            lambda_min=gc.lambda_min if gc is not None else float("nan"))
     else:
         cert = _certify(loop, result)
-    if attach:
-        result.certificate = cert
     return cert
 
 
@@ -387,7 +378,7 @@ def _certify(loop: ClosedLoop, result: Result) -> Certificate:
     P = np.concatenate([prm[nm] for nm in loop.params.names])
     time = np.asarray(result.time, dtype=float)
     S = np.vstack([np.asarray(result.signals[nm], dtype=float) for nm in loop.state_names])
-    compiled = getattr(result.options, "compiled", None)
+    compiled = result.options.compiled
     fns = _functions(loop, compiled)
     K = spec.projection_order
 
@@ -463,8 +454,7 @@ def _certify(loop: ClosedLoop, result: Result) -> Certificate:
     dissipated = _cumtrapz(ZLZ, time) if floor else np.zeros_like(time)
     ultimate = (float(np.sum(c * prm[spec.delta_floor] / k_s)) if floor else float("nan"))
     margin_58 = bound_58 - V - dissipated
-    rtol = float(getattr(result.options, "rtol", 1e-8))
-    atol = float(getattr(result.options, "atol", 1e-10))
+    rtol, atol = float(result.options.rtol), float(result.options.atol)
     tol_58 = INTEGRATOR_SAFETY * np.sum(gV_abs * (rtol * np.abs(S) + atol), axis=0)
 
     finite = np.all(np.isfinite(np.vstack([V, V_dot, bound])))

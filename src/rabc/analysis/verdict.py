@@ -11,15 +11,17 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..design.law import ControllerLaw
+from ..simulation.options import SampledOptions
 from ..simulation.result import Result
+from .outcome import Outcome
 
-__all__ = ["FAILS", "HOLDS", "NOT_APPLICABLE", "NOT_CHECKED", "Check", "Verdict", "verdict"]
+__all__ = ["FAILS", "HOLDS", "NOT_APPLICABLE", "NOT_CHECKED", "RunCheck", "Verdict", "verdict"]
 
 HOLDS, FAILS, NOT_APPLICABLE, NOT_CHECKED = "holds", "FAILS", "does not apply", "not checked"
 
 
 @dataclass(frozen=True)
-class Check:
+class RunCheck:
     """One check of a run: its name, its outcome (:data:`HOLDS`, :data:`FAILS`,
     :data:`NOT_APPLICABLE` or :data:`NOT_CHECKED`) and the numbers behind it."""
 
@@ -38,7 +40,7 @@ class Check:
 class Verdict:
     """The checks of one run, in order: integration, gain condition (53), certificate."""
 
-    checks: tuple[Check, ...]
+    checks: tuple[RunCheck, ...]
 
     @property
     def ok(self) -> bool:
@@ -54,7 +56,7 @@ class Verdict:
         return "; ".join(map(str, self.checks))
 
 
-def _integration(result: Result) -> Check:
+def _integration(result: Result) -> RunCheck:
     st = result.stats
     if st.samples:
         count = f"{st.samples} samples of Ts = {result.options.Ts:g} s"
@@ -63,37 +65,37 @@ def _integration(result: Result) -> Check:
     else:
         count = f"{st.nsteps} steps"
     if result.success:
-        return Check("integration", HOLDS, count, word="ok")
-    return Check("integration", FAILS, f"{result.message}; {count}", word="STOPPED EARLY")
+        return RunCheck("integration", HOLDS, count, word="ok")
+    return RunCheck("integration", FAILS, f"{result.message}; {count}", word="STOPPED EARLY")
 
 
-def _gains(result: Result, law: ControllerLaw) -> Check:
+def _gains(result: Result, law: ControllerLaw) -> RunCheck:
     name = "gain condition (53)"
     gc = law.gain_condition(result.params)
     if gc is None:
-        return Check(name, NOT_APPLICABLE, f"not part of {law.name.upper()}'s design")
+        return RunCheck(name, NOT_APPLICABLE, f"not part of {law.name.upper()}'s design")
     if gc.ok:
-        return Check(name, HOLDS, f"λ_min(Λ) = {gc.lambda_min:.4g}")
-    return Check(name, FAILS, gc.message().split(": ", 1)[1])
+        return RunCheck(name, HOLDS, f"λ_min(Λ) = {gc.lambda_min:.4g}")
+    return RunCheck(name, FAILS, gc.message().split(": ", 1)[1])
 
 
-def _certificate(result: Result, law: ControllerLaw) -> Check:
+def _certificate(outcome: Outcome, law: ControllerLaw) -> RunCheck:
     spec = law.certificate
     name = f"certificate ({spec.theorem if spec is not None else 'Theorem 1'})"
-    cert = result.certificate
-    if getattr(result.options, "Ts", None) is not None and cert is None:
-        return Check(name, NOT_APPLICABLE, "Theorem 1 is about the continuous-time loop; this "
+    result, cert = outcome.result, outcome.certificate
+    if isinstance(result.options, SampledOptions) and cert is None:
+        return RunCheck(name, NOT_APPLICABLE, "Theorem 1 is about the continuous-time loop; this "
                                            "is a sampled-data run")
     if not law.certificate_applies:
-        return Check(name, NOT_APPLICABLE, law.certificate_reason or
+        return RunCheck(name, NOT_APPLICABLE, law.certificate_reason or
                      f"Theorem 1 does not cover {law.name.upper()}")
     if cert is None:
-        return Check(name, NOT_CHECKED, "call rabc.certify(loop, result)" if result.success
+        return RunCheck(name, NOT_CHECKED, "call rabc.certify(loop, result)" if result.success
                      else "the run did not finish")
     where = (f"worst margin of (57) {cert.worst_margin:.3g} at t = {cert.worst_time:.4g} s"
              if np.isfinite(cert.worst_margin) else "")
     if cert.ok:
-        return Check(name, HOLDS, f"{where}; growth used of (58) {cert.peak_growth_58:.3g}")
+        return RunCheck(name, HOLDS, f"{where}; growth used of (58) {cert.peak_growth_58:.3g}")
     why = list(cert.bound_failures)
     if not result.success:
         why.append("the run did not finish")
@@ -101,11 +103,12 @@ def _certificate(result: Result, law: ControllerLaw) -> Check:
         why.append("assumptions violated: " + "; ".join(
             "the gain condition (53)" if v.startswith("gain condition (53)") else v
             for v in cert.violations))
-    return Check(name, FAILS, "; ".join(why))
+    return RunCheck(name, FAILS, "; ".join(why))
 
 
-def verdict(result: Result, law: ControllerLaw) -> Verdict:
-    """The verdict of ``result``, a run of a loop with controller ``law``.
+def verdict(outcome: Outcome, law: ControllerLaw) -> Verdict:
+    """The verdict of ``outcome``: a run of a loop with controller ``law``, and its
+    certificate (if it was checked).
 
     Examples
     --------
@@ -113,11 +116,11 @@ def verdict(result: Result, law: ControllerLaw) -> Verdict:
     >>> from rabc.study import example2
     >>> loop = example2.loop("rabc")
     >>> res = rabc.simulate(loop, 2.0)
-    >>> v = verdict(res, loop.law)
+    >>> v = verdict(rabc.Outcome(res), loop.law)
     >>> [c.outcome for c in v.checks]
     ['holds', 'holds', 'not checked']
-    >>> _ = rabc.certify(loop, res)
-    >>> verdict(res, loop.law).ok
+    >>> verdict(rabc.Outcome(res, rabc.certify(loop, res)), loop.law).ok
     True
     """
-    return Verdict((_integration(result), _gains(result, law), _certificate(result, law)))
+    res = outcome.result
+    return Verdict((_integration(res), _gains(res, law), _certificate(outcome, law)))

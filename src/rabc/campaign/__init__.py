@@ -8,16 +8,21 @@ keeps it). Each finished run, certified, is committed to the SQLite store ``camp
 of the output folder (:mod:`~rabc.campaign.store`); a re-run skips what is there.
 """
 
+from .backends import Backend
 from .definition import CampaignDef, Distribution, campaign_def
+from .record import RunRecord, RunStatus
 from .report import rebuild_report
 from .runner import CampaignSummary, campaign_options, execute, run_campaign
 from .store import STORE_NAME, Store
 
 __all__ = [
            "STORE_NAME",
+           "Backend",
            "CampaignDef",
            "CampaignSummary",
            "Distribution",
+           "RunRecord",
+           "RunStatus",
            "Store",
            "campaign_def",
            "campaign_options",

@@ -1,7 +1,8 @@
 """Where a campaign's runs execute: a local process pool, or a Dask cluster.
 
 Both send chunks of ``(idx, values)`` to :func:`~rabc.campaign.worker.run_items` and hand each
-finished row to ``record`` in the calling process, which commits it to the store.
+finished :class:`~rabc.campaign.record.RunRecord` to ``record`` in the calling process, which
+commits it to the store. :class:`Backend` says which, with its settings.
 """
 
 from __future__ import annotations
@@ -16,20 +17,64 @@ import sys
 import threading
 import time
 from collections.abc import Callable
+from dataclasses import dataclass
 
 from ..errors import ParameterError
 from ..scenarios import Scenario
 from ..simulation.options import SimOptions
+from .record import RunRecord, RunStatus
 from .worker import run_items, runner
 
-__all__ = ["DASK_CONNECT_TIMEOUT", "run_dask", "run_local", "start_method"]
+__all__ = ["DASK_CONNECT_TIMEOUT", "Backend", "run_dask", "run_local", "start_method"]
 
 #: How long to wait for a Dask scheduler to answer.
 DASK_CONNECT_TIMEOUT = "20s"
 
-Record = Callable[[dict], None]
+Record = Callable[[RunRecord], None]
 
 _LOCAL: dict = {}
+
+
+@dataclass(frozen=True)
+class Backend:
+    """Where the runs of a campaign, a tune or a sensitivity analysis execute.
+
+    Attributes
+    ----------
+    workers : int, optional
+        Local worker processes (default: every core); ``1`` runs in this process.
+    scheduler : str, optional
+        Address of a Dask scheduler (``tcp://host:8786``); then ``workers`` is ignored.
+    chunk_size : int, optional
+        Runs per Dask task (default: about four tasks per worker thread, at most 50 runs).
+    mp_context : str, optional
+        How local workers start (``fork``, ``forkserver``, ``spawn``); default: ``fork`` on
+        Linux when this process runs no other thread, else ``forkserver`` where available.
+
+    Examples
+    --------
+    >>> Backend(workers=2).workers
+    2
+    >>> Backend(workers=0)
+    Traceback (most recent call last):
+    ...
+    rabc.errors.ParameterError: workers must be >= 1, got 0
+    """
+
+    workers: int | None = None
+    scheduler: str | None = None
+    chunk_size: int | None = None
+    mp_context: str | None = None
+
+    def __post_init__(self) -> None:
+        for name in ("workers", "chunk_size"):
+            v = getattr(self, name)
+            if v is not None and (isinstance(v, bool) or not isinstance(v, int) or v < 1):
+                raise ParameterError(name, f"{name} must be >= 1, got {v!r}")
+        if self.mp_context not in (None, *multiprocessing.get_all_start_methods()):
+            raise ParameterError("mp_context", f"mp_context must be one of "
+                                 f"{', '.join(multiprocessing.get_all_start_methods())}, "
+                                 f"got {self.mp_context!r}")
 
 
 def _watch_parent(main: int, mp_tmp: str | None) -> None:
@@ -60,7 +105,7 @@ def _local_init(scenario: Scenario, options: SimOptions, parent: int,
     runner(scenario, options)  # build the loop once per worker process
 
 
-def _local_run(items: list) -> list[dict]:
+def _local_run(items: list) -> list[RunRecord]:
     return run_items(*_LOCAL["args"], items)
 
 
@@ -143,8 +188,7 @@ def run_dask(scenario: Scenario, options: SimOptions, pending: list, address: st
                 rows = fut.result()
             except Exception as exc:  # a lost worker, …: those runs are errors, retryable
                 msg = f"Dask task failed: {type(exc).__name__}: {' '.join(str(exc).split())}"
-                rows = [{"idx": item[0], "status": "error", "kind": "error",
-                         "drawn": item[1], "metrics": None, "message": msg[:500], "worker": ""}
+                rows = [RunRecord(item[0], RunStatus.ERROR, item[1], None, msg[:500], "error")
                         for item in items[fut.key]]
             for row in rows:
                 record(row)

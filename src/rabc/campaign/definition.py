@@ -24,6 +24,7 @@ from __future__ import annotations
 import itertools
 import math
 import zlib
+from collections.abc import Mapping
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -68,7 +69,7 @@ class Distribution:
     """
 
     kind: str
-    args: dict
+    args: Mapping[str, float | list[float]]
 
     def draw(self, rng: np.random.Generator, size: int) -> np.ndarray:
         a = self.args
@@ -115,7 +116,7 @@ class CampaignDef:
         Output grid of each run; ``None`` keeps ``[simulation] dt``.
     rank_by : str
         The metric that orders the worst runs.
-    parameters : dict
+    parameters : mapping
         Dotted path -> :class:`Distribution`, in the file's order.
     """
 
@@ -123,7 +124,7 @@ class CampaignDef:
     seed: int
     dt: float | None
     rank_by: str
-    parameters: dict = field(default_factory=dict)
+    parameters: Mapping[str, Distribution] = field(default_factory=dict)
 
     @property
     def grid(self) -> list[tuple[str, list[float]]]:
@@ -135,7 +136,7 @@ class CampaignDef:
         """Number of runs: grid points × ``runs``."""
         return math.prod(len(v) for _, v in self.grid) * self.runs
 
-    def design(self) -> list[dict[str, float]]:
+    def design(self) -> list[Mapping[str, float]]:
         """The drawn values of every run, in run-index order (grid point major)."""
         total = self.total
         draws = {}
@@ -157,9 +158,22 @@ class CampaignDef:
                 out.append(values)
         return out
 
-    def to_json(self) -> dict:
+    def to_json(self) -> dict[str, object]:
+        """The table as JSON (as the store keeps it); :meth:`from_json` reads it back.
+
+        >>> cd = CampaignDef(4, 1, None, "iae", {"a": Distribution("grid", {"values": [1, 2]})})
+        >>> CampaignDef.from_json(cd.to_json()) == cd, cd.total
+        (True, 8)
+        """
         return {"runs": self.runs, "seed": self.seed, "dt": self.dt, "rank_by": self.rank_by,
                 "parameters": {p: {"dist": d.kind, **d.args} for p, d in self.parameters.items()}}
+
+    @classmethod
+    def from_json(cls, d: Mapping[str, object]) -> CampaignDef:
+        params = {p: Distribution(spec["dist"], {k: v for k, v in spec.items() if k != "dist"})
+                  for p, spec in d.get("parameters", {}).items()}
+        return cls(int(d.get("runs", 1)), int(d.get("seed", 0)), d.get("dt"),
+                   d.get("rank_by", "max_abs_error"), params)
 
 
 def metric_names(scenario: Scenario) -> list[str]:

@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import math
 import multiprocessing
 import sys
 import threading
@@ -13,7 +12,8 @@ import numpy as np
 
 from .. import plots
 from .._io import atomic_write_text
-from .definition import Distribution
+from .definition import CampaignDef
+from .record import RunStatus
 from .store import STORE_NAME, Store
 
 __all__ = ["rebuild_report", "write_report"]
@@ -35,36 +35,33 @@ def write_report(store: Store, out: Path) -> list[str]:
     meta = store.meta()
     rows = store.rows()
     definition = meta.get("definition", {})
-    camp = definition.get("campaign", {})
-    params = list(camp.get("parameters", {}))
-    rank_by = camp.get("rank_by", "max_abs_error")
-    total = _total(camp)
+    camp = CampaignDef.from_json(definition.get("campaign", {}))
+    params = list(camp.parameters)
+    rank_by = camp.rank_by
     scen = definition.get("scenario", {})
-    ok = [r for r in rows if r["status"] == "ok"]
-    bad = [r for r in rows if r["status"] != "ok"]
-    counts = {s: sum(r["status"] == s for r in rows) for s in ("ok", "failed", "error")}
-    names = [k for k in (ok[0]["metrics"] if ok else {})
-             if k not in ("success", "t_final") and isinstance(ok[0]["metrics"][k], (int, float))]
-    M = {k: np.array([r["metrics"][k] for r in ok], dtype=float) for k in names}
+    ok = [r for r in rows if r.ok]
+    bad = [r for r in rows if not r.ok]
+    counts = {st.value: sum(r.status is st for r in rows) for st in RunStatus}
+    names = [k for k, _ in ok[0].metrics.numbers() if k != "t_final"] if ok else []
+    M = {k: np.array([dict(r.metrics.numbers())[k] for r in ok], dtype=float) for k in names}
     M = {k: v for k, v in M.items() if np.isfinite(v).any()}
-    X = {p: np.array([r["drawn"].get(p, np.nan) for r in ok], dtype=float) for p in params}
+    X = {p: np.array([r.drawn.get(p, np.nan) for r in ok], dtype=float) for p in params}
 
     md = [f"# Campaign: {scen.get('name', out.name)}", ""]
     if scen.get("description"):
         md += [scen["description"], ""]
-    walls = [r["wall_s"] for r in rows if r["wall_s"]]
-    md += [f"- runs: {len(rows)} of {total} in the store "
+    walls = [r.wall_s for r in rows if r.wall_s]
+    md += [f"- runs: {len(rows)} of {camp.total} in the store "
            f"({counts['ok']} ok, {counts['failed']} failed, {counts['error']} errors)",
-           f"- seed: {camp.get('seed')}; controller: "
+           f"- seed: {camp.seed}; controller: "
            f"{scen.get('controller', {}).get('type', '?')}; t_final = "
            f"{scen.get('simulation', {}).get('t_final')} s; output grid dt = "
-           f"{camp.get('dt') or scen.get('simulation', {}).get('dt', 0.01)} s",
+           f"{camp.dt or scen.get('simulation', {}).get('dt', 0.01)} s",
            f"- simulation time per run: mean {np.mean(walls):.3f} s, max {np.max(walls):.3f} s"
            if walls else "- simulation time per run: -",
            "", "## Drawn parameters", "", "| parameter | distribution |", "|---|---|"]
-    for p, spec in camp.get("parameters", {}).items():
-        args = {k: v for k, v in spec.items() if k != "dist"}
-        md.append(f"| `{p}` | {Distribution(spec['dist'], args).describe()} |")
+    for p, dist in camp.parameters.items():
+        md.append(f"| `{p}` | {dist.describe()} |")
     md += ["", f"## Metrics over the {len(ok)} runs that reached t_final", ""]
     if M:
         md += ["| metric | mean | " + " | ".join(f"p{q}" for q in _PCT) + " |",
@@ -83,16 +80,16 @@ def write_report(store: Store, out: Path) -> list[str]:
                "|---|---|" + "---|" * len(params)]
         for j in order:
             r = ok[int(j)]
-            md.append(f"| {r['idx']} | {_g(M[rank_by][j])} | "
-                      + " | ".join(_g(r["drawn"].get(p, float("nan"))) for p in params) + " |")
+            md.append(f"| {r.idx} | {_g(M[rank_by][j])} | "
+                      + " | ".join(_g(r.drawn.get(p, float("nan"))) for p in params) + " |")
     if bad:
         md += ["", f"## Runs that failed ({len(bad)})", "",
                "| run | status | message | " + " | ".join(f"`{p}`" for p in params) + " |",
                "|---|---|---|" + "---|" * len(params)]
         for r in bad[:20]:
-            msg = r["message"].replace("|", "/")[:160]
-            md.append(f"| {r['idx']} | {r['status']} | {msg} | "
-                      + " | ".join(_g(r["drawn"].get(p, float("nan"))) for p in params) + " |")
+            msg = r.message.replace("|", "/")[:160]
+            md.append(f"| {r.idx} | {r.status.value} | {msg} | "
+                      + " | ".join(_g(r.drawn.get(p, float("nan"))) for p in params) + " |")
         if len(bad) > 20:
             md.append(f"| … | | {len(bad) - 20} more in {STORE_NAME} | |")
     if M:
@@ -126,11 +123,6 @@ def _draw(jobs: list, out: Path) -> None:
         return
     for job in jobs:
         _draw_one(*job, out)
-
-
-def _total(camp: dict) -> int:
-    grid = [len(s["values"]) for s in camp.get("parameters", {}).values() if s["dist"] == "grid"]
-    return math.prod(grid) * int(camp.get("runs", 1))
 
 
 def _g(x: float) -> str:

@@ -7,14 +7,16 @@ import os
 import sys
 import time
 import warnings
+from collections.abc import Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
 
 from .._io import ensure_writable_dir
 from ..scenarios import Scenario
 from ..simulation.options import SimOptions
-from .backends import run_dask, run_local
+from .backends import Backend, Record, run_dask, run_local
 from .definition import campaign_def
+from .record import RunRecord, RunStatus
 from .report import write_report
 from .store import Store
 from .worker import run_one, runner
@@ -26,7 +28,8 @@ __all__ = ["CampaignSummary", "campaign_options", "execute", "run_campaign"]
 class CampaignSummary:
     """What a campaign call did: the output folder, the counts and the files written.
 
-    ``counts`` holds the runs in the store by status (``ok``, ``failed``, ``error``);
+    ``counts`` holds the runs in the store by status (``ok``, ``failed``, ``error``: the
+    values of :class:`~rabc.campaign.record.RunStatus`);
     ``kinds`` the failed and refused runs by how they ended (``state_bound``, ``error``, …);
     ``certificate_failed`` the runs that reached ``t_final`` but whose certificate (Theorem 1)
     does not hold (runs to which none applies do not count).
@@ -34,11 +37,11 @@ class CampaignSummary:
 
     out: Path
     total: int
-    counts: dict
+    counts: Mapping[str, int]
     ran: int
     wall_s: float
-    files: list = field(default_factory=list)
-    kinds: dict = field(default_factory=dict)
+    files: list[str] = field(default_factory=list)
+    kinds: Mapping[str, int] = field(default_factory=dict)
     certificate_failed: int = 0
 
     @property
@@ -69,11 +72,9 @@ def campaign_options(scenario: Scenario, compiled: bool | None = None) -> SimOpt
     return scenario.options.replace(**changes)
 
 
-def run_campaign(scenario: Scenario, out: str | Path, *, workers: int | None = None,
-                 scheduler: str | None = None, retry_failed: bool = False,
-                 progress: bool = True, chunk_size: int | None = None,
-                 compiled: bool | None = None,
-                 mp_context: str | None = None) -> CampaignSummary:
+def run_campaign(scenario: Scenario, out: str | Path, *, backend: Backend | None = None,
+                 retry_failed: bool = False, progress: bool = True,
+                 compiled: bool | None = None) -> CampaignSummary:
     """Run (or resume) the campaign of ``scenario`` into the folder ``out``.
 
     Every run is certified (Theorem 1) and recorded in the store as it finishes.
@@ -84,22 +85,16 @@ def run_campaign(scenario: Scenario, out: str | Path, *, workers: int | None = N
         With a ``[campaign]`` table.
     out : path
         Output folder: the store ``campaign.sqlite``, ``summary.md`` and the figures.
-    workers : int, optional
-        Local worker processes (default: every core); ``1`` runs in this process.
-    scheduler : str, optional
-        Address of a Dask scheduler (``tcp://host:8786``); then ``workers`` is ignored.
+    backend : Backend, optional
+        Where the runs execute: local worker processes (default: every core), this process
+        (``Backend(workers=1)``) or a Dask cluster (``Backend(scheduler=...)``).
     retry_failed : bool
         Run again the runs whose status is ``failed`` or ``error``.
     progress : bool
         Show a progress bar on stderr.
-    chunk_size : int, optional
-        Runs per Dask task (default: about four tasks per worker thread, at most 50 runs).
     compiled : bool, optional
         Compile the loop to C (``True``), interpret it (``False``), or compile where a C
         compiler is found (default). The results are the same.
-    mp_context : str, optional
-        How local workers start (``fork``, ``forkserver``, ``spawn``); default: ``fork`` on
-        Linux when this process runs no other thread, else ``forkserver`` where available.
 
     Returns
     -------
@@ -117,7 +112,8 @@ def run_campaign(scenario: Scenario, out: str | Path, *, workers: int | None = N
     ... [campaign.parameters]
     ... "plant.deadzone.br" = { dist = "uniform", low = 4.0, high = 6.0 }
     ... ''')
-    >>> summary = run_campaign(sc, tempfile.mkdtemp(), workers=1, progress=False)
+    >>> summary = run_campaign(sc, tempfile.mkdtemp(), backend=Backend(workers=1),
+    ...                        progress=False)
     >>> summary.counts
     {'ok': 3, 'failed': 0, 'error': 0}
     """
@@ -134,39 +130,38 @@ def run_campaign(scenario: Scenario, out: str | Path, *, workers: int | None = N
         for idx, why in sorted(store.damaged.items()):
             warnings.warn(f"{store.path}: the row of run {idx} is damaged ({why}); it is run "
                           "again", stacklevel=2)
-        redo = ("failed", "error") if retry_failed else ()
+        redo = (RunStatus.FAILED, RunStatus.ERROR) if retry_failed else ()
         pending = [(i, design[i]) for i in range(len(design))
                    if i not in have or have[i] in redo]
-        counts = {"ok": 0, "failed": 0, "error": 0}
+        counts = {st.value: 0 for st in RunStatus}
         for st in have.values():
             if st not in redo:
-                counts[st] += 1
+                counts[st.value] += 1
         t0 = time.perf_counter()
         if pending:
             bar = _progress(len(design), len(design) - len(pending), counts, progress,
                             monitor=False)
 
-            def record(row: dict) -> None:
-                store.put(row)
-                counts[row["status"]] += 1
+            def record(run: RunRecord) -> None:
+                store.put(run)
+                counts[run.status.value] += 1
                 bar.set_postfix_str(f"ok={counts['ok']} failed="
                                     f"{counts['failed'] + counts['error']}", refresh=False)
                 bar.update(1)
 
             try:
-                execute(scenario, options, pending, record, workers=workers,
-                        scheduler=scheduler, chunk_size=chunk_size, mp_context=mp_context)
+                execute(scenario, options, pending, record, backend)
             finally:
                 bar.close()
         wall = time.perf_counter() - t0
         files = write_report(store, out)
-        kinds: dict = {}
+        kinds: dict[str, int] = {}
         cert_failed = 0
-        for row in store.rows():
-            if row["status"] != "ok":
-                kinds[row["kind"] or row["status"]] = kinds.get(row["kind"] or row["status"],
-                                                                0) + 1
-            elif (row["metrics"] or {}).get("certificate_ok") is False:
+        for run in store.rows():
+            if not run.ok:
+                how = run.kind or run.status.value
+                kinds[how] = kinds.get(how, 0) + 1
+            elif run.metrics.certificate is not None and run.metrics.certificate.ok is False:
                 cert_failed += 1
         return CampaignSummary(out, len(design), counts, len(pending), wall, files, kinds,
                                cert_failed)
@@ -174,20 +169,21 @@ def run_campaign(scenario: Scenario, out: str | Path, *, workers: int | None = N
         store.close()
 
 
-def execute(scenario: Scenario, options: SimOptions, pending: list, record, *,
-            workers: int | None = None, scheduler: str | None = None,
-            chunk_size: int | None = None, mp_context: str | None = None) -> None:
-    """Run ``pending`` ``(idx, values[, noise seed])`` items of ``scenario`` on a backend and
-    hand each row to ``record`` as it finishes (in this process, on a local pool, or on a
-    Dask cluster; see :func:`run_campaign` for the arguments)."""
-    if scheduler:
-        run_dask(scenario, options, pending, scheduler, record, chunk_size)
-    elif (workers or _cores()) <= 1:
+def execute(scenario: Scenario, options: SimOptions, pending: list, record: Record,
+            backend: Backend | None = None) -> None:
+    """Run ``pending`` ``(idx, values[, noise seed])`` items of ``scenario`` on ``backend``
+    and hand each :class:`~rabc.campaign.record.RunRecord` to ``record`` as it finishes (in
+    this process, on a local pool, or on a Dask cluster)."""
+    backend = backend or Backend()
+    if backend.scheduler:
+        run_dask(scenario, options, pending, backend.scheduler, record, backend.chunk_size)
+    elif (backend.workers or _cores()) <= 1:
         r = runner(scenario, options)
         for item in pending:
             record(run_one(r, *item))
     else:
-        run_local(scenario, options, pending, workers or _cores(), record, mp_context)
+        run_local(scenario, options, pending, backend.workers or _cores(), record,
+                  backend.mp_context)
 
 
 def _cores() -> int:

@@ -11,6 +11,7 @@ from collections.abc import Mapping
 from pathlib import Path
 
 from ..errors import ParameterError
+from .record import RunRecord, RunStatus
 
 __all__ = ["STORE_NAME", "Store"]
 
@@ -122,21 +123,21 @@ class Store:
                 "would not belong together. Use another --out folder, or delete the store to "
                 "start over")
 
-    def statuses(self) -> dict[int, str]:
+    def statuses(self) -> Mapping[int, RunStatus]:
         """The status of every sound row (damaged rows, in :attr:`damaged`, are left out)."""
         out, self.damaged = {}, {}
         for raw in self._raw():
             try:
-                out[raw[0]] = _decode(raw)["status"]
+                out[raw[0]] = _decode(raw).status
             except _Damaged as exc:
                 self.damaged[raw[0]] = str(exc)
         return out
 
-    def put(self, row: Mapping) -> None:
+    def put(self, run: RunRecord) -> None:
         """Insert or replace the row of one run, and commit."""
-        vals = (int(row["idx"]), row["status"], row.get("kind") or "", json.dumps(row["drawn"]),
-                None if row.get("metrics") is None else json.dumps(row["metrics"]),
-                row.get("message") or "")
+        vals = (int(run.idx), run.status.value, run.kind, json.dumps(dict(run.drawn)),
+                None if run.metrics is None else json.dumps(run.metrics.to_json()),
+                run.message)
         self._write(
             "INSERT INTO runs (idx, status, kind, drawn, metrics, message, wall_s, worker, "
             "attempts, finished_at, digest) VALUES (?, ?, ?, ?, ?, ?, ?, ?, 1, ?, ?) "
@@ -144,9 +145,9 @@ class Store:
             "drawn=excluded.drawn, metrics=excluded.metrics, message=excluded.message, "
             "wall_s=excluded.wall_s, worker=excluded.worker, attempts=attempts+1, "
             "finished_at=excluded.finished_at, digest=excluded.digest",
-            vals + (row.get("wall_s"), row.get("worker", ""), time.time(), _digest(vals)))
+            vals + (run.wall_s, run.worker, time.time(), _digest(vals)))
 
-    def rows(self) -> list[dict]:
+    def rows(self) -> list[RunRecord]:
         """Every row, checked; a damaged row is a :class:`~rabc.errors.ParameterError` naming
         the store and the row."""
         out = []
@@ -178,7 +179,7 @@ def _digest(vals: tuple) -> str:
     return hashlib.sha256(json.dumps(list(vals)).encode()).hexdigest()
 
 
-def _decode(raw: tuple) -> dict:
+def _decode(raw: tuple) -> RunRecord:
     idx, *text, wall, worker, attempts, finished, digest = raw
     vals = []
     for nm, b in zip(("status", "kind", "drawn", "metrics", "message"), text, strict=True):
@@ -195,9 +196,13 @@ def _decode(raw: tuple) -> dict:
         raise _Damaged(f"its drawn or metrics column is not JSON: {exc}") from None
     if isinstance(worker, bytes):
         worker = worker.decode("utf-8", "replace")
-    return {"idx": idx, "status": st, "kind": kd or "", "drawn": drawn, "metrics": metrics,
-            "message": msg or "", "wall_s": wall, "worker": worker, "attempts": attempts,
-            "finished_at": finished}
+    try:
+        return RunRecord.from_json({
+            "idx": idx, "status": st, "kind": kd, "drawn": drawn, "metrics": metrics,
+            "message": msg, "wall_s": wall, "worker": worker, "attempts": attempts,
+            "finished_at": finished})
+    except (KeyError, TypeError, ValueError) as exc:  # (e.g. a store of an older version)
+        raise _Damaged(f"it is not a run record ({type(exc).__name__}: {exc})") from None
 
 
 def _full(exc: Exception) -> bool:

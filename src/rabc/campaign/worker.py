@@ -1,7 +1,8 @@
 """What a campaign worker does: build the scenario's loop once, then run drawn values.
 
 Used by every backend (this process, a local pool, Dask workers). A run never raises: a
-problem is recorded in its row, so that the campaign goes on.
+problem is recorded in its :class:`~rabc.campaign.record.RunRecord`, so that the campaign
+goes on.
 """
 
 from __future__ import annotations
@@ -18,6 +19,7 @@ import numpy as np
 from ..scenarios import Scenario, ScenarioRunner
 from ..simulation.options import SimOptions
 from .definition import strip_location
+from .record import RunRecord, RunStatus
 
 __all__ = ["BUILDS", "noise_seed", "run_items", "run_one", "runner"]
 
@@ -43,16 +45,6 @@ def runner(scenario: Scenario, options: SimOptions) -> ScenarioRunner:
     return r
 
 
-def _plain(v):
-    if v is None or isinstance(v, str):
-        return v
-    if isinstance(v, (bool, np.bool_)):
-        return bool(v)
-    if isinstance(v, (int, np.integer)):
-        return int(v)
-    return float(v)
-
-
 def noise_seed(scenario: Scenario, idx: int) -> int:
     """The measurement-noise seed of run ``idx`` of a sampled-data campaign: from the
     campaign's seed, the file's ``noise_seed`` and the run index, so that runs repeat and
@@ -63,40 +55,38 @@ def noise_seed(scenario: Scenario, idx: int) -> int:
 
 
 def run_one(run: ScenarioRunner, idx: int, values: Mapping[str, float],
-            seed: int | None = None) -> dict:
-    """Run one drawn scenario; never raises: a problem is recorded in the row.
+            seed: int | None = None) -> RunRecord:
+    """Run one drawn scenario; never raises: a problem is recorded in the record.
 
     A sampled-data run's noise seed is ``seed``, or :func:`noise_seed` of its index.
     """
     t0 = time.perf_counter()
     compiled = (run.sampled is None and run.loop.library(run.options.compiled) is not None)
     fast = compiled and run.loop.native(run.options.integrator, run.options.compiled)
-    row: dict = {"idx": int(idx), "drawn": dict(values), "metrics": None, "message": "",
-                 "kind": "", "worker": f"{socket.gethostname()}:{os.getpid()}"
-                                       + ("/native" if fast else "/compiled" if compiled else "")}
+    worker = (f"{socket.gethostname()}:{os.getpid()}"
+              + ("/native" if fast else "/compiled" if compiled else ""))
+    metrics, status, kind, message = None, RunStatus.ERROR, "error", ""
     try:
         with warnings.catch_warnings():  # e.g. the gain condition (53) of drawn gains:
             warnings.simplefilter("ignore")  # not repeated on the console for every run
             if run.sampled is not None:
-                res = run.run(values, seed=noise_seed(run.scenario, idx) if seed is None
+                out = run.run(values, seed=noise_seed(run.scenario, idx) if seed is None
                               else seed)
             else:
-                res = run.run(values)
-        row["metrics"] = {k: _plain(v) for k, v in res.metrics(run.scenario.windows).items()}
-        row["status"] = "ok" if res.success else "failed"
-        row["kind"] = "" if res.success else res.status.label
-        row["message"] = "" if res.success else res.message
+                out = run.run(values)
+        metrics = out.metrics(run.scenario.windows)
+        status = RunStatus.OK if out.success else RunStatus.FAILED
+        kind = "" if out.success else out.result.status.label
+        message = "" if out.success else out.result.message
     except ValueError as exc:  # drawn values the scenario refuses
-        row["status"], row["kind"] = "error", "error"
-        row["message"] = strip_location(" ".join(str(exc).split()))
+        message = strip_location(" ".join(str(exc).split()))
     except Exception as exc:  # anything else is recorded; the campaign goes on
-        row["status"], row["kind"] = "error", "error"
-        row["message"] = f"{type(exc).__name__}: {' '.join(str(exc).split())[:500]}"
-    row["wall_s"] = time.perf_counter() - t0
-    return row
+        message = f"{type(exc).__name__}: {' '.join(str(exc).split())[:500]}"
+    return RunRecord(int(idx), status, dict(values), metrics, message, kind,
+                     time.perf_counter() - t0, worker)
 
 
-def run_items(scenario: Scenario, options: SimOptions, items: list) -> list[dict]:
+def run_items(scenario: Scenario, options: SimOptions, items: list) -> list[RunRecord]:
     """A chunk of ``(idx, values)`` or ``(idx, values, noise seed)`` runs (a Dask task); the
     loop is built once per thread."""
     r = runner(scenario, options)

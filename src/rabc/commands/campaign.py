@@ -10,7 +10,7 @@ from pathlib import Path
 from .._io import ensure_writable_dir
 from ..campaign import STORE_NAME, Store, campaign_def, campaign_options, run_campaign
 from ..campaign.worker import runner
-from ..errors import InputError
+from ._backend import add_backend_arguments, backend_of
 from ._exit import EXIT_CHECK_FAILED, EXIT_INTERRUPTED
 from ._limits import add_timeout_argument
 from .simulate import load_scenario, one_line_warnings
@@ -29,12 +29,7 @@ def add_parser(sub) -> argparse.ArgumentParser:
                    help="scenario file with a [campaign] table (or a shipped one by name)")
     p.add_argument("--out", metavar="DIR", default=None,
                    help="output folder (default: rabc-out/<scenario name>)")
-    p.add_argument("--workers", metavar="K", type=int, default=None,
-                   help="local worker processes (default: every core; 1 runs in this process)")
-    p.add_argument("--scheduler", metavar="ADDRESS", default=None,
-                   help="run on a Dask cluster: the scheduler's address, e.g. tcp://host:8786")
-    p.add_argument("--chunk-size", metavar="N", type=int, default=None,
-                   help="runs per Dask task (default: about four tasks per worker thread)")
+    add_backend_arguments(p)
     p.add_argument("--retry-failed", action="store_true",
                    help="run again the runs recorded as failed or error")
     p.add_argument("--no-compile", action="store_true",
@@ -47,10 +42,7 @@ def add_parser(sub) -> argparse.ArgumentParser:
 
 
 def run(args) -> int:
-    if args.workers is not None and args.workers < 1:
-        raise InputError(f"--workers must be >= 1, got {args.workers}")
-    if args.chunk_size is not None and args.chunk_size < 1:
-        raise InputError(f"--chunk-size must be >= 1, got {args.chunk_size}")
+    backend = backend_of(args)
     scenario = load_scenario(args.file).with_timeout(args.timeout)
     compiled = False if args.no_compile else None
     options = campaign_options(scenario, compiled)  # checks [campaign] before building
@@ -61,10 +53,9 @@ def run(args) -> int:
     out = ensure_writable_dir(args.out or Path("rabc-out") / scenario.name)
     try:
         with one_line_warnings("campaign"):
-            summary = run_campaign(scenario, out, workers=args.workers,
-                                   scheduler=args.scheduler, retry_failed=args.retry_failed,
-                                   progress=not args.no_progress, chunk_size=args.chunk_size,
-                                   compiled=compiled)
+            summary = run_campaign(scenario, out, backend=backend,
+                                   retry_failed=args.retry_failed,
+                                   progress=not args.no_progress, compiled=compiled)
     except KeyboardInterrupt:
         saved, total = _saved(out), campaign_def(scenario).total
         print(f"rabc campaign: interrupted; {saved} of {total} runs are saved in "

@@ -37,8 +37,8 @@ def run(args) -> int:
     study = reproduce(args.out, examples, progress=progress)
     failed = []
     for ex, res in study.runs.items():
-        for name, r in res.items():
-            v = verdict(r, study.loops[ex][name].law)
+        for name, run in res.items():
+            v, r = verdict(run, study.loops[ex][name].law), run.result
             if not v.ok:
                 failed.append(f"example {ex} {name}")
             print(f"example {ex} {name:6s} max|e| = {r.max_abs_error():.3e}  "

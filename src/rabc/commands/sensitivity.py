@@ -8,6 +8,7 @@ from pathlib import Path
 
 from .._io import check_writable_dir
 from ..errors import InputError
+from ._backend import add_backend_arguments, backend_of
 from ._exit import EXIT_INTERRUPTED
 from .simulate import load_scenario, one_line_warnings
 
@@ -33,10 +34,7 @@ def add_parser(sub) -> argparse.ArgumentParser:
                    help="N of Saltelli's scheme, a power of 2 (N (d + 2) runs; default 512)")
     p.add_argument("--of", choices=("campaign", "tune"), default="campaign",
                    help="the parameters: [campaign.parameters] (default) or [tune.parameters]")
-    p.add_argument("--workers", metavar="K", type=int, default=None,
-                   help="local worker processes (default: every core)")
-    p.add_argument("--scheduler", metavar="ADDRESS", default=None,
-                   help="run on a Dask cluster: the scheduler's address")
+    add_backend_arguments(p)
     p.add_argument("--no-compile", action="store_true",
                    help="evaluate the loop with CasADi's interpreter instead of compiled C")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
@@ -49,8 +47,7 @@ def run(args) -> int:
     except ImportError as exc:  # SALib
         raise InputError(f"rabc sensitivity needs the tune extra ({exc.name} is missing): "
                          "pip install 'rabc[tune]'") from None
-    if args.workers is not None and args.workers < 1:
-        raise InputError(f"--workers must be >= 1, got {args.workers}")
+    backend = backend_of(args)
     scenario = load_scenario(args.file)
     metrics = tuple(m.strip() for m in args.metrics.split(",")) if args.metrics else None
     out = check_writable_dir(args.out or Path("rabc-out") / f"{scenario.name}-sensitivity")
@@ -58,8 +55,8 @@ def run(args) -> int:
         with one_line_warnings("sensitivity"):
             res = sensitivity.run_sensitivity(
                 scenario, out, metrics=metrics, samples=args.samples, of=args.of,
-                workers=args.workers, scheduler=args.scheduler,
-                compiled=False if args.no_compile else None, progress=not args.no_progress)
+                backend=backend, compiled=False if args.no_compile else None,
+                progress=not args.no_progress)
     except KeyboardInterrupt:
         print(f"rabc sensitivity: interrupted; every finished run is saved in "
               f"{out / sensitivity.STORE_NAME}; run the same command again to continue",

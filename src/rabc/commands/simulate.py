@@ -17,6 +17,7 @@ from pathlib import Path
 
 from .. import plots
 from .._io import atomic_write, check_writable_dir, ensure_writable_dir
+from ..analysis.outcome import Outcome
 from ..analysis.verdict import verdict
 from ..campaign import campaign_def
 from ..scenarios import load
@@ -95,12 +96,12 @@ def _label(name: str) -> str:
     return rf"$\hat\{name}$" if name in _GREEK else rf"$\hat{{{name}}}$"
 
 
-def write_outputs(result, scenario, out: Path) -> list[str]:
+def write_outputs(outcome, scenario, out: Path) -> list[str]:
     """Write ``metrics.csv``, ``signals.csv`` (and ``.parquet``) and the figures into ``out``."""
     written = []
-    write_metrics_csv(out / "metrics.csv",
-                      [{"scenario": scenario.name, "controller": result.controller,
-                        **result.metrics(scenario.windows)}])
+    result = outcome.result
+    write_metrics_csv(out / "metrics.csv", [outcome.metrics(scenario.windows)],
+                      [{"scenario": scenario.name, "controller": result.controller}])
     written.append("metrics.csv")
     result.to_csv(out / "signals.csv")
     written.append("signals.csv")
@@ -153,19 +154,20 @@ def run(args) -> int:
     loop = build_loop(scenario)
     with terminal_progress("simulate"):
         if sampled is None:
-            result = scenario.simulate(loop)
+            outcome = scenario.simulate(loop)
         else:
-            result = simulate_sampled(loop, scenario.t_final, options=sampled)
+            outcome = Outcome(simulate_sampled(loop, scenario.t_final, options=sampled))
+    result = outcome.result
     ensure_writable_dir(out)
-    written = write_outputs(result, scenario, out)
+    written = write_outputs(outcome, scenario, out)
     if sampled is not None:  # beside the continuous run
         with terminal_progress("simulate"):
-            continuous = scenario.simulate(loop, continuous=True)
+            continuous = scenario.simulate(loop, continuous=True).result
         plots.save(plots.fig_sampled_vs_continuous(result, continuous),
                    out / "sampled_vs_continuous.png")
         written.append("sampled_vs_continuous.png")
         print(f"continuous run: max|e| = {continuous.max_abs_error():.3e}")
-    v = verdict(result, loop.law)
+    v = verdict(outcome, loop.law)
     print(f"{scenario.name} {result.controller}: max|e| = {result.max_abs_error():.3e}; "
           f"{v.line()}")
     print(f"wrote {', '.join(written)} to {out} in {time.perf_counter() - t0:.1f} s")

@@ -8,6 +8,7 @@ from pathlib import Path
 
 from .._io import ensure_writable_dir
 from ..errors import InputError
+from ._backend import add_backend_arguments, backend_of
 from ._exit import EXIT_CHECK_FAILED, EXIT_INTERRUPTED
 from ._limits import add_timeout_argument
 from .simulate import load_scenario, one_line_warnings
@@ -30,10 +31,7 @@ def add_parser(sub) -> argparse.ArgumentParser:
                    help="output folder (default: rabc-out/<scenario name>-tune)")
     p.add_argument("--generations", metavar="N", type=int, default=None,
                    help="the optimiser's budget, instead of [tune] generations")
-    p.add_argument("--workers", metavar="K", type=int, default=None,
-                   help="local worker processes (default: every core; 1 runs in this process)")
-    p.add_argument("--scheduler", metavar="ADDRESS", default=None,
-                   help="run on a Dask cluster: the scheduler's address")
+    add_backend_arguments(p)
     p.add_argument("--no-compile", action="store_true",
                    help="evaluate the loop with CasADi's interpreter instead of compiled C")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
@@ -54,17 +52,16 @@ def _tuning():
 
 
 def run(args) -> int:
-    for flag, v in (("--workers", args.workers), ("--generations", args.generations)):
-        if v is not None and v < 1:
-            raise InputError(f"{flag} must be >= 1, got {v}")
+    backend = backend_of(args)
+    if args.generations is not None and args.generations < 1:
+        raise InputError(f"--generations must be >= 1, got {args.generations}")
     tuning = _tuning()
     scenario = load_scenario(args.file).with_timeout(args.timeout)
     tuning.tune_def(scenario)  # every key checked before anything runs or is written
     out = ensure_writable_dir(args.out or Path("rabc-out") / f"{scenario.name}-tune")
     try:
         with one_line_warnings("tune"):
-            result = tuning.run_tune(scenario, out, workers=args.workers,
-                                     scheduler=args.scheduler,
+            result = tuning.run_tune(scenario, out, backend=backend,
                                      compiled=False if args.no_compile else None,
                                      progress=not args.no_progress,
                                      generations=args.generations)
@@ -95,7 +92,7 @@ def _line(result) -> str:
     if result.best is None:
         return f"{name}: no candidate met every constraint in {len(result.history)} generations"
     hb, ht = result.holdout["baseline"], result.holdout["tuned"]
-    met = sum(bool(e["ok"]) for e in ht.constraints)
+    met = sum(e.ok for e in ht.constraints)
     return (f"{name}: {ht.objective:.4g} tuned against {hb.objective:.4g} baseline on "
             f"{td.holdout} held-out draws ({ht.objective / hb.objective:.2f}×); "
             f"constraints met on them: {met} of {len(ht.constraints)}")

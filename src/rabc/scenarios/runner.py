@@ -7,9 +7,9 @@ from collections.abc import Mapping
 
 import numpy as np
 
-from ..analysis.certificate import certify, prepare
+from ..analysis.certificate import prepare
+from ..analysis.outcome import Outcome, certified
 from ..errors import InputTypeError, ParameterError
-from ..simulation.result import Result
 from ..simulation.sampled import prepare_sampled, simulate_sampled
 from .locations import parse_path
 
@@ -39,6 +39,8 @@ class ScenarioRunner:
     Parameters
     ----------
     scenario : Scenario
+    loop : ClosedLoop, optional
+        The scenario's loop, if it is built already (default: built here).
     options : SimOptions, optional
         Settings of every continuous-time run (default: the scenario's ``[simulation]``).
     certificate : bool
@@ -52,14 +54,14 @@ class ScenarioRunner:
     >>> from rabc.scenarios import load
     >>> run = ScenarioRunner(load("example2"))
     >>> r = run.run({"plant.deadzone.br": 4.0}, t_final=2.0)
-    >>> r.success, r.params["br"], r.certificate.ok
+    >>> r.success, r.result.params["br"], r.certificate.ok
     (True, [4.0], True)
     """
 
-    def __init__(self, scenario, *, options=None, certificate: bool = True,
+    def __init__(self, scenario, *, loop=None, options=None, certificate: bool = True,
                  sampled="scenario") -> None:
         self.scenario = scenario
-        self.loop = scenario.loop()
+        self.loop = scenario.loop() if loop is None else loop
         self.options = scenario.options if options is None else options
         self.certificate = bool(certificate)
         self.sampled = scenario.sampled if isinstance(sampled, str) else sampled
@@ -136,18 +138,17 @@ class ScenarioRunner:
         return {"params": params, "x0": x0, "xi0": None}
 
     def run(self, values: Mapping[str, float] | None = None, *, t_final: float | None = None,
-            seed: int | None = None, **overrides) -> Result:
+            seed: int | None = None, **overrides) -> Outcome:
         """Simulate with ``values`` (dotted path -> number), certified unless turned off.
 
         A sampled-data runner uses ``seed`` for the measurement noise (default: its
-        options'); ``overrides`` change settings of the run's options.
+        options'); ``overrides`` change settings of the run's options. A sampled-data run
+        has no certificate.
         """
-        inp = self.inputs(values)
+        inp = self.inputs(values) if values else {}
         t_final = self.scenario.t_final if t_final is None else t_final
         if self.sampled is not None:
             o = self.sampled.replace(**overrides, **({} if seed is None else {"seed": seed}))
-            return simulate_sampled(self.loop, t_final, options=o, **inp)
+            return Outcome(simulate_sampled(self.loop, t_final, options=o, **inp))
         res = self.loop.simulate(t_final, options=self.options.replace(**overrides), **inp)
-        if self.certificate and res.time.size > 1:
-            certify(self.loop, res)
-        return res
+        return certified(self.loop, res, self.certificate)

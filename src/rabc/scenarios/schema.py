@@ -54,13 +54,11 @@ from pathlib import Path
 
 import numpy as np
 
-from ..analysis.certificate import certify
 from ..design.registry import CONTROLLER_TYPES
 from ..errors import InputTypeError, ParameterError
 from ..model.delta import Delta
 from ..simulation.metrics import check_windows
 from ..simulation.options import PLANT_INTEGRATORS, SampledOptions, SimOptions
-from ..simulation.sampled import simulate_sampled
 from . import adaptation as _adaptation
 from . import builder
 from . import expr as _expr
@@ -80,6 +78,7 @@ from .locations import (
     show,
 )
 from .positions import Positions
+from .runner import ScenarioRunner
 from .specs import accepts, expect, spec_info
 from .strict import model_terms, stepwise
 
@@ -453,21 +452,18 @@ class Scenario:
 
     def simulate(self, loop=None, *, certificate: bool = True, continuous: bool = False,
                  **overrides):
-        """Build the loop (unless given), run ``[simulation]`` and check Theorem 1 on it.
+        """Build the loop (unless given), run ``[simulation]`` and check Theorem 1 on it: an
+        :class:`~rabc.analysis.outcome.Outcome` (the Result and its certificate).
 
         A sampled-data scenario (``sample_time`` in ``[simulation]``) runs sampled, and no
         certificate applies; ``continuous=True`` runs its continuous-time loop instead.
         ``overrides`` change settings of the run's options (``dt=0.05``, …);
-        ``certificate=False`` skips :func:`rabc.certify`.
+        ``certificate=False`` skips :func:`rabc.certify`. The same as
+        :meth:`ScenarioRunner.run <rabc.scenarios.runner.ScenarioRunner.run>` with no values.
         """
-        loop = loop or self.loop()
-        if self.sampled is not None and not continuous:
-            return simulate_sampled(loop, self.t_final,
-                                    options=self.sampled.replace(**overrides))
-        res = loop.simulate(self.t_final, options=self.options.replace(**overrides))
-        if certificate and res.time.size > 1:
-            certify(loop, res)
-        return res
+        sampled = None if continuous else "scenario"
+        return ScenarioRunner(self, loop=loop, certificate=certificate,
+                              sampled=sampled).run(**overrides)
 
     def truth(self) -> dict[str, float]:
         """True values of the estimated signals, for plots (``theta_hat[j]``, ``eta_hat[j]``)."""

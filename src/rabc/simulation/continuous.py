@@ -75,7 +75,7 @@ def simulate(loop, t_final: float = 80.0, *, params: Mapping[str, object] | None
     wall = _time.perf_counter()
     X, stats, status, message = _integrate(loop, grid, s0, P, opts, bound)
     time = grid[:X.shape[1]]
-    stats = IntegratorStats(**{**stats.as_dict(), "wall_s": _time.perf_counter() - wall})
+    stats = stats.replace(wall_s=_time.perf_counter() - wall)
     S = loop.signals_on(time, X, P, opts.compiled)
     if status == Status.SUCCESS and not np.isfinite(S).all():
         bad = ~np.isfinite(S)
@@ -111,7 +111,7 @@ def _integrate(loop, grid: np.ndarray, s0: np.ndarray, P: np.ndarray, opts: SimO
     stats, j = IntegratorStats(), 0  # outputs up to grid[j] are done
 
     def ended(status, message):
-        stats_ = IntegratorStats(**{**stats.as_dict(), "nsteps": budget.used})
+        stats_ = stats.replace(nsteps=budget.used)
         return X[:, :j + 1], stats_, status, message
 
     while j < N:

@@ -8,17 +8,19 @@ integrator counts), and keeps every logged signal by its stable name.
 from __future__ import annotations
 
 import csv
+import dataclasses
 import enum
 import io
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from dataclasses import asdict, dataclass, field
 
 import numpy as np
 
 from .. import plots
 from .._io import atomic_write_text
-from .metrics import integral
+from .metrics import Metrics, integral
 from .metrics import metrics as _metrics
+from .options import SampledOptions, SimOptions
 
 __all__ = ["IntegratorStats", "Result", "Status"]
 
@@ -84,7 +86,7 @@ class IntegratorStats:
     wall_s: float = 0.0
 
     @classmethod
-    def from_cvodes(cls, st: dict, wall_s: float = 0.0) -> IntegratorStats:
+    def from_cvodes(cls, st: Mapping[str, float], wall_s: float = 0.0) -> IntegratorStats:
         """From the statistics of a CVODES session (CasADi's ``Function.stats()`` names; the
         native driver's also count the Jacobian evaluations, ``njevals``)."""
         nlu = int(st.get("nlinsetups", 0))
@@ -98,11 +100,12 @@ class IntegratorStats:
         return IntegratorStats(*(a + b for a, b in zip(asdict(self).values(),
                                                         asdict(other).values(), strict=True)))
 
-    def as_dict(self) -> dict:
-        return asdict(self)
+    def replace(self, **changes: float) -> IntegratorStats:
+        """A copy with ``changes`` (``stats.replace(wall_s=1.0)``)."""
+        return dataclasses.replace(self, **changes)
 
 
-@dataclass
+@dataclass(frozen=True)
 class Result:
     """The outcome of one simulation.
 
@@ -126,23 +129,23 @@ class Result:
         The names of :attr:`states`, in order.
     options : SimOptions or SampledOptions
         The settings of the run.
-    certificate : Certificate or None
-        Set by :func:`rabc.certify` (``attach=True``).
     extra : dict
         Anything else a run records (e.g. the sample sequence of a sampled-data run).
+
+    A Result is frozen: what is computed from it afterwards (its certificate,
+    :func:`rabc.certify`) is kept beside it, in an :class:`~rabc.analysis.outcome.Outcome`.
     """
 
     time: np.ndarray
-    signals: dict[str, np.ndarray]
+    signals: Mapping[str, np.ndarray]
     status: Status = Status.SUCCESS
     message: str = "ok"
     stats: IntegratorStats = field(default_factory=IntegratorStats)
-    params: dict = field(default_factory=dict)
+    params: Mapping[str, Sequence[float]] = field(default_factory=dict)
     controller: str = ""
     state_labels: tuple[str, ...] = ()
-    options: object = None
-    certificate: object = None
-    extra: dict = field(default_factory=dict)
+    options: SimOptions | SampledOptions = field(default_factory=SimOptions)
+    extra: Mapping[str, Mapping[str, np.ndarray]] = field(default_factory=dict)
 
     @property
     def success(self) -> bool:
@@ -214,8 +217,9 @@ class Result:
         """Integral of ``e²``."""
         return float(integral(self.error**2, self.time))
 
-    def metrics(self, windows: Sequence[tuple[float, float]] = ()) -> dict[str, object]:
-        """The metrics row of this run (see :func:`rabc.simulation.metrics.metrics`)."""
+    def metrics(self, windows: Sequence[tuple[float, float]] = ()) -> Metrics:
+        """The metrics of this run (see :func:`rabc.simulation.metrics.metrics`; with the
+        certificate's columns: :meth:`rabc.Outcome.metrics`)."""
         return _metrics(self, windows)
 
     # -- export ----------------------------------------------------------------------------

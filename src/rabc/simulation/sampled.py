@@ -302,25 +302,15 @@ def simulate_sampled(loop, t_final: float = 80.0, *, params: Mapping[str, object
     done = k0  # periods completed
     S = np.hstack(S_cols) if S_cols else np.zeros((s0.size, 0))
     Y = np.hstack(Y_cols) if Y_cols else np.zeros((0, 0))
-    result = _assemble(loop, eng, done, o, s0, S, Y, pp, P, n, nxi)
-    result.status, result.message = status, message
-    result.stats = IntegratorStats(
-        nsteps=done * o.rk_steps if o.plant_integrator == "rk4" else 0, samples=done,
-        wall_s=wall)
-    result.options = o
-    if result.success:
-        for nm, arr in result.signals.items():
-            if not np.all(np.isfinite(arr)):
-                j = int(np.flatnonzero(~np.isfinite(arr))[0])
-                result.status = Status.NONFINITE
-                result.message = f"signal {nm} became NaN or Inf at t = {result.time[j]:.6g} s"
-                break
-    return result
+    stats = IntegratorStats(nsteps=done * o.rk_steps if o.plant_integrator == "rk4" else 0,
+                            samples=done, wall_s=wall)
+    return _assemble(loop, eng, done, o, s0, S, Y, pp, P, n, nxi, status, message, stats)
 
 
 def _assemble(loop, eng: _Engine, N: int, o: SampledOptions, s0, S, Y, pp, P, n,
-              nxi) -> Result:
-    """Signals on the logging grid from the per-period outputs."""
+              nxi, status: Status, message: str, stats: IntegratorStats) -> Result:
+    """The Result: signals on the logging grid from the per-period outputs (a run that
+    reached ``t_final`` with a signal that is not finite is ``NONFINITE``)."""
     law = loop.law
     m, Ts = o.substeps, o.Ts
     nsig = len(law.signal_names)
@@ -353,9 +343,20 @@ def _assemble(loop, eng: _Engine, N: int, o: SampledOptions, s0, S, Y, pp, P, n,
     for i in range(n):
         signals[f"x{i + 1}_meas"] = held(x_meas[i:i + 1])[0] if N else np.full(1, np.nan)
     signals["v_cmd"] = held(v_cmd[None, :])[0] if N else np.full(1, np.nan)
+    if status == Status.SUCCESS:
+        for nm, arr in signals.items():
+            if not np.all(np.isfinite(arr)):
+                j = int(np.flatnonzero(~np.isfinite(arr))[0])
+                status = Status.NONFINITE
+                message = f"signal {nm} became NaN or Inf at t = {time[j]:.6g} s"
+                break
     return Result(
         time=time,
         signals=signals,
+        status=status,
+        message=message,
+        stats=stats,
+        options=o,
         params=loop.values(P),
         controller=law.name,
         state_labels=tuple(loop.state_names),

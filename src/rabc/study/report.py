@@ -22,14 +22,15 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from .._io import atomic_write_text
+from ..analysis.outcome import Outcome
 from ..simulation.result import Result
 from .common import WINDOWS
 
 __all__ = [
     "MUCH_LARGER",
     "REL_MARGIN",
-    "Check",
     "Claim",
+    "ClaimCheck",
     "figure_facts",
     "paper_claims",
     "render_report",
@@ -42,11 +43,11 @@ REL_MARGIN = 0.01
 #: "Much larger" means at least this factor.
 MUCH_LARGER = 10.0
 
-Runs = Mapping[int, Mapping[str, Result]]
+Runs = Mapping[int, Mapping[str, Outcome]]
 
 
 @dataclass(frozen=True)
-class Check:
+class ClaimCheck:
     """One comparison: what is compared, the numbers, and whether it holds."""
 
     text: str
@@ -61,7 +62,7 @@ class Claim:
 
     Examples
     --------
-    >>> c = Claim("x", "§IV", "A beats B", (Check("A < B", {"A": 1.0, "B": 2.0}, True),))
+    >>> c = Claim("x", "§IV", "A beats B", (ClaimCheck("A < B", {"A": 1.0, "B": 2.0}, True),))
     >>> c.verdict
     'reproduced'
     """
@@ -69,7 +70,7 @@ class Claim:
     key: str
     where: str
     statement: str
-    checks: tuple[Check, ...]
+    checks: tuple[ClaimCheck, ...]
     notes: tuple[str, ...] = ()
     missing: tuple[str, ...] = ()
     """Evidence the claim needs that was not computed (runs that were not made)."""
@@ -94,30 +95,34 @@ def _name(c: str) -> str:
 
 
 def _smallest(res: Mapping[str, Result], best: str, others: Sequence[str],
-              metric: Callable[[Result], float], what: str) -> Check:
+              metric: Callable[[Result], float], what: str) -> ClaimCheck:
     vals = {_name(c): metric(res[c]) for c in [best, *others]}
     b = vals[_name(best)]
     fails = [c for c in others if not _less(b, vals[_name(c)])]
     detail = ("; ".join(f"not smaller than {_name(c)}: {_name(best)}/{_name(c)} = "
                         f"{b / vals[_name(c)]:.4g}" for c in fails))
-    return Check(f"{what}: {_name(best)} smaller than " + ", ".join(map(_name, others)),
+    return ClaimCheck(f"{what}: {_name(best)} smaller than " + ", ".join(map(_name, others)),
                  vals, not fails, detail)
 
 
 def _much_larger(res: Mapping[str, Result], big: str, others: Sequence[str],
-                 metric: Callable[[Result], float], what: str) -> Check:
+                 metric: Callable[[Result], float], what: str) -> ClaimCheck:
     vals = {_name(c): metric(res[c]) for c in [big, *others]}
     g = vals[_name(big)]
     fails = [c for c in others if not g >= MUCH_LARGER * vals[_name(c)]]
     detail = "; ".join(f"{_name(big)}/{_name(c)} = {g / vals[_name(c)]:.4g}" for c in fails)
-    return Check(f"{what}: {_name(big)} at least {MUCH_LARGER:g}× each of "
+    return ClaimCheck(f"{what}: {_name(big)} at least {MUCH_LARGER:g}× each of "
                  + ", ".join(map(_name, others)), vals, not fails, detail)
 
 
-def _within(r: Result, bound: float, t0=None, t1=None, what: str = "") -> Check:
+def _within(r: Result, bound: float, t0=None, t1=None, what: str = "") -> ClaimCheck:
     val = r.max_abs_error(t0, t1)
-    return Check(f"{what}: {_name(r.controller)} max |e| ≤ {bound:g}",
+    return ClaimCheck(f"{what}: {_name(r.controller)} max |e| ≤ {bound:g}",
                  {_name(r.controller): val}, bool(val <= bound))
+
+
+def _results(runs: Runs, ex: int) -> dict[str, Result]:
+    return {c: o.result for c, o in runs.get(ex, {}).items()}
 
 
 def _has(runs: Runs, ex: int, names: Iterable[str]) -> bool:
@@ -142,13 +147,12 @@ def _steady(r: Result) -> float:
 def paper_claims(runs: Runs, avsc_sweep: Mapping[float, Result] | None = None) -> list[Claim]:
     """The claims of the paper's §IV, each checked against the runs.
 
-    ``runs`` maps example → controller name → Result; ``avsc_sweep`` maps further values of
+    ``runs`` maps example → controller name → Outcome; ``avsc_sweep`` maps further values of
     ρ1 to AVSC runs of Example 1. Every claim is listed; one whose runs were not made is
     "not checked" (:attr:`Claim.missing` says which), never reproduced from part of its
     evidence.
     """
-    ex1 = runs.get(1, {})
-    ex2 = runs.get(2, {})
+    ex1, ex2 = _results(runs, 1), _results(runs, 2)
     four = ("rabc", "rac", "abc", "avsc")
     claims: list[Claim] = []
 
@@ -188,7 +192,7 @@ def paper_claims(runs: Runs, avsc_sweep: Mapping[float, Result] | None = None) -
         for rho in sorted(sweep):
             r = sweep[rho]
             e = _steady(r)
-            checks.append(Check(
+            checks.append(ClaimCheck(
                 f"ρ1 = {rho:.3g}{' (paper)' if rho == rho0 else ''}: "
                 "0.5 ≤ max |e| over [70, 80] s / ρ1 ≤ 2",
                 {"max |e| [70, 80]": e, "ratio to ρ1": e / rho},
@@ -209,7 +213,7 @@ def paper_claims(runs: Runs, avsc_sweep: Mapping[float, Result] | None = None) -
                                        lambda r: r.max_abs_error(),
                                        "Example 2, max |e| over the whole run"))
         peak = ex2["rac"].max_abs_error()
-        rac_checks.append(Check("Example 2: RAC peak error within [0.3, 1.5] (Fig. 6: ≈ 0.7)",
+        rac_checks.append(ClaimCheck("Example 2: RAC peak error within [0.3, 1.5] (Fig. 6: ≈ 0.7)",
                                 {"RAC": peak}, bool(0.3 <= peak <= 1.5)))
     claims.append(Claim(
         "rac_transient", "§IV Example 1 (Fig. 2) and Example 2 (Fig. 6)",
@@ -230,7 +234,7 @@ def paper_claims(runs: Runs, avsc_sweep: Mapping[float, Result] | None = None) -
 def figure_facts(runs: Runs) -> list[Claim]:
     """What the paper's figures show in numbers (axis ranges), checked against the runs
     ("not checked" where the runs were not made)."""
-    ex1, ex2 = runs.get(1, {}), runs.get(2, {})
+    ex1, ex2 = _results(runs, 1), _results(runs, 2)
     four = ("rabc", "rac", "abc", "avsc")
     facts: list[Claim] = []
     miss = _missing(runs, 1, four)
@@ -242,7 +246,7 @@ def figure_facts(runs: Runs) -> list[Claim]:
     checks = ()
     if not miss:
         e_min = float(ex2["rac"].error.min())
-        checks = (Check("whole run: RAC min e ≥ −0.1", {"RAC": e_min}, bool(e_min >= -0.1)),
+        checks = (ClaimCheck("whole run: RAC min e ≥ −0.1", {"RAC": e_min}, bool(e_min >= -0.1)),
                   _within(ex2["rac"], 2e-3, 50.0, 80.0, "[50, 80] s"))
     facts.append(Claim(
         "fig6", "Fig. 6", "RAC's error runs between about −0.1 and 0.7 (the axis range) and "
@@ -368,8 +372,8 @@ _CAPTIONS = {
 }
 
 
-def _certificate_md(all_runs: Sequence[tuple[str, Result]]) -> list[str]:
-    rows = [(ex, r, r.certificate) for ex, r in all_runs if r.certificate is not None]
+def _certificate_md(all_runs: Sequence[tuple[str, Outcome]]) -> list[str]:
+    rows = [(ex, o.result, o.certificate) for ex, o in all_runs if o.certificate is not None]
     if not rows:
         return []
     lines = ["## Lyapunov certificate (Theorem 1)", "",
@@ -415,8 +419,8 @@ def render_report(runs: Runs, figures: Mapping[int, Sequence[str]] | None = None
                   avsc_sweep: Mapping[float, Result] | None = None,
                   wall_s: float | None = None) -> str:
     """The report as Markdown text (see :func:`write_report`)."""
-    labelled = [(f"example{ex}", r) for ex, res in runs.items() for r in res.values()]
-    all_runs = [r for _, r in labelled]
+    labelled = [(f"example{ex}", o) for ex, res in runs.items() for o in res.values()]
+    all_runs = [o.result for _, o in labelled]
     lines = ["# Reproduction of the comparative study (§IV)", "",
              "Deng, Yao and Ma, *Robust adaptive asymptotic tracking control of a class of "
              "nonlinear systems with unknown input dead-zone*, J. Franklin Inst., 2015.", ""]
@@ -425,7 +429,7 @@ def render_report(runs: Runs, figures: Mapping[int, Sequence[str]] | None = None
         lines.append(f"{len(all_runs)} runs of {all_runs[0].time[-1]:g} s, CVODES (BDF) with "
                      f"rtol = {o.rtol:g}, atol = {o.atol:g}, output grid {o.dt:g} s, the "
                      "paper's parameters.")
-    failed = [(ex, r) for ex, r in labelled if not r.success]
+    failed = [(ex, o.result) for ex, o in labelled if not o.success]
     if failed:
         lines.append("")
         lines += [f"- **{ex} {_name(r.controller)} failed:** {r.message}" for ex, r in failed]
@@ -454,10 +458,10 @@ def render_report(runs: Runs, figures: Mapping[int, Sequence[str]] | None = None
               "| example | controller | " + " | ".join(_cell(h) for h, _ in _METRIC_COLUMNS)
               + " |",
               "|---|---|" + "---|" * len(_METRIC_COLUMNS)]
-    for ex, r in labelled:
-        m = r.metrics(WINDOWS)
-        lines.append(f"| {ex} | {_name(r.controller)} | "
-                     + " | ".join(_fmt(m[k]) for _, k in _METRIC_COLUMNS) + " |")
+    for ex, o in labelled:
+        m = o.metrics(WINDOWS)
+        lines.append(f"| {ex} | {_name(o.result.controller)} | "
+                     + " | ".join(_fmt(m.column(k)) for _, k in _METRIC_COLUMNS) + " |")
     lines.append("")
 
     lines += _certificate_md(labelled)

@@ -12,14 +12,14 @@ that further figures can be added next to them.
 from __future__ import annotations
 
 import time
-from collections.abc import Callable, Iterable
+from collections.abc import Callable, Iterable, Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import TYPE_CHECKING
 
 from .. import plots
 from .._io import ensure_writable_dir
-from ..analysis.certificate import certify
+from ..analysis.outcome import Outcome, certified
 from ..errors import InputError
 from ..simulation.closedloop import ClosedLoop
 from ..simulation.metrics import write_metrics_csv
@@ -38,10 +38,10 @@ __all__ = [
     "Study",
     "figures_example1",
     "figures_example2",
-    "metrics_rows",
     "reproduce",
     "run_avsc_rho_sweep",
     "run_example",
+    "write_metrics",
 ]
 
 #: Multiples of the paper's ρ1 at which AVSC is re-run to test "the steady-state error is
@@ -53,19 +53,19 @@ def run_example(example: int, controllers: Iterable[str] | None = None,
                 progress: Callable[[str], None] | None = None, *,
                 options: SimOptions | None = None, t_final: float | None = None,
                 certificate: bool = True,
-                loops: dict[str, ClosedLoop] | None = None) -> dict[str, Result]:
+                loops: dict[str, ClosedLoop] | None = None) -> Mapping[str, Outcome]:
     """Simulate Example ``example`` (1 or 2) with each of its controllers, and certify them.
 
     The settings are the example's scenario file's (``[simulation]``) unless ``options`` is
-    given. Returns a controller name → :class:`Result` dict, in the paper's order; each
-    result carries its certificate (or why none applies). The loops are put in ``loops``
-    when one is given.
+    given. Returns controller name → :class:`~rabc.analysis.outcome.Outcome` (the Result
+    and its certificate, or why none applies), in the paper's order. The loops are put in
+    ``loops`` when one is given.
 
     Examples
     --------
     >>> res = run_example(1, ["rac"], t_final=1.0)
-    >>> list(res), res["rac"].success
-    (['rac'], True)
+    >>> list(res), res["rac"].success, res["rac"].certificate.applies
+    (['rac'], True, False)
     """
     if example not in EXAMPLES:
         raise InputError(f"example must be 1 or 2, got {example!r}")
@@ -81,14 +81,12 @@ def run_example(example: int, controllers: Iterable[str] | None = None,
         loop = mod.loop(name)
         if loops is not None:
             loops[name] = loop
-        out[name] = loop.simulate(t_final, options=opts)
-        if certificate:
-            certify(loop, out[name])
+        out[name] = certified(loop, loop.simulate(t_final, options=opts), certificate)
     return out
 
 
 def run_avsc_rho_sweep(factors: Iterable[float] = RHO1_FACTORS,
-                       options: SimOptions | None = None) -> dict[float, Result]:
+                       options: SimOptions | None = None) -> Mapping[float, Result]:
     """AVSC of Example 1 re-run with ``ρ1`` scaled by each factor: ρ1 → :class:`Result`.
 
     One built loop serves every run (``ρ1`` is an input of it); nothing else changes.
@@ -104,8 +102,9 @@ def run_avsc_rho_sweep(factors: Iterable[float] = RHO1_FACTORS,
     return out
 
 
-def figures_example1(res: dict[str, Result]) -> dict[str, Figure]:
+def figures_example1(runs: Mapping[str, Outcome]) -> Mapping[str, Figure]:
     """Figs. 1–5 of Example 1 from its runs (``rabc``, ``rac``, ``abc``, ``avsc``)."""
+    res = {c: o.result for c, o in runs.items()}
     r = res["rabc"]
     order = [res[c] for c in ("rabc", "rac", "abc", "avsc") if c in res]
     return {
@@ -121,12 +120,13 @@ def figures_example1(res: dict[str, Result]) -> dict[str, Figure]:
             truth={"theta_hat[0]": 1.0, "eta_hat[0]": 1.0},
             title="Fig. 4 — Example 1: parameter estimation of RABC"),
         "fig5.png": plots.fig_control(r, title="Fig. 5 — Example 1: control input of RABC"),
-        **_certificate_figure(r, "certificate_example1.png"),
+        **_certificate_figure(runs["rabc"], "certificate_example1.png"),
     }
 
 
-def figures_example2(res: dict[str, Result]) -> dict[str, Figure]:
+def figures_example2(runs: Mapping[str, Outcome]) -> Mapping[str, Figure]:
     """Figs. 6–9 of Example 2 from its runs (``rabc``, ``rac``, ``rabc1``)."""
+    res = {c: o.result for c, o in runs.items()}
     r = res["rabc"]
     figs = {}
     if "rac" in res:
@@ -143,27 +143,28 @@ def figures_example2(res: dict[str, Result]) -> dict[str, Figure]:
         truth={"theta_hat[0]": 3.0, "eta_hat[0]": 5.0, "eta_hat[1]": -3.0},
         title="Fig. 8 — Example 2: parameter estimation of RABC")
     figs["fig9.png"] = plots.fig_control(r, title="Fig. 9 — Example 2: control input of RABC")
-    figs.update(_certificate_figure(r, "certificate_example2.png"))
+    figs.update(_certificate_figure(runs["rabc"], "certificate_example2.png"))
     return figs
 
 
-def _certificate_figure(r: Result, name: str) -> dict[str, Figure]:
-    """V(t) against the bounds of Theorem 1, for a run that carries a certificate."""
-    cert = r.certificate
+def _certificate_figure(run: Outcome, name: str) -> dict[str, Figure]:
+    """V(t) against the bounds of Theorem 1, for a run that has a certificate."""
+    cert = run.certificate
     if cert is None or not cert.applies:
         return {}
-    return {name: plots.fig_certificate(r, cert)}
+    return {name: plots.fig_certificate(run.result, cert)}
 
 
-def metrics_rows(runs: dict[int, dict[str, Result]]) -> list[dict]:
-    """One row per example and controller: the labels, then the metrics with the paper's
-    time windows."""
-    return [{"example": f"example{ex}", "controller": name, **r.metrics(WINDOWS)}
-            for ex, res in runs.items() for name, r in res.items()]
+def write_metrics(path: Path, runs: Mapping[int, Mapping[str, Outcome]]) -> None:
+    """``metrics.csv``: one row per example and controller, the labels, then the metrics
+    with the paper's time windows."""
+    pairs = [({"example": f"example{ex}", "controller": name}, o.metrics(WINDOWS))
+             for ex, res in runs.items() for name, o in res.items()]
+    write_metrics_csv(path, [m for _, m in pairs], [lab for lab, _ in pairs])
 
 
 #: example → function drawing its figures from its runs
-FIGURES: dict[int, Callable[[dict[str, Result]], dict[str, Figure]]] = {
+FIGURES: dict[int, Callable[[Mapping[str, Outcome]], Mapping[str, Figure]]] = {
     1: figures_example1,
     2: figures_example2,
 }
@@ -175,8 +176,9 @@ class Study:
 
     Attributes
     ----------
-    runs : dict
-        example → controller name → :class:`Result` (the rows of ``metrics.csv``).
+    runs : mapping
+        example → controller name → :class:`~rabc.analysis.outcome.Outcome` (the rows of
+        ``metrics.csv``).
     avsc_sweep : dict
         ρ1 → AVSC :class:`Result` of Example 1 at the other values of ρ1.
     figures : dict
@@ -189,12 +191,12 @@ class Study:
         example → controller name → the :class:`ClosedLoop` of each run.
     """
 
-    runs: dict[int, dict[str, Result]]
-    avsc_sweep: dict[float, Result] = field(default_factory=dict)
-    figures: dict[int, list[str]] = field(default_factory=dict)
+    runs: Mapping[int, Mapping[str, Outcome]]
+    avsc_sweep: Mapping[float, Result] = field(default_factory=dict)
+    figures: Mapping[int, list[str]] = field(default_factory=dict)
     wall_s: float = 0.0
     out: Path | None = None
-    loops: dict[int, dict[str, ClosedLoop]] = field(default_factory=dict)
+    loops: Mapping[int, Mapping[str, ClosedLoop]] = field(default_factory=dict)
 
     def claims(self):
         """The paper's claims checked against these runs
@@ -218,7 +220,7 @@ def reproduce(out: str | Path = "rabc-out", examples: Iterable[int] = (1, 2),
     out = ensure_writable_dir(out)
     t0 = time.perf_counter()
     loops: dict[int, dict[str, ClosedLoop]] = {ex: {} for ex in examples}
-    results: dict[int, dict[str, Result]] = {
+    results: dict[int, Mapping[str, Outcome]] = {
         ex: run_example(ex, progress=progress, loops=loops[ex]) for ex in examples}
     sweep = {}
     if 1 in results and "avsc" in results[1]:
@@ -233,7 +235,7 @@ def reproduce(out: str | Path = "rabc-out", examples: Iterable[int] = (1, 2),
         for name, fig in FIGURES[ex](res).items():
             plots.save(fig, out / name)
             figures[ex].append(name)
-    write_metrics_csv(out / "metrics.csv", metrics_rows(results))
+    write_metrics(out / "metrics.csv", results)
     study = Study(results, sweep, figures, time.perf_counter() - t0, out, loops)
     if report:
         write_report(out / "report.md", results, figures=figures, avsc_sweep=sweep,

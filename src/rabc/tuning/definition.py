@@ -36,6 +36,7 @@ import numpy as np
 from ..campaign.definition import CampaignDef, campaign_def, metric_names, strip_location
 from ..scenarios import Scenario
 from ..scenarios.locations import kind
+from ..simulation.metrics import Metrics
 
 __all__ = [
     "AGGREGATES",
@@ -115,7 +116,7 @@ class TuneDef:
     generations: int
     popsize: int | None
     sigma0: float
-    objective: dict[str, float]
+    objective: Mapping[str, float]
     aggregate: str
     quantile: float
     parameters: tuple[Parameter, ...]
@@ -126,7 +127,7 @@ class TuneDef:
         terms = " + ".join(f"{w:g}·{m}" if w != 1 else m for m, w in self.objective.items())
         return f"{_agg_name(self.aggregate, self.quantile)} of {terms}"
 
-    def plant_draws(self, which: str) -> list[dict[str, float]]:
+    def plant_draws(self, which: str) -> list[Mapping[str, float]]:
         """The plant draws of the ``"train"`` or ``"holdout"`` set (seeded, disjoint streams)."""
         n, k = (self.train, 1) if which == "train" else (self.holdout, 2)
         cd = dataclasses.replace(self.draws, runs=n, seed=_mix(self.seed, k))
@@ -137,7 +138,7 @@ class TuneDef:
         that candidates are compared on the same noise)."""
         return _mix(self.seed, 10 + (which == "holdout"), j)
 
-    def to_json(self) -> dict:
+    def to_json(self) -> dict[str, object]:
         return {"seed": self.seed, "train": self.train, "holdout": self.holdout,
                 "generations": self.generations, "popsize": self.popsize,
                 "sigma0": self.sigma0, "objective": self.objective,
@@ -275,27 +276,28 @@ def tune_def(scenario: Scenario) -> TuneDef:
                    parameters=tuple(params), constraints=tuple(constraints), draws=draws)
 
 
-def values_of(td: TuneDef, u: Sequence[float]) -> dict[str, float]:
+def values_of(td: TuneDef, u: Sequence[float]) -> Mapping[str, float]:
     """The controller values of a point of the optimiser's unit cube."""
     return {p.path: p.from_unit(x) for p, x in zip(td.parameters, u, strict=True)}
 
 
-def baseline_of(td: TuneDef, scenario: Scenario) -> dict[str, float]:
+def baseline_of(td: TuneDef, scenario: Scenario) -> Mapping[str, float]:
     """The file's own values of the tuned fields (the baseline)."""
     fields = scenario.numeric_fields()
     return {p.path: fields[p.path] for p in td.parameters}
 
 
-def objective_value(td: TuneDef, metrics: Sequence[Mapping]) -> float:
-    """The aggregated objective of one candidate from its runs' metrics."""
+def objective_value(td: TuneDef, metrics: Sequence[Metrics | None]) -> float:
+    """The aggregated objective of one candidate from its runs' metrics (``None`` for a run
+    that did not reach ``t_final``)."""
     per_run = [sum(w * _num(m, k) for k, w in td.objective.items()) for m in metrics]
     return aggregate(per_run, td.aggregate, td.quantile)
 
 
-def _num(m: Mapping | None, k: str) -> float:
-    v = None if m is None else m.get(k)
+def _num(m: Metrics | None, k: str) -> float:
+    v = None if m is None else m.column(k)
     return float("nan") if v is None else float(v)
 
 
-def metric_value(c: Constraint, metrics: Sequence[Mapping]) -> float:
+def metric_value(c: Constraint, metrics: Sequence[Metrics | None]) -> float:
     return aggregate([_num(m, c.metric) for m in metrics], c.aggregate, c.quantile)

@@ -17,13 +17,14 @@ where it was and reaches the same result.
 
 from __future__ import annotations
 
+import enum
 import hashlib
 import json
 import math
 import sys
 import time
 import warnings
-from collections.abc import Callable
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -31,9 +32,13 @@ import numpy as np
 
 from .._io import ensure_writable_dir
 from ..analysis.certificate import certify
+from ..analysis.outcome import Outcome
+from ..campaign.backends import Backend
+from ..campaign.record import RunRecord, RunStatus
 from ..campaign.runner import execute
 from ..campaign.store import Store
 from ..scenarios import Scenario, ScenarioRunner
+from ..simulation.metrics import Metrics
 from ..simulation.options import SimOptions
 from .definition import (
     Constraint,
@@ -45,11 +50,76 @@ from .definition import (
     values_of,
 )
 
-__all__ = ["STORE_NAME", "Candidate", "TuneResult", "run_tune"]
+__all__ = ["STORE_NAME", "Candidate", "ConstraintResult", "RunKind", "TuneResult", "run_tune"]
 
 STORE_NAME = "tune.sqlite"
-#: Row indices of the store: each kind of run in a range of its own.
-_HOLDOUT_BASE, _TUNED_HOLDOUT, _NOMINAL = 10**9, 2 * 10**9, 3 * 10**9
+
+
+class RunKind(enum.IntEnum):
+    """The kinds of run of a tune; each has a range of the store's row indices of its own."""
+
+    TRAIN = 0
+    """A candidate (or the baseline) on the training draws."""
+    HOLDOUT = 1
+    """The baseline on the held-out draws."""
+    TUNED_HOLDOUT = 2
+    """The tuned candidate on the held-out draws."""
+    NOMINAL = 3
+    """A candidate on the nominal plant, continuous time, for its certificate."""
+
+    def idx(self, j: int) -> int:
+        """The store's row index of run ``j`` of this kind.
+
+        >>> RunKind.NOMINAL.idx(5), RunKind.of(RunKind.NOMINAL.idx(5))
+        (3000000005, <RunKind.NOMINAL: 3>)
+        """
+        return int(self) * _RANGE + int(j)
+
+    @classmethod
+    def of(cls, idx: int) -> RunKind:
+        """The kind of the run at row ``idx``."""
+        return cls(idx // _RANGE)
+
+
+_RANGE = 10**9
+
+
+@dataclass(frozen=True)
+class ConstraintResult:
+    """One constraint of a ``[tune]`` table evaluated for one candidate.
+
+    Attributes
+    ----------
+    constraint : str
+        The constraint in words.
+    ok : bool
+    value : float, int, bool or None
+        The metric's aggregate, the count of failed runs, ``λ_min`` of (53) or the
+        certificate's verdict.
+    limit : float or None
+        The limit on a metric (``None`` for a check such as the gain condition).
+    """
+
+    constraint: str
+    ok: bool
+    value: float | int | bool | None
+    limit: float | None = None
+
+    @property
+    def is_limit(self) -> bool:
+        """A limit on a metric (not a check)."""
+        return self.limit is not None
+
+    def to_json(self) -> dict[str, object]:
+        out: dict[str, object] = {"constraint": self.constraint, "value": self.value}
+        if self.is_limit:
+            out["limit"] = self.limit
+        out["ok"] = self.ok
+        return out
+
+    @classmethod
+    def from_json(cls, d: Mapping[str, object]) -> ConstraintResult:
+        return cls(d["constraint"], bool(d["ok"]), d.get("value"), d.get("limit"))
 
 
 @dataclass
@@ -58,17 +128,19 @@ class Candidate:
 
     generation: int  # -1 for the baseline (the file's own values)
     index: int
-    values: dict[str, float]
+    values: Mapping[str, float]
     objective: float = float("nan")
     feasible: bool = False
-    constraints: list[dict] = field(default_factory=list)  # one entry per constraint
+    constraints: list[ConstraintResult] = field(default_factory=list)  # one per constraint
     failed: int = 0
-    metrics: list = field(default_factory=list, repr=False)
+    metrics: list[Metrics | None] = field(default_factory=list, repr=False)
 
-    def summary(self) -> dict:
-        return {"generation": self.generation, "index": self.index, "values": self.values,
-                "objective": self.objective, "feasible": self.feasible,
-                "constraints": self.constraints, "failed_runs": self.failed}
+    def to_json(self) -> dict[str, object]:
+        return {"generation": self.generation, "index": self.index,
+                "values": dict(self.values), "objective": self.objective,
+                "feasible": self.feasible,
+                "constraints": [c.to_json() for c in self.constraints],
+                "failed_runs": self.failed}
 
 
 @dataclass
@@ -81,7 +153,7 @@ class TuneResult:
     baseline: Candidate
     history: list[list[Candidate]]
     best: Candidate | None
-    holdout: dict[str, Candidate]
+    holdout: Mapping[str, Candidate]
     ran: int
     wall_s: float
     files: list[str] = field(default_factory=list)
@@ -99,16 +171,16 @@ class _Evaluator:
     """Runs candidates on a set of draws through the store (computing what is missing)."""
 
     def __init__(self, scenario: Scenario, td: TuneDef, options: SimOptions, store: Store,
-                 backend: dict) -> None:
+                 backend: Backend | None) -> None:
         self.scenario, self.td, self.options, self.store = scenario, td, options, store
         self.backend = backend
-        self.rows = {r["idx"]: r for r in store.rows()}
+        self.rows = {r.idx: r for r in store.rows()}
         self.ran = 0
         self.draws = {w: td.plant_draws(w) for w in ("train", "holdout")}
         self.nominal = ScenarioRunner(scenario, options=options, sampled=None)
         self.checks = {c.check for c in td.constraints if c.check}
 
-    def _values(self, cand: Candidate, which: str, j: int) -> dict:
+    def _values(self, cand: Candidate, which: str, j: int) -> dict[str, float]:
         return {**self.draws[which][j], **cand.values}
 
     def runs(self, jobs: list[tuple[Candidate, str, int]], on_row: Callable | None = None
@@ -121,23 +193,22 @@ class _Evaluator:
                 values = self._values(cand, which, j)
                 row = self.rows.get(idx)
                 # rows of the environment's errors (a lost Dask task, …) are run again
-                if row is None or row["drawn"] != values or row["status"] == "error":
+                if row is None or row.drawn != values or row.status is RunStatus.ERROR:
                     pending.append((idx, values, self.td.noise_seed(which, j)))
 
-        def record(row: dict) -> None:
-            self.store.put(row)
-            self.rows[row["idx"]] = row
+        def record(run: RunRecord) -> None:
+            self.store.put(run)
+            self.rows[run.idx] = run
             self.ran += 1
             if on_row:
                 on_row()
 
         if pending:
-            execute(self.scenario, self.options, pending, record, **self.backend)
+            execute(self.scenario, self.options, pending, record, self.backend)
 
-    def metrics(self, which: str, base: int) -> tuple[list, int]:
+    def metrics(self, which: str, base: int) -> tuple[list[Metrics | None], int]:
         rows = [self.rows[base + j] for j in range(len(self.draws[which]))]
-        return ([r["metrics"] if r["status"] == "ok" else None for r in rows],
-                sum(r["status"] != "ok" for r in rows))
+        return [r.metrics if r.ok else None for r in rows], sum(not r.ok for r in rows)
 
     def gain_condition(self, cand: Candidate) -> float | None:
         """``λ_min(Λ)`` of (53) with the candidate's gains (``None`` if the design has none)."""
@@ -147,42 +218,42 @@ class _Evaluator:
     def certificate(self, cand: Candidate, idx: int) -> bool:
         """Theorem 1 on the nominal plant, continuous time, with the candidate's values."""
         row = self.rows.get(idx)
-        if row is None or row["drawn"] != cand.values:
-            res = self.nominal.run(cand.values)
-            cert = res.certificate if res.certificate is not None else certify(
-                self.nominal.loop, res)
-            row = {"idx": idx, "status": "ok" if res.success else "failed",
-                   "drawn": dict(cand.values), "message": cert.message,
-                   "metrics": {"certificate_ok": bool(cert.ok) if cert.applies else None}}
+        if row is None or row.drawn != cand.values:
+            out = self.nominal.run(cand.values)
+            if out.certificate is None:
+                out = Outcome(out.result, certify(self.nominal.loop, out.result))
+            row = RunRecord(idx, RunStatus.OK if out.success else RunStatus.FAILED,
+                            dict(cand.values), out.metrics(), out.certificate.message)
             self.store.put(row)
             self.rows[idx] = row
-        return bool(row["metrics"]["certificate_ok"])
+        return bool(row.metrics.certificate.ok)
 
 
-def _assess(td: TuneDef, cand: Candidate, metrics: list, failed: int, lam: float | None,
-            cert: bool | None, reference: dict[Constraint, float] | None) -> None:
+def _assess(td: TuneDef, cand: Candidate, metrics: list[Metrics | None], failed: int,
+            lam: float | None, cert: bool | None,
+            reference: Mapping[Constraint, float] | None) -> None:
     """Fill in the candidate's objective and its constraints."""
     cand.metrics, cand.failed = metrics, failed
     cand.objective = objective_value(td, metrics) if metrics else float("nan")
     out = []
     for c in td.constraints:
-        entry = {"constraint": c.describe()}
+        what = c.describe()
         if c.check == "gain_condition":
-            entry.update(value=lam, ok=lam is None or lam > 0)
+            out.append(ConstraintResult(what, lam is None or lam > 0, lam))
         elif c.check == "no_failed_runs":
-            entry.update(value=failed, ok=metrics != [] and failed == 0)
+            out.append(ConstraintResult(what, metrics != [] and failed == 0, failed))
         elif c.check == "certificate":
-            entry.update(value=cert, ok=bool(cert))
+            out.append(ConstraintResult(what, bool(cert), cert))
         else:
             value = metric_value(c, metrics) if metrics else float("nan")
             limit = c.max if c.max is not None else c.max_ratio * (reference or {}).get(c, np.nan)
-            entry.update(value=value, limit=limit, ok=bool(np.isfinite(value) and value <= limit))
-        out.append(entry)
+            out.append(ConstraintResult(what, bool(np.isfinite(value) and value <= limit),
+                                        value, float(limit)))
     cand.constraints = out
-    cand.feasible = all(e["ok"] for e in out) and math.isfinite(cand.objective)
+    cand.feasible = all(e.ok for e in out) and math.isfinite(cand.objective)
 
 
-def fingerprint(scenario: Scenario, td: TuneDef) -> tuple[str, dict]:
+def fingerprint(scenario: Scenario, td: TuneDef) -> tuple[str, dict[str, object]]:
     """What makes a tune's runs differ (its budget, ``generations``, does not: a tune can be
     continued with more)."""
     d = {k: v for k, v in td.to_json().items() if k not in ("generations", "holdout")}
@@ -191,10 +262,9 @@ def fingerprint(scenario: Scenario, td: TuneDef) -> tuple[str, dict]:
             definition)
 
 
-def run_tune(scenario: Scenario, out: str | Path, *, workers: int | None = None,
-             scheduler: str | None = None, chunk_size: int | None = None,
+def run_tune(scenario: Scenario, out: str | Path, *, backend: Backend | None = None,
              compiled: bool | None = None, progress: bool = True,
-             generations: int | None = None, mp_context: str | None = None) -> TuneResult:
+             generations: int | None = None) -> TuneResult:
     """Tune the controller of ``scenario`` by its ``[tune]`` table; the runs go to ``out``.
 
     Parameters
@@ -203,8 +273,8 @@ def run_tune(scenario: Scenario, out: str | Path, *, workers: int | None = None,
         With ``[campaign.parameters]`` (the plant draws) and ``[tune]``.
     out : path
         Output folder: the store ``tune.sqlite`` (resumable), and what the report writes.
-    workers, scheduler, chunk_size, mp_context
-        The backend, as for :func:`rabc.run_campaign`.
+    backend : Backend, optional
+        Where the runs execute, as for :func:`rabc.run_campaign`.
     compiled : bool, optional
         Compile the loop to C (default: where a compiler is found).
     progress : bool
@@ -228,9 +298,7 @@ def run_tune(scenario: Scenario, out: str | Path, *, workers: int | None = None,
     store = Store(out, name=STORE_NAME, lock=True)
     try:
         store.claim(*fingerprint(scenario, td))
-        ev = _Evaluator(scenario, td, options, store,
-                        {"workers": workers, "scheduler": scheduler, "chunk_size": chunk_size,
-                         "mp_context": mp_context})
+        ev = _Evaluator(scenario, td, options, store, backend)
         D, n = td.train, len(td.parameters)
         popsize = td.popsize or 4 + int(3 * math.log(n))
         stride = popsize * D
@@ -248,10 +316,10 @@ def run_tune(scenario: Scenario, out: str | Path, *, workers: int | None = None,
                 _assess(td, c, metrics, failed, lam, cert, reference)
 
         base = Candidate(-1, 0, baseline_of(td, scenario))
-        evaluate([base], [0], [_NOMINAL], None)
+        evaluate([base], [RunKind.TRAIN.idx(0)], [RunKind.NOMINAL.idx(0)], None)
         reference = {c: metric_value(c, base.metrics) for c in td.constraints if c.metric}
         _assess(td, base, base.metrics, base.failed, ev.gain_condition(base),
-                ev.certificate(base, _NOMINAL) if "certificate" in ev.checks else None,
+                _cert_of(ev, base, RunKind.NOMINAL.idx(0)),
                 reference)
 
         x0 = [min(max(p.to_unit(base.values[p.path]), 0.0), 1.0) for p in td.parameters]
@@ -272,8 +340,8 @@ def run_tune(scenario: Scenario, out: str | Path, *, workers: int | None = None,
             for g in range(td.generations):
                 X = es.ask()
                 cands = [Candidate(g, c, values_of(td, x)) for c, x in enumerate(X)]
-                bases = [D + g * stride + c * D for c in range(popsize)]
-                nominal = [_NOMINAL + 1 + g * popsize + c for c in range(popsize)]
+                bases = [RunKind.TRAIN.idx(D + g * stride + c * D) for c in range(popsize)]
+                nominal = [RunKind.NOMINAL.idx(1 + g * popsize + c) for c in range(popsize)]
                 evaluate(cands, bases, nominal, reference)
                 for x, c in zip(X, cands, strict=True):
                     scores[tuple(x)] = _scores(c, base)
@@ -293,18 +361,19 @@ def run_tune(scenario: Scenario, out: str | Path, *, workers: int | None = None,
 
         holdout = {}
         hb = Candidate(-1, 0, base.values)
-        ev.runs([(hb, "holdout", _HOLDOUT_BASE)])
-        href = {}
-        m, f = ev.metrics("holdout", _HOLDOUT_BASE)
+        ev.runs([(hb, "holdout", RunKind.HOLDOUT.idx(0))])
+        m, f = ev.metrics("holdout", RunKind.HOLDOUT.idx(0))
         href = {c: metric_value(c, m) for c in td.constraints if c.metric}
-        _assess(td, hb, m, f, ev.gain_condition(hb), _cert_of(ev, base, _NOMINAL), href)
+        _assess(td, hb, m, f, ev.gain_condition(hb), _cert_of(ev, base, RunKind.NOMINAL.idx(0)),
+                href)
         holdout["baseline"] = hb
         if best is not None:
-            hbase = _TUNED_HOLDOUT + (best.generation * popsize + best.index) * td.holdout
+            hbase = RunKind.TUNED_HOLDOUT.idx((best.generation * popsize + best.index)
+                                              * td.holdout)
             ht = Candidate(best.generation, best.index, best.values)
             ev.runs([(ht, "holdout", hbase)])
             m, f = ev.metrics("holdout", hbase)
-            k = _NOMINAL + 1 + best.generation * popsize + best.index
+            k = RunKind.NOMINAL.idx(1 + best.generation * popsize + best.index)
             _assess(td, ht, m, f, ev.gain_condition(ht), _cert_of(ev, best, k), href)
             holdout["tuned"] = ht
         return TuneResult(Path(out), td, base, history, best, holdout, ev.ran,
@@ -318,13 +387,13 @@ def _scores(c: Candidate, base: Candidate) -> tuple[float, list[float]]:
     f = c.objective / base.objective if math.isfinite(c.objective) else 10.0
     g = []
     for e in c.constraints:
-        v = e.get("value")
-        if "limit" in e:  # a limit on a metric: its relative excess
-            lim = e["limit"]
+        v = e.value
+        if e.is_limit:  # a limit on a metric: its relative excess
+            lim = e.limit
             ok_num = isinstance(v, float) and math.isfinite(v) and math.isfinite(lim) and lim > 0
             g.append(v / lim - 1.0 if ok_num else 1.0)
         else:  # a check: 0 when it holds, its miss (or 1) otherwise
-            g.append(0.0 if e["ok"] else (min(1.0, abs(v)) if isinstance(v, float) else 1.0))
+            g.append(0.0 if e.ok else (min(1.0, abs(v)) if isinstance(v, float) else 1.0))
     return f, g
 
 

@@ -58,10 +58,10 @@ def _compare(td, before: Candidate, after: Candidate | None) -> list[tuple]:
              after.objective / before.objective if after and before.objective else None)]
     for k, c in enumerate(td.constraints):
         b = before.constraints[k]
-        a = after.constraints[k] if after else {}
-        lim = a.get("limit", b.get("limit"))
+        a = after.constraints[k] if after else None
+        lim = a.limit if a is not None and a.is_limit else b.limit
         rows.append((c.describe() + (f" (limit {lim:.4g})" if isinstance(lim, float) else ""),
-                     b.get("value"), a.get("value"), "met" if a.get("ok") else
+                     b.value, a.value if a else None, "met" if a and a.ok else
                      ("not met" if after else "")))
     return rows
 
@@ -85,18 +85,18 @@ def write_tune_report(result: TuneResult, scenario: Scenario, source: str) -> li
     files.append("convergence.png")
     if best is not None:
         run = ScenarioRunner(scenario, certificate=False)
-        before, after = run.run(), run.run(best.values)
+        before, after = run.run().result, run.run(best.values).result
         plots.save(plots.fig_before_after(before, after), out / "nominal.png")
         files.append("nominal.png")
 
     summary = {
         "scenario": scenario.name, "source": source, "definition": td.to_json(),
         "baseline": {"values": result.baseline.values,
-                     "train": result.baseline.summary(),
-                     "holdout": result.holdout["baseline"].summary()},
+                     "train": result.baseline.to_json(),
+                     "holdout": result.holdout["baseline"].to_json()},
         "tuned": None if best is None else {
-            "values": best.values, "train": best.summary(),
-            "holdout": result.holdout["tuned"].summary(), "file": tuned_name},
+            "values": best.values, "train": best.to_json(),
+            "holdout": result.holdout["tuned"].to_json(), "file": tuned_name},
         "generations": len(result.history),
         "evaluations": sum(len(g) for g in result.history),
         "runs_simulated_now": result.ran, "wall_s": result.wall_s, "ok": result.ok,
@@ -115,7 +115,7 @@ def write_tune_report(result: TuneResult, scenario: Scenario, source: str) -> li
         cands = [c for gen in result.history for c in gen]
         rows = []
         for k, c in enumerate(td.constraints):
-            met = sum(bool(x.constraints[k]["ok"]) for x in cands) if cands else 0
+            met = sum(x.constraints[k].ok for x in cands) if cands else 0
             rows.append((c.describe(), f"{met} of {len(cands)} candidates"))
         md += _table(rows, ("constraint", "met by")) + [""]
     else:

@@ -18,6 +18,7 @@ import math
 import statistics
 import sys
 import time
+from collections.abc import Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -25,7 +26,9 @@ import numpy as np
 
 from .. import plots
 from .._io import atomic_write_text, ensure_writable_dir
+from ..campaign.backends import Backend
 from ..campaign.definition import Distribution, campaign_def, metric_names
+from ..campaign.record import RunRecord
 from ..campaign.runner import execute
 from ..campaign.store import Store
 from ..errors import ParameterError
@@ -55,13 +58,13 @@ class SensitivityResult:
     samples: int
     runs: int
     ran: int
-    indices: dict = field(default_factory=dict)
-    ranking: dict = field(default_factory=dict)
-    spread: dict = field(default_factory=dict)  # metric -> 5/50/90/95 % quantiles
+    indices: Mapping[str, Mapping[str, Mapping[str, float]]] = field(default_factory=dict)
+    ranking: Mapping[str, list[str]] = field(default_factory=dict)
+    spread: Mapping[str, Mapping[str, float]] = field(default_factory=dict)  # 5/50/90/95 %
     wall_s: float = 0.0
 
 
-def _columns(scenario: Scenario, of: str) -> dict[str, Distribution]:
+def _columns(scenario: Scenario, of: str) -> Mapping[str, Distribution]:
     """Each parameter's distribution: the campaign's, or uniform in a tuned field's box on
     its scale."""
     if of == "tune":
@@ -93,9 +96,8 @@ def _from_unit(d: Distribution, u: np.ndarray) -> np.ndarray:
 def run_sensitivity(scenario: Scenario, out: str | Path, *,
                     metrics: tuple[str, ...] | None = None, samples: int = 512,
                     of: str = "campaign", seed: int | None = None,
-                    workers: int | None = None, scheduler: str | None = None,
-                    compiled: bool | None = None, progress: bool = True,
-                    mp_context: str | None = None) -> SensitivityResult:
+                    backend: Backend | None = None, compiled: bool | None = None,
+                    progress: bool = True) -> SensitivityResult:
     """Sobol indices of ``metrics`` with respect to the scenario's uncertain parameters.
 
     Parameters
@@ -112,6 +114,8 @@ def run_sensitivity(scenario: Scenario, out: str | Path, *,
         The parameters: ``[campaign.parameters]`` or ``[tune.parameters]``.
     seed : int, optional
         Seed of the scrambled Sobol sequence and of the bootstrap (default: the campaign's).
+    backend : Backend, optional
+        Where the runs execute, as for :func:`rabc.run_campaign`.
 
     Returns
     -------
@@ -148,7 +152,7 @@ def run_sensitivity(scenario: Scenario, out: str | Path, *,
                       "seed": seed, "parameters": params}
         key = hashlib.sha256(json.dumps(definition, sort_keys=True).encode()).hexdigest()
         store.claim(key, definition)
-        have = {r["idx"]: r for r in store.rows()}
+        have = {r.idx: r for r in store.rows()}
         # a sampled-data run: the same measurement noise for every point, so that the indices
         # are those of the parameters alone
         noise = () if scenario.sampled is None else (int(scenario.sampled.seed or 0),)
@@ -162,36 +166,37 @@ def run_sensitivity(scenario: Scenario, out: str | Path, *,
             bar = tqdm(total=len(design), initial=len(design) - len(pending), unit="run",
                        desc="sensitivity", file=sys.stderr, disable=not progress)
 
-            def record(row: dict) -> None:
+            def record(run: RunRecord) -> None:
                 nonlocal ran
-                store.put(row)
-                have[row["idx"]] = row
+                store.put(run)
+                have[run.idx] = run
                 ran += 1
                 bar.update(1)
 
             try:
-                execute(scenario, options, pending, record, workers=workers,
-                        scheduler=scheduler, mp_context=mp_context)
+                execute(scenario, options, pending, record, backend)
             finally:
                 bar.close()
     finally:
         store.close()
 
     rows = [have[i] for i in range(len(design))]
-    failed = [r for r in rows if r["status"] != "ok"]
+    failed = [r for r in rows if not r.ok]
     if failed:
         raise ParameterError("parameters", f"{len(failed)} of {len(rows)} runs did not reach "
-                                           f"t_final (e.g. run {failed[0]['idx']}: "
-                                           f"{failed[0]['message']}); Sobol indices need "
+                                           f"t_final (e.g. run {failed[0].idx}: "
+                                           f"{failed[0].message}); Sobol indices need "
                                            "every run")
-    res = SensitivityResult(Path(out), params, list(metrics), samples, len(design), ran)
+    indices, ranking, spread = {}, {}, {}
     for m in metrics:
-        Y = np.array([float(r["metrics"][m]) for r in rows])
+        Y = np.array([float(r.metrics.column(m)) for r in rows])
         Si = analyze.analyze(problem, Y, calc_second_order=False, seed=seed)
-        res.indices[m] = {p: {k: float(Si[k][j]) for k in ("S1", "S1_conf", "ST", "ST_conf")}
-                          for j, p in enumerate(params)}
-        res.ranking[m] = sorted(params, key=lambda p: -res.indices[m][p]["ST"])
-        res.spread[m] = {f"q{q}": float(np.quantile(Y, q / 100)) for q in (5, 50, 90, 95)}
+        indices[m] = {p: {k: float(Si[k][j]) for k in ("S1", "S1_conf", "ST", "ST_conf")}
+                      for j, p in enumerate(params)}
+        ranking[m] = sorted(params, key=lambda p, ix=indices[m]: -ix[p]["ST"])
+        spread[m] = {f"q{q}": float(np.quantile(Y, q / 100)) for q in (5, 50, 90, 95)}
+    res = SensitivityResult(Path(out), params, list(metrics), samples, len(design), ran,
+                            indices, ranking, spread)
     res.wall_s = time.perf_counter() - t0
     return res
 
