@@ -20,6 +20,7 @@ from rabc import (
     StrictFeedbackSystem,
     write_metrics_csv,
 )
+from rabc.analysis import Outcome
 from rabc.analysis.certificate import certify
 from rabc.design.rabc import GainConditionWarning
 from rabc.plots import fig_certificate
@@ -96,14 +97,13 @@ def test_certificate_holds_for_the_paper_examples(paper_runs, ex):
     nsteps, nfev = {1: (7857, 11524), 2: (13261, 19117)}[ex]
     assert res.stats.nsteps <= 1.5 * nsteps and res.stats.nfev <= 1.5 * nfev, res.stats
     assert cert.applies and cert.ok, cert.message
-    assert res.certificate is cert  # certify() attaches it by default
     assert cert.violations == []
     assert np.all(cert.margin_57 >= -cert.tol_57) and np.all(cert.margin_58 >= -cert.tol_58)
-    row = res.metrics()
-    assert row["certificate_ok"] is True
-    assert row["certificate_worst_margin"] == cert.worst_margin > 0
-    assert row["assumption_violations"] == ""
-    assert row["gain_lambda_min"] == cert.lambda_min > 0
+    row = Outcome(res, cert).metrics().certificate
+    assert row.ok is True
+    assert row.worst_margin == cert.worst_margin > 0
+    assert row.assumption_violations == ""
+    assert row.gain_lambda_min == cert.lambda_min > 0
     print(f"Example {ex}: worst margin of (57) {cert.worst_margin:.4g} at "
           f"t = {cert.worst_time:.4g} s; (58) growth used {cert.peak_growth_58:.4g}; "
           f"Θ = {cert.Theta.round(4).tolist()}; V(0) = {cert.V[0]:.4g}, V(80) = {cert.V[-1]:.4g}")
@@ -118,8 +118,8 @@ def test_chain_rule_equals_the_proofs_identity(paper_runs, ex):
 
 
 def test_certificate_columns_reach_metrics_csv(paper_runs, tmp_path):
-    _, res, _ = paper_runs[2]
-    write_metrics_csv(tmp_path / "metrics.csv", [res])
+    _, res, cert = paper_runs[2]
+    write_metrics_csv(tmp_path / "metrics.csv", [Outcome(res, cert).metrics()])
     with open(tmp_path / "metrics.csv", newline="") as fh:
         row = next(csv.DictReader(fh))
     assert row["certificate_ok"] == "True"
@@ -138,7 +138,7 @@ def test_the_cumulative_bound_is_reported_as_the_growth_it_allows(paper_runs, ex
     assert np.isnan(cert.growth_58[0])
     np.testing.assert_allclose(cert.growth_58[1:], direct, rtol=1e-12, atol=0)
     assert cert.peak_growth_58 == np.max(direct) <= 1.0
-    assert res.metrics()["certificate_growth_58"] == cert.peak_growth_58
+    assert Outcome(res, cert).metrics().column("certificate_growth_58") == cert.peak_growth_58
     if ex == 1:  # V_n rises (Θ̂ overshoots): the peak is at the end, far below the bound
         assert cert.peak_time_58 == 80.0 and 1e-6 < cert.peak_growth_58 < 1e-3
     else:  # V_n only falls: the share is negative throughout
@@ -174,9 +174,10 @@ def test_third_order_without_tuning_correction_is_caught():
     loop = chain_loop(3, tuning_correction=False)
     res = loop.simulate(5.0)
     # the design itself says no certificate applies ...
-    plain = certify(loop, res, attach=False)
+    plain = certify(loop, res)
     assert not plain.applies and "tuning-function correction ρ_i" in plain.message
-    assert res.certificate is None and "certificate_ok" not in res.metrics()
+    assert res.metrics().certificate is None and Outcome(res, plain).metrics().certificate.ok \
+        is None
     # ... and evaluating it anyway shows why
     forced = chain_loop(3, tuning_correction=False, force_certificate=True)
     res = forced.simulate(5.0)
@@ -185,7 +186,7 @@ def test_third_order_without_tuning_correction_is_caught():
     assert not cert.ok and not cert.bounds_hold
     assert cert.worst_margin < -1e3 * cert.tol_57[np.argmin(cert.margin_57)]
     assert "(57) fails" in cert.message
-    assert res.metrics()["certificate_ok"] is False
+    assert Outcome(res, cert).metrics().column("certificate_ok") is False
     print(cert.message)
 
 
@@ -222,7 +223,8 @@ def test_theta_outside_its_box_is_an_assumption_violation():
     assert cert.bounds_hold  # (57) and (58) are identities; the box is for the conclusion
     assert not cert.ok
     assert cert.violations == ["θ[0] = 3 lies outside its box [0, 2]"]
-    assert res.metrics()["assumption_violations"] == "θ[0] = 3 lies outside its box [0, 2]"
+    assert Outcome(res, cert).metrics().certificate.assumption_violations == \
+        "θ[0] = 3 lies outside its box [0, 2]"
 
 
 def test_lumped_uncertainty_above_Theta_max_is_an_assumption_violation():
@@ -283,10 +285,10 @@ def test_variants_say_no_certificate_applies(mod, name, why):
     assert cert.message == (
         f"no certificate applies to controller {name!r}: Theorem 1 covers RABC with robust "
         f"terms, dead-zone compensation and tuning functions, and {why}")
-    row = res.metrics()
-    assert row["certificate_ok"] == "n/a"
-    assert row["certificate_worst_margin"] is None and row["assumption_violations"] is None
-    assert row["gain_lambda_min"] == cert.lambda_min  # (53) is part of these designs too
+    row = Outcome(res, cert).metrics()
+    assert row.column("certificate_ok") == "n/a"
+    assert row.certificate.worst_margin is None and row.certificate.assumption_violations is None
+    assert row.certificate.gain_lambda_min == cert.lambda_min  # (53) is part of these designs too
     with pytest.raises(ValueError, match=re.escape(cert.message)):
         fig_certificate(res, cert)
 

@@ -69,11 +69,11 @@ def example2_python() -> ClosedLoop:
 def test_shipped_examples_match_the_python_definitions(name, python, window, expected):
     sc = load(name)
     assert sc.options == SimOptions(**SIM) and sc.t_final == 80.0
-    new = sc.simulate()
+    new = sc.simulate().result
     old = python().simulate(80.0, **SIM)
     assert new.success and old.success
-    m_new, m_old = new.metrics(), old.metrics()
-    for k, v in m_old.items():
+    m_new, m_old = dict(new.metrics().columns()), old.metrics().columns()
+    for k, v in m_old:
         if isinstance(v, float):
             # the same expression graph: equal far below the integrator tolerance
             assert m_new[k] == pytest.approx(v, rel=1e-9, abs=1e-15), k
@@ -159,13 +159,13 @@ def test_runner_equals_a_fresh_build(path, value, old, new):
     base = short(t_final=3.0)
     assert base.count(old) == 1
     runner = ScenarioRunner(loads(base, "base.toml"))
-    got = runner.run({path: value})
-    fresh = loads(base.replace(old, new), "fresh.toml").simulate()
+    got = runner.run({path: value}).result
+    fresh = loads(base.replace(old, new), "fresh.toml").simulate().result
     assert got.success and fresh.success
     np.testing.assert_allclose(got.signals["z1"], fresh.signals["z1"], rtol=0, atol=1e-13)
     assert runner.loop is runner.loop  # never rebuilt
-    assert got.metrics()["max_abs_error"] == pytest.approx(fresh.metrics()["max_abs_error"],
-                                                           rel=1e-12)
+    assert got.metrics().max_abs_error == pytest.approx(fresh.metrics().max_abs_error,
+                                                        rel=1e-12)
 
 
 def test_with_values_checks_the_drawn_value():
@@ -318,7 +318,7 @@ def test_tutorial_scenario_runs_as_documented():
     blocks = re.findall(r"```toml[^\n]*\n(.*?)```", doc, re.S)
     first = loads(blocks[0], "motor-arm.toml")
     assert first.order == 3
-    r = first.simulate()
+    r = first.simulate().result
     assert r.success and r.stats.nsteps < 10_000
     # the numbers the tutorial quotes, as it rounds them
     quoted = re.search(r"max\|e\|\s+over\s+\[30, 40\]\s+s\s+is\s+([0-9.e-]+[0-9])", doc)
@@ -328,7 +328,7 @@ def test_tutorial_scenario_runs_as_documented():
     text = blocks[0]
     for key, value in changes:
         text = re.sub(rf"^{key} = .*$", f"{key} = {value}", text, count=1, flags=re.M)
-    r2 = loads(text, "motor-arm.toml").simulate()
+    r2 = loads(text, "motor-arm.toml").simulate().result
     assert r2.success
     assert tuned and float(tuned.group(1)) == pytest.approx(r2.max_abs_error(30, 40), rel=0.02)
 
@@ -388,13 +388,14 @@ def test_simulation_table_is_a_sim_options():
     assert sc.t_final == 2.0
     assert sc.options == SimOptions(dt=0.02, rtol=1e-8, atol=1e-9, max_steps=50_000,
                                     state_bound=1000.0)
-    res = sc.simulate()
+    run = sc.simulate()
+    res = run.result
     assert res.success and res.options == sc.options and res.time.size == 101
     assert res.stats.nsteps < 2_000  # 2 s of Example 2 (about 400 steps)
     # a run's overrides change that run only
     fast = sc.simulate(dt=0.05, certificate=False)
-    assert fast.options == sc.options.replace(dt=0.05) and fast.time.size == 41
-    assert fast.certificate is None and res.certificate is not None
+    assert fast.result.options == sc.options.replace(dt=0.05) and fast.result.time.size == 41
+    assert fast.certificate is None and run.certificate is not None
     assert sc.options.dt == 0.02
     with pytest.raises(TypeError, match="chunks"):
         sc.simulate(chunks=4)
@@ -417,21 +418,21 @@ def with_windows(windows: str, t_final: float = 2.0) -> str:
 def test_metrics_windows_are_columns():
     sc = loads(with_windows("[[0.5, 1.5], [1.0, 3.0]]"), "w.toml")
     assert sc.windows == ((0.5, 1.5), (1.0, 3.0))
-    res = sc.simulate()
+    res = sc.simulate().result
     m = res.metrics(sc.windows)
-    assert m["max_abs_error_0.5_1.5"] == res.max_abs_error(0.5, 1.5) > 0
-    assert m["max_abs_error_1_3"] is None  # the 2 s run does not reach t = 3
-    assert res.max_abs_error(0.5, 1.5) <= m["max_abs_error"]
+    assert m.column("max_abs_error_0.5_1.5") == m.window(0.5, 1.5) \
+        == res.max_abs_error(0.5, 1.5) > 0
+    assert m.window(1.0, 3.0) is None  # the 2 s run does not reach t = 3
+    assert res.max_abs_error(0.5, 1.5) <= m.max_abs_error
     # the same scenario, run longer, covers the second window
     longer = ScenarioRunner(sc).run(t_final=3.0)
-    assert longer.metrics(sc.windows)["max_abs_error_1_3"] == longer.max_abs_error(1.0, 3.0)
+    assert longer.metrics(sc.windows).window(1, 3) == longer.result.max_abs_error(1.0, 3.0)
     # without [metrics], no window columns
     bare = loads(re.sub(r"^\[metrics\].*\nwindows = .*\n", "", short(), flags=re.M), "b.toml")
     assert "[metrics]" not in bare.data and bare.windows == ()
     assert loads(with_windows("[]"), "e.toml").windows == ()
     assert bare.windows == ()
-    assert not [k for k in bare.simulate().metrics(bare.windows)
-                if k.startswith("max_abs_error_")]
+    assert bare.simulate().metrics(bare.windows).windows == ()
 
 
 def test_a_window_after_an_early_stop_is_empty(tmp_path):
@@ -439,14 +440,14 @@ def test_a_window_after_an_early_stop_is_empty(tmp_path):
     text = with_windows("[[0.2, 0.8], [1.0, 2.0]]").replace("atol = 1e-10",
                                                             "atol = 1e-10\nstate_bound = 3.2")
     sc = loads(text, "w.toml")
-    res = sc.simulate()
+    res = sc.simulate().result
     assert not res.success and res.status == Status.STATE_BOUND
     assert 1.0 < res.time[-1] < 2.0
     m = res.metrics(sc.windows)
-    assert m["status"] == "state_bound" and m["success"] is False
-    assert m["max_abs_error_0.2_0.8"] == res.max_abs_error(0.2, 0.8)
-    assert m["max_abs_error_1_2"] is None
-    rabc.write_metrics_csv(tmp_path / "m.csv", [res], sc.windows)
+    assert m.status == "state_bound" and m.success is False
+    assert m.window(0.2, 0.8) == res.max_abs_error(0.2, 0.8)
+    assert m.window(1.0, 2.0) is None
+    rabc.write_metrics_csv(tmp_path / "m.csv", [m])
     with open(tmp_path / "m.csv", newline="") as fh:
         [row] = list(csv.DictReader(fh))
     assert row["max_abs_error_1_2"] == "" and float(row["max_abs_error_0.2_0.8"]) > 0
@@ -469,7 +470,7 @@ def test_state_bound_as_a_table_of_plant_states(tmp_path, capsys):
     text = short(t_final=5.0).replace("t_final = 5.0", "t_final = 5.0\nstate_bound = { x1 = 0.05 }")
     sc = loads(text, "s.toml")
     assert dict(sc.options.state_bound) == {"x1": 0.05}
-    r = sc.simulate()
+    r = sc.simulate().result
     assert not r.success and r.status == rabc.Status.STATE_BOUND, r.message
     assert "x1" in r.message and np.abs(r["x1"]).max() <= 0.05 * 1.05
     err = _bad(tmp_path, text.replace("{ x1 = 0.05 }", "{ x9 = 1.0 }"), capsys)

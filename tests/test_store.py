@@ -183,6 +183,10 @@ def test_two_campaigns_at_once_on_one_folder_compute_every_run_once(tmp_path):
     assert all(a == 1 for _, a in attempts), attempts  # no run computed twice
 
 
+def metrics_row(rms: float) -> rabc.Metrics:
+    return rabc.Metrics(True, "success", 1.0, 0.1, rms, 0.1, 0.01, 2.0, 3.0, 4.0, 100)
+
+
 def test_a_store_written_before_digests_is_read_and_upgraded(tmp_path):
     db = tmp_path / C.STORE_NAME
     con = sqlite3.connect(db)
@@ -191,17 +195,19 @@ def test_a_store_written_before_digests_is_read_and_upgraded(tmp_path):
         CREATE TABLE runs (idx INTEGER PRIMARY KEY, status TEXT NOT NULL, drawn TEXT NOT NULL,
             metrics TEXT, message TEXT, wall_s REAL, worker TEXT,
             attempts INTEGER NOT NULL DEFAULT 1, finished_at REAL);
-        INSERT INTO runs VALUES (0, 'ok', '{"a": 1.0}', '{"rms_error": 0.5}', '', 0.1, 'w', 1, 0);
     """)
+    con.execute("INSERT INTO runs VALUES (0, 'ok', '{\"a\": 1.0}', ?, '', 0.1, 'w', 1, 0)",
+                (json.dumps(metrics_row(0.5).to_json()),))
+    con.commit()
     con.close()
     store = C.Store(tmp_path, readonly=True)
-    assert store.rows()[0]["metrics"] == {"rms_error": 0.5}
+    assert store.rows()[0].metrics == metrics_row(0.5)
     store.close()
     store = C.Store(tmp_path)  # adds the kind and digest columns
-    store.put({"idx": 1, "status": "ok", "drawn": {"a": 2.0}, "metrics": {"rms_error": 0.25}})
+    store.put(C.RunRecord(1, C.RunStatus.OK, {"a": 2.0}, metrics_row(0.25)))
     rows = store.rows()
     store.close()
-    assert [r["metrics"]["rms_error"] for r in rows] == [0.5, 0.25]
+    assert [r.metrics.rms_error for r in rows] == [0.5, 0.25]
     (digest,) = sql(tmp_path, "SELECT digest FROM runs WHERE idx = 1")[0]
-    vals = [1, "ok", "", json.dumps({"a": 2.0}), json.dumps({"rms_error": 0.25}), ""]
+    vals = [1, "ok", "", json.dumps({"a": 2.0}), json.dumps(metrics_row(0.25).to_json()), ""]
     assert digest == hashlib.sha256(json.dumps(vals).encode()).hexdigest()

@@ -12,7 +12,7 @@ import dataclasses
 
 import pytest
 
-from rabc import plots
+from rabc import Outcome, plots
 from rabc.cli import main
 from rabc.study.report import paper_claims, render_report, resolved_choices
 from rabc.study.reproduce import RHO1_FACTORS, reproduce
@@ -25,12 +25,12 @@ def study(tmp_path_factory):
 
 @pytest.fixture(scope="module")
 def ex1(study):
-    return study.runs[1]
+    return {c: o.result for c, o in study.runs[1].items()}
 
 
 @pytest.fixture(scope="module")
 def ex2(study):
-    return study.runs[2]
+    return {c: o.result for c, o in study.runs[2].items()}
 
 
 def test_every_run_succeeds_and_is_certified_where_it_applies(study):
@@ -38,11 +38,12 @@ def test_every_run_succeeds_and_is_certified_where_it_applies(study):
         (1, "rabc"), (1, "rac"), (1, "abc"), (1, "avsc"),
         (2, "rabc"), (2, "rac"), (2, "rabc1")]
     for res in study.runs.values():
-        for c, r in res.items():
+        for c, run in res.items():
+            r = run.result
             assert r.success, r.message
             assert r.time[-1] == pytest.approx(80.0)
-            assert r.certificate.applies == (c == "rabc")
-            assert r.certificate.ok is (True if c == "rabc" else None)
+            assert run.certificate.applies == (c == "rabc")
+            assert run.certificate.ok is (True if c == "rabc" else None)
 
 
 # -- the paper's qualitative steady-state claims ----------------------------------------------
@@ -125,18 +126,17 @@ def test_reproduce_writes_nine_figures_metrics_and_report(study):
     assert "[resolved]" in text and "(63)–(65)" in text
 
 
-def test_claims_cover_the_paper_and_verdicts_follow_the_numbers(study):
+def test_claims_cover_the_paper_and_verdicts_follow_the_numbers(study, ex2):
     claims = {c.key: c for c in study.claims()}
     assert set(claims) == {"rabc_best", "abc_worse", "avsc_rho1", "rac_transient",
                            "rabc_vs_rabc1"}
-    ex2 = study.runs[2]
     assert claims["rabc_vs_rabc1"].holds == (
         ex2["rabc"].max_abs_error(0, 10) < 0.99 * ex2["rabc1"].max_abs_error(0, 10)
         and ex2["rabc"].max_abs_error(70, 80) < 0.99 * ex2["rabc1"].max_abs_error(70, 80))
     # make RABC's error 100 times larger: the verdict must turn
     r = ex2["rabc"]
     worse = dataclasses.replace(r, signals={**r.signals, "z1": 100 * r.signals["z1"]})
-    runs = {1: study.runs[1], 2: {**ex2, "rabc": worse}}
+    runs = {1: study.runs[1], 2: {**study.runs[2], "rabc": Outcome(worse)}}
     flipped = {c.key: c for c in paper_claims(runs, study.avsc_sweep)}
     assert flipped["rabc_vs_rabc1"].verdict == "not reproduced"
     assert claims["rabc_vs_rabc1"].verdict == "reproduced"
