@@ -101,7 +101,7 @@ def serial_loop(n: int, compiled: bool = True, integrator: str = "auto",
     rows = [run_one(r, first + i, v) for i, v in enumerate(design)]
     cpu = time.process_time() - c0
     wall = time.perf_counter() - t0
-    bad = [row for row in rows if row["status"] != "ok"]
+    bad = [row for row in rows if not row.ok]
     return {"runs": n, "compiled": r.loop.library(r.options.compiled) is not None,
             "native": r.loop.native(r.options.integrator, r.options.compiled) is not None,
             "wall_s": wall, "per_run_s": wall / n, "cpu_per_run_s": cpu / n,
@@ -140,8 +140,8 @@ def grid_agreement(n: int) -> dict:
     worst: dict[str, float] = {}
     for values in cd.design()[:n]:
         a, b = coarse.run(values).metrics(sc.windows), fine.run(values).metrics(sc.windows)
-        for k, va in a.items():
-            vb = b[k]
+        for k, va in a.columns():
+            vb = b.column(k)
             if isinstance(va, float) and isinstance(vb, float) and math.isfinite(vb) and vb != 0:
                 worst[k] = max(worst.get(k, 0.0), abs(va - vb) / abs(vb))
     return {"runs": n, "dt_campaign": cd.dt, "dt_reference": 0.01,

@@ -93,7 +93,7 @@ def bench_example(ex: int, repeats: int = 5, log=print) -> dict:
     for name, fn in impl.items():
         results[name], first[name], _ = _timed(fn)
     out["first_run_s"] = first
-    certify(loop, results["rabc"])  # builds (or loads) the certificate's compiled functions
+    cert = certify(loop, results["rabc"])  # builds (or loads) the certificate's functions
 
     # -- interleaved repeats ----------------------------------------------------------------
     wall = {k: [] for k in impl}
@@ -104,7 +104,7 @@ def bench_example(ex: int, repeats: int = 5, log=print) -> dict:
             results[name], w, c = _timed(fn)
             wall[name].append(w)
             cpu[name].append(c)
-        _, w, _ = _timed(lambda: certify(loop, results["rabc"]))
+        cert, w, _ = _timed(lambda: certify(loop, results["rabc"]))
         cert_wall.append(w)
         log(f"  example {ex} repeat {rep + 1}/{repeats}: "
             + ", ".join(f"{k} {wall[k][-1]:.4f}s" for k in impl) + f", certify {w:.4f}s")
@@ -113,7 +113,7 @@ def bench_example(ex: int, repeats: int = 5, log=print) -> dict:
     out["certify_wall_s"] = _stats(cert_wall)
     out["certificate_overhead"] = (out["certify_wall_s"]["median"]
                                    / out["wall_s"]["rabc"]["median"])
-    out["certificate_ok"] = bool(results["rabc"].certificate.ok)
+    out["certificate_ok"] = bool(cert.ok)
 
     # -- the same answer? -----------------------------------------------------------------
     err, steps = {}, {}

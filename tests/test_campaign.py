@@ -42,7 +42,7 @@ def campaign_file(tmp_path: Path, runs: int = 6, t_final: float = 2.0, seed: int
     return f
 
 
-def rows(out: Path) -> list[dict]:
+def rows(out: Path) -> list[C.RunRecord]:
     store = C.Store(out, readonly=True)
     try:
         return store.rows()
@@ -137,8 +137,8 @@ def test_serial_process_pool_and_dask_give_the_same_runs(tmp_path, capsys):
     """Serial, the default local pool and a real Dask cluster on loopback: identical runs."""
     distributed = pytest.importorskip("dask.distributed")
     f = campaign_file(tmp_path, runs=8)
-    s1 = C.run_campaign(load(f), tmp_path / "serial", workers=1, progress=False,
-                        compiled=False)
+    s1 = C.run_campaign(load(f), tmp_path / "serial", backend=C.Backend(workers=1),
+                        progress=False, compiled=False)
     assert s1.counts == {"ok": 8, "failed": 0, "error": 0}
     assert main(["campaign", str(f), "--out", str(tmp_path / "local"), "--workers", "2",
                  "--no-progress", "--no-compile"]) == 0
@@ -152,16 +152,16 @@ def test_serial_process_pool_and_dask_give_the_same_runs(tmp_path, capsys):
                      "--no-compile"]) == 0
         built = worker.BUILDS - builds
     serial, local, dask = (rows(tmp_path / d) for d in ("serial", "local", "dask"))
-    assert [r["idx"] for r in serial] == [r["idx"] for r in dask] == list(range(8))
-    assert [r["drawn"] for r in serial] == [r["drawn"] for r in local] == [r["drawn"] for r in dask]
+    assert [r.idx for r in serial] == [r.idx for r in dask] == list(range(8))
+    assert [r.drawn for r in serial] == [r.drawn for r in local] == [r.drawn for r in dask]
     # identical, not close: the same draws on the same loop
-    assert [r["metrics"] for r in serial] == [r["metrics"] for r in local] \
-        == [r["metrics"] for r in dask]
+    assert [r.metrics for r in serial] == [r.metrics for r in local] \
+        == [r.metrics for r in dask]
     # the local pool ran them in worker processes, not here (how many of the two workers got
     # runs is up to the scheduler: one may take all 8 while the other builds its loop)
-    pids = {r["worker"].split(":")[1].split("/")[0] for r in local}
+    pids = {r.worker.split(":")[1].split("/")[0] for r in local}
     assert pids and str(os.getpid()) not in pids
-    assert not any(r["worker"].endswith("/compiled") for r in serial + local + dask)
+    assert not any(r.worker.endswith("/compiled") for r in serial + local + dask)
     assert 1 <= built <= 2  # 4 chunks on 2 worker threads: each thread built its loop once
     assert "8 ok, 0 failed, 0 errors of 8 runs" in capsys.readouterr().out
 
@@ -210,7 +210,7 @@ def test_sigkill_mid_campaign_then_resume(tmp_path):
     finally:
         with contextlib.suppress(ProcessLookupError):
             os.killpg(proc.pid, signal.SIGKILL)  # the workers this test started, if left
-    before = {r["idx"]: r for r in rows(out)}
+    before = {r.idx: r for r in rows(out)}
     assert 3 <= len(before) < n
     assert main(["campaign", str(f), "--out", str(out), "--workers", "2",
                  "--no-progress", "--no-compile"]) == 0
@@ -219,12 +219,12 @@ def test_sigkill_mid_campaign_then_resume(tmp_path):
     count, distinct = con.execute("SELECT count(*), count(DISTINCT idx) FROM runs").fetchone()
     con.close()
     assert count == distinct == n
-    assert sorted(r["idx"] for r in after) == list(range(n))  # none lost, none duplicated
-    assert all(r["attempts"] == 1 for r in after)  # the finished runs were not repeated
+    assert sorted(r.idx for r in after) == list(range(n))  # none lost, none duplicated
+    assert all(r.attempts == 1 for r in after)  # the finished runs were not repeated
     for r in after:
-        if r["idx"] in before:
-            assert r["finished_at"] == before[r["idx"]]["finished_at"]
-    assert all(r["status"] == "ok" for r in after)
+        if r.idx in before:
+            assert r.finished_at == before[r.idx].finished_at
+    assert all(r.status.value == "ok" for r in after)
 
 
 def test_failed_runs_are_retried_only_when_asked(tmp_path, capsys):
@@ -237,17 +237,17 @@ def test_failed_runs_are_retried_only_when_asked(tmp_path, capsys):
     err = capsys.readouterr().err
     assert "campaign:" in err and "ok=" in err and "run/s" in err  # the progress bar
     first = rows(out)
-    bad = [r for r in first if r["status"] == "error"]
+    bad = [r for r in first if r.status.value == "error"]
     assert bad and len(bad) < 12  # some draws make b_r negative: refused, recorded
-    assert all("plant.deadzone.br: must be >= 0" in r["message"] for r in bad)
-    assert all(r["kind"] == "error" and r["metrics"] is None for r in bad)
-    assert all(r["kind"] == "" for r in first if r["status"] == "ok")
+    assert all("plant.deadzone.br: must be >= 0" in r.message for r in bad)
+    assert all(r.kind == "error" and r.metrics is None for r in bad)
+    assert all(r.kind == "" for r in first if r.status.value == "ok")
     assert main(args + ["--no-progress"]) == 0
-    assert [r["attempts"] for r in rows(out)] == [1] * 12  # nothing re-run
+    assert [r.attempts for r in rows(out)] == [1] * 12  # nothing re-run
     assert main(args + ["--no-progress", "--retry-failed"]) == 0
-    again = {r["idx"]: r for r in rows(out)}
+    again = {r.idx: r for r in rows(out)}
     for r in first:
-        assert again[r["idx"]]["attempts"] == (2 if r["status"] != "ok" else 1)
+        assert again[r.idx].attempts == (2 if r.status.value != "ok" else 1)
     summary = (out / "summary.md").read_text()
     assert f"Runs that failed ({len(bad)})" in summary
 
@@ -282,7 +282,7 @@ def test_report_is_rebuilt_from_the_store(tmp_path, capsys):
     assert "## The 5 worst runs by max_abs_error" in md
     assert "`plant.deadzone.br`" in md and "5 ok, 0 failed, 0 errors" in md
     # the percentiles in the table are those of the stored metrics
-    vals = np.array([r["metrics"]["max_abs_error"] for r in rows(out)])
+    vals = np.array([r.metrics.column("max_abs_error") for r in rows(out)])
     line = next(ln for ln in md.splitlines() if ln.startswith("| max_abs_error |"))
     assert float(line.split("|")[6]) == pytest.approx(np.percentile(vals, 50), rel=1e-3)
     capsys.readouterr()
@@ -296,15 +296,15 @@ def test_run_one_records_instead_of_raising():
     run = worker.runner(sc, sc.options.replace(compiled=False))
     assert worker.runner(sc, sc.options.replace(compiled=False)) is run  # built once
     row = worker.run_one(run, 0, {"plant.deadzone.ml": -1.0})
-    assert row["status"] == "error" and "plant.deadzone.ml: must be > 0" in row["message"]
-    assert row["kind"] == "error" and row["metrics"] is None
+    assert row.status.value == "error" and "plant.deadzone.ml: must be > 0" in row.message
+    assert row.kind == "error" and row.metrics is None
     row = worker.run_one(run, 1, {"plant.deadzone.ml": 1.5})
-    assert row["status"] == "ok" and row["metrics"]["success"] is True and row["kind"] == ""
-    assert row["metrics"]["status"] == "success" and "certificate_ok" in row["metrics"]
+    assert row.status.value == "ok" and row.metrics.success is True and row.kind == ""
+    assert row.metrics.status == "success" and row.metrics.certificate is not None
     # the file's [metrics] windows are columns; a 0.5 s run covers none of them
-    assert row["metrics"]["max_abs_error_0_10"] is None
-    assert not row["worker"].endswith("/compiled")
-    json.dumps(row)  # what the store keeps is plain JSON
+    assert row.metrics.column("max_abs_error_0_10") is None
+    assert not row.worker.endswith("/compiled")
+    json.dumps(row.to_json())  # what the store keeps is plain JSON
 
 
 def test_store_rows_have_kinds_and_window_metrics(tmp_path):
@@ -318,23 +318,24 @@ def test_store_rows_have_kinds_and_window_metrics(tmp_path):
                  .replace('rank_by = "max_abs_error"', 'rank_by = "max_abs_error_0.2_0.8"'))
     sc = load(f)
     assert sc.options.state_bound == 1000.0 and sc.windows == ((0.2, 0.8), (0.5, 3.0))
-    summary = C.run_campaign(sc, tmp_path / "o", workers=1, progress=False, compiled=False)
+    summary = C.run_campaign(sc, tmp_path / "o", backend=C.Backend(workers=1), progress=False,
+                             compiled=False)
     assert summary.counts == {"ok": 2, "failed": 2, "error": 0}
     assert summary.kinds == {"state_bound": 2}
     assert "0 errors (state_bound 2) of 4 runs" in summary.line()
     got = rows(tmp_path / "o")
-    ok = [r for r in got if r["status"] == "ok"]
-    failed = [r for r in got if r["status"] == "failed"]
-    assert [r["drawn"]["plant.x0[1]"] for r in ok] == [0.0, 0.0]
-    assert all(r["kind"] == "" for r in ok)
+    ok = [r for r in got if r.status.value == "ok"]
+    failed = [r for r in got if r.status.value == "failed"]
+    assert [r.drawn["plant.x0[1]"] for r in ok] == [0.0, 0.0]
+    assert all(r.kind == "" for r in ok)
     for r in ok:
-        m = r["metrics"]
-        assert m["max_abs_error_0.2_0.8"] > 0 and m["max_abs_error_0.5_3"] is None
+        m = r.metrics
+        assert m.column("max_abs_error_0.2_0.8") > 0 and m.column("max_abs_error_0.5_3") is None
     for r in failed:
-        assert r["drawn"]["plant.x0[1]"] == 2000.0 and r["kind"] == "state_bound"
-        assert r["metrics"]["status"] == "state_bound" and r["metrics"]["success"] is False
-        assert r["metrics"]["max_abs_error_0.2_0.8"] is None  # stopped at t = 0
-        assert "t = 0 s" in r["message"]
+        assert r.drawn["plant.x0[1]"] == 2000.0 and r.kind == "state_bound"
+        assert r.metrics.status == "state_bound" and r.metrics.success is False
+        assert r.metrics.column("max_abs_error_0.2_0.8") is None  # stopped at t = 0
+        assert "t = 0 s" in r.message
     md = (tmp_path / "o" / "summary.md").read_text()
     assert "## The 2 worst runs by max_abs_error_0.2_0.8" in md
     assert "Runs that failed (2)" in md
@@ -349,24 +350,25 @@ def test_compiled_campaign_gives_the_same_runs(tmp_path, monkeypatch):
     sc = load(campaign_file(tmp_path, runs=3))
     (tmp_path / "cwd").mkdir()
     monkeypatch.chdir(tmp_path / "cwd")
-    vm = C.run_campaign(sc, tmp_path / "vm", workers=1, progress=False, compiled=False)
+    one = C.Backend(workers=1)
+    vm = C.run_campaign(sc, tmp_path / "vm", backend=one, progress=False, compiled=False)
     base = sc.options
     sc.options = base.replace(integrator="casadi")
-    cc = C.run_campaign(sc, tmp_path / "cc", workers=1, progress=False, compiled=True)
+    cc = C.run_campaign(sc, tmp_path / "cc", backend=one, progress=False, compiled=True)
     assert vm.counts == cc.counts == {"ok": 3, "failed": 0, "error": 0}
     vm, cc = rows(tmp_path / "vm"), rows(tmp_path / "cc")
-    assert all(r["worker"].endswith("/compiled") for r in cc)
-    assert not any(r["worker"].endswith(("/compiled", "/native")) for r in vm)
-    assert [r["drawn"] for r in vm] == [r["drawn"] for r in cc]
-    assert [r["metrics"] for r in vm] == [r["metrics"] for r in cc]  # bit for bit
+    assert all(r.worker.endswith("/compiled") for r in cc)
+    assert not any(r.worker.endswith(("/compiled", "/native")) for r in vm)
+    assert [r.drawn for r in vm] == [r.drawn for r in cc]
+    assert [r.metrics for r in vm] == [r.metrics for r in cc]  # bit for bit
     if isinstance(native.sundials(), native.Sundials):
         sc.options = base
-        assert C.run_campaign(sc, tmp_path / "nc", workers=1, progress=False).counts["ok"] == 3
+        assert C.run_campaign(sc, tmp_path / "nc", backend=one, progress=False).counts["ok"] == 3
         nc = rows(tmp_path / "nc")
-        assert all(r["worker"].endswith("/native") for r in nc)
+        assert all(r.worker.endswith("/native") for r in nc)
         unit = base.rtol + base.atol  # the tolerance on x1 (|x1| < 1), measured: 0.2 units
         for a, b in zip(nc, cc, strict=True):
-            assert abs(a["metrics"]["max_abs_error"] - b["metrics"]["max_abs_error"]) \
+            assert abs(a.metrics.column("max_abs_error") - b.metrics.column("max_abs_error")) \
                 <= 10 * unit
     assert not list((tmp_path / "cwd").iterdir())  # nothing left in the working folder
 
@@ -403,9 +405,10 @@ def _start(tmp_path: Path, how: str) -> tuple[subprocess.Popen, Path, Path]:
                "campaign", str(f), "--out", str(out), "--workers", "2", "--no-progress"]
     else:  # from Python, with a forkserver (as in a process that runs other threads)
         script = tmp_path / "run.py"
-        script.write_text("from rabc.campaign import run_campaign\nfrom rabc.scenarios import "
-                          f"load\nif __name__ == '__main__':\n    run_campaign(load({str(f)!r}), "
-                          f"{str(out)!r}, workers=2, progress=False, mp_context={how!r})\n")
+        script.write_text("from rabc.campaign import Backend, run_campaign\nfrom rabc.scenarios "
+                          "import load\nif __name__ == '__main__':\n    "
+                          f"run_campaign(load({str(f)!r}), {str(out)!r}, progress=False, "
+                          f"backend=Backend(workers=2, mp_context={how!r}))\n")
         cmd = [sys.executable, str(script)]
     proc = subprocess.Popen(cmd, env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
                             text=True, start_new_session=True)
@@ -458,7 +461,7 @@ def test_ctrl_c_stops_the_workers_at_once_and_keeps_the_finished_runs(tmp_path):
         assert (f"rabc campaign: interrupted; {saved} of 60 runs are saved in "
                 f"{out / C.STORE_NAME}; run the same command again to resume") in err, err
         assert "KeyboardInterrupt" not in err and "Traceback" not in err
-        assert all(r["status"] == "ok" for r in rows(out))  # no run cut short as failed
+        assert all(r.status.value == "ok" for r in rows(out))  # no run cut short as failed
         assert not _gone_within(proc.pid, 5.0)
         assert sorted(p.name for p in tmp.iterdir()) == []
     finally:
@@ -472,9 +475,9 @@ def test_a_finished_campaign_leaves_no_temporary_file(tmp_path, how):
     out, tmp = tmp_path / "out", tmp_path / "tmp"
     tmp.mkdir()
     env = {**os.environ, "PYTHONPATH": str(Path(rabc.__file__).parents[1]), "TMPDIR": str(tmp)}
-    code = ("from rabc.campaign import run_campaign\nfrom rabc.scenarios import load\n"
-            f"run_campaign(load({str(f)!r}), {str(out)!r}, workers=2, progress=False, "
-            f"mp_context={'fork' if how == 'cli' else how!r})\n")
+    code = ("from rabc.campaign import Backend, run_campaign\nfrom rabc.scenarios import load\n"
+            f"run_campaign(load({str(f)!r}), {str(out)!r}, progress=False, backend=Backend("
+            f"workers=2, mp_context={'fork' if how == 'cli' else how!r}))\n")
     cmd = ([sys.executable, "-m", "rabc", "campaign", str(f), "--out", str(out), "--workers",
             "2", "--no-progress"] if how == "cli" else [sys.executable, "-c", code])
     proc = subprocess.run(cmd, env=env, capture_output=True, text=True, timeout=300)

@@ -505,7 +505,7 @@ def test_crash_while_writing_metrics_leaves_no_partial_file(tmp_path, monkeypatc
 
     monkeypatch.setattr("builtins.open", half_then_crash)
     with pytest.raises(Crash):
-        write_metrics_csv(target, [small_result])
+        write_metrics_csv(target, [small_result.metrics()])
     monkeypatch.undo()
     assert not target.exists()
     assert leftovers(tmp_path) == []
@@ -525,11 +525,11 @@ def crash_on_replace(monkeypatch, folder):
 
 def test_crash_while_replacing_keeps_the_previous_metrics(tmp_path, monkeypatch, small_result):
     target = tmp_path / "metrics.csv"
-    write_metrics_csv(target, [small_result])
+    write_metrics_csv(target, [small_result.metrics()])
     before = target.read_bytes()
     crash_on_replace(monkeypatch, tmp_path)
     with pytest.raises(Crash):
-        write_metrics_csv(target, [small_result, small_result])
+        write_metrics_csv(target, [small_result.metrics()] * 2)
     monkeypatch.undo()
     assert target.read_bytes() == before
     assert leftovers(tmp_path) == []

@@ -113,7 +113,7 @@ def test_certificate_holds_on_a_third_order_plant():
 def test_V_dot_integrates_to_the_change_of_V(ex2_run):
     """The chain-rule V̇ against the change of V along the run (an independent reference)."""
     loop, res = ex2_run
-    cert = certify(loop, res, attach=False)
+    cert = certify(loop, res)
     t, m = cert.time, cert.time <= 10.0
     integral = np.concatenate([[0.0], np.cumsum(0.5 * (cert.V_dot[1:] + cert.V_dot[:-1])
                                                 * np.diff(t))])

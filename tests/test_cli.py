@@ -183,7 +183,7 @@ def test_the_simulate_figures_name_estimates_and_the_sampled_settings(tmp_path, 
     sc = loads(short(), "s.toml")
     loop = sc.loop()
     s = simulate_sampled(loop, 2.0, Ts=1e-3, noise=1e-5, saturation=20.0, delay=True)
-    fig = plots.fig_sampled_vs_continuous(s, sc.simulate(loop))
+    fig = plots.fig_sampled_vs_continuous(s, sc.simulate(loop).result)
     assert ("Ts = 0.001 s, euler, noise σ = 1e-05, |v| ≤ 20, one-sample delay"
             in fig.axes[0].get_title())
     est = plots.fig_estimates(s, aliases={"theta_hat[0]": r"$\hat\sigma$"})
@@ -201,10 +201,11 @@ def test_a_sampled_data_scenario_runs_sampled_everywhere(tmp_path, capsys):
     sc = loads(short(extra_sim=SAMPLED), "s.toml")
     assert (sc.sampled.Ts, sc.sampled.noise, sc.sampled.saturation, sc.sampled.seed) == (
         1e-3, 1e-4, 20.0, 5)
-    res = sc.simulate()
-    assert res.stats.samples == 2000 and res.certificate is None
+    run = sc.simulate()
+    res = run.result
+    assert res.stats.samples == 2000 and run.certificate is None
     assert res.options.describe() == "Ts = 0.001 s, euler, noise σ = 0.0001, |v| ≤ 20"
-    assert sc.simulate(continuous=True).stats.samples == 0
+    assert sc.simulate(continuous=True).result.stats.samples == 0
     f = tmp_path / "s.toml"
     f.write_text(short(extra_sim=SAMPLED))
     assert main(["simulate", str(f), "--out", str(tmp_path / "o")]) == 0

@@ -310,14 +310,14 @@ def test_a_scenario_in_physical_units_is_the_python_system():
     np.testing.assert_allclose([float(e) for e in sysk.known(x, 0.0)],
                                [0.0, -0.1 / 0.05 * -0.2, -(2.0 * 1.5 + 0.6 * -0.2) / 0.02])
     np.testing.assert_allclose([float(e) for e in sysk.couplings(x, 0.0)], [1.0, 12.0, 50.0])
-    res = sc.simulate()
-    assert res.success and res.certificate.ok, res.certificate.message
+    run = sc.simulate()
+    assert run.success and run.certificate.ok, run.certificate.message
 
 
 def test_a_drawn_constant_changes_the_plant_only():
     from rabc.scenarios import ScenarioRunner
     runner = ScenarioRunner(_motor())
-    nominal, drawn = runner.run(), runner.run({"plant.constants.R": 2.6})
+    nominal, drawn = runner.run().result, runner.run({"plant.constants.R": 2.6}).result
     assert nominal.success and drawn.success
     np.testing.assert_array_equal(nominal["d3"], 0.0)  # the nominal model is the truth
     # R 0.6 Ω above the nominal model: f3 is off by -0.6 i / L, seen as the disturbance d3

@@ -24,6 +24,7 @@ pytest.importorskip("SALib")
 
 import contextlib
 
+from rabc.campaign import Backend
 from rabc.tuning import tune_def
 from rabc.tuning.sensitivity import run_sensitivity
 
@@ -191,7 +192,7 @@ def test_sobol_indices_find_the_one_parameter_a_metric_depends_on(tmp_path):
                  '"plant.deadzone.br" = { dist = "uniform", low = 3.0, high = 7.0 }\n'
                  '"plant.constants.unused" = { dist = "normal", mean = 1.0, std = 0.3 }\n')
     res = run_sensitivity(load(f), tmp_path / "o", metrics=("iae", "max_abs_error"),
-                          samples=64, workers=1, progress=False)
+                          samples=64, backend=Backend(workers=1), progress=False)
     assert res.runs == 64 * 4
     for m in ("iae", "max_abs_error"):
         s = res.indices[m]
