@@ -53,6 +53,7 @@ from __future__ import annotations
 
 import math
 import weakref
+from collections.abc import Mapping
 from dataclasses import dataclass, field
 
 import casadi as ca
@@ -113,7 +114,7 @@ class Certificate:
         The ``Θ_i`` used: ``max(sup_t |Δ_i|, Θ_min,i)``.
     Delta_sup : ndarray (n)
         ``sup_t |Δ_i|``.
-    parts : dict of str to ndarray
+    parts : mapping of str to ndarray
         The terms of ``V_n``: ``"z"`` (``Σ c z²/2``), ``"theta"``, ``"Theta"``, ``"eta"``.
     violations : list of str
         Assumptions of Theorem 1 that the run violates.
@@ -156,7 +157,7 @@ class Certificate:
     Delta: np.ndarray = field(default_factory=lambda: np.zeros((0, 0)))
     Theta: np.ndarray = field(default_factory=lambda: np.zeros(0))
     Delta_sup: np.ndarray = field(default_factory=lambda: np.zeros(0))
-    parts: dict = field(default_factory=dict)
+    parts: Mapping[str, np.ndarray] = field(default_factory=dict)
     violations: list = field(default_factory=list)
     bound_failures: list = field(default_factory=list)
     worst_margin: float = float("nan")

@@ -47,6 +47,7 @@ from ..errors import InputTypeError, ParameterError
 from ..model.deadzone import smooth_inverse
 from ..model.params import ParamLayout
 from ..model.system import StrictFeedbackSystem, values_on
+from ..model.values import Expr
 from .law import Block, ControllerLaw, Layout
 
 __all__ = ["AVSC", "sg"]
@@ -58,7 +59,7 @@ _NO_CERTIFICATE = (
 )
 
 
-def sg(z, rho1):
+def sg(z: Expr, rho1: Expr) -> Expr:
     """The smoothed sign ``sg(z)`` of (65).
 
     ``z/|z|`` where ``|z| >= ρ1`` and ``z³/((ρ1² − z²)² + |z|³)`` inside the band. It is C¹

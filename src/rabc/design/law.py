@@ -19,6 +19,7 @@ import numpy as np
 from ..errors import InputError
 from ..model.params import ParamLayout
 from ..model.system import StrictFeedbackSystem
+from ..model.values import ParamValues
 from .contract import CertificateSpec
 from .gains import GainCondition, gain_condition
 
@@ -216,7 +217,7 @@ class ControllerLaw:
     def n_states(self) -> int:
         return self.states.size
 
-    def gain_condition(self, values: Mapping[str, object] | None = None) -> GainCondition | None:
+    def gain_condition(self, values: ParamValues | None = None) -> GainCondition | None:
         """The gain condition (53) with the default gains or ``values`` (``None`` when the
         design has none)."""
         if not self.has_gain_condition:
@@ -226,7 +227,8 @@ class ControllerLaw:
         return gain_condition(prm["k"], prm["c"],
                               None if self.system.g is None else self.system.coupling_bound)
 
-    def evaluate(self, t: float, x, xi=None, r=None, params: dict | None = None) -> dict:
+    def evaluate(self, t: float, x, xi=None, r=None, params: ParamValues | None = None
+                 ) -> Mapping[str, float | np.ndarray]:
         """Evaluate the controller once, numerically: a name → value dict of every signal."""
         n = self.system.n
         xi = self.xi0 if xi is None else np.asarray(xi, dtype=float)

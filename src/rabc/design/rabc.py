@@ -10,7 +10,7 @@ order instead of swelling with the number of variables.
 from __future__ import annotations
 
 import warnings
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field, replace
 
 import casadi as ca
@@ -23,6 +23,7 @@ from ..model.delta import Delta
 from ..model.params import ParamLayout
 from ..model.projection import project, smoothness_order
 from ..model.system import StrictFeedbackSystem
+from ..model.values import Expr
 from . import adaptation as _ad
 from .adaptation import Adaptation
 from .contract import CertificateSpec
@@ -279,7 +280,7 @@ def estimate_params(spec, system: StrictFeedbackSystem, params: ParamLayout, *,
     return xi0, blocks
 
 
-def deltas(t, pr: dict, n: int) -> list:
+def deltas(t: Expr, pr: Mapping[str, Sequence[Expr]], n: int) -> list[Expr]:
     """``δ_i(t)`` (18) on symbols, with the floor ``δ_min,i`` when declared."""
     out = [Delta.symbolic(t, pr["delta_a3"][i], pr["delta_a1"][i], pr["delta_a2"][i])
            for i in range(n)]

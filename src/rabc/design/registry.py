@@ -23,6 +23,9 @@ from .cfrabc import CFRABC
 from .rabc import ABC, RABC, RABC1
 from .rac import RAC
 
+#: A controller specification (its ``synthesize(system)`` gives the ControllerLaw).
+ControllerSpec = RABC | CFRABC | RAC | AVSC  # (ABC and RABC1 are RABC specifications)
+
 __all__ = ["CONTROLLER_TYPES", "controller_spec"]
 
 #: name -> factory taking keyword parameters and returning a specification
@@ -30,7 +33,7 @@ CONTROLLER_TYPES = {"rabc": RABC, "abc": ABC, "rabc1": RABC1, "rac": RAC, "avsc"
                     "cf-rabc": CFRABC}
 
 
-def controller_spec(kind: str, **params):
+def controller_spec(kind: str, **params: object) -> ControllerSpec:
     """Build the specification of controller type ``kind`` from keyword parameters."""
     if kind not in CONTROLLER_TYPES:
         raise ParameterError("type", f"unknown controller type {kind!r}; choose one of "

@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import functools
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 
 import casadi as ca
@@ -20,6 +21,7 @@ import numpy as np
 
 from .. import _validate as V
 from ..errors import ParameterError
+from .values import Expr
 
 __all__ = [
     "DeadZone",
@@ -45,7 +47,7 @@ def _eps(eps):
     return eps if _is_symbolic(eps) else V.positive("eps", eps)
 
 
-def phi_r(s, eps: float):
+def phi_r(s: Expr, eps: float) -> Expr:
     """Smooth right indicator ``Φ_r(s) = e^{s/ε} / (e^{s/ε} + e^{-s/ε})`` (3).
 
     Written as ``(1 + tanh(s/ε)) / 2``, which is the same function without overflow.
@@ -58,18 +60,18 @@ def phi_r(s, eps: float):
     return 0.5 * (1 + _tanh(s / _eps(eps)))
 
 
-def phi_l(s, eps: float):
+def phi_l(s: Expr, eps: float) -> Expr:
     """Smooth left indicator ``Φ_l(s) = 1 - Φ_r(s)`` (4)."""
     return 0.5 * (1 - _tanh(s / _eps(eps)))
 
 
-def omega_hat(v, eps: float):
+def omega_hat(v: Expr, eps: float) -> list[Expr]:
     """Smooth dead-zone regressor ``ω̂ = [Φ_r v, -Φ_r, Φ_l v, -Φ_l]`` (7), as a 4-list."""
     pr, pl = phi_r(v, eps), phi_l(v, eps)
     return [pr * v, -pr, pl * v, -pl]
 
 
-def smooth_inverse(u_d, theta_d_hat, eps: float):
+def smooth_inverse(u_d: Expr, theta_d_hat: Sequence[Expr], eps: float) -> Expr:
     """Smooth dead-zone inverse ``v = DI(u_d)`` (9).
 
     ``v = (u_d + θ̂_d2)/θ̂_d1 Φ_r(u_d) + (u_d + θ̂_d4)/θ̂_d3 Φ_l(u_d)``, with
@@ -134,7 +136,7 @@ class DeadZone:
         return evaluate(v, self.mr, self.ml, self.br, self.bl)
 
 
-def evaluate(v, mr, ml, br, bl):
+def evaluate(v: Expr, mr: float, ml: float, br: float, bl: float) -> Expr:
     """``DZ(v)`` with possibly symbolic parameters (the true values in a built loop)."""
     if _is_symbolic(v) or any(_is_symbolic(q) for q in (mr, ml, br, bl)):
         return mr * ca.fmax(v - br, 0) + ml * ca.fmin(v - bl, 0)
@@ -142,7 +144,7 @@ def evaluate(v, mr, ml, br, bl):
     return mr * np.maximum(v - br, 0.0) + ml * np.minimum(v - bl, 0.0)
 
 
-def lemma1_bound(v, dz: DeadZone, eps: float):
+def lemma1_bound(v: Expr, dz: DeadZone, eps: float) -> Expr:
     """Upper bound (12) on ``|d_ω| = |DZ(v) - θ_dᵀ ω̂(v)|``.
 
     Derived from ``d_ω = Φ_l(v)[(m_r - m_l) v - (m_r b_r - m_l b_l)]`` for ``v >= b_r``
@@ -278,7 +280,7 @@ class DeadZoneModel:
     def _pinv(self) -> np.ndarray:
         return np.linalg.pinv(self.A)
 
-    def theta_d(self, eta):
+    def theta_d(self, eta: Sequence[Expr]) -> list[Expr]:
         """``θ_d = A η + a`` as a 4-list (symbolic or numeric)."""
         return [
             sum(float(self.A[r, c]) * eta[c] for c in range(self.q) if self.A[r, c] != 0)
@@ -286,7 +288,7 @@ class DeadZoneModel:
             for r in range(4)
         ]
 
-    def regressor(self, v, eps: float):
+    def regressor(self, v: Expr, eps: float) -> list[Expr]:
         """``Aᵀ ω̂(v)``, the regressor of ``η`` (a q-list)."""
         w = omega_hat(v, eps)
         return [

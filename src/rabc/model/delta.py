@@ -8,6 +8,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from .. import _validate as V
+from .values import Expr
 
 __all__ = ["Delta"]
 
@@ -40,12 +41,12 @@ class Delta:
         """``δ(t)`` for a float, an array or a CasADi symbol."""
         return self.a3 / (self.a1 * t**2 + self.a2)
 
-    def integral(self, t):
+    def integral(self, t: float | np.ndarray) -> float | np.ndarray:
         """``∫_0^t δ = a3 / sqrt(a1 a2) · atan(t sqrt(a1/a2))`` (closed form)."""
         t = np.asarray(t, dtype=float)
         return self.a3 / math.sqrt(self.a1 * self.a2) * np.arctan(t * math.sqrt(self.a1 / self.a2))
 
     @staticmethod
-    def symbolic(t, a3, a1, a2):
+    def symbolic(t: Expr, a3: Expr, a1: Expr, a2: Expr) -> Expr:
         """``δ(t)`` with symbolic constants (the inputs of a built loop)."""
         return a3 / (a1 * t**2 + a2)

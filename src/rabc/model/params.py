@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from collections.abc import Mapping
+from collections.abc import Mapping, MutableMapping
 from dataclasses import dataclass, field
 
 import casadi as ca
@@ -10,6 +10,7 @@ import numpy as np
 
 from .. import _validate as V
 from ..errors import InputError, ParameterError
+from .values import ParamValues
 
 __all__ = ["ParamLayout"]
 
@@ -31,9 +32,9 @@ class ParamLayout:
     """
 
     names: list[str] = field(default_factory=list)
-    sizes: dict[str, int] = field(default_factory=dict)
-    defaults: dict[str, np.ndarray] = field(default_factory=dict)
-    checks: dict[str, str] = field(default_factory=dict)
+    sizes: MutableMapping[str, int] = field(default_factory=dict)
+    defaults: MutableMapping[str, np.ndarray] = field(default_factory=dict)
+    checks: MutableMapping[str, str] = field(default_factory=dict)
 
     def add(self, name: str, default, check: str = "real") -> None:
         """Declare ``name`` with a default value; ``check`` is ``real``, ``positive``,
@@ -69,7 +70,7 @@ class ParamLayout:
                  "nonpositive": V.nonpositive_vector}[self.checks[name]]
         return check(name, value, size)
 
-    def pack(self, values: Mapping[str, object] | None = None) -> np.ndarray:
+    def pack(self, values: ParamValues | None = None) -> np.ndarray:
         """The flat vector: defaults, overridden by ``values`` (validated by name)."""
         values = dict(values or {})
         unknown = sorted(set(values) - set(self.sizes))
@@ -81,7 +82,7 @@ class ParamLayout:
                  for nm in self.names]
         return np.concatenate(parts) if parts else np.zeros(0)
 
-    def unpack(self, flat) -> dict[str, np.ndarray]:
+    def unpack(self, flat: np.ndarray) -> Mapping[str, np.ndarray]:
         """Split a flat vector into a name → array dict."""
         flat = np.asarray(flat, dtype=float).ravel()
         out, off = {}, 0
@@ -115,7 +116,7 @@ class ParamLayout:
                 out.defaults[nm] = lay.defaults[nm]
         return out
 
-    def split(self, sym: ca.MX | ca.SX) -> dict[str, list]:
+    def split(self, sym: ca.MX | ca.SX) -> Mapping[str, list[ca.MX | ca.SX]]:
         """Split a symbolic flat vector into name → list of scalar entries."""
         out, off = {}, 0
         for nm in self.names:

@@ -21,6 +21,7 @@ from ..errors import InputTypeError, ParameterError
 from .deadzone import DeadZone, evaluate
 from .params import ParamLayout
 from .system import StrictFeedbackSystem, entries, values_on
+from .values import Expr
 
 __all__ = ["Plant", "PlantDynamics"]
 
@@ -162,7 +163,7 @@ class Plant:
             lay.add(nm, val)
         return lay
 
-    def disturbances(self, x, t, c: Mapping[str, object]) -> list:
+    def disturbances(self, x, t, c: Mapping[str, Expr]) -> list[Expr]:
         """``[d_1, …, d_n]`` at ``x``, ``t``, with constants ``c`` (symbols or numbers)."""
         n = self.system.n
         if self.disturbance is None:

@@ -14,6 +14,7 @@ import casadi as ca
 import numpy as np
 
 from ..errors import ParameterError
+from .values import Expr
 
 __all__ = ["g", "project", "projection_integral", "smoothness_order"]
 
@@ -33,7 +34,7 @@ def _poly(r, K: int):
     return sum(r ** (2 * k + 1) / (2 * k + 1) for k in range(K + 1))
 
 
-def g(r, K: int):
+def g(r: Expr, K: int) -> Expr:
     """The saturating join function ``g`` (odd, ``g(0)=0``, ``g'(0)=1``, ``|g| < 1``)."""
     if isinstance(r, (ca.SX, ca.MX, ca.DM)):
         return ca.tanh(_poly(ca.fmin(ca.fmax(r, -_R_MAX), _R_MAX), K))
@@ -41,7 +42,7 @@ def g(r, K: int):
     return np.tanh(_poly(r, K))
 
 
-def project(s, lo, hi, width, K: int):
+def project(s: Expr, lo: Expr, hi: Expr, width: Expr, K: int) -> Expr:
     """Smooth projection ``π(s)`` of a scalar into ``[lo - width, hi + width]``.
 
     Parameters
@@ -74,7 +75,8 @@ def project(s, lo, hi, width, K: int):
     return np.where(s > hi, above, np.where(s < lo, below, s))
 
 
-def projection_integral(s, truth, lo, hi, width, K: int):
+def projection_integral(s: Expr, truth: Expr, lo: Expr, hi: Expr, width: Expr,
+                        K: int) -> Expr:
     """``∫_{truth}^{s} (π(σ) - truth) dσ`` (the integrand of (22) and (26)), on an array of ``s``.
 
     Non-negative when ``truth`` lies in the box, and zero only at ``s = truth``; its derivative

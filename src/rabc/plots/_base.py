@@ -7,6 +7,8 @@ selects or starts a GUI backend; saving uses Agg through :meth:`Figure.savefig`.
 from __future__ import annotations
 
 import math
+from collections.abc import Mapping
+from typing import Protocol
 
 import numpy as np
 from matplotlib.figure import Figure
@@ -14,7 +16,15 @@ from matplotlib.ticker import FuncFormatter
 
 from .._io import atomic_write
 
-__all__ = ["estimate_label", "figure", "save", "scaled_yaxis", "time_axis"]
+__all__ = ["Run", "estimate_label", "figure", "save", "scaled_yaxis", "time_axis"]
+
+
+class Run(Protocol):
+    """What a figure reads of a run: a :class:`rabc.Result` (plots sit above the simulation
+    layer, so they name it by what they use)."""
+
+    time: np.ndarray
+    signals: Mapping[str, np.ndarray]
 
 #: The paper's symbol of each block of estimates.
 _SYMBOLS = {"theta_hat": r"\hat\theta", "Theta_hat": r"\hat\Theta", "eta_hat": r"\hat\eta",

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+from collections.abc import Mapping
 
 import numpy as np
 from matplotlib.figure import Figure
@@ -29,7 +30,7 @@ def _campaign_grid(k: int, width: float = 10.0, panel_h: float = 2.6):
     return fig, axes.ravel()
 
 
-def fig_campaign_histograms(metrics: dict[str, np.ndarray], bins: int = 30) -> Figure:
+def fig_campaign_histograms(metrics: Mapping[str, np.ndarray], bins: int = 30) -> Figure:
     """A histogram of each campaign metric, with its 5th, 50th and 95th percentiles dashed.
 
     ``metrics`` maps a metric name to its values over the runs (NaNs are left out). A metric
@@ -67,7 +68,7 @@ def fig_campaign_histograms(metrics: dict[str, np.ndarray], bins: int = 30) -> F
     return fig
 
 
-def fig_campaign_scatter(drawn: dict[str, np.ndarray], metric: np.ndarray,
+def fig_campaign_scatter(drawn: Mapping[str, np.ndarray], metric: np.ndarray,
                          name: str) -> Figure:
     """One metric against each drawn parameter of a campaign, one panel per parameter.
 

@@ -7,12 +7,12 @@ from collections.abc import Mapping, Sequence
 import numpy as np
 from matplotlib.figure import Figure
 
-from ._base import figure
+from ._base import Run, figure
 
 __all__ = ["fig_design_runs", "fig_error_vs_omega"]
 
 
-def fig_design_runs(runs: Mapping[str, object], window: tuple[float, float] = (50.0, 80.0),
+def fig_design_runs(runs: Mapping[str, Run], window: tuple[float, float] = (50.0, 80.0),
                     zoom: float = 0.5, title: str = "") -> Figure:
     """``|e|`` over ``window`` (log scale) and the command over its last ``zoom`` seconds,
     one colour per run (label → Result); sampled runs show the command they sent

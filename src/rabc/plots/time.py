@@ -6,7 +6,7 @@ Each function takes Results (anything with ``time``, ``signals``, ``error``, ``w
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 
 import numpy as np
 from matplotlib.figure import Figure
@@ -96,8 +96,8 @@ def _estimate_names(result) -> list[str]:
     return sorted(keys, key=lambda k: (order[k.split("[")[0]], k))
 
 
-def fig_estimates(result, aliases: dict[str, str] | None = None,
-                  truth: dict[str, float] | None = None,
+def fig_estimates(result, aliases: Mapping[str, str] | None = None,
+                  truth: Mapping[str, float] | None = None,
                   title: str = "Parameter estimation of RABC",
                   names: Sequence[str] | None = None) -> Figure:
     r"""Figs. 4 and 8: each estimate in its own panel, with its true value dashed.

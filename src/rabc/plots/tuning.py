@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from collections.abc import Mapping
+
 import numpy as np
 from matplotlib.figure import Figure
 from matplotlib.ticker import MaxNLocator
@@ -75,7 +77,8 @@ def fig_before_after(before, after, title: str = "Nominal plant: baseline and tu
     return fig
 
 
-def fig_sobol_indices(indices: dict[str, dict[str, dict]], parameters: list[str]) -> Figure:
+def fig_sobol_indices(indices: Mapping[str, Mapping[str, Mapping[str, float]]],
+                      parameters: list[str]) -> Figure:
     """Sobol first-order and total indices of each metric (one panel each), with their
     confidence intervals; ``indices[metric][parameter] = {S1, S1_conf, ST, ST_conf}``.
 

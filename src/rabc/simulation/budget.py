@@ -19,7 +19,7 @@ import contextlib
 import contextvars
 import math
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
 
 __all__ = ["CAP_FLOOR", "PROGRESS_AFTER", "SLICE", "Budget", "progress_to"]
 
@@ -38,7 +38,7 @@ _progress: contextvars.ContextVar[Callable | None] = contextvars.ContextVar("rab
 
 
 @contextlib.contextmanager
-def progress_to(report: Callable[[float, float, float], None] | None):
+def progress_to(report: Callable[[float, float, float], None] | None) -> Iterator[None]:
     """Inside the block, runs that last long call ``report(t, t_final, elapsed_s)``."""
     token = _progress.set(report)
     try:

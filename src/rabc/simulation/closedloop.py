@@ -14,6 +14,7 @@ from ..errors import InputTypeError, ParameterError
 from ..model.params import ParamLayout
 from ..model.plant import Plant
 from ..model.reference import Reference
+from ..model.values import ParamValues
 from . import compiled as _compiled
 from . import native as _native
 from .buffers import GridFunction, block
@@ -172,11 +173,11 @@ class ClosedLoop:
         return self.states.size
 
     # -- numeric inputs --------------------------------------------------------------------
-    def pack(self, params: Mapping[str, object] | None = None) -> np.ndarray:
+    def pack(self, params: ParamValues | None = None) -> np.ndarray:
         """The flat parameter vector: defaults overridden by ``params`` (plant or controller)."""
         return self.params.pack(params)
 
-    def values(self, P: np.ndarray) -> dict[str, list[float]]:
+    def values(self, P: np.ndarray) -> Mapping[str, list[float]]:
         """The named values of a flat parameter vector (lists, for results and reports)."""
         return {k: v.tolist() for k, v in self.params.unpack(P).items()}
 

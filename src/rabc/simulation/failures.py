@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import math
 import re
+from collections.abc import Mapping, Sequence
 
 import numpy as np
 
@@ -24,7 +25,8 @@ def cvodes_flag(text: str) -> str:
     return m.group(0) if m else text.strip().splitlines()[-1][:200]
 
 
-def check_states(xs: np.ndarray, names, bound: np.ndarray):
+def check_states(xs: np.ndarray, names: Sequence[str],
+                 bound: np.ndarray) -> tuple[int, Status, str] | None:
     """``(column, status, description)`` of the first non-finite or out-of-bound state, or
     ``None``."""
     with np.errstate(invalid="ignore"):
@@ -51,7 +53,7 @@ def largest_state(loop, t: float, s: np.ndarray) -> str:
 
 
 def describe_failure(loop, t_fail: float, t_last: float, s: np.ndarray, P: np.ndarray,
-                     flag: str, stats: dict, dt: float) -> tuple[Status, str]:
+                     flag: str, stats: Mapping[str, float], dt: float) -> tuple[Status, str]:
     """The status and message of an integrator failure at ``t_fail``.
 
     ``s`` is the last good state, at ``t_last``; ``dt`` the output step.

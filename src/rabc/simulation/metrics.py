@@ -124,15 +124,6 @@ class CertificateMetrics:
                 ("certificate_growth_58", self.growth_58),
                 ("assumption_violations", self.assumption_violations)]
 
-    @classmethod
-    def from_columns(cls, row: Mapping[str, object]) -> CertificateMetrics:
-        ok = row.get("certificate_ok")
-        return cls(applies=ok != "n/a", ok=None if ok == "n/a" else ok,
-                   worst_margin=row.get("certificate_worst_margin"),
-                   worst_time=row.get("certificate_worst_time"),
-                   growth_58=row.get("certificate_growth_58"),
-                   assumption_violations=row.get("assumption_violations"),
-                   gain_lambda_min=row.get("gain_lambda_min"))
 
 
 @dataclass(frozen=True)
@@ -205,13 +196,23 @@ class Metrics:
             m = _WINDOW.fullmatch(k)
             if m:
                 windows.append(WindowError(float(m[1]), float(m[2]), v))
-        cert = (CertificateMetrics.from_columns(row) if "certificate_ok" in row
-                or "gain_lambda_min" in row else None)
+        cert = (_certificate_of(row) if "certificate_ok" in row or "gain_lambda_min" in row
+                else None)
         return cls(*(row[k] for k in BASE_METRICS), samples=row.get("samples"),
                    windows=tuple(windows), certificate=cert)
 
 
 _WINDOW = re.compile(r"max_abs_error_([^_]+)_([^_]+)")
+
+
+def _certificate_of(row: Mapping[str, object]) -> CertificateMetrics:
+    ok = row.get("certificate_ok")
+    return CertificateMetrics(applies=ok != "n/a", ok=None if ok == "n/a" else ok,
+                              worst_margin=row.get("certificate_worst_margin"),
+                              worst_time=row.get("certificate_worst_time"),
+                              growth_58=row.get("certificate_growth_58"),
+                              assumption_violations=row.get("assumption_violations"),
+                              gain_lambda_min=row.get("gain_lambda_min"))
 
 
 def _plain(v: object) -> object:

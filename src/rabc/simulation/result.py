@@ -13,6 +13,7 @@ import enum
 import io
 from collections.abc import Mapping, Sequence
 from dataclasses import asdict, dataclass, field
+from typing import TYPE_CHECKING
 
 import numpy as np
 
@@ -21,6 +22,10 @@ from .._io import atomic_write_text
 from .metrics import Metrics, integral
 from .metrics import metrics as _metrics
 from .options import SampledOptions, SimOptions
+
+if TYPE_CHECKING:  # (pandas and Matplotlib are imported when they are used)
+    import pandas as pd
+    from matplotlib.figure import Figure
 
 __all__ = ["IntegratorStats", "Result", "Status"]
 
@@ -179,13 +184,13 @@ class Result:
         """The command ``v`` sent to the actuator (before the dead-zone), shape ``(1, N)``."""
         return self.signals["v"][None, :]
 
-    def to_pandas(self):
+    def to_pandas(self) -> pd.DataFrame:
         """The signals as a ``pandas.DataFrame`` indexed by time (needs pandas)."""
         import pandas as pd
 
         return pd.DataFrame(self.signals, index=pd.Index(self.time, name="time"))
 
-    def plot(self, **kwargs):
+    def plot(self, **kwargs: object) -> Figure:
         """Output against the reference, tracking error and command (a Matplotlib Figure)."""
         return plots.fig_result(self, **kwargs)
 

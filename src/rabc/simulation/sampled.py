@@ -39,7 +39,7 @@ from .failures import cvodes_flag
 from .options import SampledOptions
 from .result import IntegratorStats, Result, Status
 
-__all__ = ["SWEEP_TS", "TsSweep", "prepare_sampled", "simulate_sampled", "ts_sweep"]
+__all__ = ["SWEEP_TS", "TsRow", "TsSweep", "prepare_sampled", "simulate_sampled", "ts_sweep"]
 
 #: The default sweep of sample periods (each divides the paper's 80 s horizon).
 SWEEP_TS = (1e-4, 2e-4, 5e-4, 1e-3, 2e-3, 2.5e-3, 4e-3, 5e-3, 1e-2)
@@ -402,14 +402,26 @@ class TsSweep:
     label: str = ""
     results: list[Result] = field(default_factory=list)
 
-    def rows(self) -> list[dict]:
-        """One row per ``Ts`` (for tables and CSV)."""
-        return [{"Ts": float(T), "max_abs_error": float(e), "rms_error": float(r),
-                 "max_abs_v": float(vm), "max_abs_deviation": float(dv),
-                 "ratio_to_continuous": float(e / self.continuous), "success": ok}
+    def rows(self) -> list[TsRow]:
+        """One row per ``Ts`` (for tables and CSV: ``dataclasses.asdict(row)``)."""
+        return [TsRow(float(T), float(e), float(r), float(vm), float(dv),
+                      float(e / self.continuous), bool(ok))
                 for T, e, r, vm, dv, ok in zip(self.Ts, self.max_abs_error, self.rms_error,
                                                self.max_abs_v, self.max_abs_deviation,
                                                self.success, strict=True)]
+
+
+@dataclass(frozen=True)
+class TsRow:
+    """One sample period of a :class:`TsSweep` (NaN where the run failed)."""
+
+    Ts: float
+    max_abs_error: float
+    rms_error: float
+    max_abs_v: float
+    max_abs_deviation: float
+    ratio_to_continuous: float
+    success: bool
 
 
 def ts_sweep(loop, Ts: Sequence[float] = SWEEP_TS, t_final: float = 80.0, *,

@@ -2,10 +2,12 @@
 
 from __future__ import annotations
 
+from collections.abc import Mapping
 from functools import cache
 
 from ..design.avsc import AVSC
 from ..design.rac import RAC
+from ..design.registry import ControllerSpec
 from ..errors import InputError
 from ..model.delta import Delta
 from ..model.reference import Reference
@@ -30,7 +32,7 @@ def reference() -> Reference:
     return scenario("example1").reference()
 
 
-def paper_baselines(example: int) -> dict:
+def paper_baselines(example: int) -> Mapping[str, ControllerSpec]:
     """The non-RABC baselines of Example 1 or 2 with the paper's parameters, by name.
 
     Example 1 (§IV): RAC with ``h1 = 2``, ``h = 2``, ``α = 6``, ``σ(t) = 5000/(t² + 1)``,

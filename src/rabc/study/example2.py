@@ -6,7 +6,10 @@ The plant, reference and RABC gains are those of the shipped scenario file
 
 from __future__ import annotations
 
+from collections.abc import Mapping
+
 from ..design.rabc import RABC
+from ..design.registry import ControllerSpec
 from ..errors import InputError
 from ..model.plant import Plant
 from ..model.reference import Reference
@@ -64,7 +67,7 @@ def rabc1(**changes) -> RABC:
     return rabc(compensate_deadzone=False, **changes)
 
 
-def controllers() -> dict:
+def controllers() -> Mapping[str, ControllerSpec]:
     """Every controller the paper compares in Example 2, by name."""
     return {"rabc": rabc(), "rabc1": rabc1(), **paper_baselines(2)}
 

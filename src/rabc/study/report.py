@@ -51,7 +51,7 @@ class ClaimCheck:
     """One comparison: what is compared, the numbers, and whether it holds."""
 
     text: str
-    numbers: dict[str, float]
+    numbers: Mapping[str, float]
     holds: bool
     detail: str = ""
 

@@ -12,7 +12,7 @@ that further figures can be added next to them.
 from __future__ import annotations
 
 import time
-from collections.abc import Callable, Iterable, Mapping
+from collections.abc import Callable, Iterable, Mapping, MutableMapping
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import TYPE_CHECKING
@@ -27,7 +27,7 @@ from ..simulation.options import SimOptions
 from ..simulation.result import Result
 from . import EXAMPLES
 from .common import WINDOWS
-from .report import figure_facts, paper_claims, write_report
+from .report import Claim, figure_facts, paper_claims, write_report
 
 if TYPE_CHECKING:  # (Matplotlib is imported when a figure is drawn)
     from matplotlib.figure import Figure
@@ -53,7 +53,7 @@ def run_example(example: int, controllers: Iterable[str] | None = None,
                 progress: Callable[[str], None] | None = None, *,
                 options: SimOptions | None = None, t_final: float | None = None,
                 certificate: bool = True,
-                loops: dict[str, ClosedLoop] | None = None) -> Mapping[str, Outcome]:
+                loops: MutableMapping[str, ClosedLoop] | None = None) -> Mapping[str, Outcome]:
     """Simulate Example ``example`` (1 or 2) with each of its controllers, and certify them.
 
     The settings are the example's scenario file's (``[simulation]``) unless ``options`` is
@@ -198,12 +198,12 @@ class Study:
     out: Path | None = None
     loops: Mapping[int, Mapping[str, ClosedLoop]] = field(default_factory=dict)
 
-    def claims(self):
+    def claims(self) -> list[Claim]:
         """The paper's claims checked against these runs
         (:func:`rabc.study.report.paper_claims`)."""
         return paper_claims(self.runs, self.avsc_sweep)
 
-    def checks(self):
+    def checks(self) -> list[Claim]:
         """Every check of the report: the claims, then the figures' facts
         (:func:`rabc.study.report.figure_facts`)."""
         return self.claims() + figure_facts(self.runs)

@@ -253,7 +253,7 @@ def _assess(td: TuneDef, cand: Candidate, metrics: list[Metrics | None], failed:
     cand.feasible = all(e.ok for e in out) and math.isfinite(cand.objective)
 
 
-def fingerprint(scenario: Scenario, td: TuneDef) -> tuple[str, dict[str, object]]:
+def _fingerprint(scenario: Scenario, td: TuneDef) -> tuple[str, dict[str, object]]:
     """What makes a tune's runs differ (its budget, ``generations``, does not: a tune can be
     continued with more)."""
     d = {k: v for k, v in td.to_json().items() if k not in ("generations", "holdout")}
@@ -297,7 +297,7 @@ def run_tune(scenario: Scenario, out: str | Path, *, backend: Backend | None = N
     out = ensure_writable_dir(out)
     store = Store(out, name=STORE_NAME, lock=True)
     try:
-        store.claim(*fingerprint(scenario, td))
+        store.claim(*_fingerprint(scenario, td))
         ev = _Evaluator(scenario, td, options, store, backend)
         D, n = td.train, len(td.parameters)
         popsize = td.popsize or 4 + int(3 * math.log(n))
