@@ -42,8 +42,9 @@ def write_report(store: Store, out: Path) -> list[str]:
     ok = [r for r in rows if r.ok]
     bad = [r for r in rows if not r.ok]
     counts = {st.value: sum(r.status is st for r in rows) for st in RunStatus}
-    names = [k for k, _ in ok[0].metrics.numbers() if k != "t_final"] if ok else []
-    M = {k: np.array([dict(r.metrics.numbers())[k] for r in ok], dtype=float) for k in names}
+    names = [k for k, v in (ok[0].metrics.columns() if ok else [])
+             if k not in ("success", "t_final") and isinstance(v, (int, float))]
+    M = {k: np.array([r.metrics.column(k) for r in ok], dtype=float) for k in names}
     M = {k: v for k, v in M.items() if np.isfinite(v).any()}
     X = {p: np.array([r.drawn.get(p, np.nan) for r in ok], dtype=float) for p in params}
 

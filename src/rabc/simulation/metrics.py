@@ -179,11 +179,6 @@ class Metrics:
         raise KeyError(f"no metric {name!r}; available: "
                        f"{', '.join(k for k, _ in self.columns())}")
 
-    def numbers(self) -> list[tuple[str, float]]:
-        """The numeric columns (not ``success``, ``status``), NaN where a value is empty."""
-        return [(k, float("nan") if v is None else float(v)) for k, v in self.columns()
-                if k not in ("success", "status", "certificate_ok", "assumption_violations")]
-
     def to_json(self) -> dict[str, object]:
         """The columns as a JSON object (plain Python numbers)."""
         return {k: _plain(v) for k, v in self.columns()}
