@@ -130,7 +130,7 @@ def test_estimates_do_not_drift_under_noise():
 def test_continuous_auto_is_the_paper_law_up_to_the_box():
     """No noise declared: "auto" is d = 0; only the new dead-zone box can act (it does not
     bind after the first seconds), so max |e| over [50, 80] s stays within 1 %."""
-    r = loads(_with('deadband = "auto"'), name="x.toml").simulate(certificate=False)
-    r0 = load("example2").simulate(certificate=False)
+    r = loads(_with('deadband = "auto"'), name="x.toml").simulate(certificate=False).result
+    r0 = load("example2").simulate(certificate=False).result
     e, e0 = r.max_abs_error(50, 80), r0.max_abs_error(50, 80)
     assert abs(e - e0) <= 0.01 * e0
