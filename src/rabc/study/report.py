@@ -102,7 +102,7 @@ def _smallest(res: Mapping[str, Result], best: str, others: Sequence[str],
     detail = ("; ".join(f"not smaller than {_name(c)}: {_name(best)}/{_name(c)} = "
                         f"{b / vals[_name(c)]:.4g}" for c in fails))
     return ClaimCheck(f"{what}: {_name(best)} smaller than " + ", ".join(map(_name, others)),
-                 vals, not fails, detail)
+                      vals, not fails, detail)
 
 
 def _much_larger(res: Mapping[str, Result], big: str, others: Sequence[str],
@@ -112,13 +112,13 @@ def _much_larger(res: Mapping[str, Result], big: str, others: Sequence[str],
     fails = [c for c in others if not g >= MUCH_LARGER * vals[_name(c)]]
     detail = "; ".join(f"{_name(big)}/{_name(c)} = {g / vals[_name(c)]:.4g}" for c in fails)
     return ClaimCheck(f"{what}: {_name(big)} at least {MUCH_LARGER:g}× each of "
-                 + ", ".join(map(_name, others)), vals, not fails, detail)
+                      + ", ".join(map(_name, others)), vals, not fails, detail)
 
 
 def _within(r: Result, bound: float, t0=None, t1=None, what: str = "") -> ClaimCheck:
     val = r.max_abs_error(t0, t1)
     return ClaimCheck(f"{what}: {_name(r.controller)} max |e| ≤ {bound:g}",
-                 {_name(r.controller): val}, bool(val <= bound))
+                      {_name(r.controller): val}, bool(val <= bound))
 
 
 def _results(runs: Runs, ex: int) -> dict[str, Result]:
@@ -213,8 +213,9 @@ def paper_claims(runs: Runs, avsc_sweep: Mapping[float, Result] | None = None) -
                                        lambda r: r.max_abs_error(),
                                        "Example 2, max |e| over the whole run"))
         peak = ex2["rac"].max_abs_error()
-        rac_checks.append(ClaimCheck("Example 2: RAC peak error within [0.3, 1.5] (Fig. 6: ≈ 0.7)",
-                                {"RAC": peak}, bool(0.3 <= peak <= 1.5)))
+        rac_checks.append(ClaimCheck(
+            "Example 2: RAC peak error within [0.3, 1.5] (Fig. 6: ≈ 0.7)", {"RAC": peak},
+            bool(0.3 <= peak <= 1.5)))
     claims.append(Claim(
         "rac_transient", "§IV Example 1 (Fig. 2) and Example 2 (Fig. 6)",
         "The transient tracking error of RAC is rather large because of lacking model "
@@ -246,7 +247,8 @@ def figure_facts(runs: Runs) -> list[Claim]:
     checks = ()
     if not miss:
         e_min = float(ex2["rac"].error.min())
-        checks = (ClaimCheck("whole run: RAC min e ≥ −0.1", {"RAC": e_min}, bool(e_min >= -0.1)),
+        checks = (ClaimCheck("whole run: RAC min e ≥ −0.1", {"RAC": e_min},
+                             bool(e_min >= -0.1)),
                   _within(ex2["rac"], 2e-3, 50.0, 80.0, "[50, 80] s"))
     facts.append(Claim(
         "fig6", "Fig. 6", "RAC's error runs between about −0.1 and 0.7 (the axis range) and "
