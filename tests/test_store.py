@@ -211,3 +211,21 @@ def test_a_store_written_before_digests_is_read_and_upgraded(tmp_path):
     (digest,) = sql(tmp_path, "SELECT digest FROM runs WHERE idx = 1")[0]
     vals = [1, "ok", "", json.dumps({"a": 2.0}), json.dumps(metrics_row(0.25).to_json()), ""]
     assert digest == hashlib.sha256(json.dumps(vals).encode()).hexdigest()
+
+
+def test_a_row_that_is_no_run_record_is_left_out_when_asked(tmp_path):
+    """A tune store of an older version kept partial metrics ({"certificate_ok": true}) for
+    its nominal runs: such a row is named and run again, not read as a record."""
+    store = C.Store(tmp_path)
+    store.put(C.RunRecord(0, C.RunStatus.OK, {"a": 1.0}, metrics_row(0.5)))
+    store.close()
+    sql(tmp_path, "INSERT INTO runs (idx, status, drawn, metrics) VALUES (1, 'ok', '{}', "
+                  "'{\"certificate_ok\": true}')")
+    store = C.Store(tmp_path)
+    try:
+        with pytest.raises(ValueError, match=r"the row of run 1 is damaged .*not a run record"):
+            store.rows()
+        assert [r.idx for r in store.rows(skip_damaged=True)] == [0]
+        assert list(store.damaged) == [1] and "KeyError" in store.damaged[1]
+    finally:
+        store.close()

@@ -147,14 +147,18 @@ class Store:
             "finished_at=excluded.finished_at, digest=excluded.digest",
             vals + (run.wall_s, run.worker, time.time(), _digest(vals)))
 
-    def rows(self) -> list[RunRecord]:
+    def rows(self, skip_damaged: bool = False) -> list[RunRecord]:
         """Every row, checked; a damaged row is a :class:`~rabc.errors.ParameterError` naming
-        the store and the row."""
-        out = []
+        the store and the row, or, with ``skip_damaged``, left out (and in :attr:`damaged`),
+        so that it is run again."""
+        out, self.damaged = [], {}
         for raw in self._raw():
             try:
                 out.append(_decode(raw))
             except _Damaged as exc:
+                if skip_damaged:
+                    self.damaged[raw[0]] = str(exc)
+                    continue
                 raise ParameterError("out", f"{self.path}: the row of run {raw[0]} is damaged "
                                             f"({exc}); it is not summarised. Run the same "
                                             "`rabc campaign` command again to compute it "

@@ -174,7 +174,8 @@ class _Evaluator:
                  backend: Backend | None) -> None:
         self.scenario, self.td, self.options, self.store = scenario, td, options, store
         self.backend = backend
-        self.rows = {r.idx: r for r in store.rows()}
+        # a damaged row (or one of an older version's) is run again, as a campaign does
+        self.rows = {r.idx: r for r in store.rows(skip_damaged=True)}
         self.ran = 0
         self.draws = {w: td.plant_draws(w) for w in ("train", "holdout")}
         self.nominal = ScenarioRunner(scenario, options=options, sampled=None)
