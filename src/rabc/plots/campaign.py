@@ -45,7 +45,7 @@ def fig_campaign_histograms(metrics: Mapping[str, np.ndarray], bins: int = 30) -
     """
     names = list(metrics)
     fig, axes = _campaign_grid(len(names))
-    for ax, nm in zip(axes[:len(names)], names, strict=True):
+    for ax, nm in zip(axes, names, strict=False):  # the grid may hold spare (hidden) axes
         v = np.asarray(metrics[nm], dtype=float)
         v = v[np.isfinite(v)]
         if v.size == 0:
@@ -84,7 +84,7 @@ def fig_campaign_scatter(drawn: Mapping[str, np.ndarray], metric: np.ndarray,
     y = np.asarray(metric, dtype=float)
     logy = bool(np.all(y[np.isfinite(y)] > 0) and np.nanmax(y) / np.nanmin(y) > 100) \
         if np.isfinite(y).any() else False
-    for ax, p in zip(axes[:len(params)], params, strict=True):
+    for ax, p in zip(axes, params, strict=False):  # the grid may hold spare (hidden) axes
         ax.scatter(np.asarray(drawn[p], dtype=float), y, s=6, alpha=0.6, color="C0",
                    edgecolors="none")
         ax.set_xlabel(p, fontsize="small")
