@@ -285,19 +285,20 @@ def _modification(sym, law, truth: dict) -> tuple:
     """With an :class:`~rabc.design.adaptation.Adaptation`: the terms the modified laws add to
     the bound (57), and their magnitude.
 
-    A law ``ξ̇_m = s_m ξ̇₀_m - ℓ_m (x̂_m - x̂⁰_m)`` leaves in ``V̇`` what the unmodified law
-    cancels: ``(s_m - 1) x̃_m ξ̇₀_m / r_m <= (1 - s_m) |x̃_m ξ̇₀_m| / r_m`` (the dead-band) and
+    A law ``ξ̇_m = s_m ξ̇₀_m - b_m - ℓ_m (x̂_m - x̂⁰_m)`` leaves in ``V̇`` what the unmodified
+    law cancels: ``-x̃_m ((1 - s_m) ξ̇₀_m + b_m) / r_m <= |x̃_m ((1 - s_m) ξ̇₀_m + b_m)| / r_m``
+    (the dead-band and the bias compensation) and
     ``-ℓ_m x̃_m (x̂_m - x̂⁰_m) / r_m <= ℓ_m ((x_m - x̂⁰_m)² - x̃_m²) / (2 r_m)`` (the leakage),
     with ``x̃ = x̂ - x`` and ``r_m`` its rate (``docs/theory.md``, "Adaptation under noise").
     """
-    law0, gain = (sym.signal(nm) for nm in law.certificate.modification)
+    law0, gain, bias = (sym.signal(nm) for nm in law.certificate.modification)
     ell, nominal = sym.param("leakage"), sym.param("adapt_nominal")
     dead, leak, m = [], [], 0
     for b, kind in _adapted(law):
         est, rate, tru = sym.signal(b.estimate), sym.param(b.rate), truth[kind]
         for j in range(b.size):
             err = est[j] - tru[j]
-            dead.append((1 - gain[m]) * ca.fabs(err * law0[m]) / rate[j])
+            dead.append(ca.fabs(err * ((1 - gain[m]) * law0[m] + bias[m])) / rate[j])
             leak.append(ell[m] * ((tru[j] - nominal[m]) ** 2 - err**2) / (2 * rate[j]))
             m += 1
     total = sum(dead, ca.SX(0)) + sum(leak, ca.SX(0))

@@ -209,11 +209,16 @@ def _build(system, spec: CFRABC, params: ParamLayout, states: Layout, sat: bool)
         N = n + 1
         s = [_ad.deadband_factor(zb[i], _ad.threshold(pr, i, [0.0] * i), N)
              for i in range(n)]
-        gains = [s[0]] * p + s + [s[-1]] * q
+        cmp = spec.adaptation.Theta_law == "compensate"  # the Θ̂ laws: as in RABC
+        s_b = [_ad.deadband_factor(zb[i], pr["deadband"][i], N) for i in range(n)] if cmp else s
+        bias = [pr["gamma"][i] * c[i] * _ad.noise_mean(_ad.noise_std(pr, i, [0.0] * i))
+                if cmp else ca.MX(0) for i in range(n)]
+        gains = [s[0]] * p + s_b + [s[-1]] * q
+        bias = [ca.MX(0)] * p + bias + [ca.MX(0)] * q
         estimates = theta_hat + Theta_hat + eta_hat
         # no leakage on ϑ (as in RABC): its law is only switched by the dead-band
         adapt = [gains[m] * law0[m] if m < p
-                 else _ad.modified(law0[m], gains[m], pr, m, estimates[m])
+                 else _ad.modified(law0[m], gains[m], pr, m, estimates[m], bias[m])
                  for m in range(len(law0))]
     else:
         adapt = law0
@@ -240,8 +245,9 @@ def _build(system, spec: CFRABC, params: ParamLayout, states: Layout, sat: bool)
         blocks.append(Block.scalar("u_hat"))
         sig.append(u_hat)
     if spec.adaptation is not None:
-        blocks += [Block.indexed("adapt_law", len(law0)), Block.indexed("adapt_gain", len(law0))]
-        sig += law0 + gains
+        blocks += [Block.indexed(nm, len(law0)) for nm in ("adapt_law", "adapt_gain",
+                                                           "adapt_bias")]
+        sig += law0 + gains + bias
     xi_dot = adapt + xc_dot + xcd_dot + comp_dot
     fn = ca.Function(spec.name, [t, x, xi, r, P],
                      [v, ca.vertcat(*xi_dot), ca.vertcat(*[ca.MX(e) for e in sig])],

@@ -80,9 +80,10 @@ class CertificateSpec:
     mixing : str or None
         Signal block of ``∂α_{i−1}/∂x_j`` (``j < i``, row by row): the lumped uncertainty of
         step i is ``d_i − Σ_j ∂α_{i−1}/∂x_j d_j`` (15). ``None``: ``Δ_i = d_i``.
-    modification : tuple of two str or None
-        Signal blocks ``(law, gain)`` of a modified adaptation (the unmodified ``ξ̇₀`` and the
-        dead-band factor ``s``), read with the parameters ``leakage`` and ``adapt_nominal``.
+    modification : tuple of three str or None
+        Signal blocks ``(law, gain, bias)`` of a modified adaptation (the unmodified ``ξ̇₀``,
+        the dead-band factor ``s`` and the rate ``b`` the bias compensation subtracts), read
+        with the parameters ``leakage`` and ``adapt_nominal``.
     assumptions : tuple of str
         The assumptions of the inequality, in words (for reports).
     """
@@ -106,7 +107,7 @@ class CertificateSpec:
     deadzone_estimate: str
     deadzone_regressor: str
     mixing: str | None = None
-    modification: tuple[str, str] | None = None
+    modification: tuple[str, str, str] | None = None
     assumptions: tuple[str, ...] = ()
 
     def __post_init__(self) -> None:

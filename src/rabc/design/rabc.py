@@ -304,7 +304,8 @@ def certificate_spec(theorem: str, n: int, blocks: list, *, smooth_steps: int, c
         smooth_steps=smooth_steps,
         truths=tuple((b.name, kinds[b.estimate]) for b in blocks if b.estimate in kinds),
         actuator=actuator, deadzone_estimate="eta_hat", deadzone_regressor="omega_reg",
-        mixing=mixing, modification=("adapt_law", "adapt_gain") if modified else None,
+        mixing=mixing,
+        modification=("adapt_law", "adapt_gain", "adapt_bias") if modified else None,
         assumptions=assumptions)
 
 
@@ -361,6 +362,7 @@ def _build(system, spec: RABC, params: ParamLayout, n, p, q, nk, comp):
 
     z, alpha, kappa_dot, dalpha_dvt = [], [], [], []
     kappa_dot0: list = []  # the unmodified κ̇ (with an Adaptation)
+    bias: list = []  # the rates the bias compensation subtracts from κ̇
     dalpha_dx: list[list] = []
     tau = [ca.MX(0)] * p
     alpha_prev = r[0]  # α_0 = y_d
@@ -389,14 +391,21 @@ def _build(system, spec: RABC, params: ParamLayout, n, p, q, nk, comp):
         if nk:
             Th, ks, dl = Theta_hat[i], pr["k_s"][i], delta[i]
             a_i -= ks * zi * Th**2 / (ks * zi * ca.tanh(zi / dl) * Th + dl)  # α_is2
-            if i <= n - 3:  # smooth Θ̂ law where α_{i+1} is differentiated again [resolved]
+            smooth = i <= n - 3  # smooth Θ̂ law where α_{i+1} is differentiated again
+            if smooth:  # [resolved]
                 kappa_dot.append(pr["gamma"][i] * c[i] * zi * ca.tanh(zi / dl))
             else:
                 kappa_dot.append(pr["gamma"][i] * c[i] * ca.fabs(zi))  # (51)
-            if ad:
-                s_ad.append(_ad.deadband_factor(zi, _ad.threshold(pr, i, g_x), N))
+            if ad:  # bias compensation or dead-band (adaptation.py)
                 kappa_dot0.append(kappa_dot[-1])
-                kappa_dot[-1] = _ad.modified(kappa_dot[-1], s_ad[-1], pr, p + i, Th)
+                if spec.adaptation.Theta_law == "compensate":
+                    s_ad.append(_ad.deadband_factor(zi, pr["deadband"][i], N))
+                    sz = _ad.noise_std(pr, i, g_x)
+                    bias.append(pr["gamma"][i] * c[i] * _ad.noise_mean(sz, dl if smooth else None))
+                else:
+                    s_ad.append(_ad.deadband_factor(zi, _ad.threshold(pr, i, g_x), N))
+                    bias.append(ca.MX(0))
+                kappa_dot[-1] = _ad.modified(kappa_dot[-1], s_ad[-1], pr, p + i, Th, bias[-1])
         if f_kn is not None:  # cancel the known dynamics
             a_i -= f_kn[i]
         if g_cp is not None:  # g_i α_i is what steps 1 … i ask of x_{i+1}
@@ -439,13 +448,14 @@ def _build(system, spec: RABC, params: ParamLayout, n, p, q, nk, comp):
         sig += eta_hat + [ca.MX(e) for e in thd_hat] + reg
     else:
         v = u_d
-    if ad:  # what the certificate needs of the modification: ξ̇ without it, and each factor s
+    if ad:  # what the certificate needs of the modification: ξ̇ without it, each s and b
         xi_dot0 = ([pr["Gamma"][m] * tau[m] for m in range(p)] + kappa_dot0
                    + (eta_dot0 if comp else []))
         gains = [s_ad[0]] * p + s_ad[1:] + ([s_n] * q if comp else [])
-        blocks += [Block.indexed("adapt_law", len(xi_dot0)), Block.indexed("adapt_gain",
-                                                                            len(gains))]
-        sig += xi_dot0 + gains
+        bias = [ca.MX(0)] * p + bias + [ca.MX(0)] * (q if comp else 0)
+        blocks += [Block.indexed(nm, len(gains)) for nm in ("adapt_law", "adapt_gain",
+                                                             "adapt_bias")]
+        sig += xi_dot0 + gains + bias
     # what the certificate needs: the partial derivatives ∂α_{i-1}/∂x_j, j < i (row by row)
     blocks.append(Block("dalpha_dx", tuple(f"dalpha{i}_dx{j + 1}" for i in range(n)
                                            for j in range(i))))

@@ -5,12 +5,15 @@
     [controller.adaptation]
     deadband = "auto"        # or a number (or one per step): the threshold d_i on z_i
     leakage = 0.0            # ℓ of the σ-modification, per second
+    Theta_law = "compensate" # the Θ̂ laws under noise: "compensate" or "deadband"
     br_max = 10.0            # declared bounds of the dead band: b_r in [0, br_max],
     bl_min = -10.0           # b_l in [bl_min, 0]; they bound the dead-zone estimates
 
 ``"auto"`` sets the threshold from the declared measurement noise of a sampled scenario
 (``[simulation] noise``) and the gains (:mod:`rabc.design.adaptation`); a continuous scenario
-declares no noise, so there ``"auto"`` is the unmodified law. With the table, the dead-zone
+declares no noise, so there ``"auto"`` is the unmodified law. The ``Θ̂`` laws subtract the
+mean rate the declared noise drives (``Theta_law = "compensate"``, the default) or stop
+below the threshold like the others (``"deadband"``). With the table, the dead-zone
 estimates of ``known_slopes`` and ``symmetric`` are projected into the box of the declared
 bounds; without ``br_max`` and ``bl_min`` the bounds default to twice the wider of the file's
 breakpoints, ``br_max = -bl_min = 2 max(br, -bl)`` (``symmetric``: ``b <= min(br_max,
@@ -19,12 +22,12 @@ breakpoints, ``br_max = -bl_min = 2 max(br, -bl)`` (``symmetric``: ``b <= min(br
 
 from __future__ import annotations
 
-from ..design.adaptation import Adaptation
+from ..design.adaptation import THETA_LAWS, Adaptation
 from .locations import isnum
 
 __all__ = ["ADAPTATION_KEYS", "parse", "spec", "deadzone_box"]
 
-ADAPTATION_KEYS = ("deadband", "leakage", "br_max", "bl_min")
+ADAPTATION_KEYS = ("deadband", "leakage", "Theta_law", "br_max", "bl_min")
 
 
 def parse(C, ctl: dict, n: int, deadzone: dict) -> dict | None:
@@ -33,7 +36,7 @@ def parse(C, ctl: dict, n: int, deadzone: dict) -> dict | None:
     if "adaptation" not in ctl:
         return None
     raw = C.table({"controller": ctl}, path, ADAPTATION_KEYS)
-    out: dict = {"deadband": 0.0, "leakage": 0.0}
+    out: dict = {"deadband": 0.0, "leakage": 0.0, "Theta_law": "compensate"}
     db = raw.get("deadband", 0.0)
     if isinstance(db, str):
         out["deadband"] = C.string(db, path + ("deadband",), ("auto",))
@@ -43,6 +46,8 @@ def parse(C, ctl: dict, n: int, deadzone: dict) -> dict | None:
         out["deadband"] = C.numbers(db, path + ("deadband",), n, lo=0)
     if "leakage" in raw:
         out["leakage"] = C.number(raw["leakage"], path + ("leakage",), lo=0)
+    if "Theta_law" in raw:
+        out["Theta_law"] = C.string(raw["Theta_law"], path + ("Theta_law",), THETA_LAWS)
     given = [k for k in ("br_max", "bl_min") if k in raw]
     if given and deadzone["model"] == "all_unknown":
         raise C.err(path + (given[0],), "model = 'all_unknown' has its box from m_min, m_max "
@@ -61,8 +66,8 @@ def spec(sc) -> Adaptation:
     a = sc.adaptation
     if a["deadband"] == "auto":
         noise = sc.sampled.noise if sc.sampled is not None else 0.0
-        return Adaptation(noise=noise, leakage=a["leakage"])
-    return Adaptation(deadband=a["deadband"], leakage=a["leakage"])
+        return Adaptation(noise=noise, leakage=a["leakage"], Theta_law=a["Theta_law"])
+    return Adaptation(deadband=a["deadband"], leakage=a["leakage"], Theta_law=a["Theta_law"])
 
 
 def deadzone_box(sc) -> dict:
