@@ -1,24 +1,44 @@
-"""Adaptation under measurement noise: ``tune-example2`` with and without the dead-band.
+"""Adaptation under measurement noise: ``tune-example2`` with and without the modifications.
 
 The paper's gains on the sampled ``tune-example2`` (Ts = 1 ms, σ = 1e-4 on each state,
-|v| <= 20), over noise seeds, with ``[controller.adaptation] deadband = "auto"`` against the
-unmodified law. Reported per variant: every estimate at 80 s against its noiseless value of
-the same variant (relative deviation), the command's total variation per sample over
-[10, 20] s and [50, 80] s (on ``v_cmd``, the command before saturation) and max |e| over
-[50, 80] s on the 1 ms grid.
+|v| <= 20), over noise seeds, against the unmodified law. Variants: ``deadband = "auto"``
+(signed laws behind the ``3σ`` dead-band, the ``Θ̂`` laws bias-compensated), the same with
+``Theta_law = "deadband"`` (every law behind the band), and that rule's family
+``d = κ σ_z``. Reported per variant: every estimate at 80 s against the noiseless run of the
+unmodified law (the reference of issue 21's table) and of the same controller, the command's
+total variation per sample over [10, 20] s and [50, 80] s (on ``v_cmd``, before
+saturation), ``Θ̂₂``'s slope over [50, 80] s (drift) and max |e| over [50, 80] s on the 1 ms
+grid. Max |e| on seed 0 is also measured as issue 21 measured it:
+``rabc simulate tune-example2 --sample-time 1e-3 --noise 1e-4 --saturation 20 --seed 0``
+replaces the file's ``[simulation]`` options, so the plant is integrated by CVODES
+restarted every period (``plant_integrator = "cvodes"``), not the file's RK4.
 
-    python -m benchmarks.adaptation [--seeds 20]
+    python -m benchmarks.adaptation [--seeds 20]      # or in ``python -m benchmarks``
 """
 
 from __future__ import annotations
 
 import argparse
+import dataclasses
+import json
 
 import numpy as np
 
-__all__ = ["ESTIMATES", "measure", "scenario"]
+__all__ = ["ESTIMATES", "VARIANTS", "loop", "measure", "run", "scenario"]
 
 ESTIMATES = ("theta_hat[0]", "Theta_hat[0]", "Theta_hat[1]", "eta_hat[0]", "eta_hat[1]")
+
+#: name -> keyword arguments of :class:`~rabc.design.adaptation.Adaptation` (None: the paper's)
+VARIANTS = {
+    "unmodified": None,
+    'auto': {},
+    'auto, Theta_law = "deadband"': {"Theta_law": "deadband"},
+    **{f'auto, Theta_law = "deadband", κ = {k:g}': {"Theta_law": "deadband", "noise_factor": k}
+       for k in (1.5, 2.0, 2.5)},
+    # a diagnostic, not a remedy offered here: with δ(t) >= 20 the robust gain k_s Θ̂²/δ no
+    # longer grows in time, and neither does the chatter of "auto"
+    "auto, delta_min = 20 (diagnostic)": {"delta_min": 20.0},
+}
 
 
 def scenario(deadband: str | None, noise_scale: float = 1.0):
@@ -36,6 +56,22 @@ def scenario(deadband: str | None, noise_scale: float = 1.0):
     return loads(text, name="adaptation.toml")
 
 
+def loop(adaptation: dict | None):
+    """``tune-example2``'s loop with ``Adaptation(noise=σ, **adaptation)`` (None: unmodified;
+    a key ``delta_min`` goes to the controller)."""
+    from rabc.design.adaptation import Adaptation
+    from rabc.simulation.closedloop import ClosedLoop
+
+    sc = scenario(None)
+    spec = sc.controller()
+    if adaptation is not None:
+        kw = dict(adaptation)
+        spec = dataclasses.replace(spec, delta_min=kw.pop("delta_min", None),
+                                   adaptation=Adaptation(noise=sc.sampled.noise, **kw))
+    system = sc.system()
+    return sc, ClosedLoop(sc.plant(system), spec.synthesize(system), sc.reference())
+
+
 def _tv(t, v, a, b):
     m = (t >= a - 1e-9) & (t <= b + 1e-9)
     return float(np.sum(np.abs(np.diff(v[m]))) / (m.sum() - 1))
@@ -46,49 +82,108 @@ def run_metrics(res) -> dict:
     out = {nm: float(s[nm][-1]) for nm in ESTIMATES}
     vc = np.asarray(s["v_cmd"])
     out["tv_10_20"], out["tv_50_80"] = _tv(t, vc, 10, 20), _tv(t, vc, 50, 80)
+    th = np.asarray(s["Theta_hat[1]"])
+    out["Theta2_slope_50_80"] = float((th[-1] - np.interp(50.0, t, th)) / (t[-1] - 50.0))
     m = t >= 50 - 1e-9
     out["max_e_50_80"] = float(np.max(np.abs(np.asarray(s["z1"])[m])))
     return out
 
 
-def measure(deadband, seeds) -> tuple[dict, list[dict]]:
-    """The noiseless run's metrics and one row per noise seed."""
+def measure(adaptation, seeds, plant_integrator: str | None = None) -> tuple[dict, list[dict]]:
+    """The noiseless run's metrics and one row per noise seed. ``adaptation``: a key of
+    :data:`VARIANTS`' values (a dict, or None), or a ``deadband`` of the scenario table."""
     from rabc.simulation.sampled import simulate_sampled
 
-    sc = scenario(deadband)
-    loop = sc.loop()
-    clean = run_metrics(simulate_sampled(loop, sc.t_final, options=sc.sampled.replace(
-        noise=0.0)))
-    rows = [run_metrics(simulate_sampled(loop, sc.t_final,
-                                         options=sc.sampled.replace(seed=int(k))))
+    if isinstance(adaptation, dict) or adaptation is None:
+        sc, lp = loop(adaptation)
+    else:
+        sc = scenario(adaptation)
+        lp = sc.loop()
+    opts = sc.sampled if plant_integrator is None else sc.sampled.replace(
+        plant_integrator=plant_integrator)
+    clean = run_metrics(simulate_sampled(lp, sc.t_final, options=opts.replace(noise=0.0)))
+    rows = [run_metrics(simulate_sampled(lp, sc.t_final, options=opts.replace(seed=int(k))))
             for k in seeds]
     return clean, rows
+
+
+def _issue_way(adaptation) -> float:
+    """Max |e| over [50, 80] s on seed 0 with the plant integrated by CVODES."""
+    from rabc.simulation.sampled import simulate_sampled
+
+    sc, lp = loop(adaptation)
+    res = simulate_sampled(lp, sc.t_final, options=sc.sampled.replace(
+        seed=0, plant_integrator="cvodes"))
+    return run_metrics(res)["max_e_50_80"]
+
+
+def run(options: dict | None = None) -> dict:
+    """Every variant over the seeds (3 with ``quick``, else 20); the issue's way on seed 0
+    (CVODES, the first three variants; skipped with ``quick``)."""
+    quick = bool((options or {}).get("quick"))
+    seeds = range(int((options or {}).get("seeds", 3 if quick else 20)))
+    paper = None  # the unmodified law's noiseless run
+    out: dict = {"seeds": len(seeds), "variants": {}}
+    for i, (label, adaptation) in enumerate(VARIANTS.items()):
+        clean, rows = measure(adaptation, seeds)
+        paper = paper or clean
+        r: dict = {"noiseless": clean, "estimates": {}}
+        for nm in ESTIMATES:
+            vals = np.array([x[nm] for x in rows])
+            r["estimates"][nm] = {
+                "min": float(vals.min()), "max": float(vals.max()),
+                "worst_dev_paper": float(np.max(np.abs(vals - paper[nm]) / abs(paper[nm]))),
+                "worst_dev_same": float(np.max(np.abs(vals - clean[nm]) / abs(clean[nm])))}
+        for key in ("tv_10_20", "tv_50_80", "Theta2_slope_50_80", "max_e_50_80"):
+            vals = [x[key] for x in rows]
+            r[key] = [float(min(vals)), float(max(vals))]
+        r["tv_ratio_max"] = float(max(x["tv_50_80"] / x["tv_10_20"] for x in rows))
+        r["max_e_seed0_rk4"] = rows[0]["max_e_50_80"]
+        if not quick and i < 3:
+            r["max_e_seed0_cvodes"] = _issue_way(adaptation)
+        out["variants"][label] = r
+    a, u = out["variants"]["auto"], out["variants"]["unmodified"]
+    out["summary"] = {
+        "adaptation_worst_estimate_dev": round(max(e["worst_dev_paper"] for e in
+                                                   a["estimates"].values()), 3),
+        "adaptation_tv_ratio_max": round(a["tv_ratio_max"], 3),
+        "adaptation_max_e_seed0_over_unmodified": round(
+            a.get("max_e_seed0_cvodes", a["max_e_seed0_rk4"])
+            / u.get("max_e_seed0_cvodes", u["max_e_seed0_rk4"]), 3)}
+    return out
+
+
+def markdown(res: dict) -> str:
+    L = ["## Adaptation under noise (`benchmarks/adaptation.py`)", "",
+         f"`tune-example2`, the paper's gains, {res['seeds']} noise seeds. Estimates at 80 s: "
+         "worst deviation from the unmodified law's noiseless run (from the same controller's "
+         "in brackets). Max |e| over [50, 80] s on seed 0: RK4 plant (the file) / CVODES plant "
+         "(how issue 21 measured it).", "",
+         "| variant | θ̂ | Θ̂₁ | Θ̂₂ | η̂₁ | η̂₂ | TV ratio max | Θ̂₂ slope [50, 80] | "
+         "max \\|e\\| seed 0 | max \\|e\\| over the seeds |", "|---|---|---|---|---|---|---|---|---|---|"]
+    for label, r in res["variants"].items():
+        est = " | ".join(f"{100 * e['worst_dev_paper']:.0f} % ({100 * e['worst_dev_same']:.0f} %)"
+                         for e in r["estimates"].values())
+        cv = r.get("max_e_seed0_cvodes")
+        err = f"{r['max_e_seed0_rk4']:.4g}" + (f" / {cv:.4g}" if cv is not None else "")
+        sl = r["Theta2_slope_50_80"]
+        me = r["max_e_50_80"]
+        L.append(f"| {label} | {est} | {r['tv_ratio_max']:.3g} | {sl[0]:.3g} … {sl[1]:.3g} | "
+                 f"{err} | {me[0]:.3g} … {me[1]:.3g} |")
+    L += [""] + [f"- {k}: {v}" for k, v in res["summary"].items()] + [""]
+    return "\n".join(L)
 
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--seeds", type=int, default=20)
+    ap.add_argument("--json", help="also write the results to this file")
     args = ap.parse_args()
-    seeds = range(args.seeds)
-    paper = None  # the unmodified law's noiseless run
-    for label, db in (("unmodified", None), ('deadband = "auto"', "auto")):
-        clean, rows = measure(db, seeds)
-        paper = paper or clean
-        print(f"\n== {label}: {len(rows)} seeds (deviation from the noiseless run of the same "
-              "controller; of the unmodified law)")
-        for nm in ESTIMATES:
-            vals = np.array([r[nm] for r in rows])
-            dev = np.abs(vals - clean[nm]) / abs(clean[nm])
-            dev0 = np.abs(vals - paper[nm]) / abs(paper[nm])
-            print(f"{nm:14s} noiseless {clean[nm]:9.4g}  noisy min {vals.min():9.4g} max "
-                  f"{vals.max():9.4g}  worst deviation {100 * dev.max():6.1f} %; "
-                  f"{100 * dev0.max():6.1f} %")
-        r = np.array([[x["tv_10_20"], x["tv_50_80"], x["max_e_50_80"]] for x in rows])
-        ratio = r[:, 1] / r[:, 0]
-        print(f"TV(v)/sample [10,20] {r[:, 0].min():.3g}..{r[:, 0].max():.3g}; [50,80] "
-              f"{r[:, 1].min():.3g}..{r[:, 1].max():.3g}; ratio max {ratio.max():.3g}")
-        print(f"max|e| [50,80]: seed 0 {rows[0]['max_e_50_80']:.4g}, worst "
-              f"{r[:, 2].max():.4g}; noiseless {clean['max_e_50_80']:.4g}")
+    res = run({"seeds": args.seeds})
+    print(markdown(res))
+    if args.json:
+        with open(args.json, "w") as fh:
+            json.dump(res, fh, indent=1)
 
 
 if __name__ == "__main__":

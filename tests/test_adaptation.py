@@ -4,9 +4,11 @@ import casadi as ca
 import numpy as np
 import pytest
 
+from scipy.integrate import quad
+
 from benchmarks.adaptation import ESTIMATES, measure, scenario
 from rabc import certify, simulate_sampled
-from rabc.design.adaptation import Adaptation, deadband_factor
+from rabc.design.adaptation import Adaptation, deadband_factor, noise_mean
 from rabc.errors import ParameterError
 from rabc.model.deadzone import DeadZoneModel
 from rabc.scenarios import ScenarioError, load, loads
@@ -65,6 +67,13 @@ def test_scenario_table_defaults_and_auto():
     assert tp["noise"].tolist() == [1e-4, 1e-4]
     assert tp["eta_max"].tolist() == [8.0, 0.0] and tp["eta_min"].tolist() == [0.0, -4.0]
     assert tp["leakage"].tolist() == [0.0, 0.01, 0.01, 0.01, 0.01]  # none on θ̂
+    assert sc.controller().adaptation.Theta_law == "compensate"
+    dead = loads(_with('deadband = "auto"\nTheta_law = "deadband"'), name="x.toml")
+    assert dead.controller().adaptation.Theta_law == "deadband"
+    with pytest.raises(ParameterError, match="Theta_law"):
+        Adaptation(Theta_law="off")
+    with pytest.raises(ParameterError, match="noise_factor"):
+        Adaptation(noise_factor=0.0)
     # a number is tunable: it is a numeric field of the scenario
     sc2 = loads(_with("deadband = 0.002"), name="x.toml")
     assert "controller.adaptation.deadband" in sc2.numeric_fields()
@@ -78,6 +87,7 @@ def test_scenario_table_defaults_and_auto():
     ("leakage = -0.1", "leakage"),
     ("br_max = 3.0", "bl_min"),
     ("deadbnad = 1.0", "did you mean 'deadband'"),
+    ('Theta_law = "dead-band"', "did you mean 'deadband'"),
 ])
 def test_scenario_table_errors(table, match):
     with pytest.raises(ScenarioError, match=match):
@@ -115,16 +125,60 @@ def test_boxes_hold_under_10x_noise_and_the_modified_inequality_holds():
     assert np.all(cert.margin_57 >= -cert.tol_57) and np.all(cert.margin_58 >= -cert.tol_58)
 
 
+def test_noise_mean_against_closed_form_and_quadrature():
+    """``E f(n)`` of the two Θ̂ laws: ``σ sqrt(2/π)`` and a 32-point Gauss–Hermite rule for
+    ``z tanh(z/δ)``, against SciPy's adaptive quadrature of the Gaussian integral."""
+    sig = 0.02
+    assert float(noise_mean(sig)) == pytest.approx(sig * np.sqrt(2 / np.pi), rel=1e-15)
+    x = ca.MX.sym("x")
+    for ratio, rel in ((100.0, 1e-9), (10.0, 1e-9), (1.0, 1e-6), (0.1, 0.02)):
+        dl = ratio * sig
+        ref = quad(lambda n: n * np.tanh(n / dl) * np.exp(-n**2 / (2 * sig**2))
+                   / (sig * np.sqrt(2 * np.pi)), -12 * sig, 12 * sig, points=[0.0])[0]
+        val = float(ca.Function("m", [x], [noise_mean(x, dl)])(sig))
+        assert val == pytest.approx(ref, rel=rel), ratio
+
+
+def test_compensated_Theta_law_has_zero_mean_under_pure_noise():
+    """At zero tracking error, 40 000 noisy measurements: the compensated κ̇_2 averages to 0
+    within four standard errors; the paper's law averages to γ_2 c_2 σ_z sqrt(2/π) > 0."""
+    sig = np.array([1e-4, 1e-4])
+    law = example2.rabc(adaptation=Adaptation(noise=sig)).synthesize(example2.system())
+    t, N = 30.0, 40000
+    r = np.array([0.5, 0.3, -0.2])  # y_d and two derivatives at t (any values)
+    x = np.array([r[0], r[1]])  # z_1 = 0 and, with θ̂ = Θ̂ = 0, α_1 = ẏ_d: z_2 = 0
+    xm = x[:, None] + sig[:, None] * np.random.default_rng(3).standard_normal((2, N))
+    f = law.function.map(N)
+    _, xi_dot, sg = f(t, xm, np.tile(law.xi0[:, None], N), np.tile(r[:, None], N),
+                      np.tile(law.params.pack()[:, None], N))
+    xi_dot, sg = np.asarray(xi_dot), np.asarray(sg)
+    k2 = law.states.index("kappa", 1)
+    law0 = sg[law.signal_names.index(f"adapt_law[{k2}]")]
+    comp = xi_dot[k2]
+    sz = np.hypot(sig[1], 200.0 * sig[0])  # ∂α_1/∂x_1 = -k_1 here
+    assert law0.mean() == pytest.approx(7.0 * sz * np.sqrt(2 / np.pi), rel=0.02)
+    assert abs(comp.mean()) <= 4 * comp.std() / np.sqrt(N)
+
+
 @pytest.mark.slow
 def test_estimates_do_not_drift_under_noise():
     """tune-example2, the paper's gains, deadband = "auto", two seeds (benchmarks/adaptation.py
-    runs 20): the estimates at 80 s near the same controller's noiseless values, no growth of
-    the command's chatter."""
-    clean, rows = measure("auto", [0, 1])
+    runs 20), against the paper's law's noiseless run: θ̂ and η̂ within 25 % at 80 s, Θ̂_2
+    grows no faster over [50, 80] s than without noise, and max |e| over [50, 80] s is
+    below the paper's law's on the same seeds. Theta_law = "deadband" keeps the command's
+    chatter from growing (its price: Θ̂ stops at a third, a larger error)."""
+    paper, rows0 = measure(None, [0, 1])
+    _, rows = measure("auto", [0, 1])
+    for r, r0 in zip(rows, rows0):
+        for nm in ("theta_hat[0]", "eta_hat[0]", "eta_hat[1]"):
+            assert abs(r[nm] - paper[nm]) <= 0.25 * abs(paper[nm]), (nm, r[nm], paper[nm])
+        assert 0 < r["Theta2_slope_50_80"] <= paper["Theta2_slope_50_80"]
+        assert r["max_e_50_80"] < r0["max_e_50_80"]
+    _, rows = measure({"Theta_law": "deadband"}, [0, 1])
     for r in rows:
-        for nm in ESTIMATES:
-            assert abs(r[nm] - clean[nm]) <= 0.25 * abs(clean[nm]), (nm, r[nm], clean[nm])
         assert r["tv_50_80"] <= 1.2 * r["tv_10_20"]
+        assert all(abs(r[nm] - paper[nm]) <= 0.25 * abs(paper[nm])
+                   for nm in ("theta_hat[0]", "eta_hat[0]", "eta_hat[1]"))
 
 
 def test_continuous_auto_is_the_paper_law_up_to_the_box():
