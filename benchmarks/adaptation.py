@@ -160,7 +160,7 @@ def markdown(res: dict) -> str:
          "in brackets). Max |e| over [50, 80] s on seed 0: RK4 plant (the file) / CVODES plant "
          "(how issue 21 measured it).", "",
          "| variant | θ̂ | Θ̂₁ | Θ̂₂ | η̂₁ | η̂₂ | TV ratio max | Θ̂₂ slope [50, 80] | "
-         "max \\|e\\| seed 0 | max \\|e\\| over the seeds |", "|---|---|---|---|---|---|---|---|---|---|"]
+         "max \\|e\\| seed 0 | max \\|e\\| over the seeds |", "|---" * 10 + "|"]
     for label, r in res["variants"].items():
         est = " | ".join(f"{100 * e['worst_dev_paper']:.0f} % ({100 * e['worst_dev_same']:.0f} %)"
                          for e in r["estimates"].values())

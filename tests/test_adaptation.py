@@ -3,10 +3,9 @@
 import casadi as ca
 import numpy as np
 import pytest
-
 from scipy.integrate import quad
 
-from benchmarks.adaptation import ESTIMATES, measure, scenario
+from benchmarks.adaptation import measure, scenario
 from rabc import certify, simulate_sampled
 from rabc.design.adaptation import Adaptation, deadband_factor, noise_mean
 from rabc.errors import ParameterError
