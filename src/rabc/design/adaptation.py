@@ -51,7 +51,7 @@ import numpy as np
 from .. import _validate as V
 from ..errors import ParameterError
 
-__all__ = ["Adaptation", "NOISE_FACTOR", "THETA_LAWS", "deadband_factor", "modified", "noise_mean",
+__all__ = ["NOISE_FACTOR", "THETA_LAWS", "Adaptation", "deadband_factor", "modified", "noise_mean",
            "noise_std", "smoothstep", "threshold"]
 
 #: ``κ``: the automatic threshold is ``κ`` standard deviations of the noise on ``z_i``
