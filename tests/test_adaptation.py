@@ -132,7 +132,7 @@ def test_noise_mean_against_closed_form_and_quadrature():
     x = ca.MX.sym("x")
     for ratio, rel in ((100.0, 1e-9), (10.0, 1e-9), (1.0, 1e-6), (0.1, 0.02)):
         dl = ratio * sig
-        ref = quad(lambda n: n * np.tanh(n / dl) * np.exp(-n**2 / (2 * sig**2))
+        ref = quad(lambda n, dl=dl: n * np.tanh(n / dl) * np.exp(-n**2 / (2 * sig**2))
                    / (sig * np.sqrt(2 * np.pi)), -12 * sig, 12 * sig, points=[0.0])[0]
         val = float(ca.Function("m", [x], [noise_mean(x, dl)])(sig))
         assert val == pytest.approx(ref, rel=rel), ratio
@@ -168,7 +168,7 @@ def test_estimates_do_not_drift_under_noise():
     chatter from growing (its price: Θ̂ stops at a third, a larger error)."""
     paper, rows0 = measure(None, [0, 1])
     _, rows = measure("auto", [0, 1])
-    for r, r0 in zip(rows, rows0):
+    for r, r0 in zip(rows, rows0, strict=True):
         for nm in ("theta_hat[0]", "eta_hat[0]", "eta_hat[1]"):
             assert abs(r[nm] - paper[nm]) <= 0.25 * abs(paper[nm]), (nm, r[nm], paper[nm])
         assert 0 < r["Theta2_slope_50_80"] <= paper["Theta2_slope_50_80"]

@@ -155,7 +155,7 @@ def noise_mean(sigma, delta=None):
     if delta is None:
         return math.sqrt(2 / math.pi) * sigma
     return sum((float(w) * sigma * float(x) * ca.tanh(sigma * float(x) / delta)
-                for x, w in zip(_GH_NODES, _GH_WEIGHTS)), ca.MX(0))
+                for x, w in zip(_GH_NODES, _GH_WEIGHTS, strict=True)), ca.MX(0))
 
 
 def modified(xi_dot0, s, pr: dict, m: int, estimate, bias=0.0):
