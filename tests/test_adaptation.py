@@ -187,3 +187,35 @@ def test_continuous_auto_is_the_paper_law_up_to_the_box():
     r0 = load("example2").simulate(certificate=False)
     e, e0 = r.max_abs_error(50, 80), r0.max_abs_error(50, 80)
     assert abs(e - e0) <= 0.01 * e0
+
+
+def test_smooth_Theta_law_of_a_third_order_chain_is_compensated_and_certified():
+    """n = 3: step 1 uses the smooth law z tanh(z/δ) (§6); its logged compensation is
+    γ c E[n tanh(n/δ)] (SciPy quadrature of the Gaussian integral, σ_{z_1} = σ_1), and the
+    certificate's modified inequality holds on the run (noise declared, none injected)."""
+    from rabc.design.rabc import RABC
+    from rabc.model.delta import Delta
+    from rabc.model.plant import DeadZone, Plant
+    from rabc.model.reference import Reference
+    from rabc.model.system import StrictFeedbackSystem
+
+    n, sig = 3, 1e-3
+    system = StrictFeedbackSystem(
+        n=n, phi=lambda x, t: [[ca.tanh(x[i])] for i in range(n)], theta_min=[0.0],
+        theta_max=[2.0], deadzone=DeadZoneModel.known_slopes(1.0, 1.0))
+    plant = Plant(system, theta=[0.5], deadzone=DeadZone(1.0, 1.0, 0.2, -0.1), x0=[0.0] * n,
+                  disturbance=lambda x, t, c: [0.1 * ca.sin(t)] * n, constants={})
+    law = RABC(k=5.0, c=1.0, k_s=1.0, Gamma=2.0, gamma=1.0, M=1.0, eps=0.05,
+               delta=Delta(1.0, 1.0, 1.0), Theta_max=10.0,
+               adaptation=Adaptation(noise=sig)).synthesize(system)
+    loop = ClosedLoop(plant, law, Reference(lambda t: 0.5 * ca.sin(t)))
+    res = loop.simulate(3.0)
+    assert res.success, res.message
+    k1 = law.states.index("kappa", 0)
+    for j in (0, res.time.size // 2, -1):
+        dl = float(res.signals["delta1"][j])
+        ref = quad(lambda x, dl=dl: x * np.tanh(x / dl) * np.exp(-x**2 / (2 * sig**2))
+                   / (sig * np.sqrt(2 * np.pi)), -12 * sig, 12 * sig, points=[0.0])[0]
+        assert res.signals[f"adapt_bias[{k1}]"][j] == pytest.approx(ref, rel=1e-6)
+    cert = certify(loop, res)
+    assert cert.ok, cert.message
