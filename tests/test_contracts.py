@@ -67,12 +67,6 @@ PENDING = {
     "rabc.simulation.sampled.simulate_sampled(params: Mapping[str, object] | None)",
     # the tuned file written with tomlkit (tuning/report.py)
     "rabc.tuning.report.tuned_scenario_text(values: dict[str, float])",
-    # the adaptation modes (design/adaptation.py)
-    "rabc.design.adaptation.smoothstep: no return annotation",
-    "rabc.design.adaptation.deadband_factor: no return annotation",
-    "rabc.design.adaptation.threshold(pr: dict)",
-    "rabc.design.adaptation.modified(pr: dict)",
-    "rabc.design.adaptation.modified: no return annotation",
 }
 
 _RECORD = re.compile(r"\b(dict|Dict)\b|Mapping\[str,\s*(Any|object)\]")

@@ -42,7 +42,7 @@ Examples
 from __future__ import annotations
 
 import math
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 
 import casadi as ca
@@ -50,6 +50,7 @@ import numpy as np
 
 from .. import _validate as V
 from ..errors import ParameterError
+from ..model.values import Expr
 
 __all__ = ["NOISE_FACTOR", "THETA_LAWS", "Adaptation", "deadband_factor", "modified", "noise_mean",
            "noise_std", "smoothstep", "threshold"]
@@ -122,13 +123,13 @@ class Adaptation:
         params.add("adapt_nominal", xi0)
 
 
-def smoothstep(r, N: int):
+def smoothstep(r: Expr, N: int) -> Expr:
     """``S_N(r)`` on ``[0, 1]``: ``r^{N+1} Σ_k C(N+k, k) C(2N+1, N-k) (-r)^k``."""
     return r ** (N + 1) * sum(math.comb(N + k, k) * math.comb(2 * N + 1, N - k) * (-r) ** k
                               for k in range(N + 1))
 
 
-def deadband_factor(z, d, N: int):
+def deadband_factor(z: Expr, d: Expr, N: int) -> Expr:
     """The dead-band factor ``s(z; d)`` (0 for ``|z| <= d``, 1 for ``|z| >= 2d`` or ``d = 0``)."""
     if not isinstance(z, (ca.SX, ca.MX)) and not isinstance(d, (ca.SX, ca.MX)):
         z, d = ca.DM(z), ca.DM(d)
@@ -137,19 +138,19 @@ def deadband_factor(z, d, N: int):
     return ca.if_else(d > 0, smoothstep(r, N), 1)
 
 
-def noise_std(pr: dict, i: int, dalpha_dx: Sequence) -> ca.MX:
+def noise_std(pr: Mapping[str, ca.MX], i: int, dalpha_dx: Sequence[Expr]) -> ca.MX:
     """``σ_{z_i} = sqrt(σ_i² + Σ_{j<i} (∂α_{i-1}/∂x_j)² σ_j²)`` of step ``i`` (0-based)."""
     sig = pr["noise"]
     var = sig[i] ** 2 + sum((dalpha_dx[j] ** 2 * sig[j] ** 2 for j in range(i)), ca.MX(0))
     return ca.if_else(var > 0, ca.sqrt(ca.if_else(var > 0, var, 1)), 0)  # no ∞ · 0 in AD
 
 
-def threshold(pr: dict, i: int, dalpha_dx: Sequence) -> ca.MX:
+def threshold(pr: Mapping[str, ca.MX], i: int, dalpha_dx: Sequence[Expr]) -> ca.MX:
     """``d_i = deadband_i + κ σ_{z_i}`` of step ``i`` (0-based)."""
     return pr["deadband"][i] + pr["noise_factor"][0] * noise_std(pr, i, dalpha_dx)
 
 
-def noise_mean(sigma, delta=None):
+def noise_mean(sigma: Expr, delta: Expr | None = None) -> Expr:
     """``E f(n)``, ``n ~ N(0, σ²)``, of the ``Θ̂`` law's ``f(z) = |z|`` (``delta=None``:
     ``σ sqrt(2/π)``) or ``f(z) = z tanh(z/δ)`` (32-point Gauss–Hermite rule)."""
     if delta is None:
@@ -158,7 +159,8 @@ def noise_mean(sigma, delta=None):
                 for x, w in zip(_GH_NODES, _GH_WEIGHTS, strict=True)), ca.MX(0))
 
 
-def modified(xi_dot0, s, pr: dict, m: int, estimate, bias=0.0):
+def modified(xi_dot0: Expr, s: Expr, pr: Mapping[str, ca.MX], m: int, estimate: Expr,
+             bias: Expr = 0.0) -> Expr:
     """``s ξ̇₀ - b - ℓ_m (estimate - nominal_m)``: the law of adaptation state ``m`` with the
     dead-band factor ``s``, the bias compensation ``b`` and the leakage."""
     return s * xi_dot0 - bias - pr["leakage"][m] * (estimate - pr["adapt_nominal"][m])
