@@ -32,7 +32,7 @@ from pathlib import Path
 import casadi as ca
 import numpy as np
 
-from rabc import simulate_sampled
+from rabc import Discretisation, simulate_sampled
 from rabc.deploy.codegen import export_c
 
 from .scaling import chain_loop, chain_spec, chain_system
@@ -100,8 +100,8 @@ def fmu_loop(real: str, Ts: float, T: float) -> dict:
 
     loop = example2.loop("rabc")
     with tempfile.TemporaryDirectory() as tmp:
-        path = export_fmu(loop.law, tmp, reference=loop.reference, Ts=Ts, real=real,
-                          report=False)
+        path = export_fmu(loop.law, tmp, reference=loop.reference,
+                          discretisation=Discretisation(Ts), real=real, report=False)
         md = read_model_description(str(path))
         vr = {v.name: v.valueReference for v in md.modelVariables}
         fmu = FMU2Slave(guid=md.guid, unzipDirectory=extract(str(path)),

@@ -21,7 +21,7 @@ from pathlib import Path
 
 import numpy as np
 
-from rabc import ControllerRuntime, export_c
+from rabc import ControllerRuntime, Discretisation, export_c
 from rabc.deploy import CFLAGS
 from rabc.study import example2
 
@@ -66,7 +66,8 @@ def bench_c(method: str, iterations: int) -> dict:
     loop = example2.loop("rabc")
     with tempfile.TemporaryDirectory() as tmp:
         d = Path(tmp)
-        export_c(loop.law, d, reference=loop.reference, Ts=1e-3, method=method)
+        export_c(loop.law, d, reference=loop.reference,
+                 discretisation=Discretisation(1e-3, method))
         (d / "bench.c").write_text(BENCH_C)
         flags = CFLAGS.split()
         subprocess.run([cc, *flags, "-o", "bench", "bench.c", "rabc.c", "rabc_step_casadi.c",
@@ -82,7 +83,7 @@ def bench_c(method: str, iterations: int) -> dict:
 
 def bench_python(method: str, calls: int = 5000, batches: int = 7) -> dict:
     loop = example2.loop("rabc")
-    ctrl = ControllerRuntime.from_loop(loop, 1e-3, method)
+    ctrl = ControllerRuntime.from_loop(loop, Discretisation(1e-3, method))
     x = np.array([0.01, 0.02])
     best = np.inf
     for _ in range(batches):

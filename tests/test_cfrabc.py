@@ -15,6 +15,7 @@ from rabc import (
     DeadZone,
     DeadZoneModel,
     Delta,
+    Discretisation,
     Plant,
     Reference,
     StrictFeedbackSystem,
@@ -214,7 +215,8 @@ def test_sampled_runtime_export_and_nlsys(tmp_path):
     res = simulate_sampled(loop, 2.0, Ts=1e-3, noise=1e-4, saturation=20.0,
                            plant_integrator="rk4")
     assert res.success, res.message
-    ctrl = ControllerRuntime(loop.law, 1e-3, "euler", reference=loop.reference)
+    ctrl = ControllerRuntime(loop.law, Discretisation(1e-3, "euler"),
+                             reference=loop.reference)
     v = ctrl.step(0.0, [0.1, 0.0])
     assert np.isfinite(v)
     from rabc import export_c

@@ -14,6 +14,7 @@ from rabc import (
     ControllerRuntime,
     DeadZoneModel,
     Delta,
+    Discretisation,
     Reference,
     StrictFeedbackSystem,
     export_c,
@@ -61,7 +62,8 @@ def loop2():
 
 @needs_gcc
 def test_c_step_equals_python_over_a_full_sampled_run_of_example2(loop2, tmp_path):
-    export_c(loop2.law, tmp_path, reference=loop2.reference, Ts=1e-3, method="euler")
+    export_c(loop2.law, tmp_path, reference=loop2.reference,
+             discretisation=Discretisation(Ts=1e-3, method="euler"))
     build(tmp_path, "main")  # the example loop compiles with the strict flags ...
     assert subprocess.run([str(tmp_path / "main")], capture_output=True).returncode == 0
     replay_exe = build(tmp_path, "replay")  # ... and so does the check
@@ -74,7 +76,7 @@ def test_c_step_equals_python_over_a_full_sampled_run_of_example2(loop2, tmp_pat
     assert rows.shape == (80_000, 3)
     c_out = replay(replay_exe, rows)
     py_run = np.column_stack([s["v_cmd"], s["xi"][1:]])
-    ctrl = ControllerRuntime.from_loop(loop2, 1e-3, "euler")
+    ctrl = ControllerRuntime.from_loop(loop2, Discretisation(1e-3, "euler"))
     stepped = []
     for t, x in zip(s["t"], s["x_meas"], strict=True):
         v = ctrl.step(t, x)
@@ -86,7 +88,8 @@ def test_c_step_equals_python_over_a_full_sampled_run_of_example2(loop2, tmp_pat
 
 @needs_gcc
 def test_rk4_export_with_the_reference_as_an_input(loop2, tmp_path):
-    export_c(loop2.law, tmp_path, reference=None, Ts=2e-3, method="rk4", report=False)
+    export_c(loop2.law, tmp_path, reference=None, discretisation=Discretisation(2e-3, "rk4"),
+             report=False)
     replay_exe = build(tmp_path, "replay")
     build(tmp_path, "main")
     res = simulate_sampled(loop2, 10.0, Ts=2e-3, method="rk4", noise=1e-4,
@@ -97,7 +100,8 @@ def test_rk4_export_with_the_reference_as_an_input(loop2, tmp_path):
     c_out = replay(replay_exe, np.column_stack([s["t"], s["x_meas"], R]))
     py = np.column_stack([s["v_cmd"], s["xi"][1:]])
     assert_bitwise_equal(c_out, py, "C (r as an input) vs the sampled run")
-    ctrl = ControllerRuntime(loop2.law, 2e-3, "rk4")  # no reference: r given per step
+    # no reference: r given per step
+    ctrl = ControllerRuntime(loop2.law, Discretisation(2e-3, "rk4"))
     stepped = np.array([[ctrl.step(t, x, yd_derivs=r), *ctrl.state]
                         for t, x, r in zip(s["t"], s["x_meas"], R, strict=True)])
     assert_bitwise_equal(c_out, stepped, "C (r as an input) vs the Python stepping object")
@@ -133,8 +137,9 @@ MAKE_VARIABLES = {"$(CC)", "$(CFLAGS)", "$@"}
 
 @pytest.mark.parametrize("inside", [True, False], ids=["reference-inside", "reference-input"])
 def test_the_templates_render_completely(loop2, tmp_path, inside):
-    export_c(loop2.law, tmp_path, reference=loop2.reference if inside else None, Ts=2e-3,
-             method="rk4", prefix="ctl", title="Example 2 rig", report=False)
+    export_c(loop2.law, tmp_path, reference=loop2.reference if inside else None,
+             discretisation=Discretisation(2e-3, "rk4"), prefix="ctl", title="Example 2 rig",
+             report=False)
     names = {f.name for f in tmp_path.iterdir()}
     assert names == {nm.replace("rabc.", "ctl.").replace("rabc_", "ctl_") for nm in FILES}
     text = {nm: (tmp_path / nm).read_text() for nm in names}
@@ -181,7 +186,7 @@ def test_a_non_empty_folder_is_refused_unless_forced(loop2, tmp_path):
     assert (tmp_path / "notes.txt").read_text() == "keep me"
     assert (tmp_path / "rabc.h").exists()
     with pytest.raises(ValueError, match="Ts must be > 0"):
-        export_c(loop2.law, tmp_path / "x", Ts=0.0)
+        export_c(loop2.law, tmp_path / "x", discretisation=Discretisation(Ts=0.0))
     with pytest.raises(ValueError, match="prefix must be a C identifier"):
         export_c(loop2.law, tmp_path / "y", prefix="1abc")
     assert not (tmp_path / "x").exists()
@@ -280,18 +285,28 @@ def test_long_generated_functions_are_cut_into_parts_with_the_same_result(tmp_pa
     T = np.arange(2000) * 1e-3
     X = 0.1 * np.sin(np.outer(T, [1.0, 1.3, 0.7, 2.0])) + 1e-3 * rng.standard_normal((2000, 4))
     c_out = replay(build(tmp_path, "replay"), np.column_stack([T, X]))
-    ctrl = ControllerRuntime(law, 1e-3, reference=ref)
+    ctrl = ControllerRuntime(law, reference=ref)
     py = np.array([[ctrl.step(t, x), *ctrl.state] for t, x in zip(T, X, strict=True)])
     assert_bitwise_equal(c_out, py, "cut C vs the Python stepping object")
 
 
+def failing_compiler(folder) -> str:
+    """A "compiler" that answers ``--version`` (so it is found) and fails on every source."""
+    cc = folder / "failcc"
+    cc.write_text('#!/bin/sh\ncase " $* " in *" --version "*) echo "failcc 1.0"; exit 0;; '
+                  'esac\necho "failcc: cannot compile" >&2\nexit 1\n')
+    cc.chmod(0o755)
+    return str(cc)
+
+
 def test_an_export_whose_compiler_fails_is_still_written_and_says_so(loop2, tmp_path,
                                                                      monkeypatch):
-    monkeypatch.setenv("CC", "false")  # a "compiler" that always fails
-    files = export_c(loop2.law, tmp_path, reference=loop2.reference)
+    monkeypatch.setenv("CC", failing_compiler(tmp_path))
+    out = tmp_path / "export"
+    files = export_c(loop2.law, out, reference=loop2.reference)
     assert {f.name for f in files} == FILES
-    section = (tmp_path / "README.md").read_text().split("## Resources")[1]
-    assert "Measuring stopped where `false` or the benchmark failed" in section
+    section = (out / "README.md").read_text().split("## Resources")[1]
+    assert "Measuring stopped where `failcc` or the benchmark failed" in section
     assert "| one step |" not in section and "| C source of the step |" in section
 
 

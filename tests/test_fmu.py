@@ -8,8 +8,9 @@ import zipfile
 import casadi as ca
 import numpy as np
 import pytest
+from test_codegen import failing_compiler
 
-from rabc import ControllerRuntime, export_fmu
+from rabc import ControllerRuntime, Discretisation, export_fmu
 from rabc.cli import main
 from rabc.deploy import CFLAGS
 from rabc.deploy.fmu import MAX_SAMPLES
@@ -90,9 +91,9 @@ def zipfile_names(path):
 def test_a_closed_loop_through_fmpy_matches_the_python_stepping_controller(loop2, tmp_path):
     """Example 2, 80 s at 1 kHz: the plant integrated in Python, the controller the FMU."""
     Ts, N = 1e-3, 80_000
-    fmu, vr, _ = open_fmu(export_fmu(loop2.law, tmp_path, reference=loop2.reference, Ts=Ts,
-                                     report=False))
-    ctrl = ControllerRuntime.from_loop(loop2, Ts)
+    fmu, vr, _ = open_fmu(export_fmu(loop2.law, tmp_path, reference=loop2.reference,
+                                     discretisation=Discretisation(Ts), report=False))
+    ctrl = ControllerRuntime.from_loop(loop2, Discretisation(Ts))
     step = plant_step(loop2, Ts)
     xs = [vr["x[1]"], vr["x[2]"]]
     outs = [vr["v"], vr["u_d"], vr["theta_hat[1]"]]
@@ -120,9 +121,9 @@ def test_a_closed_loop_through_fmpy_matches_the_python_stepping_controller(loop2
 
 def test_steps_longer_than_the_sample_and_tunable_gains(loop2, tmp_path):
     Ts = 1e-3
-    fmu, vr, _ = open_fmu(export_fmu(loop2.law, tmp_path, reference=loop2.reference, Ts=Ts,
-                                     report=False))
-    ctrl = ControllerRuntime.from_loop(loop2, Ts)
+    fmu, vr, _ = open_fmu(export_fmu(loop2.law, tmp_path, reference=loop2.reference,
+                                     discretisation=Discretisation(Ts), report=False))
+    ctrl = ControllerRuntime.from_loop(loop2, Discretisation(Ts))
     x = [0.1, -0.2]
     fmu.setReal([vr["x[1]"], vr["x[2]"]], x)
     v0 = fmu.getReal([vr["v"]])[0]
@@ -155,12 +156,13 @@ def test_export_fmu_command_single_precision(tmp_path, capsys):
 
 def test_an_fmu_with_the_reference_as_an_input(loop2, tmp_path):
     Ts = 2e-3
-    path = export_fmu(loop2.law, tmp_path, reference=None, Ts=Ts, method="rk4", report=False)
+    path = export_fmu(loop2.law, tmp_path, reference=None, discretisation=Discretisation(Ts, "rk4"),
+                      report=False)
     assert validate_fmu(str(path)) == []
     fmu, vr, md = open_fmu(path)
     assert [v.name for v in md.modelVariables if v.causality == "input"] == [
         "x[1]", "x[2]", "r[1]", "r[2]", "r[3]"]
-    ctrl = ControllerRuntime(loop2.law, Ts, "rk4")
+    ctrl = ControllerRuntime(loop2.law, Discretisation(Ts, "rk4"))
     ins = [vr[nm] for nm in ("x[1]", "x[2]", "r[1]", "r[2]", "r[3]")]
     derivs = loop2.reference.derivatives(2)
     for k in range(200):
@@ -175,7 +177,7 @@ def test_an_fmu_with_the_reference_as_an_input(loop2, tmp_path):
 
 
 def test_a_compiler_that_fails_leaves_nothing_behind(tmp_path, capsys, monkeypatch):
-    monkeypatch.setenv("CC", "false")
+    monkeypatch.setenv("CC", failing_compiler(tmp_path))
     out = tmp_path / "fmu"
     assert main(["export-fmu", "example2", "--out", str(out), "--no-report"]) == 1
     assert "building the FMU's binary failed" in capsys.readouterr().err

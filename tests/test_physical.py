@@ -382,7 +382,7 @@ def test_avsc_cancels_the_known_dynamics_and_divides_by_the_input_gain():
 def test_the_deployed_controllers_take_the_physical_state():
     """python-control and the stepping controller read the state as the plant writes it."""
     ct = pytest.importorskip("control")
-    from rabc import ControllerRuntime, to_nlsys
+    from rabc import ControllerRuntime, Discretisation, to_nlsys
     sc = _motor()
     law, ref = sc.law(), sc.reference()
     x = np.array([0.05, -0.1, 0.8])  # rad, rad/s, A
@@ -392,6 +392,6 @@ def test_the_deployed_controllers_take_the_physical_state():
     sys_ = to_nlsys(law, ref)
     assert isinstance(sys_, ct.NonlinearIOSystem)
     assert float(sys_.output(t, law.xi0, x)[0]) == pytest.approx(want, rel=1e-12)
-    ctrl = ControllerRuntime(law, Ts=1e-3, method="euler", reference=ref)
+    ctrl = ControllerRuntime(law, Discretisation(Ts=1e-3, method="euler"), reference=ref)
     assert ctrl.step(0.0, x) == pytest.approx(law.evaluate(0.0, x, law.xi0, [
         float(e) for e in ref.expressions(3, 0.0)])["v"], rel=1e-12)

@@ -3,7 +3,14 @@
 import numpy as np
 import pytest
 
-from rabc import RABC, ControllerRuntime, DeadZoneModel, StrictFeedbackSystem, step_function
+from rabc import (
+    RABC,
+    ControllerRuntime,
+    DeadZoneModel,
+    Discretisation,
+    StrictFeedbackSystem,
+    step_function,
+)
 from rabc.design.discrete import guard_bounds
 from rabc.study import example1, example2
 
@@ -26,7 +33,7 @@ def points(loop, k=5, seed=1):
 def test_euler_step_is_one_step_of_the_law(loop2):
     law, ref = loop2.law, loop2.reference
     Ts = 1e-3
-    ctrl = ControllerRuntime(law, Ts, "euler", reference=ref)
+    ctrl = ControllerRuntime(law, Discretisation(Ts, "euler"), reference=ref)
     for t, x, xi in points(loop2):
         r = np.asarray(ref.derivatives(2)(t)).ravel()
         want = law.evaluate(t, x, xi, r)  # the MX law itself, not the expanded step
@@ -40,7 +47,7 @@ def test_euler_step_is_one_step_of_the_law(loop2):
 def test_rk4_step_matches_a_numpy_rk4_of_the_law(loop2):
     law, ref = loop2.law, loop2.reference
     Ts = 2e-3
-    ctrl = ControllerRuntime(law, Ts, "rk4", reference=ref, guard=False)
+    ctrl = ControllerRuntime(law, Discretisation(Ts, "rk4", guard=False), reference=ref)
     for t, x, xi in points(loop2, seed=2):
         r = np.asarray(ref.derivatives(2)(t)).ravel()
 
@@ -60,8 +67,8 @@ def test_rk4_step_matches_a_numpy_rk4_of_the_law(loop2):
 @pytest.mark.parametrize("method", ["euler", "rk4"])
 def test_given_reference_derivatives_equal_the_reference(loop2, method):
     law, ref = loop2.law, loop2.reference
-    a = ControllerRuntime(law, 1e-3, method, reference=ref)
-    b = ControllerRuntime(law, 1e-3, method)  # no reference: yd_derivs required
+    a = ControllerRuntime(law, Discretisation(1e-3, method), reference=ref)
+    b = ControllerRuntime(law, Discretisation(1e-3, method))  # no reference: yd_derivs required
     for k in range(50):
         t = 0.37 + k * 1e-3
         x = [np.sin(t), np.cos(t)]
@@ -75,7 +82,7 @@ def test_given_reference_derivatives_equal_the_reference(loop2, method):
 
 
 def test_state_is_readable_restorable_and_resettable(loop2):
-    ctrl = ControllerRuntime.from_loop(loop2, 1e-3)
+    ctrl = ControllerRuntime.from_loop(loop2)
     for k in range(10):
         ctrl.step(k * 1e-3, [0.01 * k, 0.1])
     saved = ctrl.state
@@ -102,7 +109,7 @@ def test_guards_clip_raw_estimates_to_their_projection_sets(loop2):
     for i, lo, hi, w, j in g:  # read from the state blocks' boxes, not from entry names
         block = next(b for b in law.states if i in b.indices)
         assert (lo, hi, w) == block.box and i == block.offset + j
-    ctrl = ControllerRuntime.from_loop(loop2, 1e-3, params={"theta_max": 4.0})
+    ctrl = ControllerRuntime.from_loop(loop2, params={"theta_max": 4.0})
     np.testing.assert_allclose(ctrl.lower[:3], [-0.1, -0.1, -0.1])
     np.testing.assert_allclose(ctrl.upper[:3], [4.1, 60.1, 60.1])
     assert np.isinf(ctrl.lower[3:]).all()  # η has no box in Example 2
@@ -111,7 +118,7 @@ def test_guards_clip_raw_estimates_to_their_projection_sets(loop2):
     s = ctrl.state
     assert s[0] == pytest.approx(4.1) and s[1] == pytest.approx(60.1)
     assert s[2] == pytest.approx(-0.1)
-    free = ControllerRuntime.from_loop(loop2, 1e-3, guard=False)
+    free = ControllerRuntime.from_loop(loop2, Discretisation(guard=False))
     free.state = [1e3, 1e3, -1e3, 7.0, -7.0]
     free.step(1.0, [0.3, -0.2])
     assert free.state[0] > 999.0
@@ -125,7 +132,7 @@ def test_eta_is_guarded_only_when_the_dead_zone_model_has_a_box():
     law4 = RABC(k=5.0, eta_hat0=[1.0, 0.0, 1.0, 0.0]).synthesize(sys4)
     names = [law4.state_names[i] for i, *_ in guard_bounds(law4)]
     assert names == ["vartheta[0]", "kappa[0]", "eta[0]", "eta[1]", "eta[2]", "eta[3]"]
-    ctrl = ControllerRuntime(law4, 1e-3, reference=example1.reference())
+    ctrl = ControllerRuntime(law4, reference=example1.reference())
     np.testing.assert_allclose(ctrl.lower[2:], [0.4, -0.1, 0.4, -6.1])
     np.testing.assert_allclose(ctrl.upper[2:], [2.1, 6.1, 2.1, 0.1])
 
@@ -143,13 +150,13 @@ def test_bad_input_is_refused_in_the_users_terms(loop2):
     law = loop2.law
     for Ts in (0.0, -1e-3):
         with pytest.raises(ValueError, match="Ts must be > 0"):
-            ControllerRuntime(law, Ts)
+            ControllerRuntime(law, Discretisation(Ts))
     with pytest.raises(ValueError, match="method must be one of euler, rk4"):
-        ControllerRuntime(law, 1e-3, "heun")
+        ControllerRuntime(law, Discretisation(1e-3, "heun"))
     with pytest.raises(ValueError, match="unknown parameter"):
-        ControllerRuntime(law, 1e-3, params={"kk": 1.0})
-    ctrl = ControllerRuntime(law, 1e-3, reference=loop2.reference)
+        ControllerRuntime(law, params={"kk": 1.0})
+    ctrl = ControllerRuntime(law, reference=loop2.reference)
     with pytest.raises(ValueError, match="x must have length n = 2"):
         ctrl.step(0.0, [0.0, 0.0, 0.0])
     with pytest.raises(TypeError, match="law must be a ControllerLaw"):
-        ControllerRuntime(loop2, 1e-3)
+        ControllerRuntime(loop2)

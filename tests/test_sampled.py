@@ -7,7 +7,15 @@ import numpy as np
 import pytest
 from scipy.integrate import solve_ivp
 
-from rabc import ControllerRuntime, SampledOptions, load_scenario, plots, simulate_sampled, ts_sweep
+from rabc import (
+    ControllerRuntime,
+    Discretisation,
+    SampledOptions,
+    load_scenario,
+    plots,
+    simulate_sampled,
+    ts_sweep,
+)
 from rabc.cli import main
 from rabc.scenarios import packaged
 from rabc.study import example1, example2
@@ -105,7 +113,7 @@ def test_the_run_is_the_stepping_controller_on_the_measurements(loop2):
     res = simulate_sampled(loop2, 2.0, Ts=2e-3, method="rk4", noise=1e-4, seed=3,
                            plant_integrator="rk4")
     s = res.extra["samples"]
-    ctrl = ControllerRuntime.from_loop(loop2, 2e-3, "rk4")
+    ctrl = ControllerRuntime.from_loop(loop2, Discretisation(2e-3, "rk4"))
     for k, (t, x) in enumerate(zip(s["t"], s["x_meas"], strict=True)):
         assert ctrl.step(t, x) == pytest.approx(s["v_cmd"][k], rel=1e-12, abs=1e-12)
         np.testing.assert_allclose(ctrl.state, s["xi"][k + 1], rtol=1e-12, atol=1e-12)

@@ -66,11 +66,11 @@ def sampled_options(args: argparse.Namespace) -> SampledOptions | None:
         if given:
             raise InputError(f"{', '.join(given)} need(s) --sample-time (a sampled-data run)")
         return None
-    values = {"Ts": Ts, "method": args.method or "euler", "delay": bool(args.delay),
+    values = {"Ts": Ts, "delay": bool(args.delay),
               "truncate": bool(args.truncate), "noise": args.noise,
               "quantisation": args.quantisation, "saturation": args.saturation}
-    if args.seed is not None:
-        values["seed"] = args.seed
+    values.update({k: v for k, v in (("method", args.method), ("seed", args.seed))
+                   if v is not None})
     try:
         return SampledOptions(**values)
     except ValueError as exc:

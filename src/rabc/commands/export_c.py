@@ -6,6 +6,7 @@ import argparse
 
 from .. import _validate as V
 from ..deploy.codegen import REALS, export_c
+from ..design.discrete import METHODS, Discretisation
 from ..errors import InputError, ParameterError
 from ..scenarios import load
 from ..study import EXAMPLES
@@ -45,10 +46,11 @@ def add_export_options(p: argparse.ArgumentParser) -> None:
                    help="write into a folder that exists and is not empty")
     p.add_argument("--controller", default=None,
                    help="which controller of the scenario (default: its RABC controller)")
-    p.add_argument("--sample-time", type=float, default=1e-3, metavar="TS",
-                   help="sample period of the export (default 1e-3 s)")
-    p.add_argument("--method", choices=("euler", "rk4"), default="euler",
-                   help="discretisation of the adaptation laws (default euler)")
+    d = Discretisation()
+    p.add_argument("--sample-time", type=float, default=d.Ts, metavar="TS",
+                   help=f"sample period of the export (default {d.Ts:g} s)")
+    p.add_argument("--method", choices=METHODS, default=d.method,
+                   help=f"discretisation of the adaptation laws (default {d.method})")
     p.add_argument("--real", choices=REALS, default="double",
                    help="arithmetic of the code: double (default) or float (single precision "
                         "throughout)")
@@ -67,8 +69,8 @@ def export_kwargs(args) -> tuple[object, dict]:
     """``(law, keyword arguments)`` of an export from the parsed options."""
     V.positive("--sample-time", args.sample_time)
     loop, label = load_loop(args.file, args.controller)
-    kw = dict(reference=None if args.reference_input else loop.reference,
-              Ts=args.sample_time, method=args.method, guard=not args.no_guard,
+    d = Discretisation(Ts=args.sample_time, method=args.method, guard=not args.no_guard)
+    kw = dict(reference=None if args.reference_input else loop.reference, discretisation=d,
               real=args.real, prefix=args.prefix, force=args.force, title=label,
               report=not args.no_report)
     return loop.law, kw

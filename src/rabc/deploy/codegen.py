@@ -21,16 +21,24 @@ from importlib.resources import files as package_files
 from pathlib import Path
 
 import casadi as ca
-import numpy as np
 
 from .. import _validate as V
 from .._io import atomic_write_text
-from ..design.discrete import check_method, step_function
+from ..design.discrete import Discretisation, step_function
 from ..design.law import ControllerLaw
-from ..errors import InputError, ParameterError
+from ..errors import ParameterError
 from ..model.reference import Reference
+from .context import (
+    CFLAGS,
+    REALS,
+    ExportContext,
+    FunctionSizes,
+    c_literal,
+    check_real,
+    core_name,
+)
 from .resources import NOT_MEASURED, measure
-from .runtime import check_law_and_reference
+from .runtime import check_discretisation, check_law_and_reference
 
 __all__ = [
     "CFLAGS",
@@ -42,12 +50,6 @@ __all__ = [
     "generate",
     "render_template",
 ]
-
-#: The flags the exported code is checked with.
-CFLAGS = "-std=c99 -O2 -Wall -Wextra -Werror"
-
-#: The arithmetic the export can be written in (``casadi_real``).
-REALS = ("double", "float")
 
 #: Statements per C function: longer straight-line bodies are cut into functions of this
 #: length, which keeps the compiler's time and memory linear in the size of the law.
@@ -88,21 +90,6 @@ def _mark_parameters_used(src: str) -> str:
         return m.group(0) + "\n  " + " ".join(f"(void){nm};" for nm in names)
 
     return _DEF.sub(fix, src)
-
-
-def _c_array(values, real: str = "double") -> str:
-    vals = [repr(float(v)) for v in np.asarray(values, dtype=float).ravel()]
-    for v in vals:
-        if v in ("inf", "-inf", "nan"):
-            raise InputError(f"a parameter or initial state is not finite ({v}); "
-                             "the C export needs finite values")
-    vals = [_literal(v, real) for v in vals]
-    return "{" + ", ".join(vals) + "}" if vals else "{0.0}"
-
-
-def _literal(text: str, real: str) -> str:
-    """A floating-point literal of type ``real`` (``1.5`` or ``1.5f``)."""
-    return text + "f" if real == "float" else text
 
 
 # a floating-point literal in generated code: 30. 2.5e-01 1e-3 .5 (not part of a name)
@@ -189,20 +176,14 @@ def generate(fn: ca.Function, real: str = "double") -> tuple[str, str]:
     return src, hdr
 
 
-def _macro(name: str) -> str:
-    return re.sub(r"\W", "_", name)  # case kept: theta_min and Theta_min are different
-
-
 def export_c(
     law: ControllerLaw,
     out,
     *,
     reference: Reference | None = None,
-    Ts: float = 1e-3,
-    method: str = "euler",
+    discretisation: Discretisation | None = None,
     params: Mapping[str, object] | None = None,
     xi0=None,
-    guard: bool = True,
     real: str = "double",
     prefix: str = "rabc",
     force: bool = False,
@@ -220,18 +201,16 @@ def export_c(
     reference : Reference, optional
         Compiled into the step: ``rabc_step()`` then takes ``t`` and computes
         ``y_d(t), …, y_d^(n)(t)`` itself. Without one, ``rabc_step()`` takes ``r``.
-    Ts : float
+    discretisation : Discretisation, optional
         The sample period the example and the defaults are made for (``rabc_step()`` takes
-        ``Ts`` as an argument).
-    method : {"euler", "rk4"}
-        Discretisation of the adaptation laws (see :mod:`rabc.design.discrete`).
+        ``Ts`` as an argument), the discretisation of the adaptation laws (see
+        :mod:`rabc.design.discrete`) and whether the raw estimates are clipped to their
+        projection sets after the step (default: ``Discretisation()``).
     params : mapping, optional
         Overrides of the controller parameters; the result is the constant
         ``<prefix>_p_default`` (the caller may pass any other vector).
     xi0 : array_like, optional
         The initial controller state written as ``<prefix>_xi0`` (default: the law's).
-    guard : bool
-        Clip the raw estimates to their projection sets after the step.
     real : {"double", "float"}
         The arithmetic of the code and of its interface; ``"float"`` is single precision
         throughout (``float`` literals and math functions).
@@ -262,10 +241,11 @@ def export_c(
     ['Makefile', 'README.md', 'bench.c', 'main.c']
     """
     out = check_folder(out, force)
-    files, ctx = c_sources(law, reference=reference, Ts=Ts, method=method, params=params,
-                           xi0=xi0, guard=guard, real=real, prefix=prefix, title=title)
-    ctx["resources"] = measure(files, ctx).markdown() if report else NOT_MEASURED
-    files["README.md"] = render_template("README.md", ctx)
+    files, ctx = c_sources(law, reference=reference, discretisation=discretisation,
+                           params=params, xi0=xi0, real=real, prefix=prefix, title=title)
+    resources = measure(files, ctx).markdown() if report else NOT_MEASURED
+    files = {**files, "README.md": render_template("README.md", {**ctx.template_values(),
+                                                                 "resources": resources})}
     out.mkdir(parents=True, exist_ok=True)
     written = []
     for name, text in files.items():
@@ -286,47 +266,33 @@ def check_folder(out, force: bool) -> Path:
     return out
 
 
-def c_sources(law: ControllerLaw, *, reference: Reference | None = None, Ts: float = 1e-3,
-              method: str = "euler", params: Mapping[str, object] | None = None, xi0=None,
-              guard: bool = True, real: str = "double", prefix: str = "rabc",
-              title: str = "") -> tuple[dict[str, str], dict]:
-    """The files of a C export, ``{name: text}``, and the values they were rendered with.
+def c_sources(law: ControllerLaw, *, reference: Reference | None = None,
+              discretisation: Discretisation | None = None,
+              params: Mapping[str, object] | None = None, xi0=None, real: str = "double",
+              prefix: str = "rabc", title: str = "") -> tuple[Mapping[str, str], ExportContext]:
+    """The files of a C export, ``{name: text}``, and the context they were rendered with.
 
     The README is rendered by the caller (it reports the resources of the other files).
     Arguments as in :func:`export_c`.
     """
     check_law_and_reference(law, reference)
-    Ts = V.positive("Ts", Ts)
-    method = check_method(method)
-    if real not in REALS:
-        raise ParameterError("real", f"real must be one of {', '.join(REALS)}, got {real!r}")
-    if not isinstance(prefix, str) or not re.fullmatch(r"[A-Za-z_]\w{0,40}", prefix):
-        raise ParameterError("prefix", f"prefix must be a C identifier (letters, digits, _), "
-                                       f"got {prefix!r}")
+    d = check_discretisation(discretisation)
+    check_real(real)
+    core = core_name(prefix)
     p = law.params.pack(params)
     xi_init = law.xi0 if xi0 is None else V.vector("xi0", xi0, law.n_states)
-    P_arr, XI_arr = _c_array(p, real), _c_array(xi_init, real)  # finite, before any work
-
-    fn = step_function(law, method, reference, guard=guard, signals=False)
-    core = f"{prefix}_step_casadi"
+    for v in (*p, *xi_init):
+        c_literal(v)  # finite, before any work
+    fn = step_function(law, d.method, reference, guard=d.guard, signals=False)
     fn = ca.Function(core, fn.sx_in(), fn.call(fn.sx_in()), fn.name_in(), fn.name_out())
+    ctx = ExportContext(law=law, discretisation=d, reference=reference,
+                        p=tuple(float(v) for v in p), xi0=tuple(float(v) for v in xi_init),
+                        real=real, prefix=prefix, title=title, sizes=FunctionSizes.of(fn))
     src, hdr = generate(fn, real)
-
-    n, nxi = law.system.n, law.n_states
-    ctx = {
-        "P": prefix, "PU": prefix.upper(), "core": core, "n": n, "nxi": nxi, "nr": n + 1,
-        "np": law.params.size, "Ts": _literal(repr(Ts), real), "method": method,
-        "samples": max(1, round(1.0 / Ts)),
-        "real": real, "sz_arg": fn.sz_arg(), "sz_res": fn.sz_res(), "sz_iw": max(1, fn.sz_iw()),
-        "sz_w": max(1, fn.sz_w()), "title": title or f"order n = {law.system.n}",
-        "law": law.name, "ref": reference is not None,
-        "ref_text": reference.text if reference is not None else "",
-        "p_default": P_arr, "xi0": XI_arr, "p_values": p, "instructions": fn.n_instructions(),
-    }
-    ctx.update(_context(law, ctx))
+    values = ctx.template_values()
     files = {f"{core}.c": src, f"{core}.h": hdr}
     for template, name in _TEMPLATES:
-        files[name.format(P=prefix)] = render_template(template, ctx)
+        files[name.format(P=prefix)] = render_template(template, values)
     return files, ctx
 
 
@@ -336,75 +302,7 @@ _TEMPLATES = (("prefix.h", "{P}.h"), ("prefix.c", "{P}.c"), ("main.c", "main.c")
               ("replay.c", "replay.c"), ("bench.c", "bench.c"), ("Makefile", "Makefile"))
 
 
-def render_template(template: str, ctx: dict) -> str:
-    """The text of ``rabc/deploy/templates/<template>`` with ``ctx`` substituted."""
+def render_template(template: str, values: Mapping[str, str]) -> str:
+    """The text of ``rabc/deploy/templates/<template>`` with ``values`` substituted."""
     text = (package_files("rabc.deploy") / "templates" / template).read_text()
-    return string.Template(text).substitute({k: str(v) for k, v in ctx.items()})
-
-
-def _step_signature(c: dict) -> str:
-    R, PU = c["real"], c["PU"]
-    r = f"const {R} r[{PU}_NR], " if not c["ref"] else ""
-    return (f"int {c['P']}_step({R} t, const {R} x[{PU}_N], "
-            f"const {R} xi[{PU}_NXI], {r}const {R} p[{PU}_NP], {R} Ts,\n"
-            f"    {R} *v, {R} xi_next[{PU}_NXI], {c['P']}_work *work)")
-
-
-def _context(law: ControllerLaw, c: dict) -> dict:
-    """The computed pieces of the templates."""
-    P, PU, ref = c["P"], c["PU"], c["ref"]
-    offs, rows, off = [], [], 0
-    defaults = law.params.unpack(c["p_values"])
-    for nm in law.params.names:
-        sz = law.params.sizes[nm]
-        offs.append(f"#define {PU}_P_{_macro(nm):<14s} {off:3d}  /* {nm}, {sz} entr"
-                    f"{'y' if sz == 1 else 'ies'} */")
-        rows.append(f"| `{nm}` | {off} | {sz} | {', '.join(f'{v:g}' for v in defaults[nm])} |")
-        off += sz
-    sig = _step_signature(c)
-    args = ["&t", "x", "xi"] + ([] if ref else ["r"]) + ["p", "&Ts"]
-    R = c["real"]
-    ref_stub = "" if ref else f"""
-/* The reference [y_d, y_d', ..., y_d^(n)] at t (replace with the rig's trajectory). */
-static void read_reference({R} t, {R} r[{PU}_NR]) {{
-  int i;
-  for (i = 0; i < {PU}_NR; ++i) r[i] = 0 * t;
-}}
-"""
-    return {
-        "signature": sig,
-        "signature_comment": sig.replace("\n", "\n *   "),
-        "ref_comment": (f" * The reference y_d(t) = {c['ref_text']} and its derivatives are "
-                        "computed inside\n * the step from t." if ref else
-                        f" * The caller passes the reference r = [y_d, y_d', ..., "
-                        f"y_d^({c['n']})] at t."),
-        "state_comment": "\n".join(f" *   xi[{i}] = {nm}"
-                                   for i, nm in enumerate(law.state_names)),
-        "x_comment": "\n".join(f" *   x[{i}] = {nm}"
-                               for i, nm in enumerate(law.system.state_names)),
-        "ref_inside": 1 if ref else 0,
-        "ref_or": "" if ref else " or r",
-        "r_check": "" if ref else f" || !all_finite(r, {PU}_NR)",
-        "offsets": "\n".join(offs),
-        "set_args": "\n".join(f"  arg[{i}] = {a};" for i, a in enumerate(args)),
-        "ref_stub": ref_stub,
-        "ref_decl": "" if ref else f"  {R} r[{PU}_NR];\n",
-        "ref_zero": "" if ref else "  memset(r, 0, sizeof r);\n",
-        "ref_read": "" if ref else "    read_reference(t, r);\n",
-        "ref_arg": "" if ref else "r, ",
-        "ref_columns": "" if ref else " r_0 ... r_n",
-        "ref_columns_readme": "" if ref else " r_0 … r_n",
-        "nr_in": 0 if ref else c["nr"],
-        "r_arg": "" if ref else f"rin + 1 + {PU}_N, ",
-        "r_arg_readme": "" if ref else ", r",
-        "cflags": CFLAGS,
-        "objs": f"{P}.c {c['core']}.c",
-        "ref_line": (f"The reference `y_d(t) = {c['ref_text']}` and its {c['n']} derivatives "
-                     "are compiled into the step: `t` is all it needs." if ref else
-                     f"The caller passes `r = [y_d, y_d', …, y_d^({c['n']})]` at `t` "
-                     f"(`{PU}_NR` entries)."),
-        "state_rows": "\n".join(f"| {i} | `{nm}` |" for i, nm in enumerate(law.state_names)),
-        "x_rows": "\n".join(f"| {i} | `{nm}` |"
-                            for i, nm in enumerate(law.system.state_names)),
-        "param_rows": "\n".join(rows),
-    }
+    return string.Template(text).substitute(values)

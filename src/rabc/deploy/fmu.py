@@ -21,20 +21,25 @@ import sys
 import tempfile
 import zipfile
 from collections.abc import Mapping
+from dataclasses import dataclass
 from importlib.resources import files as package_files
 from pathlib import Path
 from xml.sax.saxutils import quoteattr
 
 import casadi as ca
+import numpy as np
 
 from .._io import atomic_write, atomic_write_text
+from ..design.discrete import Discretisation
 from ..design.law import ControllerLaw
 from ..errors import InputError, ParameterError
 from ..model.reference import Reference
-from .codegen import CFLAGS, c_sources, check_folder, generate, render_template
-from .resources import NOT_MEASURED, compiler, measure
+from ..simulation.compiled import compiler
+from .codegen import c_sources, check_folder, generate, render_template
+from .context import CFLAGS, ExportContext, FunctionSizes
+from .resources import NOT_MEASURED, measure
 
-__all__ = ["FMI_HEADERS", "export_fmu", "fmu_variables"]
+__all__ = ["FMI_HEADERS", "FmuVariable", "export_fmu", "fmu_variables"]
 
 #: The FMI 2.0 headers (Modelica Association, 2-clause BSD) shipped in ``sources/``.
 FMI_HEADERS = ("fmi2Functions.h", "fmi2FunctionTypes.h", "fmi2TypesPlatform.h")
@@ -61,37 +66,50 @@ def _estimates(law: ControllerLaw) -> list[tuple[str, int]]:
     return [(b.estimate, b.size) for b in law.states if b.estimate]
 
 
-def fmu_variables(law: ControllerLaw, reference_input: bool) -> list[dict]:
-    """The FMU's variables in value-reference order (name, causality, variability, …).
+@dataclass(frozen=True)
+class FmuVariable:
+    """One scalar variable of the FMU (``modelDescription.xml``).
+
+    ``param`` is ``(name, entry)`` of the controller parameter it sets, for the tunable
+    parameters; ``None`` otherwise.
+    """
+
+    name: str
+    causality: str
+    variability: str
+    description: str
+    param: tuple[str, int] | None = None
+
+
+def fmu_variables(law: ControllerLaw, reference_input: bool) -> list[FmuVariable]:
+    """The FMU's variables in value-reference order.
 
     Examples
     --------
     >>> from rabc.study import example2
     >>> law = example2.rabc().synthesize(example2.system())
-    >>> [v["name"] for v in fmu_variables(law, False)][:8]
+    >>> [v.name for v in fmu_variables(law, False)][:8]
     ['Ts', 'x[1]', 'x[2]', 'v', 'u_d', 'theta_hat[1]', 'Theta_hat[1]', 'Theta_hat[2]']
     """
-    n = law.system.n
-    out = [dict(name="Ts", causality="parameter", variability="fixed",
-                description="sample period (s)")]
-    out += [dict(name=f"x[{i + 1}]", causality="input", variability="continuous",
-                 description=f"measured state x{i + 1}") for i in range(n)]
+    n, V = law.system.n, FmuVariable
+    out = [V("Ts", "parameter", "fixed", "sample period (s)")]
+    out += [V(f"x[{i + 1}]", "input", "continuous", f"measured state x{i + 1}")
+            for i in range(n)]
     if reference_input:
-        out += [dict(name=f"r[{i + 1}]", causality="input", variability="continuous",
-                     description=("y_d" if i == 0 else f"y_d derivative {i}"))
-                for i in range(n + 1)]
-    out.append(dict(name="v", causality="output", variability="discrete",
-                    description="command v sent to the actuator (held between samples)"))
-    out.append(dict(name="u_d", causality="output", variability="discrete",
-                    description="desired actuator output u_d, before the dead-zone inverse"))
+        out += [V(f"r[{i + 1}]", "input", "continuous",
+                  "y_d" if i == 0 else f"y_d derivative {i}") for i in range(n + 1)]
+    out.append(V("v", "output", "discrete",
+                 "command v sent to the actuator (held between samples)"))
+    out.append(V("u_d", "output", "discrete",
+                 "desired actuator output u_d, before the dead-zone inverse"))
     for blk, size in _estimates(law):
-        out += [dict(name=f"{blk}[{j + 1}]", causality="output", variability="discrete",
-                     description=f"estimate {blk} {j + 1}") for j in range(size)]
+        out += [V(f"{blk}[{j + 1}]", "output", "discrete", f"estimate {blk} {j + 1}")
+                for j in range(size)]
     for nm in law.params.names:
-        out += [dict(name=f"{nm}[{j + 1}]", causality="parameter", variability="tunable",
-                     description=f"controller parameter {nm}, entry {j + 1}", param=(nm, j))
+        out += [V(f"{nm}[{j + 1}]", "parameter", "tunable",
+                  f"controller parameter {nm}, entry {j + 1}", param=(nm, j))
                 for j in range(law.params.sizes[nm])]
-    names = [v["name"] for v in out]
+    names = [v.name for v in out]
     if len(set(names)) != len(names):  # pragma: no cover - a law with clashing names
         raise InputError(f"FMU variable names are not unique: {names}")
     return out
@@ -113,21 +131,22 @@ def _outputs_function(law: ControllerLaw, reference: Reference | None, name: str
     return ca.Function(name, ins, [ca.vertcat(*[sig[i] for i in idx])], names, ["y"])
 
 
-def _model_description(law, variables, ctx, sources) -> str:
+def _model_description(variables: list[FmuVariable], ctx: ExportContext, sources: list[str],
+                       guid: str) -> str:
     def attrs(**kw) -> str:
         return " ".join(f"{k}={quoteattr(str(v))}" for k, v in kw.items())
 
     rows, outputs = [], []
-    p_values = law.params.unpack(ctx["p_values"])
+    p_values = ctx.law.params.unpack(np.asarray(ctx.p))
+    Ts = ctx.discretisation.Ts
     for vr, var in enumerate(variables):
-        a = dict(name=var["name"], valueReference=vr, description=var["description"],
-                 causality=var["causality"], variability=var["variability"])
-        if var["causality"] == "parameter":
+        a = dict(name=var.name, valueReference=vr, description=var.description,
+                 causality=var.causality, variability=var.variability)
+        if var.causality == "parameter":
             a["initial"] = "exact"
-            start = ctx["Ts_value"] if var["name"] == "Ts" else float(
-                p_values[var["param"][0]][var["param"][1]])
+            start = Ts if var.param is None else float(p_values[var.param[0]][var.param[1]])
             real = f'<Real start="{float(start)!r}"/>'
-        elif var["causality"] == "input":
+        elif var.causality == "input":
             real = '<Real start="0.0"/>'
         else:
             outputs.append(vr + 1)  # ModelStructure indices are 1-based
@@ -135,12 +154,13 @@ def _model_description(law, variables, ctx, sources) -> str:
         rows.append(f"    <ScalarVariable {attrs(**a)}>\n      {real}\n    </ScalarVariable>")
     srcs = "\n".join(f'        <File name="{s}"/>' for s in sources)
     unknowns = "\n".join(f'      <Unknown index="{i}"/>' for i in outputs)
-    head = attrs(fmiVersion="2.0", modelName=f"{ctx['law']} controller ({ctx['title']})",
-                 guid=ctx["guid"], description=f"the {ctx['law']} controller step exported by rabc "
-                                        f"({ctx['method']}, {ctx['real']})",
+    law = ctx.law.name
+    head = attrs(fmiVersion="2.0", modelName=f"{law} controller ({ctx.title})",
+                 guid=guid, description=f"the {law} controller step exported by rabc "
+                                        f"({ctx.discretisation.method}, {ctx.real})",
                  generationTool="rabc", variableNamingConvention="structured",
                  numberOfEventIndicators=0)
-    cs = attrs(modelIdentifier=ctx["P"], needsExecutionTool="false",
+    cs = attrs(modelIdentifier=ctx.prefix, needsExecutionTool="false",
                canHandleVariableCommunicationStepSize="true",
                canBeInstantiatedOnlyOncePerProcess="false",
                canNotUseMemoryManagementFunctions="false", canGetAndSetFMUstate="false",
@@ -152,7 +172,7 @@ def _model_description(law, variables, ctx, sources) -> str:
 {srcs}
     </SourceFiles>
   </CoSimulation>
-  <DefaultExperiment startTime="0.0" stepSize="{ctx['Ts_value']!r}"/>
+  <DefaultExperiment startTime="0.0" stepSize="{Ts!r}"/>
   <ModelVariables>
 {chr(10).join(rows)}
   </ModelVariables>
@@ -173,11 +193,9 @@ def export_fmu(
     out,
     *,
     reference: Reference | None = None,
-    Ts: float = 1e-3,
-    method: str = "euler",
+    discretisation: Discretisation | None = None,
     params: Mapping[str, object] | None = None,
     xi0=None,
-    guard: bool = True,
     real: str = "double",
     prefix: str = "rabc",
     force: bool = False,
@@ -209,35 +227,36 @@ def export_fmu(
     cc = compiler()
     if cc is None:
         raise ParameterError("compiler", "export-fmu needs a C compiler to build the FMU's "
-                                         "binary: set CC, or install cc or gcc (rabc export-c "
-                                         "writes the C sources without one)")
-    files, ctx = c_sources(law, reference=reference, Ts=Ts, method=method, params=params,
-                           xi0=xi0, guard=guard, real=real, prefix=prefix, title=title)
+                                         "binary: set CC, or install cc, gcc or clang (rabc "
+                                         "export-c writes the C sources without one)")
+    files, ctx = c_sources(law, reference=reference, discretisation=discretisation,
+                           params=params, xi0=xi0, real=real, prefix=prefix, title=title)
     resources = measure(files, ctx).markdown() if report else NOT_MEASURED
-    for template in ("main.c", "replay.c", "bench.c", "Makefile"):  # the FMU has its own
-        del files[template]
-    P = ctx["P"]
+    files = {k: v for k, v in files.items()  # the FMU has its own
+             if k not in ("main.c", "replay.c", "bench.c", "Makefile")}
+    P, Ts = ctx.prefix, ctx.discretisation.Ts
     outputs = f"{P}_outputs_casadi"
     ofn = _outputs_function(law, reference, outputs)
-    files[f"{outputs}.c"], files[f"{outputs}.h"] = generate(ofn, real)
+    files[f"{outputs}.c"], files[f"{outputs}.h"] = generate(ofn, ctx.real)
     variables = fmu_variables(law, reference is None)
     args = ["&t", "m->x", "m->xi"] + ([] if reference is not None else ["m->r"]) + ["m->p"]
-    ctx.update({
-        "outputs": outputs, "ny": 1 + sum(s for _, s in _estimates(law)),
+    osz = FunctionSizes.of(ofn)
+    sources = [f"{P}.c", f"{ctx.core}.c", f"{outputs}.c", "fmu.c"]
+    h = hashlib.sha256(repr((sorted(files.items()), variables, Ts)).encode()).hexdigest()
+    guid = "{" + f"{h[:8]}-{h[8:12]}-{h[12:16]}-{h[16:20]}-{h[20:32]}" + "}"
+    values = {
+        **ctx.template_values(),
+        "outputs": outputs, "ny": str(1 + sum(s for _, s in _estimates(law))),
         "fmu_r_arg": "" if reference is not None else "m->r, ",
-        "osz_arg": ofn.sz_arg(), "osz_res": ofn.sz_res(), "osz_iw": max(1, ofn.sz_iw()),
-        "osz_w": max(1, ofn.sz_w()), "Ts_double": repr(float(Ts)), "Ts_value": float(Ts),
+        "osz_arg": str(osz.sz_arg), "osz_res": str(osz.sz_res), "osz_iw": str(osz.sz_iw),
+        "osz_w": str(osz.sz_w), "Ts_double": repr(Ts), "guid": guid,
         "set_outputs_args": "\n".join(f"  arg[{i}] = {a};" for i, a in enumerate(args)),
-        "max_samples": MAX_SAMPLES,
-    })
-    sources = [f"{P}.c", f"{ctx['core']}.c", f"{outputs}.c", "fmu.c"]
-    h = hashlib.sha256(repr((sorted(files.items()), variables, ctx["Ts_value"])).encode())
-    h = h.hexdigest()
-    ctx["guid"] = "{" + f"{h[:8]}-{h[8:12]}-{h[12:16]}-{h[16:20]}-{h[20:32]}" + "}"
-    files["fmu.c"] = render_template("fmu.c", ctx)
+        "max_samples": str(MAX_SAMPLES),
+    }
+    files["fmu.c"] = render_template("fmu.c", values)
     for hdr in FMI_HEADERS:
         files[hdr] = (package_files("rabc.deploy") / "templates" / "fmi2" / hdr).read_text()
-    md = _model_description(law, variables, ctx, sources)
+    md = _model_description(variables, ctx, sources, guid)
 
     platform, suffix = _platform()
     with tempfile.TemporaryDirectory(prefix="rabc-fmu-") as tmp:
@@ -245,7 +264,7 @@ def export_fmu(
         for name, text in files.items():
             (d / name).write_text(text)
         lib = d / f"{P}{suffix}"
-        cmd = [cc, *CFLAGS.split(), "-fPIC", "-shared", "-o", str(lib), *sources, "-lm"]
+        cmd = [cc[0], *CFLAGS.split(), "-fPIC", "-shared", "-o", str(lib), *sources, "-lm"]
         proc = subprocess.run(cmd, cwd=d, capture_output=True, text=True, check=False)
         if proc.returncode != 0:
             raise RuntimeError(f"building the FMU's binary failed:\n{proc.stderr[-4000:]}")
@@ -260,11 +279,11 @@ def export_fmu(
                     z.write(d / name, f"sources/{name}")
 
         atomic_write(target, write_zip)
-    ctx["resources"] = resources
-    ctx["variable_rows"] = "\n".join(
-        f"| {vr} | `{v['name']}` | {v['causality']} | {v['variability']} | "
-        f"{v['description']} |" for vr, v in enumerate(variables))
-    ctx["platform"] = platform
-    atomic_write_text(out / "README.md", render_template("fmu_README.md", ctx))
+    values["resources"] = resources
+    values["variable_rows"] = "\n".join(
+        f"| {vr} | `{v.name}` | {v.causality} | {v.variability} | {v.description} |"
+        for vr, v in enumerate(variables))
+    values["platform"] = platform
+    atomic_write_text(out / "README.md", render_template("fmu_README.md", values))
     return target
 

@@ -9,6 +9,7 @@ says which figures were not measured and why.
 
 from __future__ import annotations
 
+import dataclasses
 import os
 import re
 import shutil
@@ -16,10 +17,14 @@ import subprocess
 import sys
 import tempfile
 import time
+from collections.abc import Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
 
-__all__ = ["NOT_MEASURED", "Resources", "compiler", "measure"]
+from ..simulation.compiled import compiler
+from .context import CFLAGS, ExportContext
+
+__all__ = ["NOT_MEASURED", "Resources", "measure"]
 
 #: The README's resource section when the export was written with ``report=False``.
 NOT_MEASURED = "Not measured (the export was written without its resource report)."
@@ -28,15 +33,7 @@ NOT_MEASURED = "Not measured (the export was written without its resource report
 TIMEOUT_S = 1800.0
 
 
-def compiler() -> str | None:
-    """The C compiler an export is built with: ``$CC``, else ``cc`` or ``gcc`` on the path."""
-    cc = os.environ.get("CC")
-    if cc and shutil.which(cc):
-        return cc
-    return shutil.which("cc") or shutil.which("gcc")
-
-
-@dataclass
+@dataclass(frozen=True)
 class Resources:
     """The resources of one export (``None`` where a figure was not measured)."""
 
@@ -47,10 +44,10 @@ class Resources:
     compiler: str | None = None
     compile_s: float | None = None
     compile_peak_mb: float | None = None
-    sections: dict[str, int] | None = None
-    frames: dict[str, int] = field(default_factory=dict)
+    sections: Mapping[str, int] | None = None
+    frames: Mapping[str, int] = field(default_factory=dict)
     step_us: float | None = None
-    notes: list[str] = field(default_factory=list)
+    notes: tuple[str, ...] = ()
 
     def markdown(self) -> str:
         """The README's resource section."""
@@ -117,51 +114,53 @@ def _run(cmd: list[str], cwd: Path) -> tuple[float, float | None, str]:
 _SU = re.compile(r"^[^\t]*:(?P<fn>\w+)\t(?P<bytes>\d+)\t", re.M)
 
 
-def measure(files: dict[str, str], ctx: dict) -> Resources:
+def measure(files: Mapping[str, str], ctx: ExportContext) -> Resources:
     """Compile the export ``files`` (``{name: text}``) in a scratch folder and measure it.
 
-    ``ctx`` holds the export's values (``core``, ``P``, ``real``, ``sz_w``, ``sz_iw``,
-    ``instructions``, ``cflags``). The step's two sources are compiled with the export's flags and
-    ``-fstack-usage``; ``bench.c`` is linked against them and run.
+    ``ctx`` is the export's context (its prefix, arithmetic and the sizes of the step). The
+    step's two sources are compiled with the export's flags and ``-fstack-usage``;
+    ``bench.c`` is linked against them and run.
     """
-    core, P = ctx["core"], ctx["P"]
-    real_size = 4 if ctx["real"] == "float" else 8
+    core, P = ctx.core, ctx.prefix
     res = Resources(
         source_bytes=sum(len(files[f].encode()) for f in (f"{core}.c", f"{P}.c")),
-        instructions=int(ctx["instructions"]),
-        work_bytes=int(ctx["sz_w"]) * real_size + int(ctx["sz_iw"]) * 4,
-        real=ctx["real"])
+        instructions=ctx.sizes.instructions,
+        work_bytes=ctx.sizes.sz_w * ctx.real_bytes + ctx.sizes.sz_iw * 4,
+        real=ctx.real)
     cc = compiler()
     if cc is None:
-        res.notes.append("Compile time, static memory, stack and step time not measured: no C "
-                         "compiler was found (set CC, or install cc/gcc).")
-        return res
-    res.compiler = Path(cc).name
+        return dataclasses.replace(res, notes=(
+            "Compile time, static memory, stack and step time not measured: no C compiler was "
+            "found (set CC, or install cc, gcc or clang).",))
+    found: dict = {"compiler": Path(cc[0]).name, "frames": {}}
     with tempfile.TemporaryDirectory(prefix="rabc-export-") as tmp:
         try:
-            _measure_in(Path(tmp), cc, files, ctx, res)
+            _measure_in(Path(tmp), cc[0], files, core, P, found)
         except (RuntimeError, OSError, ValueError, subprocess.SubprocessError) as exc:
             first = str(exc).strip().splitlines()[0] if str(exc).strip() else type(exc).__name__
-            res.notes.append(f"Measuring stopped where `{res.compiler}` or the benchmark failed "
-                             f"({first}); the figures above are those measured before.")
-    return res
+            found.setdefault("notes", []).append(
+                f"Measuring stopped where `{found['compiler']}` or the benchmark failed "
+                f"({first}); the figures above are those measured before.")
+    found["notes"] = tuple(found.get("notes", ()))
+    return dataclasses.replace(res, **found)
 
 
-def _measure_in(d: Path, cc: str, files: dict[str, str], ctx: dict, res: Resources) -> None:
-    """Compile, inspect and time the export in the scratch folder ``d``, filling ``res``."""
-    core, P = ctx["core"], ctx["P"]
+def _measure_in(d: Path, cc: str, files: Mapping[str, str], core: str, P: str,
+                found: dict) -> None:
+    """Compile, inspect and time the export in the scratch folder ``d``; the figures measured
+    go into ``found`` (by :class:`Resources` field), so that a failure keeps the earlier ones."""
     for name, text in files.items():
         (d / name).write_text(text)
-    flags = ctx["cflags"].split()
+    flags = CFLAGS.split()
     total, peak = 0.0, 0.0
     for src in (f"{core}.c", f"{P}.c"):
         s, mb, _ = _run([cc, *flags, "-fstack-usage", "-c", src], d)
         total += s
         peak = max(peak, mb or 0.0)
-    res.compile_s, res.compile_peak_mb = total, peak or None
+    found["compile_s"], found["compile_peak_mb"] = total, peak or None
     for su in d.glob("*.su"):
         for m in _SU.finditer(su.read_text()):
-            res.frames[m["fn"]] = int(m["bytes"])
+            found["frames"][m["fn"]] = int(m["bytes"])
     size = shutil.which("size")
     if size:
         out = subprocess.run([size, "-A", f"{core}.o", f"{P}.o"], cwd=d, text=True,
@@ -170,10 +169,11 @@ def _measure_in(d: Path, cc: str, files: dict[str, str], ctx: dict, res: Resourc
         for m in re.finditer(r"^(\.text|\.rodata\S*|\.data|\.bss)\s+(\d+)", out, re.M):
             key = ".rodata" if m[1].startswith(".rodata") else m[1]
             sec[key] = sec.get(key, 0) + int(m[2])
-        res.sections = {k: sec.get(k, 0) for k in (".text", ".rodata", ".data", ".bss")}
+        found["sections"] = {k: sec.get(k, 0) for k in (".text", ".rodata", ".data", ".bss")}
     else:
-        res.notes.append("Static memory not measured: binutils' `size` was not found.")
+        found.setdefault("notes", []).append(
+            "Static memory not measured: binutils' `size` was not found.")
     _run([cc, *flags, "-o", "bench", "bench.c", f"{core}.o", f"{P}.o", "-lm"], d)
     out = subprocess.run([str(d / "bench")], cwd=d, text=True, capture_output=True,
                          timeout=TIMEOUT_S, check=True).stdout
-    res.step_us = float(out.split()[0])
+    found["step_us"] = float(out.split()[0])

@@ -15,12 +15,13 @@ from collections.abc import Mapping, Sequence
 import numpy as np
 
 from .. import _validate as V
-from ..design.discrete import check_method, guard_bounds, step_function
+from ..design.discrete import Discretisation, guard_bounds, step_function
 from ..design.law import ControllerLaw
 from ..errors import InputTypeError, ParameterError
 from ..model.reference import Reference
 
-__all__ = ["ControllerRuntime", "check_law_and_reference"]
+__all__ = ["ControllerRuntime", "check_discretisation", "check_law_and_reference"]
+
 
 def check_law_and_reference(law, reference) -> None:
     """The checks every wrapper of a :class:`ControllerLaw` makes of its arguments."""
@@ -28,6 +29,16 @@ def check_law_and_reference(law, reference) -> None:
         raise InputTypeError("law must be a ControllerLaw (from a controller's synthesize())")
     if reference is not None and not isinstance(reference, Reference):
         raise InputTypeError("reference must be a Reference or None")
+
+
+def check_discretisation(discretisation: Discretisation | None) -> Discretisation:
+    """``discretisation``, or the default one when ``None``."""
+    if discretisation is None:
+        return Discretisation()
+    if not isinstance(discretisation, Discretisation):
+        raise InputTypeError(f"discretisation must be a Discretisation (Ts, method, guard), "
+                             f"got {type(discretisation).__name__}")
+    return discretisation
 
 
 class ControllerRuntime:
@@ -39,10 +50,10 @@ class ControllerRuntime:
     ----------
     law : ControllerLaw
         The synthesised controller (the same object simulations use).
-    Ts : float
-        Sample period, > 0.
-    method : {"euler", "rk4"}
-        Discretisation of the adaptation laws over one sample (``x`` held).
+    discretisation : Discretisation, optional
+        The sample period ``Ts``, the step's method (``x`` held over the sample) and whether
+        the raw estimates are clipped to their projection sets ``[min − width, max + width]``
+        (default: ``Discretisation()``).
     reference : Reference, optional
         Where ``y_d`` and its derivatives come from. Without one, every :meth:`step` needs
         ``yd_derivs``.
@@ -50,8 +61,6 @@ class ControllerRuntime:
         Overrides of the controller's parameters by name (gains, rates, boxes, …).
     xi0 : array_like, optional
         Initial controller state (default: the law's initial estimates).
-    guard : bool
-        Clip the raw estimates to their projection sets ``[min − width, max + width]``.
 
     Attributes
     ----------
@@ -67,7 +76,9 @@ class ControllerRuntime:
     --------
     >>> from rabc.study import example2
     >>> law = example2.rabc().synthesize(example2.system())
-    >>> ctrl = ControllerRuntime(law, Ts=1e-3, method="rk4", reference=example2.reference())
+    >>> from rabc import Discretisation
+    >>> ctrl = ControllerRuntime(law, Discretisation(Ts=1e-3, method="rk4"),
+    ...                          reference=example2.reference())
     >>> v = ctrl.step(0.0, [0.0, 0.0])
     >>> saved = ctrl.state
     >>> v2 = ctrl.step(1e-3, [1e-4, 0.1])
@@ -78,15 +89,13 @@ class ControllerRuntime:
     True
     """
 
-    def __init__(self, law: ControllerLaw, Ts: float, method: str = "euler", *,
+    def __init__(self, law: ControllerLaw, discretisation: Discretisation | None = None, *,
                  reference: Reference | None = None, params: Mapping[str, object] | None = None,
-                 xi0=None, guard: bool = True) -> None:
+                 xi0=None) -> None:
         check_law_and_reference(law, reference)
         self.law = law
-        self.Ts = V.positive("Ts", Ts)
-        self.method = check_method(method)
+        self.discretisation = d = check_discretisation(discretisation)
         self.reference = reference
-        self.guard = bool(guard)
         self.p = law.params.pack(params)
         self.xi0 = (law.xi0.copy() if xi0 is None
                     else V.vector("xi0", xi0, law.n_states)).astype(float)
@@ -97,17 +106,17 @@ class ControllerRuntime:
         self._x = np.zeros(n)
         self._xi = self.xi0.copy()
         self._r = np.zeros(n + 1)
-        self._Ts = np.array([self.Ts])
+        self._Ts = np.array([d.Ts])
         self._v = np.zeros(1)
         self._xi_next = np.zeros(nxi)
         self._sig = np.zeros(len(law.signal_names))
         self._eval: dict[bool, object] = {}
         self._keep: list = []
-        self.function = step_function(law, self.method, reference, guard=self.guard)
+        self.function = step_function(law, d.method, reference, guard=d.guard)
         self._fn_r = self.function if reference is None else None
         lo = np.full(nxi, -np.inf)
         hi = np.full(nxi, np.inf)
-        if self.guard:
+        if d.guard:
             pr = law.params.unpack(self.p)
             for i, lo_nm, hi_nm, w_nm, j in guard_bounds(law):
                 lo[i] = pr[lo_nm][j] - pr[w_nm][j]
@@ -115,16 +124,18 @@ class ControllerRuntime:
         self.lower, self.upper = lo, hi
 
     @classmethod
-    def from_loop(cls, loop, Ts: float, method: str = "euler", **kwargs) -> ControllerRuntime:
+    def from_loop(cls, loop, discretisation: Discretisation | None = None,
+                  **kwargs) -> ControllerRuntime:
         """The stepping controller of a :class:`~rabc.ClosedLoop`, with its reference."""
         kwargs.setdefault("reference", loop.reference)
-        return cls(loop.law, Ts, method, **kwargs)
+        return cls(loop.law, discretisation, **kwargs)
 
     # -- compiled evaluation ----------------------------------------------------------
     def _evaluator(self, with_r: bool):
         if with_r not in self._eval:
             if with_r and self._fn_r is None:
-                self._fn_r = step_function(self.law, self.method, None, guard=self.guard)
+                d = self.discretisation
+                self._fn_r = step_function(self.law, d.method, None, guard=d.guard)
             fn = self._fn_r if with_r else self.function
             buf, ev = fn.buffer()
             args = [self._t, self._x, self._xi] + ([self._r] if with_r else []) + [self.p,
@@ -212,5 +223,6 @@ class ControllerRuntime:
 
     def __repr__(self) -> str:
         src = "reference" if self.reference is not None else "yd_derivs"
-        return (f"ControllerRuntime({self.law.name}, Ts={self.Ts:g}, method={self.method!r}, "
-                f"r from {src})")
+        d = self.discretisation
+        return (f"ControllerRuntime({self.law.name}, Ts={d.Ts:g}, method={d.method!r}, "
+                f"guard={d.guard}, r from {src})")

@@ -9,7 +9,7 @@ layer reads, and the one-sample step of :mod:`rabc.design.discrete`.
 from .avsc import AVSC
 from .cfrabc import CFRABC
 from .contract import CertificateSpec
-from .discrete import METHODS, guard_bounds, step_function
+from .discrete import METHODS, Discretisation, guard_bounds, step_function
 from .gains import GainCondition, GainConditionWarning, gain_condition
 from .law import Block, ControllerLaw, Layout
 from .rabc import ABC, RABC, RABC1
@@ -28,6 +28,7 @@ __all__ = [
     "Block",
     "CertificateSpec",
     "ControllerLaw",
+    "Discretisation",
     "GainCondition",
     "GainConditionWarning",
     "Layout",

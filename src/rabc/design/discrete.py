@@ -13,17 +13,24 @@ Euler or classical Runge–Kutta step, followed by the guards: each raw estimate
 with a projection box is clipped to its projection set ``[min − width, max + width]`` (the
 bounds are read from the law's parameters, so they follow any override). The sampled-data
 simulation, the stepping controller and the C export all use this Function.
+
+What a digital run, the stepping controller, the C export and the FMU need to know about the
+sampling is one :class:`Discretisation` (``Ts``, ``method``, ``guard``), with its defaults here.
 """
 
 from __future__ import annotations
 
-import casadi as ca
+from dataclasses import dataclass
 
+import casadi as ca
+import numpy as np
+
+from .. import _validate as V
 from ..errors import InputTypeError, ParameterError
 from ..model.reference import Reference
 from .law import ControllerLaw
 
-__all__ = ["METHODS", "check_method", "guard_bounds", "step_function"]
+__all__ = ["METHODS", "Discretisation", "check_method", "guard_bounds", "step_function"]
 
 #: Discretisations of the adaptation laws over one sample.
 METHODS = ("euler", "rk4")
@@ -35,6 +42,45 @@ def check_method(method: str) -> str:
         raise ParameterError("method", f"method must be one of {', '.join(METHODS)}, got "
                                        f"{method!r}")
     return method
+
+
+@dataclass(frozen=True)
+class Discretisation:
+    """How the controller runs digitally: the sample period, the step's method, the guards.
+
+    One object shared by the sampled-data simulation (:class:`~rabc.SampledOptions`), the
+    stepping controller (:class:`~rabc.ControllerRuntime`), the C export
+    (:func:`~rabc.export_c`) and the FMU (:func:`~rabc.export_fmu`).
+
+    Parameters
+    ----------
+    Ts : float
+        Sample period in seconds, > 0.
+    method : {"euler", "rk4"}
+        Discretisation of the adaptation laws over one sample (see :func:`step_function`).
+    guard : bool
+        Clip the raw estimates to their projection sets after every step.
+
+    Examples
+    --------
+    >>> Discretisation(Ts=2e-3, method="rk4")
+    Discretisation(Ts=0.002, method='rk4', guard=True)
+    >>> Discretisation(method="heun")
+    Traceback (most recent call last):
+    ...
+    rabc.errors.ParameterError: method must be one of euler, rk4, got 'heun'
+    """
+
+    Ts: float = 1e-3
+    method: str = "euler"
+    guard: bool = True
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "Ts", V.positive("Ts", self.Ts))
+        object.__setattr__(self, "method", check_method(self.method))
+        if not isinstance(self.guard, (bool, np.bool_)):
+            raise InputTypeError(f"guard must be true or false, got {self.guard!r}")
+        object.__setattr__(self, "guard", bool(self.guard))
 
 
 def guard_bounds(law: ControllerLaw) -> list[tuple[int, str, str, str, int]]:

@@ -24,7 +24,7 @@ from types import MappingProxyType
 import numpy as np
 
 from .. import _validate as V
-from ..design.discrete import check_method
+from ..design.discrete import Discretisation
 from ..errors import InputTypeError, ParameterError
 
 __all__ = [
@@ -183,10 +183,10 @@ class SampledOptions(_Options):
 
     Parameters
     ----------
-    Ts : float
-        Sample period, > 0; it must divide ``t_final`` unless ``truncate``.
-    method : {"euler", "rk4"}
-        Discretisation of the adaptation laws over one sample.
+    Ts, method, guard
+        The controller's :class:`~rabc.Discretisation` (sample period ``Ts > 0``, which must
+        divide ``t_final`` unless ``truncate``; the step's method; the guards), also
+        :attr:`discretisation`; the defaults are the discretisation's.
     noise : float or tuple of float, optional
         Standard deviation of Gaussian noise on each measured state (>= 0).
     quantisation : float or tuple of float, optional
@@ -214,8 +214,6 @@ class SampledOptions(_Options):
     timeout : float or None
         Wall-clock limit of the run in seconds (> 0; ``None``: none), checked between pieces
         of the horizon; the run stops with ``Status.TIMEOUT`` and keeps what it reached.
-    guard : bool
-        Clip the raw estimates to their projection sets after every step.
     state_bound : float
         A run stops when a state exceeds this in magnitude.
     compiled : bool or None
@@ -224,8 +222,8 @@ class SampledOptions(_Options):
         (``None``), always (``True``) or never (``False``); the numbers are the same.
     """
 
-    Ts: float = 1e-3
-    method: str = "euler"
+    Ts: float = Discretisation.Ts
+    method: str = Discretisation.method
     noise: float | tuple[float, ...] | None = None
     quantisation: float | tuple[float, ...] | None = None
     saturation: float | None = None
@@ -238,16 +236,18 @@ class SampledOptions(_Options):
     atol: float = 1e-12
     rk_steps: int = 4
     max_steps: int = 100_000
-    guard: bool = True
+    guard: bool = Discretisation.guard
     state_bound: float = 1e8
     compiled: bool | None = None
     timeout: float | None = None
 
     def __post_init__(self) -> None:
         set_ = object.__setattr__
-        set_(self, "Ts", V.positive("Ts", self.Ts))
+        d = Discretisation(self.Ts, self.method, self.guard)
+        set_(self, "Ts", d.Ts)
+        set_(self, "method", d.method)
+        set_(self, "guard", d.guard)
         _timeout(self)
-        set_(self, "method", check_method(self.method))
         if self.plant_integrator not in PLANT_INTEGRATORS:
             raise ParameterError("plant_integrator",
                                  f"plant_integrator must be one of "
@@ -272,10 +272,19 @@ class SampledOptions(_Options):
             set_(self, nm, V.positive(nm, getattr(self, nm)))
         if self.compiled not in (None, True, False):
             raise InputTypeError(f"compiled must be true, false or None, got {self.compiled!r}")
-        for nm in ("delay", "truncate", "guard"):
+        for nm in ("delay", "truncate"):
             if not isinstance(getattr(self, nm), (bool, np.bool_)):
                 raise InputTypeError(f"{nm} must be true or false, got {getattr(self, nm)!r}")
             set_(self, nm, bool(getattr(self, nm)))
+
+    @property
+    def discretisation(self) -> Discretisation:
+        """The controller's sampling: ``Discretisation(Ts, method, guard)``.
+
+        >>> SampledOptions(Ts=2e-3, method="rk4").discretisation
+        Discretisation(Ts=0.002, method='rk4', guard=True)
+        """
+        return Discretisation(self.Ts, self.method, self.guard)
 
     def describe(self) -> str:
         """The sample time, the method and the non-ideal effects applied, in words.

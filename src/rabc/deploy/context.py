@@ -1,0 +1,216 @@
+"""What a C export is rendered from: one typed record, validated when built.
+
+:class:`ExportContext` holds the choices of an export (the law, its :class:`Discretisation`, the
+reference or none, the default parameters and initial state, the arithmetic, the prefix) and
+the sizes of the generated step (:class:`FunctionSizes`). The templates in
+``rabc/deploy/templates`` are filled from :meth:`ExportContext.template_values`; the resource
+report (:mod:`rabc.deploy.resources`) and the FMU (:mod:`rabc.deploy.fmu`) read its fields.
+"""
+
+from __future__ import annotations
+
+import re
+from collections.abc import Mapping
+from dataclasses import dataclass
+
+import casadi as ca
+import numpy as np
+
+from ..design.discrete import Discretisation
+from ..design.law import ControllerLaw
+from ..errors import InputError, ParameterError
+from ..model.reference import Reference
+
+__all__ = ["CFLAGS", "REALS", "ExportContext", "FunctionSizes", "c_literal", "check_prefix",
+           "check_real", "core_name"]
+
+#: The flags the exported code is checked with.
+CFLAGS = "-std=c99 -O2 -Wall -Wextra -Werror"
+
+#: The arithmetic the export can be written in (``casadi_real``).
+REALS = ("double", "float")
+
+
+def c_literal(value: float, real: str = "double") -> str:
+    """A finite floating-point literal of type ``real`` (``1.5`` or ``1.5f``)."""
+    text = repr(float(value))
+    if text in ("inf", "-inf", "nan"):
+        raise InputError(f"a parameter or initial state is not finite ({text}); "
+                         "the C export needs finite values")
+    return text + "f" if real == "float" else text
+
+
+def check_real(real: str) -> str:
+    """``real`` if it is one of :data:`REALS`."""
+    if real not in REALS:
+        raise ParameterError("real", f"real must be one of {', '.join(REALS)}, got {real!r}")
+    return real
+
+
+def check_prefix(prefix: str) -> str:
+    """``prefix`` if it is a C identifier of at most 41 characters."""
+    if not isinstance(prefix, str) or not re.fullmatch(r"[A-Za-z_]\w{0,40}", prefix):
+        raise ParameterError("prefix", f"prefix must be a C identifier (letters, digits, _), "
+                                       f"got {prefix!r}")
+    return prefix
+
+
+def core_name(prefix: str) -> str:
+    """The generated step Function's name for an export ``prefix``."""
+    return f"{check_prefix(prefix)}_step_casadi"
+
+
+def _c_array(values: tuple[float, ...], real: str) -> str:
+    return "{" + ", ".join(c_literal(v, real) for v in values) + "}" if values else "{0.0}"
+
+
+def _macro(name: str) -> str:
+    return re.sub(r"\W", "_", name)  # case kept: theta_min and Theta_min are different
+
+
+@dataclass(frozen=True)
+class FunctionSizes:
+    """The work arrays and instruction count of a generated CasADi Function."""
+
+    sz_arg: int
+    sz_res: int
+    sz_iw: int
+    sz_w: int
+    instructions: int
+
+    @classmethod
+    def of(cls, fn: ca.Function) -> FunctionSizes:
+        """The sizes of ``fn`` (work arrays of at least one entry, as C needs)."""
+        return cls(fn.sz_arg(), fn.sz_res(), max(1, fn.sz_iw()), max(1, fn.sz_w()),
+                   fn.n_instructions())
+
+
+@dataclass(frozen=True)
+class ExportContext:
+    """The values a C export is rendered with.
+
+    Attributes
+    ----------
+    law : ControllerLaw
+    discretisation : Discretisation
+        ``Ts`` (the example loop's and the defaults' sample period), the method and the guards
+        compiled into the step.
+    reference : Reference or None
+        Compiled into the step, or ``None`` when ``rabc_step()`` takes ``r``.
+    p : tuple of float
+        The default controller parameters (``<prefix>_p_default``).
+    xi0 : tuple of float
+        The initial controller state (``<prefix>_xi0``).
+    real : {"double", "float"}
+    prefix : str
+        A C identifier: the interface is ``<prefix>_step()`` in ``<prefix>.h``.
+    title : str
+        A line for the README and the header comment.
+    sizes : FunctionSizes
+        Of the generated step ``<prefix>_step_casadi``.
+    """
+
+    law: ControllerLaw
+    discretisation: Discretisation
+    reference: Reference | None
+    p: tuple[float, ...]
+    xi0: tuple[float, ...]
+    real: str
+    prefix: str
+    title: str
+    sizes: FunctionSizes
+
+    def __post_init__(self) -> None:
+        check_real(self.real)
+        check_prefix(self.prefix)
+        for v in (*self.p, *self.xi0):
+            c_literal(v)  # finite, before any work
+        if not self.title:
+            object.__setattr__(self, "title", f"order n = {self.law.system.n}")
+
+    @property
+    def core(self) -> str:
+        """The name of the generated step Function (and of its C files)."""
+        return core_name(self.prefix)
+
+    @property
+    def n(self) -> int:
+        return self.law.system.n
+
+    @property
+    def real_bytes(self) -> int:
+        """Bytes of one ``real``."""
+        return 4 if self.real == "float" else 8
+
+    def template_values(self) -> Mapping[str, str]:
+        """The substitutions of the export's templates, ``${name}`` → text."""
+        law, P, PU, R = self.law, self.prefix, self.prefix.upper(), self.real
+        ref, n, d, sz = self.reference is not None, self.n, self.discretisation, self.sizes
+        ref_text = self.reference.text if self.reference is not None else ""
+        offs, rows, off = [], [], 0
+        defaults = law.params.unpack(np.asarray(self.p))
+        for nm in law.params.names:
+            size = law.params.sizes[nm]
+            offs.append(f"#define {PU}_P_{_macro(nm):<14s} {off:3d}  /* {nm}, {size} entr"
+                        f"{'y' if size == 1 else 'ies'} */")
+            rows.append(f"| `{nm}` | {off} | {size} | "
+                        f"{', '.join(f'{v:g}' for v in defaults[nm])} |")
+            off += size
+        r = f"const {R} r[{PU}_NR], " if not ref else ""
+        sig = (f"int {P}_step({R} t, const {R} x[{PU}_N], "
+               f"const {R} xi[{PU}_NXI], {r}const {R} p[{PU}_NP], {R} Ts,\n"
+               f"    {R} *v, {R} xi_next[{PU}_NXI], {P}_work *work)")
+        args = ["&t", "x", "xi"] + ([] if ref else ["r"]) + ["p", "&Ts"]
+        ref_stub = "" if ref else f"""
+/* The reference [y_d, y_d', ..., y_d^(n)] at t (replace with the rig's trajectory). */
+static void read_reference({R} t, {R} r[{PU}_NR]) {{
+  int i;
+  for (i = 0; i < {PU}_NR; ++i) r[i] = 0 * t;
+}}
+"""
+        values = {
+            "P": P, "PU": PU, "core": self.core, "n": n, "nxi": law.n_states, "nr": n + 1,
+            "np": law.params.size, "Ts": c_literal(d.Ts, R), "method": d.method,
+            "samples": max(1, round(1.0 / d.Ts)), "real": R,
+            "sz_arg": sz.sz_arg, "sz_res": sz.sz_res, "sz_iw": sz.sz_iw, "sz_w": sz.sz_w,
+            "title": self.title, "law": law.name,
+            "p_default": _c_array(self.p, R), "xi0": _c_array(self.xi0, R),
+            "signature": sig,
+            "signature_comment": sig.replace("\n", "\n *   "),
+            "ref_comment": (f" * The reference y_d(t) = {ref_text} and its derivatives are "
+                            "computed inside\n * the step from t." if ref else
+                            f" * The caller passes the reference r = [y_d, y_d', ..., "
+                            f"y_d^({n})] at t."),
+            "state_comment": "\n".join(f" *   xi[{i}] = {nm}"
+                                       for i, nm in enumerate(law.state_names)),
+            "x_comment": "\n".join(f" *   x[{i}] = {nm}"
+                                   for i, nm in enumerate(law.system.state_names)),
+            "ref_inside": 1 if ref else 0,
+            "ref_or": "" if ref else " or r",
+            "r_check": "" if ref else f" || !all_finite(r, {PU}_NR)",
+            "offsets": "\n".join(offs),
+            "set_args": "\n".join(f"  arg[{i}] = {a};" for i, a in enumerate(args)),
+            "ref_stub": ref_stub,
+            "ref_decl": "" if ref else f"  {R} r[{PU}_NR];\n",
+            "ref_zero": "" if ref else "  memset(r, 0, sizeof r);\n",
+            "ref_read": "" if ref else "    read_reference(t, r);\n",
+            "ref_arg": "" if ref else "r, ",
+            "ref_columns": "" if ref else " r_0 ... r_n",
+            "ref_columns_readme": "" if ref else " r_0 … r_n",
+            "nr_in": 0 if ref else n + 1,
+            "r_arg": "" if ref else f"rin + 1 + {PU}_N, ",
+            "r_arg_readme": "" if ref else ", r",
+            "cflags": CFLAGS,
+            "objs": f"{P}.c {self.core}.c",
+            "ref_line": (f"The reference `y_d(t) = {ref_text}` and its {n} derivatives "
+                         "are compiled into the step: `t` is all it needs." if ref else
+                         f"The caller passes `r = [y_d, y_d', …, y_d^({n})]` at `t` "
+                         f"(`{PU}_NR` entries)."),
+            "state_rows": "\n".join(f"| {i} | `{nm}` |"
+                                    for i, nm in enumerate(law.state_names)),
+            "x_rows": "\n".join(f"| {i} | `{nm}` |"
+                                for i, nm in enumerate(law.system.state_names)),
+            "param_rows": "\n".join(rows),
+        }
+        return {k: str(v) for k, v in values.items()}
+
