@@ -12,7 +12,6 @@ from __future__ import annotations
 import argparse
 import json
 import platform
-import shutil
 import subprocess
 import sys
 import tempfile
@@ -23,6 +22,7 @@ import numpy as np
 
 from rabc import ControllerRuntime, Discretisation, export_c
 from rabc.deploy import CFLAGS
+from rabc.simulation.compiled import compiler
 from rabc.study import example2
 
 BENCH_C = r"""
@@ -60,9 +60,10 @@ int main(int argc, char **argv) {
 
 
 def bench_c(method: str, iterations: int) -> dict:
-    cc = shutil.which("gcc") or shutil.which("cc")
-    if cc is None:
+    found = compiler()  # the probe every compiled path of rabc uses
+    if found is None:
         return {"error": "no C compiler"}
+    cc = found[0]
     loop = example2.loop("rabc")
     with tempfile.TemporaryDirectory() as tmp:
         d = Path(tmp)

@@ -206,7 +206,7 @@ def export_fmu(
 
     Writes ``<prefix>.fmu`` and a ``README.md`` with its variables and resources. Arguments
     as in :func:`~rabc.deploy.codegen.export_c`; ``prefix`` is the FMU's model identifier.
-    Building the FMU's binary needs a C compiler (``$CC``, ``cc`` or ``gcc``).
+    Building the FMU's binary needs a C compiler (``$CC``, or ``cc``, ``gcc`` or ``clang``).
 
     Returns
     -------

@@ -15,8 +15,9 @@ grid, so one compilation serves every horizon and every output step.
 
 The cache is the user's cache folder (``platformdirs.user_cache_dir("rabc")``, or the folder
 named by ``$RABC_CACHE_DIR``); ``$RABC_COMPILE=0`` turns compilation off; ``$CC`` chooses the
-compiler (default: the first of ``cc``, ``gcc``, ``clang`` on the ``PATH``). Without a working
-compiler every loop is evaluated by CasADi's interpreter, and a one-line
+compiler (default: the first of ``cc``, ``gcc``, ``clang`` on the ``PATH``). :func:`compiler`
+is the one probe of rabc: the C export and the FMU (:mod:`rabc.deploy`) use it too. Without a
+working compiler every loop is evaluated by CasADi's interpreter, and a one-line
 :class:`CompiledCodeWarning` says so once per process.
 """
 
