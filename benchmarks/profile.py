@@ -37,7 +37,6 @@ __all__ = ["GROUPS", "callback_overhead", "cpu_clock_cost"]
 
 _CHILD = r"""
 import sys, numpy as np
-from rabc.simulation.buffers import call
 from rabc.study import EXAMPLES
 mod = EXAMPLES[int(sys.argv[1])]
 loop = mod.loop("rabc")
@@ -46,11 +45,11 @@ tout = np.linspace(0.0, mod.T_FINAL, int(round(mod.T_FINAL / o.dt)) + 1)[1:]
 F = loop.integrator(0.0, tout, o.rtol, o.atol, o.max_steps)
 s0, P = loop.initial_state(), loop.pack()
 X = np.empty((s0.size, tout.size), order="F")
-call(F, [s0, None, P], [X.reshape(-1, order="F")])
+F([s0, None, P], [X.reshape(-1, order="F")])
 import time
 t0 = time.perf_counter()
 for _ in range(int(sys.argv[2])):
-    call(F, [s0, None, P], [X.reshape(-1, order="F")])
+    F([s0, None, P], [X.reshape(-1, order="F")])
 print((time.perf_counter() - t0) / int(sys.argv[2]), float(X[0, -1]))
 """
 

@@ -1,6 +1,7 @@
 """Sampled-data simulation: ZOH, noise, quantisation, saturation, delay, errors, command line."""
 
 import csv
+import dataclasses
 import re
 
 import numpy as np
@@ -253,3 +254,24 @@ def test_example1_and_the_figures(tmp_path):
     plots.save(plots.fig_ts_sweep(sw), tmp_path / "sweep.png")
     assert (tmp_path / "cmp.png").stat().st_size > 1000
     assert (tmp_path / "sweep.png").stat().st_size > 1000
+
+
+def test_the_period_cache_key_holds_every_setting_that_shapes_the_period():
+    """The key is derived from the options: a setting that shapes the period Function changes
+    it, one that is an input or read between calls does not. A new field must be added here."""
+    from rabc.simulation.sampled import NOT_IN_PERIOD, _key
+
+    base = SampledOptions()
+    shaping = {"Ts": 2e-3, "method": "rk4", "guard": False, "delay": True, "substeps": 2,
+               "plant_integrator": "rk4", "rtol": 1e-9, "atol": 1e-11, "rk_steps": 8,
+               "max_steps": 10, "compiled": False, "quantisation": 1e-3, "saturation": 5.0}
+    inputs = {"noise": 1e-3, "seed": 3, "truncate": True, "state_bound": 10.0, "timeout": 5.0}
+    fields = {f.name for f in dataclasses.fields(SampledOptions)}
+    assert set(shaping) | set(inputs) == fields and set(inputs) == NOT_IN_PERIOD
+    for name, value in shaping.items():
+        assert _key(base.replace(**{name: value})) != _key(base), name
+    for name, value in inputs.items():
+        assert _key(base.replace(**{name: value})) == _key(base), name
+    # the quantisation step and the actuator limit are inputs: only whether they are set counts
+    assert _key(base.replace(saturation=5.0)) == _key(base.replace(saturation=7.0))
+    assert _key(base.replace(quantisation=1e-3)) == _key(base.replace(quantisation=1e-4))

@@ -7,7 +7,7 @@ import threading
 import casadi as ca
 import numpy as np
 
-__all__ = ["BLOCK", "GridFunction", "block", "call"]
+__all__ = ["BLOCK", "EvaluationError", "Evaluator", "GridFunction", "block"]
 
 #: Points per call of a compiled block function (see :func:`block`).
 BLOCK = 128
@@ -34,9 +34,9 @@ class GridFunction:
     def __init__(self, f: ca.Function, blocked: ca.Function | None = None) -> None:
         self.f, self.blocked = f, blocked
         self.n_out = f.size1_out(0)
-        self._maps: dict[int, ca.Function] = {}
+        self._maps: dict[int, Evaluator] = {}
 
-    def _mapped(self, N: int) -> ca.Function:
+    def _mapped(self, N: int) -> Evaluator:
         m = self._maps.get(N)
         if m is None:
             if len(self._maps) >= 8:
@@ -46,7 +46,7 @@ class GridFunction:
                 m = self.blocked.map(-(-N // BLOCK), reduce_in, [False])
             else:
                 m = self.f.map(N, reduce_in, [False])
-            self._maps[N] = m
+            m = self._maps[N] = Evaluator(m)
         return m
 
     def __call__(self, time: np.ndarray, states: np.ndarray, *consts) -> np.ndarray:
@@ -61,33 +61,51 @@ class GridFunction:
         out = np.empty((time.size, self.n_out))  # column-major (n_out, N)
         args = [time, S.ravel(order="F")] + [np.ascontiguousarray(c, dtype=float).ravel()
                                              for c in consts]
-        call(self._mapped(N), args, [out.reshape(-1)])
+        self._mapped(N)(args, [out.reshape(-1)])
         return out[:N].T
 
 
-def call(f: ca.Function, args: list, results: list):
-    """Evaluate ``f`` on contiguous float arrays, writing its results into ``results``.
+class EvaluationError(RuntimeError):
+    """An evaluation that CasADi refused, with the buffer it ran in.
 
-    Give every input that has entries (``None`` only for empty ones, such as an integrator's
-    ``z0``). The CasADi buffer of ``f`` is made once per thread and kept, so that a call costs
-    no allocation. Returns the buffer, whose ``stats()`` hold an integrator's statistics even
-    when the call raised ``RuntimeError``.
+    ``buffer.stats()`` holds an integrator's statistics up to the failure; the message is
+    CasADi's.
     """
-    buffers = getattr(f, "_rabc_buffers", None)
-    if buffers is None:
-        buffers = f._rabc_buffers = {}
-    tid = threading.get_ident()
-    if tid not in buffers:
-        buffers[tid] = f.buffer()
-    buf, evaluate = buffers[tid]
-    for k, a in enumerate(args):
-        if a is not None:
-            buf.set_arg(k, memoryview(a))
-    for k, a in enumerate(results):
-        buf.set_res(k, memoryview(a))
-    try:
-        evaluate()
-    except RuntimeError as exc:
-        exc.buffer = buf
-        raise
-    return buf
+
+    def __init__(self, message: str, buffer) -> None:
+        super().__init__(message)
+        self.buffer = buffer
+
+
+class Evaluator:
+    """A CasADi Function evaluated on contiguous float arrays, writing into the caller's.
+
+    The CasADi buffer of :attr:`function` is made once per thread and kept, so that a call
+    costs no allocation. Keep the evaluator as long as the Function is called.
+    """
+
+    def __init__(self, function: ca.Function) -> None:
+        self.function = function
+        self._local = threading.local()
+
+    def __call__(self, args: list, results: list):
+        """Evaluate with ``args`` as inputs, writing the outputs into ``results``.
+
+        Give every input that has entries (``None`` only for empty ones, such as an
+        integrator's ``z0``). Returns the buffer, whose ``stats()`` hold an integrator's
+        statistics; a failure raises :class:`EvaluationError`, which carries the buffer too.
+        """
+        held = getattr(self._local, "buffer", None)
+        if held is None:
+            held = self._local.buffer = self.function.buffer()
+        buf, evaluate = held
+        for k, a in enumerate(args):
+            if a is not None:
+                buf.set_arg(k, memoryview(a))
+        for k, a in enumerate(results):
+            buf.set_res(k, memoryview(a))
+        try:
+            evaluate()
+        except RuntimeError as exc:
+            raise EvaluationError(str(exc), buf) from exc
+        return buf

@@ -16,11 +16,15 @@ from ..model.plant import Plant
 from ..model.reference import Reference
 from . import compiled as _compiled
 from . import native as _native
-from .buffers import GridFunction, block
+from .buffers import Evaluator, GridFunction, block
 from .continuous import simulate
-from .options import CVODES_SETTINGS, MIN_STEP_SIZE
+from .options import CVODES_SETTINGS, MIN_STEP_SIZE, T_FINAL
 
-__all__ = ["ClosedLoop", "LoopSymbols"]
+__all__ = ["PLANT_SIGNALS", "ClosedLoop", "LoopSymbols"]
+
+#: The plant's signal blocks, first in every loop's signals: the state, ``y_d`` and its ``n``
+#: derivatives, the command, the actuator output, the disturbances.
+PLANT_SIGNALS = ("x", "yd", "v", "u", "d")
 
 #: CasADi options of every CVODES integrator, besides the tolerances and the step budget.
 _INTEGRATOR_OPTIONS = {
@@ -140,13 +144,14 @@ class ClosedLoop:
                                                 P[npp:])
         dyn = plant.dynamics(t, x, v, plant_params.split(P[:npp]))
         ode = ca.vertcat(*dyn.xdot, xi_dot)
-        signals = ca.vertcat(*x, *r, v, dyn.u, *[ca.SX(di) for di in dyn.d], csig)
+        plant = self.plant_signal_values(x, r, v, dyn.u, dyn.d)
+        signals = ca.vertcat(*[e for b in PLANT_SIGNALS for e in plant[b]], csig)
 
         xb = Block.numbered("x", n)
         self.states = Layout([xb, *law.states])
-        plant_blocks = [xb, Block("yd", ("yd", *[f"yd_d{k}" for k in range(1, n + 1)])),
-                        Block.scalar("v"), Block.scalar("u"), Block.numbered("d", n)]
-        self.signals = Layout([*plant_blocks, *law.signals])
+        blocks = {"x": xb, "yd": Block("yd", ("yd", *[f"yd_d{k}" for k in range(1, n + 1)])),
+                  "v": Block.scalar("v"), "u": Block.scalar("u"), "d": Block.numbered("d", n)}
+        self.signals = Layout([*(blocks[b] for b in PLANT_SIGNALS), *law.signals])
         self.symbols = LoopSymbols(t, s, P, ode, signals, self.states, self.signals, self.params)
         self.rhs = ca.Function("rhs", [t, s, P], [ode], ["t", "s", "p"], ["sdot"])
         self.signals_fn = ca.Function("signals", [t, s, P], [signals], ["t", "s", "p"],
@@ -154,8 +159,13 @@ class ClosedLoop:
         self._dae = {"x": s, "t": t, "p": P, "ode": ode}
         self._library: _compiled.Library | None = None
         self._tried_compiling = False
-        self._integrators: dict[tuple, ca.Function] = {}
+        self._integrators: dict[tuple, Evaluator] = {}
         self._grid_signals: dict[bool, GridFunction] = {}
+
+    @staticmethod
+    def plant_signal_values(x, r, v, u, d) -> Mapping[str, list]:
+        """The entries of each plant signal block (:data:`PLANT_SIGNALS`), by block name."""
+        return {"x": list(x), "yd": list(r), "v": [v], "u": [u], "d": [ca.SX(di) for di in d]}
 
     # -- names ---------------------------------------------------------------------------
     @property
@@ -221,8 +231,9 @@ class ClosedLoop:
         return _native.load(self.library(compiled), integrator)
 
     def integrator(self, t0: float, tout: np.ndarray, rtol: float, atol: float,
-                   max_steps: int, compiled: bool | None = None) -> ca.Function:
-        """A CVODES integrator from ``t0`` with outputs at the times ``tout`` (cached)."""
+                   max_steps: int, compiled: bool | None = None) -> Evaluator:
+        """A CVODES integrator from ``t0`` with outputs at the times ``tout`` (cached), as an
+        :class:`~rabc.simulation.buffers.Evaluator` (its Function is ``.function``)."""
         lib = self.library(compiled)
         key = (float(t0), tout.size, float(tout[0]), float(tout[-1]), rtol, atol,
                int(max_steps), lib is not None)
@@ -233,8 +244,8 @@ class ClosedLoop:
             opts = {**_INTEGRATOR_OPTIONS, "abstol": atol, "reltol": rtol,
                     "max_num_steps": int(max_steps)}
             dae = self._oracle if lib is not None else self._dae
-            F = self._integrators[key] = ca.integrator("closed_loop", "cvodes", dae, float(t0),
-                                                       tout, opts)
+            F = self._integrators[key] = Evaluator(
+                ca.integrator("closed_loop", "cvodes", dae, float(t0), tout, opts))
         return F
 
     def signals_on(self, time: np.ndarray, states: np.ndarray, P: np.ndarray,
@@ -253,7 +264,7 @@ class ClosedLoop:
                 if lib is not None else GridFunction(self.signals_fn))
         return g(time, states, P)
 
-    def simulate(self, t_final: float = 80.0, **kwargs):
+    def simulate(self, t_final: float = T_FINAL, **kwargs):
         """Simulate the closed loop; see :func:`rabc.simulate`."""
         return simulate(self, t_final, **kwargs)
 

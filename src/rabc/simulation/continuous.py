@@ -16,15 +16,15 @@ import numpy as np
 
 from .. import _validate as V
 from .budget import Budget
-from .buffers import call
+from .buffers import EvaluationError
 from .failures import check_states, cvodes_flag, describe_failure, largest_state
-from .options import MIN_STEP_SIZE, SimOptions
+from .options import MIN_STEP_SIZE, T_FINAL, SimOptions
 from .result import IntegratorStats, Result, Status
 
 __all__ = ["simulate"]
 
 
-def simulate(loop, t_final: float = 80.0, *, params: Mapping[str, object] | None = None,
+def simulate(loop, t_final: float = T_FINAL, *, params: Mapping[str, object] | None = None,
              x0=None, xi0=None, options: SimOptions | None = None, **kwargs) -> Result:
     """Simulate ``loop`` on ``[0, t_final]`` and log every signal on a grid of step ``dt``.
 
@@ -168,9 +168,9 @@ def runner(loop, opts: SimOptions):
     def run_casadi(t0, tout, s, P, max_steps, out):
         F = loop.integrator(t0, tout, opts.rtol, opts.atol, max_steps, opts.compiled)
         try:
-            buf = call(F, [np.ascontiguousarray(s), None, np.ascontiguousarray(P)],
-                       [out.reshape(-1, order="F")])
-        except RuntimeError as exc:
+            buf = F([np.ascontiguousarray(s), None, np.ascontiguousarray(P)],
+                    [out.reshape(-1, order="F")])
+        except EvaluationError as exc:
             flag = cvodes_flag(str(exc))
             st = exc.buffer.stats()
             if "TOO_MUCH_WORK" in flag:  # CasADi counts the steps of the intervals completed;

@@ -32,9 +32,13 @@ __all__ = [
     "INTEGRATORS",
     "MIN_STEP_SIZE",
     "PLANT_INTEGRATORS",
+    "T_FINAL",
     "SampledOptions",
     "SimOptions",
 ]
+
+#: The paper's horizon (s): the default ``t_final`` of every run.
+T_FINAL = 80.0
 
 #: The CVODES method of every continuous run (see the module docstring).
 CVODES_SETTINGS = MappingProxyType({

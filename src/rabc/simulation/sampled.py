@@ -20,10 +20,11 @@ per sample and the loop over samples runs in compiled code. The run is checked b
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import time as _time
 import weakref
-from collections.abc import Mapping, Sequence
+from collections.abc import Hashable, Mapping, Sequence
 from dataclasses import dataclass, field
 
 import casadi as ca
@@ -34,25 +35,35 @@ from ..design.discrete import step_function
 from ..errors import ParameterError
 from . import compiled as _compiled
 from .budget import Budget
-from .buffers import call
+from .buffers import Evaluator
+from .closedloop import PLANT_SIGNALS, ClosedLoop
 from .failures import cvodes_flag
-from .options import SampledOptions
+from .options import T_FINAL, SampledOptions
 from .result import IntegratorStats, Result, Status
 
 __all__ = ["SWEEP_TS", "TsSweep", "prepare_sampled", "simulate_sampled", "ts_sweep"]
 
-#: The default sweep of sample periods (each divides the paper's 80 s horizon).
+#: The default sweep of sample periods (each divides the paper's 80 s horizon, ``T_FINAL``).
 SWEEP_TS = (1e-4, 2e-4, 5e-4, 1e-3, 2e-3, 2.5e-3, 4e-3, 5e-3, 1e-2)
 #: Pieces of a sampled run (the run is checked between them).
 PIECES = 16
 
 _ENGINES: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()
 
+#: Settings of a sampled run that do not shape its period Function: the noise draws are an
+#: input, and the rest is read between calls. Every other field of :class:`SampledOptions` is
+#: part of the Function's cache key (:func:`_key`), a field added later included.
+NOT_IN_PERIOD = frozenset({"noise", "seed", "truncate", "state_bound", "timeout"})
+#: Settings whose values are inputs of the period Function but whose presence shapes it.
+PRESENCE_IN_PERIOD = frozenset({"quantisation", "saturation"})
+#: Mapped Functions over a grid size kept per loop (the last few sizes).
+_MAPS_KEPT = 4
+
 
 class _Engine:
-    """What one loop needs for sampled runs, built lazily and cached per setting."""
+    """What one loop needs for sampled runs, built lazily and kept in one cache by key."""
 
-    def __init__(self, loop) -> None:
+    def __init__(self, loop: ClosedLoop) -> None:
         self.loop = loop
         self.law = loop.law
         self.plant = loop.plant
@@ -63,35 +74,41 @@ class _Engine:
         P = ca.SX.sym("pp", self.pp.size)
         _, u, d = self._ode(t, x, v, P)
         r = loop.reference.expressions(self.n, t)
-        #: the plant's signals on the logging grid: x, y_d and its derivatives, v, u, d
+        plant = loop.plant_signal_values(ca.vertsplit(x), r, v, u, ca.vertsplit(d))
+        #: the plant's signals on the logging grid, by the loop's plant blocks (PLANT_SIGNALS)
+        self.signal_names = [nm for b in PLANT_SIGNALS for nm in loop.signals[b].names]
         self.signals_fn = ca.Function("plant_signals", [t, x, v, P],
-                                      [ca.vertcat(x, *r, v, u, d)])
-        self._steps: dict = {}
-        self._periods: dict = {}
-        self._accs: dict = {}
-        self._signal_maps: dict = {}
+                                      [ca.vertcat(*[e for b in PLANT_SIGNALS for e in plant[b]])])
+        self._cache: dict[Hashable, ca.Function | Evaluator] = {}
+        self._maps: list[Hashable] = []  # the grid sizes mapped, oldest first
+
+    def _cached(self, key: Hashable, build):
+        F = self._cache.get(key)
+        if F is None:
+            F = self._cache[key] = build()
+        return F
 
     def plant_signals(self, time: np.ndarray, X: np.ndarray, v: np.ndarray,
                       pp: np.ndarray) -> np.ndarray:
         """The plant's signals at every logged point, ``(n_signals, N)``, in one mapped call."""
         nt = time.size
-        F = self._signal_maps.get(nt)
-        if F is None:
-            if len(self._signal_maps) >= 4:
-                self._signal_maps.pop(next(iter(self._signal_maps)))
-            F = self._signal_maps[nt] = self.signals_fn.map(nt, [False, False, False, True],
-                                                            [False])
+        key = ("plant_signals", nt)
+        if key not in self._cache:
+            self._maps.append(key)
+            if len(self._maps) > _MAPS_KEPT:
+                del self._cache[self._maps.pop(0)]
+        F = self._cached(key, lambda: Evaluator(
+            self.signals_fn.map(nt, [False, False, False, True], [False])))
         out = np.empty((self.signals_fn.size1_out(0), nt), order="F")
-        call(F, [np.ascontiguousarray(time, dtype=float), np.asfortranarray(X).ravel(order="F"),
+        F([np.ascontiguousarray(time, dtype=float), np.asfortranarray(X).ravel(order="F"),
                  np.ascontiguousarray(v, dtype=float), np.ascontiguousarray(pp, dtype=float)],
              [out.reshape(-1, order="F")])
         return out
 
     def step(self, method: str, guard: bool) -> ca.Function:
-        key = (method, guard)
-        if key not in self._steps:
-            self._steps[key] = step_function(self.law, method, self.loop.reference, guard=guard)
-        return self._steps[key]
+        return self._cached(("step", method, guard),
+                            lambda: step_function(self.law, method, self.loop.reference,
+                                                  guard=guard))
 
     def plant_integrator(self, o: SampledOptions) -> ca.Function:
         s, tau = ca.SX.sym("x", self.n), ca.SX.sym("tau")
@@ -108,9 +125,9 @@ class _Engine:
 
     def period(self, o: SampledOptions) -> ca.Function:
         """``(s_k, w_k, c) -> (s_{k+1}, y_k)`` for one sample period."""
-        key = _key(o)
-        if key in self._periods:
-            return self._periods[key]
+        return self._cached(("period", _key(o)), lambda: self._period(o))
+
+    def _period(self, o: SampledOptions) -> ca.Function:
         n, nxi = self.n, self.law.n_states
         npp, npc = self.pp.size, self.law.params.size
         F = self.plant_integrator(o)
@@ -147,30 +164,29 @@ class _Engine:
                    if o.compiled is not False else None)
             if lib is not None:
                 G = lib.function("sampled_period")
-        self._periods[key] = G
         return G
 
-    def accumulated(self, o: SampledOptions, K: int) -> ca.Function:
+    def accumulated(self, o: SampledOptions, K: int) -> Evaluator:
         """``K`` periods in one call: ``(s_k, [w_k … w_{k+K-1}], c) -> (states, outputs)``."""
-        key = (_key(o), K)
-        if key not in self._accs:
+        def build() -> Evaluator:
             G = self.period(o)
             acc = G.mapaccum("sampled_periods", K)
             s, w, c = (ca.MX.sym(nm, G.size1_in(i), 1 if i != 1 else K)
                        for i, nm in enumerate(("s", "w", "c")))
-            self._accs[key] = ca.Function("sampled_chunk", [s, w, c],
-                                          acc(s, w, ca.repmat(c, 1, K)))
-        return self._accs[key]
+            return Evaluator(ca.Function("sampled_chunk", [s, w, c],
+                                         acc(s, w, ca.repmat(c, 1, K))))
+        return self._cached(("accumulated", _key(o), K), build)
 
 
 def _key(o: SampledOptions) -> tuple:
-    """What the period Function depends on (noise values and seeds are inputs)."""
-    return (o.Ts, o.substeps, o.method, o.guard, o.delay, o.quantisation is not None,
-            o.saturation is not None, o.plant_integrator, o.rtol, o.atol, o.max_steps,
-            o.rk_steps, o.compiled)
+    """What the period Function depends on: every setting of ``o`` but :data:`NOT_IN_PERIOD`
+    (only whether they are set for :data:`PRESENCE_IN_PERIOD`)."""
+    return tuple((f.name, getattr(o, f.name) is not None if f.name in PRESENCE_IN_PERIOD
+                  else getattr(o, f.name))
+                 for f in dataclasses.fields(o) if f.name not in NOT_IN_PERIOD)
 
 
-def _engine(loop) -> _Engine:
+def _engine(loop: ClosedLoop) -> _Engine:
     eng = _ENGINES.get(loop)
     if eng is None:
         eng = _ENGINES[loop] = _Engine(loop)
@@ -199,7 +215,7 @@ def prepare_sampled(loop, options: SampledOptions) -> None:
     _engine(loop).period(options)
 
 
-def simulate_sampled(loop, t_final: float = 80.0, *, params: Mapping[str, object] | None = None,
+def simulate_sampled(loop, t_final: float = T_FINAL, *, params: Mapping[str, object] | None = None,
                      x0=None, xi0=None, options: SampledOptions | None = None,
                      **kwargs) -> Result:
     """Simulate ``loop`` with its controller sampled every ``Ts`` and a zero-order hold.
@@ -267,10 +283,9 @@ def simulate_sampled(loop, t_final: float = 80.0, *, params: Mapping[str, object
         Fk = eng.accumulated(o, K)
         W = np.vstack([(k0 + np.arange(K)) * o.Ts, noise_k[:, k0:k0 + K]])
         Sk = np.empty((s0.size, K), order="F")
-        Yk = np.empty((Fk.size1_out(1), K), order="F")
+        Yk = np.empty((Fk.function.size1_out(1), K), order="F")
         try:
-            call(Fk, [s, W.ravel(order="F"), c],
-                 [Sk.reshape(-1, order="F"), Yk.reshape(-1, order="F")])
+            Fk([s, W.ravel(order="F"), c], [Sk.reshape(-1, order="F"), Yk.reshape(-1, order="F")])
         except RuntimeError as exc:
             status = Status.INTEGRATOR_FAILURE
             message = (f"plant integrator failed between t = {k0 * o.Ts:.6g} s and "
@@ -340,8 +355,7 @@ def _assemble(loop, eng: _Engine, N: int, o: SampledOptions, s0, S, Y, pp, P, n,
 
     v_grid = held(v_app[None, :])[0] if N else np.zeros(1)
     plant_sig = eng.plant_signals(time, X, v_grid, pp)
-    plant_names = [nm for b in loop.signals[:5] for nm in b.names]  # x, yd, v, u, d
-    signals = {nm: plant_sig[i].copy() for i, nm in enumerate(plant_names)}
+    signals = {nm: plant_sig[i].copy() for i, nm in enumerate(eng.signal_names)}
     signals["z1"] = X[0] - signals["yd"]  # the true tracking error
     ctrl = held(sig) if N else np.full((nsig, 1), np.nan)
     for i, nm in enumerate(law.signal_names):
@@ -411,8 +425,8 @@ class TsSweep:
                                                self.success, strict=True)]
 
 
-def ts_sweep(loop, Ts: Sequence[float] = SWEEP_TS, t_final: float = 80.0, *,
-             window: tuple[float, float] = (50.0, 80.0), continuous: Result | None = None,
+def ts_sweep(loop, Ts: Sequence[float] = SWEEP_TS, t_final: float = T_FINAL, *,
+             window: tuple[float, float] = (50.0, T_FINAL), continuous: Result | None = None,
              keep_results: bool = False, progress=None, label: str = "",
              **kwargs) -> TsSweep:
     """Run :func:`simulate_sampled` for each sample period and measure the tracking.

@@ -10,10 +10,9 @@ from ..errors import InputError
 from ..model.delta import Delta
 from ..model.reference import Reference
 from ..scenarios import Scenario, load
+from ..simulation.options import T_FINAL
 
 __all__ = ["T_FINAL", "WINDOWS", "paper_baselines", "reference", "scenario"]
-
-T_FINAL = 80.0
 
 #: The time windows the paper's claims and figures read (transient, Fig. 6/7 insets, Fig. 3).
 WINDOWS = ((0.0, 10.0), (50.0, 80.0), (70.0, 80.0))
