@@ -8,7 +8,7 @@ parameter's name.
 from __future__ import annotations
 
 import math
-from collections.abc import Mapping, Sequence
+from collections.abc import Mapping
 
 import numpy as np
 
@@ -17,7 +17,6 @@ from .errors import InputTypeError, ParameterError
 __all__ = [
     "box",
     "integer",
-    "no_extra",
     "nonnegative",
     "nonnegative_vector",
     "nonpositive",
@@ -150,9 +149,3 @@ def box(name: str, lower: object, upper: object, length: int) -> tuple[np.ndarra
             f"a box needs {name}_min <= {name}_max")
     return lo, hi
 
-
-def no_extra(kind: str, kwargs: dict, allowed: Sequence[str] = ()) -> None:
-    """Reject unknown keyword arguments with ``TypeError`` (python-control style)."""
-    extra = sorted(set(kwargs) - set(allowed))
-    if extra:
-        raise InputTypeError(f"{kind} got unknown keyword argument(s): {', '.join(extra)}")

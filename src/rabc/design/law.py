@@ -93,8 +93,8 @@ class Layout(Sequence):
     (['z1', 'z2', 'u_d'], 2, 1)
     """
 
-    def __init__(self, blocks: Sequence[Block] = (), offset: int = 0) -> None:
-        out, off = [], offset
+    def __init__(self, blocks: Sequence[Block] = ()) -> None:
+        out, off = [], 0
         for b in blocks:
             if any(b.name == o.name for o in out):
                 raise InputError(f"block {b.name!r} appears twice")
@@ -102,7 +102,6 @@ class Layout(Sequence):
             off += b.size
         self._blocks = tuple(out)
         self._by_name = {b.name: b for b in out}
-        self.start = offset
 
     def __getitem__(self, key):  # a block by name, or by position
         if isinstance(key, str):
@@ -135,10 +134,6 @@ class Layout(Sequence):
         if not 0 <= k < b.size:
             raise IndexError(f"block {block!r} has {b.size} entries, no entry {k}")
         return b.offset + k
-
-    def shifted(self, offset: int) -> Layout:
-        """The same blocks starting at ``offset`` (e.g. inside a longer vector)."""
-        return Layout(self._blocks, offset)
 
     def __repr__(self) -> str:
         return "Layout(" + ", ".join(f"{b.name}[{b.size}]" for b in self._blocks) + ")"
