@@ -4,6 +4,7 @@
 """
 
 import csv
+import dataclasses
 import json
 import sys
 import time
@@ -38,7 +39,7 @@ sweeps = [
 ]
 plots.save(plots.fig_ts_sweep(sweeps, title="Example 2, RABC: tracking against Ts"),
            out / "ts_sweep.png")
-rows = [dict(sweep=sw.label, **row) for sw in sweeps for row in sw.rows()]
+rows = [dict(sweep=sw.label, **dataclasses.asdict(row)) for sw in sweeps for row in sw.rows()]
 with open(out / "ts_sweep.csv", "w", newline="") as fh:
     w = csv.DictWriter(fh, fieldnames=list(rows[0]))
     w.writeheader()

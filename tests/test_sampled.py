@@ -250,7 +250,7 @@ def test_example1_and_the_figures(tmp_path):
                   plant_integrator="rk4")
     assert sw.max_abs_error.shape == (2,) and all(sw.success)
     assert np.all(np.isfinite(sw.max_abs_deviation)) and np.all(sw.max_abs_deviation > 0)
-    assert sw.rows()[0]["ratio_to_continuous"] == pytest.approx(sw.max_abs_error[0] / sw.continuous)
+    assert sw.rows()[0].ratio_to_continuous == pytest.approx(sw.max_abs_error[0] / sw.continuous)
     plots.save(plots.fig_ts_sweep(sw), tmp_path / "sweep.png")
     assert (tmp_path / "cmp.png").stat().st_size > 1000
     assert (tmp_path / "sweep.png").stat().st_size > 1000

@@ -15,6 +15,7 @@ input ``x1`` to the plant's output ``x1``, and so on, and the plant's input to `
 from __future__ import annotations
 
 from collections.abc import Mapping
+from typing import TYPE_CHECKING
 
 import casadi as ca
 import numpy as np
@@ -23,6 +24,9 @@ from ..design.law import ControllerLaw
 from ..errors import InputError
 from ..model.reference import Reference
 from .runtime import check_law_and_reference
+
+if TYPE_CHECKING:  # an optional dependency (rabc[control]), imported when used
+    import control
 
 __all__ = ["to_nlsys"]
 
@@ -38,7 +42,7 @@ def _control():
 
 def to_nlsys(law: ControllerLaw, reference: Reference | None = None, *,
              params: Mapping[str, object] | None = None, name: str | None = None,
-             input_names: list[str] | None = None):
+             input_names: list[str] | None = None) -> control.NonlinearIOSystem:
     """The continuous-time controller as a ``control.NonlinearIOSystem``.
 
     Parameters

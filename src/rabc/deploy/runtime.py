@@ -200,7 +200,7 @@ class ControllerRuntime:
         ev()
         return float(self._v[0])
 
-    def signals(self) -> dict[str, float]:
+    def signals(self) -> Mapping[str, float]:
         """The law's signals (``z1``, ``u_d``, ``theta_hat[0]``, …) of the last evaluation."""
         return dict(zip(self.law.signal_names, self._sig.tolist(), strict=True))
 

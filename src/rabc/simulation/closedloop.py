@@ -19,6 +19,7 @@ from . import native as _native
 from .buffers import Evaluator, GridFunction, block
 from .continuous import simulate
 from .options import CVODES_SETTINGS, MIN_STEP_SIZE, T_FINAL
+from .result import Result
 
 __all__ = ["PLANT_SIGNALS", "ClosedLoop", "LoopSymbols"]
 
@@ -186,7 +187,7 @@ class ClosedLoop:
         """The flat parameter vector: defaults overridden by ``params`` (plant or controller)."""
         return self.params.pack(params)
 
-    def values(self, P: np.ndarray) -> dict[str, list[float]]:
+    def values(self, P: np.ndarray) -> Mapping[str, list[float]]:
         """The named values of a flat parameter vector (lists, for results and reports)."""
         return {k: v.tolist() for k, v in self.params.unpack(P).items()}
 
@@ -264,7 +265,7 @@ class ClosedLoop:
                 if lib is not None else GridFunction(self.signals_fn))
         return g(time, states, P)
 
-    def simulate(self, t_final: float = T_FINAL, **kwargs):
+    def simulate(self, t_final: float = T_FINAL, **kwargs) -> Result:
         """Simulate the closed loop; see :func:`rabc.simulate`."""
         return simulate(self, t_final, **kwargs)
 

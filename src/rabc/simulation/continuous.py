@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import math
 import time as _time
-from collections.abc import Mapping
+from collections.abc import Callable, Mapping
 
 import numpy as np
 
@@ -151,7 +151,7 @@ def _integrate(loop, grid: np.ndarray, s0: np.ndarray, P: np.ndarray, opts: SimO
     return ended(Status.SUCCESS, "ok")
 
 
-def runner(loop, opts: SimOptions):
+def runner(loop, opts: SimOptions) -> Callable[..., tuple[Mapping[str, float], str | None]]:
     """``run(t0, tout, s, P, max_steps, out) -> (stats, flag)``: one CVODES session of ``loop``
     from ``(t0, s)`` writing the states at ``tout`` into ``out`` (Fortran-ordered, one column
     per output time), with the statistics (CasADi's names) and ``None`` or the failure's

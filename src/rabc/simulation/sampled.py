@@ -41,7 +41,7 @@ from .failures import cvodes_flag
 from .options import T_FINAL, SampledOptions
 from .result import IntegratorStats, Result, Status
 
-__all__ = ["SWEEP_TS", "TsSweep", "prepare_sampled", "simulate_sampled", "ts_sweep"]
+__all__ = ["SWEEP_TS", "TsSweep", "TsSweepRow", "prepare_sampled", "simulate_sampled", "ts_sweep"]
 
 #: The default sweep of sample periods (each divides the paper's 80 s horizon, ``T_FINAL``).
 SWEEP_TS = (1e-4, 2e-4, 5e-4, 1e-3, 2e-3, 2.5e-3, 4e-3, 5e-3, 1e-2)
@@ -378,7 +378,20 @@ def _assemble(loop, eng: _Engine, N: int, o: SampledOptions, s0, S, Y, pp, P, n,
     )
 
 
-@dataclass
+@dataclass(frozen=True)
+class TsSweepRow:
+    """One sample period of a :class:`TsSweep` (a row of its table and CSV)."""
+
+    Ts: float
+    max_abs_error: float
+    rms_error: float
+    max_abs_v: float
+    max_abs_deviation: float
+    ratio_to_continuous: float
+    success: bool
+
+
+@dataclass(frozen=True)
 class TsSweep:
     """Tracking of one loop against the sample period.
 
@@ -415,11 +428,10 @@ class TsSweep:
     label: str = ""
     results: list[Result] = field(default_factory=list)
 
-    def rows(self) -> list[dict]:
-        """One row per ``Ts`` (for tables and CSV)."""
-        return [{"Ts": float(T), "max_abs_error": float(e), "rms_error": float(r),
-                 "max_abs_v": float(vm), "max_abs_deviation": float(dv),
-                 "ratio_to_continuous": float(e / self.continuous), "success": ok}
+    def rows(self) -> list[TsSweepRow]:
+        """One row per ``Ts`` (for tables and CSV: ``dataclasses.asdict(row)``)."""
+        return [TsSweepRow(float(T), float(e), float(r), float(vm), float(dv),
+                           float(e / self.continuous), bool(ok))
                 for T, e, r, vm, dv, ok in zip(self.Ts, self.max_abs_error, self.rms_error,
                                                self.max_abs_v, self.max_abs_deviation,
                                                self.success, strict=True)]
