@@ -8,9 +8,11 @@ from rabc import (
     ControllerRuntime,
     DeadZoneModel,
     Discretisation,
+    SampledOptions,
     StrictFeedbackSystem,
     step_function,
 )
+from rabc.deploy.codegen import c_sources
 from rabc.design.discrete import guard_bounds
 from rabc.study import example1, example2
 
@@ -160,3 +162,23 @@ def test_bad_input_is_refused_in_the_users_terms(loop2):
         ctrl.step(0.0, [0.0, 0.0, 0.0])
     with pytest.raises(TypeError, match="law must be a ControllerLaw"):
         ControllerRuntime(loop2)
+    with pytest.raises(TypeError, match=r"discretisation must be a Discretisation \(Ts, method"):
+        ControllerRuntime(law, 1e-3)
+    with pytest.raises(TypeError, match="guard must be true or false"):
+        Discretisation(guard="no")
+
+
+def test_one_discretisation_for_sampled_runs_the_runtime_and_the_export(loop2):
+    """The defaults live in Discretisation; SampledOptions carries one, and the stepping
+    controller and the C export use the one they are given."""
+    assert SampledOptions().discretisation == Discretisation()
+    d = Discretisation(2e-3, "rk4", guard=False)
+    o = SampledOptions(Ts=2e-3, method="rk4", guard=False, noise=1e-4)
+    assert o.discretisation == d
+    ctrl = ControllerRuntime.from_loop(loop2, o.discretisation)
+    assert ctrl.discretisation == d
+    assert np.isinf(ctrl.lower).all() and np.isinf(ctrl.upper).all()  # guard=False
+    files, ctx = c_sources(loop2.law, reference=loop2.reference, discretisation=d)
+    assert ctx.discretisation == d and ctx.sizes.sz_w >= 1
+    header = files["rabc.h"]
+    assert "#define RABC_TS   0.002  /*" in header and "over Ts by rk4," in header

@@ -31,7 +31,7 @@ import casadi as ca
 import numpy as np
 
 from .. import _validate as V
-from ..design.discrete import step_function
+from ..design.discrete import Discretisation, step_function
 from ..errors import ParameterError
 from . import compiled as _compiled
 from .budget import Budget
@@ -105,10 +105,10 @@ class _Engine:
              [out.reshape(-1, order="F")])
         return out
 
-    def step(self, method: str, guard: bool) -> ca.Function:
-        return self._cached(("step", method, guard),
-                            lambda: step_function(self.law, method, self.loop.reference,
-                                                  guard=guard))
+    def step(self, d: Discretisation) -> ca.Function:
+        return self._cached(("step", d.method, d.guard),
+                            lambda: step_function(self.law, d.method, self.loop.reference,
+                                                  guard=d.guard))
 
     def plant_integrator(self, o: SampledOptions) -> ca.Function:
         s, tau = ca.SX.sym("x", self.n), ca.SX.sym("tau")
@@ -131,7 +131,7 @@ class _Engine:
         n, nxi = self.n, self.law.n_states
         npp, npc = self.pp.size, self.law.params.size
         F = self.plant_integrator(o)
-        step = self.step(o.method, o.guard)
+        step = self.step(o.discretisation)
         s = ca.MX.sym("s", n + nxi + 1)        # [x; ξ; command waiting to be applied]
         w = ca.MX.sym("w", 1 + n)              # [t_k; noise_k]
         c = ca.MX.sym("c", npp + npc + n + 1)  # [plant values; controller p; q; v_max]
