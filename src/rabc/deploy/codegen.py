@@ -28,15 +28,7 @@ from ..design.discrete import Discretisation, step_function
 from ..design.law import ControllerLaw
 from ..errors import ParameterError
 from ..model.reference import Reference
-from .context import (
-    CFLAGS,
-    REALS,
-    ExportContext,
-    FunctionSizes,
-    c_literal,
-    check_real,
-    core_name,
-)
+from .context import CFLAGS, REALS, ExportContext, FunctionSizes, core_name
 from .resources import NOT_MEASURED, measure
 from .runtime import check_discretisation, check_law_and_reference
 
@@ -277,16 +269,14 @@ def c_sources(law: ControllerLaw, *, reference: Reference | None = None,
     """
     check_law_and_reference(law, reference)
     d = check_discretisation(discretisation)
-    check_real(real)
     core = core_name(prefix)
     p = law.params.pack(params)
     xi_init = law.xi0 if xi0 is None else V.vector("xi0", xi0, law.n_states)
-    for v in (*p, *xi_init):
-        c_literal(v)  # finite, before any work
     fn = step_function(law, d.method, reference, guard=d.guard, signals=False)
     fn = ca.Function(core, fn.sx_in(), fn.call(fn.sx_in()), fn.name_in(), fn.name_out())
-    ctx = ExportContext(law=law, discretisation=d, reference=reference,
-                        p=tuple(float(v) for v in p), xi0=tuple(float(v) for v in xi_init),
+    ctx = ExportContext(law=law, discretisation=d, reference=reference,  # validated here,
+                        p=tuple(float(v) for v in p),                 # before generating
+                        xi0=tuple(float(v) for v in xi_init),
                         real=real, prefix=prefix, title=title, sizes=FunctionSizes.of(fn))
     src, hdr = generate(fn, real)
     values = ctx.template_values()
