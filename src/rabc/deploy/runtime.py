@@ -64,6 +64,8 @@ class ControllerRuntime:
 
     Attributes
     ----------
+    discretisation : Discretisation
+        The one in use (``discretisation.Ts`` is the period each :meth:`step` advances).
     function : casadi.Function
         The step with the reference inside (or with ``r`` as an input when there is no
         reference): inputs ``t, x, xi, [r,] p, Ts``, outputs ``v, xi_next, signals``.
