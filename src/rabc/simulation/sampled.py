@@ -41,7 +41,7 @@ from .failures import cvodes_flag
 from .options import T_FINAL, SampledOptions
 from .result import IntegratorStats, Result, Status
 
-__all__ = ["SWEEP_TS", "TsSweep", "TsSweepRow", "prepare_sampled", "simulate_sampled", "ts_sweep"]
+__all__ = ["SWEEP_TS", "TsRow", "TsSweep", "prepare_sampled", "simulate_sampled", "ts_sweep"]
 
 #: The default sweep of sample periods (each divides the paper's 80 s horizon, ``T_FINAL``).
 SWEEP_TS = (1e-4, 2e-4, 5e-4, 1e-3, 2e-3, 2.5e-3, 4e-3, 5e-3, 1e-2)
@@ -317,25 +317,15 @@ def simulate_sampled(loop, t_final: float = T_FINAL, *, params: Mapping[str, obj
     done = k0  # periods completed
     S = np.hstack(S_cols) if S_cols else np.zeros((s0.size, 0))
     Y = np.hstack(Y_cols) if Y_cols else np.zeros((0, 0))
-    result = _assemble(loop, eng, done, o, s0, S, Y, pp, P, n, nxi)
-    result.status, result.message = status, message
-    result.stats = IntegratorStats(
-        nsteps=done * o.rk_steps if o.plant_integrator == "rk4" else 0, samples=done,
-        wall_s=wall)
-    result.options = o
-    if result.success:
-        for nm, arr in result.signals.items():
-            if not np.all(np.isfinite(arr)):
-                j = int(np.flatnonzero(~np.isfinite(arr))[0])
-                result.status = Status.NONFINITE
-                result.message = f"signal {nm} became NaN or Inf at t = {result.time[j]:.6g} s"
-                break
-    return result
+    stats = IntegratorStats(nsteps=done * o.rk_steps if o.plant_integrator == "rk4" else 0,
+                            samples=done, wall_s=wall)
+    return _assemble(loop, eng, done, o, s0, S, Y, pp, P, n, nxi, status, message, stats)
 
 
 def _assemble(loop, eng: _Engine, N: int, o: SampledOptions, s0, S, Y, pp, P, n,
-              nxi) -> Result:
-    """Signals on the logging grid from the per-period outputs."""
+              nxi, status: Status, message: str, stats: IntegratorStats) -> Result:
+    """The Result: signals on the logging grid from the per-period outputs (a run that
+    reached ``t_final`` with a signal that is not finite is ``NONFINITE``)."""
     law = loop.law
     m, Ts = o.substeps, o.Ts
     nsig = len(law.signal_names)
@@ -367,28 +357,26 @@ def _assemble(loop, eng: _Engine, N: int, o: SampledOptions, s0, S, Y, pp, P, n,
     for i in range(n):
         signals[f"x{i + 1}_meas"] = held(x_meas[i:i + 1])[0] if N else np.full(1, np.nan)
     signals["v_cmd"] = held(v_cmd[None, :])[0] if N else np.full(1, np.nan)
+    if status == Status.SUCCESS:
+        for nm, arr in signals.items():
+            if not np.all(np.isfinite(arr)):
+                j = int(np.flatnonzero(~np.isfinite(arr))[0])
+                status = Status.NONFINITE
+                message = f"signal {nm} became NaN or Inf at t = {time[j]:.6g} s"
+                break
     return Result(
         time=time,
         signals=signals,
+        status=status,
+        message=message,
+        stats=stats,
+        options=o,
         params=loop.values(P),
         controller=law.name,
         state_labels=tuple(loop.state_names),
         extra={"samples": {"t": np.arange(N) * Ts, "x_meas": x_meas.T.copy(),
                            "v_cmd": np.asarray(v_cmd).copy(), "xi": xi_k.T.copy()}},
     )
-
-
-@dataclass(frozen=True)
-class TsSweepRow:
-    """One sample period of a :class:`TsSweep` (a row of its table and CSV)."""
-
-    Ts: float
-    max_abs_error: float
-    rms_error: float
-    max_abs_v: float
-    max_abs_deviation: float
-    ratio_to_continuous: float
-    success: bool
 
 
 @dataclass(frozen=True)
@@ -428,13 +416,26 @@ class TsSweep:
     label: str = ""
     results: list[Result] = field(default_factory=list)
 
-    def rows(self) -> list[TsSweepRow]:
+    def rows(self) -> list[TsRow]:
         """One row per ``Ts`` (for tables and CSV: ``dataclasses.asdict(row)``)."""
-        return [TsSweepRow(float(T), float(e), float(r), float(vm), float(dv),
-                           float(e / self.continuous), bool(ok))
+        return [TsRow(float(T), float(e), float(r), float(vm), float(dv),
+                      float(e / self.continuous), bool(ok))
                 for T, e, r, vm, dv, ok in zip(self.Ts, self.max_abs_error, self.rms_error,
                                                self.max_abs_v, self.max_abs_deviation,
                                                self.success, strict=True)]
+
+
+@dataclass(frozen=True)
+class TsRow:
+    """One sample period of a :class:`TsSweep` (NaN where the run failed)."""
+
+    Ts: float
+    max_abs_error: float
+    rms_error: float
+    max_abs_v: float
+    max_abs_deviation: float
+    ratio_to_continuous: float
+    success: bool
 
 
 def ts_sweep(loop, Ts: Sequence[float] = SWEEP_TS, t_final: float = T_FINAL, *,
