@@ -45,26 +45,6 @@ JSON_DOCUMENTS = {
 #: Left to the parts of the work that own these files (each is removed from here as it is
 #: typed; an entry that no longer occurs fails the test, so that the list only shrinks).
 PENDING = {
-    # the export context and the discretisation (deploy/, simulation/buffers.py)
-    "rabc.deploy.codegen.export_c(params: Mapping[str, object] | None)",
-    "rabc.deploy.codegen.c_sources(params: Mapping[str, object] | None)",
-    "rabc.deploy.codegen.c_sources -> tuple[dict[str, str], dict]",
-    "rabc.deploy.codegen.render_template(ctx: dict)",
-    "rabc.deploy.fmu.fmu_variables -> list[dict]",
-    "rabc.deploy.fmu.export_fmu(params: Mapping[str, object] | None)",
-    "rabc.deploy.pycontrol.to_nlsys(params: Mapping[str, object] | None)",
-    "rabc.deploy.pycontrol.to_nlsys: no return annotation",
-    "rabc.deploy.resources.Resources.sections: dict[str, int] | None",
-    "rabc.deploy.resources.Resources.frames: dict[str, int]",
-    "rabc.deploy.resources.measure(files: dict[str, str])",
-    "rabc.deploy.resources.measure(ctx: dict)",
-    "rabc.deploy.runtime.ControllerRuntime.__init__(params: Mapping[str, object] | None)",
-    "rabc.deploy.runtime.ControllerRuntime.signals -> dict[str, float]",
-    "rabc.simulation.buffers.call: no return annotation",
-    # the paper's horizon in one place: these lines carry the repeated t_final default
-    "rabc.simulation.closedloop.ClosedLoop.simulate: no return annotation",
-    "rabc.simulation.continuous.simulate(params: Mapping[str, object] | None)",
-    "rabc.simulation.sampled.simulate_sampled(params: Mapping[str, object] | None)",
     # the tuned file written with tomlkit (tuning/report.py)
     "rabc.tuning.report.tuned_scenario_text(values: dict[str, float])",
     # the adaptation modes (design/adaptation.py)

@@ -28,6 +28,7 @@ from ..design.discrete import Discretisation, step_function
 from ..design.law import ControllerLaw
 from ..errors import ParameterError
 from ..model.reference import Reference
+from ..model.values import ParamValues
 from .context import CFLAGS, REALS, ExportContext, FunctionSizes, core_name
 from .resources import NOT_MEASURED, measure
 from .runtime import check_discretisation, check_law_and_reference
@@ -174,7 +175,7 @@ def export_c(
     *,
     reference: Reference | None = None,
     discretisation: Discretisation | None = None,
-    params: Mapping[str, object] | None = None,
+    params: ParamValues | None = None,
     xi0=None,
     real: str = "double",
     prefix: str = "rabc",
@@ -260,7 +261,7 @@ def check_folder(out, force: bool) -> Path:
 
 def c_sources(law: ControllerLaw, *, reference: Reference | None = None,
               discretisation: Discretisation | None = None,
-              params: Mapping[str, object] | None = None, xi0=None, real: str = "double",
+              params: ParamValues | None = None, xi0=None, real: str = "double",
               prefix: str = "rabc", title: str = "") -> tuple[Mapping[str, str], ExportContext]:
     """The files of a C export, ``{name: text}``, and the context they were rendered with.
 

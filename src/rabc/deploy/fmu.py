@@ -20,7 +20,6 @@ import subprocess
 import sys
 import tempfile
 import zipfile
-from collections.abc import Mapping
 from dataclasses import dataclass
 from importlib.resources import files as package_files
 from pathlib import Path
@@ -34,6 +33,7 @@ from ..design.discrete import Discretisation
 from ..design.law import ControllerLaw
 from ..errors import InputError, ParameterError
 from ..model.reference import Reference
+from ..model.values import ParamValues
 from ..simulation.compiled import compiler
 from .codegen import c_sources, check_folder, generate, render_template
 from .context import CFLAGS, ExportContext, FunctionSizes
@@ -194,7 +194,7 @@ def export_fmu(
     *,
     reference: Reference | None = None,
     discretisation: Discretisation | None = None,
-    params: Mapping[str, object] | None = None,
+    params: ParamValues | None = None,
     xi0=None,
     real: str = "double",
     prefix: str = "rabc",

@@ -14,7 +14,6 @@ input ``x1`` to the plant's output ``x1``, and so on, and the plant's input to `
 
 from __future__ import annotations
 
-from collections.abc import Mapping
 from typing import TYPE_CHECKING
 
 import casadi as ca
@@ -23,6 +22,7 @@ import numpy as np
 from ..design.law import ControllerLaw
 from ..errors import InputError
 from ..model.reference import Reference
+from ..model.values import ParamValues
 from .runtime import check_law_and_reference
 
 if TYPE_CHECKING:  # an optional dependency (rabc[control]), imported when used
@@ -41,7 +41,7 @@ def _control():
 
 
 def to_nlsys(law: ControllerLaw, reference: Reference | None = None, *,
-             params: Mapping[str, object] | None = None, name: str | None = None,
+             params: ParamValues | None = None, name: str | None = None,
              input_names: list[str] | None = None) -> control.NonlinearIOSystem:
     """The continuous-time controller as a ``control.NonlinearIOSystem``.
 

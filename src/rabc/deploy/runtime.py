@@ -19,6 +19,7 @@ from ..design.discrete import Discretisation, guard_bounds, step_function
 from ..design.law import ControllerLaw
 from ..errors import InputTypeError, ParameterError
 from ..model.reference import Reference
+from ..model.values import ParamValues
 
 __all__ = ["ControllerRuntime", "check_discretisation", "check_law_and_reference"]
 
@@ -92,7 +93,7 @@ class ControllerRuntime:
     """
 
     def __init__(self, law: ControllerLaw, discretisation: Discretisation | None = None, *,
-                 reference: Reference | None = None, params: Mapping[str, object] | None = None,
+                 reference: Reference | None = None, params: ParamValues | None = None,
                  xi0=None) -> None:
         check_law_and_reference(law, reference)
         self.law = law

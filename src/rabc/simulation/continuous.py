@@ -15,6 +15,7 @@ from collections.abc import Callable, Mapping
 import numpy as np
 
 from .. import _validate as V
+from ..model.values import ParamValues
 from .budget import Budget
 from .buffers import EvaluationError
 from .failures import check_states, cvodes_flag, describe_failure, largest_state
@@ -24,7 +25,7 @@ from .result import IntegratorStats, Result, Status
 __all__ = ["simulate"]
 
 
-def simulate(loop, t_final: float = T_FINAL, *, params: Mapping[str, object] | None = None,
+def simulate(loop, t_final: float = T_FINAL, *, params: ParamValues | None = None,
              x0=None, xi0=None, options: SimOptions | None = None, **kwargs) -> Result:
     """Simulate ``loop`` on ``[0, t_final]`` and log every signal on a grid of step ``dt``.
 

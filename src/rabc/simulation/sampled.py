@@ -24,7 +24,7 @@ import dataclasses
 import math
 import time as _time
 import weakref
-from collections.abc import Hashable, Mapping, Sequence
+from collections.abc import Hashable, Sequence
 from dataclasses import dataclass, field
 
 import casadi as ca
@@ -33,6 +33,7 @@ import numpy as np
 from .. import _validate as V
 from ..design.discrete import Discretisation, step_function
 from ..errors import ParameterError
+from ..model.values import ParamValues
 from . import compiled as _compiled
 from .budget import Budget
 from .buffers import Evaluator
@@ -215,7 +216,7 @@ def prepare_sampled(loop, options: SampledOptions) -> None:
     _engine(loop).period(options)
 
 
-def simulate_sampled(loop, t_final: float = T_FINAL, *, params: Mapping[str, object] | None = None,
+def simulate_sampled(loop, t_final: float = T_FINAL, *, params: ParamValues | None = None,
                      x0=None, xi0=None, options: SampledOptions | None = None,
                      **kwargs) -> Result:
     """Simulate ``loop`` with its controller sampled every ``Ts`` and a zero-order hold.
