@@ -12,7 +12,6 @@ from __future__ import annotations
 import argparse
 import json
 import platform
-import shutil
 import subprocess
 import sys
 import tempfile
@@ -21,8 +20,9 @@ from pathlib import Path
 
 import numpy as np
 
-from rabc import ControllerRuntime, export_c
+from rabc import ControllerRuntime, Discretisation, export_c
 from rabc.deploy import CFLAGS
+from rabc.simulation.compiled import compiler
 from rabc.study import example2
 
 BENCH_C = r"""
@@ -60,13 +60,15 @@ int main(int argc, char **argv) {
 
 
 def bench_c(method: str, iterations: int) -> dict:
-    cc = shutil.which("gcc") or shutil.which("cc")
-    if cc is None:
+    found = compiler()  # the probe every compiled path of rabc uses
+    if found is None:
         return {"error": "no C compiler"}
+    cc = found[0]
     loop = example2.loop("rabc")
     with tempfile.TemporaryDirectory() as tmp:
         d = Path(tmp)
-        export_c(loop.law, d, reference=loop.reference, Ts=1e-3, method=method)
+        export_c(loop.law, d, reference=loop.reference,
+                 discretisation=Discretisation(1e-3, method))
         (d / "bench.c").write_text(BENCH_C)
         flags = CFLAGS.split()
         subprocess.run([cc, *flags, "-o", "bench", "bench.c", "rabc.c", "rabc_step_casadi.c",
@@ -82,7 +84,7 @@ def bench_c(method: str, iterations: int) -> dict:
 
 def bench_python(method: str, calls: int = 5000, batches: int = 7) -> dict:
     loop = example2.loop("rabc")
-    ctrl = ControllerRuntime.from_loop(loop, 1e-3, method)
+    ctrl = ControllerRuntime.from_loop(loop, Discretisation(1e-3, method))
     x = np.array([0.01, 0.02])
     best = np.inf
     for _ in range(batches):

@@ -1,13 +1,22 @@
 """Sampled-data simulation: ZOH, noise, quantisation, saturation, delay, errors, command line."""
 
 import csv
+import dataclasses
 import re
 
 import numpy as np
 import pytest
 from scipy.integrate import solve_ivp
 
-from rabc import ControllerRuntime, SampledOptions, load_scenario, plots, simulate_sampled, ts_sweep
+from rabc import (
+    ControllerRuntime,
+    Discretisation,
+    SampledOptions,
+    load_scenario,
+    plots,
+    simulate_sampled,
+    ts_sweep,
+)
 from rabc.cli import main
 from rabc.scenarios import packaged
 from rabc.study import example1, example2
@@ -105,7 +114,7 @@ def test_the_run_is_the_stepping_controller_on_the_measurements(loop2):
     res = simulate_sampled(loop2, 2.0, Ts=2e-3, method="rk4", noise=1e-4, seed=3,
                            plant_integrator="rk4")
     s = res.extra["samples"]
-    ctrl = ControllerRuntime.from_loop(loop2, 2e-3, "rk4")
+    ctrl = ControllerRuntime.from_loop(loop2, Discretisation(2e-3, "rk4"))
     for k, (t, x) in enumerate(zip(s["t"], s["x_meas"], strict=True)):
         assert ctrl.step(t, x) == pytest.approx(s["v_cmd"][k], rel=1e-12, abs=1e-12)
         np.testing.assert_allclose(ctrl.state, s["xi"][k + 1], rtol=1e-12, atol=1e-12)
@@ -245,3 +254,24 @@ def test_example1_and_the_figures(tmp_path):
     plots.save(plots.fig_ts_sweep(sw), tmp_path / "sweep.png")
     assert (tmp_path / "cmp.png").stat().st_size > 1000
     assert (tmp_path / "sweep.png").stat().st_size > 1000
+
+
+def test_the_period_cache_key_holds_every_setting_that_shapes_the_period():
+    """The key is derived from the options: a setting that shapes the period Function changes
+    it, one that is an input or read between calls does not. A new field must be added here."""
+    from rabc.simulation.sampled import NOT_IN_PERIOD, _key
+
+    base = SampledOptions()
+    shaping = {"Ts": 2e-3, "method": "rk4", "guard": False, "delay": True, "substeps": 2,
+               "plant_integrator": "rk4", "rtol": 1e-9, "atol": 1e-11, "rk_steps": 8,
+               "max_steps": 10, "compiled": False, "quantisation": 1e-3, "saturation": 5.0}
+    inputs = {"noise": 1e-3, "seed": 3, "truncate": True, "state_bound": 10.0, "timeout": 5.0}
+    fields = {f.name for f in dataclasses.fields(SampledOptions)}
+    assert set(shaping) | set(inputs) == fields and set(inputs) == NOT_IN_PERIOD
+    for name, value in shaping.items():
+        assert _key(base.replace(**{name: value})) != _key(base), name
+    for name, value in inputs.items():
+        assert _key(base.replace(**{name: value})) == _key(base), name
+    # the quantisation step and the actuator limit are inputs: only whether they are set counts
+    assert _key(base.replace(saturation=5.0)) == _key(base.replace(saturation=7.0))
+    assert _key(base.replace(quantisation=1e-3)) == _key(base.replace(quantisation=1e-4))
