@@ -4,8 +4,9 @@
   depend on nor fill the user's cache. Compilation itself stays on: it is the default path.
 - Matplotlib draws without a GUI.
 - Every fenced ``python`` and ``sh`` block of ``README.md`` and ``docs/*.md`` runs (Sybil), in
-  one working folder per session, in the order of the file: Python blocks of one file share
-  their names; ``sh`` blocks run in bash with this environment's ``bin`` first on ``PATH``. A
+  a working folder of its own file (so that no file depends on what another wrote, nor on the
+  order the files run in), in the order of the file: Python blocks of one file share their
+  names; ``sh`` blocks run in bash with this environment's ``bin`` first on ``PATH``. A
   ``toml file=NAME`` block is written to ``NAME`` there, and a ``toml patch=NAME`` block
   replaces the lines of ``NAME`` whose keys it sets, as a reader following the text would.
   ``<!-- skip: next "why" -->`` before a block skips it (the install commands, which CI runs
@@ -31,14 +32,18 @@ os.environ["RABC_CACHE_DIR"] = _CACHE.name
 os.environ.setdefault("MPLBACKEND", "Agg")
 
 
-#: The working folder of the documentation's snippets (removed at exit).
+#: The working folders of the documentation's snippets, one per file (removed at exit).
 _DOCS = tempfile.TemporaryDirectory(prefix="rabc-test-docs-")
-DOCS_DIR = Path(_DOCS.name)
+
+
+def _folder(example) -> Path:
+    return example.namespace["__dir__"]
 
 
 def _enter(namespace: dict) -> None:
     namespace["__cwd__"] = os.getcwd()
-    os.chdir(DOCS_DIR)
+    namespace["__dir__"] = Path(tempfile.mkdtemp(dir=_DOCS.name))
+    os.chdir(namespace["__dir__"])
 
 
 def _leave(namespace: dict) -> None:
@@ -49,7 +54,7 @@ def _run_shell(example) -> str | None:
     env = dict(os.environ, PATH=os.path.dirname(sys.executable) + os.pathsep
                + os.environ.get("PATH", ""))
     proc = subprocess.run(["bash", "-euo", "pipefail", "-c", example.parsed],
-                          cwd=DOCS_DIR, env=env, capture_output=True,
+                          cwd=_folder(example), env=env, capture_output=True,
                           text=True, timeout=1200)
     if proc.returncode != 0:
         return (f"exit status {proc.returncode}\n--- stdout\n{proc.stdout}\n"
@@ -72,7 +77,7 @@ class FileBlockParser:
     @staticmethod
     def evaluate(example) -> str | None:
         action, name, text = example.parsed
-        path = DOCS_DIR / name
+        path = _folder(example) / name
         if action == "file":
             path.write_text(text)
             return None

@@ -2,7 +2,7 @@
 
 Plain Python scalar arithmetic (``math``) for the right-hand side, NumPy for the state vector,
 ``scipy.integrate.solve_ivp(method="LSODA")`` or python-control's ``nlsys`` +
-``input_output_response`` to integrate. The laws are those of EQUATIONS.md (§3–§6, §7) for
+``input_output_response`` to integrate. The laws are those of docs/theory.md (§3–§6, §9) for
 n = 1 and n = 2, where the tuning-function correction is empty; the derivatives of ``α_1`` that
 Example 2 needs are written out by hand, as is the reference's ``y_d'`` and ``y_d''``.
 

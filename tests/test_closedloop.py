@@ -104,7 +104,8 @@ def test_one_built_loop_serves_many_runs():
 
 
 def _scipy_example1(t_eval):
-    """Example 1's RABC loop written out by hand from EQUATIONS.md, with no rabc code."""
+    """Example 1's RABC loop written out by hand from docs/theory.md (§3–§6, §9), with no
+    rabc code."""
     k, c, ks, eps = 100.0, 1.0, 1.0, 0.01
     Gamma, gamma, M, m = 500.0, 500.0, 100.0, 1.0
 

@@ -12,6 +12,7 @@ import pkgutil
 import re
 import sys
 import tempfile
+import textwrap
 import traceback
 
 from . import __version__, commands
@@ -21,11 +22,23 @@ from .errors import RabcError
 __all__ = ["main"]
 
 
+class _Formatter(argparse.HelpFormatter):
+    """argparse's help, with every line of a text wrapped on its own: the description is one
+    line, the exit statuses one line each (continued under their text)."""
+
+    def _fill_text(self, text: str, width: int, indent: str) -> str:
+        return "\n".join(textwrap.fill(line, width, initial_indent=indent,
+                                        subsequent_indent=indent + " " * (5 * line[:1].isdigit()))
+                         for line in text.splitlines())
+
+
 class _Parser(argparse.ArgumentParser):
     """argparse, with ``-1e-3`` read as a (negative) number rather than an option name, so that
-    ``--sample-time -1e-3`` gets rabc's own message."""
+    ``--sample-time -1e-3`` gets rabc's own message; every command's help ends with its exit
+    statuses."""
 
     def __init__(self, *args, **kwargs) -> None:
+        kwargs.setdefault("formatter_class", _Formatter)
         super().__init__(*args, **kwargs)
         self._negative_number_matcher = re.compile(r"^-(\d+\.?\d*|\.\d+)([eE][-+]?\d+)?$")
 

@@ -1,4 +1,5 @@
-"""``--timeout`` (a wall-clock limit per run) and the progress of a long run on a terminal."""
+"""``--timeout`` (a wall-clock limit per run), ``--t-final`` (the horizon) and the progress of
+a long run on a terminal."""
 
 from __future__ import annotations
 
@@ -7,12 +8,15 @@ import contextlib
 import math
 import sys
 
+from ..errors import InputError
+from ..scenarios import ScenarioError
 from ..simulation.budget import progress_to
 
-__all__ = ["add_timeout_argument", "terminal_progress"]
+__all__ = ["add_t_final_argument", "add_timeout_argument", "terminal_progress", "with_t_final"]
 
 
 def _seconds(text: str) -> float:
+    """A number of seconds > 0 (argparse's type: its message names the option)."""
     try:
         value = float(text)
     except ValueError:
@@ -28,6 +32,22 @@ def add_timeout_argument(parser: argparse.ArgumentParser) -> None:
                         help="wall-clock limit of each run: a run that takes longer stops "
                              "with status timeout and keeps what it reached (replaces "
                              "[simulation] timeout)")
+
+
+def add_t_final_argument(parser: argparse.ArgumentParser) -> None:
+    """``--t-final SECONDS``: it replaces the file's ``[simulation] t_final``."""
+    parser.add_argument("--t-final", metavar="SECONDS", type=_seconds, default=None,
+                        help="simulate to this time instead of [simulation] t_final (a "
+                             "sample time must divide it)")
+
+
+def with_t_final(scenario, t_final: float | None):
+    """``scenario`` run to ``--t-final`` (``None``: its own ``t_final``); a setting of the file
+    that the new horizon breaks is refused naming the option."""
+    try:
+        return scenario.with_t_final(t_final)
+    except ScenarioError as exc:
+        raise InputError(f"--t-final {t_final:g} does not fit the file: {exc}") from None
 
 
 @contextlib.contextmanager

@@ -11,8 +11,8 @@ from .._io import ensure_writable_dir
 from ..campaign import STORE_NAME, Store, campaign_def, campaign_options, run_campaign
 from ..campaign.worker import runner
 from ..errors import InputError
-from ._exit import EXIT_CHECK_FAILED, EXIT_INTERRUPTED
-from ._limits import add_timeout_argument
+from ._exit import EXIT_CHECK_FAILED, EXIT_INTERRUPTED, exit_statuses
+from ._limits import add_t_final_argument, add_timeout_argument, with_t_final
 from .simulate import load_scenario, one_line_warnings
 
 __all__ = ["add_parser", "run"]
@@ -21,6 +21,11 @@ __all__ = ["add_parser", "run"]
 def add_parser(sub) -> argparse.ArgumentParser:
     p = sub.add_parser(
         "campaign", help="run the Monte-Carlo campaign of a scenario file",
+        epilog=exit_statuses(
+            "at least one run reached t_final (failed runs are results of the study, "
+            "counted in summary.md)",
+            "no run reached t_final; summary.md was still written",
+            "every finished run is kept: the same command resumes"),
         description="Draw the runs of the [campaign] table of a scenario file, simulate them "
                     "on a local process pool (default) or a Dask cluster, record each run in "
                     "DIR/campaign.sqlite as it finishes, and write DIR/summary.md and figures. "
@@ -42,6 +47,7 @@ def add_parser(sub) -> argparse.ArgumentParser:
                         "(by default it is compiled once, when a C compiler is found, and "
                         "cached; the results are the same)")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
+    add_t_final_argument(p)
     add_timeout_argument(p)
     return p
 
@@ -51,7 +57,7 @@ def run(args) -> int:
         raise InputError(f"--workers must be >= 1, got {args.workers}")
     if args.chunk_size is not None and args.chunk_size < 1:
         raise InputError(f"--chunk-size must be >= 1, got {args.chunk_size}")
-    scenario = load_scenario(args.file).with_timeout(args.timeout)
+    scenario = with_t_final(load_scenario(args.file), args.t_final).with_timeout(args.timeout)
     compiled = False if args.no_compile else None
     options = campaign_options(scenario, compiled)  # checks [campaign] before building
     with one_line_warnings("campaign"):

@@ -9,6 +9,7 @@ from ..deploy.codegen import REALS, export_c
 from ..errors import InputError, ParameterError
 from ..scenarios import load
 from ..study import EXAMPLES
+from ._exit import exit_statuses
 
 __all__ = [
     "add_export_options",
@@ -88,6 +89,7 @@ def cli_errors(exc: ParameterError, out: str) -> ParameterError:
 def add_parser(sub) -> argparse.ArgumentParser:
     p = sub.add_parser(
         "export-c", help="write the controller step as C99 source",
+        epilog=exit_statuses("the export was written"),
         description="Write C99 source and a header for one sample of the controller "
                     "(inputs t, x and the controller state; outputs v and the next state), "
                     "with an example 1 kHz loop, a replay check, a step benchmark, a Makefile "

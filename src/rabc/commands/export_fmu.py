@@ -7,7 +7,7 @@ import sys
 
 from ..deploy.fmu import export_fmu
 from ..errors import ParameterError
-from ._exit import EXIT_CHECK_FAILED
+from ._exit import EXIT_CHECK_FAILED, exit_statuses
 from .export_c import add_export_options, cli_errors, export_kwargs
 
 __all__ = ["add_parser", "run"]
@@ -16,6 +16,8 @@ __all__ = ["add_parser", "run"]
 def add_parser(sub) -> argparse.ArgumentParser:
     p = sub.add_parser(
         "export-fmu", help="write the controller as an FMI 2.0 co-simulation FMU",
+        epilog=exit_statuses("the FMU was written",
+                             "the compiler did not build the FMU's library (nothing was written)"),
         description="Write <prefix>.fmu: an FMI 2.0 co-simulation FMU of one sample of the "
                     "controller (inputs: the measured states; outputs: v, u_d and the "
                     "estimates; parameters: the sample time and the controller's gains), "

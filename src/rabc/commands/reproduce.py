@@ -8,13 +8,18 @@ import time
 
 from ..analysis.verdict import verdict
 from ..study.reproduce import reproduce
-from ._exit import EXIT_CHECK_FAILED
+from ._exit import EXIT_CHECK_FAILED, exit_statuses
 
 __all__ = ["add_parser", "run"]
 
 
 def add_parser(sub) -> argparse.ArgumentParser:
     p = sub.add_parser("reproduce", help="re-run the paper's Examples 1 and 2",
+                       epilog=exit_statuses(
+                           "every run reached t_final and every check of it held (a claim "
+                           "of the paper not reproduced is reported, not an error)",
+                           "a run stopped early or a check of it did not hold; every "
+                           "output was still written"),
                        description="Re-run the paper's comparative study and write "
                                    "fig1.png … fig9.png, metrics.csv and report.md into a "
                                    "folder. Every run is certified; the exit status is 1 "

@@ -8,7 +8,7 @@ from pathlib import Path
 
 from .._io import check_writable_dir
 from ..errors import InputError
-from ._exit import EXIT_INTERRUPTED
+from ._exit import EXIT_INTERRUPTED, exit_statuses
 from .simulate import load_scenario, one_line_warnings
 
 __all__ = ["add_parser", "run"]
@@ -17,6 +17,8 @@ __all__ = ["add_parser", "run"]
 def add_parser(sub) -> argparse.ArgumentParser:
     p = sub.add_parser(
         "sensitivity", help="Sobol indices of metrics over a scenario's uncertain parameters",
+        epilog=exit_statuses("the indices were written", None,
+                             "every finished run is kept: the same command continues"),
         description="Global sensitivity of per-run metrics to the uncertain parameters of a "
                     "scenario file (its [campaign.parameters], or with --of tune the "
                     "controller fields of [tune.parameters] within their boxes): Sobol "

@@ -24,8 +24,8 @@ from ..simulation.metrics import write_metrics_csv
 from ..simulation.options import SampledOptions
 from ..simulation.sampled import simulate_sampled
 from ..tuning.definition import tune_def
-from ._exit import EXIT_CHECK_FAILED
-from ._limits import add_timeout_argument, terminal_progress
+from ._exit import EXIT_CHECK_FAILED, exit_statuses
+from ._limits import add_t_final_argument, add_timeout_argument, terminal_progress, with_t_final
 from ._sampled import add_sampled_arguments, sampled_options
 
 __all__ = [
@@ -46,12 +46,17 @@ _GREEK = {"alpha", "beta", "gamma", "delta", "epsilon", "zeta", "eta", "theta", 
 def add_parser(sub) -> argparse.ArgumentParser:
     p = sub.add_parser(
         "simulate", help="run a scenario file",
+        epilog=exit_statuses(
+            "the run reached t_final and every check that applies held (the gain condition "
+            "(53), the certificate)",
+            "the run stopped early or a check did not hold; every output was still written"),
         description="Run a scenario file (or a shipped one: example1, example2) and write "
                     "metrics.csv, the signals (CSV, and Parquet when pyarrow is installed) "
                     "and the standard figures into a folder.")
     p.add_argument("file", metavar="FILE", help="scenario file, or the name of a shipped one")
     p.add_argument("--out", metavar="DIR", default=None,
                    help="output folder (default: rabc-out/<scenario name>)")
+    add_t_final_argument(p)
     add_timeout_argument(p)
     add_sampled_arguments(p)
     return p
@@ -142,7 +147,7 @@ def default_out(scenario, sampled: SampledOptions | None) -> Path:
 
 def run(args) -> int:
     t0 = time.perf_counter()
-    scenario = load_scenario(args.file).with_timeout(args.timeout)
+    scenario = with_t_final(load_scenario(args.file), args.t_final).with_timeout(args.timeout)
     check_other_tables(scenario)
     # every option is checked before anything is written; the command line's sampled-data
     # options replace the file's

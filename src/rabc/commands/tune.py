@@ -8,7 +8,7 @@ from pathlib import Path
 
 from .._io import ensure_writable_dir
 from ..errors import InputError
-from ._exit import EXIT_CHECK_FAILED, EXIT_INTERRUPTED
+from ._exit import EXIT_CHECK_FAILED, EXIT_INTERRUPTED, exit_statuses
 from ._limits import add_timeout_argument
 from .simulate import load_scenario, one_line_warnings
 
@@ -18,6 +18,12 @@ __all__ = ["add_parser", "run"]
 def add_parser(sub) -> argparse.ArgumentParser:
     p = sub.add_parser(
         "tune", help="tune the controller of a scenario file over its plant draws",
+        epilog=exit_statuses(
+            "the tuned controller meets every constraint on the held-out draws and is no "
+            "worse than the baseline there",
+            "no candidate met every constraint, or the tuned controller misses one or is "
+            "worse on the held-out draws; every output was still written",
+            "every finished run is kept: the same command continues"),
         description="Tune the controller fields of the [tune] table of a scenario file with "
                     "CMA-ES over the plant draws of its [campaign.parameters], under its "
                     "constraints; validate on held-out draws; write the tuned scenario file, "
@@ -44,7 +50,7 @@ def add_parser(sub) -> argparse.ArgumentParser:
 def _tuning():
     try:
         import cma  # noqa: F401
-        import tomli_w  # noqa: F401
+        import tomlkit  # noqa: F401
     except ImportError as exc:
         raise InputError(f"rabc tune needs the tune extra ({exc.name} is missing): "
                          "pip install 'rabc[tune]'") from None

@@ -6,6 +6,7 @@ data in this folder; :func:`load` finds them by name (``"example2"``) as well as
 
 from __future__ import annotations
 
+import os
 import re
 import tomllib
 from importlib import resources
@@ -16,7 +17,7 @@ from .locations import Locator, ScenarioError, Source, kind, one_line
 from .positions import Positions
 from .schema import Scenario
 
-__all__ = ["MAX_BYTES", "load", "loads", "packaged", "packaged_names"]
+__all__ = ["MAX_BYTES", "load", "loads", "packaged", "packaged_names", "relocated_base"]
 
 #: The largest scenario file read (256 KiB: scenarios are a few kilobytes; the limit keeps a
 #: wrong or hostile file from costing time and memory before it is refused).
@@ -65,6 +66,26 @@ def _resolve_file(spec: str | Path, relative_to: Path | None = None) -> Path:
             pass
     raise ParameterError("scenario", f"scenario file {str(spec)!r} not found (shipped "
                                      f"scenarios: {', '.join(packaged_names())})")
+
+
+def relocated_base(source: str | Path, spec: str, to: str | Path) -> str:
+    """The ``base = ...`` of a copy, in folder ``to``, of the scenario file ``source`` whose
+    ``base`` is ``spec``: ``spec`` itself where it names the same file from anywhere (a shipped
+    name, an absolute path), otherwise the path of that file relative to ``to``.
+
+    >>> relocated_base("tune-example2", "campaign-example2.toml", "rabc-out")
+    'campaign-example2.toml'
+    """
+    target = _resolve_file(spec, _resolve_file(source).parent).resolve()
+    p = Path(spec)
+    if p.is_absolute() or (Path(to) / p).resolve() == target:
+        return spec
+    try:
+        if packaged(spec).resolve() == target:
+            return spec
+    except ValueError:
+        pass
+    return Path(os.path.relpath(target, Path(to).resolve())).as_posix()
 
 
 def _read(path: Path, shown: str) -> tuple[dict, Source]:

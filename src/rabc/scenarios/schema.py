@@ -525,6 +525,11 @@ class Scenario:
         """The names of the files this scenario was read from (the file first, then bases)."""
         return [src.name for src in self._where.sources]
 
+    @property
+    def text(self) -> str:
+        """The text of the file this scenario was read from (without its bases)."""
+        return self._where.sources[0].text
+
     def unknown_field(self, key: str, fields: Mapping[str, float] | None = None) -> str:
         """Why ``key`` is not a numeric field that can be set (for error messages)."""
         fields = self.numeric_fields() if fields is None else fields
@@ -552,6 +557,15 @@ class Scenario:
         data = copy.deepcopy(self.data)
         data["simulation"]["timeout"] = timeout
         return self if timeout is None else Scenario(data, self._where, nominal=self._nominal)
+
+    def with_t_final(self, t_final: float | None) -> Scenario:
+        """A copy that runs to ``t_final`` instead of ``[simulation] t_final`` (``None``: this
+        one), checked again: a sample time must still divide it."""
+        if t_final is None:
+            return self
+        data = copy.deepcopy(self.data)
+        data["simulation"]["t_final"] = t_final
+        return Scenario(data, self._where, nominal=self._nominal)
 
     def fingerprint(self) -> str:
         """SHA-256 of the merged data (without ``name``, ``description``, ``[tune]`` and the

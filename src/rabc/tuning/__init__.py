@@ -2,7 +2,7 @@
 
 The plant draws are a scenario's ``[campaign.parameters]``; the runs go through the campaign
 backends (a local pool, or a Dask cluster) into a resumable store. Needs the ``tune`` extra
-(``pip install "rabc[tune]"``: cma, SALib, tomli-w).
+(``pip install "rabc[tune]"``: cma, SALib, tomlkit).
 """
 
 from .definition import Constraint, Parameter, TuneDef, aggregate, tune_def

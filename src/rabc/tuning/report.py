@@ -7,29 +7,73 @@ from __future__ import annotations
 
 import json
 import math
+import tomllib
+from collections.abc import Mapping
 from pathlib import Path
 
 from .. import plots
 from .._io import atomic_write_text
-from ..scenarios import Scenario, ScenarioRunner
+from ..scenarios import Scenario, ScenarioRunner, parse_path
+from ..scenarios.files import relocated_base
 from .optimizer import Candidate, TuneResult
 
 __all__ = ["tuned_scenario_text", "write_tune_report"]
 
 
-def tuned_scenario_text(scenario: Scenario, values: dict[str, float], source: str) -> str:
-    """The scenario with the tuned values, as a self-contained TOML file (``base`` merged)."""
-    import tomli_w  # an optional dependency: pip install "rabc[tune]"
+def tuned_scenario_text(scenario: Scenario, values: Mapping[str, float], source: str,
+                        base: str | None = None) -> str:
+    """The scenario's own file with only the tuned ``values`` changed: its comments, layout,
+    ``base`` and every other key kept (``name`` gets ``-tuned``, so that its runs do not write
+    over the original's). A tuned field the file takes from its ``base`` is added to it.
+    ``base`` replaces the file's ``base = ...`` (the same file, named from the folder the tuned
+    file is written to); ``source`` is how the file was named on the command line.
 
-    data = scenario.with_values(values).data
-    data = {k: v for k, v in data.items() if k != "base"}
-    data["name"] = f"{scenario.name}-tuned"[:100]
-    data["description"] = (f"{scenario.data.get('description', scenario.name)} — tuned by "
-                           "rabc tune")
+    Examples
+    --------
+    >>> from rabc.scenarios import load
+    >>> sc = load("example1")
+    >>> text = tuned_scenario_text(sc, {"controller.k": 123.5, "controller.delta.a3": 40.0},
+    ...                            "example1")
+    >>> print(text[text.index("[controller]"):text.index("c = ")])
+    [controller]                            # the paper's RABC gains for Example 1
+    type = "rabc"
+    k = 123.5
+    <BLANKLINE>
+    >>> [ln for ln in text.splitlines() if ln.startswith("delta")]
+    ['delta = { a3 = 40.0, a1 = 1.0, a2 = 1.0 }   # delta(t) = 5000 / (t^2 + 1)']
+    """
+    import tomlkit  # an optional dependency: pip install "rabc[tune]"
+
+    doc = tomlkit.parse(scenario.text)
+    tuned = scenario.with_values(values).data
+    for key in values:
+        _set(doc, parse_path(key), tuned)
+    if base is not None:
+        doc["base"] = base
+    doc["name"] = f"{scenario.name}-tuned"[:100]
     head = (f"# Written by `rabc tune {source}`: the scenario with the tuned controller values\n"
             f"# ({', '.join(f'{k} = {v:.6g}' for k, v in values.items())}).\n"
             "# Runnable as is by rabc simulate and rabc campaign.\n\n")
-    return head + tomli_w.dumps(data)
+    return head + tomlkit.dumps(doc)
+
+
+def _set(doc, path: tuple, tuned: Mapping) -> None:
+    """Set the value at ``path`` of the TOML document ``doc`` to that of the merged data
+    ``tuned``; where the document lacks a part of the path (a field of ``base``), add the
+    tables down to it and the field's whole value (an array with its other entries)."""
+    import tomlkit
+
+    node, merged = doc, tuned
+    for i, key in enumerate(path):
+        merged = merged[key]
+        here = key < len(node) if isinstance(key, int) else key in node
+        if i == len(path) - 1 or (not here and not isinstance(merged, dict)):
+            node[key] = merged
+            return
+        if not here:
+            node[key] = (tomlkit.inline_table() if isinstance(node, tomlkit.items.InlineTable)
+                         else tomlkit.table())
+        node = node[key]
 
 
 def _num(x) -> str:
@@ -75,7 +119,10 @@ def write_tune_report(result: TuneResult, scenario: Scenario, source: str) -> li
     tuned_name = None
     if best is not None:
         tuned_name = f"{scenario.name}-tuned.toml"
-        atomic_write_text(out / tuned_name, tuned_scenario_text(scenario, best.values, source))
+        spec = tomllib.loads(scenario.text).get("base")
+        base = None if spec is None else relocated_base(source, spec, out)
+        atomic_write_text(out / tuned_name,
+                          tuned_scenario_text(scenario, best.values, source, base))
         files.append(tuned_name)
 
     conv = plots.fig_tune_convergence([[c.objective for c in gen] for gen in result.history],

@@ -1,0 +1,80 @@
+"""``rabc check FILE``: validate a scenario file and say what it would run, running nothing.
+
+The file is read and checked as ``rabc simulate`` reads it (every table: ``[campaign]`` and
+``[tune]`` too), its controller is synthesised (so that an expression that cannot be built is
+found now) and the gain condition (53) is evaluated; nothing is simulated and nothing is
+written.
+"""
+
+from __future__ import annotations
+
+import argparse
+
+from ..campaign import campaign_def
+from ..tuning.definition import tune_def
+from ._exit import exit_statuses
+from ._limits import add_t_final_argument, with_t_final
+from .simulate import build_loop, default_out, load_scenario
+
+__all__ = ["add_parser", "describe", "run"]
+
+
+def add_parser(sub) -> argparse.ArgumentParser:
+    p = sub.add_parser(
+        "check", help="validate a scenario file and print what it would run",
+        epilog=exit_statuses("the file is valid (a gain condition (53) that does not hold is "
+                             "reported, as rabc simulate would)"),
+        description="Read and check a scenario file (every table, [campaign] and [tune] too), "
+                    "synthesise its controller and print what rabc simulate, rabc campaign "
+                    "and rabc tune would run with it. Nothing is simulated or written.")
+    p.add_argument("file", metavar="FILE", help="scenario file, or the name of a shipped one")
+    add_t_final_argument(p)
+    return p
+
+
+def describe(scenario, law) -> list[str]:
+    """What each command would run with ``scenario`` and its synthesised ``law``, one line per
+    item."""
+    lines = [f"{scenario.name}: a valid scenario ({' ← '.join(scenario.sources)})"]
+    if scenario.description:
+        lines.append(f"  {scenario.description}")
+    theta = ", ".join(scenario.theta_names) or "none"
+    lines.append(f"plant: order {scenario.order}, states {', '.join(scenario.states)}; "
+                 f"unknown parameters θ: {theta}")
+    lines.append(f"reference: y_d(t) = {scenario.data['reference']['expression']}")
+    gc = law.gain_condition()
+    lines.append(f"controller: {scenario.controller_type}; gain condition (53): "
+                 + ("not part of this design" if gc is None else
+                    f"holds (λ_min(Λ) = {gc.lambda_min:.4g})" if gc.ok else
+                    "does NOT hold: " + gc.message().split(": ", 1)[1]))
+    o = scenario.options
+    run = (f"continuous time to t_final = {scenario.t_final:g} s, CVODES rtol = {o.rtol:g}, "
+           f"atol = {o.atol:g}, output every {o.dt:g} s, at most {o.max_steps} steps")
+    s = scenario.sampled
+    if s is not None:
+        run = (f"sampled data to t_final = {scenario.t_final:g} s: the controller every "
+               f"Ts = {s.Ts:g} s ({s.method}) with a zero-order hold, the plant by "
+               f"{s.plant_integrator}")
+        extras = [f"{k} {v:g}" if isinstance(v, float) else f"{k} {v}"
+                  for k, v in (("noise", s.noise), ("quantisation", s.quantisation),
+                               ("saturation |v| <=", s.saturation)) if v is not None]
+        run += "".join(f", {e}" for e in extras) + (", one-sample delay" if s.delay else "")
+    lines.append(f"rabc simulate: {run}; writes to {default_out(scenario, s)}")
+    if scenario.campaign is not None:
+        cd = campaign_def(scenario)
+        lines.append(f"rabc campaign: {cd.total} runs drawing {', '.join(cd.parameters)} "
+                     f"(seed {cd.seed})")
+    if scenario.tune is not None:
+        td = tune_def(scenario)
+        lines.append(f"rabc tune: {len(td.parameters)} controller fields "
+                     f"({', '.join(p.path for p in td.parameters)}), "
+                     f"{td.generations} generations on {td.train} training draws, validated "
+                     f"on {td.holdout}; objective: {td.describe_objective()}; "
+                     f"{len(td.constraints)} constraints")
+    return lines
+
+
+def run(args) -> int:
+    scenario = with_t_final(load_scenario(args.file), args.t_final)
+    print("\n".join(describe(scenario, build_loop(scenario, "check").law)))
+    return 0
