@@ -14,17 +14,18 @@ import time
 from pathlib import Path
 
 import pytest
+from edits import edit
 
 import rabc
 from rabc.cli import main
-from rabc.scenarios import load, loads
+from rabc.scenarios import load, loads, packaged
 
 pytest.importorskip("cma")
 pytest.importorskip("SALib")
 
 import contextlib
 
-from rabc.tuning import tune_def
+from rabc.tuning import Parameter, tune_def
 from rabc.tuning.sensitivity import run_sensitivity
 
 #: A short continuous-time Example 2 with one uncertain plant value and a small tune.
@@ -87,7 +88,13 @@ def test_the_tune_table_is_checked_with_file_and_line(tmp_path):
 def test_a_tune_improves_its_objective_and_writes_a_runnable_file(tmp_path, capsys,
                                                                   monkeypatch):
     monkeypatch.chdir(tmp_path)  # nothing is written outside --out (cma logs nothing)
+    # the plant in a base file of the user's, beside the tuned file's source
+    (tmp_path / "proj").mkdir()
+    (tmp_path / "proj" / "plant.toml").write_text(packaged("example2").read_text())
     f = small(tmp_path)
+    original = edit(f.read_text(), 'base = "example2.toml"\n',
+                    'base = "proj/plant.toml"   # the plant, kept by the tuned file\n')
+    f.write_text(original)
     out = tmp_path / "o"
     code = main(["tune", str(f), "--out", str(out), "--workers", "1", "--no-progress"])
     cap = capsys.readouterr()
@@ -100,13 +107,61 @@ def test_a_tune_improves_its_objective_and_writes_a_runnable_file(tmp_path, caps
     tuned_file = out / "small-tuned.toml"
     assert {"small-tuned.toml", "tune.md", "convergence.png", "nominal.png"} <= {
         p.name for p in out.iterdir()}
-    sc = load(tuned_file)  # self-contained (no base), with the tuned values
-    assert "base" not in sc.data
-    assert sc.numeric_fields()["controller.k[0]"] == pytest.approx(
-        tuned["values"]["controller.k[0]"], rel=1e-12)
+    # the original, line for line, with only the tuned values, the name and base's path
+    # (now relative to the tuned file's folder) changed, below a header of comments
+    text = tuned_file.read_text()
+    assert text.startswith("# Written by `rabc tune")
+    body = text[text.index("\n\n") + 2:].splitlines()
+    changed = [(a, b) for a, b in zip(original.splitlines(), body, strict=False) if a != b]
+    tail = body[len(original.splitlines()):]  # the controller table, set in the base only
+    assert changed == [
+        ('base = "proj/plant.toml"   # the plant, kept by the tuned file',
+         'base = "../proj/plant.toml"   # the plant, kept by the tuned file'),
+        ('name = "small"', 'name = "small-tuned"')]
+    k = [tuned["values"]["controller.k[0]"], tuned["values"]["controller.k[1]"]]
+    assert tail == ["", "[controller]", f"k = [{k[0]!r}, {k[1]!r}]"]
+    sc = load(tuned_file)
+    assert [sc.numeric_fields()[f"controller.k[{i}]"] for i in (0, 1)] == k
+    assert sc.sources == [str(tuned_file), "plant.toml"]
+    monkeypatch.chdir(out)  # run as is, from its own folder and from elsewhere
+    assert main(["simulate", "small-tuned.toml", "--out", str(tmp_path / "s")]) == 0
+    monkeypatch.chdir(tmp_path)
     assert main(["simulate", str(tuned_file), "--out", str(tmp_path / "s")]) == 0
     assert "on 4 held-out draws" in cap.out
-    assert sorted(p.name for p in tmp_path.iterdir()) == ["o", "s", "t.toml"]
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["o", "proj", "s", "t.toml"]
+
+
+@pytest.mark.parametrize(("low", "high", "scale", "x", "end"), [
+    (0.005, 50.0, "log", 49.96, "high"),       # ε 49.96 of 50
+    (1.0, 15.0, "linear", 14.97, "high"),      # a gain 14.97 of 15
+    (1.0, 15.0, "linear", 14.85, None),        # 1.07 % of the width below the upper end
+    (1.0, 15.0, "linear", 1.13, "low"),        # 0.93 % above the lower end
+    (0.1, 1000.0, "log", 0.1 * 10 ** (4 * 0.0099), "low"),
+    (0.1, 1000.0, "log", 0.1 * 10 ** (4 * 0.0101), None),
+])
+def test_a_value_within_one_percent_of_an_end_of_its_box_is_at_its_bound(low, high, scale,
+                                                                        x, end):
+    assert Parameter("controller.k[0]", low, high, scale).at_bound(x) == end
+
+
+def test_a_tuned_value_at_the_edge_of_its_box_is_flagged_in_tune_md_and_on_the_terminal(
+        tmp_path, capsys, monkeypatch):
+    # which value is at its bound is the predicate's (tested above): here k[1] is, k[0] not
+    monkeypatch.setattr(Parameter, "at_bound", lambda self, x, within=0.01:
+                        "high" if self.path == "controller.k[1]" else None)
+    f = small(tmp_path, train=1, generations=1)
+    out = tmp_path / "o"
+    assert main(["tune", str(f), "--out", str(out), "--workers", "1", "--no-progress"]) == 0
+    err = capsys.readouterr().err
+    assert re.fullmatch(r"rabc tune: warning: controller\.k\[1\] = [\d.]+ is at the upper end "
+                        r"of its box \[5, 80\]: a better value may lie above it; widen the box "
+                        r"in \[tune\.parameters\] and tune again\n", err), err
+    md = (out / "tune.md").read_text()
+    assert re.search(r"\| controller\.k\[1\] \| 20 \| [\d.]+ \| \[5, 80\], log — \*\*at its "
+                     r"upper end\*\* \|", md), md
+    assert re.search(r"\| controller\.k\[0\] \| 200 \| [\d.]+ \| \[50, 800\], log \|", md)
+    assert md.count("**Warning:** controller.k[1] = ") == 1 and "Warning:** controller.k[0]" \
+        not in md
 
 
 def test_bounds_that_force_the_gain_condition_to_fail_give_no_tuned_controller(tmp_path,
@@ -121,7 +176,7 @@ def test_bounds_that_force_the_gain_condition_to_fail_give_no_tuned_controller(t
     assert not (out / "small-tuned.toml").exists()
     md = (out / "tune.md").read_text()
     assert "no tuned controller is written" in md
-    assert "| the gain condition (53) holds | 0 of 12 candidates |" in md
+    assert "| gain condition (53): λ_min(Λ) > 0 | 0 of 12 candidates |" in md
     # no candidate failing (53) was simulated: only the baseline's and the held-out runs
     con = sqlite3.connect(out / "tune.sqlite")
     n = con.execute("SELECT count(*) FROM runs WHERE idx < 1000000000").fetchone()[0]

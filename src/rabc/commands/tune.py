@@ -80,6 +80,8 @@ def run(args) -> int:
         return EXIT_INTERRUPTED
     files = tuning.write_tune_report(result, scenario, args.file)
     print(_line(result))
+    for w in tuning.at_bounds(result.definition, result.best.values) if result.best else ():
+        print(f"rabc tune: warning: {w}", file=sys.stderr)
     print(f"wrote {', '.join(files)} to {out}")
     if not result.ok:
         if result.best is None:

@@ -44,7 +44,7 @@ def fig_campaign_histograms(metrics: dict[str, np.ndarray], bins: int = 30) -> F
     """
     names = list(metrics)
     fig, axes = _campaign_grid(len(names))
-    for ax, nm in zip(axes, names, strict=True):
+    for ax, nm in zip(axes, names, strict=False):  # the grid may have spare axes
         v = np.asarray(metrics[nm], dtype=float)
         v = v[np.isfinite(v)]
         if v.size == 0:
@@ -83,7 +83,7 @@ def fig_campaign_scatter(drawn: dict[str, np.ndarray], metric: np.ndarray,
     y = np.asarray(metric, dtype=float)
     logy = bool(np.all(y[np.isfinite(y)] > 0) and np.nanmax(y) / np.nanmin(y) > 100) \
         if np.isfinite(y).any() else False
-    for ax, p in zip(axes, params, strict=True):
+    for ax, p in zip(axes, params, strict=False):  # the grid may have spare axes
         ax.scatter(np.asarray(drawn[p], dtype=float), y, s=6, alpha=0.6, color="C0",
                    edgecolors="none")
         ax.set_xlabel(p, fontsize="small")

@@ -7,7 +7,7 @@ backends (a local pool, or a Dask cluster) into a resumable store. Needs the ``t
 
 from .definition import Constraint, Parameter, TuneDef, aggregate, tune_def
 from .optimizer import Candidate, TuneResult, run_tune
-from .report import tuned_scenario_text, write_tune_report
+from .report import at_bounds, tuned_scenario_text, write_tune_report
 
 __all__ = ["Candidate", "Constraint", "Parameter", "TuneDef", "TuneResult", "aggregate",
-           "run_tune", "tune_def", "tuned_scenario_text", "write_tune_report"]
+           "at_bounds", "run_tune", "tune_def", "tuned_scenario_text", "write_tune_report"]

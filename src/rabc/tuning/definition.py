@@ -52,11 +52,11 @@ __all__ = [
 TUNE_KEYS = ("seed", "train", "holdout", "generations", "popsize", "sigma0", "objective",
              "aggregate", "quantile", "parameters", "constraints")
 AGGREGATES = ("mean", "max", "quantile")
-#: checks a constraint can name instead of a metric
+#: checks a constraint can name instead of a metric, described as their value reads in tune.md
 CHECKS = {
-    "gain_condition": "the gain condition (53) holds",
-    "no_failed_runs": "every run reaches t_final",
-    "certificate": "the certificate of Theorem 1 holds on the nominal plant, in continuous time",
+    "gain_condition": "gain condition (53): λ_min(Λ) > 0",
+    "no_failed_runs": "runs stopped before t_final (none allowed)",
+    "certificate": "certificate of Theorem 1 on the nominal plant, in continuous time",
 }
 #: metrics a tune may weigh in its objective (besides windowed maxima)
 OBJECTIVE_METRICS = ("iae", "ise", "rms_error", "max_abs_error", "int_v2", "tv_v", "max_abs_v")
@@ -77,6 +77,17 @@ class Parameter:
         if self.scale == "log":
             return (math.log(x) - math.log(self.low)) / (math.log(self.high) - math.log(self.low))
         return (x - self.low) / (self.high - self.low)
+
+    def at_bound(self, x: float, within: float = 0.01) -> str | None:
+        """``"low"`` or ``"high"`` when ``x`` lies within ``within`` of the box's width (on its
+        scale) of that end, else ``None``: an optimum there may lie outside the box.
+
+        >>> p = Parameter("controller.eps", 0.005, 50.0, "log")
+        >>> p.at_bound(49.96), p.at_bound(1.0), p.at_bound(0.00505)
+        ('high', None, 'low')
+        """
+        u = self.to_unit(x)
+        return "low" if u <= within else "high" if u >= 1 - within else None
 
     def from_unit(self, u: float) -> float:
         u = min(max(float(u), 0.0), 1.0)

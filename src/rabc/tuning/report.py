@@ -15,9 +15,10 @@ from .. import plots
 from .._io import atomic_write_text
 from ..scenarios import Scenario, ScenarioRunner, parse_path
 from ..scenarios.files import relocated_base
+from .definition import TuneDef
 from .optimizer import Candidate, TuneResult
 
-__all__ = ["tuned_scenario_text", "write_tune_report"]
+__all__ = ["at_bounds", "tuned_scenario_text", "write_tune_report"]
 
 
 def tuned_scenario_text(scenario: Scenario, values: Mapping[str, float], source: str,
@@ -76,6 +77,29 @@ def _set(doc, path: tuple, tuned: Mapping) -> None:
         node = node[key]
 
 
+def at_bounds(td: TuneDef, values: Mapping[str, float]) -> list[str]:
+    """A sentence for each tuned value within 1 % of an end of its box (of the box's width,
+    on its scale): the optimiser was stopped by the box, and a better value may lie outside.
+
+    >>> from rabc.scenarios import load
+    >>> from rabc.tuning import tune_def
+    >>> td = tune_def(load("tune-example2"))
+    >>> middle = {p.path: (p.low * p.high) ** 0.5 for p in td.parameters}
+    >>> at_bounds(td, {**middle, "controller.eps": 1.99})  # doctest: +NORMALIZE_WHITESPACE
+    ['controller.eps = 1.99 is at the upper end of its box [0.005, 2]: a better value may lie
+      above it; widen the box in [tune.parameters] and tune again']
+    """
+    out = []
+    for p in td.parameters:
+        end = p.at_bound(values[p.path])
+        if end is not None:
+            side, where = ("upper", "above") if end == "high" else ("lower", "below")
+            out.append(f"{p.path} = {values[p.path]:.4g} is at the {side} end of its box "
+                       f"[{p.low:g}, {p.high:g}]: a better value may lie {where} it; widen the "
+                       "box in [tune.parameters] and tune again")
+    return out
+
+
 def _num(x) -> str:
     if x is None:
         return ""
@@ -94,6 +118,13 @@ def _table(rows: list[tuple], head: tuple) -> list[str]:
 
 
 HEAD = ("", "baseline", "tuned", "tuned ÷ baseline, or the constraint")
+READING = ("Each row is the objective or one constraint, evaluated on the same draws with the "
+           "file's own values (baseline) and with the tuned ones. The last column is their "
+           "ratio for the objective (below 1: the tuned controller is better), and for a "
+           "constraint whether the tuned controller meets it. A limit on a metric is given in "
+           "its row. A check shows its value: λ_min(Λ) of the gain condition (53), met when "
+           "positive; the number of runs that stopped before t_final, met when none did; "
+           "whether the certificate holds.")
 
 
 def _compare(td, before: Candidate, after: Candidate | None) -> list[tuple]:
@@ -168,9 +199,13 @@ def write_tune_report(result: TuneResult, scenario: Scenario, source: str) -> li
     else:
         md += ["Tuned values (written to `" + tuned_name + "`):", ""]
         md += _table([(p.path, result.baseline.values[p.path], best.values[p.path],
-                       f"[{p.low:g}, {p.high:g}], {p.scale}") for p in td.parameters],
+                       f"[{p.low:g}, {p.high:g}], {p.scale}"
+                       + {"low": " — **at its lower end**", "high": " — **at its upper end**",
+                          None: ""}[p.at_bound(best.values[p.path])]) for p in td.parameters],
                      ("field", "baseline", "tuned", "box")) + [""]
-        md += ["## Held-out draws", ""]
+        md += [f"**Warning:** {w}." for w in at_bounds(td, best.values)]
+        md += [""] if md[-1] else []
+        md += ["## Held-out draws", "", READING, ""]
         md += _table(_compare(td, result.holdout["baseline"], result.holdout["tuned"]),
                      HEAD) + [""]
         md += ["## Training draws", ""]
