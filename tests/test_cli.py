@@ -9,15 +9,16 @@ import re
 from pathlib import Path
 
 import pytest
+from edits import edit
 
 from rabc.campaign import worker
-from rabc.cli import main
+from rabc.cli import build_parser, main
 from rabc.scenarios import packaged
 
 
 def short(name: str = "example2", t_final: float = 2.0, extra_sim: str = "") -> str:
     text = packaged(name).read_text()
-    return text.replace("t_final = 80.0", f"t_final = {t_final}{extra_sim}")
+    return edit(text, "t_final = 80.0", f"t_final = {t_final}{extra_sim}")
 
 
 def metrics_row(out: Path) -> dict:
@@ -38,7 +39,7 @@ def test_a_run_whose_checks_hold_says_so_by_name_and_exits_0(tmp_path, capsys):
 
 def test_a_failed_check_is_named_with_its_numbers_and_exits_1_with_outputs(tmp_path, capsys):
     f = tmp_path / "s.toml"
-    f.write_text(short().replace("k = [200.0, 20.0]", "k = [0.1, 0.1]"))
+    f.write_text(edit(short(), "k = [200.0, 20.0]", "k = [0.1, 0.1]"))
     out = tmp_path / "o"
     assert main(["simulate", str(f), "--out", str(out)]) == 1
     cap = capsys.readouterr()
@@ -109,7 +110,7 @@ def test_refused_options_leave_no_folder(tmp_path, capsys, argv, message):
 def test_a_refused_scenario_leaves_no_folder(tmp_path, capsys, monkeypatch):
     monkeypatch.chdir(tmp_path)
     f = tmp_path / "s.toml"
-    f.write_text(short().replace("k = [200.0, 20.0]", "k = [200.0, -20.0]"))
+    f.write_text(edit(short(), "k = [200.0, 20.0]", "k = [200.0, -20.0]"))
     assert main(["simulate", str(f)]) == 2
     assert "controller.k" in capsys.readouterr().err
     assert not (tmp_path / "rabc-out").exists()
@@ -254,3 +255,60 @@ def test_bad_sampled_data_settings_are_refused_with_their_key(tmp_path, capsys, 
     err = capsys.readouterr().err
     assert re.search(pattern, err), err
     assert not (tmp_path / "o").exists()
+
+
+def test_every_command_s_help_ends_with_its_exit_statuses():
+    sub = next(a for a in build_parser()._actions if a.dest == "command")
+    assert len(sub.choices) >= 9
+    for name, parser in sub.choices.items():
+        text = parser.format_help()
+        tail = text[text.index("\nexit status:\n"):]
+        assert [ln[:5] for ln in tail.splitlines()[1:] if ln[:1].isdigit()] == [
+            "0    ", "1    ", "2    ", "130  "], (name, tail)
+        words = " ".join(tail.split())
+        assert "2 bad input (a file, an option, a value): nothing was run" in words, name
+        assert "an internal error of rabc (a bug)" in words, name
+
+
+def test_check_validates_a_file_says_what_it_would_run_and_writes_nothing(
+        tmp_path, capsys, monkeypatch):
+    monkeypatch.chdir(tmp_path)
+    assert main(["check", "tune-example2", "--t-final", "8"]) == 0
+    out = capsys.readouterr().out.splitlines()
+    assert out[0] == ("tune-example2: a valid scenario (tune-example2.toml ← "
+                      "campaign-example2.toml ← example2.toml)")
+    assert "controller: rabc; gain condition (53): holds (λ_min(Λ) = 20)" in out
+    assert any(ln.startswith("rabc simulate: sampled data to t_final = 8 s: the controller "
+                             "every Ts = 0.001 s (euler)") for ln in out), out
+    assert any(ln.startswith("rabc campaign: 200 runs drawing plant.deadzone.br") for ln in out)
+    assert any(ln.startswith("rabc tune: 7 controller fields") for ln in out), out
+    f = tmp_path / "s.toml"
+    f.write_text(edit(short(), "k = [200.0, 20.0]", "k = [0.1, 0.1]"))
+    assert main(["check", str(f)]) == 0  # (53) is a finding of a run, not bad input
+    assert "gain condition (53): does NOT hold: λ_min(Λ) = -" in capsys.readouterr().out
+    f.write_text(edit(short(), "k = [200.0, 20.0]", "k = [200.0, 20.0, 3.0]"))
+    assert main(["check", str(f)]) == 2
+    assert re.match(r"rabc check: error: .*s\.toml:\d+:\d+: controller\.k", capsys.readouterr().err)
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["s.toml"]
+
+
+def test_t_final_on_the_command_line_replaces_the_file_s(tmp_path, capsys):
+    f = tmp_path / "s.toml"
+    f.write_text(short(t_final=2.0))
+    assert main(["simulate", str(f), "--out", str(tmp_path / "o"), "--t-final", "0.5"]) == 0
+    assert float(metrics_row(tmp_path / "o")["t_final"]) == 0.5
+    c = _campaign(tmp_path, runs=2)
+    argv = ["campaign", str(c), "--out", str(tmp_path / "c"), "--workers", "1", "--no-progress",
+            "--no-compile"]
+    assert main([*argv, "--t-final", "0.5"]) == 0
+    assert "t_final = 0.5 s" in (tmp_path / "c" / "summary.md").read_text()
+    capsys.readouterr()
+    assert main(argv) == 2  # the store holds the runs to 0.5 s: they are not mixed
+    assert "changed: scenario.simulation.t_final: 0.5 -> 1.0" in capsys.readouterr().err
+    # a horizon the file's sample time does not divide is refused, naming the option
+    f.write_text(short(t_final=2.0, extra_sim="\nsample_time = 0.5"))
+    assert main(["simulate", str(f), "--out", str(tmp_path / "r"), "--t-final", "0.75"]) == 2
+    assert re.match(r"rabc simulate: error: --t-final 0\.75 does not fit the file: .*s\.toml:"
+                    r"\d+:\d+: simulation\.sample_time: must divide t_final = 0\.75",
+                    capsys.readouterr().err)
+    assert not (tmp_path / "r").exists()
