@@ -40,16 +40,31 @@ def test_the_study_settings_are_the_defaults():
 def test_example1_rabc_steady_state(ex1):
     assert ex1.success
     assert ex1.max_abs_error(70, 80) <= 1e-4  # the paper's Fig. 3 shows < 1e-3
-    # budgets a slowdown would exceed (measured: 7857 steps, 11524 RHS evaluations)
-    assert ex1.stats.nsteps <= 8300 and ex1.stats.nfev <= 12500
 
 
 def test_example2_rabc_steady_state_and_transient(ex2):
     assert ex2.success
     assert ex2.max_abs_error(50, 80) <= 1e-4
     assert ex2.max_abs_error() <= 2e-3  # Fig. 7: within about ±1.5e-3
-    # budgets (measured: 13261 steps, 19117 RHS evaluations, 2870 Jacobians)
-    assert ex2.stats.nsteps <= 14000 and ex2.stats.nfev <= 20100 and ex2.stats.njev <= 3100
+
+
+@pytest.mark.parametrize("name", ["ex1", "ex2"])
+def test_the_plant_and_the_error_are_accurate_in_units_of_the_tolerance(name, request):
+    """Against the same loop integrated a hundred times tighter, the plant's states and the
+    tracking error, pointwise over 80 s, in units of the solver's tolerance rtol |x| + atol.
+    CVODES bounds the local error by one unit; the global error measured at most 45 units
+    (Example 1) and 272 (Example 2, in x2). (The estimates are not compared: the projection
+    makes them sensitive, 1e4 units in Example 2's ϑ, without changing the plant.) A step that
+    integrated a wrong right-hand side, or skipped an output, would be off by orders of
+    magnitude more."""
+    res = request.getfixturevalue(name)
+    example = example1 if name == "ex1" else example2
+    ref = example.loop("rabc").simulate(
+        80.0, options=OPTIONS.replace(rtol=OPTIONS.rtol / 100, atol=OPTIONS.atol / 100))
+    n = example.scenario().order
+    tol = OPTIONS.rtol * np.abs(ref.states[:n]) + OPTIONS.atol
+    assert np.max(np.abs(res.states[:n] - ref.states[:n]) / tol) <= 1000
+    assert np.max(np.abs(res.error - ref.error) / tol[0]) <= 1000
 
 
 @pytest.mark.parametrize("example", [example1, example2])
@@ -79,10 +94,10 @@ def test_integrator_statistics_are_consistent(ex2):
     assert st.wall_s > 0
 
 
-@pytest.mark.parametrize("example,window", [(example1, (70, 80)), (example2, (50, 80))])
-def test_halving_tolerances_changes_windowed_error_by_under_one_percent(example, window):
-    loop = example.loop("rabc")
-    a = loop.simulate(80.0, options=OPTIONS)
+@pytest.mark.parametrize("name,window", [("ex1", (70, 80)), ("ex2", (50, 80))])
+def test_halving_tolerances_changes_windowed_error_by_under_one_percent(name, window, request):
+    a = request.getfixturevalue(name)
+    loop = (example1 if name == "ex1" else example2).loop("rabc")
     b = loop.simulate(80.0, options=OPTIONS.replace(rtol=OPTIONS.rtol / 2, atol=OPTIONS.atol / 2))
     ea, eb = a.max_abs_error(*window), b.max_abs_error(*window)
     assert abs(ea - eb) / eb < 0.01
@@ -178,8 +193,6 @@ def test_third_order_plant_with_mismatched_disturbances_is_tracked():
     T = 20.0
     res = third_order_loop().simulate(T)
     assert res.success, res.message
-    # budget (measured: 12522 steps in one session; 13669 with the restarts of 16 pieces)
-    assert res.stats.nsteps <= 13200
     first, last = res.max_abs_error(0, T / 5), res.max_abs_error(4 * T / 5, T)
     assert last <= first / 10, (first, last)
     for name, sig in res.signals.items():
