@@ -14,5 +14,6 @@ def edit(text: str, old: str, new: str, *, times: int = 1) -> str:
     AssertionError: 't_final = 80.0' occurs 0 times in the text, expected 1
     """
     found = text.count(old)
-    assert found == times, f"{old!r} occurs {found} times in the text, expected {times}"
+    if found != times:
+        raise AssertionError(f"{old!r} occurs {found} times in the text, expected {times}")
     return text.replace(old, new)

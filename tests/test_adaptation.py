@@ -3,6 +3,7 @@
 import casadi as ca
 import numpy as np
 import pytest
+from edits import edit
 
 from benchmarks.adaptation import ESTIMATES, measure, scenario
 from rabc import certify, simulate_sampled
@@ -85,10 +86,9 @@ def test_scenario_table_errors(table, match):
 
 
 def test_all_unknown_keeps_its_own_box():
-    text = _with("br_max = 3.0\nbl_min = -3.0").replace(
-        "[controller.adaptation]",
-        '[plant.deadzone]\nmodel = "all_unknown"\nm_min = 0.5\nm_max = 2.0\nb_max = 8.0\n'
-        "[controller.adaptation]")
+    text = edit(_with("br_max = 3.0\nbl_min = -3.0"), "[controller.adaptation]",
+                '[plant.deadzone]\nmodel = "all_unknown"\nm_min = 0.5\nm_max = 2.0\nb_max = 8.0\n'
+                "[controller.adaptation]")
     with pytest.raises(ScenarioError, match="all_unknown"):
         loads(text, name="x.toml")
 

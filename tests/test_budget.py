@@ -11,6 +11,7 @@ from __future__ import annotations
 import time
 
 import pytest
+from edits import edit
 
 from rabc.cli import main
 from rabc.scenarios import load
@@ -122,7 +123,7 @@ def test_the_file_and_the_options_refuse_a_bad_timeout(tmp_path):
     with pytest.raises(ParameterError, match="timeout must be finite, got inf"):
         SampledOptions(timeout=float("inf"))
     f = tmp_path / "s.toml"
-    f.write_text(STIFF.replace("dt = 0.01", "dt = 0.01\ntimeout = 0"))
+    f.write_text(edit(STIFF, "dt = 0.01", "dt = 0.01\ntimeout = 0"))
     with pytest.raises(ScenarioError, match=r"simulation\.timeout: must be > 0, got 0"):
         load(str(f))
 
@@ -184,7 +185,7 @@ def test_a_bad_timeout_on_the_command_line_is_refused(bad, tmp_path, capsys):
 
 @pytest.mark.filterwarnings("ignore::rabc.simulation.compiled.CompiledCodeWarning")
 def test_a_campaign_records_timed_out_runs_and_goes_on(stiff_file, tmp_path, capsys):
-    text = STIFF.replace("t_final = 20.0", "t_final = 2.0") + """
+    text = edit(STIFF, "t_final = 20.0", "t_final = 2.0") + """
 [campaign]
 runs = 2
 seed = 1

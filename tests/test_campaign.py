@@ -13,8 +13,10 @@ import sys
 import time
 from pathlib import Path
 
+import hold
 import numpy as np
 import pytest
+from edits import edit
 
 import rabc
 from rabc import campaign as C
@@ -106,18 +108,18 @@ def test_shipped_campaign_is_the_documented_one():
 
 
 @pytest.mark.parametrize("edit, pattern", [
-    (lambda p: p.replace('dist = "uniform"', 'dist = "unifrom"'), r"did you mean 'uniform'"),
-    (lambda p: p.replace('"plant.deadzone.br"', '"plant.deadzone.bx"'),
+    (lambda p: edit(p, 'dist = "uniform"', 'dist = "unifrom"'), r"did you mean 'uniform'"),
+    (lambda p: edit(p, '"plant.deadzone.br"', '"plant.deadzone.bx"'),
      r"did you mean 'plant.deadzone.br'"),
-    (lambda p: p.replace("low = 3.5, high = 6.5", "low = 6.5, high = 3.5"),
+    (lambda p: edit(p, "low = 3.5, high = 6.5", "low = 6.5, high = 3.5"),
      r"high = 3.5 is below low = 6.5"),
-    (lambda p: p.replace("low = 3.5, high = 6.5", "low = -1.0, high = 6.5"),
+    (lambda p: edit(p, "low = 3.5, high = 6.5", "low = -1.0, high = 6.5"),
      r"the value -1 it can draw is not valid: plant.deadzone.br: must be >= 0"),
-    (lambda p: p.replace("std = 0.5", "std = 0.5, clamp = [1, 2]"),
+    (lambda p: edit(p, "std = 0.5", "std = 0.5, clamp = [1, 2]"),
      r"unknown key 'clamp'.*did you mean 'clip'"),
     (lambda p: p + '"simulation.t_final" = { dist = "uniform", low = 1.0, high = 2.0 }\n',
      r"simulation.t_final cannot be drawn"),
-    (lambda p: p.replace('{ dist = "uniform", low = 3.5, high = 6.5 }', "5.0"),
+    (lambda p: edit(p, '{ dist = "uniform", low = 3.5, high = 6.5 }', "5.0"),
      r"must be a table \{ dist = \"uniform\", low = \.\.\., high = \.\.\. \}, got a number"),
 ])
 def test_bad_campaign_tables_are_one_line_errors(tmp_path, capsys, edit, pattern):
@@ -183,35 +185,22 @@ def test_sigkill_mid_campaign_then_resume(tmp_path):
     f = campaign_file(tmp_path, runs=n, t_final=20.0, dt=0.1)
     out = tmp_path / "out"
     (tmp_path / "tmp").mkdir()  # what killed workers cannot clean up stays in here
-    env = {**os.environ, "PYTHONPATH": str(Path(rabc.__file__).parents[1]),
-           "TMPDIR": str(tmp_path / "tmp")}
-    cmd = [sys.executable, "-m", "rabc", "campaign", str(f), "--out", str(out), "--workers",
-           "2", "--no-progress", "--no-compile"]
-    proc = subprocess.Popen(cmd, env=env, stdout=subprocess.DEVNULL,
-                            stderr=subprocess.DEVNULL, start_new_session=True)
+    env = {**os.environ, "PYTHONPATH": hold.PYTHONPATH, "TMPDIR": str(tmp_path / "tmp")}
+    cmd = hold.command(3, ["campaign", str(f), "--out", str(out), "--workers", "2",
+                           "--no-progress", "--no-compile"])
+    proc = subprocess.Popen(cmd, env=env, stdout=subprocess.PIPE, stderr=subprocess.DEVNULL,
+                            text=True, start_new_session=True)
     db = out / C.STORE_NAME
-    done = 0
     try:
-        deadline = time.monotonic() + 120
-        while time.monotonic() < deadline and proc.poll() is None:
-            if db.exists():
-                try:
-                    con = sqlite3.connect(f"file:{db}?mode=ro", uri=True, timeout=5)
-                    done = con.execute("SELECT count(*) FROM runs").fetchone()[0]
-                    con.close()
-                except sqlite3.OperationalError:
-                    done = 0
-                if done >= 3:
-                    break
-            time.sleep(0.01)
-        assert proc.poll() is None, "the campaign ended before it could be killed"
+        hold.wait_until_held(proc, 3)  # killed with exactly 3 runs stored
         os.kill(proc.pid, signal.SIGKILL)
         proc.wait(timeout=30)
     finally:
         with contextlib.suppress(ProcessLookupError):
             os.killpg(proc.pid, signal.SIGKILL)  # the workers this test started, if left
+        proc.stdout.close()
     before = {r["idx"]: r for r in rows(out)}
-    assert 3 <= len(before) < n
+    assert len(before) == 3
     assert main(["campaign", str(f), "--out", str(out), "--workers", "2",
                  "--no-progress", "--no-compile"]) == 0
     after = rows(out)
@@ -258,7 +247,7 @@ def test_a_changed_definition_is_refused(tmp_path, capsys):
     args = ["campaign", str(f), "--out", str(out), "--workers", "1", "--no-progress",
             "--no-compile"]
     assert main(args) == 0
-    f.write_text(f.read_text().replace("runs = 2", "runs = 3"))
+    f.write_text(edit(f.read_text(), "runs = 2", "runs = 3"))
     code = main(args)
     err = capsys.readouterr().err.strip()
     assert code == 2 and len(err.splitlines()) == 1
@@ -291,7 +280,7 @@ def test_report_is_rebuilt_from_the_store(tmp_path, capsys):
 
 
 def test_run_one_records_instead_of_raising():
-    sc = loads(packaged("example2").read_text().replace("t_final = 80.0", "t_final = 0.5"),
+    sc = loads(edit(packaged("example2").read_text(), "t_final = 80.0", "t_final = 0.5"),
                "e.toml")
     run = worker.runner(sc, sc.options.replace(compiled=False))
     assert worker.runner(sc, sc.options.replace(compiled=False)) is run  # built once
@@ -313,9 +302,9 @@ def test_store_rows_have_kinds_and_window_metrics(tmp_path):
     grid = ('[campaign.parameters]\n"plant.x0[1]" = { dist = "grid", values = [0.0, 2000.0] }\n'
             '"plant.deadzone.br" = { dist = "uniform", low = 4.0, high = 6.0 }\n')
     f = campaign_file(tmp_path, runs=2, t_final=1.0, params=grid)
-    f.write_text(f.read_text().replace("[campaign]", "state_bound = 1000.0\n[metrics]\n"
-                                       "windows = [[0.2, 0.8], [0.5, 3.0]]\n[campaign]")
-                 .replace('rank_by = "max_abs_error"', 'rank_by = "max_abs_error_0.2_0.8"'))
+    text = edit(f.read_text(), "[campaign]", "state_bound = 1000.0\n[metrics]\n"
+                "windows = [[0.2, 0.8], [0.5, 3.0]]\n[campaign]")
+    f.write_text(edit(text, 'rank_by = "max_abs_error"', 'rank_by = "max_abs_error_0.2_0.8"'))
     sc = load(f)
     assert sc.options.state_bound == 1000.0 and sc.windows == ((0.2, 0.8), (0.5, 3.0))
     summary = C.run_campaign(sc, tmp_path / "o", workers=1, progress=False, compiled=False)
@@ -393,34 +382,20 @@ def _start(tmp_path: Path, how: str) -> tuple[subprocess.Popen, Path, Path]:
     f = campaign_file(tmp_path, runs=60, t_final=20.0, dt=0.1)
     out, tmp = tmp_path / "out", tmp_path / "tmp"
     tmp.mkdir()
-    env = {**os.environ, "PYTHONPATH": str(Path(rabc.__file__).parents[1]), "TMPDIR": str(tmp)}
+    env = {**os.environ, "PYTHONPATH": hold.PYTHONPATH, "TMPDIR": str(tmp)}
     if how == "cli":  # the command line: workers forked from the prepared runner
-        # Ctrl-C as in a terminal: a process started in the background by a shell (as a CI
-        # job may be) inherits SIGINT ignored, and so would the command
-        cmd = [sys.executable, "-c", "import signal, sys; signal.signal(signal.SIGINT, "
-               "signal.default_int_handler); from rabc.cli import main; "
-               "sys.exit(main(sys.argv[1:]))",
-               "campaign", str(f), "--out", str(out), "--workers", "2", "--no-progress"]
+        cmd = hold.command(3, ["campaign", str(f), "--out", str(out), "--workers", "2",
+                               "--no-progress"])
     else:  # from Python, with a forkserver (as in a process that runs other threads)
         script = tmp_path / "run.py"
-        script.write_text("from rabc.campaign import run_campaign\nfrom rabc.scenarios import "
-                          f"load\nif __name__ == '__main__':\n    run_campaign(load({str(f)!r}), "
-                          f"{str(out)!r}, workers=2, progress=False, mp_context={how!r})\n")
+        script.write_text("from hold import hold_after\nfrom rabc.campaign import run_campaign"
+                          "\nfrom rabc.scenarios import load\nif __name__ == '__main__':\n"
+                          f"    hold_after(3)\n    run_campaign(load({str(f)!r}), {str(out)!r}, "
+                          f"workers=2, progress=False, mp_context={how!r})\n")
         cmd = [sys.executable, str(script)]
     proc = subprocess.Popen(cmd, env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
                             text=True, start_new_session=True)
-    db, deadline = out / C.STORE_NAME, time.monotonic() + 120
-    while time.monotonic() < deadline and proc.poll() is None:
-        try:
-            con = sqlite3.connect(f"file:{db}?mode=ro", uri=True, timeout=5)
-            done = con.execute("SELECT count(*) FROM runs").fetchone()[0]
-            con.close()
-            if done >= 3:
-                break
-        except sqlite3.OperationalError:
-            pass
-        time.sleep(0.01)
-    assert proc.poll() is None, "the campaign ended before it could be stopped"
+    hold.wait_until_held(proc, 3)  # stopped with exactly 3 runs stored
     return proc, out, tmp
 
 
@@ -455,6 +430,7 @@ def test_ctrl_c_stops_the_workers_at_once_and_keeps_the_finished_runs(tmp_path):
         _, err = proc.communicate(timeout=30)
         assert proc.returncode == 130, err
         saved = len(rows(out))
+        assert saved == 3
         assert (f"rabc campaign: interrupted; {saved} of 60 runs are saved in "
                 f"{out / C.STORE_NAME}; run the same command again to resume") in err, err
         assert "KeyboardInterrupt" not in err and "Traceback" not in err

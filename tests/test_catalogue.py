@@ -28,6 +28,7 @@ from pathlib import Path
 import casadi as ca
 import numpy as np
 import pytest
+from edits import edit
 
 import rabc.cli
 import rabc.study.reproduce
@@ -87,9 +88,8 @@ class ScenarioEdit:
     new: str
 
     def text(self) -> str:
-        base = packaged("example2").read_text().replace("t_final = 80.0", "t_final = 1.0")
-        assert base.count(self.old) == 1, self.old
-        return base.replace(self.old, self.new)
+        base = edit(packaged("example2").read_text(), "t_final = 80.0", "t_final = 1.0")
+        return edit(base, self.old, self.new)
 
     def where(self) -> str:
         """``line:col`` of the new value (TOML lines and columns count from 1)."""

@@ -65,7 +65,7 @@ def test_a_run_that_stops_early_exits_1(tmp_path, capsys):
 
 def test_a_controller_without_a_certificate_says_it_does_not_apply(tmp_path, capsys):
     f = tmp_path / "s.toml"
-    f.write_text(short().replace('type = "rabc"', 'type = "rabc1"'))
+    f.write_text(edit(short(), 'type = "rabc"', 'type = "rabc1"'))
     assert main(["simulate", str(f), "--out", str(tmp_path / "o")]) == 0
     line = capsys.readouterr().out.splitlines()[0]
     assert "certificate (Theorem 1) does not apply (" in line, line
@@ -217,7 +217,7 @@ def test_a_sampled_data_scenario_runs_sampled_everywhere(tmp_path, capsys):
 def test_a_sampled_campaign_repeats_and_gives_each_run_its_own_noise(tmp_path, capsys):
     from rabc.campaign import worker
 
-    f = _campaign(tmp_path, runs=3, extra_sim=SAMPLED.replace("noise_seed = 5", ""))
+    f = _campaign(tmp_path, runs=3, extra_sim=edit(SAMPLED, "noise_seed = 5", ""))
     argv = ["campaign", str(f), "--workers", "1", "--no-progress", "--no-compile", "--out"]
     assert main(argv + [str(tmp_path / "a")]) == 0
     assert main(argv + [str(tmp_path / "b")]) == 0

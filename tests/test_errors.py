@@ -9,6 +9,7 @@ import time
 from pathlib import Path
 
 import pytest
+from edits import edit
 
 from rabc import InputError, InputTypeError
 from rabc.cli import main
@@ -17,7 +18,7 @@ from rabc.scenarios import packaged
 
 
 def example1(t_final: float = 1.0) -> str:
-    return packaged("example1").read_text().replace("t_final = 80.0", f"t_final = {t_final}")
+    return edit(packaged("example1").read_text(), "t_final = 80.0", f"t_final = {t_final}")
 
 
 def refused(capsys, out: Path, *parts: str) -> str:
@@ -34,8 +35,7 @@ def refused(capsys, out: Path, *parts: str) -> str:
                                          ("x1\\r\\r+ qq", ":3:3: unknown name 'qq'")])
 def test_a_lone_carriage_return_in_an_expression(tmp_path, capsys, expr, where):
     f = tmp_path / "s.toml"
-    f.write_text(example1().replace('phi = ["(1 - exp(-x1)) / (1 + exp(-x1))"]',
-                                    f'phi = ["{expr}"]'))
+    f.write_text(edit(example1(), 'phi = ["(1 - exp(-x1)) / (1 + exp(-x1))"]', f'phi = ["{expr}"]'))
     out = tmp_path / "o"
     assert main(["simulate", str(f), "--out", str(out)]) == 2
     err = refused(capsys, out, "plant.theta.a.phi[0]")
@@ -44,7 +44,7 @@ def test_a_lone_carriage_return_in_an_expression(tmp_path, capsys, expr, where):
 
 
 def deep_constants(levels: int) -> str:
-    text = example1().replace("constants = { d_amp = 0.6 }\n", "")
+    text = edit(example1(), "constants = { d_amp = 0.6 }\n", "")
     return (text + "\n[plant.constants]\nd_amp = 0.6\n[plant.constants."
             + ".".join(["a"] * levels) + "]\nq = 1.0\n")
 
@@ -66,7 +66,7 @@ def test_tables_nested_deeply_in_steps_are_refused(tmp_path, capsys):
     # dotted headers of 20 parts, inline tables 20 deep inside: 40 levels
     deep = "{ a = " * 20 + "1.0" + " }" * 20
     f = tmp_path / "s.toml"
-    f.write_text(deep_constants(20).replace("q = 1.0", f"q = {deep}"))
+    f.write_text(edit(deep_constants(20), "q = 1.0", f"q = {deep}"))
     out = tmp_path / "o"
     assert main(["simulate", str(f), "--out", str(out)]) == 2
     refused(capsys, out, "s.toml:", "plant.constants.a.a.a",
@@ -85,8 +85,8 @@ def test_deeply_nested_tables_reached_through_base(tmp_path, capsys):
 def test_deeply_nested_inline_values(tmp_path, capsys):
     f = tmp_path / "s.toml"
     deep = "{ a = " * 5000 + "1.0" + " }" * 5000
-    f.write_text(example1().replace("constants = { d_amp = 0.6 }",
-                                    f"constants = {{ d_amp = 0.6, z = {deep} }}"))
+    f.write_text(edit(example1(), "constants = { d_amp = 0.6 }",
+                      f"constants = {{ d_amp = 0.6, z = {deep} }}"))
     out = tmp_path / "o"
     assert main(["simulate", str(f), "--out", str(out)]) == 2
     refused(capsys, out, "s.toml:", "nested too deeply")
@@ -149,7 +149,6 @@ def test_simulate_checks_the_campaign_table_too(tmp_path, capsys, campaign, mess
 
 def test_simulate_runs_a_file_with_valid_campaign_and_tune_tables(tmp_path, capsys):
     f = tmp_path / "s.toml"
-    f.write_text(packaged("tune-example2").read_text().replace("t_final = 80.0",
-                                                               "t_final = 0.5"))
+    f.write_text(edit(packaged("tune-example2").read_text(), "t_final = 80.0", "t_final = 0.5"))
     assert main(["simulate", str(f), "--out", str(tmp_path / "o")]) in (0, 1)
     assert (tmp_path / "o" / "metrics.csv").exists()

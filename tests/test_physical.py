@@ -9,6 +9,7 @@ equations; and the certificate's mutations (a controller whose model is wrong mu
 import casadi as ca
 import numpy as np
 import pytest
+from edits import edit
 from scipy.integrate import solve_ivp
 
 from rabc import (
@@ -299,7 +300,7 @@ def _motor(edits=None):
     text = MOTOR
     for old, new in (edits or {}).items():
         assert old in text, old  # an edit that misses its line would test nothing
-        text = text.replace(old, new)
+        text = edit(text, old, new)
     return loads(text, "motor.toml")
 
 

@@ -5,6 +5,7 @@ import re
 
 import numpy as np
 import pytest
+from edits import edit
 from scipy.integrate import solve_ivp
 
 from rabc import ControllerRuntime, SampledOptions, load_scenario, plots, simulate_sampled, ts_sweep
@@ -193,7 +194,7 @@ def short_example2(tmp_path):
     text = packaged("example2").read_text()
     assert "t_final = 80.0" in text
     path = tmp_path / "short2.toml"
-    path.write_text(text.replace("t_final = 80.0", "t_final = 0.5"))
+    path.write_text(edit(text, "t_final = 80.0", "t_final = 0.5"))
     return path
 
 

@@ -12,6 +12,7 @@ from pathlib import Path
 import casadi as ca
 import numpy as np
 import pytest
+from edits import edit
 
 import rabc
 from rabc import (
@@ -98,7 +99,7 @@ def test_paper_modules_load_the_shipped_files():
 # -- running a scenario file -----------------------------------------------------------------
 def short(name: str = "example2", t_final: float = 2.0) -> str:
     text = packaged(name).read_text()
-    return text.replace("t_final = 80.0", f"t_final = {t_final}")
+    return edit(text, "t_final = 80.0", f"t_final = {t_final}")
 
 
 def test_simulate_command_writes_outputs(tmp_path, capsys):
@@ -160,7 +161,7 @@ def test_runner_equals_a_fresh_build(path, value, old, new):
     assert base.count(old) == 1
     runner = ScenarioRunner(loads(base, "base.toml"))
     got = runner.run({path: value})
-    fresh = loads(base.replace(old, new), "fresh.toml").simulate()
+    fresh = loads(edit(base, old, new), "fresh.toml").simulate()
     assert got.success and fresh.success
     np.testing.assert_allclose(got.signals["z1"], fresh.signals["z1"], rtol=0, atol=1e-13)
     assert runner.loop is runner.loop  # never rebuilt
@@ -194,15 +195,15 @@ def test_controller_keys_are_the_spec_fields(monkeypatch):
             return super().synthesize(system)
 
     monkeypatch.setitem(registry.CONTROLLER_TYPES, "tuned", Tuned)
-    text = short().replace('type = "rabc"', 'type = "tuned"\nboost = 2.0')
+    text = edit(short(), 'type = "rabc"', 'type = "tuned"\nboost = 2.0')
     sc = loads(text, "t.toml")
     assert isinstance(sc.controller(), Tuned) and sc.controller().boost == 2.0
     with pytest.raises(ScenarioError, match="did you mean 'boost'"):
-        loads(text.replace("boost = 2.0", "bost = 2.0"), "t.toml")
+        loads(edit(text, "boost = 2.0", "bost = 2.0"), "t.toml")
 
 
 def test_a_field_the_type_fixes_is_a_clean_error():
-    text = short().replace('type = "rabc"', 'type = "abc"\nrobust = true')
+    text = edit(short(), 'type = "rabc"', 'type = "abc"\nrobust = true')
     with pytest.raises(ScenarioError, match=r"t\.toml:\d+:\d+: controller: type 'abc'"):
         loads(text, "t.toml").controller()
 
@@ -227,56 +228,56 @@ CASES = [
     # (description, edit of the Example 2 file, expected pattern, the line's marker)
     ("missing section", lambda t: t[:t.index("[controller]")] + t[t.index("[simulation]"):],
      r"missing table \[controller\]", None),
-    ("missing key", lambda t: t.replace("order = 2\n", ""),
+    ("missing key", lambda t: edit(t, "order = 2\n", ""),
      r"plant: missing key 'order' in \[plant\]", "[plant]"),
-    ("wrong type", lambda t: t.replace("order = 2", 'order = "two"'),
+    ("wrong type", lambda t: edit(t, "order = 2", 'order = "two"'),
      r"plant\.order: must be an integer, got a string 'two'", 'order = "two"'),
-    ("wrong type in controller", lambda t: t.replace("eps = 0.1", 'eps = "small"'),
+    ("wrong type in controller", lambda t: edit(t, "eps = 0.1", 'eps = "small"'),
      r"controller\.eps: must be a number, got a string", 'eps = "small"'),
-    ("unknown key", lambda t: t.replace("order = 2", "ordr = 2"),
+    ("unknown key", lambda t: edit(t, "order = 2", "ordr = 2"),
      r"plant\.ordr: unknown key 'ordr' in \[plant\]; did you mean 'order'\?", "ordr = 2"),
-    ("unknown controller key", lambda t: t.replace("Gamma = 80.0", "Gama = 80.0"),
+    ("unknown controller key", lambda t: edit(t, "Gamma = 80.0", "Gama = 80.0"),
      r"controller\.Gama: unknown key 'Gama' .*did you mean 'Gamma'\?", "Gama = 80.0"),
     ("unknown top-level table", lambda t: t + "\n[simulaton]\nt_final = 1.0\n",
      r"simulaton: unknown key 'simulaton' at the top level; did you mean 'simulation'\?",
      "[simulaton]"),
-    ("__import__", lambda t: t.replace('phi = ["0", "-x2"]',
-                                       'phi = ["0", "__import__(\'os\').system(\'x\')"]'),
+    ("__import__", lambda t: edit(t, 'phi = ["0", "-x2"]',
+                                  'phi = ["0", "__import__(\'os\').system(\'x\')"]'),
      r"plant\.theta\.sigma\.phi\[1\]: the name '__import__' is not allowed", "__import__"),
-    ("().__class__", lambda t: t.replace('"d_amp * sin(t)"', '"().__class__"'),
+    ("().__class__", lambda t: edit(t, '"d_amp * sin(t)"', '"().__class__"'),
      r"plant\.disturbance\[1\]: attribute access \('\.__class__'\) is not allowed",
      "().__class__"),
-    ("unknown function", lambda t: t.replace('"-x2"', '"-x2 + foo(x1)"'),
+    ("unknown function", lambda t: edit(t, '"-x2"', '"-x2 + foo(x1)"'),
      r"plant\.theta\.sigma\.phi\[1\]: unknown function 'foo'", "foo(x1)"),
-    ("twenty thousand characters", lambda t: t.replace('"-x2"', '"' + "x2+" * 6_666 + 'x2"'),
+    ("twenty thousand characters", lambda t: edit(t, '"-x2"', '"' + "x2+" * 6_666 + 'x2"'),
      r"plant\.theta\.sigma\.phi\[1\]: regressor φ_2 is 20,000 characters long; the limit "
      r"is 10,000", "x2+x2+"),
-    ("strict-feedback form", lambda t: t.replace('phi = ["0", "-x2"]', 'phi = ["x2", "-x2"]'),
+    ("strict-feedback form", lambda t: edit(t, 'phi = ["0", "-x2"]', 'phi = ["x2", "-x2"]'),
      r"plant\.theta\.sigma\.phi\[0\]: regressor φ_1 uses x2, a later state: in strict-feedback "
      r"form step 1 sees x1 and t only",
      'phi = ["x2"'),
-    ("bad dead-zone sign", lambda t: t.replace("bl = -3.0", "bl = 3.0"),
+    ("bad dead-zone sign", lambda t: edit(t, "bl = -3.0", "bl = 3.0"),
      r"plant\.deadzone\.bl: must be <= 0, got 3", "bl = 3.0"),
-    ("invalid TOML", lambda t: t.replace("order = 2", "order = = 2"),
+    ("invalid TOML", lambda t: edit(t, "order = 2", "order = = 2"),
      r"invalid TOML", "order = = 2"),
-    ("unknown controller type", lambda t: t.replace('type = "rabc"', 'type = "rabcc"'),
+    ("unknown controller type", lambda t: edit(t, 'type = "rabc"', 'type = "rabcc"'),
      r"controller\.type: must be one of .*did you mean 'rabc'\?", 'type = "rabcc"'),
-    ("chunks is no simulation setting", lambda t: t.replace("t_final = 1.0",
-                                                            "t_final = 1.0\nchunks = 4"),
+    ("chunks is no simulation setting",
+     lambda t: edit(t, "t_final = 1.0", "t_final = 1.0\nchunks = 4"),
      r"simulation\.chunks: unknown key 'chunks' in \[simulation\]", "chunks = 4"),
-    ("bad metrics window", lambda t: t.replace("[[0.0, 10.0],", "[[10.0, 0.0],"),
+    ("bad metrics window", lambda t: edit(t, "[[0.0, 10.0],", "[[10.0, 0.0],"),
      r"metrics\.windows: windows\[0\] = \[10, 0\] must satisfy 0 <= t0 < t1",
      "windows = [[10.0, 0.0]"),
-    ("outside its box", lambda t: t.replace("theta_hat0 = 0.0", "theta_hat0 = 20.0"),
+    ("outside its box", lambda t: edit(t, "theta_hat0 = 0.0", "theta_hat0 = 20.0"),
      r"controller\.theta_hat0: theta_hat0\[0\] = 20 lies outside its box \[0, 10\]",
      "theta_hat0 = 20.0"),
 ]
 
 
-@pytest.mark.parametrize("what, edit, pattern, marker", CASES, ids=[c[0] for c in CASES])
-def test_malformed_and_hostile_files(tmp_path, capsys, monkeypatch, what, edit, pattern,
+@pytest.mark.parametrize("what, spoil, pattern, marker", CASES, ids=[c[0] for c in CASES])
+def test_malformed_and_hostile_files(tmp_path, capsys, monkeypatch, what, spoil, pattern,
                                     marker):
-    text = edit(packaged("example2").read_text().replace("t_final = 80.0", "t_final = 1.0"))
+    text = spoil(edit(packaged("example2").read_text(), "t_final = 80.0", "t_final = 1.0"))
 
     def refuse(self, *args, **kwargs):
         raise AssertionError("a refused file was simulated")
@@ -293,7 +294,7 @@ def test_malformed_and_hostile_files(tmp_path, capsys, monkeypatch, what, edit, 
 
 
 def test_expression_error_points_at_the_character(tmp_path, capsys):
-    text = short().replace('"-x2"', '"-x2 + foo(x1)"')
+    text = edit(short(), '"-x2"', '"-x2 + foo(x1)"')
     err = _bad(tmp_path, text, capsys)
     line = _line_of(text, "foo(x1)")
     col = text.splitlines()[line - 1].index("foo") + 1
@@ -302,7 +303,7 @@ def test_expression_error_points_at_the_character(tmp_path, capsys):
 
 def test_hostile_file_through_the_real_cli(tmp_path):
     f = tmp_path / "hostile.toml"
-    f.write_text(short().replace('"-x2"', '"__import__(\'os\').system(\'touch pwned\')"'))
+    f.write_text(edit(short(), '"-x2"', '"__import__(\'os\').system(\'touch pwned\')"'))
     proc = subprocess.run([sys.executable, "-m", "rabc", "simulate", str(f), "--out",
                            str(tmp_path / "o")], capture_output=True, text=True, cwd=tmp_path,
                           timeout=120)
@@ -334,9 +335,9 @@ def test_tutorial_scenario_runs_as_documented():
 
 
 def test_name_cannot_leave_the_output_folder(tmp_path, capsys):
-    err = _bad(tmp_path, short().replace('name = "example2"', 'name = "../../etc"'), capsys)
+    err = _bad(tmp_path, edit(short(), 'name = "example2"', 'name = "../../etc"'), capsys)
     assert re.search(r"bad\.toml:\d+:8: name: must be 1 to 100 letters", err)
-    assert loads(short().replace('name = "example2"\n', ""), "my file.toml").name == "my_file"
+    assert loads(edit(short(), 'name = "example2"\n', ""), "my file.toml").name == "my_file"
 
 
 def test_runs_reuse_one_loop_and_one_integrator(monkeypatch):
@@ -381,9 +382,9 @@ def test_runs_reuse_one_loop_and_one_integrator(monkeypatch):
 
 # -- [simulation] and [metrics] --------------------------------------------------------------
 def test_simulation_table_is_a_sim_options():
-    text = short().replace("atol = 1e-10", "atol = 1e-9\nmax_steps = 50000\n"
+    text = edit(short(), "atol = 1e-10", "atol = 1e-9\nmax_steps = 50000\n"
                                            "state_bound = 1000.0\ndt = 0.02")
-    text = text.replace("dt = 0.01\n", "")
+    text = edit(text, "dt = 0.01\n", "")
     sc = loads(text, "s.toml")
     assert sc.t_final == 2.0
     assert sc.options == SimOptions(dt=0.02, rtol=1e-8, atol=1e-9, max_steps=50_000,
@@ -401,17 +402,17 @@ def test_simulation_table_is_a_sim_options():
     # `chunks` is no [simulation] key any more (one CVODES session per run)
     with pytest.raises(ScenarioError, match=r"s\.toml:\d+:\d+: simulation\.chunks: unknown key "
                                             r"'chunks' in \[simulation\]") as info:
-        loads(short().replace("dt = 0.01", "dt = 0.01\nchunks = 4"), "s.toml")
+        loads(edit(short(), "dt = 0.01", "dt = 0.01\nchunks = 4"), "s.toml")
     assert info.value.name == "simulation.chunks"
     with pytest.raises(ScenarioError, match=r"simulation\.max_steps: must be an integer"):
-        loads(short().replace("dt = 0.01", "dt = 0.01\nmax_steps = 2.5"), "s.toml")
+        loads(edit(short(), "dt = 0.01", "dt = 0.01\nmax_steps = 2.5"), "s.toml")
 
 
 def with_windows(windows: str, t_final: float = 2.0) -> str:
     text = short(t_final=t_final)
     old = "windows = [[0.0, 10.0], [50.0, 80.0], [70.0, 80.0]]"
     assert text.count(old) == 1
-    return text.replace(old, f"windows = {windows}")
+    return edit(text, old, f"windows = {windows}")
 
 
 def test_metrics_windows_are_columns():
@@ -436,8 +437,8 @@ def test_metrics_windows_are_columns():
 
 def test_a_window_after_an_early_stop_is_empty(tmp_path):
     """A run stopped by its state bound covers its windows up to the stop only."""
-    text = with_windows("[[0.2, 0.8], [1.0, 2.0]]").replace("atol = 1e-10",
-                                                            "atol = 1e-10\nstate_bound = 3.2")
+    text = edit(with_windows("[[0.2, 0.8], [1.0, 2.0]]"), "atol = 1e-10",
+                "atol = 1e-10\nstate_bound = 3.2")
     sc = loads(text, "w.toml")
     res = sc.simulate()
     assert not res.success and res.status == Status.STATE_BOUND
@@ -466,16 +467,16 @@ def test_bad_metrics_windows_are_refused(windows, pattern):
 
 
 def test_state_bound_as_a_table_of_plant_states(tmp_path, capsys):
-    text = short(t_final=5.0).replace("t_final = 5.0", "t_final = 5.0\nstate_bound = { x1 = 0.05 }")
+    text = edit(short(t_final=5.0), "t_final = 5.0", "t_final = 5.0\nstate_bound = { x1 = 0.05 }")
     sc = loads(text, "s.toml")
     assert dict(sc.options.state_bound) == {"x1": 0.05}
     r = sc.simulate()
     assert not r.success and r.status == rabc.Status.STATE_BOUND, r.message
     assert "x1" in r.message and np.abs(r["x1"]).max() <= 0.05 * 1.05
-    err = _bad(tmp_path, text.replace("{ x1 = 0.05 }", "{ x9 = 1.0 }"), capsys)
+    err = _bad(tmp_path, edit(text, "{ x1 = 0.05 }", "{ x9 = 1.0 }"), capsys)
     assert re.search(r"bad\.toml:\d+:\d+: simulation\.state_bound\.x9: is not a state of the "
                      r"plant \(the states are x1, x2\)", err), err
-    err = _bad(tmp_path, text.replace("{ x1 = 0.05 }", "{ x1 = -1.0 }"), capsys)
+    err = _bad(tmp_path, edit(text, "{ x1 = 0.05 }", "{ x1 = -1.0 }"), capsys)
     assert "simulation.state_bound.x1" in err and "> 0" in err, err
 
 
@@ -534,7 +535,7 @@ def test_multi_line_strings_end_at_the_first_unescaped_triple_quote():
 ])
 def test_expressions_that_cannot_be_finite_are_refused_when_read(tmp_path, capsys, phi,
                                                                  pattern):
-    text = short().replace('phi = ["0", "-x2"]', f'phi = ["0", "{phi}"]')
+    text = edit(short(), 'phi = ["0", "-x2"]', f'phi = ["0", "{phi}"]')
     err = _bad(tmp_path, text, capsys)
     line = _line_of(text, phi)
     assert re.search(rf"bad\.toml:{line}:\d+: plant\.theta\.sigma\.{pattern}", err), err
@@ -543,8 +544,8 @@ def test_expressions_that_cannot_be_finite_are_refused_when_read(tmp_path, capsy
 def test_an_expression_that_overflows_during_a_run_is_reported_by_the_run(tmp_path, capsys):
     """Finite where the run starts, but not along it: the run stops, names the time and says
     so; the outputs up to there are written."""
-    text = short(t_final=5.0).replace('phi = ["0", "-x2"]', 'phi = ["0", "-x2 * exp(1e3 * t)"]')
-    text = text.replace("t_final = 5.0", "t_final = 5.0\nmax_steps = 20000")
+    text = edit(short(t_final=5.0), 'phi = ["0", "-x2"]', 'phi = ["0", "-x2 * exp(1e3 * t)"]')
+    text = edit(text, "t_final = 5.0", "t_final = 5.0\nmax_steps = 20000")
     f = tmp_path / "s.toml"
     f.write_text(text)
     assert main(["simulate", str(f), "--out", str(tmp_path / "o")]) == 1

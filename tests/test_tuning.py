@@ -10,13 +10,12 @@ import signal
 import sqlite3
 import subprocess
 import sys
-import time
 from pathlib import Path
 
+import hold
 import pytest
 from edits import edit
 
-import rabc
 from rabc.cli import main
 from rabc.scenarios import load, loads, packaged
 
@@ -72,15 +71,15 @@ def test_the_tune_table_is_checked_with_file_and_line(tmp_path):
     td = tune_def(load(f))
     assert [p.path for p in td.parameters] == ["controller.k[0]", "controller.k[1]"]
     assert td.describe_objective() == "worst case of iae"
-    bad = f.read_text().replace('"controller.k[1]"', '"plant.deadzone.bl"')
+    bad = edit(f.read_text(), '"controller.k[1]"', '"plant.deadzone.bl"')
     with pytest.raises(ValueError, match=r't\.toml:\d+:\d+: tune\.parameters\."plant\.deadzone'
                                          r'\.bl": only controller fields are tuned'):
         tune_def(loads(bad, "t.toml", base_dir=tmp_path))
-    bad = f.read_text().replace('metric = "max_abs_v"', 'metric = "max_abs_vv"')
+    bad = edit(f.read_text(), 'metric = "max_abs_v"', 'metric = "max_abs_vv"')
     with pytest.raises(ValueError, match=r"tune\.constraints\[2\]\.metric: must be one of .*did "
                                          r"you mean 'max_abs_v'"):
         tune_def(loads(bad, "t.toml", base_dir=tmp_path))
-    bad = f.read_text().replace("low = 50.0, high = 800.0", "low = 800.0, high = 50.0")
+    bad = edit(f.read_text(), "low = 50.0, high = 800.0", "low = 800.0, high = 50.0")
     with pytest.raises(ValueError, match=r"high = 50 must exceed low = 800"):
         tune_def(loads(bad, "t.toml", base_dir=tmp_path))
 
@@ -192,36 +191,27 @@ def _result(out: Path) -> dict:
 
 def test_a_tune_killed_with_sigkill_continues_and_reaches_the_same_result(tmp_path):
     f = small(tmp_path, train=3, generations=6)
-    env = {**os.environ, "PYTHONPATH": str(Path(rabc.__file__).parents[1])}
-    cmd = [sys.executable, "-m", "rabc", "tune", str(f), "--workers", "1", "--no-progress",
-           "--no-compile", "--out"]
+    env = {**os.environ, "PYTHONPATH": hold.PYTHONPATH}
+    argv = ["tune", str(f), "--workers", "1", "--no-progress", "--no-compile", "--out"]
     ref = tmp_path / "ref"
-    subprocess.run(cmd + [str(ref)], env=env, check=True, capture_output=True, timeout=600)
+    subprocess.run([sys.executable, "-m", "rabc", *argv, str(ref)], env=env, check=True,
+                   capture_output=True, timeout=600)
     out = tmp_path / "killed"
-    proc = subprocess.Popen(cmd + [str(out)], env=env, stdout=subprocess.DEVNULL,
-                            stderr=subprocess.DEVNULL, start_new_session=True)
-    db = out / "tune.sqlite"
+    stored = 3 + 2 * 4 * 3 + 2  # the baseline, two generations and a bit (with their checks)
+    proc = subprocess.Popen(hold.command(stored, [*argv, str(out)]), env=env,
+                            stdout=subprocess.PIPE, stderr=subprocess.DEVNULL, text=True,
+                            start_new_session=True)
     try:
-        deadline = time.monotonic() + 300
-        while time.monotonic() < deadline and proc.poll() is None:
-            try:
-                con = sqlite3.connect(f"file:{db}?mode=ro", uri=True, timeout=5)
-                n = con.execute("SELECT count(*) FROM runs WHERE idx < 1000000000").fetchone()[0]
-                con.close()
-                if n >= 3 + 2 * 4 * 3 + 2:  # the baseline, two generations and a bit
-                    break
-            except sqlite3.OperationalError:
-                pass
-            time.sleep(0.02)
-        assert proc.poll() is None, "the tune ended before it could be killed"
+        hold.wait_until_held(proc, stored)
         os.kill(proc.pid, signal.SIGKILL)
         proc.wait(timeout=30)
     finally:
         with contextlib.suppress(ProcessLookupError):
             os.killpg(proc.pid, signal.SIGKILL)
+        proc.stdout.close()
     assert not (out / "tune.json").exists()
-    done = subprocess.run(cmd + [str(out)], env=env, check=True, capture_output=True, text=True,
-                          timeout=600)
+    done = subprocess.run([sys.executable, "-m", "rabc", *argv, str(out)], env=env,
+                          check=True, capture_output=True, text=True, timeout=600)
     assert _result(out) == _result(ref), done.stdout
 
 
