@@ -159,8 +159,8 @@ def test_a_tuned_value_at_the_edge_of_its_box_is_flagged_in_tune_md_and_on_the_t
     assert re.search(r"\| controller\.k\[1\] \| 20 \| [\d.]+ \| \[5, 80\], log — \*\*at its "
                      r"upper end\*\* \|", md), md
     assert re.search(r"\| controller\.k\[0\] \| 200 \| [\d.]+ \| \[50, 800\], log \|", md)
-    assert md.count("**Warning:** controller.k[1] = ") == 1 and "Warning:** controller.k[0]" \
-        not in md
+    assert md.count("- **At the edge of its box:** controller.k[1] = ") == 1
+    assert "box:** controller.k[0]" not in md
 
 
 def test_bounds_that_force_the_gain_condition_to_fail_give_no_tuned_controller(tmp_path,

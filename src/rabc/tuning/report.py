@@ -203,8 +203,8 @@ def write_tune_report(result: TuneResult, scenario: Scenario, source: str) -> li
                        + {"low": " — **at its lower end**", "high": " — **at its upper end**",
                           None: ""}[p.at_bound(best.values[p.path])]) for p in td.parameters],
                      ("field", "baseline", "tuned", "box")) + [""]
-        md += [f"**Warning:** {w}." for w in at_bounds(td, best.values)]
-        md += [""] if md[-1] else []
+        edges = [f"- **At the edge of its box:** {w}." for w in at_bounds(td, best.values)]
+        md += [*edges, ""] if edges else []
         md += ["## Held-out draws", "", READING, ""]
         md += _table(_compare(td, result.holdout["baseline"], result.holdout["tuned"]),
                      HEAD) + [""]
