@@ -7,7 +7,6 @@ from __future__ import annotations
 
 import json
 import math
-import tomllib
 from collections.abc import Mapping
 from pathlib import Path
 
@@ -22,12 +21,12 @@ __all__ = ["at_bounds", "tuned_scenario_text", "write_tune_report"]
 
 
 def tuned_scenario_text(scenario: Scenario, values: Mapping[str, float], source: str,
-                        base: str | None = None) -> str:
+                        folder: str | Path | None = None) -> str:
     """The scenario's own file with only the tuned ``values`` changed: its comments, layout,
     ``base`` and every other key kept (``name`` gets ``-tuned``, so that its runs do not write
     over the original's). A tuned field the file takes from its ``base`` is added to it.
-    ``base`` replaces the file's ``base = ...`` (the same file, named from the folder the tuned
-    file is written to); ``source`` is how the file was named on the command line.
+    ``source`` is how the file was named on the command line; with ``folder``, where the tuned
+    file is written, a ``base`` of the user's is named by its path from there.
 
     Examples
     --------
@@ -49,8 +48,8 @@ def tuned_scenario_text(scenario: Scenario, values: Mapping[str, float], source:
     tuned = scenario.with_values(values).data
     for key in values:
         _set(doc, parse_path(key), tuned)
-    if base is not None:
-        doc["base"] = base
+    if folder is not None and "base" in doc:
+        doc["base"] = relocated_base(source, doc["base"], folder)
     doc["name"] = f"{scenario.name}-tuned"[:100]
     head = (f"# Written by `rabc tune {source}`: the scenario with the tuned controller values\n"
             f"# ({', '.join(f'{k} = {v:.6g}' for k, v in values.items())}).\n"
@@ -150,10 +149,8 @@ def write_tune_report(result: TuneResult, scenario: Scenario, source: str) -> li
     tuned_name = None
     if best is not None:
         tuned_name = f"{scenario.name}-tuned.toml"
-        spec = tomllib.loads(scenario.text).get("base")
-        base = None if spec is None else relocated_base(source, spec, out)
         atomic_write_text(out / tuned_name,
-                          tuned_scenario_text(scenario, best.values, source, base))
+                          tuned_scenario_text(scenario, best.values, source, out))
         files.append(tuned_name)
 
     conv = plots.fig_tune_convergence([[c.objective for c in gen] for gen in result.history],
