@@ -42,12 +42,6 @@ JSON_DOCUMENTS = {
     "rabc.campaign.store.Store.meta -> dict",
     "rabc.campaign.store.Store.claim(definition: dict)",
 }
-#: Left to the parts of the work that own these files (each is removed from here as it is
-#: typed; an entry that no longer occurs fails the test, so that the list only shrinks).
-PENDING = {
-    # the tuned file written with tomlkit (tuning/report.py)
-    "rabc.tuning.report.tuned_scenario_text(values: dict[str, float])",
-}
 
 _RECORD = re.compile(r"\b(dict|Dict)\b|Mapping\[str,\s*(Any|object)\]")
 
@@ -119,8 +113,8 @@ def test_no_public_signature_takes_or_returns_a_dict_record():
         found += f
         seen += n
     assert seen > 200  # the scan reads the package (211 public functions and classes today)
-    assert sorted(set(found) - JSON_DOCUMENTS - PENDING) == []
-    assert sorted((JSON_DOCUMENTS | PENDING) - set(found)) == []  # typed since: remove it
+    assert sorted(set(found) - JSON_DOCUMENTS) == []
+    assert sorted(JSON_DOCUMENTS - set(found)) == []  # typed since: remove it
 
 
 def test_the_scan_finds_what_it_must(monkeypatch):

@@ -10,14 +10,14 @@ import signal
 import sqlite3
 import subprocess
 import sys
-import time
 from pathlib import Path
 
+import hold
 import pytest
+from edits import edit
 
-import rabc
 from rabc.cli import main
-from rabc.scenarios import load, loads
+from rabc.scenarios import load, loads, packaged
 
 pytest.importorskip("cma")
 pytest.importorskip("SALib")
@@ -25,7 +25,7 @@ pytest.importorskip("SALib")
 import contextlib
 
 from rabc.campaign import Backend
-from rabc.tuning import tune_def
+from rabc.tuning import Parameter, tune_def
 from rabc.tuning.sensitivity import run_sensitivity
 
 #: A short continuous-time Example 2 with one uncertain plant value and a small tune.
@@ -72,15 +72,15 @@ def test_the_tune_table_is_checked_with_file_and_line(tmp_path):
     td = tune_def(load(f))
     assert [p.path for p in td.parameters] == ["controller.k[0]", "controller.k[1]"]
     assert td.describe_objective() == "worst case of iae"
-    bad = f.read_text().replace('"controller.k[1]"', '"plant.deadzone.bl"')
+    bad = edit(f.read_text(), '"controller.k[1]"', '"plant.deadzone.bl"')
     with pytest.raises(ValueError, match=r't\.toml:\d+:\d+: tune\.parameters\."plant\.deadzone'
                                          r'\.bl": only controller fields are tuned'):
         tune_def(loads(bad, "t.toml", base_dir=tmp_path))
-    bad = f.read_text().replace('metric = "max_abs_v"', 'metric = "max_abs_vv"')
+    bad = edit(f.read_text(), 'metric = "max_abs_v"', 'metric = "max_abs_vv"')
     with pytest.raises(ValueError, match=r"tune\.constraints\[2\]\.metric: must be one of .*did "
                                          r"you mean 'max_abs_v'"):
         tune_def(loads(bad, "t.toml", base_dir=tmp_path))
-    bad = f.read_text().replace("low = 50.0, high = 800.0", "low = 800.0, high = 50.0")
+    bad = edit(f.read_text(), "low = 50.0, high = 800.0", "low = 800.0, high = 50.0")
     with pytest.raises(ValueError, match=r"high = 50 must exceed low = 800"):
         tune_def(loads(bad, "t.toml", base_dir=tmp_path))
 
@@ -88,7 +88,13 @@ def test_the_tune_table_is_checked_with_file_and_line(tmp_path):
 def test_a_tune_improves_its_objective_and_writes_a_runnable_file(tmp_path, capsys,
                                                                   monkeypatch):
     monkeypatch.chdir(tmp_path)  # nothing is written outside --out (cma logs nothing)
+    # the plant in a base file of the user's, beside the tuned file's source
+    (tmp_path / "proj").mkdir()
+    (tmp_path / "proj" / "plant.toml").write_text(packaged("example2").read_text())
     f = small(tmp_path)
+    original = edit(f.read_text(), 'base = "example2.toml"\n',
+                    'base = "proj/plant.toml"   # the plant, kept by the tuned file\n')
+    f.write_text(original)
     out = tmp_path / "o"
     code = main(["tune", str(f), "--out", str(out), "--workers", "1", "--no-progress"])
     cap = capsys.readouterr()
@@ -101,13 +107,61 @@ def test_a_tune_improves_its_objective_and_writes_a_runnable_file(tmp_path, caps
     tuned_file = out / "small-tuned.toml"
     assert {"small-tuned.toml", "tune.md", "convergence.png", "nominal.png"} <= {
         p.name for p in out.iterdir()}
-    sc = load(tuned_file)  # self-contained (no base), with the tuned values
-    assert "base" not in sc.data
-    assert sc.numeric_fields()["controller.k[0]"] == pytest.approx(
-        tuned["values"]["controller.k[0]"], rel=1e-12)
+    # the original, line for line, with only the tuned values, the name and base's path
+    # (now relative to the tuned file's folder) changed, below a header of comments
+    text = tuned_file.read_text()
+    assert text.startswith("# Written by `rabc tune")
+    body = text[text.index("\n\n") + 2:].splitlines()
+    changed = [(a, b) for a, b in zip(original.splitlines(), body, strict=False) if a != b]
+    tail = body[len(original.splitlines()):]  # the controller table, set in the base only
+    assert changed == [
+        ('base = "proj/plant.toml"   # the plant, kept by the tuned file',
+         'base = "../proj/plant.toml"   # the plant, kept by the tuned file'),
+        ('name = "small"', 'name = "small-tuned"')]
+    k = [tuned["values"]["controller.k[0]"], tuned["values"]["controller.k[1]"]]
+    assert tail == ["", "[controller]", f"k = [{k[0]!r}, {k[1]!r}]"]
+    sc = load(tuned_file)
+    assert [sc.numeric_fields()[f"controller.k[{i}]"] for i in (0, 1)] == k
+    assert sc.sources == [str(tuned_file), "plant.toml"]
+    monkeypatch.chdir(out)  # run as is, from its own folder and from elsewhere
+    assert main(["simulate", "small-tuned.toml", "--out", str(tmp_path / "s")]) == 0
+    monkeypatch.chdir(tmp_path)
     assert main(["simulate", str(tuned_file), "--out", str(tmp_path / "s")]) == 0
     assert "on 4 held-out draws" in cap.out
-    assert sorted(p.name for p in tmp_path.iterdir()) == ["o", "s", "t.toml"]
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["o", "proj", "s", "t.toml"]
+
+
+@pytest.mark.parametrize(("low", "high", "scale", "x", "end"), [
+    (0.005, 50.0, "log", 49.96, "high"),       # ε 49.96 of 50
+    (1.0, 15.0, "linear", 14.97, "high"),      # a gain 14.97 of 15
+    (1.0, 15.0, "linear", 14.85, None),        # 1.07 % of the width below the upper end
+    (1.0, 15.0, "linear", 1.13, "low"),        # 0.93 % above the lower end
+    (0.1, 1000.0, "log", 0.1 * 10 ** (4 * 0.0099), "low"),
+    (0.1, 1000.0, "log", 0.1 * 10 ** (4 * 0.0101), None),
+])
+def test_a_value_within_one_percent_of_an_end_of_its_box_is_at_its_bound(low, high, scale,
+                                                                        x, end):
+    assert Parameter("controller.k[0]", low, high, scale).at_bound(x) == end
+
+
+def test_a_tuned_value_at_the_edge_of_its_box_is_flagged_in_tune_md_and_on_the_terminal(
+        tmp_path, capsys, monkeypatch):
+    # which value is at its bound is the predicate's (tested above): here k[1] is, k[0] not
+    monkeypatch.setattr(Parameter, "at_bound", lambda self, x, within=0.01:
+                        "high" if self.path == "controller.k[1]" else None)
+    f = small(tmp_path, train=1, generations=1)
+    out = tmp_path / "o"
+    assert main(["tune", str(f), "--out", str(out), "--workers", "1", "--no-progress"]) == 0
+    err = capsys.readouterr().err
+    assert re.fullmatch(r"rabc tune: warning: controller\.k\[1\] = [\d.]+ is at the upper end "
+                        r"of its box \[5, 80\]: a better value may lie above it; widen the box "
+                        r"in \[tune\.parameters\] and tune again\n", err), err
+    md = (out / "tune.md").read_text()
+    assert re.search(r"\| controller\.k\[1\] \| 20 \| [\d.]+ \| \[5, 80\], log — \*\*at its "
+                     r"upper end\*\* \|", md), md
+    assert re.search(r"\| controller\.k\[0\] \| 200 \| [\d.]+ \| \[50, 800\], log \|", md)
+    assert md.count("- **At the edge of its box:** controller.k[1] = ") == 1
+    assert "box:** controller.k[0]" not in md
 
 
 def test_bounds_that_force_the_gain_condition_to_fail_give_no_tuned_controller(tmp_path,
@@ -122,7 +176,7 @@ def test_bounds_that_force_the_gain_condition_to_fail_give_no_tuned_controller(t
     assert not (out / "small-tuned.toml").exists()
     md = (out / "tune.md").read_text()
     assert "no tuned controller is written" in md
-    assert "| the gain condition (53) holds | 0 of 12 candidates |" in md
+    assert "| gain condition (53): λ_min(Λ) > 0 | 0 of 12 candidates |" in md
     # no candidate failing (53) was simulated: only the baseline's and the held-out runs
     con = sqlite3.connect(out / "tune.sqlite")
     n = con.execute("SELECT count(*) FROM runs WHERE idx < 1000000000").fetchone()[0]
@@ -138,36 +192,27 @@ def _result(out: Path) -> dict:
 
 def test_a_tune_killed_with_sigkill_continues_and_reaches_the_same_result(tmp_path):
     f = small(tmp_path, train=3, generations=6)
-    env = {**os.environ, "PYTHONPATH": str(Path(rabc.__file__).parents[1])}
-    cmd = [sys.executable, "-m", "rabc", "tune", str(f), "--workers", "1", "--no-progress",
-           "--no-compile", "--out"]
+    env = {**os.environ, "PYTHONPATH": hold.PYTHONPATH}
+    argv = ["tune", str(f), "--workers", "1", "--no-progress", "--no-compile", "--out"]
     ref = tmp_path / "ref"
-    subprocess.run(cmd + [str(ref)], env=env, check=True, capture_output=True, timeout=600)
+    subprocess.run([sys.executable, "-m", "rabc", *argv, str(ref)], env=env, check=True,
+                   capture_output=True, timeout=600)
     out = tmp_path / "killed"
-    proc = subprocess.Popen(cmd + [str(out)], env=env, stdout=subprocess.DEVNULL,
-                            stderr=subprocess.DEVNULL, start_new_session=True)
-    db = out / "tune.sqlite"
+    stored = 3 + 2 * 4 * 3 + 2  # the baseline, two generations and a bit (with their checks)
+    proc = subprocess.Popen(hold.command(stored, [*argv, str(out)]), env=env,
+                            stdout=subprocess.PIPE, stderr=subprocess.DEVNULL, text=True,
+                            start_new_session=True)
     try:
-        deadline = time.monotonic() + 300
-        while time.monotonic() < deadline and proc.poll() is None:
-            try:
-                con = sqlite3.connect(f"file:{db}?mode=ro", uri=True, timeout=5)
-                n = con.execute("SELECT count(*) FROM runs WHERE idx < 1000000000").fetchone()[0]
-                con.close()
-                if n >= 3 + 2 * 4 * 3 + 2:  # the baseline, two generations and a bit
-                    break
-            except sqlite3.OperationalError:
-                pass
-            time.sleep(0.02)
-        assert proc.poll() is None, "the tune ended before it could be killed"
+        hold.wait_until_held(proc, stored)
         os.kill(proc.pid, signal.SIGKILL)
         proc.wait(timeout=30)
     finally:
         with contextlib.suppress(ProcessLookupError):
             os.killpg(proc.pid, signal.SIGKILL)
+        proc.stdout.close()
     assert not (out / "tune.json").exists()
-    done = subprocess.run(cmd + [str(out)], env=env, check=True, capture_output=True, text=True,
-                          timeout=600)
+    done = subprocess.run([sys.executable, "-m", "rabc", *argv, str(out)], env=env,
+                          check=True, capture_output=True, text=True, timeout=600)
     assert _result(out) == _result(ref), done.stdout
 
 

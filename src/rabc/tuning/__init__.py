@@ -2,12 +2,12 @@
 
 The plant draws are a scenario's ``[campaign.parameters]``; the runs go through the campaign
 backends (a local pool, or a Dask cluster) into a resumable store. Needs the ``tune`` extra
-(``pip install "rabc[tune]"``: cma, SALib, tomli-w).
+(``pip install "rabc[tune]"``: cma, SALib, tomlkit).
 """
 
 from .definition import Constraint, Parameter, TuneDef, aggregate, tune_def
 from .optimizer import Candidate, TuneResult, run_tune
-from .report import tuned_scenario_text, write_tune_report
+from .report import at_bounds, tuned_scenario_text, write_tune_report
 
 __all__ = ["Candidate", "Constraint", "Parameter", "TuneDef", "TuneResult", "aggregate",
-           "run_tune", "tune_def", "tuned_scenario_text", "write_tune_report"]
+           "at_bounds", "run_tune", "tune_def", "tuned_scenario_text", "write_tune_report"]

@@ -7,29 +7,96 @@ from __future__ import annotations
 
 import json
 import math
+from collections.abc import Mapping
 from pathlib import Path
 
 from .. import plots
 from .._io import atomic_write_text
-from ..scenarios import Scenario, ScenarioRunner
+from ..scenarios import Scenario, ScenarioRunner, parse_path
+from ..scenarios.files import relocated_base
+from .definition import TuneDef
 from .optimizer import Candidate, TuneResult
 
-__all__ = ["tuned_scenario_text", "write_tune_report"]
+__all__ = ["at_bounds", "tuned_scenario_text", "write_tune_report"]
 
 
-def tuned_scenario_text(scenario: Scenario, values: dict[str, float], source: str) -> str:
-    """The scenario with the tuned values, as a self-contained TOML file (``base`` merged)."""
-    import tomli_w  # an optional dependency: pip install "rabc[tune]"
+def tuned_scenario_text(scenario: Scenario, values: Mapping[str, float], source: str,
+                        folder: str | Path | None = None) -> str:
+    """The scenario's own file with only the tuned ``values`` changed: its comments, layout,
+    ``base`` and every other key kept (``name`` gets ``-tuned``, so that its runs do not write
+    over the original's). A tuned field the file takes from its ``base`` is added to it.
+    ``source`` is how the file was named on the command line; with ``folder``, where the tuned
+    file is written, a ``base`` of the user's is named by its path from there.
 
-    data = scenario.with_values(values).data
-    data = {k: v for k, v in data.items() if k != "base"}
-    data["name"] = f"{scenario.name}-tuned"[:100]
-    data["description"] = (f"{scenario.data.get('description', scenario.name)} — tuned by "
-                           "rabc tune")
+    Examples
+    --------
+    >>> from rabc.scenarios import load
+    >>> sc = load("example1")
+    >>> text = tuned_scenario_text(sc, {"controller.k": 123.5, "controller.delta.a3": 40.0},
+    ...                            "example1")
+    >>> print(text[text.index("[controller]"):text.index("c = ")])
+    [controller]                            # the paper's RABC gains for Example 1
+    type = "rabc"
+    k = 123.5
+    <BLANKLINE>
+    >>> [ln for ln in text.splitlines() if ln.startswith("delta")]
+    ['delta = { a3 = 40.0, a1 = 1.0, a2 = 1.0 }   # delta(t) = 5000 / (t^2 + 1)']
+    """
+    import tomlkit  # an optional dependency: pip install "rabc[tune]"
+
+    doc = tomlkit.parse(scenario.text)
+    tuned = scenario.with_values(values).data
+    for key in values:
+        _set(doc, parse_path(key), tuned)
+    if folder is not None and "base" in doc:
+        doc["base"] = relocated_base(source, doc["base"], folder)
+    doc["name"] = f"{scenario.name}-tuned"[:100]
     head = (f"# Written by `rabc tune {source}`: the scenario with the tuned controller values\n"
             f"# ({', '.join(f'{k} = {v:.6g}' for k, v in values.items())}).\n"
             "# Runnable as is by rabc simulate and rabc campaign.\n\n")
-    return head + tomli_w.dumps(data)
+    return head + tomlkit.dumps(doc)
+
+
+def _set(doc, path: tuple, tuned: Mapping) -> None:
+    """Set the value at ``path`` of the TOML document ``doc`` to that of the merged data
+    ``tuned``; where the document lacks a part of the path (a field of ``base``), add the
+    tables down to it and the field's whole value (an array with its other entries)."""
+    import tomlkit
+
+    node, merged = doc, tuned
+    for i, key in enumerate(path):
+        merged = merged[key]
+        here = key < len(node) if isinstance(key, int) else key in node
+        if i == len(path) - 1 or (not here and not isinstance(merged, dict)):
+            node[key] = merged
+            return
+        if not here:
+            node[key] = (tomlkit.inline_table() if isinstance(node, tomlkit.items.InlineTable)
+                         else tomlkit.table())
+        node = node[key]
+
+
+def at_bounds(td: TuneDef, values: Mapping[str, float]) -> list[str]:
+    """A sentence for each tuned value within 1 % of an end of its box (of the box's width,
+    on its scale): the optimiser was stopped by the box, and a better value may lie outside.
+
+    >>> from rabc.scenarios import load
+    >>> from rabc.tuning import tune_def
+    >>> td = tune_def(load("tune-example2"))
+    >>> middle = {p.path: (p.low * p.high) ** 0.5 for p in td.parameters}
+    >>> at_bounds(td, {**middle, "controller.eps": 1.99})  # doctest: +NORMALIZE_WHITESPACE
+    ['controller.eps = 1.99 is at the upper end of its box [0.005, 2]: a better value may lie
+      above it; widen the box in [tune.parameters] and tune again']
+    """
+    out = []
+    for p in td.parameters:
+        end = p.at_bound(values[p.path])
+        if end is not None:
+            side, where = ("upper", "above") if end == "high" else ("lower", "below")
+            out.append(f"{p.path} = {values[p.path]:.4g} is at the {side} end of its box "
+                       f"[{p.low:g}, {p.high:g}]: a better value may lie {where} it; widen the "
+                       "box in [tune.parameters] and tune again")
+    return out
 
 
 def _num(x) -> str:
@@ -50,6 +117,13 @@ def _table(rows: list[tuple], head: tuple) -> list[str]:
 
 
 HEAD = ("", "baseline", "tuned", "tuned ÷ baseline, or the constraint")
+READING = ("Each row is the objective or one constraint, evaluated on the same draws with the "
+           "file's own values (baseline) and with the tuned ones. The last column is their "
+           "ratio for the objective (below 1: the tuned controller is better), and for a "
+           "constraint whether the tuned controller meets it. A limit on a metric is given in "
+           "its row. A check shows its value: λ_min(Λ) of the gain condition (53), met when "
+           "positive; the number of runs that stopped before t_final, met when none did; "
+           "whether the certificate holds.")
 
 
 def _compare(td, before: Candidate, after: Candidate | None) -> list[tuple]:
@@ -75,7 +149,8 @@ def write_tune_report(result: TuneResult, scenario: Scenario, source: str) -> li
     tuned_name = None
     if best is not None:
         tuned_name = f"{scenario.name}-tuned.toml"
-        atomic_write_text(out / tuned_name, tuned_scenario_text(scenario, best.values, source))
+        atomic_write_text(out / tuned_name,
+                          tuned_scenario_text(scenario, best.values, source, out))
         files.append(tuned_name)
 
     conv = plots.fig_tune_convergence([[c.objective for c in gen] for gen in result.history],
@@ -121,9 +196,13 @@ def write_tune_report(result: TuneResult, scenario: Scenario, source: str) -> li
     else:
         md += ["Tuned values (written to `" + tuned_name + "`):", ""]
         md += _table([(p.path, result.baseline.values[p.path], best.values[p.path],
-                       f"[{p.low:g}, {p.high:g}], {p.scale}") for p in td.parameters],
+                       f"[{p.low:g}, {p.high:g}], {p.scale}"
+                       + {"low": " — **at its lower end**", "high": " — **at its upper end**",
+                          None: ""}[p.at_bound(best.values[p.path])]) for p in td.parameters],
                      ("field", "baseline", "tuned", "box")) + [""]
-        md += ["## Held-out draws", ""]
+        edges = [f"- **At the edge of its box:** {w}." for w in at_bounds(td, best.values)]
+        md += [*edges, ""] if edges else []
+        md += ["## Held-out draws", "", READING, ""]
         md += _table(_compare(td, result.holdout["baseline"], result.holdout["tuned"]),
                      HEAD) + [""]
         md += ["## Training draws", ""]
