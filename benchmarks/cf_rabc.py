@@ -160,6 +160,34 @@ def export(n_cf: int = 8, n_rabc: int = 6) -> dict:
     return {"cf_rabc": order(n_cf, spec=cf), "rabc": order(n_rabc)}
 
 
+def start(orders=range(3, 9), t_final: float = 20.0) -> dict:
+    """The chain plant from the benchmark's start, the default filters started at rest and
+    started on the law (``filter_start``): the start transient over [0, 1] s and tracking."""
+    from rabc import CFRABC
+
+    from .scaling import chain_loop, chain_spec, chain_system
+
+    base = chain_spec()
+    rows = []
+    for n in orders:
+        for how in ("rest", "consistent"):
+            spec = CFRABC(**{k: getattr(base, k) for k in SHARED}, filter_start=how)
+            loop = chain_loop(n, spec.synthesize(chain_system(n)))
+            res = loop.simulate(t_final)
+            first, late = res.time <= 1.0, res.time >= 10.0
+            xi = np.vstack([res.signals[nm] for nm in loop.law.states["xi"].names])
+            rows.append({
+                "n": n, "filter_start": how, "omega_n": float(loop.law.params.defaults[
+                    "omega_n"][0]), "success": bool(res.success), "t_end": float(res.time[-1]),
+                "max_v_0_1": float(np.max(np.abs(res.signals["v"][first]))),
+                "max_xi_0_1": float(np.max(np.abs(xi[:, first]))),
+                "max_v": float(np.max(np.abs(res.signals["v"]))),
+                "max_xi": float(np.max(np.abs(xi))),
+                "max_e_10_20": (float(np.max(np.abs(res.signals["z1"][late]))) if late.any()
+                                else float("nan"))})
+    return {"rows": rows}
+
+
 def certificate() -> dict:
     from rabc import (
         ClosedLoop,

@@ -330,15 +330,91 @@ def test_default_filter_frequency_is_twice_the_stability_boundary(n):
     assert default_omega([200.0], [1.5]).tolist() == [200.0 / 1.5]  # Example 2, unchanged
 
 
+def r0_of(loop: ClosedLoop) -> np.ndarray:
+    return np.asarray(loop.reference.derivatives(loop.plant.system.n)(0.0)).ravel()
+
+
+@pytest.mark.parametrize("limits", [{}, {"xc_max": 0.05}])
+def test_consistent_start_puts_each_filter_on_its_input(limits):
+    """filter_start = "consistent" (the default): from a state off the manifold, each filter
+    starts at the virtual control the law computes there, x_{i+1,c}(0) = α_i⁰(0) (through
+    the smooth limit L tanh(α/L) when limited), at rest, with ξ(0) = 0 and the estimates as
+    given; "rest" keeps the given state."""
+    n = 4
+    loop = chain_loop(n, **limits)
+    law = loop.law
+    x0 = np.array([0.3, -0.2, 0.4, 0.1])
+    xi0 = law.xi0.copy()
+    xi0[law.states["xi"].slice] = 0.7  # a given ξ is replaced as well
+    s0 = loop.initial_state(x0, xi0)
+    assert (s0[:n] == x0).all()
+    xi = s0[n:]
+    ev = law.evaluate(0.0, x0, xi, r0_of(loop))
+    alpha = np.array([ev[f"alpha{i + 1}"] for i in range(n - 1)])
+    target = 0.05 * np.tanh(alpha / 0.05) if limits else alpha
+    np.testing.assert_allclose(xi[law.states["xc"].slice], target, rtol=1e-12, atol=1e-15)
+    assert np.abs(alpha).min() > 0.05  # off the manifold, and the limit binds when set
+    assert (xi[law.states["xc_dot"].slice] == 0).all() and (xi[law.states["xi"].slice] == 0).all()
+    est = slice(0, law.states["xc"].offset)
+    assert (xi[est] == law.xi0[est]).all()
+    rest = chain_loop(n, filter_start="rest", **limits)
+    assert rest.law.init is None
+    assert (rest.initial_state(x0, xi0) == np.concatenate([x0, xi0])).all()
+
+
+def test_consistent_start_in_sampled_runs_campaign_draws_and_the_export(tmp_path):
+    """The start is formed where every run's state is: a sampled run, a run with a drawn
+    x(0) and the C export's initial state all start on the law."""
+    from rabc.cli import main
+    from rabc.deploy.codegen import _c_array
+    from rabc.scenarios.runner import ScenarioRunner
+
+    loop = chain_loop(3)
+    x0 = [0.2, 0.1, -0.3]
+    s0 = loop.initial_state(x0)
+    res = simulate_sampled(loop, 0.005, Ts=1e-3, x0=x0)
+    names = loop.law.state_names
+    assert [res[nm][0] for nm in names] == s0[3:].tolist()
+
+    path = tmp_path / "cf.toml"
+    path.write_text('base = "example2"\nname = "cf"\n[plant]\nx0 = [0.1, -0.2]\n'
+                    '[controller]\ntype = "cf-rabc"\n')
+    run = ScenarioRunner(load(path), certificate=False, sampled=None)
+    r = run.run({"plant.x0[0]": 0.3}, t_final=0.01)
+    law = run.loop.law
+    alpha1 = law.evaluate(0.0, [0.3, -0.2], law.xi0, r0_of(run.loop))["alpha1"]
+    assert r["x2c"][0] == pytest.approx(alpha1, rel=1e-12) and abs(alpha1) > 1.0
+
+    assert main(["export-c", str(path), "--out", str(tmp_path / "c"), "--no-report"]) == 0
+    start = run.loop.initial_state()[2:]
+    assert start[law.states.index("xc")] != 0.0
+    text = "".join(f.read_text() for f in (tmp_path / "c").glob("*.[ch]"))
+    assert _c_array(start) in text
+
+
+def test_eighth_order_chain_from_the_benchmarks_start():
+    """The chain of benchmarks/scaling.py at n = 8 from its own start (x on RABC's manifold):
+    with the filters at rest the loop leaves the state bound at once; started on the law
+    it stays bounded and tracks (benchmarks/cf_rabc.py, ``start``, measures n = 3 … 8)."""
+    from benchmarks.cf_rabc import start
+
+    rows = {r["filter_start"]: r for r in start(orders=[8])["rows"]}
+    assert not rows["rest"]["success"] and rows["rest"]["t_end"] < 0.1
+    ok = rows["consistent"]
+    assert ok["success"] and ok["t_end"] == 20.0
+    assert ok["max_e_10_20"] < 0.02  # the reference's amplitude is 0.2
+
+
 def test_eighth_order_chain_runs_and_tracks_with_the_default_filters():
     """The chain of benchmarks/scaling.py at n = 8 (k_i = 1): the default filters (ω ≈ 118)
     keep the compiled closed loop stable and tracking from a start on the filter's manifold
-    (x_2(0) = x_{2,c}(0) = ẏ_d(0)); the filters at 20 rad/s, below the boundary, diverge."""
+    set by hand (x_2(0) = x_{2,c}(0) = ẏ_d(0), the other filters at rest); the filters at
+    20 rad/s, below the boundary, diverge."""
     from benchmarks.scaling import chain_loop as bench_chain
     from benchmarks.scaling import chain_spec, chain_system
 
     n, base = 8, chain_spec()
-    spec = CF(**{nm: getattr(base, nm) for nm in SHARED})
+    spec = CF(**{nm: getattr(base, nm) for nm in SHARED}, filter_start="rest")
     rows = {}
     for label, s in (("default", spec), ("slow", spec.with_(omega_n=20.0))):
         loop = bench_chain(n, s.synthesize(chain_system(n)))

@@ -71,6 +71,8 @@ def export_kwargs(args) -> tuple[object, dict]:
               Ts=args.sample_time, method=args.method, guard=not args.no_guard,
               real=args.real, prefix=args.prefix, force=args.force, title=label,
               report=not args.no_report)
+    if loop.law.init is not None:  # the controller's start from the scenario's x(0)
+        kw["xi0"] = loop.initial_state()[loop.plant.system.n:]
     return loop.law, kw
 
 

@@ -35,7 +35,7 @@ import casadi as ca
 import numpy as np
 
 from .. import _validate as V
-from ..errors import InputTypeError
+from ..errors import InputTypeError, ParameterError
 from ..model.deadzone import omega_hat, smooth_inverse
 from ..model.params import ParamLayout
 from ..model.projection import project, smoothness_order
@@ -45,7 +45,10 @@ from .adaptation import Adaptation
 from .law import Block, ControllerLaw, Layout
 from .rabc import AdaptiveSpec, certificate_spec, deltas, estimate_params
 
-__all__ = ["CFRABC", "default_omega"]
+__all__ = ["CFRABC", "FILTER_STARTS", "default_omega"]
+
+#: How the command filters and the compensating signals start (``CFRABC.filter_start``).
+FILTER_STARTS = ("consistent", "rest")
 
 Vec = float | Sequence[float] | np.ndarray
 
@@ -91,6 +94,13 @@ eta_hat0, width_theta, width_Theta, width_eta
         up what the limit withholds, so that no adaptation law integrates it (anti-windup).
     adaptation : Adaptation, optional
         Dead-band and leakage of the adaptation laws, driven by ``z̄_i``.
+    filter_start : {"consistent", "rest"}
+        How the filters and compensating signals start. ``"consistent"`` (the default,
+        Farrell et al. 2009): each filter starts at its input, ``x_{i+1,c}(0) = α_i⁰(0)``
+        evaluated by the law step after step from ``x(0)`` and the reference, at rest
+        (``ẋ_{i+1,c}(0) = 0``), with ``ξ(0) = 0`` (``docs/theory.md`` §6a); the filter
+        states and ``ξ`` of a given ``xi0`` are replaced. ``"rest"``: as given (by default
+        all zero, so that ``z̃_{i+1}(0) = x_{i+1}(0)``).
 
     Examples
     --------
@@ -106,6 +116,7 @@ eta_hat0, width_theta, width_Theta, width_eta
     xc_dot_max: Vec | None = None
     v_max: float | None = None
     adaptation: Adaptation | None = None
+    filter_start: str = "consistent"
 
     #: the law's name (an identifier: it names generated functions); the type is "cf-rabc"
     name = "cf_rabc"
@@ -122,6 +133,10 @@ eta_hat0, width_theta, width_Theta, width_eta
             )
         n, p, q = system.n, system.p, system.deadzone.q
         sat = self.v_max is not None
+        if self.filter_start not in FILTER_STARTS:
+            raise ParameterError("filter_start", f"filter_start must be one of "
+                                 f"{', '.join(map(repr, FILTER_STARTS))}, got "
+                                 f"{self.filter_start!r}")
         params = ParamLayout()
         params.add("k", V.positive_vector("k", self.k, n), "positive")
         params.add("c", V.positive_vector("c", self.c, n), "positive")
@@ -147,7 +162,7 @@ eta_hat0, width_theta, width_Theta, width_eta
                    Block("xc_dot", tuple(f"x{i + 2}c_dot" for i in range(n - 1))),
                    Block.numbered("xi", n_comp)]
         xi0 += [np.zeros(2 * (n - 1) + n_comp)]
-        fn, signals = _build(system, self, params, Layout(blocks), sat)
+        fn, signals, init = _build(system, self, params, Layout(blocks), sat)
         return ControllerLaw(
             name=self.name, system=system, function=fn, states=Layout(blocks), signals=signals,
             xi0=np.concatenate(xi0), params=params, certificate_applies=True, spec=self,
@@ -155,6 +170,7 @@ eta_hat0, width_theta, width_Theta, width_eta
                 "the CF-RABC bound", n, blocks, smooth_steps=0, cross=False, mixing=None,
                 actuator="u_hat" if sat else "u_d", modified=self.adaptation is not None,
                 delta_floor=self.delta_min is not None, assumptions=ASSUMPTIONS),
+            init=init,
         )
 
 
@@ -237,7 +253,8 @@ def _reduced_loop(k: np.ndarray, om: np.ndarray, ze: np.ndarray) -> np.ndarray:
 
 
 def _build(system, spec: CFRABC, params: ParamLayout, states: Layout, sat: bool):
-    """The law on MX symbols: ``(t, x, xi, r, p) -> (v, xi_dot, signals)``."""
+    """The law on MX symbols: ``(t, x, xi, r, p) -> (v, xi_dot, signals)``, its signal
+    layout and its start (:func:`_start`; ``None`` for ``filter_start = "rest"``)."""
     n, p = system.n, system.p
     dzm, q = system.deadzone, system.deadzone.q
     t, x = ca.MX.sym("t"), ca.MX.sym("x", n)
@@ -311,12 +328,13 @@ def _build(system, spec: CFRABC, params: ParamLayout, states: Layout, sat: bool)
 
     # command filters and compensating signals
     xc_dot, xcd_dot, comp_dot = [], [], []
+    target = [_sat(a, pr, "xc_max", i) for i, a in enumerate(alpha0[:-1])]  # filter inputs
     if n > 1:
         om, ze = pr["omega_n"], pr["zeta"]
         for i in range(n - 1):
             xc_dot.append(xcd[i + 1])
             if "xc_max" in pr or "xc_dot_max" in pr:  # Farrell et al. (2009), Fig. 2
-                a = _sat(alpha0[i], pr, "xc_max", i)
+                a = target[i]
                 rate = _sat(om[i] / (2 * ze[i]) * (a - xc[i + 1]), pr, "xc_dot_max", i)
                 xcd_dot.append(2 * ze[i] * om[i] * (rate - xcd[i + 1]))
             else:
@@ -343,4 +361,30 @@ def _build(system, spec: CFRABC, params: ParamLayout, states: Layout, sat: bool)
     fn = ca.Function(spec.name, [t, x, xi, r, P],
                      [v, ca.vertcat(*xi_dot), ca.vertcat(*[ca.MX(e) for e in sig])],
                      ["t", "x", "xi", "r", "p"], ["v", "xi_dot", "signals"])
-    return fn, Layout(blocks)
+    init = None
+    if spec.filter_start == "consistent" and n > 1:
+        init = _start(spec.name, (t, x, xi, r, P), states, target)
+    return fn, Layout(blocks), init
+
+
+def _start(name: str, args, states: Layout, target: list) -> ca.Function:
+    """The consistent start ``(t, x, xi, r, p) -> xi`` of the filters and ``ξ`` (Farrell et
+    al. 2009): ``x_{i+1,c}(0) = α_i⁰(0)`` (limited by ``xc_max``), ``ẋ_{i+1,c}(0) = 0``,
+    ``ξ(0) = 0``; the estimates as given.
+
+    ``α_i⁰`` depends on the filters of steps ``< i`` only, so n passes (n − 1 steps, after the
+    one that zeroes a given ``ξ``) of "set every filter to its input" reach the exact fixed
+    point.
+    """
+    t, x, xi, r, P = args
+    new = [xi[j] for j in range(states.size)]
+    for a, j in zip(target, states["xc"].indices, strict=True):
+        new[j] = a
+    for j in (*states["xc_dot"].indices, *states["xi"].indices):
+        new[j] = ca.MX(0)
+    once = ca.Function("once", [t, x, xi, r, P], [ca.vertcat(*new)])
+    s = xi
+    for _ in range(len(target) + 1):
+        s = once(t, x, s, r, P)
+    return ca.Function(f"{name}_init", [t, x, xi, r, P], [s], ["t", "x", "xi", "r", "p"],
+                       ["xi_start"])

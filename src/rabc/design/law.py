@@ -178,6 +178,10 @@ class ControllerLaw:
     certificate : CertificateSpec, optional
         The pieces of the design's Lyapunov inequality, which :func:`rabc.certify` evaluates
         (``None`` for designs without one).
+    init : casadi.Function, optional
+        ``(t, x, xi, r, p) -> xi``: the controller state to start from at ``(t, x)``, from
+        one that holds the initial estimates (CF-RABC: its command filters started on the
+        law's virtual controls). ``None``: the state is taken as given.
 
     Examples
     --------
@@ -201,6 +205,7 @@ class ControllerLaw:
     has_gain_condition: bool = False
     spec: object = field(default=None, repr=False)
     certificate: CertificateSpec | None = field(default=None, repr=False)
+    init: ca.Function | None = field(default=None, repr=False)
 
     @property
     def state_names(self) -> list[str]:
@@ -225,6 +230,19 @@ class ControllerLaw:
             {k: v for k, v in (values or {}).items() if k in ("k", "c")}))
         return gain_condition(prm["k"], prm["c"],
                               None if self.system.g is None else self.system.coupling_bound)
+
+    def initial_state(self, t: float, x, r, p, xi=None) -> np.ndarray:
+        """The controller state to start from at time ``t`` and state ``x``.
+
+        ``r = [y_d, …, y_d^(n)]`` at ``t``, ``p`` the flat parameter vector, ``xi`` the state
+        holding the initial estimates (default :attr:`xi0`); returned as given when the law
+        has no :attr:`init`.
+        """
+        xi = self.xi0 if xi is None else np.asarray(xi, dtype=float)
+        if self.init is None:
+            return xi
+        return np.asarray(self.init(t, np.asarray(x, dtype=float), xi,
+                                    np.asarray(r, dtype=float), p)).ravel()
 
     def evaluate(self, t: float, x, xi=None, r=None, params: dict | None = None) -> dict:
         """Evaluate the controller once, numerically: a name → value dict of every signal."""

@@ -180,11 +180,20 @@ class ClosedLoop:
         """The named values of a flat parameter vector (lists, for results and reports)."""
         return {k: v.tolist() for k, v in self.params.unpack(P).items()}
 
-    def initial_state(self, x0=None, xi0=None) -> np.ndarray:
-        """``[x(0); ξ(0)]``: the plant's and controller's defaults unless given."""
+    def initial_state(self, x0=None, xi0=None, P=None) -> np.ndarray:
+        """``[x(0); ξ(0)]``: the plant's and controller's defaults unless given.
+
+        A law with an ``init`` Function (CF-RABC) starts its own states from ``x(0)``, the
+        reference at 0 and the parameters ``P`` (default :meth:`pack`), see
+        :meth:`~rabc.design.law.ControllerLaw.initial_state`.
+        """
         n = self.plant.system.n
         x0 = self.plant.x0 if x0 is None else V.vector("x0", x0, n)
         xi0 = self.law.xi0 if xi0 is None else V.vector("xi0", xi0, self.law.n_states)
+        if self.law.init is not None:
+            P = self.pack() if P is None else np.asarray(P, dtype=float)
+            r0 = np.asarray(self.reference.derivatives(n)(0.0)).ravel()
+            xi0 = self.law.initial_state(0.0, x0, r0, P[self.plant.params.size:], xi0)
         return np.concatenate([x0, xi0])
 
     # -- compiled code ---------------------------------------------------------------------

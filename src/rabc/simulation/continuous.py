@@ -68,7 +68,7 @@ def simulate(loop, t_final: float = 80.0, *, params: Mapping[str, object] | None
     N = max(1, math.ceil(t_final / opts.dt - 1e-9))
     grid = np.linspace(0.0, t_final, N + 1)
     P = loop.pack(params)
-    s0 = loop.initial_state(x0, xi0)
+    s0 = loop.initial_state(x0, xi0, P)
     names = loop.state_names
     bound = opts.bounds(names)
 

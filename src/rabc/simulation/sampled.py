@@ -246,7 +246,7 @@ def simulate_sampled(loop, t_final: float = 80.0, *, params: Mapping[str, object
     npp = loop.plant.params.size
     pp, pc = P[:npp], P[npp:]
     c = np.concatenate([pp, pc, q, [v_max]])
-    s0 = np.concatenate([loop.initial_state(x0, xi0), [0.0]])
+    s0 = np.concatenate([loop.initial_state(x0, xi0, P), [0.0]])
     rng = np.random.default_rng(o.seed)
     noise_k = (rng.standard_normal((n, N)) * std[:, None] if o.noise is not None
                else np.zeros((n, N)))
