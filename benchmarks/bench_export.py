@@ -53,7 +53,8 @@ def order(n: int, seconds: float = 2.0, spec=None) -> dict:
     with tempfile.TemporaryDirectory() as tmp:
         d = Path(tmp)
         t0 = time.perf_counter()
-        export_c(law, d, reference=loop.reference, title=f"chain n = {n}")
+        export_c(law, d, reference=loop.reference, title=f"chain n = {n}",
+                 xi0=loop.initial_state()[n:])  # the sampled run's start (CF-RABC's filters)
         export_s = time.perf_counter() - t0
         section = (d / "README.md").read_text().split("## Resources")[1]
         row = {"n": n, "synthesis_s": synth, "export_with_report_s": export_s,

@@ -15,6 +15,8 @@
   peer), through
   ``benchmarks/bench_export.py``: compile time at -O2, one step, replay against Python.
 - ``certificate``: the CF-RABC certificate on Examples 1, 2 and a third-order chain.
+- ``start``: the chain plant at n = 3 … 8 from its start, the filters at rest against started
+  on the law (``filter_start``): the start transient and the tracking.
 
 Results go to ``DIR/cf_rabc.json`` (default ``benchmarks/out``).
 """
@@ -153,9 +155,9 @@ def export(n_cf: int = 8, n_rabc: int = 6) -> dict:
     from .scaling import chain_spec
 
     base = chain_spec()
-    # the replay's sampled run starts on RABC's manifold with the filters at rest; the chain
-    # of default filters differentiates that start seven times (x8c_dot leaves 1e8 at 9 ms),
-    # so the filters are limited (docs/cf-rabc.md, "High orders")
+    # the replay's sampled run starts on RABC's manifold; with the filters started on the law
+    # the continuous eighth-order run stays bounded but |v| reaches 1.5e6 in its first
+    # second, so the filters are limited (docs/cf-rabc.md, "High orders")
     cf = CFRABC(**{k: getattr(base, k) for k in SHARED}, xc_max=2.0, xc_dot_max=10.0)
     return {"cf_rabc": order(n_cf, spec=cf), "rabc": order(n_rabc)}
 
@@ -224,7 +226,8 @@ def run(options: dict | None = None) -> dict:
     out = {"noise": noise(), "omega": omega((150.0, 600.0) if quick else
                                             (150.0, 300.0, 600.0, 1200.0, 2400.0)),
            "cost": cost(range(1, 6) if quick else range(1, 9)),
-           "certificate": certificate()}
+           "certificate": certificate(),
+           "start": start(range(3, 6) if quick else range(3, 9))}
     out["export"] = {"skipped": "quick"} if quick else export()
     c = out["cost"]
     out["summary"] = {
@@ -268,6 +271,13 @@ def markdown(r: dict) -> str:
             e = ex[k]
             lines.append(f"- C export {k} n = {e['n']}: compile {e['compile_s']} s, one step "
                          f"{e['step_us']} µs, replay max rel. deviation {e['max_rel_dev']:.3g}")
+    lines += ["", "The chain plant from its start, the default filters at rest and started on the "
+              "law:", "", "| n | filter_start | reaches 20 s | max \\|v\\| [0, 1] s | "
+              "max \\|ξ\\| [0, 1] s | max \\|e\\| [10, 20] s |", "|---|---|---|---|---|---|"]
+    for row in r["start"]["rows"]:
+        lines.append(f"| {row['n']} | {row['filter_start']} | {row['success']} | "
+                     f"{row['max_v_0_1']:.3g} | {row['max_xi_0_1']:.3g} | "
+                     f"{row['max_e_10_20']:.3g} |")
     lines.append("")
     for k, v in r["certificate"].items():
         lines.append(f"- certificate {k}: {'holds' if v['ok'] else 'FAILS'} "

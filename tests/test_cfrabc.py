@@ -22,6 +22,7 @@ from rabc import (
     to_nlsys,
 )
 from rabc.design.cfrabc import CFRABC as CF
+from rabc.errors import ParameterError
 from rabc.scenarios import load, loads
 from rabc.simulation.sampled import simulate_sampled
 from rabc.study import example1, example2
@@ -360,6 +361,14 @@ def test_consistent_start_puts_each_filter_on_its_input(limits):
     rest = chain_loop(n, filter_start="rest", **limits)
     assert rest.law.init is None
     assert (rest.initial_state(x0, xi0) == np.concatenate([x0, xi0])).all()
+
+
+def test_filter_start_from_toml():
+    head = 'base = "example2"\nname = "x"\n[controller]\ntype = "cf-rabc"\n'
+    assert loads(head).law().init is not None
+    assert loads(head + 'filter_start = "rest"\n').law().init is None
+    with pytest.raises(ParameterError, match="filter_start must be one of 'consistent', 'rest'"):
+        loads(head + 'filter_start = "zero"\n').law()
 
 
 def test_consistent_start_in_sampled_runs_campaign_draws_and_the_export(tmp_path):
