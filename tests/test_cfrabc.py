@@ -358,6 +358,9 @@ def test_consistent_start_puts_each_filter_on_its_input(limits):
     assert (xi[law.states["xc_dot"].slice] == 0).all() and (xi[law.states["xi"].slice] == 0).all()
     est = slice(0, law.states["xc"].offset)
     assert (xi[est] == law.xi0[est]).all()
+    res = loop.simulate(5.0, x0=x0)
+    cert = certify(loop, res)
+    assert res.success and cert.ok, cert.message
     rest = chain_loop(n, filter_start="rest", **limits)
     assert rest.law.init is None
     assert (rest.initial_state(x0, xi0) == np.concatenate([x0, xi0])).all()
