@@ -237,6 +237,16 @@ class ControllerLaw:
         ``r = [y_d, …, y_d^(n)]`` at ``t``, ``p`` the flat parameter vector, ``xi`` the state
         holding the initial estimates (default :attr:`xi0`); returned as given when the law
         has no :attr:`init`.
+
+        Examples
+        --------
+        >>> from rabc import CFRABC
+        >>> from rabc.study import example2
+        >>> law = CFRABC(k=[4.0, 4.0]).synthesize(example2.system())
+        >>> x0 = [0.5, 0.0]
+        >>> xi = law.initial_state(0.0, x0, [0.0, 0.0, 0.0], law.params.pack())
+        >>> bool(xi[law.states.index("xc")] == law.evaluate(0.0, x0, xi)["alpha1"])
+        True
         """
         xi = self.xi0 if xi is None else np.asarray(xi, dtype=float)
         if self.init is None:
