@@ -74,6 +74,8 @@ def export_kwargs(args) -> tuple[object, dict]:
     kw = dict(reference=None if args.reference_input else loop.reference, discretisation=d,
               real=args.real, prefix=args.prefix, force=args.force, title=label,
               report=not args.no_report)
+    if loop.law.init is not None:  # the controller's start from the scenario's x(0)
+        kw["xi0"] = loop.initial_state()[loop.plant.system.n:]
     return loop.law, kw
 
 

@@ -69,7 +69,7 @@ def simulate(loop, t_final: float = T_FINAL, *, params: ParamValues | None = Non
     N = max(1, math.ceil(t_final / opts.dt - 1e-9))
     grid = np.linspace(0.0, t_final, N + 1)
     P = loop.pack(params)
-    s0 = loop.initial_state(x0, xi0)
+    s0 = loop.initial_state(x0, xi0, P)
     names = loop.state_names
     bound = opts.bounds(names)
 
