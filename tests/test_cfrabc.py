@@ -380,7 +380,7 @@ def test_consistent_start_in_sampled_runs_campaign_draws_and_the_export(tmp_path
     """The start is formed where every run's state is: a sampled run, a run with a drawn
     x(0) and the C export's initial state all start on the law."""
     from rabc.cli import main
-    from rabc.deploy.codegen import _c_array
+    from rabc.deploy.context import _c_array
     from rabc.scenarios.runner import ScenarioRunner
 
     loop = chain_loop(3)
@@ -394,7 +394,7 @@ def test_consistent_start_in_sampled_runs_campaign_draws_and_the_export(tmp_path
     path.write_text('base = "example2"\nname = "cf"\n[plant]\nx0 = [0.1, -0.2]\n'
                     '[controller]\ntype = "cf-rabc"\n')
     run = ScenarioRunner(load(path), certificate=False, sampled=None)
-    r = run.run({"plant.x0[0]": 0.3}, t_final=0.01)
+    r = run.run({"plant.x0[0]": 0.3}, t_final=0.01).result
     law = run.loop.law
     alpha1 = law.evaluate(0.0, [0.3, -0.2], law.xi0, r0_of(run.loop))["alpha1"]
     assert r["x2c"][0] == pytest.approx(alpha1, rel=1e-12) and abs(alpha1) > 1.0
@@ -403,7 +403,7 @@ def test_consistent_start_in_sampled_runs_campaign_draws_and_the_export(tmp_path
     start = run.loop.initial_state()[2:]
     assert start[law.states.index("xc")] != 0.0
     text = "".join(f.read_text() for f in (tmp_path / "c").glob("*.[ch]"))
-    assert _c_array(start) in text
+    assert _c_array(tuple(start), "double") in text
 
 
 def test_eighth_order_chain_from_the_benchmarks_start():
