@@ -18,6 +18,7 @@ from rabc import (
     Status,
     StrictFeedbackSystem,
 )
+from rabc.simulation.budget import STIFF_ADVICE
 from rabc.simulation.failures import describe_failure
 from rabc.study import example1
 
@@ -121,8 +122,9 @@ def test_integrator_failure_names_time_and_largest_state(case):
 
 BUDGET = (r"step budget exhausted at " + TIME + r" of t_final = 5 s: the next output step needs "
           r"more steps than are left of max_steps = {} \(the default is 2 000 000\); the "
-          r"largest state at t = ([0-9.e+-]+) s was \S+ = [0-9.e+-]+; raise max_steps, or the "
-          r"loop is unstable there or too stiff for these gains")
+          r"largest state at t = ([0-9.e+-]+) s was \S+ = [0-9.e+-]+; "
+          + re.escape(STIFF_ADVICE) + r"; raise max_steps only for a run that is otherwise as "
+          r"wanted")
 
 
 def test_an_output_step_that_needs_more_than_the_budget():

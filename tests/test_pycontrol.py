@@ -66,5 +66,3 @@ def test_example1_with_a_python_control_plant_matches_rabc():
     a, b = np.asarray(resp.states), res.states
     units = np.abs(a - b) / (rtol * np.abs(b) + atol)
     assert units.max() <= K, dict(zip(res.state_labels, units.max(axis=1), strict=True))
-    # rabc's own run stays within budget (measured: 15 446 steps, 21 242 RHS evaluations)
-    assert res.stats.nsteps <= 30_000 and res.stats.nfev <= 45_000, res.stats

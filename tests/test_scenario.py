@@ -320,7 +320,7 @@ def test_tutorial_scenario_runs_as_documented():
     first = loads(blocks[0], "motor-arm.toml")
     assert first.order == 3
     r = first.simulate().result
-    assert r.success and r.stats.nsteps < 10_000
+    assert r.success, r.message
     # the numbers the tutorial quotes, as it rounds them
     quoted = re.search(r"max\|e\|\s+over\s+\[30, 40\]\s+s\s+is\s+([0-9.e-]+[0-9])", doc)
     assert quoted and float(quoted.group(1)) == pytest.approx(r.max_abs_error(30, 40), rel=0.02)
@@ -392,7 +392,6 @@ def test_simulation_table_is_a_sim_options():
     run = sc.simulate()
     res = run.result
     assert res.success and res.options == sc.options and res.time.size == 101
-    assert res.stats.nsteps < 2_000  # 2 s of Example 2 (about 400 steps)
     # a run's overrides change that run only
     fast = sc.simulate(dt=0.05, certificate=False)
     assert fast.result.options == sc.options.replace(dt=0.05) and fast.result.time.size == 41

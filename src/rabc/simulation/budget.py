@@ -21,7 +21,7 @@ import math
 import time
 from collections.abc import Callable, Iterator
 
-__all__ = ["CAP_FLOOR", "PROGRESS_AFTER", "SLICE", "Budget", "progress_to"]
+__all__ = ["CAP_FLOOR", "PROGRESS_AFTER", "SLICE", "STIFF_ADVICE", "Budget", "progress_to"]
 
 #: Worst-case steps of one integration session (between two checks of the budget and clock).
 SLICE = 1_000_000
@@ -32,6 +32,11 @@ PROGRESS_AFTER = 2.0
 #: With a timeout: the steps of the first session (before the rate of steps is known), and the
 #: longest a session may last (seconds, at the measured rate).
 FIRST_SESSION, SESSION_S = 20_000, 2.0
+#: What a run that spends its steps or its wall time is told (the same advice as in
+#: docs/tutorial-scenario.md, "A step budget that runs out").
+STIFF_ADVICE = ("the loop is unstable there or too stiff for these gains: make it less stiff "
+                "(a δ(t) that decays more slowly or has a floor, delta_min, then a lower k_s or "
+                "k; not a lower Theta_max)")
 
 _progress: contextvars.ContextVar[Callable | None] = contextvars.ContextVar("rabc_progress",
                                                                             default=None)
@@ -141,10 +146,10 @@ class Budget:
         steps = f", {self.used} integrator steps" if self.used else ""
         return (f"timeout: the run reached t = {t:.6g} s of t_final = {self.t_final:g} s in "
                 f"{self.elapsed():.3g} s of wall time (timeout = {self.timeout:g} s{steps}); "
-                "raise timeout, or the loop is too stiff for these gains")
+                f"{STIFF_ADVICE}; raise timeout only for a run that is otherwise as wanted")
 
     def budget_message(self, t: float, largest: str) -> str:
         return (f"step budget exhausted at t = {t:.6g} s of t_final = {self.t_final:g} s: "
                 f"the next output step needs more steps than are left of max_steps = "
-                f"{self.max_steps} (the default is 2 000 000); {largest}; raise max_steps, or "
-                "the loop is unstable there or too stiff for these gains")
+                f"{self.max_steps} (the default is 2 000 000); {largest}; {STIFF_ADVICE}; "
+                "raise max_steps only for a run that is otherwise as wanted")
