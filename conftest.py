@@ -1,7 +1,11 @@
 """Test session settings, and the documentation as tests.
 
-- Compiled libraries go to a folder of this session (removed at exit), so that tests neither
-  depend on nor fill the user's cache. Compilation itself stays on: it is the default path.
+- The suite runs on every core (pytest-xdist, ``-n auto --dist loadfile`` in pyproject.toml:
+  the tests of one file, and the blocks of one document, stay in one worker and in order).
+  ``-n 0`` runs it in one process.
+- Compiled libraries go to a folder of this session (removed at exit), shared by its workers,
+  so that tests neither depend on nor fill the user's cache. Compilation itself stays on: it
+  is the default path.
 - Matplotlib draws without a GUI.
 - Every fenced ``python`` and ``sh`` block of ``README.md`` and ``docs/*.md`` runs (Sybil), in
   a working folder of its own file (so that no file depends on what another wrote, nor on the
@@ -27,8 +31,11 @@ from sybil.parsers.markdown.lexers import RawFencedCodeBlockLexer
 ROOT = Path(__file__).resolve().parent
 collect_ignore = ["src/rabc/__main__.py", "docs/sampled_figures.py", "docs/cf_figures.py"]
 
-_CACHE = tempfile.TemporaryDirectory(prefix="rabc-test-cache-")
-os.environ["RABC_CACHE_DIR"] = _CACHE.name
+if "PYTEST_XDIST_WORKER" in os.environ:  # a worker of ``-n``: the session's folder, shared
+    os.environ["RABC_CACHE_DIR"] = os.environ["RABC_TEST_CACHE_DIR"]
+else:
+    _CACHE = tempfile.TemporaryDirectory(prefix="rabc-test-cache-")
+    os.environ["RABC_CACHE_DIR"] = os.environ["RABC_TEST_CACHE_DIR"] = _CACHE.name
 os.environ.setdefault("MPLBACKEND", "Agg")
 
 

@@ -6,10 +6,12 @@ from __future__ import annotations
 import contextlib
 import json
 import os
+import shutil
 import signal
 import sqlite3
 import subprocess
 import sys
+import tempfile
 import time
 from pathlib import Path
 
@@ -33,6 +35,15 @@ PARAMS = """
 "controller.k[1]" = { dist = "loguniform", low = 10.0, high = 40.0 }
 "plant.constants.d_amp" = { dist = "choice", values = [0.25, 0.5, 0.75] }
 """
+
+
+@pytest.fixture
+def private_tmp():
+    """An empty folder for a child's TMPDIR, on a short path: a forkserver's socket lives there,
+    and a Unix socket's path is limited to 107 bytes (pytest's own folders can be longer)."""
+    d = Path(tempfile.mkdtemp(prefix="rabc-"))
+    yield d
+    shutil.rmtree(d, ignore_errors=True)
 
 
 def campaign_file(tmp_path: Path, runs: int = 6, t_final: float = 2.0, seed: int = 7,
@@ -180,12 +191,12 @@ def test_unreachable_scheduler_is_a_clean_error(tmp_path, capsys, monkeypatch):
 
 
 # -- the store ---------------------------------------------------------------------------------
-def test_sigkill_mid_campaign_then_resume(tmp_path):
+def test_sigkill_mid_campaign_then_resume(tmp_path, private_tmp):
     n = 60
     f = campaign_file(tmp_path, runs=n, t_final=20.0, dt=0.1)
     out = tmp_path / "out"
-    (tmp_path / "tmp").mkdir()  # what killed workers cannot clean up stays in here
-    env = {**os.environ, "PYTHONPATH": hold.PYTHONPATH, "TMPDIR": str(tmp_path / "tmp")}
+    # what killed workers cannot clean up stays in private_tmp
+    env = {**os.environ, "PYTHONPATH": hold.PYTHONPATH, "TMPDIR": str(private_tmp)}
     cmd = hold.command(3, ["campaign", str(f), "--out", str(out), "--workers", "2",
                            "--no-progress", "--no-compile"])
     proc = subprocess.Popen(cmd, env=env, stdout=subprocess.PIPE, stderr=subprocess.DEVNULL,
@@ -380,10 +391,9 @@ def _session(sid: int) -> list[str]:
     return out
 
 
-def _start(tmp_path: Path, how: str) -> tuple[subprocess.Popen, Path, Path]:
+def _start(tmp_path: Path, tmp: Path, how: str) -> tuple[subprocess.Popen, Path, Path]:
     f = campaign_file(tmp_path, runs=60, t_final=20.0, dt=0.1)
-    out, tmp = tmp_path / "out", tmp_path / "tmp"
-    tmp.mkdir()
+    out = tmp_path / "out"
     env = {**os.environ, "PYTHONPATH": hold.PYTHONPATH, "TMPDIR": str(tmp)}
     if how == "cli":  # the command line: workers forked from the prepared runner
         cmd = hold.command(3, ["campaign", str(f), "--out", str(out), "--workers", "2",
@@ -411,8 +421,8 @@ def _gone_within(sid: int, seconds: float) -> list[str]:
 
 @pytest.mark.skipif(not sys.platform.startswith("linux"), reason="reads /proc")
 @pytest.mark.parametrize("how", ["cli", "forkserver"])
-def test_a_killed_campaign_leaves_no_process_and_no_temporary_file(tmp_path, how):
-    proc, _out, tmp = _start(tmp_path, how)
+def test_a_killed_campaign_leaves_no_process_and_no_temporary_file(tmp_path, private_tmp, how):
+    proc, _out, tmp = _start(tmp_path, private_tmp, how)
     try:
         assert len(_session(proc.pid)) >= 3  # the command and its two workers (and helpers)
         os.kill(proc.pid, signal.SIGKILL)
@@ -426,8 +436,8 @@ def test_a_killed_campaign_leaves_no_process_and_no_temporary_file(tmp_path, how
 
 
 @pytest.mark.skipif(not sys.platform.startswith("linux"), reason="reads /proc")
-def test_ctrl_c_stops_the_workers_at_once_and_keeps_the_finished_runs(tmp_path):
-    proc, out, tmp = _start(tmp_path, "cli")
+def test_ctrl_c_stops_the_workers_at_once_and_keeps_the_finished_runs(tmp_path, private_tmp):
+    proc, out, tmp = _start(tmp_path, private_tmp, "cli")
     try:
         os.killpg(proc.pid, signal.SIGINT)  # what Ctrl-C in a terminal does
         _, err = proc.communicate(timeout=30)
@@ -446,10 +456,9 @@ def test_ctrl_c_stops_the_workers_at_once_and_keeps_the_finished_runs(tmp_path):
 
 
 @pytest.mark.parametrize("how", ["cli", "forkserver"])
-def test_a_finished_campaign_leaves_no_temporary_file(tmp_path, how):
+def test_a_finished_campaign_leaves_no_temporary_file(tmp_path, private_tmp, how):
     f = campaign_file(tmp_path, runs=4)
-    out, tmp = tmp_path / "out", tmp_path / "tmp"
-    tmp.mkdir()
+    out, tmp = tmp_path / "out", private_tmp
     env = {**os.environ, "PYTHONPATH": str(Path(rabc.__file__).parents[1]), "TMPDIR": str(tmp)}
     code = ("from rabc.campaign import Backend, run_campaign\nfrom rabc.scenarios import load\n"
             f"run_campaign(load({str(f)!r}), {str(out)!r}, progress=False, backend=Backend("
