@@ -8,6 +8,8 @@
 - ``omega``: continuous Example 2 with CF-RABC (ζ = 1) for ω_n = 150 … 2400: max |e|,
   max |ξ_1| and max |z̄_1| over [50, 80] s, against RABC's max |e|, and the spread of
   ``(max|e| − max|z̄_1|) ω_n`` (the filter's share of the error against ``1/ω_n``).
+  ``omega_damped``: the same at ζ = 3 for ω_n = 40 … 160, where the filter's share dominates:
+  the spread of ``max|e| · ω_n`` and the log–log slope of max |e| against ω_n.
 - ``cost``: the chain plant of ``benchmarks/scaling.py`` at n = 1 … 8, both designs:
   synthesis time, instructions of the law and one evaluation of it (fastest of repeats,
   interleaved), and the geometric mean of the growth per order.
@@ -85,23 +87,27 @@ def noise() -> dict:
     return out
 
 
-def omega(omegas=(150.0, 300.0, 600.0, 1200.0, 2400.0)) -> dict:
+def omega(omegas=(150.0, 300.0, 600.0, 1200.0, 2400.0), zeta: float = 1.0) -> dict:
     from rabc.study import example2
 
     res = example2.loop("rabc").simulate(80.0)
     w = res.time >= 50.0
     rows = []
     for om in omegas:
-        r = example_cf(example2, omega_n=om, zeta=1.0).simulate(80.0)
+        r = example_cf(example2, omega_n=om, zeta=zeta).simulate(80.0)
         m = r.time >= 50.0
         rows.append({"omega_n": om, **{f"max_{nm}_50_80": float(np.max(np.abs(r.signals[nm][m])))
                                        for nm in ("z1", "xi1", "zbar1")}})
+    om_, e = (np.array([row[k] for row in rows]) for k in ("omega_n", "max_z1_50_80"))
     xi_om = [row["max_xi1_50_80"] * row["omega_n"] for row in rows]
     # the filter's share of the error, max|e| − max|z̄_1|, against 1/ω_n (max|e| levels at z̄_1)
     extra_om = [(row["max_z1_50_80"] - row["max_zbar1_50_80"]) * row["omega_n"] for row in rows]
-    return {"rabc_max_e_50_80": float(np.max(np.abs(res.signals["z1"][w]))), "rows": rows,
+    return {"zeta": zeta, "rabc_max_e_50_80": float(np.max(np.abs(res.signals["z1"][w]))),
+            "rows": rows,
             "xi1_times_omega_spread": float(np.ptp(xi_om) / np.mean(xi_om)),
-            "excess_error_times_omega_spread": float(np.ptp(extra_om) / np.mean(extra_om))}
+            "excess_error_times_omega_spread": float(np.ptp(extra_om) / np.mean(extra_om)),
+            "error_times_omega_spread": float(np.ptp(e * om_) / np.mean(e * om_)),
+            "error_loglog_slope": float(np.polyfit(np.log(om_), np.log(e), 1)[0])}
 
 
 def _geomean(values) -> float:
@@ -225,6 +231,8 @@ def run(options: dict | None = None) -> dict:
     quick = bool((options or {}).get("quick"))
     out = {"noise": noise(), "omega": omega((150.0, 600.0) if quick else
                                             (150.0, 300.0, 600.0, 1200.0, 2400.0)),
+           # a well-damped filter, slow enough that the filter's share dominates the error
+           "omega_damped": omega((40.0, 160.0) if quick else (40.0, 80.0, 160.0), zeta=3.0),
            "cost": cost(range(1, 6) if quick else range(1, 9)),
            "certificate": certificate(),
            "start": start(range(3, 6) if quick else range(3, 9))}
@@ -256,6 +264,14 @@ def markdown(r: dict) -> str:
     for row in om["rows"]:
         lines.append(f"| {row['omega_n']:g} | {row['max_z1_50_80']:.3g} | "
                      f"{row['max_xi1_50_80']:.3g} | {row['max_zbar1_50_80']:.3g} |")
+    od = r["omega_damped"]
+    lines += ["", f"ζ = {od['zeta']:g}, where the filter's share dominates:", "",
+              "| ω_n | max \\|e\\| | max \\|ξ_1\\| | max \\|z̄_1\\| |", "|---|---|---|---|"]
+    for row in od["rows"]:
+        lines.append(f"| {row['omega_n']:g} | {row['max_z1_50_80']:.3g} | "
+                     f"{row['max_xi1_50_80']:.3g} | {row['max_zbar1_50_80']:.3g} |")
+    lines += ["", f"max |e| · ω_n spread {od['error_times_omega_spread']:.3g}, log–log slope "
+                  f"{od['error_loglog_slope']:.3g} (1/ω_n: −1)"]
     lines += ["", "Cost on the chain plant (one evaluation of the law, µs; instructions):", "",
               "| n | RABC µs | CF µs | RABC instr. | CF instr. | CF synthesis s |",
               "|---|---|---|---|---|---|"]

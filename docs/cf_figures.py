@@ -80,5 +80,22 @@ plots.save(plots.fig_error_vs_omega(omegas, series, reference=table["continuous"
                                     reference_label="RABC max |e|",
                                     title="Example 2, CF-RABC (ζ = 1): 50–80 s"),
            out / "cf_omega.png")
+
+# a well-damped filter (ζ = 3: stable above k_1/(2ζ) = 33 rad/s): slow enough filters make the
+# filter's share dominate, and max |e| itself falls as 1/ω_n
+omegas = [40.0, 80.0, 160.0, 320.0, 640.0]
+rows = {"max |e|": [], "max |ξ_1|": [], "max |z̄_1|": []}
+for om in omegas:
+    r = cf_loop(omega_n=om, zeta=3.0).simulate(80.0)
+    for key, nm in (("max |e|", "z1"), ("max |ξ_1|", "xi1"), ("max |z̄_1|", "zbar1")):
+        rows[key].append(window_max(r, nm))
+table["omega_zeta3"] = {"omega_n": omegas, **rows}
+say(f"omega, zeta = 3: {rows}")
+series = {"max |e|": rows["max |e|"], r"max $|\xi_1|$": rows["max |ξ_1|"],
+          r"max $|\bar z_1|$ (compensated error)": rows["max |z̄_1|"]}
+plots.save(plots.fig_error_vs_omega(omegas, series, reference=table["continuous"]["RABC"],
+                                    reference_label="RABC max |e|",
+                                    title="Example 2, CF-RABC (ζ = 3): 50–80 s"),
+           out / "cf_omega_damped.png")
 (out / "cf_rabc.json").write_text(json.dumps(table, indent=1))
 say("done")

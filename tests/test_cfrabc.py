@@ -165,6 +165,21 @@ def test_compensating_signal_falls_as_one_over_omega_n():
     assert np.all(e > zb) and e[0] / e[-1] < 0.5 * om[-1] / om[0]
 
 
+def test_max_error_falls_as_one_over_omega_n_where_the_filter_dominates():
+    """With a well-damped filter (ζ = 3, stable above k_1/(2ζ) = 33 rad/s) slow enough to
+    dominate the compensated error, max |e| over [50, 80] s itself falls as 1/ω_n."""
+    om = np.array([40.0, 80.0, 160.0])
+    e, xi1, zb = np.array([[np.max(np.abs(r.signals[nm][r.time >= 50.0]))
+                            for nm in ("z1", "xi1", "zbar1")]
+                           for r in (cf_loop(example2, omega_n=w, zeta=3.0).simulate(80.0)
+                                     for w in om)]).T
+    assert np.all(xi1 > 3.0 * zb)  # the filter's share dominates
+    assert np.all(np.diff(e) < 0)
+    assert np.all(np.abs(e * om / np.mean(e * om) - 1.0) <= 0.1)  # measured: within 9 %
+    slope = np.polyfit(np.log(om), np.log(e), 1)[0]
+    assert -1.0 <= slope <= -0.8, slope  # measured: -0.88
+
+
 def test_no_derivative_of_a_virtual_control_the_cost_is_linear_in_n():
     """Instructions of the law per order: a constant increment per step (RABC's grow by a
     factor)."""
@@ -331,6 +346,31 @@ def test_default_filter_frequency_is_twice_the_stability_boundary(n):
         assert abscissa(0.49 * om[0]) > 0 > abscissa(0.51 * om[0])
         assert abscissa(om[0]) < 0
     assert default_omega([200.0], [1.5]).tolist() == [200.0 / 1.5]  # Example 2, unchanged
+
+
+@pytest.mark.parametrize("n", [2, 3, 5])
+def test_omega_scale_follows_k_and_zeta_and_keeps_the_loop_stable(n):
+    """``omega_scale`` multiplies the default frequency: above 0.5 the nominal loop (the
+    whole Jacobian, written independently) is stable for any gain and damping."""
+    from rabc.design.cfrabc import default_omega
+
+    rng = np.random.default_rng(n)
+    for k, ze in zip(10 ** rng.uniform(0.0, 2.5, 4), rng.uniform(0.5, 3.0, 4), strict=True):
+        om = default_omega([k] * (n - 1), [ze] * (n - 1))[0]
+        assert np.max(np.linalg.eigvals(full_linear_loop(n, k, 0.6 * om, ze)).real) < 0
+        if n == 2:  # Routh: unstable below half the default
+            assert np.max(np.linalg.eigvals(full_linear_loop(n, k, 0.45 * om, ze)).real) > 0
+    law = CF(k=[200.0, 20.0], zeta=2.0, omega_scale=1.5).synthesize(example2.system())
+    assert law.params.defaults["omega_n"].tolist() == [1.5 * 100.0]
+    sc = loads(f'base = "{load("example2").sources[0]}"\nname = "cf"\n[controller]\n'
+               'type = "cf-rabc"\nomega_scale = 2.0\n', name="cf.toml")
+    assert sc.law().params.defaults["omega_n"].tolist() == [2.0 * 200.0 / 1.5]
+    assert sc.with_values({"controller.k[0]": 300.0}).law().params.defaults[
+        "omega_n"].tolist() == [2.0 * 300.0 / 1.5]  # a tuned gain moves the filter with it
+    with pytest.raises(ValueError, match="give omega_n or omega_scale, not both"):
+        CF(k=[200.0, 20.0], omega_n=300.0, omega_scale=2.0).synthesize(example2.system())
+    with pytest.raises(ValueError, match="omega_scale must be > 0"):
+        CF(k=[200.0, 20.0], omega_scale=0.0).synthesize(example2.system())
 
 
 def r0_of(loop: ClosedLoop) -> np.ndarray:

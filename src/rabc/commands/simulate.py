@@ -120,7 +120,7 @@ def write_outputs(outcome, scenario, out: Path) -> list[str]:
         atomic_write(out / "signals.parquet", lambda tmp: pq.write_table(table, tmp))
         written.append("signals.parquet")
 
-    ctl = result.controller.upper()
+    ctl = result.controller.upper().replace("_", "-")  # the law's identifier: cf_rabc → CF-RABC
     figs = {
         "reference.png": plots.fig_reference(result),
         "tracking_error.png": plots.fig_tracking_error(

@@ -82,6 +82,12 @@ eta_hat0, width_theta, width_Theta, width_eta
         for fast enough filters (``docs/theory.md`` §6a); the default is
         :func:`default_omega`: twice the smallest ``ω_i ∝ k_i/ζ_i`` that makes the nominal
         loop stable (``ω_1 = k_1/ζ_1`` at n = 2).
+    omega_scale : float
+        When ``omega_n`` is not given, the filters' frequencies are ``omega_scale`` times
+        :func:`default_omega` (``> 0``; the nominal loop is stable for ``omega_scale > 0.5``).
+        The default frequency follows ``k`` and ``ζ``, so a tuning of ``omega_scale``
+        together with the gains keeps every candidate on the stable side, which a box on
+        ``omega_n`` cannot.
     zeta : float or array (n - 1)
         Damping ratios ``ζ_i > 0`` of the command filters.
     xc_max, xc_dot_max : float or array (n - 1), optional
@@ -111,6 +117,7 @@ eta_hat0, width_theta, width_Theta, width_eta
     """
 
     omega_n: Vec | None = None
+    omega_scale: float = 1.0
     zeta: Vec = 1.5
     xc_max: Vec | None = None
     xc_dot_max: Vec | None = None
@@ -143,8 +150,14 @@ eta_hat0, width_theta, width_Theta, width_eta
         xi0, blocks = estimate_params(self, system, params)
         m = max(n - 1, 1)
         zeta = V.positive_vector("zeta", self.zeta, m)
-        omega = (default_omega(params.defaults["k"][:m], zeta) if self.omega_n is None
-                 else V.positive_vector("omega_n", self.omega_n, m))
+        scale = V.positive("omega_scale", self.omega_scale)
+        if self.omega_n is None:
+            omega = scale * default_omega(params.defaults["k"][:m], zeta)
+        elif scale != 1.0:
+            raise ParameterError("omega_scale", "omega_scale scales the default filter "
+                                 "frequency; give omega_n or omega_scale, not both")
+        else:
+            omega = V.positive_vector("omega_n", self.omega_n, m)
         if n > 1:  # a first-order plant has no virtual control to filter
             params.add("omega_n", omega, "positive")
             params.add("zeta", zeta, "positive")

@@ -1,4 +1,5 @@
-"""Two designs side by side: runs on the same plant, and the error against the filter speed."""
+"""Two designs side by side: runs on the same plant, the error against the filter speed, and
+the trade-off fronts of their tunes."""
 
 from __future__ import annotations
 
@@ -9,7 +10,7 @@ from matplotlib.figure import Figure
 
 from ._base import Run, figure
 
-__all__ = ["fig_design_runs", "fig_error_vs_omega"]
+__all__ = ["fig_design_runs", "fig_error_vs_omega", "fig_tradeoff_front"]
 
 
 def fig_design_runs(runs: Mapping[str, Run], window: tuple[float, float] = (50.0, 80.0),
@@ -69,3 +70,47 @@ def fig_error_vs_omega(omega: Sequence[float], series: Mapping[str, Sequence[flo
     return fig
 
 
+
+
+def _front(x: Sequence[float], y: Sequence[float]) -> np.ndarray:
+    """Indices of the points no other point beats in both ``x`` and ``y`` (both minimised),
+    sorted by ``x``; non-finite points are left out.
+
+    Examples
+    --------
+    >>> _front([1.0, 2.0, 3.0, 2.5], [3.0, 1.0, 0.5, 2.0]).tolist()
+    [0, 1, 2]
+    """
+    x, y = np.asarray(x, dtype=float), np.asarray(y, dtype=float)
+    idx = [i for i in np.argsort(x, kind="stable") if np.isfinite(x[i]) and np.isfinite(y[i])]
+    out, best = [], np.inf
+    for i in idx:
+        if y[i] < best:
+            out.append(i)
+            best = y[i]
+    return np.asarray(out, dtype=int)
+
+
+def fig_tradeoff_front(points: Mapping[str, tuple[Sequence[float], Sequence[float]]],
+                       marks: Mapping[str, tuple[float, float]] | None = None,
+                       xlabel: str = "", ylabel: str = "", title: str = "") -> Figure:
+    """Every candidate of each tune (label → ``(x, y)``, both minimised, log–log axes) with
+    its front of non-dominated candidates as a line; ``marks`` (label → ``(x, y)``) are
+    single points drawn on top, such as the tuned controllers on held-out draws."""
+    fig, axes = figure(1, 1, height=4.0, width=6.4)
+    ax = axes[0, 0]
+    for j, (label, (x, y)) in enumerate(points.items()):
+        x, y = np.asarray(x, dtype=float), np.asarray(y, dtype=float)
+        ax.loglog(x, y, "o", color=f"C{j}", ms=3.5, alpha=0.35, mec="none")
+        f = _front(x, y)
+        ax.loglog(x[f], y[f], "-", color=f"C{j}", lw=1.4, label=f"{label}: candidates, front")
+    for j, (label, (x, y)) in enumerate((marks or {}).items()):
+        ax.loglog([x], [y], "*", color=f"C{j + len(points)}", ms=12, mec="k", mew=0.6,
+                  label=label, zorder=5)
+    ax.set_xlabel(xlabel)
+    ax.set_ylabel(ylabel)
+    ax.grid(alpha=0.3, which="both")
+    ax.legend(fontsize="small")
+    if title:
+        ax.set_title(title, fontsize="medium")
+    return fig
