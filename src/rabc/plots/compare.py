@@ -70,8 +70,6 @@ def fig_error_vs_omega(omega: Sequence[float], series: Mapping[str, Sequence[flo
     return fig
 
 
-
-
 def _front(x: Sequence[float], y: Sequence[float]) -> np.ndarray:
     """Indices of the points no other point beats in both ``x`` and ``y`` (both minimised),
     sorted by ``x``; non-finite points are left out.
