@@ -62,40 +62,39 @@ say(f"noise: {table['noise']}")
 plots.save(plots.fig_design_runs(runs, title="tune-example2: Ts = 1 ms, σ = 1e-4, |v| ≤ 20, "
                                  "seed 0, the file's gains"), out / "cf_noise.png")
 
-# error against ω_n (ζ = 1)
-omegas = [150.0, 300.0, 600.0, 1200.0, 2400.0]
-rows = {"max |e|": [], "max |ξ_1|": [], "max |z̄_1|": []}
-for om in omegas:
-    r = cf_loop(omega_n=om, zeta=1.0).simulate(80.0)
-    for key, nm in (("max |e|", "z1"), ("max |ξ_1|", "xi1"), ("max |z̄_1|", "zbar1")):
-        rows[key].append(window_max(r, nm))
-table["omega"] = {"omega_n": omegas, **rows}
-say(f"omega: {rows}")
-# max |e| levels at the compensated error; what the filter adds above it falls as 1/ω_n
-series = {r"max $|\xi_1|$": rows["max |ξ_1|"], "max |e|": rows["max |e|"],
-          r"max $|\bar z_1|$ (compensated error)": rows["max |z̄_1|"],
-          r"max |e| $-$ max $|\bar z_1|$": [e - z for e, z in zip(rows["max |e|"],
-                                                                rows["max |z̄_1|"], strict=True)]}
-plots.save(plots.fig_error_vs_omega(omegas, series, reference=table["continuous"]["RABC"],
-                                    reference_label="RABC max |e|",
-                                    title="Example 2, CF-RABC (ζ = 1): 50–80 s"),
-           out / "cf_omega.png")
+def omega_sweep(omegas, zeta):
+    """max |e|, max |ξ_1| and max |z̄_1| over 50–80 s of continuous Example 2 per ω_n."""
+    rows = {"max |e|": [], "max |ξ_1|": [], "max |z̄_1|": []}
+    for om in omegas:
+        r = cf_loop(omega_n=om, zeta=zeta).simulate(80.0)
+        for key, nm in (("max |e|", "z1"), ("max |ξ_1|", "xi1"), ("max |z̄_1|", "zbar1")):
+            rows[key].append(window_max(r, nm))
+    say(f"omega, zeta = {zeta:g}: {rows}")
+    return {"omega_n": list(omegas), **rows}
+
+
+def omega_figure(sweep, series, zeta, name):
+    plots.save(plots.fig_error_vs_omega(sweep["omega_n"], series,
+                                        reference=table["continuous"]["RABC"],
+                                        reference_label="RABC max |e|",
+                                        title=f"Example 2, CF-RABC (ζ = {zeta:g}): 50–80 s"),
+               out / name)
+
+
+# error against ω_n (ζ = 1): max |e| levels at the compensated error; what the filter adds
+# above it falls as 1/ω_n
+rows = table["omega"] = omega_sweep([150.0, 300.0, 600.0, 1200.0, 2400.0], 1.0)
+omega_figure(rows, {r"max $|\xi_1|$": rows["max |ξ_1|"], "max |e|": rows["max |e|"],
+                    r"max $|\bar z_1|$ (compensated error)": rows["max |z̄_1|"],
+                    r"max |e| $-$ max $|\bar z_1|$": [
+                        e - z for e, z in zip(rows["max |e|"], rows["max |z̄_1|"],
+                                              strict=True)]}, 1.0, "cf_omega.png")
 
 # a well-damped filter (ζ = 3: stable above k_1/(2ζ) = 33 rad/s): slow enough filters make the
 # filter's share dominate, and max |e| itself falls as 1/ω_n
-omegas = [40.0, 80.0, 160.0, 320.0, 640.0]
-rows = {"max |e|": [], "max |ξ_1|": [], "max |z̄_1|": []}
-for om in omegas:
-    r = cf_loop(omega_n=om, zeta=3.0).simulate(80.0)
-    for key, nm in (("max |e|", "z1"), ("max |ξ_1|", "xi1"), ("max |z̄_1|", "zbar1")):
-        rows[key].append(window_max(r, nm))
-table["omega_zeta3"] = {"omega_n": omegas, **rows}
-say(f"omega, zeta = 3: {rows}")
-series = {"max |e|": rows["max |e|"], r"max $|\xi_1|$": rows["max |ξ_1|"],
-          r"max $|\bar z_1|$ (compensated error)": rows["max |z̄_1|"]}
-plots.save(plots.fig_error_vs_omega(omegas, series, reference=table["continuous"]["RABC"],
-                                    reference_label="RABC max |e|",
-                                    title="Example 2, CF-RABC (ζ = 3): 50–80 s"),
-           out / "cf_omega_damped.png")
+rows = table["omega_zeta3"] = omega_sweep([40.0, 80.0, 160.0, 320.0, 640.0], 3.0)
+omega_figure(rows, {"max |e|": rows["max |e|"], r"max $|\xi_1|$": rows["max |ξ_1|"],
+                    r"max $|\bar z_1|$ (compensated error)": rows["max |z̄_1|"]}, 3.0,
+             "cf_omega_damped.png")
 (out / "cf_rabc.json").write_text(json.dumps(table, indent=1))
 say("done")
