@@ -10,7 +10,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..design.law import ControllerLaw
+from ..design.law import ControllerLaw, design_label
 from ..simulation.options import SampledOptions
 from ..simulation.result import Result
 from .outcome import Outcome
@@ -73,7 +73,7 @@ def _gains(result: Result, law: ControllerLaw) -> RunCheck:
     name = "gain condition (53)"
     gc = law.gain_condition(result.params)
     if gc is None:
-        return RunCheck(name, NOT_APPLICABLE, f"not part of {law.name.upper()}'s design")
+        return RunCheck(name, NOT_APPLICABLE, f"not part of {design_label(law.name)}'s design")
     if gc.ok:
         return RunCheck(name, HOLDS, f"λ_min(Λ) = {gc.lambda_min:.4g}")
     return RunCheck(name, FAILS, gc.message().split(": ", 1)[1])

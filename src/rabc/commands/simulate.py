@@ -20,6 +20,7 @@ from .._io import atomic_write, check_writable_dir, ensure_writable_dir
 from ..analysis.outcome import Outcome
 from ..analysis.verdict import verdict
 from ..campaign import campaign_def
+from ..design.law import design_label
 from ..scenarios import load
 from ..simulation.metrics import write_metrics_csv
 from ..simulation.options import SampledOptions
@@ -120,7 +121,7 @@ def write_outputs(outcome, scenario, out: Path) -> list[str]:
         atomic_write(out / "signals.parquet", lambda tmp: pq.write_table(table, tmp))
         written.append("signals.parquet")
 
-    ctl = result.controller.upper().replace("_", "-")  # the law's identifier: cf_rabc → CF-RABC
+    ctl = design_label(result.controller)
     figs = {
         "reference.png": plots.fig_reference(result),
         "tracking_error.png": plots.fig_tracking_error(

@@ -23,7 +23,16 @@ from ..model.values import ParamValues
 from .contract import CertificateSpec
 from .gains import GainCondition, gain_condition
 
-__all__ = ["Block", "ControllerLaw", "Layout"]
+__all__ = ["Block", "ControllerLaw", "Layout", "design_label"]
+
+
+def design_label(name: str) -> str:
+    """A law's name (an identifier, :attr:`ControllerLaw.name`) as users read it.
+
+    >>> design_label("cf_rabc"), design_label("rabc1")
+    ('CF-RABC', 'RABC1')
+    """
+    return name.upper().replace("_", "-")
 
 
 @dataclass(frozen=True)
