@@ -136,7 +136,7 @@ def _profile_md(res: dict) -> list[str]:
         skipped = [v.get("skipped") for v in prof.values() if v.get("skipped")]
         return (["## Where the integration's time goes", "", f"Not measured: {skipped[0]}.", ""]
                 if skipped else [])
-    L = ["## Where the integration's time goes (`benchmarks/profile.py`)", "",
+    L = ["## Where the integration's time goes (`benchmarks/speed/profile.py`)", "",
          "A `perf` profile of a process that integrates the compiled loop (80 s, the study's "
          "tolerances) many times; shares of the samples of the integration (Python and "
          "start-up left out). *CasADi's per-call overhead* is what CasADi's integrator "
@@ -176,10 +176,14 @@ def markdown(res: dict, extra: list[str] | None = None) -> str:
          "", "Rerun from the repository root (needs the `bench` extra: "
          "`pip install -e .[bench]`):", "", "```", res.get("command", "python -m benchmarks"),
          "```", "",
-         "`python -m benchmarks --quick` is a smoke run (3 repeats, orders up to 5); "
-         "`--sections examples,scaling,memory,optional` picks sections. Sibling scripts "
-         "`benchmarks/campaign.py` and `benchmarks/bench_step.py` are run too when present, and "
-         "their JSON is merged into `results.json` (see `benchmarks/run.py`).", "",
+         "`python -m benchmarks --quick` is a smoke run of every section at tiny sizes (CI "
+         "runs it); `--sections examples,scaling,campaign` picks sections. The benchmarks "
+         "are grouped by the question each answers: `benchmarks/speed/` (against SciPy and "
+         "python-control, where the time goes, memory, the CVODES settings), "
+         "`benchmarks/scaling/` (the order), `benchmarks/export/` (the C step, high-order C, "
+         "the FMU), `benchmarks/campaigns/`, `benchmarks/robustness/` (bad input), "
+         "`benchmarks/designs/` (adaptation under noise, CF-RABC); see `benchmarks/run.py`.",
+         "",
          "## Machine", "",
          f"- {m.get('nproc')} logical CPUs: {m.get('cpu', 'unknown CPU')}; "
          f"{m.get('memory_gb', '?')} GB memory; {m.get('platform', '')}",
@@ -203,10 +207,10 @@ def markdown(res: dict, extra: list[str] | None = None) -> str:
               "All implementations integrate the same closed loop (Example N with RABC) from "
               "the same initial state, at the same tolerances, and return the state on the same "
               "0.01 s grid. The SciPy and python-control baselines share one hand-written "
-              "right-hand side (`benchmarks/baselines.py`): plain Python scalar arithmetic with "
-              "the `math` module, the RABC laws written out for n = 1 and n = 2 (the "
-              "tuning-function correction is empty there), the derivatives of α₁ and of y_d by "
-              "hand, the smooth projection and the smooth dead-zone inverse included, and "
+              "right-hand side (`benchmarks/speed/baselines.py`): plain Python scalar "
+              "arithmetic with the `math` module, the RABC laws written out for n = 1 and n = 2 "
+              "(the tuning-function correction is empty there), the derivatives of α₁ and of "
+              "y_d by hand, the smooth projection and the smooth dead-zone inverse included, and "
               "LSODA's default finite-difference Jacobian — the code a competent user would "
               "write. rabc is `loop.simulate(80)` as a user calls it: one CVODES session (BDF, "
               "Newton on the exact Jacobian from AD) over the loop compiled to C, its library "
@@ -368,8 +372,10 @@ def notes(res: dict) -> list[str]:
     return L
 
 
-def generic_section(name: str, data: dict) -> str:
-    """A section for a sibling benchmark that brings no ``markdown()`` of its own."""
+def generic_section(name: str, data: dict, module: str | None = None) -> str:
+    """A section for a benchmark that brings no ``markdown()`` of its own, or that failed
+    (``module``: its name under ``benchmarks``, dotted)."""
     title = data.get("benchmark", name) if isinstance(data, dict) else name
     body = json.dumps(data, indent=1, default=str)
-    return f"## {title} (`benchmarks/{name}.py`)\n\n```json\n{body}\n```\n"
+    path = "benchmarks/" + (module or name).replace(".", "/") + ".py"
+    return f"## {title} (`{path}`)\n\n```json\n{body}\n```\n"

@@ -1,23 +1,37 @@
-"""Run the rabc benchmark and write ``results.json`` and ``BENCHMARKS.md`` into a folder.
+"""Run rabc's benchmarks and write ``results.json`` and ``BENCHMARKS.md`` into a folder.
 
 Usage (from the repository root)::
 
     python -m benchmarks                 # into benchmarks/out/
     python -m benchmarks --out DIR       # into DIR
     python -m benchmarks --update        # also replace benchmarks/results.json, BENCHMARKS.md
-    python -m benchmarks --quick         # fewer repeats, orders up to 5: a smoke run
+    python -m benchmarks --quick         # a smoke run of every section, tiny sizes
+    python -m benchmarks --render        # BENCHMARKS.md again from benchmarks/results.json
 
-Sections: ``examples`` (Examples 1 and 2 against SciPy and python-control, the certificate's
-cost, the steps of one CVODES session), ``profile`` (where the integration's time goes, with
-``perf``), ``scaling`` (order n = 1 … 8 and the naive reference), ``memory`` (Example 2 alone
-in a fresh process).
-Sibling modules named in :data:`OPTIONAL_SECTIONS` are run when present: a module exposing
-``run(options: dict) -> dict`` contributes that dict under its own name in ``results.json``
-(and its ``"summary"`` entries at the top level, where they do not clash); if it has
-``markdown(result: dict) -> str`` its text is added to ``BENCHMARKS.md`` (otherwise its JSON
-is shown). A module without ``run`` is run as a script (``python benchmarks/<name>.py``) and
-the JSON object it prints is merged the same way; without the module, a
-``benchmarks/<name>.json`` it left behind is merged.
+The benchmarks are grouped by the question each answers:
+
+- ``speed/``: how fast against peers and where the time goes: ``examples`` (Examples 1 and 2
+  against SciPy and python-control, the certificate's cost, the steps of one CVODES session),
+  ``profile`` (the integration's time, with ``perf``), ``memory`` (Example 2 alone in a fresh
+  process), ``solver_settings`` (the CVODES settings), ``physical`` (the cost of the general
+  plant class);
+- ``scaling/``: how the law and its simulation grow with the order (n = 1 … 8, the naive
+  reference);
+- ``export/``: the exported C step (``c_step``), high-order C and the FMU in single precision
+  (``c_and_fmu``, run by ``designs.cf_rabc`` and on its own);
+- ``campaigns/``: the shipped 1000-run campaign, parallel and serial, the native integrator
+  against CasADi's;
+- ``robustness/``: refusals of bad input (``refusals``, over ``catalogue``) and large or
+  hostile scenario files (``scenario_files``);
+- ``designs/``: the designs' behaviour: ``adaptation`` under noise, ``cf_rabc`` against RABC,
+  ``cf_tuned`` (both tuned).
+
+Sections ``examples``, ``profile``, ``scaling`` and ``memory`` are the core; every module of
+:data:`SECTIONS` is a further section (``--sections optional`` runs them all, or name them):
+it exposes ``run(options: dict) -> dict``, whose dict goes under the section's name in
+``results.json`` (and its ``"summary"`` entries at the top level, where they do not clash), and
+``markdown(result: dict) -> str`` for its text in ``BENCHMARKS.md`` (otherwise its JSON is
+shown). ``options["quick"]`` asks for the smoke run: the same code paths at tiny sizes.
 """
 
 from __future__ import annotations
@@ -27,9 +41,9 @@ import importlib
 import json
 import os
 import platform
-import subprocess
 import sys
 import time
+import traceback
 from pathlib import Path
 
 if __package__ in (None, ""):  # python benchmarks/run.py
@@ -41,9 +55,19 @@ ROOT = HERE.parent
 if (ROOT / "src" / "rabc").is_dir() and str(ROOT / "src") not in sys.path:
     sys.path.insert(0, str(ROOT / "src"))
 
-#: sibling modules whose sections are included when they exist
-OPTIONAL_SECTIONS = ("solver_settings", "campaign", "bench_step", "scenario_files",
-                     "refusals", "physical", "cf_rabc", "cf_tuned", "adaptation")
+#: section name (its key in ``results.json``) -> module under ``benchmarks``
+SECTIONS = {
+    "solver_settings": "speed.solver_settings",
+    "physical": "speed.physical",
+    "campaign": "campaigns.campaign",
+    "bench_step": "export.c_step",
+    "scenario_files": "robustness.scenario_files",
+    "refusals": "robustness.refusals",
+    "cf_rabc": "designs.cf_rabc",
+    "cf_tuned": "designs.cf_tuned",
+    "adaptation": "designs.adaptation",
+}
+CORE = ("examples", "profile", "scaling", "memory")
 
 RERUN = "python -m benchmarks"
 
@@ -83,44 +107,27 @@ def load() -> list[float] | None:
         return None
 
 
-def _optional_sections(options: dict, log) -> dict:
-    """Run the sibling benchmark modules that exist; see the module docstring."""
-    found = {}
-    for name in OPTIONAL_SECTIONS:
-        path = HERE / f"{name}.py"
-        mod, data = None, None
-        if path.is_file():
-            log(f"section {name} …")
-            try:
-                mod = importlib.import_module(f"benchmarks.{name}")
-            except Exception as exc:
-                data = {"error": f"import failed: {type(exc).__name__}: {exc}"}
-            if mod is not None and hasattr(mod, "run"):
-                data = mod.run(dict(options))
-            elif mod is not None:
-                data = _run_script(path)
-        elif (HERE / f"{name}.json").is_file():
-            data = json.loads((HERE / f"{name}.json").read_text())
-        if data is not None:
-            found[name] = (mod, data)
-    return found
-
-
-def _run_script(path: Path) -> dict:
-    """Run a sibling script that prints one JSON object; return it (or the error)."""
-    env = dict(os.environ)
-    env["PYTHONPATH"] = os.pathsep.join([str(ROOT / "src"), str(ROOT)]
-                                        + [p for p in env.get("PYTHONPATH", "").split(os.pathsep)
-                                           if p])
-    proc = subprocess.run([sys.executable, str(path)], capture_output=True, text=True, env=env,
-                          cwd=ROOT, timeout=3600)
-    if proc.returncode != 0:
-        return {"error": f"exit status {proc.returncode}", "stderr": proc.stderr[-2000:]}
-    text = proc.stdout
+def _run_section(name: str, options: dict, log) -> dict:
+    """The result of section ``name`` of :data:`SECTIONS` (``{"error": …}`` if it raised)."""
+    log(f"section {name} …")
+    t0 = time.perf_counter()
     try:
-        return json.loads(text[text.index("{"):])
-    except ValueError:
-        return {"error": "no JSON object in its output", "stdout": text[-2000:]}
+        data = importlib.import_module(f"benchmarks.{SECTIONS[name]}").run(dict(options))
+    except Exception as exc:
+        traceback.print_exc()
+        data = {"error": f"{type(exc).__name__}: {exc}"}
+    log(f"  {name}: {time.perf_counter() - t0:.1f} s")
+    return data
+
+
+def section_markdown(name: str, data: dict) -> str:
+    """The text of section ``name`` in BENCHMARKS.md (its JSON if it failed or has none)."""
+    from . import report
+
+    mod = importlib.import_module(f"benchmarks.{SECTIONS[name]}")
+    if "error" in data or not hasattr(mod, "markdown"):
+        return report.generic_section(name, data, SECTIONS[name])
+    return mod.markdown(data)
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -132,26 +139,36 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--naive-max-order", type=int, default=6,
                     help="highest order of the naive reference")
     ap.add_argument("--sections", default="examples,profile,scaling,memory,optional",
-                    help="comma-separated subset of examples,profile,scaling,memory,optional")
+                    help="comma-separated subset of examples, profile, scaling, memory, "
+                         "optional (all of " + ", ".join(SECTIONS) + ") or any of these")
     ap.add_argument("--quick", action="store_true",
-                    help="smoke run: 3 repeats, orders up to 5 (not for the record)")
+                    help="smoke run of every section: tiny sizes, 1 repeat (not for the "
+                         "record)")
+    ap.add_argument("--render", action="store_true",
+                    help="measure nothing: write BENCHMARKS.md again from "
+                         "benchmarks/results.json (with --update, in place)")
     ap.add_argument("--out", default=str(HERE / "out"),
                     help="folder for results.json and BENCHMARKS.md (default benchmarks/out)")
     ap.add_argument("--update", action="store_true",
                     help="also write the tracked benchmarks/results.json and BENCHMARKS.md")
     args = ap.parse_args(argv)
+    if args.render:
+        return render(Path(args.out), args.update)
     if args.quick:
-        args.repeats, args.max_order = 3, min(args.max_order, 5)
-        args.sim_max_order = min(args.sim_max_order, 5)
-        args.naive_max_order = min(args.naive_max_order, 5)
+        args.repeats, args.max_order = 1, min(args.max_order, 3)
+        args.sim_max_order = min(args.sim_max_order, 2)
+        args.naive_max_order = min(args.naive_max_order, 2)
     elif args.repeats < 5:
         ap.error("--repeats must be >= 5 for a recorded run (use --quick for a smoke run)")
     sections = {s.strip() for s in args.sections.split(",") if s.strip()}
-    unknown = sections - {"examples", "profile", "scaling", "memory", "optional"}
+    unknown = sections - {*CORE, "optional", *SECTIONS}
     if unknown:
         ap.error(f"unknown section(s) {sorted(unknown)}")
+    optional = [s for s in SECTIONS if s in sections or "optional" in sections]
 
-    from . import examples, memory, profile, report, scaling
+    from . import report
+    from .scaling import chain as scaling
+    from .speed import examples, memory, profile
 
     def log(msg: str) -> None:
         print(msg, flush=True)
@@ -219,33 +236,47 @@ def main(argv: list[str] | None = None) -> int:
     }
     # the figure with a target: Example 2 alone in a fresh process (whole process, MB)
     res["peak_rss_mb"] = res["peak_rss_mb_detail"]["ex2_fresh_process"]
-    extra_md = []
-    if "optional" in sections:
-        for name, (mod, data) in _optional_sections({"quick": args.quick}, log).items():
-            res[name] = data
-            for k, v in (data.get("summary") or {}).items():
-                res.setdefault(k, v)
-            if mod is not None and hasattr(mod, "markdown"):
-                extra_md.append(mod.markdown(data))
-            else:
-                extra_md.append(report.generic_section(name, data))
+    for name in optional:
+        res[name] = data = _run_section(name, {"quick": args.quick}, log)
+        for k, v in (data.get("summary") or {}).items():
+            res.setdefault(k, v)
     res["load_after"] = load()
     res["total_s"] = time.perf_counter() - t_all
     res["targets"] = report.targets(res)
-    text_json = json.dumps(res, indent=2, default=_jsonable) + "\n"
-    text_md = report.markdown(res, extra_md)
-    out = Path(args.out)
-    out.mkdir(parents=True, exist_ok=True)
-    places = [(out / "results.json", out / "BENCHMARKS.md")]
-    if args.update:
-        places.append((HERE / "results.json", ROOT / "BENCHMARKS.md"))
-    for jpath, mpath in places:
-        atomic_write_text(jpath, text_json)
-        atomic_write_text(mpath, text_md)
-        log(f"wrote {jpath} and {mpath}")
+    places = [Path(args.out)] + ([None] if args.update else [])
+    write(res, places, log)
     for t in res["targets"]:
         log(f"  {'met ' if t['met'] else 'MISS' if t['met'] is False else 'n/a '}  "
             f"{t['target']}: {t['measured']}")
+    failed = [s for s in optional if "error" in res[s]]
+    if failed:
+        log(f"failed: {', '.join(failed)}")
+    return 1 if failed else 0
+
+
+def write(res: dict, places: list[Path | None], log=print) -> None:
+    """``results.json`` and ``BENCHMARKS.md`` of ``res`` into each folder of ``places`` (None:
+    the tracked ``benchmarks/results.json`` and ``BENCHMARKS.md``)."""
+    from . import report
+
+    text_json = json.dumps(res, indent=2, default=_jsonable) + "\n"
+    text_md = report.markdown(res, [section_markdown(s, res[s]) for s in SECTIONS if s in res])
+    for place in places:
+        jpath, mpath = ((HERE / "results.json", ROOT / "BENCHMARKS.md") if place is None
+                        else (place / "results.json", place / "BENCHMARKS.md"))
+        jpath.parent.mkdir(parents=True, exist_ok=True)
+        atomic_write_text(jpath, text_json)
+        atomic_write_text(mpath, text_md)
+        log(f"wrote {jpath} and {mpath}")
+
+
+def render(out: Path, update: bool) -> int:
+    """BENCHMARKS.md from the tracked ``benchmarks/results.json``, measuring nothing."""
+    from . import report
+
+    res = json.loads((HERE / "results.json").read_text())
+    res["targets"] = report.targets(res)
+    write(res, [None] if update else [out])
     return 0
 
 

@@ -102,7 +102,7 @@ def run(options: dict | None = None) -> dict:
 
 
 def markdown(res: dict) -> str:
-    L = ["## Large scenario files (`benchmarks/scenario_files.py`)", "",
+    L = ["## Large scenario files (`benchmarks/robustness/scenario_files.py`)", "",
          "Each file loaded in a fresh process until it is read or refused (targets: "
          f"{TARGET_S:g} s, {TARGET_MB:g} MB, {TARGET_CPU_S:g} CPU-s; wall time of the process, "
          "start-up and imports included, its peak RSS, and the CPU time of the load alone).",

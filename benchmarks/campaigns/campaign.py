@@ -21,7 +21,8 @@ Measures, and prints as JSON:
 The machine's load average is recorded before and after: on a shared machine the timings
 depend on it.
 
-Run:  PYTHONPATH=src python benchmarks/campaign.py [--serial-runs 200] [--check-runs 5]
+Run:  PYTHONPATH=src python -m benchmarks.campaigns.campaign [--serial-runs 200] \
+      [--check-runs 5]
 """
 
 from __future__ import annotations

@@ -1,6 +1,6 @@
 """CF-RABC against RABC, side by side in one run (``docs/cf-rabc.md``, issue 18).
 
-    python -m benchmarks.cf_rabc [--out DIR] [--quick]
+    python -m benchmarks.designs.cf_rabc [--out DIR] [--quick]
 
 - ``noise``: the sampled ``tune-example2`` (Ts = 1 ms, σ = 1e-4 on each state, |v| <= 20,
   seed 0), the file's gains, CF-RABC's default filters: the command's total variation per
@@ -10,12 +10,12 @@
   ``(max|e| − max|z̄_1|) ω_n`` (the filter's share of the error against ``1/ω_n``).
   ``omega_damped``: the same at ζ = 3 for ω_n = 40 … 160, where the filter's share dominates:
   the spread of ``max|e| · ω_n`` and the log–log slope of max |e| against ω_n.
-- ``cost``: the chain plant of ``benchmarks/scaling.py`` at n = 1 … 8, both designs:
+- ``cost``: the chain plant of ``benchmarks/scaling/chain.py`` at n = 1 … 8, both designs:
   synthesis time, instructions of the law and one evaluation of it (fastest of repeats,
   interleaved), and the geometric mean of the growth per order.
 - ``export``: the C step of CF-RABC at n = 8 with filter limits (and RABC at n = 6 as the
   peer), through
-  ``benchmarks/bench_export.py``: compile time at -O2, one step, replay against Python.
+  ``benchmarks/export/c_and_fmu.py``: compile time at -O2, one step, replay against Python.
 - ``certificate``: the CF-RABC certificate on Examples 1, 2 and a third-order chain.
 - ``start``: the chain plant at n = 3 … 8 from its start, the filters at rest against started
   on the law (``filter_start``): the start transient and the tracking.
@@ -118,7 +118,7 @@ def _geomean(values) -> float:
 def cost(orders=range(1, 9), repeats: int = 3) -> dict:
     from rabc import CFRABC
 
-    from .scaling import chain_spec, chain_system, per_point_us, typical_point
+    from ..scaling.chain import chain_spec, chain_system, per_point_us, typical_point
 
     base = chain_spec()
     specs = {"rabc": base, "cf_rabc": CFRABC(**{k: getattr(base, k) for k in SHARED})}
@@ -157,8 +157,8 @@ def export(n_cf: int = 8, n_rabc: int = 6) -> dict:
         return {"skipped": "no gcc"}
     from rabc import CFRABC
 
-    from .bench_export import order
-    from .scaling import chain_spec
+    from ..export.c_and_fmu import order
+    from ..scaling.chain import chain_spec
 
     base = chain_spec()
     # the replay's sampled run starts on RABC's manifold; with the filters started on the law
@@ -173,7 +173,7 @@ def start(orders=range(3, 9), t_final: float = 20.0) -> dict:
     started on the law (``filter_start``): the start transient over [0, 1] s and tracking."""
     from rabc import CFRABC
 
-    from .scaling import chain_loop, chain_spec, chain_system
+    from ..scaling.chain import chain_loop, chain_spec, chain_system
 
     base = chain_spec()
     rows = []
@@ -303,7 +303,7 @@ def markdown(r: dict) -> str:
 
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--out", type=Path, default=Path(__file__).resolve().parent / "out")
+    ap.add_argument("--out", type=Path, default=Path(__file__).resolve().parents[1] / "out")
     ap.add_argument("--quick", action="store_true")
     args = ap.parse_args(argv)
     res = run({"quick": args.quick})

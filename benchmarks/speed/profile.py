@@ -117,7 +117,7 @@ def callback_overhead(example: int, runs: int = 300) -> dict:
 
 def _child_env() -> dict:
     env = dict(os.environ)
-    src = str(Path(__file__).resolve().parent.parent / "src")
+    src = str(Path(__file__).resolve().parents[2] / "src")
     env["PYTHONPATH"] = os.pathsep.join([src, env.get("PYTHONPATH", "")])
     env["OPENBLAS_NUM_THREADS"] = "1"
     return env

@@ -1,8 +1,8 @@
 """Exports measured: high-order C, and single against double precision in a closed loop.
 
-    python -m benchmarks.bench_export [--orders 6 7 8] [--precision] [--out DIR]
+    python -m benchmarks.export.c_and_fmu [--orders 6 7 8] [--precision] [--out DIR]
 
-``--orders``: for each order ``n`` of the chain plant of ``benchmarks/scaling.py``, the C
+``--orders``: for each order ``n`` of the chain plant of ``benchmarks/scaling/chain.py``, the C
 export of its RABC step (Euler, reference inside) is written with its resource report: the
 compile time and peak memory of ``gcc -std=c99 -O2 -Wall -Wextra -Werror``, the stack frames,
 the step time of the export's own ``bench``; then the compiled ``replay`` is fed a 2 s sampled
@@ -35,7 +35,7 @@ import numpy as np
 from rabc import Discretisation, simulate_sampled
 from rabc.deploy.codegen import export_c
 
-from .scaling import chain_loop, chain_spec, chain_system
+from ..scaling.chain import chain_loop, chain_spec, chain_system
 
 
 def replay(exe: Path, rows: np.ndarray) -> np.ndarray:
@@ -153,7 +153,7 @@ def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--orders", type=int, nargs="*", default=[])
     ap.add_argument("--precision", action="store_true")
-    ap.add_argument("--out", default=str(Path(__file__).parent / "out"))
+    ap.add_argument("--out", default=str(Path(__file__).resolve().parents[1] / "out"))
     args = ap.parse_args(argv)
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)

@@ -1,6 +1,6 @@
 """Cost of one controller step for Example 2 (n = 2): exported C, and Python ``step()``.
 
-    PYTHONPATH=src python benchmarks/bench_step.py [--iterations N]
+    PYTHONPATH=src python -m benchmarks.export.c_step [--iterations N]
 
 Prints one JSON object. The C figure is timed inside C (``clock_gettime``) over many calls of
 ``rabc_step()`` compiled with ``-std=c99 -O2``; the Python figure is the best of several

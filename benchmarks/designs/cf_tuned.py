@@ -1,10 +1,10 @@
 """CF-RABC tuned against RABC tuned on ``tune-example2`` (the table and figure of
 ``docs/cf-rabc.md``).
 
-    python -m benchmarks.cf_tuned                    # the stored tunes of docs/cf-tuned
-    python -m benchmarks.cf_tuned --tune --out DIR   # run both tunes first (about 1.5 h)
-    python -m benchmarks.cf_tuned --rabc DIR --cf DIR   # two finished tune folders
-    python -m benchmarks.cf_tuned --nominal [--wide]    # CF-RABC's best IAE on the nominal plant
+    python -m benchmarks.designs.cf_tuned                   # the stored tunes of docs/cf-tuned
+    python -m benchmarks.designs.cf_tuned --tune --out DIR  # run both tunes first (about 1.5 h)
+    python -m benchmarks.designs.cf_tuned --rabc DIR --cf DIR  # two finished tune folders
+    python -m benchmarks.designs.cf_tuned --nominal [--wide]   # the best IAE, nominal plant
 
 Both tunes are ``rabc tune`` with each file's own budget (40 generations): ``tune-example2``
 for RABC, ``docs/cf-tuned/cf-tune-example2.toml`` for CF-RABC (the same plant draws, noise,
@@ -33,7 +33,7 @@ import numpy as np
 
 __all__ = ["candidates", "markdown", "nominal_search", "run", "summary"]
 
-ROOT = Path(__file__).resolve().parent.parent
+ROOT = Path(__file__).resolve().parents[2]
 STORED = ROOT / "docs" / "cf-tuned"
 FILES = {"rabc": "tune-example2", "cf_rabc": str(STORED / "cf-tune-example2.toml")}
 LABELS = {"rabc": "RABC", "cf_rabc": "CF-RABC"}

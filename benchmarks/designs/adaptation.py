@@ -13,7 +13,7 @@ grid. Max |e| on seed 0 is also measured as issue 21 measured it:
 replaces the file's ``[simulation]`` options, so the plant is integrated by CVODES
 restarted every period (``plant_integrator = "cvodes"``), not the file's RK4.
 
-    python -m benchmarks.adaptation [--seeds 20]      # or in ``python -m benchmarks``
+    python -m benchmarks.designs.adaptation [--seeds 20]      # or in ``python -m benchmarks``
 """
 
 from __future__ import annotations
@@ -154,7 +154,7 @@ def run(options: dict | None = None) -> dict:
 
 
 def markdown(res: dict) -> str:
-    L = ["## Adaptation under noise (`benchmarks/adaptation.py`)", "",
+    L = ["## Adaptation under noise (`benchmarks/designs/adaptation.py`)", "",
          f"`tune-example2`, the paper's gains, {res['seeds']} noise seeds. Estimates at 80 s: "
          "worst deviation from the unmodified law's noiseless run (from the same controller's "
          "in brackets). Max |e| over [50, 80] s on seed 0: RK4 plant (the file) / CVODES plant "

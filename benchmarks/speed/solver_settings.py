@@ -99,7 +99,7 @@ def compare(repeats: int = 5, log=print) -> dict:
 
 
 def markdown(res: dict) -> str:
-    L = ["## CVODES settings compared (`benchmarks/solver_settings.py`)", "",
+    L = ["## CVODES settings compared (`benchmarks/speed/solver_settings.py`)", "",
          __doc__.split("\n\n", 1)[1].strip(), ""]
     for case, rows in res.get("cases", {}).items():
         base = rows["default"]["wall_s"]

@@ -7,7 +7,7 @@ that load from other processes falls on all alike. The ratio physical ÷ paper f
 same example is the cost of the generality (the written-out identity model is simplified away
 by CasADi, so expect 1).
 
-    python -m benchmarks.physical [--repeats 5]
+    python -m benchmarks.speed.physical [--repeats 5]
 """
 
 from __future__ import annotations
@@ -57,7 +57,7 @@ def run(options: dict | None = None) -> dict:
 
 
 def markdown(res: dict) -> str:
-    L = ["## Plants in their own units (`benchmarks/physical.py`)", "",
+    L = ["## Plants in their own units (`benchmarks/speed/physical.py`)", "",
          "The paper's examples as shipped against the same files with `known = \"0\"`, "
          "`coupling = \"1\"` written out; timed interleaved, median of the repeats.", "",
          "| loop | median time | max \\|e\\| over [50, end] |", "|---|---|---|"]

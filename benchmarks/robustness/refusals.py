@@ -1,4 +1,5 @@
-"""CPU time of every refusal of the bad-input catalogue (``tests/test_catalogue.py``).
+"""CPU time of every refusal of the bad-input catalogue (:mod:`benchmarks.robustness.catalogue`,
+whose refusals ``tests/test_catalogue.py`` checks).
 
 Each case is run twice in this process, and its CPU time (``time.process_time``) recorded each
 time: the first pass (cold) includes the imports and the loop of Example 2 that the catalogue
@@ -9,25 +10,13 @@ worst warm refusal takes at most 1 CPU-s.
 from __future__ import annotations
 
 import contextlib
-import importlib.util
 import io
 import json
-import sys
 import tempfile
 import time
 from pathlib import Path
 
 TARGET_CPU_S = 1.0
-ROOT = Path(__file__).resolve().parent.parent
-
-
-def _catalogue():
-    spec = importlib.util.spec_from_file_location("catalogue", ROOT / "tests" /
-                                                  "test_catalogue.py")
-    mod = importlib.util.module_from_spec(spec)
-    sys.modules[spec.name] = mod  # (dataclasses look their module up)
-    spec.loader.exec_module(mod)
-    return [p.values[0] for p in mod.CASES]
 
 
 def _refuse(case, tmp: Path) -> str:
@@ -44,10 +33,11 @@ def _refuse(case, tmp: Path) -> str:
 
 
 def run(options: dict | None = None) -> dict:
-    cases = _catalogue()
+    from .catalogue import CASES
+
     rows = {}
     for rep in range(2):  # a warm-up pass, then the measured one
-        for case in cases:
+        for case in CASES:
             with tempfile.TemporaryDirectory() as tmp:
                 t0 = time.process_time()
                 outcome = _refuse(case, Path(tmp))
@@ -68,9 +58,9 @@ def run(options: dict | None = None) -> dict:
 def markdown(res: dict) -> str:
     s = res["summary"]
     slow = sorted(res["cases"].items(), key=lambda kv: -kv[1]["cpu_s"])[:5]
-    L = ["## Refusals of the bad-input catalogue (`benchmarks/refusals.py`)", "",
-         f"{s['refusals']} refusals of `tests/test_catalogue.py`, each timed in CPU seconds "
-         f"after a warm-up pass (target: {TARGET_CPU_S:g} s for the worst). Worst: "
+    L = ["## Refusals of the bad-input catalogue (`benchmarks/robustness/refusals.py`)", "",
+         f"{s['refusals']} refusals of `benchmarks/robustness/catalogue.py`, each timed in CPU "
+         f"seconds after a warm-up pass (target: {TARGET_CPU_S:g} s for the worst). Worst: "
          f"`{s['refusal_worst_case']}`, {s['refusal_worst_cpu_s']:.3f} CPU-s. The five "
          "slowest:", "", "| case | CPU | cold | outcome |", "|---|---|---|---|"]
     for k, r in slow:

@@ -1,0 +1,1 @@
+"""Bad input: every refusal of the catalogue timed, and large or hostile scenario files."""
