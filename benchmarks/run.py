@@ -178,13 +178,14 @@ def main(argv: list[str] | None = None) -> int:
                  "quick": bool(args.quick)}
     t_all = time.perf_counter()
     if "memory" in sections:
-        log("memory: example 2 in a fresh process …")
+        log(f"memory: example 2 in a fresh process … ({time.perf_counter() - t_all:.0f} s)")
         res["ex2_fresh_process"] = memory.fresh_process_rss("default")
         res["ex2_fresh_process_interpreted"] = memory.fresh_process_rss("interpreted")
     if "examples" in sections:
         for ex in (1, 2):
-            log(f"example {ex} …")
-            r = examples.bench_example(ex, repeats=args.repeats, log=log)
+            log(f"example {ex} … ({time.perf_counter() - t_all:.0f} s)")
+            r = examples.bench_example(ex, repeats=args.repeats, log=log,
+                                       t_final=8.0 if args.quick else None)
             res[f"example{ex}"] = r
             res[f"ex{ex}_speedup_vs_scipy"] = r["speedup_rabc_vs_scipy"]
             res[f"ex{ex}_speedup_vs_python_control"] = r["speedup_rabc_vs_control"]
@@ -195,20 +196,22 @@ def main(argv: list[str] | None = None) -> int:
             res[f"ex{ex}_agreement"] = r["agreement"]
             res.setdefault("steps_vs_single_call", {})[f"example{ex}"] = r["steps_vs_single_call"]
         log("third-order plant: steps against one CVODES call …")
-        res["steps_vs_single_call"]["third_order"] = examples.third_order_steps()
+        res["steps_vs_single_call"]["third_order"] = examples.third_order_steps(
+            2.0 if args.quick else None)
         res["peak_rss_mb_after_examples"] = memory.peak_rss_mb()
     if "profile" in sections:
-        log("profile: where the integration's time goes (perf) …")
-        res["profile"] = {f"example{ex}": profile.callback_overhead(ex, 100 if args.quick
+        log(f"profile: where the integration's time goes (perf) … "
+            f"({time.perf_counter() - t_all:.0f} s)")
+        res["profile"] = {f"example{ex}": profile.callback_overhead(ex, 10 if args.quick
                                                                     else 300)
                           for ex in (1, 2)}
         log("profile: the cost of CasADi's CPU-clock reads …")
-        res["cpu_clock"] = {f"example{ex}": profile.cpu_clock_cost(ex, 30 if args.quick else 100)
+        res["cpu_clock"] = {f"example{ex}": profile.cpu_clock_cost(ex, 5 if args.quick else 100)
                             for ex in (1, 2)}
     if "scaling" in sections:
         rows, keep = [], {}
         for n in range(1, args.max_order + 1):
-            log(f"order {n} …")
+            log(f"order {n} … ({time.perf_counter() - t_all:.0f} s)")
             row = scaling.measure_order(n, sim=n <= args.sim_max_order,
                                         naive=n <= args.naive_max_order, keep=keep)
             row["peak_rss_mb_so_far"] = memory.peak_rss_mb()
@@ -237,6 +240,7 @@ def main(argv: list[str] | None = None) -> int:
     # the figure with a target: Example 2 alone in a fresh process (whole process, MB)
     res["peak_rss_mb"] = res["peak_rss_mb_detail"]["ex2_fresh_process"]
     for name in optional:
+        log(f"({time.perf_counter() - t_all:.0f} s)")
         res[name] = data = _run_section(name, {"quick": args.quick}, log)
         for k, v in (data.get("summary") or {}).items():
             res.setdefault(k, v)

@@ -37,6 +37,8 @@ import tempfile
 import time
 from pathlib import Path
 
+CAMPAIGN = "campaign-example2"
+
 
 def _sample(proc, cpu: dict) -> int:
     """Summed RSS of the process tree now; records each process's CPU seconds in ``cpu``."""
@@ -58,11 +60,12 @@ def _sample(proc, cpu: dict) -> int:
     return total
 
 
-def campaign_wall(out: Path, workers: int | None = None, compiled: bool = True) -> dict:
-    """Run the shipped campaign through the CLI; wall time and peak memory of the tree."""
+def campaign_wall(out: Path, workers: int | None = None, compiled: bool = True,
+                  scenario: str = CAMPAIGN) -> dict:
+    """Run the campaign through the CLI; wall time and peak memory of the tree."""
     import psutil
 
-    cmd = [sys.executable, "-m", "rabc", "campaign", "campaign-example2", "--out", str(out),
+    cmd = [sys.executable, "-m", "rabc", "campaign", scenario, "--out", str(out),
            "--no-progress"]
     if workers:
         cmd += ["--workers", str(workers)]
@@ -85,14 +88,14 @@ def campaign_wall(out: Path, workers: int | None = None, compiled: bool = True) 
 
 
 def serial_loop(n: int, compiled: bool = True, integrator: str = "auto",
-                first: int = 0) -> dict:
+                first: int = 0, scenario: str = CAMPAIGN) -> dict:
     """The drawn runs ``first … first + n - 1``, one after the other on one built loop in this
     process (built by the first call, as a worker does; later calls reuse it)."""
     from rabc.campaign import campaign_def, campaign_options
     from rabc.campaign.worker import run_one, runner
     from rabc.scenarios import load
 
-    sc = load("campaign-example2")
+    sc = load(scenario)
     cd = campaign_def(sc)
     design = cd.design()[first:first + n]
     t0 = time.perf_counter()
@@ -109,17 +112,17 @@ def serial_loop(n: int, compiled: bool = True, integrator: str = "auto",
             "extrapolated_s": wall / n * cd.total, "not_ok": len(bad)}
 
 
-def native_vs_casadi(n: int, rounds: int = 4) -> dict:
+def native_vs_casadi(n: int, rounds: int = 4, scenario: str = CAMPAIGN) -> dict:
     """Per-run time of the default path and of CasADi's CVODES on the same drawn runs, in
     interleaved rounds of ``n // rounds`` runs each (loops built before timing)."""
-    serial_loop(1, integrator="auto")
-    serial_loop(1, integrator="casadi")
+    serial_loop(1, integrator="auto", scenario=scenario)
+    serial_loop(1, integrator="casadi", scenario=scenario)
     per = max(1, n // rounds)
     wall = {"auto": 0.0, "casadi": 0.0}
     native = None
     for k in range(rounds):
         for integ in wall:
-            r = serial_loop(per, integrator=integ, first=k * per)
+            r = serial_loop(per, integrator=integ, first=k * per, scenario=scenario)
             wall[integ] += r["wall_s"]
             native = r["native"] if integ == "auto" else native
     out = {"runs_each": per * rounds, "default_is_native": native,
@@ -129,12 +132,12 @@ def native_vs_casadi(n: int, rounds: int = 4) -> dict:
     return out
 
 
-def grid_agreement(n: int) -> dict:
+def grid_agreement(n: int, scenario: str = CAMPAIGN) -> dict:
     """Largest relative difference of each metric: campaign grid vs dt = 0.01."""
     from rabc.campaign import campaign_def
     from rabc.scenarios import ScenarioRunner, load
 
-    sc = load("campaign-example2")
+    sc = load(scenario)
     cd = campaign_def(sc)
     coarse = ScenarioRunner(sc, options=sc.options.replace(dt=cd.dt))
     fine = ScenarioRunner(sc, options=sc.options.replace(dt=0.01))
@@ -149,20 +152,16 @@ def grid_agreement(n: int) -> dict:
             "max_rel_diff": {k: float(f"{v:.3g}") for k, v in worst.items()}}
 
 
-def main(argv=None) -> dict:
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--serial-runs", type=int, default=200)
-    ap.add_argument("--check-runs", type=int, default=5)
-    ap.add_argument("--workers", type=int, default=None)
-    ap.add_argument("--no-compile", action="store_true", help="CasADi's interpreter only")
-    args = ap.parse_args(argv)
+def measure(serial_runs: int = 200, check_runs: int = 5, workers: int | None = None,
+            compiled: bool = True, scenario: str = CAMPAIGN) -> dict:
+    """Every figure of the module docstring, for the campaign of ``scenario``."""
     load0 = os.getloadavg()
     with tempfile.TemporaryDirectory() as tmp:
-        par = campaign_wall(Path(tmp) / "campaign", args.workers, not args.no_compile)
+        par = campaign_wall(Path(tmp) / "campaign", workers, compiled, scenario)
     load1 = os.getloadavg()
-    ser = serial_loop(args.serial_runs, not args.no_compile)
-    nvc = None if args.no_compile else native_vs_casadi(args.serial_runs)
-    agree = grid_agreement(args.check_runs)
+    ser = serial_loop(serial_runs, compiled, scenario=scenario)
+    nvc = None if not compiled else native_vs_casadi(serial_runs, scenario=scenario)
+    agree = grid_agreement(check_runs, scenario)
     out = {
         "benchmark": "campaign-example2 (1000 runs of Example 2, default backend)",
         "cores": len(os.sched_getaffinity(0)),
@@ -183,8 +182,34 @@ def main(argv=None) -> dict:
                    "wall_ok": par["wall_s"] <= 20.0, "memory_ok": par["peak_rss_mb"] < 1024.0},
         "grid_agreement": agree,
     }
-    print(json.dumps(out, indent=2))
     return out
+
+
+def run(options: dict | None = None) -> dict:
+    """The section of ``python -m benchmarks``; with ``quick``, the same measurements on the
+    first 8 of the campaign's runs (4 serial runs, 2 checked)."""
+    if not (options or {}).get("quick"):
+        return measure()
+    from rabc.scenarios import packaged
+
+    with tempfile.TemporaryDirectory() as tmp:
+        small = Path(tmp) / "campaign-quick.toml"
+        small.write_text(f'base = "{packaged(CAMPAIGN).as_posix()}"\n'
+                         'name = "campaign-quick"\n[campaign]\nruns = 8\n')
+        out = measure(serial_runs=4, check_runs=2, scenario=str(small))
+    out["benchmark"] += " (quick: 8 runs)"
+    return out
+
+
+def main(argv=None) -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--serial-runs", type=int, default=200)
+    ap.add_argument("--check-runs", type=int, default=5)
+    ap.add_argument("--workers", type=int, default=None)
+    ap.add_argument("--no-compile", action="store_true", help="CasADi's interpreter only")
+    args = ap.parse_args(argv)
+    print(json.dumps(measure(args.serial_runs, args.check_runs, args.workers,
+                             not args.no_compile), indent=2))
 
 
 if __name__ == "__main__":

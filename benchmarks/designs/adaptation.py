@@ -78,20 +78,25 @@ def _tv(t, v, a, b):
 
 
 def run_metrics(res) -> dict:
+    """The figures of one run of 80 s (of a shorter run, the windows scaled with it)."""
     t, s = res.time, res.signals
+    f = t[-1] / 80.0
     out = {nm: float(s[nm][-1]) for nm in ESTIMATES}
     vc = np.asarray(s["v_cmd"])
-    out["tv_10_20"], out["tv_50_80"] = _tv(t, vc, 10, 20), _tv(t, vc, 50, 80)
+    out["tv_10_20"], out["tv_50_80"] = _tv(t, vc, 10 * f, 20 * f), _tv(t, vc, 50 * f, 80 * f)
     th = np.asarray(s["Theta_hat[1]"])
-    out["Theta2_slope_50_80"] = float((th[-1] - np.interp(50.0, t, th)) / (t[-1] - 50.0))
-    m = t >= 50 - 1e-9
+    out["Theta2_slope_50_80"] = float((th[-1] - np.interp(50.0 * f, t, th))
+                                      / (t[-1] - 50.0 * f))
+    m = t >= 50 * f - 1e-9
     out["max_e_50_80"] = float(np.max(np.abs(np.asarray(s["z1"])[m])))
     return out
 
 
-def measure(adaptation, seeds, plant_integrator: str | None = None) -> tuple[dict, list[dict]]:
+def measure(adaptation, seeds, plant_integrator: str | None = None,
+            t_final: float | None = None) -> tuple[dict, list[dict]]:
     """The noiseless run's metrics and one row per noise seed. ``adaptation``: a key of
-    :data:`VARIANTS`' values (a dict, or None), or a ``deadband`` of the scenario table."""
+    :data:`VARIANTS`' values (a dict, or None), or a ``deadband`` of the scenario table;
+    ``t_final``: a shorter horizon than the file's."""
     from rabc.simulation.sampled import simulate_sampled
 
     if isinstance(adaptation, dict) or adaptation is None:
@@ -101,31 +106,34 @@ def measure(adaptation, seeds, plant_integrator: str | None = None) -> tuple[dic
         lp = sc.loop()
     opts = sc.sampled if plant_integrator is None else sc.sampled.replace(
         plant_integrator=plant_integrator)
-    clean = run_metrics(simulate_sampled(lp, sc.t_final, options=opts.replace(noise=0.0)))
-    rows = [run_metrics(simulate_sampled(lp, sc.t_final, options=opts.replace(seed=int(k))))
+    T = sc.t_final if t_final is None else t_final
+    clean = run_metrics(simulate_sampled(lp, T, options=opts.replace(noise=0.0)))
+    rows = [run_metrics(simulate_sampled(lp, T, options=opts.replace(seed=int(k))))
             for k in seeds]
     return clean, rows
 
 
-def _issue_way(adaptation) -> float:
+def _issue_way(adaptation, t_final: float | None = None) -> float:
     """Max |e| over [50, 80] s on seed 0 with the plant integrated by CVODES."""
     from rabc.simulation.sampled import simulate_sampled
 
     sc, lp = loop(adaptation)
-    res = simulate_sampled(lp, sc.t_final, options=sc.sampled.replace(
+    res = simulate_sampled(lp, sc.t_final if t_final is None else t_final,
+                           options=sc.sampled.replace(
         seed=0, plant_integrator="cvodes"))
     return run_metrics(res)["max_e_50_80"]
 
 
 def run(options: dict | None = None) -> dict:
-    """Every variant over the seeds (3 with ``quick``, else 20); the issue's way on seed 0
-    (CVODES, the first three variants; skipped with ``quick``)."""
+    """Every variant over the seeds (20; with ``quick``, 1 seed over 2 s); the issue's way on
+    seed 0 (CVODES, the first three variants; with ``quick``, the first two over 2 s)."""
     quick = bool((options or {}).get("quick"))
-    seeds = range(int((options or {}).get("seeds", 3 if quick else 20)))
+    seeds = range(int((options or {}).get("seeds", 1 if quick else 20)))
+    T = 2.0 if quick else None
     paper = None  # the unmodified law's noiseless run
     out: dict = {"seeds": len(seeds), "variants": {}}
     for i, (label, adaptation) in enumerate(VARIANTS.items()):
-        clean, rows = measure(adaptation, seeds)
+        clean, rows = measure(adaptation, seeds, t_final=T)
         paper = paper or clean
         r: dict = {"noiseless": clean, "estimates": {}}
         for nm in ESTIMATES:
@@ -139,8 +147,8 @@ def run(options: dict | None = None) -> dict:
             r[key] = [float(min(vals)), float(max(vals))]
         r["tv_ratio_max"] = float(max(x["tv_50_80"] / x["tv_10_20"] for x in rows))
         r["max_e_seed0_rk4"] = rows[0]["max_e_50_80"]
-        if not quick and i < 3:
-            r["max_e_seed0_cvodes"] = _issue_way(adaptation)
+        if i < (2 if quick else 3):
+            r["max_e_seed0_cvodes"] = _issue_way(adaptation, T)
         out["variants"][label] = r
     a, u = out["variants"]["auto"], out["variants"]["unmodified"]
     out["summary"] = {

@@ -67,17 +67,21 @@ def noise_scenario(controller: str = ""):
     return loads(text, name="noise.toml")
 
 
-def noise() -> dict:
+def noise(t_final: float | None = None) -> dict:
+    """The two designs on the sampled file (``t_final``: a shorter horizon than the file's
+    80 s, the window [50, 80] s scaled with it)."""
     from rabc.simulation.sampled import simulate_sampled
 
     out = {}
     for label, extra in (("rabc", ""), ("cf_rabc", 'type = "cf-rabc"')):
         sc = noise_scenario(extra)
-        res = simulate_sampled(sc.loop(), sc.t_final, options=sc.sampled.replace(seed=0))
+        T = sc.t_final if t_final is None else t_final
+        a = T * 50.0 / 80.0
+        res = simulate_sampled(sc.loop(), T, options=sc.sampled.replace(seed=0))
         t, s = res.time, res.signals
-        m = t >= 50 - 1e-9
+        m = t >= a - 1e-9
         out[label] = {"success": bool(res.success),
-                      "tv_v_per_sample_50_80": tv_per_sample(t, s["v_cmd"], 50, 80),
+                      "tv_v_per_sample_50_80": tv_per_sample(t, s["v_cmd"], a, T),
                       "max_e_50_80": float(np.max(np.abs(np.asarray(s["z1"])[m]))),
                       "std_v_50_80": float(np.std(np.asarray(s["v_cmd"])[m]))}
     r, c = out["rabc"], out["cf_rabc"]
@@ -87,15 +91,19 @@ def noise() -> dict:
     return out
 
 
-def omega(omegas=(150.0, 300.0, 600.0, 1200.0, 2400.0), zeta: float = 1.0) -> dict:
+def omega(omegas=(150.0, 300.0, 600.0, 1200.0, 2400.0), zeta: float = 1.0,
+          t_final: float = 80.0) -> dict:
+    """Continuous Example 2 with CF-RABC at each ω_n (window [50, 80] s, scaled with
+    ``t_final``)."""
     from rabc.study import example2
 
-    res = example2.loop("rabc").simulate(80.0)
-    w = res.time >= 50.0
+    a = t_final * 50.0 / 80.0
+    res = example2.loop("rabc").simulate(t_final)
+    w = res.time >= a
     rows = []
     for om in omegas:
-        r = example_cf(example2, omega_n=om, zeta=zeta).simulate(80.0)
-        m = r.time >= 50.0
+        r = example_cf(example2, omega_n=om, zeta=zeta).simulate(t_final)
+        m = r.time >= a
         rows.append({"omega_n": om, **{f"max_{nm}_50_80": float(np.max(np.abs(r.signals[nm][m])))
                                        for nm in ("z1", "xi1", "zbar1")}})
     om_, e = (np.array([row[k] for row in rows]) for k in ("omega_n", "max_z1_50_80"))
@@ -170,7 +178,8 @@ def export(n_cf: int = 8, n_rabc: int = 6) -> dict:
 
 def start(orders=range(3, 9), t_final: float = 20.0) -> dict:
     """The chain plant from the benchmark's start, the default filters started at rest and
-    started on the law (``filter_start``): the start transient over [0, 1] s and tracking."""
+    started on the law (``filter_start``): the start transient over [0, 1] s and tracking over
+    the second half."""
     from rabc import CFRABC
 
     from ..scaling.chain import chain_loop, chain_spec, chain_system
@@ -182,7 +191,7 @@ def start(orders=range(3, 9), t_final: float = 20.0) -> dict:
             spec = CFRABC(**{k: getattr(base, k) for k in SHARED}, filter_start=how)
             loop = chain_loop(n, spec.synthesize(chain_system(n)))
             res = loop.simulate(t_final)
-            first, late = res.time <= 1.0, res.time >= 10.0
+            first, late = res.time <= 1.0, res.time >= t_final / 2
             xi = np.vstack([res.signals[nm] for nm in loop.law.states["xi"].names])
             rows.append({
                 "n": n, "filter_start": how, "omega_n": float(loop.law.params.defaults[
@@ -196,7 +205,9 @@ def start(orders=range(3, 9), t_final: float = 20.0) -> dict:
     return {"rows": rows}
 
 
-def certificate() -> dict:
+def certificate(scale: float = 1.0) -> dict:
+    """The certificate on Examples 1, 2 (80 s) and a third-order chain (20 s), the horizons
+    times ``scale``."""
     from rabc import (
         ClosedLoop,
         DeadZone,
@@ -221,22 +232,25 @@ def certificate() -> dict:
     out = {}
     for label, loop, T in (("example1", example_cf(example1), 80.0),
                            ("example2", example_cf(example2), 80.0), ("third_order", third, 20.0)):
-        cert = certify(loop, loop.simulate(T))
+        cert = certify(loop, loop.simulate(scale * T))
         out[label] = {"ok": bool(cert.ok), "worst_margin_57": cert.worst_margin,
                       "message": cert.message}
     return out
 
 
 def run(options: dict | None = None) -> dict:
-    quick = bool((options or {}).get("quick"))
-    out = {"noise": noise(), "omega": omega((150.0, 600.0) if quick else
-                                            (150.0, 300.0, 600.0, 1200.0, 2400.0)),
+    quick = bool((options or {}).get("quick"))  # the smoke run: short horizons, low orders
+    T = 4.0 if quick else 80.0
+    out = {"noise": noise(T if quick else None),
+           "omega": omega((150.0, 600.0) if quick else (150.0, 300.0, 600.0, 1200.0, 2400.0),
+                          t_final=T),
            # a well-damped filter, slow enough that the filter's share dominates the error
-           "omega_damped": omega((40.0, 160.0) if quick else (40.0, 80.0, 160.0), zeta=3.0),
-           "cost": cost(range(1, 6) if quick else range(1, 9)),
-           "certificate": certificate(),
-           "start": start(range(3, 6) if quick else range(3, 9))}
-    out["export"] = {"skipped": "quick"} if quick else export()
+           "omega_damped": omega((40.0, 160.0) if quick else (40.0, 80.0, 160.0), zeta=3.0,
+                                 t_final=T),
+           "cost": cost(range(1, 4) if quick else range(1, 9)),
+           "certificate": certificate(0.05 if quick else 1.0),
+           "start": start(range(3, 5) if quick else range(3, 9), 2.0 if quick else 20.0)}
+    out["export"] = export(2, 2) if quick else export()
     c = out["cost"]
     out["summary"] = {
         "cf_noise_tv_ratio": out["noise"]["tv_ratio"],

@@ -166,14 +166,29 @@ def nominal_search(tv_max: float, evals: int = 1500, wide: bool = False, seed: i
             "best": min(ok, key=lambda r: r["iae"]) if ok else None}
 
 
+def stored_at(folder: Path) -> str | None:
+    """``commit date`` of the last commit that changed ``folder`` (None outside a git
+    checkout): when a stored tune was measured."""
+    try:
+        proc = subprocess.run(["git", "log", "-1", "--format=%h %cs", "--", str(folder)],
+                              cwd=ROOT, capture_output=True, text=True, timeout=30)
+    except (OSError, subprocess.SubprocessError):
+        return None
+    return proc.stdout.strip() or None if proc.returncode == 0 else None
+
+
 def run(options: dict | None = None) -> dict:
     """The section of ``python -m benchmarks``: the tunes of ``options["folders"]`` (label ->
-    tune folder; default the stored ones)."""
-    folders = {k: Path(v) for k, v in ((options or {}).get("folders") or
+    tune folder; default the stored ones, which are read, not run again: the two tunes take
+    about 1.5 h)."""
+    given = (options or {}).get("folders")
+    folders = {k: Path(v) for k, v in (given or
                                         {k: STORED / k.replace("_", "-") for k in FILES}).items()}
     rows = {k: summary(f) for k, f in folders.items()}
     out: dict = {"folders": {k: str(f) for k, f in folders.items()}, **rows,
                  "same_holdout_draws": same_draws()}
+    if not given:
+        out["stored"] = {k: stored_at(f) for k, f in folders.items()}
     a, b = rows["rabc"]["tuned"], rows["cf_rabc"]["tuned"]
     if a is not None and b is not None:
         ratios = {k: b[k] / a[k] for k in ("iae", "tv_v")}
@@ -183,8 +198,15 @@ def run(options: dict | None = None) -> dict:
 
 
 def markdown(r: dict) -> str:
-    lines = ["## CF-RABC tuned against RABC tuned", "",
-             "| held-out draws (200) | generations | IAE q90 | TV(v) q90 | "
+    lines = ["## CF-RABC tuned against RABC tuned (`benchmarks/designs/cf_tuned.py`)", ""]
+    if r.get("stored"):
+        when = "; ".join(f"{LABELS[k]} at commit {v.split()[0]} ({v.split()[1]})" if v
+                         else f"{LABELS[k]} at an unknown commit" for k, v in r["stored"].items())
+        lines += ["The stored tunes of `docs/cf-tuned` (each `rabc tune` with its file's 40 "
+                  "generations, about 1.5 h for both), read, not run again by `python -m "
+                  f"benchmarks`; measured {when}. `python -m "
+                  "benchmarks.designs.cf_tuned --tune` runs them afresh.", ""]
+    lines += ["| held-out draws (200) | generations | IAE q90 | TV(v) q90 | "
              "max \\|e\\| 50–80 s q90 | constraints met |", "|---|---|---|---|---|---|"]
     for k in FILES:
         for which in ("baseline", "tuned"):

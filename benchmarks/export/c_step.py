@@ -95,19 +95,27 @@ def bench_python(method: str, calls: int = 5000, batches: int = 7) -> dict:
     return {"step_us": best * 1e6, "calls_per_batch": calls, "batches": batches}
 
 
+def run(options: dict | None = None) -> dict:
+    """Both discretisations, C and Python; with ``quick``, 10⁴ C calls and short batches."""
+    quick = bool((options or {}).get("quick"))
+    iterations = int((options or {}).get("iterations", 10_000 if quick else 1_000_000))
+    out: dict = {"benchmark": "controller step, Example 2 RABC (n = 2)",
+                 "python": platform.python_version(), "machine": platform.machine(),
+                 "targets_us": {"c": 5.0, "python": 100.0}}
+    for method in ("euler", "rk4"):
+        out[method] = {"c": bench_c(method, iterations),
+                       "python": bench_python(method, *((200, 2) if quick else ()))}
+    out["pass"] = all(out[m]["c"].get("step_us", np.inf) <= 5.0
+                      and out[m]["python"]["step_us"] <= 100.0 for m in ("euler", "rk4"))
+    return out
+
+
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--iterations", type=int, default=1_000_000,
                     help="C calls per timing run (default 1e6)")
     args = ap.parse_args()
-    out: dict = {"benchmark": "controller step, Example 2 RABC (n = 2)",
-                 "python": platform.python_version(), "machine": platform.machine(),
-                 "targets_us": {"c": 5.0, "python": 100.0}}
-    for method in ("euler", "rk4"):
-        out[method] = {"c": bench_c(method, args.iterations), "python": bench_python(method)}
-    out["pass"] = all(out[m]["c"].get("step_us", np.inf) <= 5.0
-                      and out[m]["python"]["step_us"] <= 100.0 for m in ("euler", "rk4"))
-    json.dump(out, sys.stdout, indent=1)
+    json.dump(run({"iterations": args.iterations}), sys.stdout, indent=1)
     print()
     return 0
 

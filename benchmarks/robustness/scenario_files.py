@@ -77,10 +77,19 @@ def _files(folder: Path) -> dict[str, Path]:
     return out
 
 
+#: the smoke run's files: one read at the size limit, one refused by its size, one by its form
+QUICK = ("array of numbers at the limit", "50 MB basic string",
+         "reference: flat sum of 3 333 terms")
+
+
 def run(options: dict | None = None) -> dict:
+    """Every file, each in a fresh process (with ``quick``, those of :data:`QUICK`)."""
+    quick = bool((options or {}).get("quick"))
     rows = {}
     with tempfile.TemporaryDirectory() as tmp:
         for label, path in _files(Path(tmp)).items():
+            if quick and label not in QUICK:
+                continue
             t0 = time.perf_counter()
             proc = subprocess.run([sys.executable, "-c", _CHILD, str(path)],
                                   capture_output=True, text=True, timeout=600)

@@ -27,8 +27,13 @@ __all__ = ["WINDOW", "bench_example", "single_call_steps", "third_order_steps"]
 WINDOW = (70.0, 80.0)
 
 
-def _window_max(time_: np.ndarray, e: np.ndarray) -> float:
-    m = (time_ >= WINDOW[0] - 1e-12) & (time_ <= WINDOW[1] + 1e-12)
+def window(t_final: float) -> tuple[float, float]:
+    """The last eighth of the horizon: :data:`WINDOW` for the study's 80 s."""
+    return (0.875 * t_final, t_final)
+
+
+def _window_max(time_: np.ndarray, e: np.ndarray, win: tuple[float, float]) -> float:
+    m = (time_ >= win[0] - 1e-12) & (time_ <= win[1] + 1e-12)
     return float(np.max(np.abs(e[m])))
 
 
@@ -58,14 +63,17 @@ def single_call_steps(loop, t_final: float, dt: float, rtol: float, atol: float)
     return {"nsteps": int(st["nsteps"]), "nfev": int(st["nfevals"])}
 
 
-def bench_example(ex: int, repeats: int = 5, log=print) -> dict:
-    """Time Example ``ex`` four ways and its certificate; return medians, ratios, agreement."""
+def bench_example(ex: int, repeats: int = 5, log=print, t_final: float | None = None) -> dict:
+    """Time Example ``ex`` four ways and its certificate; return medians, ratios, agreement
+    (``t_final``: a shorter horizon than the study's, for a smoke run)."""
     from rabc import certify
     from rabc.study import EXAMPLES
 
     mod = EXAMPLES[ex]
     opts = mod.scenario().options
-    t_final, rtol, atol, dt = mod.T_FINAL, opts.rtol, opts.atol, opts.dt
+    t_final = mod.T_FINAL if t_final is None else t_final
+    rtol, atol, dt = opts.rtol, opts.atol, opts.dt
+    win = window(t_final)
     out: dict = {"example": ex, "t_final": t_final, "rtol": rtol, "atol": atol, "dt": dt,
                  "repeats": repeats}
 
@@ -122,14 +130,14 @@ def bench_example(ex: int, repeats: int = 5, log=print) -> dict:
         if name.startswith("rabc"):
             if not r.success:
                 raise RuntimeError(f"rabc run of example {ex} failed: {r.message}")
-            err[name] = r.max_abs_error(*WINDOW)
+            err[name] = r.max_abs_error(*win)
             steps[name] = {"nsteps": r.stats.nsteps, "nfev": r.stats.nfev,
                            "njev": r.stats.njev}
         elif name == "scipy":
-            err[name] = _window_max(r.t, B.tracking_error(r.t, r.y[0]))
+            err[name] = _window_max(r.t, B.tracking_error(r.t, r.y[0]), win)
             steps[name] = {"nfev": int(r.nfev), "njev": int(r.njev)}
         else:
-            err[name] = _window_max(np.asarray(r.time), np.asarray(r.outputs).ravel())
+            err[name] = _window_max(np.asarray(r.time), np.asarray(r.outputs).ravel(), win)
     out["max_abs_error_70_80"] = err
     out["solver_counts"] = steps
     vals = np.array(list(err.values()))
@@ -148,15 +156,15 @@ def bench_example(ex: int, repeats: int = 5, log=print) -> dict:
     return out
 
 
-def third_order_steps() -> float:
-    """rabc's steps on the third-order plant (20 s, default path) ÷ those of one plain CVODES
-    call."""
+def third_order_steps(t_final: float | None = None) -> float:
+    """rabc's steps on the third-order plant (20 s unless ``t_final``, default path) ÷ those of
+    one plain CVODES call."""
     from .plants import THIRD_ORDER_T, third_order_loop
 
+    t_final = THIRD_ORDER_T if t_final is None else t_final
     loop = third_order_loop()
-    res = loop.simulate(THIRD_ORDER_T)
+    res = loop.simulate(t_final)
     if not res.success:
         raise RuntimeError(f"third-order run failed: {res.message}")
     o = res.options
-    return res.stats.nsteps / single_call_steps(loop, THIRD_ORDER_T, o.dt, o.rtol,
-                                                o.atol)["nsteps"]
+    return res.stats.nsteps / single_call_steps(loop, t_final, o.dt, o.rtol, o.atol)["nsteps"]

@@ -36,7 +36,7 @@ def _loops() -> dict:
 
 
 def run(options: dict | None = None) -> dict:
-    repeats = int((options or {}).get("repeats", 5))
+    repeats = int((options or {}).get("repeats", 1 if (options or {}).get("quick") else 5))
     loops = _loops()
     times: dict[str, list[float]] = {k: [] for k in loops}
     errors: dict[str, float] = {}

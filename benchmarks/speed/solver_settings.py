@@ -33,15 +33,17 @@ VARIANTS = {
 _INTERPRETED = {"GMRES (Jacobian-free; interpreted)"}
 
 
-def _cases():
+def _cases(scale: float = 1.0):
+    """(name, loop, horizon, window): the horizons times ``scale`` (1: 80 s, 80 s, 20 s), the
+    window the last fifth."""
     from rabc.study import example1, example2
 
     from .plants import THIRD_ORDER_T, third_order_loop
 
-    return [("Example 1", example1.loop("rabc"), 80.0, (64.0, 80.0)),
-            ("Example 2", example2.loop("rabc"), 80.0, (64.0, 80.0)),
-            ("third order, all dead-zone entries unknown", third_order_loop(), THIRD_ORDER_T,
-             (0.8 * THIRD_ORDER_T, THIRD_ORDER_T))]
+    cases = [("Example 1", example1.loop("rabc"), 80.0),
+             ("Example 2", example2.loop("rabc"), 80.0),
+             ("third order, all dead-zone entries unknown", third_order_loop(), THIRD_ORDER_T)]
+    return [(name, loop, scale * T, (0.8 * scale * T, scale * T)) for name, loop, T in cases]
 
 
 def _run(loop, tout, opts, repeats, compiled=True):
@@ -64,10 +66,11 @@ def _run(loop, tout, opts, repeats, compiled=True):
     return best, F.stats(), np.hstack([s0[:, None], np.asarray(out["xf"])])
 
 
-def compare(repeats: int = 5, log=print) -> dict:
-    """Every variant on every case: ``{case: {variant: row}}``."""
+def compare(repeats: int = 5, log=print, scale: float = 1.0) -> dict:
+    """Every variant on every case: ``{case: {variant: row}}`` (``scale``: the horizons'
+    fraction, for a smoke run)."""
     out = {}
-    for name, loop, T, window in _cases():
+    for name, loop, T, window in _cases(scale):
         grid = np.linspace(0.0, T, round(T / 0.01) + 1)
         sym = loop.symbols
         ref = ca.integrator("ref", "cvodes", {"x": sym.s, "t": sym.t, "p": sym.p,
@@ -119,4 +122,6 @@ def markdown(res: dict) -> str:
 
 
 def run(options: dict) -> dict:
-    return {"benchmark": "CVODES settings", "cases": compare(3 if options.get("quick") else 5)}
+    quick = bool(options.get("quick"))
+    return {"benchmark": "CVODES settings",
+            "cases": compare(1 if quick else 5, scale=0.05 if quick else 1.0)}
