@@ -202,18 +202,21 @@ def main(argv: list[str] | None = None) -> int:
     if "profile" in sections:
         log(f"profile: where the integration's time goes (perf) … "
             f"({time.perf_counter() - t_all:.0f} s)")
+        profiled = (1,) if args.quick else (1, 2)
         res["profile"] = {f"example{ex}": profile.callback_overhead(ex, 10 if args.quick
                                                                     else 300)
-                          for ex in (1, 2)}
+                          for ex in profiled}
         log("profile: the cost of CasADi's CPU-clock reads …")
-        res["cpu_clock"] = {f"example{ex}": profile.cpu_clock_cost(ex, 5 if args.quick else 100)
-                            for ex in (1, 2)}
+        res["cpu_clock"] = {f"example{ex}": profile.cpu_clock_cost(
+            ex, *((5, 1) if args.quick else (100, 3))) for ex in profiled}
     if "scaling" in sections:
         rows, keep = [], {}
+        budget = 0.002 if args.quick else 0.05  # s per timed call
         for n in range(1, args.max_order + 1):
             log(f"order {n} … ({time.perf_counter() - t_all:.0f} s)")
             row = scaling.measure_order(n, sim=n <= args.sim_max_order,
-                                        naive=n <= args.naive_max_order, keep=keep)
+                                        naive=n <= args.naive_max_order, keep=keep,
+                                        t_final=2.0 if args.quick else 10.0, budget_s=budget)
             row["peak_rss_mb_so_far"] = memory.peak_rss_mb()
             rows.append(row)
             log("  " + ", ".join(f"{k}={v:.4g}" if isinstance(v, float) else f"{k}={v}"
@@ -221,7 +224,7 @@ def main(argv: list[str] | None = None) -> int:
         for row in rows:
             row["law_instructions_K3"] = scaling.instructions_fixed_K(row["n"], 3)
         log("evaluation timing, all orders in turn …")
-        scaling.interleaved_eval(rows, keep)
+        scaling.interleaved_eval(rows, keep, *((1, budget) if args.quick else ()))
         keep.clear()
         for key in ("synthesis_s", "eval_us", "rhs_eval_us", "law_instructions",
                     "law_instructions_K3",

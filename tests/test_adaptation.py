@@ -6,7 +6,7 @@ import pytest
 from edits import edit
 from scipy.integrate import quad
 
-from benchmarks.adaptation import measure, scenario
+from benchmarks.designs.adaptation import measure, scenario
 from rabc import certify, simulate_sampled
 from rabc.design.adaptation import Adaptation, deadband_factor, noise_mean
 from rabc.errors import ParameterError
@@ -161,11 +161,12 @@ def test_compensated_Theta_law_has_zero_mean_under_pure_noise():
 
 @pytest.mark.slow
 def test_estimates_do_not_drift_under_noise():
-    """tune-example2, the paper's gains, deadband = "auto", two seeds (benchmarks/adaptation.py
-    runs 20), against the paper's law's noiseless run: θ̂ and η̂ within 25 % at 80 s, Θ̂_2
-    grows no faster over [50, 80] s than without noise, and max |e| over [50, 80] s is
-    below the paper's law's on the same seeds. Theta_law = "deadband" keeps the command's
-    chatter from growing (its price: Θ̂ stops at a third, a larger error)."""
+    """tune-example2, the paper's gains, deadband = "auto", two seeds
+    (benchmarks/designs/adaptation.py runs 20), against the paper's law's noiseless run: θ̂
+    and η̂ within 25 % at 80 s, Θ̂_2 grows no faster over [50, 80] s than without noise, and
+    max |e| over [50, 80] s is below the paper's law's on the same seeds. Theta_law =
+    "deadband" keeps the command's chatter from growing (its price: Θ̂ stops at a third, a
+    larger error)."""
     paper, rows0 = measure(None, [0, 1])
     _, rows = measure("auto", [0, 1])
     for r, r0 in zip(rows, rows0, strict=True):

@@ -447,10 +447,10 @@ def test_consistent_start_in_sampled_runs_campaign_draws_and_the_export(tmp_path
 
 
 def test_eighth_order_chain_from_the_benchmarks_start():
-    """The chain of benchmarks/scaling.py at n = 8 from its own start (x on RABC's manifold):
-    with the filters at rest the loop leaves the state bound at once; started on the law
-    it stays bounded and tracks (benchmarks/cf_rabc.py, ``start``, measures n = 3 … 8)."""
-    from benchmarks.cf_rabc import start
+    """The chain of benchmarks/scaling/chain.py at n = 8 from its own start (x on RABC's
+    manifold): with the filters at rest the loop leaves the state bound at once; started on the law
+    it stays bounded and tracks (benchmarks/designs/cf_rabc.py, ``start``, measures n = 3 … 8)."""
+    from benchmarks.designs.cf_rabc import start
 
     rows = {r["filter_start"]: r for r in start(orders=[8])["rows"]}
     assert not rows["rest"]["success"] and rows["rest"]["t_end"] < 0.1
@@ -460,12 +460,12 @@ def test_eighth_order_chain_from_the_benchmarks_start():
 
 
 def test_eighth_order_chain_runs_and_tracks_with_the_default_filters():
-    """The chain of benchmarks/scaling.py at n = 8 (k_i = 1): the default filters (ω ≈ 118)
-    keep the compiled closed loop stable and tracking from a start on the filter's manifold
-    set by hand (x_2(0) = x_{2,c}(0) = ẏ_d(0), the other filters at rest); the filters at
+    """The chain of benchmarks/scaling/chain.py at n = 8 (k_i = 1): the default filters
+    (ω ≈ 118) keep the compiled closed loop stable and tracking from a start on the filter's
+    manifold set by hand (x_2(0) = x_{2,c}(0) = ẏ_d(0), the other filters at rest); the filters at
     20 rad/s, below the boundary, diverge."""
-    from benchmarks.scaling import chain_loop as bench_chain
-    from benchmarks.scaling import chain_spec, chain_system
+    from benchmarks.scaling.chain import chain_loop as bench_chain
+    from benchmarks.scaling.chain import chain_spec, chain_system
 
     n, base = 8, chain_spec()
     spec = CF(**{nm: getattr(base, nm) for nm in SHARED}, filter_start="rest")

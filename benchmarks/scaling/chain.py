@@ -224,11 +224,12 @@ def typical_point(law, t: float = 1.0):
 
 def measure_order(n: int, *, sim: bool = True, naive: bool = True, t_final: float = 10.0,
                   max_steps: int = 200_000, naive_scalar_max: int = 6,
-                  keep: dict | None = None) -> dict:
+                  keep: dict | None = None, budget_s: float = 0.05) -> dict:
     """Every figure of one order ``n``; see the module docstring.
 
     With ``keep``, the expanded law and the closed-loop RHS (with their evaluation points)
-    are stored in ``keep[n]`` for :func:`interleaved_eval`.
+    are stored in ``keep[n]`` for :func:`interleaved_eval`; ``budget_s``: the length of one
+    timed call of :func:`per_point_us`.
     """
     row: dict = {"n": n}
     sys_ = chain_system(n)
@@ -242,14 +243,14 @@ def measure_order(n: int, *, sim: bool = True, naive: bool = True, t_final: floa
     row["law_instructions"] = fx.n_instructions()
     row["law_mx_nodes"] = _mx_nodes(law.function)
     pt = typical_point(law)
-    row["eval_us"] = per_point_us(fx, pt)
+    row["eval_us"] = per_point_us(fx, pt, budget_s)
     t0 = time.perf_counter()
     loop = chain_loop(n, law)
     row["loop_build_s"] = time.perf_counter() - t0
     row["rhs_instructions"] = loop.rhs.n_instructions()
     s0 = loop.initial_state()
     rhs_pt = [0.5, s0, loop.pack()]
-    row["rhs_eval_us"] = per_point_us(loop.rhs, rhs_pt)
+    row["rhs_eval_us"] = per_point_us(loop.rhs, rhs_pt, budget_s)
     if keep is not None:
         keep[n] = (fx, pt, loop.rhs, rhs_pt)
     if naive:
@@ -260,7 +261,7 @@ def measure_order(n: int, *, sim: bool = True, naive: bool = True, t_final: floa
             nf = naive_law(sys_, spec, law, per_scalar=scalar)
             row[f"{label}_synthesis_s"] = time.perf_counter() - t0
             row[f"{label}_instructions"] = nf.n_instructions()
-            row[f"{label}_eval_us"] = per_point_us(nf, pt)
+            row[f"{label}_eval_us"] = per_point_us(nf, pt, budget_s)
             row[f"{label}_max_rel_diff"] = check_naive(law, nf)
             del nf
     if sim:
@@ -288,14 +289,15 @@ def measure_order(n: int, *, sim: bool = True, naive: bool = True, t_final: floa
         row["sim10_success"] = bool(res.success)
         row["sim10_message"] = res.message
         row["sim10_max_abs_error"] = res.max_abs_error()
-        row["sim10_max_abs_error_8_10"] = res.max_abs_error(8.0, 10.0)
+        row["sim10_max_abs_error_8_10"] = res.max_abs_error(0.8 * t_final, t_final)
         row["sim10_max_abs_v"] = float(np.max(np.abs(res.signals["v"])))
     del loop, law, fx
     gc.collect()
     return row
 
 
-def interleaved_eval(rows: list[dict], keep: dict, rounds: int = 5) -> None:
+def interleaved_eval(rows: list[dict], keep: dict, rounds: int = 5,
+                     budget_s: float = 0.05) -> None:
     """Time every order's law and RHS again, round-robin over the orders, keeping the fastest.
 
     Load from other processes comes in bursts; timing the orders in turn, several times,
@@ -305,8 +307,8 @@ def interleaved_eval(rows: list[dict], keep: dict, rounds: int = 5) -> None:
     best = {n: [np.inf, np.inf] for n in keep}
     for _ in range(rounds):
         for n, (fx, pt, rhs, rhs_pt) in keep.items():
-            best[n][0] = min(best[n][0], per_point_us(fx, pt, repeats=3))
-            best[n][1] = min(best[n][1], per_point_us(rhs, rhs_pt, repeats=3))
+            best[n][0] = min(best[n][0], per_point_us(fx, pt, budget_s, repeats=3))
+            best[n][1] = min(best[n][1], per_point_us(rhs, rhs_pt, budget_s, repeats=3))
     for row in rows:
         if row["n"] in best:
             row["eval_us_first_pass"] = row["eval_us"]

@@ -9,7 +9,7 @@ their defaults from here.
 The CVODES method itself is fixed: BDF with Newton iterations on the exact Jacobian (from
 CasADi's algorithmic differentiation), solved by CasADi's sparse QR (:data:`CVODES_SETTINGS`).
 That choice was measured against the alternatives on Examples 1, 2 and a third-order plant
-(``benchmarks/solver_settings.py``; the table is in ``BENCHMARKS.md``). The same method runs
+(``benchmarks/speed/solver_settings.py``; the table is in ``BENCHMARKS.md``). The same method runs
 either in CasADi's CVODES interface or in rabc's native driver of the system's SUNDIALS
 (:mod:`rabc.simulation.native`); :attr:`SimOptions.integrator` chooses.
 """
