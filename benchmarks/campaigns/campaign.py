@@ -201,6 +201,36 @@ def run(options: dict | None = None) -> dict:
     return out
 
 
+def markdown(r: dict) -> str:
+    """The section's text in BENCHMARKS.md."""
+    par, ser, nvc = r["parallel"], r["serial"], r.get("native_vs_casadi")
+    L = [f"## {r['benchmark']} (`benchmarks/campaigns/campaign.py`)", "",
+         f"`rabc campaign` with the default backend on {r['cores']} cores (load average "
+         f"{r['loadavg_before']} before, {r['loadavg_after']} after):", "",
+         "| figure | measured | target |", "|---|---|---|",
+         f"| wall time, fresh output folder | {par['wall_s']:.1f} s | <= "
+         f"{r['target']['wall_s_max']:g} s |",
+         f"| peak memory of the process tree | {par['peak_rss_mb']:.0f} MB | < "
+         f"{r['target']['peak_rss_mb_max']:g} MB |",
+         f"| CPU of the tree (sampled) | {par['cpu_s_tree']:.1f} s | |",
+         f"| estimated wall time on free cores | {r['estimate_wall_s_on_free_cores']:.1f} s | |",
+         f"| serial, one built loop: per run | {1e3 * ser['per_run_s']:.1f} ms "
+         f"({ser['runs']} runs, {'compiled' if ser['compiled'] else 'interpreted'}) | |",
+         f"| serial extrapolated ÷ parallel | {r['ratio_serial_over_parallel']:.2f} | |"]
+    if nvc:
+        path = "native CVODES" if nvc["default_is_native"] else "CasADi's CVODES"
+        L.append(f"| per run: default path ({path}) ÷ CasADi's CVODES | {nvc['ratio']:.2f} "
+                 f"({1e3 * nvc['per_run_s_default']:.1f} ms ÷ "
+                 f"{1e3 * nvc['per_run_s_casadi']:.1f} ms, {nvc['runs_each']} runs each) "
+                 "| <= 0.4 |")
+    g = r["grid_agreement"]
+    worst = sorted(g["max_rel_diff"].items(), key=lambda kv: -kv[1])[:4]
+    L += ["", f"The campaign's metrics on its grid (dt = {g['dt_campaign']:g}) against the same "
+          f"{g['runs']} runs on dt = {g['dt_reference']:g}, largest relative differences: "
+          + ", ".join(f"{k} {v:.3g}" for k, v in worst) + ".", ""]
+    return "\n".join(L)
+
+
 def main(argv=None) -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--serial-runs", type=int, default=200)

@@ -110,6 +110,25 @@ def run(options: dict | None = None) -> dict:
     return out
 
 
+def markdown(r: dict) -> str:
+    """The section's text in BENCHMARKS.md."""
+    t = r["targets_us"]
+    L = [f"## {r['benchmark']} (`benchmarks/export/c_step.py`)", "",
+         "One step of the exported C (`rabc_step()`, timed in C) and of Python's "
+         "`ControllerRuntime.step()` (the best of several batches).", "",
+         f"| discretisation | C step [µs] (target <= {t['c']:g}) | Python step [µs] (target <= "
+         f"{t['python']:g}) |", "|---|---|---|"]
+    for m in ("euler", "rk4"):
+        c = r[m]["c"]
+        cs = f"{c['step_us']:.3g}" if "step_us" in c else c.get("error", "–")
+        L.append(f"| {m} | {cs} | {r[m]['python']['step_us']:.3g} |")
+    c = r["euler"]["c"]
+    if "compiler" in c:
+        L += ["", f"{c['compiler']} {c['flags']}, {c['iterations']} calls per timing run; "
+              f"all targets met: {'yes' if r['pass'] else 'no'}."]
+    return "\n".join(L + [""])
+
+
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--iterations", type=int, default=1_000_000,
