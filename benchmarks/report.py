@@ -184,6 +184,9 @@ def markdown(res: dict, extra: list[str] | None = None) -> str:
          "the FMU), `benchmarks/campaigns/`, `benchmarks/robustness/` (bad input), "
          "`benchmarks/designs/` (adaptation under noise, CF-RABC); see `benchmarks/run.py`.",
          "",
+         *(["**A smoke run (`--quick`)**: every benchmark at tiny sizes (short horizons, "
+             "low orders, one repeat); its figures are not for the record.", ""]
+           if res.get("quick") else []),
          "## Machine", "",
          f"- {m.get('nproc')} logical CPUs: {m.get('cpu', 'unknown CPU')}; "
          f"{m.get('memory_gb', '?')} GB memory; {m.get('platform', '')}",
@@ -203,7 +206,8 @@ def markdown(res: dict, extra: list[str] | None = None) -> str:
                  f"{'n/a' if t['met'] is None else ('yes' if t['met'] else '**no**')} |")
     L.append("")
     if "example1" in res:
-        L += ["## 1. Examples 1 and 2: rabc against SciPy and python-control", "",
+        L += ["## 1. Examples 1 and 2: rabc against SciPy and python-control "
+              "(`benchmarks/speed/examples.py`)", "",
               "All implementations integrate the same closed loop (Example N with RABC) from "
               "the same initial state, at the same tolerances, and return the state on the same "
               "0.01 s grid. The SciPy and python-control baselines share one hand-written "
@@ -227,7 +231,7 @@ def markdown(res: dict, extra: list[str] | None = None) -> str:
     L += _profile_md(res)
     rows = res.get("order_scaling")
     if rows:
-        L += ["## 2. Order scaling, n = 1 … 8 (chain plant)", "",
+        L += ["## 2. Order scaling, n = 1 … 8 (chain plant, `benchmarks/scaling/chain.py`)", "",
               "Plant: ẋ_i = x_{i+1} + θ_i sin x_i, ẋ_n = DZ(v) + θ_n sin x_n + 0.02 sin t, "
               "one unknown θ_i = 0.05 per step (p = n), known-slope dead-zone (breakpoints "
               "±0.1), y_d = 0.2 sin(0.5 t); k_i = 1, c_i = 1, Γ = 0.01, γ = 1, M = 10, ε = 0.1, "

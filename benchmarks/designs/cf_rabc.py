@@ -265,7 +265,7 @@ def run(options: dict | None = None) -> dict:
 
 def markdown(r: dict) -> str:
     nz, om, c = r["noise"], r["omega"], r["cost"]
-    lines = ["## CF-RABC against RABC", "",
+    lines = ["## CF-RABC against RABC (`benchmarks/designs/cf_rabc.py`)", "",
              "Noise (`tune-example2`, seed 0, the file's gains, CF-RABC's default filters):", "",
              "| design | TV(v) per sample [50, 80] s | max \\|e\\| [50, 80] s |", "|---|---|---|"]
     for k in ("rabc", "cf_rabc"):
