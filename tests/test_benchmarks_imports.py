@@ -76,3 +76,16 @@ def test_there_are_benchmarks_to_scan():
 @pytest.mark.parametrize("path", modules(), ids=lambda p: p.relative_to(ROOT).as_posix())
 def test_no_benchmark_imports_from_tests(path):
     assert uses_of_tests(path.read_text()) == []
+
+
+def test_every_benchmark_with_a_run_is_a_section_of_the_smoke_run():
+    """``python -m benchmarks --quick`` (CI) runs every section of ``SECTIONS``: each of those
+    modules has ``run``, and no module with a ``run`` of its own is left out of it."""
+    from benchmarks.run import SECTIONS
+
+    runs = set()
+    for path in modules():
+        tree = ast.parse(path.read_text())
+        if any(isinstance(n, ast.FunctionDef) and n.name == "run" for n in tree.body):
+            runs.add(".".join(path.relative_to(BENCHMARKS).with_suffix("").parts))
+    assert runs == set(SECTIONS.values())
