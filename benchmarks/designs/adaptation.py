@@ -138,10 +138,11 @@ def run(options: dict | None = None) -> dict:
         r: dict = {"noiseless": clean, "estimates": {}}
         for nm in ESTIMATES:
             vals = np.array([x[nm] for x in rows])
-            r["estimates"][nm] = {
-                "min": float(vals.min()), "max": float(vals.max()),
-                "worst_dev_paper": float(np.max(np.abs(vals - paper[nm]) / abs(paper[nm]))),
-                "worst_dev_same": float(np.max(np.abs(vals - clean[nm]) / abs(clean[nm])))}
+            with np.errstate(divide="ignore", invalid="ignore"):  # an estimate still at 0
+                r["estimates"][nm] = {
+                    "min": float(vals.min()), "max": float(vals.max()),
+                    "worst_dev_paper": float(np.max(np.abs(vals - paper[nm]) / abs(paper[nm]))),
+                    "worst_dev_same": float(np.max(np.abs(vals - clean[nm]) / abs(clean[nm])))}
         for key in ("tv_10_20", "tv_50_80", "Theta2_slope_50_80", "max_e_50_80"):
             vals = [x[key] for x in rows]
             r[key] = [float(min(vals)), float(max(vals))]
