@@ -193,7 +193,13 @@ def markdown(res: dict, extra: list[str] | None = None) -> str:
          f"- Python {m.get('python')}, CasADi {m.get('casadi')}, NumPy {m.get('numpy')}, "
          f"SciPy {m.get('scipy')}, python-control {m.get('python_control')}",
          f"- run started {res.get('started')}, took {res.get('total_s', 0):.0f} s; load "
-         f"average before {res.get('load_before')}, after {res.get('load_after')}",
+         f"average before {res.get('load_before')}, after {res.get('load_after')}"
+         + (f"; code at commit {res['commit']}" if res.get("commit") else ""),
+         *[f"- section `{k}` measured in a process of its own beside it, on the same machine: "
+           f"started {v.get('started')}, took {v.get('total_s', 0):.0f} s; load average before "
+           f"{v.get('load_before')}, after {v.get('load_after')}"
+           + (f"; code at commit {v['commit']}" if v.get("commit") else "")
+           for k, v in (res.get("run_apart") or {}).items()],
          "",
          "**Noise.** The machine may be shared with other jobs, so absolute times move "
          "by tens of percent from run to run (the min–max columns show it). The "

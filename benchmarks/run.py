@@ -41,6 +41,7 @@ import importlib
 import json
 import os
 import platform
+import subprocess
 import sys
 import time
 import traceback
@@ -98,6 +99,20 @@ def machine() -> dict:
     except OSError:
         pass
     return info
+
+
+def commit() -> str | None:
+    """The checkout's commit (with ``+`` if it has changes), None outside git."""
+    try:
+        head = subprocess.run(["git", "rev-parse", "--short", "HEAD"], cwd=ROOT,
+                              capture_output=True, text=True, timeout=30)
+        dirty = subprocess.run(["git", "status", "--porcelain", "--untracked-files=no"],
+                               cwd=ROOT, capture_output=True, text=True, timeout=30)
+    except (OSError, subprocess.SubprocessError):
+        return None
+    if head.returncode != 0:
+        return None
+    return head.stdout.strip() + ("+" if dirty.stdout.strip() else "")
 
 
 def load() -> list[float] | None:
@@ -175,7 +190,7 @@ def main(argv: list[str] | None = None) -> int:
 
     res: dict = {"machine": machine(), "load_before": load(),
                  "started": time.strftime("%Y-%m-%d %H:%M:%S"), "command": RERUN,
-                 "quick": bool(args.quick)}
+                 "quick": bool(args.quick), "commit": commit()}
     t_all = time.perf_counter()
     if "memory" in sections:
         log(f"memory: example 2 in a fresh process … ({time.perf_counter() - t_all:.0f} s)")
