@@ -169,6 +169,20 @@ def _profile_md(res: dict) -> list[str]:
     return L
 
 
+def _loaded(res: dict) -> str:
+    """A sentence for a run made on a machine busier than its CPUs (else empty)."""
+    loads = [x for key in ("load_before", "load_after") for x in (res.get(key) or [])]
+    loads += [x for v in (res.get("run_apart") or {}).values()
+              for key in ("load_before", "load_after") for x in (v.get(key) or [])]
+    cpus = (res.get("machine") or {}).get("nproc") or 1
+    if not loads or max(loads) <= cpus:
+        return ""
+    return (f" **This run** was made while the machine was shared (load average up to "
+            f"{max(loads):.1f} on {cpus} logical CPUs): absolute times, the campaign's wall time "
+            "and the synthesis times most of all, are several times an idle machine's; the "
+            "ratios measured side by side are the figures to compare.")
+
+
 def markdown(res: dict, extra: list[str] | None = None) -> str:
     m = res.get("machine", {})
     L = ["# rabc benchmarks", "",
@@ -205,7 +219,8 @@ def markdown(res: dict, extra: list[str] | None = None) -> str:
          "by tens of percent from run to run (the min–max columns show it). The "
          "implementations are run interleaved — one repeat of each in turn — so that load falls "
          "on all of them alike; the ratios of medians measured side by side in one run are the "
-         "figures that count. CPU-time ratios are given beside the wall-time ones.",
+         "figures that count. CPU-time ratios are given beside the wall-time ones."
+         + _loaded(res),
          "", "## Targets", "", "| target | measured | met |", "|---|---|---|"]
     for t in res.get("targets", []):
         L.append(f"| {t['target']} | {_f(t['measured'])} | "
