@@ -22,6 +22,7 @@ from rabc import (
 )
 from rabc.analysis import Outcome
 from rabc.analysis.certificate import certify
+from rabc.design.gains import gain_condition
 from rabc.design.rabc import GainConditionWarning
 from rabc.plots import fig_certificate
 from rabc.study import example1, example2
@@ -303,7 +304,10 @@ def test_certify_rejects_a_result_of_another_loop():
 # -- the gain condition at synthesis ------------------------------------------------------
 def test_gain_warning_names_lambda_min_and_the_gain_to_raise():
     msg = ("gain condition (53) fails: λ_min(Λ) = -0.4 <= 0, so Λ is not positive definite "
-           "and Theorem 1 does not apply; raise k[0] (k1) above 2.5 (the other gains fixed)")
+           "and Theorem 1 does not apply; any one of these alone satisfies it, the others held: "
+           "raise k[0] (k1) above 2.5, e.g. k1 = 3.8; raise k[1] (k2) above 2.5, e.g. k2 = 3.8; "
+           "set c[0] (c1) between 0 and 0.04, e.g. c1 = 0.02; raise c[1] (c2) above 25, "
+           "e.g. c2 = 38")
     with pytest.warns(GainConditionWarning, match=re.escape(msg)):
         example2.rabc(k=[0.1, 0.1]).synthesize(example2.system())
     with pytest.raises(ValueError, match=re.escape(msg)):
@@ -336,3 +340,44 @@ def test_a_controller_can_say_why_no_certificate_applies():
     other = ClosedLoop(loop.plant, law, loop.reference)
     cert = certify(other, other.simulate(0.1))
     assert cert.message == "no certificate applies to controller 'abc': it is a test double."
+
+
+def _lambda_min(k, c, g):
+    return gain_condition(k, c, g).lambda_min
+
+
+@pytest.mark.parametrize("k, c, g", [
+    ([0.1, 0.1], [1.0, 1.0], None),
+    ([3.0, 3.0, 3.0], [1.0, 1.0, 1.0], [1.0, 12.0, 50.0]),
+    ([8.0, 2.0, 5.0, 1.0], [1.0, 0.5, 2.0, 1.0], [3.0, 1.0, 4.0, 1.0]),
+])
+def test_every_lever_of_the_gain_condition_is_named_and_each_suggestion_satisfies_it(k, c, g):
+    gc = gain_condition(k, c, g)
+    assert not gc.ok
+    levers = {(lv.name, lv.index): lv for lv in gc.levers()}
+    n = len(k)
+    for name in ("k", "c"):
+        for i in range(n):
+            # an independent reference: λ_min(Λ) on a dense log grid of this one lever
+            grid = np.geomspace(1e-4, 1e4, 4001)
+            ok = []
+            for v in grid:
+                vals = {"k": list(k), "c": list(c)}
+                vals[name][i] = v
+                ok.append(_lambda_min(vals["k"], vals["c"], g) > 0)
+            ok = np.array(ok)
+            lv = levers.get((name, i))
+            if lv is None:
+                assert not ok.any(), (name, i)
+                continue
+            assert ok.any(), (name, i)
+            inside = (grid > lv.lo) & (grid < lv.hi)
+            assert np.array_equal(ok[~np.isclose(grid, lv.lo, rtol=1e-2)
+                                     & ~np.isclose(grid, lv.hi, rtol=1e-2)],
+                                  inside[~np.isclose(grid, lv.lo, rtol=1e-2)
+                                         & ~np.isclose(grid, lv.hi, rtol=1e-2)]), (name, i)
+            # the suggested value, applied alone, satisfies (53), and the message names it
+            vals = {"k": list(k), "c": list(c)}
+            vals[name][i] = lv.value
+            assert _lambda_min(vals["k"], vals["c"], g) > 0, lv
+            assert f"{name}{i + 1} = {lv.value:.3g}" in gc.message()

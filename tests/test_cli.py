@@ -45,8 +45,8 @@ def test_a_failed_check_is_named_with_its_numbers_and_exits_1_with_outputs(tmp_p
     cap = capsys.readouterr()
     line = cap.out.splitlines()[0]
     assert "integration ok" in line
-    assert re.search(r"gain condition \(53\) FAILS \(λ_min\(Λ\) = -[0-9.]+ <= 0.*raise k\[0\]",
-                     line), line
+    assert re.search(r"gain condition \(53\) FAILS \(λ_min\(Λ\) = -[0-9.]+ <= 0.*raise k\[0\] "
+                     r"\(k1\) above [0-9.]+, e.g. k1 = [0-9.]+; .*c\[0\] \(c1\)", line), line
     assert re.search(r"certificate \(Theorem 1\) FAILS \(.*assumptions violated: .*the gain "
                      r"condition \(53\)", line), line
     assert "exit status 1; every output was written" in cap.err

@@ -18,6 +18,7 @@ from rabc import (
     DeadZone,
     DeadZoneModel,
     Delta,
+    GainConditionWarning,
     ParameterError,
     Plant,
     Reference,
@@ -396,3 +397,20 @@ def test_the_deployed_controllers_take_the_physical_state():
     ctrl = ControllerRuntime(law, Discretisation(Ts=1e-3, method="euler"), reference=ref)
     assert ctrl.step(0.0, x) == pytest.approx(law.evaluate(0.0, x, law.xi0, [
         float(e) for e in ref.expressions(3, 0.0)])["v"], rel=1e-12)
+
+
+def test_the_gain_hint_names_the_weight_c1_on_a_strongly_coupled_plant_and_its_value_works():
+    # g1 = 20 (x2 in units twenty times smaller than ẋ1's): the cross term −c1 ḡ1/2 dominates
+    sysk = physical_system(g1=lambda x, t: 20.0 + 0 * x[0])
+    with pytest.warns(GainConditionWarning) as rec:
+        law = RABC(**GAINS).synthesize(sysk)
+    msg = str(rec[0].message)
+    # Λ = [[8 c1, -10 c1], [-10 c1, 8 c2]] > 0  ⇔  c1 < 64/100 c2 (k1 k2 c2 > c1 ḡ1²/4)
+    assert "set c[0] (c1) between 0 and 0.64, e.g. c1 = 0.32" in msg, msg
+    assert "raise k[0] (k1) above 12.5" in msg and "raise c[1] (c2) above 1.56" in msg, msg
+    for lv in law.gain_condition().levers():
+        vals = {nm: list(GAINS[nm]) for nm in ("k", "c")}
+        vals[lv.name][lv.index] = lv.value
+        assert law.gain_condition(vals).ok, lv
+        # and the controller built with it passes the strict check
+        RABC(**{**GAINS, **vals}, strict=True).synthesize(sysk)
