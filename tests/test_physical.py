@@ -414,3 +414,89 @@ def test_the_gain_hint_names_the_weight_c1_on_a_strongly_coupled_plant_and_its_v
         assert law.gain_condition(vals).ok, lv
         # and the controller built with it passes the strict check
         RABC(**{**GAINS, **vals}, strict=True).synthesize(sysk)
+
+
+# -- sizes: units, derived defaults and what rabc check prints -----------------------------
+def _sizes(out: str) -> dict[str, tuple[list[float], str]]:
+    """``{name: (values, source)}`` of the lines ``rabc check`` prints under "sizes"."""
+    import re
+    got = {}
+    lines = out.split("sizes the controller uses (unit; where each comes from):\n")[1]
+    for ln in lines.splitlines():
+        m = re.match(r"  (\w+) \(unit of [^)]*\): \[?([-0-9.e+, ]+)\]? \((.*)\)$", ln)
+        if m:
+            got[m.group(1)] = ([float(v) for v in m.group(2).split(",")], m.group(3))
+    return got
+
+
+def test_check_prints_the_sizes_the_built_controller_uses_and_where_each_comes_from(
+        tmp_path, capsys):
+    from rabc.cli import main
+    from rabc.commands.simulate import build_loop, load_scenario
+    text = edit(MOTOR, "t_final = 2.0", "t_final = 2.0\nstate_bound = { q = 3.0, w = 40.0 }")
+    text = edit(text, "eps = 0.05\n", "")  # eps and the widths unset: sized from the file
+    f = tmp_path / "motor.toml"
+    f.write_text(text)
+    assert main(["check", str(f)]) == 0
+    out = capsys.readouterr().out
+    sizes = _sizes(out)
+    law = build_loop(load_scenario(str(f)), "check").law
+    d = law.params.defaults
+    # the rules, computed here from the file's own numbers
+    expected = {"width_theta": [0.01 * (40.0 - 0.0)],          # box of gravity [0, 40]
+                "width_Theta": [0.01 * 50.0] * 3,              # [Theta_min, Theta_max] = [0, 50]
+                "eps": [0.01 * (0.6 - -0.5)],                  # the dead band br - bl
+                "Theta_max": [50.0] * 3}
+    for nm, vals in expected.items():
+        np.testing.assert_allclose(sizes[nm][0], vals, rtol=1e-3)
+        np.testing.assert_allclose(np.atleast_1d(d[nm]), vals, rtol=1e-12)  # used by the law
+    assert sizes["width_theta"][1].startswith("derived: 1% of each box")
+    assert sizes["eps"][1] == "derived: 1% of the dead band br - bl"
+    assert sizes["Theta_max"][1] == "file"
+    # δ_i: the file sets it; δ(0) and δ(t_final) as the law evaluates them
+    line = next(ln for ln in out.splitlines() if ln.startswith("  δ_i(t)"))
+    assert line == ("  δ_i(t) (unit of x_i): δ(0) = [1, 1, 1], δ(t_final = 2 s) = "
+                    "[0.9615, 0.9615, 0.9615] (file)"), line
+    np.testing.assert_allclose(d["delta_a3"] / (d["delta_a1"] * 4 + d["delta_a2"]), 1 / 1.04)
+    # δ unset: it follows the declared region of each state (x3 has none: the default)
+    f.write_text(edit(text, "delta = { a3 = 1.0, a1 = 0.01, a2 = 1.0 }\n", ""))
+    assert main(["check", str(f)]) == 0
+    line = next(ln for ln in capsys.readouterr().out.splitlines() if "δ_i(t)" in ln)
+    assert line.startswith("  δ_i(t) (unit of x_i): δ(0) = [3, 40, 5000], δ(t_final = 2 s) = "
+                           "[0.6, 8, 1000] (derived: B_i / (t² + 1)"), line
+    np.testing.assert_allclose(build_loop(load_scenario(str(f)), "check").law.params
+                               .defaults["delta_a3"], [3.0, 40.0, 5000.0])
+
+
+def test_check_prints_the_sample_time_the_auto_dead_band_and_the_filters(tmp_path, capsys):
+    from rabc.cli import main
+    from rabc.commands.simulate import build_loop, load_scenario
+    text = edit(MOTOR, "t_final = 2.0", "t_final = 2.0\nsample_time = 0.002\nnoise = 1e-4")
+    text = edit(text, 'type = "rabc"', 'type = "cf-rabc"\nzeta = 2.0\nwidth_theta = 0.3')
+    text = text.replace("[simulation]", '[controller.adaptation]\ndeadband = "auto"\n\n'
+                                        "[simulation]")
+    f = tmp_path / "motor.toml"
+    f.write_text(text)
+    assert main(["check", str(f)]) == 0
+    out = capsys.readouterr().out
+    law = build_loop(load_scenario(str(f)), "check").law
+    d = law.params.defaults
+    assert "  Ts = 0.002 s (file)" in out
+    assert ("  dead-band (auto): d_i = 3 σ_(z_i) from the declared noise σ = [0.0001, 0.0001, "
+            "0.0001] ([simulation] noise); d_1 = 0.0003 (unit of x_1)") in out, out
+    np.testing.assert_allclose(d["noise"], 1e-4)
+    line = next(ln for ln in out.splitlines() if ln.startswith("  filters:"))
+    shown = [float(v) for v in line.split("ω_n = [")[1].split("]")[0].split(",")]
+    np.testing.assert_allclose(shown, d["omega_n"], rtol=1e-3)
+    assert "(derived: the stable default of k and ζ), ζ = [2, 2] (file)" in line, line
+    # a value the file sets is used as written
+    assert _sizes(out)["width_theta"] == ([0.3], "file")
+    np.testing.assert_array_equal(d["width_theta"], [0.3])
+
+
+def test_the_paper_examples_keep_the_paper_s_sizes():
+    from rabc.study import example1, example2
+    for ex in (example1, example2):
+        spec = ex.rabc()
+        assert (spec.width_theta, spec.width_Theta, spec.width_eta) == (0.1, 0.1, 0.1)
+        assert spec.delta == Delta(5000.0, 1.0, 1.0)

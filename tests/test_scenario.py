@@ -559,3 +559,84 @@ def test_a_controller_that_is_not_a_table_is_a_clean_error(tmp_path, capsys):
                                        flags=re.S | re.M)
     assert re.search(r"bad\.toml:1:14: controller: must be a table, got an integer",
                      _bad(tmp_path, text, capsys))
+
+
+# -- set-point references --------------------------------------------------------------------
+HEADING = """
+name = "heading"
+[plant]
+order = 3
+states = ["psi", "r", "rudder"]
+x0 = [-3.1, 0.0, 0.0]
+constants = { T = 10.0, K = 0.5, Td = 2.0 }
+known = ["0", "-r/T", "-rudder/Td"]
+coupling = ["1", "K/T", "1/Td"]
+[plant.theta.a]
+true = 0.5
+min = 0.0
+max = 2.0
+phi = ["0", "-r^3", "0"]
+[plant.deadzone]
+mr = 1.0
+ml = 1.0
+br = 0.02
+bl = -0.02
+model = "known_slopes"
+[reference]
+steps = [[0, 3.0], [10, -3.0]]
+rate = 0.02
+accel = 0.005
+wrap = "pi"
+[controller]
+type = "rabc"
+k = [0.5, 1.0, 2.0]
+Theta_max = [0.01, 0.01, 0.05]
+Gamma = 1.0
+gamma = 0.1
+M = 0.1
+eps = 0.005
+delta = { a3 = 0.01, a1 = 0.01, a2 = 1.0 }
+[simulation]
+t_final = 60.0
+dt = 0.1
+"""
+
+
+def test_a_wrapped_setpoint_scenario_runs_the_short_way_round(tmp_path):
+    import math
+    f = tmp_path / "heading.toml"
+    f.write_text(HEADING)
+    out = tmp_path / "o"
+    assert main(["simulate", str(f), "--out", str(out)]) == 0
+    with open(out / "signals.csv", newline="") as fh:
+        rows = list(csv.DictReader(fh))
+    t = np.array([float(r["time"]) for r in rows])
+    psi = np.array([float(r.get("psi", r.get("x1"))) for r in rows])  # the state's name or x1
+    yd, z1 = (np.array([float(r[k]) for r in rows]) for k in ("yd", "z1"))
+    # y_d starts at the multiple of 2π of 3.0 nearest ψ(0) = -3.1 and moves +0.283 rad to -3.0
+    assert yd[0] == pytest.approx(3.0 - 2 * math.pi)
+    assert yd[-1] == pytest.approx(-3.0) and np.all(np.diff(yd) >= -1e-12)
+    assert np.abs(np.diff(yd) / np.diff(t)).max() <= 0.02 * (1 + 1e-6)
+    # z1 is the wrapped heading error, and the ship settles on -3.0 rad
+    wrapped = np.arctan2(np.sin(psi - yd), np.cos(psi - yd))
+    np.testing.assert_allclose(z1, wrapped, atol=1e-12)
+    assert abs(z1[0]) < 0.2 and np.abs(z1[t >= 40]).max() < 1e-4
+    # the same set-point without wrap goes the long way (6 rad back), from 3.0
+    ref = loads(edit(HEADING, 'wrap = "pi"\n', ""), "h.toml").reference()
+    assert float(ref(0.0)[0]) == 3.0 and float(ref(1000.0)[0]) == pytest.approx(-3.0)
+    assert ref.moves[0].to - ref.moves[0].frm == pytest.approx(-6.0)
+
+
+@pytest.mark.parametrize("old, new, pattern", [
+    ("rate = 0.02\naccel = 0.005\n", "", r"reference: a set-point \(steps\) needs rate or accel"),
+    ("steps = [[0, 3.0], [10, -3.0]]", 'steps = [[0, 3.0], [10, -3.0]]\nexpression = "t"',
+     "reference: needs either expression .* or steps .*, not both"),
+    ('wrap = "pi"', 'wrap = "tau"', r"reference\.wrap: must be one of 'pi'"),
+    ("steps = [[0, 3.0], [10, -3.0]]", "steps = [[0, 3.0], [10, -3.0], [12, 0.0]]",
+     r"reference\.steps: the move at t = 12 s starts before the previous one ends"),
+    ("steps = [[0, 3.0], [10, -3.0]]", "steps = [[0, 3.0], [10]]",
+     r"reference\.steps\[1\]: must .*2"),
+])
+def test_setpoint_refusals_name_the_key(old, new, pattern):
+    with pytest.raises(ScenarioError, match=pattern):
+        loads(edit(HEADING, old, new), "h.toml").loop()

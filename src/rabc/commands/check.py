@@ -11,6 +11,7 @@ from __future__ import annotations
 import argparse
 
 from ..campaign import campaign_def
+from ..scenarios.defaults import describe_sizes
 from ..tuning.definition import tune_def
 from ._exit import exit_statuses
 from ._limits import add_t_final_argument, with_t_final
@@ -32,16 +33,18 @@ def add_parser(sub) -> argparse.ArgumentParser:
     return p
 
 
-def describe(scenario, law) -> list[str]:
-    """What each command would run with ``scenario`` and its synthesised ``law``, one line per
-    item."""
+def describe(scenario, law, reference=None) -> list[str]:
+    """What each command would run with ``scenario``, its synthesised ``law`` and its
+    ``reference`` (built when not given), one line per item, and the sizes the controller
+    uses."""
     lines = [f"{scenario.name}: a valid scenario ({' ← '.join(scenario.sources)})"]
     if scenario.description:
         lines.append(f"  {scenario.description}")
     theta = ", ".join(scenario.theta_names) or "none"
     lines.append(f"plant: order {scenario.order}, states {', '.join(scenario.states)}; "
                  f"unknown parameters θ: {theta}")
-    lines.append(f"reference: y_d(t) = {scenario.data['reference']['expression']}")
+    ref = reference or scenario.reference()
+    lines.append(f"reference: y_d(t) = {ref.text}")
     gc = law.gain_condition()
     lines.append(f"controller: {scenario.controller_type}; gain condition (53): "
                  + ("not part of this design" if gc is None else
@@ -60,6 +63,8 @@ def describe(scenario, law) -> list[str]:
                                ("saturation |v| <=", s.saturation)) if v is not None]
         run += "".join(f", {e}" for e in extras) + (", one-sample delay" if s.delay else "")
     lines.append(f"rabc simulate: {run}; writes to {default_out(scenario, s)}")
+    lines += ["sizes the controller uses (unit; where each comes from):",
+              *(f"  {ln}" for ln in describe_sizes(scenario, law))]
     if scenario.campaign is not None:
         cd = campaign_def(scenario)
         lines.append(f"rabc campaign: {cd.total} runs drawing {', '.join(cd.parameters)} "
@@ -76,5 +81,6 @@ def describe(scenario, law) -> list[str]:
 
 def run(args) -> int:
     scenario = with_t_final(load_scenario(args.file), args.t_final)
-    print("\n".join(describe(scenario, build_loop(scenario, "check").law)))
+    loop = build_loop(scenario, "check")
+    print("\n".join(describe(scenario, loop.law, loop.reference)))
     return 0

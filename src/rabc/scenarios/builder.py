@@ -9,7 +9,7 @@ from __future__ import annotations
 
 from collections.abc import Mapping
 
-from ..design.registry import controller_spec
+from ..design.registry import CONTROLLER_TYPES, controller_spec
 from ..errors import ParameterError
 from ..model.deadzone import DeadZone, DeadZoneModel
 from ..model.plant import Plant
@@ -18,6 +18,9 @@ from ..model.system import StrictFeedbackSystem
 from ..simulation.closedloop import ClosedLoop
 from . import adaptation as _adaptation
 from . import expr as _expr
+from . import reference as _reference
+from .defaults import derived_fields
+from .specs import spec_info
 
 __all__ = [
     "controller",
@@ -129,16 +132,14 @@ def plant(sc, sys_: StrictFeedbackSystem | None = None) -> Plant:
 
 def reference(sc) -> Reference:
     """The reference ``y_d(t)``."""
-    e = sc.reference_expr
-    try:
-        return Reference(lambda t: e({"t": t}), text=e.text)
-    except ValueError as exc:
-        raise sc.error(("reference", "expression"), str(exc)) from None
+    return _reference.build(sc)
 
 
 def controller(sc):
     """The controller specification, ``controller_spec(type, **fields)``."""
-    fields = dict(sc.controller_fields)
+    hints, _, _ = spec_info(CONTROLLER_TYPES[sc.controller_type])
+    fields = {k: v for k, (v, _) in derived_fields(sc, hints).items()}  # unset, sized
+    fields.update(sc.controller_fields)
     if sc.adaptation is not None:
         fields["adaptation"] = _adaptation.spec(sc)
     try:

@@ -26,7 +26,8 @@ def check_initial_values(scenario) -> None:
     items += [(("plant", "disturbance", i), e) for i, e in enumerate(scenario.disturbance)]
     for key in ("known", "coupling"):
         items += [(("plant", key, i), e) for i, e in enumerate(getattr(scenario, key) or ())]
-    items.append((("reference", "expression"), scenario.reference_expr))
+    if scenario.reference_expr is not None:  # a set-point is finite by construction
+        items.append((("reference", "expression"), scenario.reference_expr))
     symbolic = {**{s: ca.SX.sym(s) for s in scenario.states}, "t": ca.SX.sym("t"),
                 **scenario.constants}
     for path, expr in items:

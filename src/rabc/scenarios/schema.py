@@ -62,6 +62,7 @@ from ..simulation.options import PLANT_INTEGRATORS, SampledOptions, SimOptions
 from . import adaptation as _adaptation
 from . import builder
 from . import expr as _expr
+from . import reference as _reference
 from .deadzone import parse_deadzone
 from .initial import check_initial_values
 from .locations import (
@@ -161,9 +162,8 @@ class Scenario:
                                    f"{show(self.name)}")
         self.description = C.string(d.get("description", ""), ("description",))
         self._parse_plant()
-        ref = C.table(d, ("reference",), ("expression",), ("expression",))
-        self.reference_expr = C.expression(ref["expression"], ("reference", "expression"),
-                                           ("t",), "the reference")
+        self.reference_spec = _reference.parse(C, d)
+        self.reference_expr = self.reference_spec["expression"]  # None for a set-point
         check_initial_values(self)
         self._parse_controller()
         self._parse_simulation()
