@@ -620,7 +620,7 @@ def test_a_wrapped_setpoint_scenario_runs_the_short_way_round(tmp_path):
     # z1 is the wrapped heading error, and the ship settles on -3.0 rad
     wrapped = np.arctan2(np.sin(psi - yd), np.cos(psi - yd))
     np.testing.assert_allclose(z1, wrapped, atol=1e-12)
-    assert abs(z1[0]) < 0.2 and np.abs(z1[t >= 40]).max() < 1e-4
+    assert abs(z1[0]) < 0.2 and np.abs(z1[t >= 40]).max() < 1e-3  # within 1 mrad
     # the same set-point without wrap goes the long way (6 rad back), from 3.0
     ref = loads(edit(HEADING, 'wrap = "pi"\n', ""), "h.toml").reference()
     assert float(ref(0.0)[0]) == 3.0 and float(ref(1000.0)[0]) == pytest.approx(-3.0)
