@@ -82,7 +82,7 @@ class RABC(AdaptiveSpec):
     c : float or array (n)
         Lyapunov weights ``c_i > 0`` (54).
     k_s : float or array (n)
-        Robust gains ``k_si > 0``.
+        Robust gains ``k_si > 0`` (unit s/[x_i]).
     Gamma : float or array (p)
         Diagonal of the adaptation rate ``Γ`` of ``θ̂`` (50).
     gamma : float or array (n)
@@ -90,19 +90,23 @@ class RABC(AdaptiveSpec):
     M : float or array (q)
         Diagonal of the dead-zone adaptation rate ``M`` (52).
     eps : float
-        Width ``ε > 0`` of the smooth dead-zone inverse (3).
+        Width ``ε > 0`` of the smooth dead-zone inverse (3), in the unit of the command ``v``.
     delta : Delta or sequence of Delta (n)
-        ``δ_i(t)`` of the robust terms (18).
+        ``δ_i(t)`` of the robust terms (18), in the unit of the state ``x_i``.
     delta_min : float or array (n), optional
         A floor ``δ_min,i > 0``: ``δ_i(t) = δ_min,i + a3/(a1 t² + a2)``, a bounded robust gain
         with an ultimate bound on the errors instead of asymptotic tracking
         (``docs/theory.md`` §7b). ``None`` (the default) is the paper's decaying ``δ``.
     Theta_min, Theta_max : float or array (n)
-        Prior box of the lumped-uncertainty bounds ``Θ`` (Assumption 3); ``Theta_min >= 0``.
+        Prior box of the lumped-uncertainty bounds ``Θ`` (Assumption 3); ``Theta_min >= 0``;
+        in the unit of ``ẋ_i``.
     theta_hat0, Theta_hat0, eta_hat0 : float or array
         Initial estimates (inside their boxes).
     width_theta, width_Theta, width_eta : float or array
-        Projection margins ``ε_i > 0`` (§4).
+        Projection margins ``ε_i > 0`` (§4), each in the unit of its estimate. The defaults
+        (and ``delta``'s, ``Theta_max``'s, ``eps``'s) suit the paper's normalised plants; a
+        scenario file sizes the ones it leaves unset from its declared ranges
+        (``docs/theory.md`` §1b, :mod:`rabc.scenarios.defaults`).
     robust : bool
         ``False`` drops the robust terms and ``Θ̂``: the ABC baseline.
     compensate_deadzone : bool
