@@ -131,3 +131,10 @@ def test_wrap_takes_the_shortest_way_and_starts_from_the_wrapped_error():
 def test_setpoint_refusals(kw, pattern):
     with pytest.raises(ValueError, match=pattern):
         Reference.setpoint(order=2, **kw)
+
+
+def test_a_setpoint_without_a_pair_at_zero_starts_from_zero():
+    ref = Reference.setpoint([[5, 2.0]], rate=0.5, order=1)
+    assert float(ref(0.0)[0]) == 0.0 and float(ref(5.0)[0]) == 0.0
+    assert float(ref(100.0)[0]) == pytest.approx(2.0, abs=1e-12)
+    assert ref.moves[0].start == 5.0 and ref.moves[0].end == pytest.approx(5.0 + 2 * 4.0)

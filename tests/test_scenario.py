@@ -640,3 +640,14 @@ def test_a_wrapped_setpoint_scenario_runs_the_short_way_round(tmp_path):
 def test_setpoint_refusals_name_the_key(old, new, pattern):
     with pytest.raises(ScenarioError, match=pattern):
         loads(edit(HEADING, old, new), "h.toml").loop()
+
+
+def test_wrap_places_an_expression_reference_nearest_the_initial_heading():
+    import math
+    text = edit(HEADING, "steps = [[0, 3.0], [10, -3.0]]\nrate = 0.02\naccel = 0.005\n",
+                'expression = "3.0 + 0.1 * sin(t)"\n')
+    ref = loads(text, "h.toml").reference()
+    assert float(ref(0.0)[0]) == pytest.approx(3.0 - 2 * math.pi)
+    assert float(ref(1.0)[0]) == pytest.approx(3.0 + 0.1 * math.sin(1.0) - 2 * math.pi)
+    ref = loads(edit(text, 'wrap = "pi"\n', ""), "h.toml").reference()
+    assert float(ref(0.0)[0]) == 3.0
