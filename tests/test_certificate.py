@@ -380,4 +380,4 @@ def test_every_lever_of_the_gain_condition_is_named_and_each_suggestion_satisfie
             vals = {"k": list(k), "c": list(c)}
             vals[name][i] = lv.value
             assert _lambda_min(vals["k"], vals["c"], g) > 0, lv
-            assert f"{name}{i + 1} = {lv.value:.3g}" in gc.message()
+            assert f"{name}{i + 1} = {lv.value:.6g}" in gc.message()

@@ -143,7 +143,7 @@ class Lever:
         i, nm = self.index, self.name
         what = (f"raise {nm}[{i}] ({nm}{i + 1}) above {self.lo:.3g}" if not np.isfinite(self.hi)
                 else f"set {nm}[{i}] ({nm}{i + 1}) between {self.lo:.3g} and {self.hi:.3g}")
-        return f"{what}, e.g. {nm}{i + 1} = {self.value:.3g}"
+        return f"{what}, e.g. {nm}{i + 1} = {self.value:.6g}"
 
 
 def _inside(lo: float, hi: float) -> float:

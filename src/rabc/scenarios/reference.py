@@ -20,7 +20,6 @@ from __future__ import annotations
 
 import math
 
-from ..errors import ParameterError
 from ..model.reference import Reference
 from .locations import isnum
 
@@ -89,7 +88,8 @@ def build(sc) -> Reference:
         ref = Reference(lambda t: e({"t": t}) + shift, text=text)
         ref.wrap = r["wrap"]
         return ref
-    except ParameterError as exc:
+    except ValueError as exc:
+        name = getattr(exc, "name", "")
         key = "expression" if r["steps"] is None else (
-            exc.name if exc.name in ("rate", "accel", "wrap") else "steps")
+            name if name in ("rate", "accel", "wrap") else "steps")
         raise sc.error(("reference", key), str(exc)) from None

@@ -31,6 +31,7 @@ The format (see ``docs/tutorial-scenario.md``)::
     model = "known_slopes"         # symmetric | known_slopes | all_unknown
     [reference]
     expression = "atan(sin(t)) * (1 - exp(-0.01*t^3))"
+    # or a set-point: steps = [[0, 0.0], [10, 0.52]], rate = 0.02, accel = 0.005, wrap = "pi"
     [controller]
     type = "rabc"                  # any registered controller type
     k = [200.0, 20.0]              # ... the fields of its specification
