@@ -14,7 +14,7 @@ from .gains import GainCondition, GainConditionWarning, gain_condition
 from .law import Block, ControllerLaw, Layout
 from .rabc import ABC, RABC, RABC1
 from .rac import RAC
-from .registry import CONTROLLER_TYPES, controller_spec
+from .registry import CONTROLLER_TYPES, controller_spec, controller_type
 
 __all__ = [
     "ABC",
@@ -33,6 +33,7 @@ __all__ = [
     "GainConditionWarning",
     "Layout",
     "controller_spec",
+    "controller_type",
     "gain_condition",
     "guard_bounds",
     "step_function",

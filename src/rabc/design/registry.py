@@ -13,9 +13,16 @@ Examples
 ['abc', 'avsc', 'cf-rabc', 'rabc', 'rabc1', 'rac']
 >>> controller_spec("rac", alpha=6.0).name
 'rac'
+
+A type is found however its name is written: case, ``-``, ``_`` and spaces do not matter.
+
+>>> controller_type("CF_RABC"), controller_type("cf-rabc"), controller_type("CFRABC")
+('cf-rabc', 'cf-rabc', 'cf-rabc')
 """
 
 from __future__ import annotations
+
+import re
 
 from ..errors import ParameterError
 from .avsc import AVSC
@@ -26,16 +33,32 @@ from .rac import RAC
 #: A controller specification (its ``synthesize(system)`` gives the ControllerLaw).
 ControllerSpec = RABC | CFRABC | RAC | AVSC  # (ABC and RABC1 are RABC specifications)
 
-__all__ = ["CONTROLLER_TYPES", "controller_spec"]
+__all__ = ["CONTROLLER_TYPES", "controller_spec", "controller_type"]
 
 #: name -> factory taking keyword parameters and returning a specification
 CONTROLLER_TYPES = {"rabc": RABC, "abc": ABC, "rabc1": RABC1, "rac": RAC, "avsc": AVSC,
                     "cf-rabc": CFRABC}
 
 
+def _key(name: str) -> str:
+    return re.sub(r"[-_\s]", "", name).lower()
+
+
+#: spelling-free key -> the type's name in :data:`CONTROLLER_TYPES`
+_BY_KEY = {_key(k): k for k in CONTROLLER_TYPES}
+
+
+def controller_type(name: str) -> str | None:
+    """The :data:`CONTROLLER_TYPES` name written ``name`` (``"CF_RABC"``, ``"CF-RABC"``,
+    ``"cf_rabc"`` are all ``"cf-rabc"``), or ``None`` when there is no such type."""
+    return _BY_KEY.get(_key(name)) if isinstance(name, str) else None
+
+
 def controller_spec(kind: str, **params: object) -> ControllerSpec:
-    """Build the specification of controller type ``kind`` from keyword parameters."""
-    if kind not in CONTROLLER_TYPES:
+    """Build the specification of controller type ``kind`` (any spelling, see
+    :func:`controller_type`) from keyword parameters."""
+    name = controller_type(kind)
+    if name is None:
         raise ParameterError("type", f"unknown controller type {kind!r}; choose one of "
                                      f"{', '.join(CONTROLLER_TYPES)}")
-    return CONTROLLER_TYPES[kind](**params)
+    return CONTROLLER_TYPES[name](**params)

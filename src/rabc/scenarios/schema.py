@@ -54,7 +54,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ..design.registry import CONTROLLER_TYPES
+from ..design.registry import CONTROLLER_TYPES, controller_type
 from ..errors import InputTypeError, ParameterError
 from ..model.delta import Delta
 from ..simulation.metrics import check_windows
@@ -351,7 +351,9 @@ class Scenario:
         if "type" not in ctl:
             raise C.err(path, f"missing key 'type' in [controller] (one of "
                               f"{', '.join(CONTROLLER_TYPES)})")
-        ctype = C.string(ctl["type"], path + ("type",), tuple(CONTROLLER_TYPES))
+        ctype = controller_type(C.string(ctl["type"], path + ("type",)))  # any spelling
+        if ctype is None:
+            C.string(ctl["type"], path + ("type",), tuple(CONTROLLER_TYPES))  # the refusal
         hints, valid, required = spec_info(CONTROLLER_TYPES[ctype])
         fields = {}
         if valid is not None:

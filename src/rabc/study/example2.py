@@ -9,7 +9,7 @@ from __future__ import annotations
 from collections.abc import Mapping
 
 from ..design.rabc import RABC
-from ..design.registry import ControllerSpec
+from ..design.registry import ControllerSpec, controller_type
 from ..errors import InputError
 from ..model.plant import Plant
 from ..model.reference import Reference
@@ -75,6 +75,7 @@ def controllers() -> Mapping[str, ControllerSpec]:
 def loop(name: str = "rabc", **changes) -> ClosedLoop:
     """The closed loop of Example 2 with one of its controllers."""
     specs = controllers()
+    name = controller_type(name) or name  # any spelling: "RABC", "rabc"
     if name not in specs:
         raise InputError(f"Example 2 has no controller {name!r}; choose one of {list(specs)}")
     spec = specs[name].with_(**changes) if changes else specs[name]
