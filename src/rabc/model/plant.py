@@ -65,6 +65,11 @@ class Plant:
         ``(x, t)``), when they may differ from the nominal ``system.f``, ``system.g`` the
         controller is synthesised from (e.g. a resistance drawn in a campaign). Default: the
         nominal ones. The mismatch acts on the loop as a disturbance.
+    phi : callable, optional
+        The true regressors ``phi(x, t, c)`` (``n`` rows of ``p`` entries), when they may differ
+        from the nominal ``system.phi`` (a regressor written with a constant that a campaign
+        draws). Default: the nominal ones. The mismatch ``θᵀ(φ - φ_nominal)`` acts on the loop
+        as a disturbance.
 
     Examples
     --------
@@ -89,6 +94,7 @@ class Plant:
     constants: Mapping[str, float] = field(default_factory=dict)
     f: Disturbances | None = None
     g: Disturbances | None = None
+    phi: Disturbances | None = None
 
     def __post_init__(self) -> None:
         if not isinstance(self.system, StrictFeedbackSystem):
@@ -117,11 +123,15 @@ class Plant:
                 "disturbance",
                 f"disturbance must return n = {self.system.n} entries, got {len(d)}")
         c_sym = {k: ca.SX.sym(k) for k in consts}
-        for name in ("f", "g"):
+        for name in ("f", "g", "phi"):
             fn = getattr(self, name)
             if fn is not None and not callable(fn):
                 raise TypeError(f"{name} must be a callable {name}(x, t, c)")
-            self._true(name, x, ca.SX.sym("t"), c_sym)  # it evaluates, with n entries
+            rows = self._true(name, x, ca.SX.sym("t"), c_sym)  # it evaluates, with n entries
+            if name == "phi" and rows is not None and any(
+                    len(r) != self.system.p for r in map(_row, rows)):
+                raise ParameterError("phi", f"phi must return n = {self.system.n} rows of "
+                                            f"p = {self.system.p} entries")
         if self.g is not None or self.system.g is not None:
             self._check_couplings(consts)
 
@@ -220,6 +230,8 @@ class Plant:
         phi = sysk.regressors(list(x), t)
         theta = pp["theta"]
         c = {nm: pp[nm][0] for nm in self.constants}
+        phi_true = self._true("phi", x, t, c)
+        phi_true = None if phi_true is None else [_row(r) for r in phi_true]
         d = self.disturbances(list(x), t, c)
         f_nom = sysk.known(list(x), t)
         g_nom = None if sysk.g is None else sysk.couplings(list(x), t)
@@ -231,8 +243,11 @@ class Plant:
             gi = g_true[i] if g_true is not None else (g_nom[i] if g_nom is not None else None)
             rhs = drive if gi is None else gi * drive
             rhs = rhs if fi is None else fi + rhs
-            xdot.append(rhs + sum(theta[m] * phi[i][m] for m in range(p)) + d[i])
+            phi_i = phi_true[i] if phi_true is not None else phi[i]
+            xdot.append(rhs + sum(theta[m] * phi_i[m] for m in range(p)) + d[i])
             di = d[i]  # what the nominal model leaves unexplained
+            if phi_true is not None:
+                di = di + sum(theta[m] * (phi_i[m] - phi[i][m]) for m in range(p))
             if f_true is not None:
                 di = di + (f_true[i] - (f_nom[i] if f_nom is not None else 0))
             if g_true is not None:
@@ -250,6 +265,11 @@ class Plant:
         return ca.Function("plant", [t, x, v, P],
                            [ca.vertcat(*dyn.xdot), ca.SX(dyn.u), ca.vertcat(*map(ca.SX, dyn.d))],
                            ["t", "x", "v", "pp"], ["xdot", "u", "d"])
+
+
+def _row(r) -> list:
+    """One regressor row as a list of its ``p`` entries."""
+    return list(r) if isinstance(r, (list, tuple)) else entries(r)
 
 
 #: names of the true values a disturbance constant may not take

@@ -43,11 +43,12 @@ def deadzone_model(sc) -> DeadZoneModel:
 
 def system(sc) -> StrictFeedbackSystem:
     """The known structure of the scenario's plant."""
-    states, thetas = sc.states, sc.theta
+    states, thetas, consts = sc.states, sc.theta, dict(sc.constants)
 
-    def phi(x, t):
+    def phi(x, t):  # the constants as written: the controller's nominal model
         env = {s: x[i] for i, s in enumerate(states)}
         env["t"] = t
+        env.update(consts)
         return [[th.phi[i](env) for th in thetas] for i in range(len(states))]
 
     try:
@@ -65,7 +66,7 @@ def system(sc) -> StrictFeedbackSystem:
 
 
 #: where a refusal of the nominal model is placed in the file
-_MODEL_KEYS = {"f": ("plant", "known"), "g": ("plant", "coupling")}
+_MODEL_KEYS = {"f": ("plant", "known"), "g": ("plant", "coupling"), "phi": ("plant", "theta")}
 
 
 def _terms(sc, exprs, *, nominal: bool):
@@ -90,6 +91,20 @@ def _terms(sc, exprs, *, nominal: bool):
         return [e({**dict(zip(states, x, strict=True)), "t": t, **c}) for e in exprs]
 
     return true_terms
+
+
+def _true_phi(sc):
+    """The plant's regressors ``phi(x, t, c)`` with the run's constants, or ``None`` when no
+    ``phi`` uses a constant (the truth is then the nominal model)."""
+    states, thetas = sc.states, sc.theta
+    if not any(e.names & set(sc.constants) for th in thetas for e in th.phi):
+        return None
+
+    def phi(x, t, c):
+        env = {**dict(zip(states, x, strict=True)), "t": t, **c}
+        return [[th.phi[i](env) for th in thetas] for i in range(len(states))]
+
+    return phi
 
 
 def _region(sc):
@@ -119,7 +134,7 @@ def plant(sc, sys_: StrictFeedbackSystem | None = None) -> Plant:
                      deadzone=DeadZone(dz["mr"], dz["ml"], dz["br"], dz["bl"]), x0=sc.x0,
                      disturbance=disturbance, constants=dict(sc.constants),
                      f=_terms(sc, sc.known, nominal=False),
-                     g=_terms(sc, sc.coupling, nominal=False))
+                     g=_terms(sc, sc.coupling, nominal=False), phi=_true_phi(sc))
     except _expr.ExpressionError as exc:
         raise sc.error(("plant", "disturbance"), exc.reason) from None
     except ValueError as exc:

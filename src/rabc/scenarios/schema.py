@@ -317,7 +317,7 @@ class Scenario:
                 got = f"{len(phi)} entries" if isinstance(phi, list) else kind(phi)
                 raise C.err(path + ("phi",), f"must be an array of order = {n} expressions "
                                              f"(its regressor entry in each step), got {got}")
-            rows = [stepwise(C, e, path + ("phi", i), i, states, ("t",),
+            rows = [stepwise(C, e, path + ("phi", i), i, states, ("t", *self.constants),
                              f"regressor φ_{i + 1}", last_sees_all=False)
                     for i, e in enumerate(phi)]
             thetas.append(_Theta(nm, true, lo, hi, tuple(rows)))
