@@ -126,6 +126,7 @@ def test_without_sundials_a_notice_and_casadi_results(tmp_path, monkeypatch):
     """$RABC_SUNDIALS_DIR naming a folder without SUNDIALS stands for a machine without it."""
     monkeypatch.setenv("RABC_SUNDIALS_DIR", str(tmp_path))
     monkeypatch.setenv("RABC_CACHE_DIR", str(tmp_path / "cache"))
+    monkeypatch.setattr(native, "_NOTICED", set())  # a process that has not said it yet
     assert native.sundials() == "SUNDIALS CVODES was not found"
     loop = example1.loop("rabc")
     with warnings.catch_warnings(record=True) as caught:
@@ -134,7 +135,7 @@ def test_without_sundials_a_notice_and_casadi_results(tmp_path, monkeypatch):
     notes = [str(w.message) for w in caught if issubclass(w.category,
                                                           rabc.NativeIntegratorWarning)]
     assert len(notes) == 1 and "\n" not in notes[0], notes
-    assert notes[0].startswith("rabc: SUNDIALS CVODES was not found; continuous runs use "
+    assert notes[0].startswith("SUNDIALS CVODES was not found: continuous runs use "
                                "CasADi's CVODES"), notes[0]
     assert "libsundials-dev" in notes[0]
     ref = loop.simulate(5.0, integrator="casadi")

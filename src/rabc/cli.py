@@ -14,6 +14,7 @@ import sys
 import tempfile
 import textwrap
 import traceback
+import warnings
 
 from . import __version__, commands
 from .commands._exit import EXIT_BAD_INPUT, EXIT_CHECK_FAILED, EXIT_INTERRUPTED
@@ -77,7 +78,9 @@ def main(argv: list[str] | None = None) -> int:
         parser.print_help()
         return EXIT_BAD_INPUT
     try:
-        return int(args._run(args) or 0)
+        with warnings.catch_warnings():
+            warnings.showwarning = _one_line(args.command)
+            return int(args._run(args) or 0)
     except (RabcError, OSError) as exc:
         print(f"rabc {args.command}: error: {exc}", file=sys.stderr)
         return EXIT_BAD_INPUT
@@ -86,6 +89,15 @@ def main(argv: list[str] | None = None) -> int:
         return EXIT_INTERRUPTED
     except Exception as exc:  # a bug of rabc's: say so, keep the traceback for the report
         return _internal_error(args.command, exc)
+
+
+def _one_line(command: str):
+    """``warnings.showwarning`` for a command: a warning is one line in the user's terms,
+    ``rabc CMD: warning: …``, without Python's file, line and source."""
+    def show(message, category, filename, lineno, file=None, line=None) -> None:
+        text = " ".join(str(message).split())
+        print(f"rabc {command}: warning: {text}", file=file or sys.stderr)
+    return show
 
 
 def _internal_error(command: str, exc: Exception) -> int:

@@ -77,9 +77,27 @@ class NativeIntegratorWarning(RuntimeWarning):
     tolerance, slower)."""
 
 
-def _notice(message: str) -> None:
-    # Python's default warning filter shows each distinct notice once per process
-    warnings.warn(message, NativeIntegratorWarning, stacklevel=2)
+#: the notices already given in this process
+_NOTICED: set[str] = set()
+
+
+def _notice(message: str, *, again: bool = False) -> None:
+    """One :class:`NativeIntegratorWarning`, once per process (``again``: every time), raised
+    at the caller's line outside rabc so that Python shows the user's own line."""
+    if message in _NOTICED and not again:
+        return
+    _NOTICED.add(message)
+    warnings.warn(message, NativeIntegratorWarning, stacklevel=_outside_rabc())
+
+
+def _outside_rabc() -> int:
+    """The ``stacklevel`` of the first frame outside the rabc package (as ``warnings.warn``
+    counts them from ``_notice``)."""
+    root = str(Path(__file__).resolve().parents[1])
+    frame, level = sys._getframe(2), 2  # the caller of _notice
+    while frame is not None and frame.f_code.co_filename.startswith(root):
+        frame, level = frame.f_back, level + 1
+    return level
 
 
 @dataclass(frozen=True)
@@ -178,7 +196,7 @@ def build(fns: list[ca.Function], symbols, *, label: str,
         except (RuntimeError, OSError) as exc:  # a failing build, or a driver source missing
             lib = _compiled.build(fns, label=label, required=required)
             if lib is not None:  # the driver was the problem
-                _notice(f"rabc: the native CVODES driver (SUNDIALS {sun.version}) did not "
+                _notice(f"the native CVODES driver (SUNDIALS {sun.version}) did not "
                         f"build ({str(exc).strip().splitlines()[0][:200]}); continuous runs "
                         "use CasADi's CVODES (same results, slower)")
             return lib
@@ -196,8 +214,8 @@ def load(lib: _compiled.Library | None, integrator: str = "auto") -> NativeInteg
     if "rabc_ode_jac" not in lib.names:
         why = sundials()
         if isinstance(why, str):
-            _notice(f"rabc: {why}; continuous runs use CasADi's CVODES (same results, "
-                    f"slower); for the fast path {_HOW}")
+            _notice(f"{why}: continuous runs use CasADi's CVODES instead (same results, "
+                    f"slower); for the faster native path, {_HOW}", again=integrator == "native")
         return None
     return _integrator(str(lib.path))
 
@@ -207,7 +225,7 @@ def _integrator(path: str) -> NativeIntegrator | None:
     try:
         return NativeIntegrator(path)
     except OSError as exc:
-        _notice(f"rabc: the native CVODES driver did not load ({exc}); continuous runs use "
+        _notice(f"the native CVODES driver did not load ({exc}); continuous runs use "
                 "CasADi's CVODES (same results, slower)")
         return None
 
