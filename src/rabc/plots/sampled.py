@@ -56,7 +56,8 @@ def fig_sampled_vs_continuous(sampled, continuous,
     time_axis(ax0, continuous.time)
     ax0.set_xlabel("")
     for ax in (ax1, ax2, ax3):
-        ax.set_xlim(*window)
+        if window[1] > window[0]:  # (a run that stopped at its start has no window)
+            ax.set_xlim(*window)
     fig.tight_layout()
     return fig
 

@@ -18,7 +18,7 @@ from .. import _validate as V
 from ..model.values import ParamValues
 from .budget import Budget
 from .buffers import EvaluationError
-from .failures import check_states, cvodes_flag, describe_failure, largest_state
+from .failures import check_states, cvodes_flag, describe_failure, largest_state, user_names
 from .options import MIN_STEP_SIZE, T_FINAL, SimOptions
 from .result import IntegratorStats, Result, Status
 
@@ -82,7 +82,8 @@ def simulate(loop, t_final: float = T_FINAL, *, params: ParamValues | None = Non
         bad = ~np.isfinite(S)
         j = int(np.flatnonzero(bad.any(axis=0))[0])
         status = Status.NONFINITE
-        message = (f"signal {loop.signal_names[int(np.flatnonzero(bad[:, j])[0])]} became NaN "
+        which = user_names(loop, loop.signal_names)[int(np.flatnonzero(bad[:, j])[0])]
+        message = (f"signal {which} became NaN "
                    f"or Inf at t = {time[j]:.6g} s")
     signals = {nm: S[i] for i, nm in enumerate(loop.signal_names)}
     for j, nm in enumerate(names):
@@ -99,7 +100,7 @@ def _integrate(loop, grid: np.ndarray, s0: np.ndarray, P: np.ndarray, opts: SimO
     The grid is integrated in sessions planned by a :class:`~.budget.Budget` (one session for
     an ordinary run); the budget and the clock are checked between sessions.
     """
-    names = loop.state_names
+    names = user_names(loop, loop.state_names)  # in messages: the plant's own state names
     bad = check_states(s0.reshape(-1, 1), names, bound)
     if bad is not None:
         return s0.reshape(-1, 1), IntegratorStats(), bad[1], f"{bad[2]} at t = 0 s (the " \

@@ -8,15 +8,42 @@ limit are :mod:`rabc.simulation.budget`'s.
 
 from __future__ import annotations
 
+import contextlib
+import io
 import math
 import re
-from collections.abc import Mapping, Sequence
+import sys
+from collections.abc import Iterator, Mapping, Sequence
 
 import numpy as np
 
 from .result import Status
 
-__all__ = ["check_states", "cvodes_flag", "describe_failure", "largest_state"]
+__all__ = ["check_states", "cvodes_flag", "describe_failure", "largest_state", "quiet",
+           "user_names"]
+
+#: what to try when a loop diverges, in the terms of a scenario file
+TRY = "lower gains k or adaptation rates (Gamma, gamma), or an x0 nearer y_d(0)"
+
+
+@contextlib.contextmanager
+def quiet() -> Iterator[None]:
+    """Hold back what CasADi prints during the block (it writes through Python's
+    ``sys.stderr``: the numeric inputs of every nested Function a failure passes through,
+    kilobytes of them, and SUNDIALS' notices): dropped when the block raises (the failure is
+    described in words instead), passed on when it does not."""
+    held = io.StringIO()
+    with contextlib.redirect_stderr(held):
+        yield
+    if held.getvalue():
+        sys.stderr.write(held.getvalue())
+
+
+def user_names(loop, names: Sequence[str]) -> list[str]:
+    """``names`` (of the loop's states or signals) with the plant's own state names in place
+    of ``x1 … xn``, where the plant names its states (``psi`` for ``x1``)."""
+    own = {f"x{i + 1}": nm for i, nm in enumerate(loop.plant.system.state_names)}
+    return [own.get(nm, nm) for nm in names]
 
 
 def cvodes_flag(text: str) -> str:
@@ -49,7 +76,8 @@ def check_states(xs: np.ndarray, names: Sequence[str],
 def largest_state(loop, t: float, s: np.ndarray) -> str:
     """``"the largest state at t = … s was x1 = …"``."""
     j = int(np.argmax(np.abs(s)))
-    return f"the largest state at t = {t:.6g} s was {loop.state_names[j]} = {s[j]:.4g}"
+    name = user_names(loop, loop.state_names)[j]
+    return f"the largest state at t = {t:.6g} s was {name} = {s[j]:.4g}"
 
 
 def describe_failure(loop, t_fail: float, t_last: float, s: np.ndarray, P: np.ndarray,
@@ -62,10 +90,11 @@ def describe_failure(loop, t_fail: float, t_last: float, s: np.ndarray, P: np.nd
         sig = np.asarray(loop.signals_fn(t, s, P)).ravel()
         bad = np.flatnonzero(~np.isfinite(sig))
         if bad.size:
-            return f"signal {loop.signal_names[bad[0]]}"
+            return f"signal {user_names(loop, loop.signal_names)[bad[0]]}"
         rhs = np.asarray(loop.rhs(t, s, P)).ravel()
         bad = np.flatnonzero(~np.isfinite(rhs))
-        return f"the derivative of state {loop.state_names[bad[0]]}" if bad.size else None
+        return (f"the derivative of state {user_names(loop, loop.state_names)[bad[0]]}"
+                if bad.size else None)
 
     # a value that turns NaN or Inf in time, with the last good state? probe from t_fail to
     # two output steps on, then bisect for the time it starts
@@ -87,15 +116,15 @@ def describe_failure(loop, t_fail: float, t_last: float, s: np.ndarray, P: np.nd
                     hi = mid
         what = first_bad(hi)
         return Status.NONFINITE, (f"{what} became NaN or Inf at t = {hi:.6g} s; the integrator "
-                                  f"stopped at t = {t_fail:.6g} s ({flag})")
+                                  f"stopped at t = {t_fail:.6g} s ({flag}); try {TRY}")
     largest = largest_state(loop, t_last, s)
     if "RHSFUNC" in flag:
         return Status.NONFINITE, (
             f"the closed-loop right-hand side (or its Jacobian) became NaN or Inf at "
             f"t = {t_fail:.6g} s ({flag}); {largest}; the state may be escaping to infinity "
-            "there")
+            f"there; try {TRY}")
     h = float(stats.get("hcur", float("nan")))
     step = f", step size {h:.3g}" if math.isfinite(h) else ""
     return Status.INTEGRATOR_FAILURE, (
         f"integrator failed at t = {t_fail:.6g} s ({flag}{step}); {largest}; the closed loop "
-        "is likely unstable or ill-conditioned there")
+        f"is likely unstable or ill-conditioned there; try {TRY}")

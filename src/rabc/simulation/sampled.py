@@ -38,7 +38,7 @@ from . import compiled as _compiled
 from .budget import Budget
 from .buffers import Evaluator
 from .closedloop import PLANT_SIGNALS, ClosedLoop
-from .failures import cvodes_flag
+from .failures import TRY, cvodes_flag, largest_state, quiet, user_names
 from .options import T_FINAL, SampledOptions
 from .result import IntegratorStats, Result, Status
 
@@ -118,7 +118,9 @@ class _Engine:
         dae = {"x": s, "t": tau, "p": P, "ode": ode}
         if o.plant_integrator == "cvodes":  # the logged points of a period as its output grid
             grid = [o.Ts * j / o.substeps for j in range(1, o.substeps + 1)]
-            opts = {"abstol": o.atol, "reltol": o.rtol, "max_num_steps": o.max_steps}
+            opts = {"abstol": o.atol, "reltol": o.rtol, "max_num_steps": o.max_steps,
+                    # a failure is described in the Result's message instead
+                    "disable_internal_warnings": True, "show_eval_warnings": False}
             return ca.integrator("plant", "cvodes", dae, 0.0, grid, opts)
         # one logged interval, called `substeps` times: it expands to plain SX (compilable)
         opts = {"number_of_finite_elements": o.rk_steps, "simplify": True}
@@ -274,7 +276,7 @@ def simulate_sampled(loop, t_final: float = T_FINAL, *, params: ParamValues | No
     status, message = Status.SUCCESS, "ok"
     wall = _time.perf_counter()
     k0, s = 0, s0
-    names = loop.state_names
+    names = user_names(loop, loop.state_names)  # the plant's own state names
     clock = Budget(0, o.timeout, N * o.Ts)
     while k0 < N:
         if clock.expired():
@@ -286,12 +288,13 @@ def simulate_sampled(loop, t_final: float = T_FINAL, *, params: ParamValues | No
         Sk = np.empty((s0.size, K), order="F")
         Yk = np.empty((Fk.function.size1_out(1), K), order="F")
         try:
-            Fk([s, W.ravel(order="F"), c], [Sk.reshape(-1, order="F"), Yk.reshape(-1, order="F")])
+            with quiet():
+                Fk([s, W.ravel(order="F"), c],
+                   [Sk.reshape(-1, order="F"), Yk.reshape(-1, order="F")])
         except RuntimeError as exc:
             status = Status.INTEGRATOR_FAILURE
-            message = (f"plant integrator failed between t = {k0 * o.Ts:.6g} s and "
-                       f"{(k0 + K) * o.Ts:.6g} s ({cvodes_flag(str(exc))}); the sampled loop "
-                       "is likely unstable there (try a smaller Ts)")
+            message = _failed_period(loop, eng.period(o), s, W, c, k0, o, n + nxi,
+                                     cvodes_flag(str(exc)))
             break
         bad = ~np.isfinite(Sk[:n + nxi]) | (np.abs(Sk[:n + nxi]) > o.state_bound)
         if bad.any():
@@ -303,7 +306,7 @@ def simulate_sampled(loop, t_final: float = T_FINAL, *, params: ParamValues | No
             what = (f"left the bound ±{o.state_bound:g} (value {val:.4g})" if finite
                     else "became NaN or Inf")
             message = (f"state {names[row]} {what} at t = {(k0 + col + 1) * o.Ts:.6g} s; the "
-                       "sampled loop is unstable at this Ts")
+                       f"sampled loop is unstable at this Ts (try a smaller Ts, {TRY})")
             S_cols.append(Sk[:, :col])
             Y_cols.append(Yk[:, :col])
             k0 += col
@@ -321,6 +324,24 @@ def simulate_sampled(loop, t_final: float = T_FINAL, *, params: ParamValues | No
     stats = IntegratorStats(nsteps=done * o.rk_steps if o.plant_integrator == "rk4" else 0,
                             samples=done, wall_s=wall)
     return _assemble(loop, eng, done, o, s0, S, Y, pp, P, n, nxi, status, message, stats)
+
+
+def _failed_period(loop, G: ca.Function, s: np.ndarray, W: np.ndarray, c: np.ndarray, k0: int,
+                   o: SampledOptions, ns: int, flag: str) -> str:
+    """The message of a plant integration that failed in the periods from ``k0`` on (state
+    ``s`` at ``k0``): the period in which it fails, found one period at a time, and the largest
+    state at its start."""
+    k = k0
+    for j in range(W.shape[1]):
+        try:
+            with quiet():
+                s_next = np.asarray(G(s, W[:, j], c)[0]).ravel()
+        except RuntimeError:
+            break
+        s, k = s_next, k0 + j + 1
+    return (f"plant integrator failed in the sample period from t = {k * o.Ts:.6g} s to "
+            f"{(k + 1) * o.Ts:.6g} s ({flag}); {largest_state(loop, k * o.Ts, s[:ns])}; the "
+            f"sampled loop is likely unstable there (try a smaller Ts, {TRY})")
 
 
 def _assemble(loop, eng: _Engine, N: int, o: SampledOptions, s0, S, Y, pp, P, n,
