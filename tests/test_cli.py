@@ -79,7 +79,7 @@ def test_a_sampled_run_counts_samples_has_its_own_folder_and_no_certificate(
     assert main(["simulate", str(f)]) == 0
     assert main(["simulate", str(f), "--sample-time", "1e-3"]) == 0
     out = capsys.readouterr().out
-    line = [ln for ln in out.splitlines() if ln.startswith("example2 rabc")][-1]
+    line = [ln for ln in out.splitlines() if ln.startswith("example2 RABC")][-1]
     assert "integration ok (2000 samples of Ts = 0.001 s)" in line, line
     assert ("certificate (Theorem 1) does not apply (Theorem 1 is about the continuous-time "
             "loop; this is a sampled-data run)") in line
@@ -278,7 +278,7 @@ def test_check_validates_a_file_says_what_it_would_run_and_writes_nothing(
     out = capsys.readouterr().out.splitlines()
     assert out[0] == ("tune-example2: a valid scenario (tune-example2.toml ← "
                       "campaign-example2.toml ← example2.toml)")
-    assert "controller: rabc; gain condition (53): holds (λ_min(Λ) = 20)" in out
+    assert "controller: RABC; gain condition (53): holds (λ_min(Λ) = 20)" in out
     assert any(ln.startswith("rabc simulate: sampled data to t_final = 8 s: the controller "
                              "every Ts = 0.001 s (euler)") for ln in out), out
     assert any(ln.startswith("rabc campaign: 200 runs drawing plant.deadzone.br") for ln in out)

@@ -112,7 +112,8 @@ def test_integrator_failure_names_time_and_largest_state(case):
     # (a session that fails at its first step has no step size to give)
     m = re.fullmatch(r"integrator failed at " + TIME + r" \(CV_[A-Z_]+(, step size [0-9.e+-]+)?\); "
                      r"the largest state at t = ([0-9.]+) s was (\S+) = ([0-9.e+-]+); the closed "
-                     r"loop is likely unstable or ill-conditioned there", res.message)
+                     r"loop is likely unstable or ill-conditioned there; try lower gains k or "
+                     r"adaptation rates \(Gamma, gamma\), or an x0 nearer y_d\(0\)", res.message)
     assert m, res.message
     t_last, name, value = float(m.group(3)), m.group(4), float(m.group(5))
     assert t_last == pytest.approx(res.time[-1])
@@ -144,7 +145,8 @@ def test_other_integrator_failures_name_time_and_largest_state():
     assert status == Status.INTEGRATOR_FAILURE
     assert msg == ("integrator failed at t = 1.25 s (CV_CONV_FAILURE, step size 1e-09); the "
                    "largest state at t = 1.2 s was vartheta[0] = 0.5; the closed loop is likely "
-                   "unstable or ill-conditioned there")
+                   "unstable or ill-conditioned there; try lower gains k or adaptation rates "
+                   "(Gamma, gamma), or an x0 nearer y_d(0)")
 
 
 def test_step_budget():

@@ -124,7 +124,7 @@ def test_simulate_command_writes_outputs(tmp_path, capsys):
         pq = pytest.importorskip("pyarrow.parquet")
         t = pq.read_table(out / "signals.parquet")
         assert t.num_rows == 201 and "z1" in t.column_names
-    assert "example2 rabc" in capsys.readouterr().out
+    assert "example2 RABC" in capsys.readouterr().out
 
 
 def test_shipped_name_resolves(tmp_path):

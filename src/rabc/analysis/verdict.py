@@ -88,7 +88,7 @@ def _certificate(outcome: Outcome, law: ControllerLaw) -> RunCheck:
                                            "is a sampled-data run")
     if not law.certificate_applies:
         return RunCheck(name, NOT_APPLICABLE, law.certificate_reason or
-                     f"Theorem 1 does not cover {law.name.upper()}")
+                     f"Theorem 1 does not cover {design_label(law.name)}")
     if cert is None:
         return RunCheck(name, NOT_CHECKED, "call rabc.certify(loop, result)" if result.success
                      else "the run did not finish")

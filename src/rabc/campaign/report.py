@@ -12,6 +12,8 @@ import numpy as np
 
 from .. import plots
 from .._io import atomic_write_text
+from ..design.law import design_label
+from ..design.registry import controller_type
 from .definition import CampaignDef
 from .record import RunStatus
 from .store import STORE_NAME, Store
@@ -19,6 +21,11 @@ from .store import STORE_NAME, Store
 __all__ = ["rebuild_report", "write_report"]
 
 _PCT = (0, 5, 25, 50, 75, 95, 100)
+
+
+def _label(kind) -> str:
+    """A controller type as written in a file (any spelling), as reports show it."""
+    return design_label(controller_type(kind) or str(kind))
 
 
 def rebuild_report(out: str | Path) -> list[str]:
@@ -55,7 +62,7 @@ def write_report(store: Store, out: Path) -> list[str]:
     md += [f"- runs: {len(rows)} of {camp.total} in the store "
            f"({counts['ok']} ok, {counts['failed']} failed, {counts['error']} errors)",
            f"- seed: {camp.seed}; controller: "
-           f"{scen.get('controller', {}).get('type', '?')}; t_final = "
+           f"{_label(scen.get('controller', {}).get('type', '?'))}; t_final = "
            f"{scen.get('simulation', {}).get('t_final')} s; output grid dt = "
            f"{camp.dt or scen.get('simulation', {}).get('dt', 0.01)} s",
            f"- simulation time per run: mean {np.mean(walls):.3f} s, max {np.max(walls):.3f} s"

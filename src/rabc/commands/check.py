@@ -11,6 +11,7 @@ from __future__ import annotations
 import argparse
 
 from ..campaign import campaign_def
+from ..design.law import design_label
 from ..tuning.definition import tune_def
 from ._exit import exit_statuses
 from ._limits import add_t_final_argument, with_t_final
@@ -43,7 +44,7 @@ def describe(scenario, law) -> list[str]:
                  f"unknown parameters θ: {theta}")
     lines.append(f"reference: y_d(t) = {scenario.data['reference']['expression']}")
     gc = law.gain_condition()
-    lines.append(f"controller: {scenario.controller_type}; gain condition (53): "
+    lines.append(f"controller: {design_label(scenario.controller_type)}; gain condition (53): "
                  + ("not part of this design" if gc is None else
                     f"holds (λ_min(Λ) = {gc.lambda_min:.4g})" if gc.ok else
                     "does NOT hold: " + gc.message().split(": ", 1)[1]))

@@ -9,6 +9,7 @@ of them fails (see :mod:`rabc.commands._exit`).
 from __future__ import annotations
 
 import argparse
+import re
 import sys
 import time
 import warnings
@@ -109,7 +110,8 @@ def write_outputs(outcome, scenario, out: Path) -> list[str]:
     write_metrics_csv(out / "metrics.csv", [outcome.metrics(scenario.windows)],
                       [{"scenario": scenario.name, "controller": result.controller}])
     written.append("metrics.csv")
-    result.to_csv(out / "signals.csv")
+    headers = result.plant_headers(scenario.states)  # the plant's own state names
+    result.to_csv(out / "signals.csv", headers=headers)
     written.append("signals.csv")
     try:
         import pyarrow as pa
@@ -117,7 +119,8 @@ def write_outputs(outcome, scenario, out: Path) -> list[str]:
     except ImportError:
         pa = None
     if pa is not None:
-        table = pa.table({"time": result.time, **result.signals})
+        table = pa.table({"time": result.time,
+                          **{headers.get(k, k): v for k, v in result.signals.items()}})
         atomic_write(out / "signals.parquet", lambda tmp: pq.write_table(table, tmp))
         written.append("signals.parquet")
 
@@ -141,10 +144,13 @@ def write_outputs(outcome, scenario, out: Path) -> list[str]:
 
 def default_out(scenario, sampled: SampledOptions | None) -> Path:
     """``rabc-out/<name>``, and ``rabc-out/<name>-sampled-Ts<TS>`` for a sampled-data run, so
-    that the two never write over each other."""
+    that the two never write over each other; a word the name already has is not repeated
+    (``ship-sampled`` at 0.1 s: ``rabc-out/ship-sampled-Ts0.1``)."""
     if sampled is None:
         return Path("rabc-out") / scenario.name
-    return Path("rabc-out") / f"{scenario.name}-sampled-Ts{sampled.Ts:g}"
+    words = [w.lower() for w in re.split(r"[-_]", scenario.name)]
+    extra = [w for w in ("sampled", f"Ts{sampled.Ts:g}") if w.lower() not in words]
+    return Path("rabc-out") / "-".join([scenario.name, *extra])
 
 
 def run(args) -> int:
@@ -174,7 +180,7 @@ def run(args) -> int:
         written.append("sampled_vs_continuous.png")
         print(f"continuous run: max|e| = {continuous.max_abs_error():.3e}")
     v = verdict(outcome, loop.law)
-    print(f"{scenario.name} {result.controller}: max|e| = {result.max_abs_error():.3e}; "
+    print(f"{scenario.name} {result.controller_label}: max|e| = {result.max_abs_error():.3e}; "
           f"{v.line()}")
     print(f"wrote {', '.join(written)} to {out} in {time.perf_counter() - t0:.1f} s")
     if not v.ok:

@@ -44,14 +44,12 @@ def _key(name: str) -> str:
     return re.sub(r"[-_\s]", "", name).lower()
 
 
-#: spelling-free key -> the type's name in :data:`CONTROLLER_TYPES`
-_BY_KEY = {_key(k): k for k in CONTROLLER_TYPES}
-
-
 def controller_type(name: str) -> str | None:
     """The :data:`CONTROLLER_TYPES` name written ``name`` (``"CF_RABC"``, ``"CF-RABC"``,
     ``"cf_rabc"`` are all ``"cf-rabc"``), or ``None`` when there is no such type."""
-    return _BY_KEY.get(_key(name)) if isinstance(name, str) else None
+    if not isinstance(name, str):
+        return None
+    return next((k for k in CONTROLLER_TYPES if _key(k) == _key(name)), None)
 
 
 def controller_spec(kind: str, **params: object) -> ControllerSpec:

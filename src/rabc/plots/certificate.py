@@ -82,7 +82,7 @@ def fig_certificate(result, cert, title: str | None = None) -> Figure:
         ax.grid(alpha=0.3)
     time_axis(ax3, t)
     verdict = "holds" if cert.ok else "fails"
-    label = result.controller.upper()
+    label = result.controller_label
     ax1.set_title(title or f"Lyapunov certificate{' of ' + label if label else ''}: {verdict} "
                   f"(worst slack of (57) {cert.worst_margin:.3g} at t = {cert.worst_time:.4g} s)")
     fig.tight_layout()

@@ -61,7 +61,7 @@ def fig_tracking_error(results, title: str = "Tracking error",
     shown = []
     for k, r in enumerate(results):
         m = r.window(*window) if window else slice(None)
-        ax.plot(r.time[m], r.error[m], color=f"C{k}", lw=1.0, label=r.controller.upper())
+        ax.plot(r.time[m], r.error[m], color=f"C{k}", lw=1.0, label=r.controller_label)
         shown.append(r.error[m])
         if log_panel:
             tiny = np.finfo(float).tiny
@@ -180,7 +180,7 @@ def fig_error_panels(results,
         r = results[k]
         ax.plot(r.time, r.error, color=f"C{k}", lw=1.0)
         ax.grid(alpha=0.3)
-        scaled_yaxis(ax, r.error, f"{r.controller.upper()}: e")
+        scaled_yaxis(ax, r.error, f"{r.controller_label}: e")
         time_axis(ax, r.time)
         if k < len(results) - cols:
             ax.set_xlabel("")
@@ -200,7 +200,7 @@ def fig_error_zoom(results, zoom: tuple[float, float] = (50, 80),
     fig, axes = figure(2, 1, height=2.6)
     ax, sub = axes[:, 0]
     for k, r in enumerate(results):
-        ax.plot(r.time, r.error, color=f"C{k}", lw=1.0, label=r.controller.upper())
+        ax.plot(r.time, r.error, color=f"C{k}", lw=1.0, label=r.controller_label)
         m = r.window(*zoom)
         sub.plot(r.time[m], r.error[m], color=f"C{k}", lw=0.9)
     ax.axvspan(*zoom, color="0.85", alpha=0.5, lw=0, label=f"{zoom[0]:g}–{zoom[1]:g} s, below")
@@ -242,6 +242,6 @@ def fig_result(result, title: str | None = None) -> Figure:
         ax.grid(alpha=0.3)
     time_axis(ax2, result.time)
     status = "" if result.success else f" (stopped: {result.status.label})"
-    ax0.set_title(title or f"{result.controller.upper()}{status}")
+    ax0.set_title(title or f"{result.controller_label}{status}")
     fig.tight_layout()
     return fig

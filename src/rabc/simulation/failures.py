@@ -116,7 +116,7 @@ def describe_failure(loop, t_fail: float, t_last: float, s: np.ndarray, P: np.nd
                     hi = mid
         what = first_bad(hi)
         return Status.NONFINITE, (f"{what} became NaN or Inf at t = {hi:.6g} s; the integrator "
-                                  f"stopped at t = {t_fail:.6g} s ({flag}); try {TRY}")
+                                  f"stopped at t = {t_fail:.6g} s ({flag})")
     largest = largest_state(loop, t_last, s)
     if "RHSFUNC" in flag:
         return Status.NONFINITE, (

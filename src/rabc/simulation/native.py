@@ -93,9 +93,9 @@ def _notice(message: str, *, again: bool = False) -> None:
 def _outside_rabc() -> int:
     """The ``stacklevel`` of the first frame outside the rabc package (as ``warnings.warn``
     counts them from ``_notice``)."""
-    root = str(Path(__file__).resolve().parents[1])
+    root = Path(__file__).resolve().parents[1]
     frame, level = sys._getframe(2), 2  # the caller of _notice
-    while frame is not None and frame.f_code.co_filename.startswith(root):
+    while frame is not None and root in Path(frame.f_code.co_filename).resolve().parents:
         frame, level = frame.f_back, level + 1
     return level
 

@@ -19,6 +19,7 @@ import numpy as np
 
 from .. import plots
 from .._io import atomic_write_text
+from ..design.law import design_label
 from .metrics import Metrics, integral
 from .metrics import metrics as _metrics
 from .options import SampledOptions, SimOptions
@@ -153,6 +154,11 @@ class Result:
     extra: Mapping[str, Mapping[str, np.ndarray]] = field(default_factory=dict)
 
     @property
+    def controller_label(self) -> str:
+        """:attr:`controller` as messages, reports and figures show it (``"CF-RABC"``)."""
+        return design_label(self.controller)
+
+    @property
     def success(self) -> bool:
         """The run reached ``t_final``."""
         return self.status == Status.SUCCESS
@@ -228,16 +234,37 @@ class Result:
         return _metrics(self, windows)
 
     # -- export ----------------------------------------------------------------------------
-    def to_csv(self, path, names: Sequence[str] | None = None) -> None:
-        """Write ``time`` and the signals (all, or ``names``) as CSV, atomically."""
+    def to_csv(self, path, names: Sequence[str] | None = None,
+               headers: Mapping[str, str] | None = None) -> None:
+        """Write ``time`` and the signals (all, or ``names``) as CSV, atomically; ``headers``
+        renames columns (e.g. :meth:`plant_headers`)."""
         names = list(names or self.signals)
+        headers = headers or {}
         buf = io.StringIO()
         w = csv.writer(buf)
-        w.writerow(["time", *names])
+        w.writerow(["time", *(headers.get(nm, nm) for nm in names)])
         cols = np.column_stack([self.time, *[self.signals[nm] for nm in names]])
         for row in cols:
             w.writerow([repr(float(x)) for x in row])
         atomic_write_text(path, buf.getvalue())
+
+    def plant_headers(self, state_names: Sequence[str]) -> dict[str, str]:
+        """Column names with the plant's own state names: ``x1 … xn`` (and ``x1_meas …`` of a
+        sampled run) become ``state_names``' entries; a state whose name another signal
+        already has keeps its positional columns.
+
+        >>> z = np.zeros(1)
+        >>> Result(z, {"x1": z, "x2": z, "x3": z, "u": z}).plant_headers(["psi", "u", "x3"])
+        {'x1': 'psi'}
+        """
+        out: dict[str, str] = {}
+        for i, nm in enumerate(state_names):
+            old = f"x{i + 1}"
+            pairs = [(old + sfx, nm + sfx) for sfx in ("", "_meas") if old + sfx in self.signals]
+            if nm != old and not any(new in self.signals or new in out.values()
+                                     for _, new in pairs):
+                out.update(pairs)
+        return out
 
     def __repr__(self) -> str:
         status = "ok" if self.success else f"{self.status.label}: {self.message}"

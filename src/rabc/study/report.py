@@ -23,6 +23,7 @@ from pathlib import Path
 
 from .._io import atomic_write_text
 from ..analysis.outcome import Outcome
+from ..design.law import design_label
 from ..simulation.result import Result
 from .common import WINDOWS
 
@@ -91,7 +92,7 @@ def _less(a: float, b: float) -> bool:
 
 
 def _name(c: str) -> str:
-    return c.upper()
+    return design_label(c)
 
 
 def _smallest(res: Mapping[str, Result], best: str, others: Sequence[str],

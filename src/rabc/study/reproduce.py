@@ -20,6 +20,7 @@ from typing import TYPE_CHECKING
 from .. import plots
 from .._io import ensure_writable_dir
 from ..analysis.outcome import Outcome, certified
+from ..design.law import design_label
 from ..errors import InputError
 from ..simulation.closedloop import ClosedLoop
 from ..simulation.metrics import write_metrics_csv
@@ -77,7 +78,7 @@ def run_example(example: int, controllers: Iterable[str] | None = None,
     out = {}
     for name in names:
         if progress:
-            progress(f"Example {example}: {name.upper()}")
+            progress(f"Example {example}: {design_label(name)}")
         loop = mod.loop(name)
         if loops is not None:
             loops[name] = loop
