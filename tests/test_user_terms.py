@@ -197,20 +197,24 @@ def test_a_diverging_sampled_run_says_what_diverged_and_prints_nothing(capsys):
     assert "try a smaller Ts, lower gains k or adaptation rates" in res.message
 
 
-def test_a_sampled_run_that_diverges_later_names_its_period(capsys):
-    """Example 1 with an unmodelled ``x^5`` at Ts = 0.08 s escapes in finite time; the
-    period named is the first that fails: the run to its start succeeds."""
+@pytest.mark.parametrize("Ts, t_fail", [(0.08, 1.76), (0.1, 1.9)])
+def test_a_sampled_run_that_diverges_later_names_its_period(capsys, Ts, t_fail):
+    """Example 1 with an unmodelled ``x^5`` escapes in finite time at these Ts; the period
+    named is the first that fails: a run to its start succeeds, and the failed run keeps every
+    sample up to it (at Ts = 0.1 s the runs are integrated two periods at a time, and the
+    failing pair's first period is kept)."""
     text = edit(short("example1"), 'disturbance = ["d_amp * sin(t)"]', 'disturbance = ["x1^5"]')
     loop = loads(text, "escape.toml").loop()
     capsys.readouterr()
-    res = rabc.simulate_sampled(loop, 2.0, Ts=0.08, plant_integrator="cvodes")
+    res = rabc.simulate_sampled(loop, 2.0, Ts=Ts, plant_integrator="cvodes")
     assert capsys.readouterr().err == ""
     assert res.status == rabc.Status.INTEGRATOR_FAILURE
-    assert res.message.startswith("plant integrator failed in the sample period from "
-                                  "t = 1.76 s to 1.84 s"), res.message
-    before = rabc.simulate_sampled(loop, 1.76, Ts=0.08, plant_integrator="cvodes", truncate=True)
-    assert before.success and before.time[-1] == pytest.approx(1.76)
-    assert res.time[-1] == pytest.approx(1.76)
+    assert res.message.startswith(f"plant integrator failed in the sample period from "
+                                  f"t = {t_fail:g} s to {t_fail + Ts:g} s"), res.message
+    before = rabc.simulate_sampled(loop, t_fail, Ts=Ts, plant_integrator="cvodes", truncate=True)
+    assert before.success and before.time[-1] == pytest.approx(t_fail)
+    assert res.time[-1] == pytest.approx(t_fail)
+    np.testing.assert_array_equal(res.signals["x1"], before.signals["x1"])
 
 
 def test_the_cli_on_a_diverging_sampled_run_writes_a_few_lines(tmp_path):

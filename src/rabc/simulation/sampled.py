@@ -293,8 +293,11 @@ def simulate_sampled(loop, t_final: float = T_FINAL, *, params: ParamValues | No
                    [Sk.reshape(-1, order="F"), Yk.reshape(-1, order="F")])
         except RuntimeError as exc:
             status = Status.INTEGRATOR_FAILURE
-            message = _failed_period(loop, eng.period(o), s, W, c, k0, o, n + nxi,
-                                     cvodes_flag(str(exc)))
+            message, Sj, Yj = _failed_period(loop, eng.period(o), s, W, c, k0, o, n + nxi,
+                                             cvodes_flag(str(exc)))
+            S_cols.append(Sj)  # the periods before it are kept
+            Y_cols.append(Yj)
+            k0 += Sj.shape[1]
             break
         bad = ~np.isfinite(Sk[:n + nxi]) | (np.abs(Sk[:n + nxi]) > o.state_bound)
         if bad.any():
@@ -327,21 +330,28 @@ def simulate_sampled(loop, t_final: float = T_FINAL, *, params: ParamValues | No
 
 
 def _failed_period(loop, G: ca.Function, s: np.ndarray, W: np.ndarray, c: np.ndarray, k0: int,
-                   o: SampledOptions, ns: int, flag: str) -> str:
-    """The message of a plant integration that failed in the periods from ``k0`` on (state
-    ``s`` at ``k0``): the period in which it fails, found one period at a time, and the largest
-    state at its start."""
-    k = k0
+                   o: SampledOptions, ns: int, flag: str) -> tuple[str, np.ndarray, np.ndarray]:
+    """A plant integration that failed in the periods from ``k0`` on (state ``s`` at ``k0``):
+    the period in which it fails, found one period at a time, as ``(message, states,
+    outputs)``, the message naming that period and the largest state at its start, the
+    states and outputs those of the periods before it."""
+    S, Y = [], []
     for j in range(W.shape[1]):
         try:
             with quiet():
-                s_next = np.asarray(G(s, W[:, j], c)[0]).ravel()
+                s_next, y = (np.asarray(v).ravel() for v in G(s, W[:, j], c))
         except RuntimeError:
             break
-        s, k = s_next, k0 + j + 1
-    return (f"plant integrator failed in the sample period from t = {k * o.Ts:.6g} s to "
-            f"{(k + 1) * o.Ts:.6g} s ({flag}); {largest_state(loop, k * o.Ts, s[:ns])}; the "
-            f"sampled loop is likely unstable there (try a smaller Ts, {TRY})")
+        s = s_next
+        S.append(s_next)
+        Y.append(y)
+    k = k0 + len(S)
+    message = (f"plant integrator failed in the sample period from t = {k * o.Ts:.6g} s to "
+               f"{(k + 1) * o.Ts:.6g} s ({flag}); {largest_state(loop, k * o.Ts, s[:ns])}; "
+               f"the sampled loop is likely unstable there (try a smaller Ts, {TRY})")
+    ny = G.size1_out(1)
+    return (message, np.array(S).T.reshape(s.size, len(S)),
+            np.array(Y).T.reshape(ny, len(Y)))
 
 
 def _assemble(loop, eng: _Engine, N: int, o: SampledOptions, s0, S, Y, pp, P, n,
