@@ -258,3 +258,32 @@ def test_the_cli_prints_the_notice_as_one_line(tmp_path):
     assert len(lines) == 1 and lines[0].startswith("rabc simulate: warning: SUNDIALS CVODES "
                                                    "was not found: "), p.stderr
     assert "NativeIntegratorWarning" not in p.stderr and ".py:" not in p.stderr
+
+
+def test_quiet_holds_only_its_own_threads_output_and_restores_stderr(capsys):
+    import threading
+
+    from rabc.simulation.failures import quiet
+
+    real = sys.stderr
+    with quiet():
+        sys.stderr.write("kept\n")  # a block that ends normally passes it on
+    with pytest.raises(RuntimeError), quiet():
+        sys.stderr.write("dropped\n")
+        raise RuntimeError
+    go, inside = threading.Event(), threading.Event()
+
+    def other():  # writes while the main thread is inside a block
+        inside.wait()
+        sys.stderr.write("other thread\n")
+        go.set()
+
+    t = threading.Thread(target=other)
+    t.start()
+    with pytest.raises(RuntimeError), quiet():
+        inside.set()
+        go.wait()
+        raise RuntimeError
+    t.join()
+    assert sys.stderr is real
+    assert capsys.readouterr().err == "kept\nother thread\n"

@@ -13,6 +13,7 @@ import io
 import math
 import re
 import sys
+import threading
 from collections.abc import Iterator, Mapping, Sequence
 
 import numpy as np
@@ -26,17 +27,52 @@ __all__ = ["check_states", "cvodes_flag", "describe_failure", "largest_state", "
 TRY = "lower gains k or adaptation rates (Gamma, gamma), or an x0 nearer y_d(0)"
 
 
+class _Held:
+    """``sys.stderr`` while a :func:`quiet` block runs: what a thread inside one writes is held
+    for that block, what any other thread writes goes to the stream it replaced."""
+
+    def __init__(self, stream) -> None:
+        self.stream, self.local, self.depth = stream, threading.local(), 0
+
+    def write(self, text: str) -> int:
+        held = getattr(self.local, "held", None)
+        return (held if held is not None else self.stream).write(text)
+
+    def flush(self) -> None:
+        if getattr(self.local, "held", None) is None:
+            self.stream.flush()
+
+    def __getattr__(self, name: str):
+        return getattr(self.stream, name)
+
+
+_HOLD_LOCK = threading.Lock()
+
+
 @contextlib.contextmanager
 def quiet() -> Iterator[None]:
     """Hold back what CasADi prints during the block (it writes through Python's
     ``sys.stderr``: the numeric inputs of every nested Function a failure passes through,
     kilobytes of them, and SUNDIALS' notices): dropped when the block raises (the failure is
-    described in words instead), passed on when it does not."""
-    held = io.StringIO()
-    with contextlib.redirect_stderr(held):
+    described in words instead), passed on when it does not. Other threads' output is not
+    touched."""
+    with _HOLD_LOCK:
+        if not isinstance(sys.stderr, _Held):
+            sys.stderr = _Held(sys.stderr)
+        proxy = sys.stderr
+        proxy.depth += 1
+    outer, proxy.local.held = getattr(proxy.local, "held", None), io.StringIO()
+    try:
         yield
-    if held.getvalue():
-        sys.stderr.write(held.getvalue())
+        text = proxy.local.held.getvalue()
+    finally:
+        proxy.local.held = outer
+        with _HOLD_LOCK:
+            proxy.depth -= 1
+            if proxy.depth == 0 and sys.stderr is proxy:
+                sys.stderr = proxy.stream
+    if text:
+        sys.stderr.write(text)
 
 
 def user_names(loop, names: Sequence[str]) -> list[str]:
