@@ -55,7 +55,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ..design.registry import CONTROLLER_TYPES
+from ..design.registry import CONTROLLER_TYPES, controller_type
 from ..errors import InputTypeError, ParameterError
 from ..model.delta import Delta
 from ..simulation.metrics import check_windows
@@ -318,7 +318,7 @@ class Scenario:
                 got = f"{len(phi)} entries" if isinstance(phi, list) else kind(phi)
                 raise C.err(path + ("phi",), f"must be an array of order = {n} expressions "
                                              f"(its regressor entry in each step), got {got}")
-            rows = [stepwise(C, e, path + ("phi", i), i, states, ("t",),
+            rows = [stepwise(C, e, path + ("phi", i), i, states, ("t", *self.constants),
                              f"regressor φ_{i + 1}", last_sees_all=False)
                     for i, e in enumerate(phi)]
             thetas.append(_Theta(nm, true, lo, hi, tuple(rows)))
@@ -352,7 +352,9 @@ class Scenario:
         if "type" not in ctl:
             raise C.err(path, f"missing key 'type' in [controller] (one of "
                               f"{', '.join(CONTROLLER_TYPES)})")
-        ctype = C.string(ctl["type"], path + ("type",), tuple(CONTROLLER_TYPES))
+        ctype = controller_type(C.string(ctl["type"], path + ("type",)))  # any spelling
+        if ctype is None:
+            C.string(ctl["type"], path + ("type",), tuple(CONTROLLER_TYPES))  # the refusal
         hints, valid, required = spec_info(CONTROLLER_TYPES[ctype])
         fields = {}
         if valid is not None:
