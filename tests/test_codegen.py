@@ -4,6 +4,7 @@ and templates that render completely."""
 import re
 import shutil
 import subprocess
+from importlib.resources import files as package_files
 
 import casadi as ca
 import numpy as np
@@ -23,6 +24,7 @@ from rabc import (
 from rabc.cli import main
 from rabc.deploy import CFLAGS
 from rabc.deploy.codegen import MAX_STATEMENTS
+from rabc.scenarios import load
 from rabc.study import example1, example2
 
 gcc = shutil.which("gcc")
@@ -42,8 +44,14 @@ def build(folder, target):
 
 def replay(exe, rows) -> np.ndarray:
     """Run the replay program; it prints 17 significant digits, which round-trip a double."""
+    return replay_args(exe, rows, [])
+
+
+def replay_args(exe, rows, args) -> np.ndarray:
+    """:func:`replay` with command-line arguments."""
     text = "\n".join(" ".join(repr(float(v)) for v in row) for row in rows) + "\n"
-    out = subprocess.run([str(exe)], input=text, capture_output=True, text=True, check=True)
+    out = subprocess.run([str(exe), *args], input=text, capture_output=True, text=True,
+                         check=True)
     return np.array([[float(v) for v in line.split()] for line in out.stdout.splitlines()])
 
 
@@ -58,6 +66,29 @@ def assert_bitwise_equal(a, b, what):
 @pytest.fixture(scope="module")
 def loop2():
     return example2.loop("rabc")
+
+
+def sampled_scenario(folder, Ts=0.1, method="rk4"):
+    """Example 2's plant with gains for a slow digital controller, at ``sample_time = Ts``
+    (stable at 10 Hz: the paper's k = [200, 20] is for 1 kHz), over 20 s."""
+    text = (package_files("rabc.scenarios") / "example2.toml").read_text()
+    for old, new in (('name = "example2"', 'name = "slow-rig"'),
+                     ("k = [200.0, 20.0]", "k = [4.0, 2.0]"), ("Gamma = 80.0", "Gamma = 1.0"),
+                     ("gamma = [15.0, 7.0]", "gamma = [1.0, 1.0]"), ("M = 50.0", "M = 1.0"),
+                     ("t_final = 80.0", f't_final = 20.0\nsample_time = {Ts!r}\n'
+                                        f'method = "{method}"')):
+        assert old in text, old
+        text = text.replace(old, new)
+    path = folder / "slow-rig.toml"
+    path.write_text(text)
+    return path
+
+
+def sampled_run(path):
+    """The scenario's own sampled-data run: its samples (t, x_meas, v_cmd, xi)."""
+    res = load(str(path)).simulate().result
+    assert res.success, res.message
+    return res.extra["samples"]
 
 
 @needs_gcc
@@ -84,6 +115,157 @@ def test_c_step_equals_python_over_a_full_sampled_run_of_example2(loop2, tmp_pat
     stepped = np.array(stepped)
     assert_bitwise_equal(c_out, stepped, "C vs the Python stepping object")
     assert_bitwise_equal(c_out, py_run, "C vs the sampled run")
+
+
+@needs_gcc
+@pytest.mark.parametrize("Ts", [0.1, 0.01])
+def test_the_export_runs_at_the_scenarios_sample_time_bit_for_bit(tmp_path, capsys, Ts):
+    """A scenario with sample_time = Ts (and method rk4): the export's Ts and method are the
+    file's, and its replay equals the scenario's sampled run and the stepping controller."""
+    path = sampled_scenario(tmp_path, Ts)
+    out = tmp_path / "export"
+    assert main(["export-c", str(path), "--out", str(out), "--no-report"]) == 0
+    assert (f"sample time Ts = {Ts:g} s, from the scenario file's sample_time; method rk4"
+            in capsys.readouterr().out)
+    header, readme = (out / "rabc.h").read_text(), (out / "README.md").read_text()
+    assert (f"#define RABC_TS   {Ts!r}  /* sample period of this export (s), from the "
+            "scenario file's sample_time */") in header
+    assert f"Sample period: RABC_TS = {Ts!r} s, from the scenario file's sample_time." in header
+    assert (f"Sample period `Ts` = {Ts!r} s (`RABC_TS`), from the scenario file's "
+            "sample_time; method rk4.") in readme.split("## Resources")[1]
+    assert "by rk4 with the inputs held" in readme
+    s = sampled_run(path)
+    assert s["t"].size == round(20.0 / Ts) and s["t"][1] == Ts
+    c_out = replay(build(out, "replay"), np.column_stack([s["t"], s["x_meas"]]))
+    assert_bitwise_equal(c_out, np.column_stack([s["v_cmd"], s["xi"][1:]]),
+                         f"C at Ts = {Ts} vs the scenario's sampled run")
+    sc = load(str(path))
+    ctrl = ControllerRuntime.from_loop(sc.loop(), sc.sampled.discretisation)
+    stepped = np.array([[ctrl.step(t, x), *ctrl.state]
+                        for t, x in zip(s["t"], s["x_meas"], strict=True)])
+    assert_bitwise_equal(c_out, stepped, f"C at Ts = {Ts} vs the Python stepping object")
+
+
+@needs_gcc
+def test_the_sample_time_option_overrides_the_scenarios(tmp_path, capsys):
+    path = sampled_scenario(tmp_path, 0.1, "euler")
+    out = tmp_path / "export"
+    assert main(["export-c", str(path), "--out", str(out), "--no-report",
+                 "--sample-time", "0.05", "--method", "rk4"]) == 0
+    assert ("sample time Ts = 0.05 s, from the --sample-time option; method rk4"
+            in capsys.readouterr().out)
+    header = (out / "rabc.h").read_text()
+    assert ("#define RABC_TS   0.05  /* sample period of this export (s), from the "
+            "--sample-time option */") in header
+    assert "from the --sample-time option; method rk4." in (out / "README.md").read_text()
+    sc = load(str(path))
+    T = np.arange(100) * 0.05
+    X = np.column_stack([0.3 * np.sin(T), 0.3 * np.cos(T)])
+    c_out = replay(build(out, "replay"), np.column_stack([T, X]))
+    ctrl = ControllerRuntime.from_loop(sc.loop(), Discretisation(0.05, "rk4"))
+    py = np.array([[ctrl.step(t, x), *ctrl.state] for t, x in zip(T, X, strict=True)])
+    assert_bitwise_equal(c_out, py, "C at the option's Ts vs the Python stepping object")
+    # a scenario without sample_time: rabc's default, said so
+    assert main(["export-c", "example2", "--out", str(tmp_path / "ex2"), "--no-report"]) == 0
+    assert ("sample time Ts = 0.001 s, from rabc's default: the scenario sets no sample_time"
+            in capsys.readouterr().out)
+    assert "#define RABC_TS   0.001  /* sample period of this export (s), from rabc's default" \
+        in (tmp_path / "ex2" / "rabc.h").read_text()
+
+
+RESET_C = r"""
+#include <stdio.h>
+#include <stdlib.h>
+#include "rabc.h"
+
+#define NIN (1 + RABC_N)
+#define MAXROWS 4096
+
+static double rows[MAXROWS][NIN];
+
+/* One run over the rows at the times t + shift, printing v and the state after each sample;
+ * returns 1 if a sample failed. */
+static int run(rabc_controller *ctl, int nrows, double shift) {
+  rabc_work work;
+  double v;
+  int k, i;
+  for (k = 0; k < nrows; ++k) {
+    if (rabc_sample(ctl, rows[k][0] + shift, rows[k] + 1, rabc_p_default, RABC_TS, &v, &work))
+      return 1;
+    printf("%.17g", v);
+    for (i = 0; i < RABC_NXI; ++i) printf(" %.17g", ctl->xi[i]);
+    printf("\n");
+  }
+  return 0;
+}
+
+/* usage: reset T0 < rows (lines "t x_1 ... x_n"). Three runs of the rows, each after
+ * rabc_reset: at t0 = 0, again at t0 = 0 (a restart after a run), and at the times t + T0
+ * with the time origin t0 = T0. */
+int main(int argc, char **argv) {
+  rabc_controller ctl;
+  double t0 = argc > 1 ? strtod(argv[1], NULL) : 0.0;
+  int n = 0, i;
+  while (n < MAXROWS) {
+    for (i = 0; i < NIN; ++i)
+      if (scanf("%lf", &rows[n][i]) != 1) break;
+    if (i < NIN) break;
+    ++n;
+  }
+  rabc_reset(&ctl, 0.0);
+  if (run(&ctl, n, 0.0)) return 1;
+  rabc_reset(&ctl, 0.0);
+  if (run(&ctl, n, 0.0)) return 1;
+  rabc_reset(&ctl, t0);
+  return run(&ctl, n, t0);
+}
+"""
+
+
+@needs_gcc
+def test_reset_restarts_the_controller_and_sets_its_time_origin(loop2, tmp_path):
+    """rabc_reset(&ctl, t0): the state back to rabc_xi0 and the step at t − t0, so that a
+    controller restarted at t0 of the caller's clock runs as a fresh one started at 0."""
+    export_c(loop2.law, tmp_path, reference=loop2.reference, report=False)
+    header = (tmp_path / "rabc.h").read_text()
+    assert "void rabc_reset(rabc_controller *ctl, double t0);" in header
+    assert "Time: t is the time since the controller started, in seconds." in header
+    assert "delta(t) = delta_a3 / (delta_a1 t^2 + delta_a2)" in header
+    readme = (tmp_path / "README.md").read_text()
+    assert "## Time and reset" in readme and "`δ(t) = delta_a3 / (delta_a1 t² + delta_a2)`" \
+        in readme
+    (tmp_path / "reset.c").write_text(RESET_C)
+    exe = build(tmp_path, "reset")
+    T0 = 1234.5678  # a board clock that reads 20 min when the controller is engaged
+    T = np.arange(3000) * 1e-3
+    X = np.column_stack([0.5 * np.sin(T), 0.5 * np.cos(T)])
+    out = replay_args(exe, np.column_stack([T, X]), [repr(T0)])
+    assert out.shape == (3 * 3000, 6)
+    first, again, shifted = out[:3000], out[3000:6000], out[6000:]
+
+    def fresh(times):
+        ctrl = ControllerRuntime(loop2.law, reference=loop2.reference)
+        return np.array([[ctrl.step(t, x), *ctrl.state] for t, x in zip(times, X, strict=True)])
+
+    assert_bitwise_equal(first, fresh(T), "C from rabc_reset(&ctl, 0) vs a fresh start")
+    assert_bitwise_equal(again, first, "C restarted with rabc_reset after a run vs the first")
+    # the step sees (t + T0) - T0, computed in double as the C code does
+    assert_bitwise_equal(shifted, fresh((T + T0) - T0), "C at the time origin T0")
+    assert np.abs(shifted - first).max() < 1e-6 * np.abs(first).max()  # t + T0 - T0 ≈ t
+    # without the origin the step would see the clock: delta(t) and y_d far from their start
+    unshifted = fresh(T + T0)
+    assert np.abs(unshifted[:, 0] - shifted[:, 0]).max() > 1.0
+    # the Python stepping controller has the same reset
+    ctrl = ControllerRuntime(loop2.law, reference=loop2.reference)
+    for t, x in zip(T[:100], X, strict=False):
+        ctrl.step(t, x)
+    ctrl.reset(t0=T0)
+    py = np.array([[ctrl.step(t, x), *ctrl.state] for t, x in zip(T + T0, X, strict=True)])
+    assert_bitwise_equal(shifted, py, "C vs ControllerRuntime.reset(t0=T0)")
+    # replay takes the time origin as its argument
+    replayed = replay_args(build(tmp_path, "replay"), np.column_stack([T + T0, X]),
+                           [repr(T0)])
+    assert_bitwise_equal(replayed, shifted, "replay T0 vs rabc_reset(&ctl, T0)")
 
 
 @needs_gcc
@@ -161,9 +343,18 @@ def test_the_templates_render_completely(loop2, tmp_path, inside):
     call = "ctl_step(t, x, xi, ctl_p_default" if inside else "ctl_step(t, x, xi, r, ctl_p_default"
     assert call in readme
     columns = "`t x_1 … x_n`" if inside else "`t x_1 … x_n r_0 … r_n`"
-    assert f"`replay` reads lines {columns} from stdin" in readme
+    assert f"`replay [t0]` reads lines {columns} from stdin" in readme
+    sample = ("ctl_sample(&ctl, t, x, ctl_p_default" if inside
+              else "ctl_sample(&ctl, t, x, r, ctl_p_default")
+    assert sample in readme and "ctl_reset(&ctl, t0);" in readme
+    assert ("Sample period `Ts` = 0.002 s (`CTL_TS`), from the discretisation given to the "
+            "export; method rk4.") in readme
     header = text["ctl.h"]
-    assert "#define CTL_TS   0.002" in header
+    assert ("#define CTL_TS   0.002  /* sample period of this export (s), from the "
+            "discretisation given to the export */") in header
+    assert ("int ctl_sample(ctl_controller *ctl, double t, const double x[CTL_N],\n"
+            f"    {'' if inside else 'const double r[CTL_NR], '}const double p[CTL_NP], "
+            "double Ts, double *v, ctl_work *work);") in header
     assert f"#define CTL_REFERENCE_INSIDE {int(inside)}" in header
     assert "#define CTL_NXI  5" in header and "#define CTL_NP   27" in header
     assert ("const double r[CTL_NR]" in header) is not inside

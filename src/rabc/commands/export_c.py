@@ -16,9 +16,11 @@ __all__ = [
     "add_export_options",
     "add_parser",
     "cli_errors",
+    "export_discretisation",
     "export_kwargs",
     "load_loop",
     "run",
+    "ts_line",
 ]
 
 PAPER = {"example1": 1, "example2": 2}
@@ -27,16 +29,49 @@ PAPER = {"example1": 1, "example2": 2}
 def load_loop(source: str, controller: str | None = None):
     """The closed loop of a scenario file or shipped scenario (``example1``, ``example2``).
 
-    Returns ``(loop, label)``. ``controller`` picks another of the paper's controllers of a
-    shipped example; a scenario file names its own in ``[controller]``.
+    Returns ``(loop, label, sampled)``: ``sampled`` is the scenario's
+    :class:`~rabc.SampledOptions` (its ``sample_time`` and ``method`` of ``[simulation]``), or
+    ``None`` when it sets no sample time. ``controller`` picks another of the paper's
+    controllers of a shipped example; a scenario file names its own in ``[controller]``.
     """
     if controller is not None:
         if source not in PAPER:
             raise InputError("--controller picks one of the paper's controllers of example1 "
                              "or example2; a scenario file names its own in [controller]")
-        return EXAMPLES[PAPER[source]].loop(controller), source
+        return EXAMPLES[PAPER[source]].loop(controller), source, None
     sc = load(source)
-    return sc.loop(), sc.name
+    return sc.loop(), sc.name, sc.sampled
+
+
+def export_discretisation(args, sampled) -> tuple[Discretisation, str]:
+    """The export's :class:`Discretisation` and where its ``Ts`` came from, in words.
+
+    ``--sample-time`` and ``--method`` override the scenario's ``sample_time`` and ``method``
+    (``sampled``, or ``None`` for a scenario without a sample time); the defaults are
+    :class:`Discretisation`'s.
+
+    Examples
+    --------
+    >>> import argparse
+    >>> from rabc import SampledOptions
+    >>> a = argparse.Namespace(sample_time=None, method=None, no_guard=False)
+    >>> export_discretisation(a, SampledOptions(Ts=0.1, method="rk4"))
+    (Discretisation(Ts=0.1, method='rk4', guard=True), "the scenario file's sample_time")
+    >>> a.sample_time = 0.02
+    >>> export_discretisation(a, SampledOptions(Ts=0.1))[1]
+    'the --sample-time option'
+    >>> a.sample_time = None
+    >>> export_discretisation(a, None)[1]
+    "rabc's default: the scenario sets no sample_time"
+    """
+    if args.sample_time is not None:
+        Ts, source = V.positive("--sample-time", args.sample_time), "the --sample-time option"
+    elif sampled is not None:
+        Ts, source = sampled.Ts, "the scenario file's sample_time"
+    else:
+        Ts, source = Discretisation.Ts, "rabc's default: the scenario sets no sample_time"
+    method = args.method or (sampled.method if sampled is not None else Discretisation.method)
+    return Discretisation(Ts=Ts, method=method, guard=not args.no_guard), source
 
 
 def add_export_options(p: argparse.ArgumentParser) -> None:
@@ -48,10 +83,12 @@ def add_export_options(p: argparse.ArgumentParser) -> None:
     p.add_argument("--controller", default=None,
                    help="which controller of the scenario (default: its RABC controller)")
     d = Discretisation()
-    p.add_argument("--sample-time", type=float, default=d.Ts, metavar="TS",
-                   help=f"sample period of the export (default {d.Ts:g} s)")
-    p.add_argument("--method", choices=METHODS, default=d.method,
-                   help=f"discretisation of the adaptation laws (default {d.method})")
+    p.add_argument("--sample-time", type=float, default=None, metavar="TS",
+                   help="sample period of the export (default: the scenario's sample_time, "
+                        f"or {d.Ts:g} s when it sets none)")
+    p.add_argument("--method", choices=METHODS, default=None,
+                   help="discretisation of the adaptation laws (default: the scenario's "
+                        f"method, or {d.method})")
     p.add_argument("--real", choices=REALS, default="double",
                    help="arithmetic of the code: double (default) or float (single precision "
                         "throughout)")
@@ -68,15 +105,22 @@ def add_export_options(p: argparse.ArgumentParser) -> None:
 
 def export_kwargs(args) -> tuple[object, dict]:
     """``(law, keyword arguments)`` of an export from the parsed options."""
-    V.positive("--sample-time", args.sample_time)
-    loop, label = load_loop(args.file, args.controller)
-    d = Discretisation(Ts=args.sample_time, method=args.method, guard=not args.no_guard)
+    if args.sample_time is not None:  # a bad option before the scenario is read
+        V.positive("--sample-time", args.sample_time)
+    loop, label, sampled = load_loop(args.file, args.controller)
+    d, ts_source = export_discretisation(args, sampled)
     kw = dict(reference=None if args.reference_input else loop.reference, discretisation=d,
-              real=args.real, prefix=args.prefix, force=args.force, title=label,
-              report=not args.no_report)
+              ts_source=ts_source, real=args.real, prefix=args.prefix, force=args.force,
+              title=label, report=not args.no_report)
     if loop.law.init is not None:  # the controller's start from the scenario's x(0)
         kw["xi0"] = loop.initial_state()[loop.plant.system.n:]
     return loop.law, kw
+
+
+def ts_line(kw: dict) -> str:
+    """The line that tells the user the export's sample period and where it came from."""
+    d = kw["discretisation"]
+    return f"sample time Ts = {d.Ts:g} s, from {kw['ts_source']}; method {d.method}"
 
 
 def cli_errors(exc: ParameterError, out: str) -> ParameterError:
@@ -96,14 +140,17 @@ def add_parser(sub) -> argparse.ArgumentParser:
         epilog=exit_statuses("the export was written"),
         description="Write C99 source and a header for one sample of the controller "
                     "(inputs t, x and the controller state; outputs v and the next state), "
-                    "with an example 1 kHz loop, a replay check, a step benchmark, a Makefile "
-                    "and a README with the export's measured resources.")
+                    "and a reset that restarts it at a time origin, with an example loop at "
+                    "the sample rate, a replay check, a step benchmark, a Makefile and a "
+                    "README with the export's measured resources. The sample time is the "
+                    "scenario's sample_time unless --sample-time is given.")
     add_export_options(p)
     return p
 
 
 def run(args) -> int:
     law, kw = export_kwargs(args)
+    print(ts_line(kw), flush=True)
     if not args.no_report:
         print("compiling the export to measure its resources (--no-report skips this)",
               flush=True)

@@ -8,7 +8,7 @@ import sys
 from ..deploy.fmu import export_fmu
 from ..errors import ParameterError
 from ._exit import EXIT_CHECK_FAILED, exit_statuses
-from .export_c import add_export_options, cli_errors, export_kwargs
+from .export_c import add_export_options, cli_errors, export_kwargs, ts_line
 
 __all__ = ["add_parser", "run"]
 
@@ -29,6 +29,7 @@ def add_parser(sub) -> argparse.ArgumentParser:
 
 def run(args) -> int:
     law, kw = export_kwargs(args)
+    print(ts_line(kw), flush=True)
     if not args.no_report:
         print("compiling the step to measure its resources (--no-report skips this)",
               flush=True)

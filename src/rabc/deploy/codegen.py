@@ -2,13 +2,15 @@
 
 CasADi generates C99 for the step Function of :mod:`rabc.design.discrete` (the same graph the
 stepping object and the sampled-data simulation call). rabc adds a small documented
-interface, ``rabc_step()``, that passes caller-provided work arrays, the default parameters and
-initial state as constant data, a 1 kHz example loop, a replay program that checks a build
-against Python, a step benchmark, a Makefile and a README with the export's measured resources
-(:mod:`rabc.deploy.resources`); their text is in ``rabc/deploy/templates``. The generated code
-allocates nothing and keeps no state of its own: everything that changes lives in the caller's
-arrays. It is written in ``double`` or, for single-precision FPUs, in ``float`` throughout, and
-long generated bodies are cut into functions that a compiler handles in linear time.
+interface, ``rabc_step()``, that passes caller-provided work arrays; ``rabc_reset()`` and
+``rabc_sample()``, that keep a controller's state and its time origin in a caller-owned struct;
+the default parameters and initial state as constant data; an example loop at the sample
+rate, a replay program that checks a build against Python, a step benchmark, a Makefile and
+a README with the export's measured resources (:mod:`rabc.deploy.resources`); their text is
+in ``rabc/deploy/templates``. The generated code allocates nothing and keeps no state of its
+own: everything that changes lives in the caller's arrays. It is written in ``double`` or,
+for single-precision FPUs, in ``float`` throughout, and long generated bodies are cut into
+functions that a compiler handles in linear time.
 """
 
 from __future__ import annotations
@@ -175,6 +177,7 @@ def export_c(
     *,
     reference: Reference | None = None,
     discretisation: Discretisation | None = None,
+    ts_source: str | None = None,
     params: ParamValues | None = None,
     xi0=None,
     real: str = "double",
@@ -199,6 +202,10 @@ def export_c(
         ``Ts`` as an argument), the discretisation of the adaptation laws (see
         :mod:`rabc.design.discrete`) and whether the raw estimates are clipped to their
         projection sets after the step (default: ``Discretisation()``).
+    ts_source : str, optional
+        Where ``Ts`` came from, in words, for the header and the README (``rabc export-c``
+        says "the scenario file's sample_time" or "the --sample-time option"). Default:
+        the discretisation given, or rabc's default.
     params : mapping, optional
         Overrides of the controller parameters; the result is the constant
         ``<prefix>_p_default`` (the caller may pass any other vector).
@@ -235,7 +242,8 @@ def export_c(
     """
     out = check_folder(out, force)
     files, ctx = c_sources(law, reference=reference, discretisation=discretisation,
-                           params=params, xi0=xi0, real=real, prefix=prefix, title=title)
+                           ts_source=ts_source, params=params, xi0=xi0, real=real,
+                           prefix=prefix, title=title)
     resources = measure(files, ctx).markdown() if report else NOT_MEASURED
     files = {**files, "README.md": render_template("README.md", {**ctx.template_values(),
                                                                  "resources": resources})}
@@ -260,7 +268,7 @@ def check_folder(out, force: bool) -> Path:
 
 
 def c_sources(law: ControllerLaw, *, reference: Reference | None = None,
-              discretisation: Discretisation | None = None,
+              discretisation: Discretisation | None = None, ts_source: str | None = None,
               params: ParamValues | None = None, xi0=None, real: str = "double",
               prefix: str = "rabc", title: str = "") -> tuple[Mapping[str, str], ExportContext]:
     """The files of a C export, ``{name: text}``, and the context they were rendered with.
@@ -270,6 +278,9 @@ def c_sources(law: ControllerLaw, *, reference: Reference | None = None,
     """
     check_law_and_reference(law, reference)
     d = check_discretisation(discretisation)
+    if ts_source is None:
+        ts_source = ("the discretisation given to the export" if discretisation is not None
+                     else "rabc's default: no discretisation given")
     core = core_name(prefix)
     p = law.params.pack(params)
     xi_init = law.xi0 if xi0 is None else V.vector("xi0", xi0, law.n_states)
@@ -278,7 +289,8 @@ def c_sources(law: ControllerLaw, *, reference: Reference | None = None,
     ctx = ExportContext(law=law, discretisation=d, reference=reference,  # validated here,
                         p=tuple(float(v) for v in p),                 # before generating
                         xi0=tuple(float(v) for v in xi_init),
-                        real=real, prefix=prefix, title=title, sizes=FunctionSizes.of(fn))
+                        real=real, prefix=prefix, title=title, sizes=FunctionSizes.of(fn),
+                        ts_source=str(ts_source))
     src, hdr = generate(fn, real)
     values = ctx.template_values()
     files = {f"{core}.c": src, f"{core}.h": hdr}

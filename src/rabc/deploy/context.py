@@ -10,6 +10,7 @@ report (:mod:`rabc.deploy.resources`) and the FMU (:mod:`rabc.deploy.fmu`) read 
 from __future__ import annotations
 
 import re
+import textwrap
 from collections.abc import Mapping
 from dataclasses import dataclass
 
@@ -64,6 +65,13 @@ def _c_array(values: tuple[float, ...], real: str) -> str:
     return "{" + ", ".join(c_literal(v, real) for v in values) + "}" if values else "{0.0}"
 
 
+def _ascii(text: str) -> str:
+    """``text`` with the paper's symbols spelled out, for C comments."""
+    for sym, word in (("Θ̂", "Theta_hat"), ("δ", "delta"), ("²", "^2"), ("`", "")):
+        text = text.replace(sym, word)
+    return text
+
+
 def _macro(name: str) -> str:
     return re.sub(r"\W", "_", name)  # case kept: theta_min and Theta_min are different
 
@@ -108,6 +116,9 @@ class ExportContext:
         A line for the README and the header comment.
     sizes : FunctionSizes
         Of the generated step ``<prefix>_step_casadi``.
+    ts_source : str
+        Where ``discretisation.Ts`` came from, in words for the header and the README (e.g.
+        ``"the scenario file's sample_time"``).
     """
 
     law: ControllerLaw
@@ -119,6 +130,7 @@ class ExportContext:
     prefix: str
     title: str
     sizes: FunctionSizes
+    ts_source: str = "the discretisation given to the export"
 
     def __post_init__(self) -> None:
         check_real(self.real)
@@ -142,6 +154,19 @@ class ExportContext:
         """Bytes of one ``real``."""
         return 4 if self.real == "float" else 8
 
+    def time_uses(self) -> str:
+        """What the step evaluates at its time argument ``t``, as a sentence in Markdown."""
+        parts = []
+        if self.reference is not None:
+            parts.append(f"the reference `y_d(t) = {self.reference.text}` and its derivatives")
+        if "delta_a3" in self.law.params.names:
+            parts.append("`δ(t) = delta_a3 / (delta_a1 t² + delta_a2)` (plus `delta_min` when "
+                         "set), largest at `t = 0` and decaying, so that the robust term's "
+                         "gain `k_s Θ̂²/δ(t)` grows with `t`")
+        if not parts:
+            return "Nothing in this law depends on `t` (the reference is an input)."
+        return "The step evaluates at `t`: " + "; ".join(parts) + "."
+
     def template_values(self) -> Mapping[str, str]:
         """The substitutions of the export's templates, ``${name}`` → text."""
         law, P, PU, R = self.law, self.prefix, self.prefix.upper(), self.real
@@ -160,6 +185,8 @@ class ExportContext:
         sig = (f"int {P}_step({R} t, const {R} x[{PU}_N], "
                f"const {R} xi[{PU}_NXI], {r}const {R} p[{PU}_NP], {R} Ts,\n"
                f"    {R} *v, {R} xi_next[{PU}_NXI], {P}_work *work)")
+        sample_sig = (f"int {P}_sample({P}_controller *ctl, {R} t, const {R} x[{PU}_N],\n"
+                      f"    {r}const {R} p[{PU}_NP], {R} Ts, {R} *v, {P}_work *work)")
         args = ["&t", "x", "xi"] + ([] if ref else ["r"]) + ["p", "&Ts"]
         ref_stub = "" if ref else f"""
 /* The reference [y_d, y_d', ..., y_d^(n)] at t (replace with the rig's trajectory). */
@@ -168,15 +195,21 @@ static void read_reference({R} t, {R} r[{PU}_NR]) {{
   for (i = 0; i < {PU}_NR; ++i) r[i] = 0 * t;
 }}
 """
+        uses = self.time_uses()
         values = {
             "P": P, "PU": PU, "core": self.core, "n": n, "nxi": law.n_states, "nr": n + 1,
             "np": law.params.size, "Ts": c_literal(d.Ts, R), "method": d.method,
+            "Ts_source": self.ts_source,
+            "time_uses_c": "\n * ".join(textwrap.wrap(_ascii(uses), 88)),
+            "time_uses": uses,
             "samples": max(1, round(1.0 / d.Ts)), "real": R,
             "sz_arg": sz.sz_arg, "sz_res": sz.sz_res, "sz_iw": sz.sz_iw, "sz_w": sz.sz_w,
             "title": self.title, "law": law.name,
             "p_default": _c_array(self.p, R), "xi0": _c_array(self.xi0, R),
             "signature": sig,
             "signature_comment": sig.replace("\n", "\n *   "),
+            "sample_signature": sample_sig,
+            "sample_signature_comment": sample_sig.replace("\n", "\n *   "),
             "ref_comment": (f" * The reference y_d(t) = {ref_text} and its derivatives are "
                             "computed inside\n * the step from t." if ref else
                             f" * The caller passes the reference r = [y_d, y_d', ..., "

@@ -10,7 +10,8 @@ Variables (value references in this order): the parameter ``Ts``; the inputs ``x
 (and ``r[1] … r[n+1]`` = ``y_d, …, y_d^(n)`` when the reference is an input); the outputs
 ``v``, ``u_d`` and the estimates (``theta_hat[j]``, ``Theta_hat[i]``, ``eta_hat[j]``,
 1-based); the controller's parameters, tunable, one scalar per entry (``k[1]``,
-``Gamma[1]``, …) with the export's values as start values.
+``Gamma[1]``, …) with the export's values as start values; the parameter ``t0``, the
+controller's time origin (the step sees the simulation time minus ``t0``).
 """
 
 from __future__ import annotations
@@ -109,6 +110,9 @@ def fmu_variables(law: ControllerLaw, reference_input: bool) -> list[FmuVariable
         out += [V(f"{nm}[{j + 1}]", "parameter", "tunable",
                   f"controller parameter {nm}, entry {j + 1}", param=(nm, j))
                 for j in range(law.params.sizes[nm])]
+    out.append(V("t0", "parameter", "fixed",
+                 "time origin (s): the controller's time is the simulation time minus t0 "
+                 "(the reference and delta(t) are evaluated there)"))
     names = [v.name for v in out]
     if len(set(names)) != len(names):  # pragma: no cover - a law with clashing names
         raise InputError(f"FMU variable names are not unique: {names}")
@@ -144,7 +148,8 @@ def _model_description(variables: list[FmuVariable], ctx: ExportContext, sources
                  causality=var.causality, variability=var.variability)
         if var.causality == "parameter":
             a["initial"] = "exact"
-            start = Ts if var.param is None else float(p_values[var.param[0]][var.param[1]])
+            start = ({"Ts": Ts, "t0": 0.0}[var.name] if var.param is None
+                     else float(p_values[var.param[0]][var.param[1]]))
             real = f'<Real start="{float(start)!r}"/>'
         elif var.causality == "input":
             real = '<Real start="0.0"/>'
@@ -157,7 +162,8 @@ def _model_description(variables: list[FmuVariable], ctx: ExportContext, sources
     law = ctx.law.name
     head = attrs(fmiVersion="2.0", modelName=f"{law} controller ({ctx.title})",
                  guid=guid, description=f"the {law} controller step exported by rabc "
-                                        f"({ctx.discretisation.method}, {ctx.real})",
+                                        f"({ctx.discretisation.method}, {ctx.real}; Ts = "
+                                        f"{Ts:g} s from {ctx.ts_source})",
                  generationTool="rabc", variableNamingConvention="structured",
                  numberOfEventIndicators=0)
     cs = attrs(modelIdentifier=ctx.prefix, needsExecutionTool="false",
@@ -194,6 +200,7 @@ def export_fmu(
     *,
     reference: Reference | None = None,
     discretisation: Discretisation | None = None,
+    ts_source: str | None = None,
     params: ParamValues | None = None,
     xi0=None,
     real: str = "double",
@@ -230,7 +237,8 @@ def export_fmu(
                                          "binary: set CC, or install cc, gcc or clang (rabc "
                                          "export-c writes the C sources without one)")
     files, ctx = c_sources(law, reference=reference, discretisation=discretisation,
-                           params=params, xi0=xi0, real=real, prefix=prefix, title=title)
+                           ts_source=ts_source, params=params, xi0=xi0, real=real,
+                           prefix=prefix, title=title)
     resources = measure(files, ctx).markdown() if report else NOT_MEASURED
     files = {k: v for k, v in files.items()  # the FMU has its own
              if k not in ("main.c", "replay.c", "bench.c", "Makefile")}

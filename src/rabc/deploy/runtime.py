@@ -74,6 +74,9 @@ class ControllerRuntime:
         The flat parameter vector in use.
     lower, upper : ndarray
         The guard bounds of each controller state (``±inf`` where none).
+    t0 : float
+        The time origin (0 unless :meth:`reset` set another): :meth:`step` evaluates the
+        reference and ``δ(t)`` at ``t − t0``, the time since the controller started.
 
     Examples
     --------
@@ -90,6 +93,9 @@ class ControllerRuntime:
     True
     >>> ctrl.reset(); bool((ctrl.state == law.xi0).all())
     True
+    >>> ctrl.reset(t0=100.0)                # restart at t = 100 s of the caller's clock ...
+    >>> ctrl.step(100.0, [0.0, 0.0]) == v   # ... as at t = 0
+    True
     """
 
     def __init__(self, law: ControllerLaw, discretisation: Discretisation | None = None, *,
@@ -99,6 +105,7 @@ class ControllerRuntime:
         self.law = law
         self.discretisation = d = check_discretisation(discretisation)
         self.reference = reference
+        self.t0 = 0.0
         self.p = law.params.pack(params)
         self.xi0 = (law.xi0.copy() if xi0 is None
                     else V.vector("xi0", xi0, law.n_states)).astype(float)
@@ -152,7 +159,7 @@ class ControllerRuntime:
         return self._eval[with_r]
 
     def _load(self, t: float, x, yd_derivs) -> object:
-        self._t[0] = t
+        self._t[0] = t - self.t0  # the time since the start (t when t0 = 0, to the bit)
         if self._n > 1 and len(x) != self._n:
             raise ParameterError("x", f"x must have length n = {self._n}, got {len(x)}")
         try:
@@ -180,7 +187,8 @@ class ControllerRuntime:
         Parameters
         ----------
         t : float
-            The sample time (the reference and ``δ(t)`` are evaluated there).
+            The sample time; the reference and ``δ(t)`` are evaluated at ``t − t0``, the time
+            since the controller started (``t0`` = 0 unless :meth:`reset` set another).
         x : array_like, shape (n,)
             The measured state.
         yd_derivs : array_like, shape (n + 1,), optional
@@ -220,9 +228,15 @@ class ControllerRuntime:
     def state_names(self) -> list[str]:
         return list(self.law.state_names)
 
-    def reset(self, xi0=None) -> None:
-        """Return to the initial state (or to ``xi0``)."""
+    def reset(self, xi0=None, *, t0: float = 0.0) -> None:
+        """Restart: the initial state (or ``xi0``), and the time origin ``t0``.
+
+        Later steps at ``t`` evaluate the reference and ``δ(t)`` at ``t − t0``: a controller
+        restarted at ``t0`` of the caller's clock runs as one started at 0.
+        """
+        t0 = V.real("t0", t0)
         self._xi[:] = self.xi0 if xi0 is None else V.vector("xi0", xi0, self.law.n_states)
+        self.t0 = t0
 
     def __repr__(self) -> str:
         src = "reference" if self.reference is not None else "yd_derivs"

@@ -1,7 +1,10 @@
 /* fmu.c: the FMI 2.0 co-simulation interface of the ${law} controller (${title}),
  * written by rabc around the same ${P}_step() as its C export.
  *
- * The controller samples at t_k = t_start + k Ts. At a sample instant its outputs follow from
+ * The controller samples at t_k = t_start + k Ts. Its own time, the t of ${P}_step (the time
+ * since the controller started: the reference and delta(t) are evaluated there), is t_k - t0,
+ * with the parameter t0 (default 0: the simulation time). fmi2Reset restarts it: the state
+ * ${P}_xi0, the parameters their start values. At a sample instant its outputs follow from
  * the inputs set at that time (direct feedthrough: v, u_d and the estimates at (t_k, x_k,
  * xi_k)); fmi2DoStep over [t, t + h) then advances the controller state over every sample
  * in that interval, with the inputs held. Between samples the outputs hold their values.
@@ -28,7 +31,8 @@
 #define NY ${ny}
 #define VR_Y (VR_V + 1)
 #define VR_P (VR_Y + NY)
-#define NVR (VR_P + ${PU}_NP)
+#define VR_T0 (VR_P + ${PU}_NP)
+#define NVR (VR_T0 + 1)
 #define GUID "${guid}"
 #define OSZ_ARG ${osz_arg}
 #define OSZ_RES ${osz_res}
@@ -42,7 +46,7 @@ typedef struct {
   fmi2CallbackFunctions cb;
   char name[128];
   int mode, fresh;
-  double t0, time, Ts;
+  double t_start, time, Ts, t0; /* t0: the controller's time origin */
   long k;                        /* samples taken */
   ${real} x[${PU}_N], r[NR_IN > 0 ? NR_IN : 1];
   ${real} xi[${PU}_NXI], xi_next[${PU}_NXI], p[${PU}_NP];
@@ -61,8 +65,9 @@ static void say(const Instance *m, fmi2Status status, const char *message) {
 static void start(Instance *m) {
   m->mode = INSTANTIATED;
   m->fresh = 0;
-  m->t0 = m->time = 0.0;
+  m->t_start = m->time = 0.0;
   m->Ts = ${Ts_double};
+  m->t0 = 0.0;
   m->k = 0;
   memset(m->x, 0, sizeof m->x);
   memset(m->r, 0, sizeof m->r);
@@ -73,12 +78,12 @@ static void start(Instance *m) {
   memset(m->y, 0, sizeof m->y);
 }
 
-static double sample_time(const Instance *m) { return m->t0 + (double)m->k * m->Ts; }
+static double sample_time(const Instance *m) { return m->t_start + (double)m->k * m->Ts; }
 
 /* v, xi_next and the outputs at the pending sample, from the inputs as they are now; on a
  * failure (the ${P}_step code, or ${PU}_NONFINITE for the outputs) nothing is written. */
 static int evaluate(Instance *m) {
-  ${real} t = (${real})sample_time(m), Ts = (${real})m->Ts, y[NY];
+  ${real} t = (${real})(sample_time(m) - m->t0), Ts = (${real})m->Ts, y[NY];
   const casadi_real *arg[OSZ_ARG];
   casadi_real *res[OSZ_RES];
   int i, code;
@@ -149,7 +154,7 @@ fmi2Status fmi2SetupExperiment(fmi2Component c, fmi2Boolean toleranceDefined,
     say(m, fmi2Error, "fmi2SetupExperiment: the start time must be finite");
     return fmi2Error;
   }
-  m->t0 = m->time = startTime;
+  m->t_start = m->time = startTime;
   m->k = 0;
   m->fresh = 0;
   return fmi2OK;
@@ -193,7 +198,8 @@ fmi2Status fmi2GetReal(fmi2Component c, const fmi2ValueReference vr[], size_t nv
     else if (j < VR_V) value[i] = (fmi2Real)m->r[j - VR_R];
     else if (j == VR_V) value[i] = (fmi2Real)m->v;
     else if (j < VR_P) value[i] = (fmi2Real)m->y[j - VR_Y];
-    else if (j < NVR) value[i] = (fmi2Real)m->p[j - VR_P];
+    else if (j < VR_T0) value[i] = (fmi2Real)m->p[j - VR_P];
+    else if (j == VR_T0) value[i] = m->t0;
     else {
       say(m, fmi2Error, "fmi2GetReal: no variable with this value reference");
       return fmi2Error;
@@ -218,9 +224,15 @@ fmi2Status fmi2SetReal(fmi2Component c, const fmi2ValueReference vr[], size_t nv
         return fmi2Error;
       }
       m->Ts = value[i];
+    } else if (j == VR_T0) {
+      if (m->mode == STEPPING) {
+        say(m, fmi2Error, "t0 is set before the run starts (fmi2Reset restarts the controller)");
+        return fmi2Error;
+      }
+      m->t0 = value[i];
     } else if (j < VR_R) m->x[j - VR_X] = (${real})value[i];
     else if (j < VR_V) m->r[j - VR_R] = (${real})value[i];
-    else if (j >= VR_P && j < NVR) m->p[j - VR_P] = (${real})value[i];
+    else if (j >= VR_P && j < VR_T0) m->p[j - VR_P] = (${real})value[i];
     else {
       say(m, fmi2Error, "fmi2SetReal: the value reference is not an input or a parameter");
       return fmi2Error;

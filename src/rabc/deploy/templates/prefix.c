@@ -39,3 +39,17 @@ ${set_args}
   for (i = 0; i < ${PU}_NXI; ++i) xi_next[i] = work->xi_next[i];
   return ${PU}_OK;
 }
+
+void ${P}_reset(${P}_controller *ctl, ${real} t0) {
+  int i;
+  for (i = 0; i < ${PU}_NXI; ++i) ctl->xi[i] = ${P}_xi0[i];
+  ctl->t0 = t0;
+}
+
+${sample_signature} {
+  ${real} xi_next[${PU}_NXI];
+  int i, code = ${P}_step(t - ctl->t0, x, ctl->xi, ${ref_arg}p, Ts, v, xi_next, work);
+  if (code != ${PU}_OK) return code;
+  for (i = 0; i < ${PU}_NXI; ++i) ctl->xi[i] = xi_next[i];
+  return ${PU}_OK;
+}

@@ -20,6 +20,20 @@ ${ref_comment}
  * caller owns (one per thread), and ${P}_p_default / ${P}_xi0 are constant data.
  * xi and xi_next must not overlap.
  *
+ * Time: t is the time since the controller started, in seconds.
+ * ${time_uses_c}
+ * ${P}_step sees the t it is given; with a board's clock (which does not start at 0 when
+ * the controller does) use the controller record instead:
+ *
+ *   ${P}_reset(&ctl, t0);   start (or restart) at time t0 of the caller's clock: the state
+ *                          becomes ${P}_xi0 (the initial estimates) and the time starts at 0
+ *   ${sample_signature_comment};
+ *                          one sample at time t of that clock: ${P}_step at t - ctl->t0
+ *                          with ctl->xi, which on success advances to the next sample (on
+ *                          a failure ctl is left as it was)
+ *
+ * Sample period: ${PU}_TS = ${Ts} s, from ${Ts_source}.
+ *
  * Measured state, in the plant's own units (as the scenario names them):
 ${x_comment}
  *
@@ -35,7 +49,7 @@ ${state_comment}
 #define ${PU}_NXI  ${nxi}   /* controller states */
 #define ${PU}_NR   ${nr}   /* reference entries [y_d, ..., y_d^(n)] */
 #define ${PU}_NP   ${np}  /* parameters */
-#define ${PU}_TS   ${Ts}  /* sample period of this export (s) */
+#define ${PU}_TS   ${Ts}  /* sample period of this export (s), from ${Ts_source} */
 #define ${PU}_SZ_ARG ${sz_arg}
 #define ${PU}_SZ_RES ${sz_res}
 #define ${PU}_SZ_IW  ${sz_iw}
@@ -70,5 +84,20 @@ extern const ${real} ${P}_p_default[${PU}_NP];
 extern const ${real} ${P}_xi0[${PU}_NXI];
 
 ${signature};
+
+/* A controller between samples, owned by the caller (one per controller): its state at the
+ * next sample and its time origin. */
+typedef struct {
+  /* the controller state at the next sample (see above) */
+  ${real} xi[${PU}_NXI];
+  /* the time origin: the step sees the time t - t0 */
+  ${real} t0;
+} ${P}_controller;
+
+/* Start, or restart, the controller at time t0 of the caller's clock (see above). */
+void ${P}_reset(${P}_controller *ctl, ${real} t0);
+
+/* One sample at time t of the caller's clock (see above); the return value is ${P}_step's. */
+${sample_signature};
 
 #endif /* ${PU}_H */
