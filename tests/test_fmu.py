@@ -8,7 +8,7 @@ import zipfile
 import casadi as ca
 import numpy as np
 import pytest
-from test_codegen import failing_compiler
+from test_codegen import failing_compiler, sampled_run, sampled_scenario
 
 from rabc import ControllerRuntime, Discretisation, export_fmu
 from rabc.cli import main
@@ -81,6 +81,13 @@ def test_the_fmu_passes_fmpys_validation_and_declares_its_variables(loop2, tmp_p
                    cwd=src / "sources", check=True)
     readme = (tmp_path / "README.md").read_text()
     assert "| 0 | `Ts` | parameter | fixed |" in readme
+    t0 = md.modelVariables[-1]  # the time origin, after the controller's parameters
+    assert (t0.name, t0.causality, t0.variability, float(t0.start)) == (
+        "t0", "parameter", "fixed", 0.0)
+    assert f"| {t0.valueReference} | `t0` | parameter | fixed |" in readme
+    assert "## Time origin and reset" in readme
+    assert "from the discretisation given to the export" not in readme  # none was given
+    assert "Ts` = 0.001 s by default, from rabc's default: no discretisation given" in readme
 
 
 def zipfile_names(path):
@@ -265,5 +272,83 @@ def test_ts_is_checked(loop2, tmp_path):
         fmu.doStep(0.0, 1e-3)  # 10^9 samples
     fmu.doStep(0.0, 1e-7)  # 10^5 samples
     assert np.isfinite(fmu.getReal([vr["v"]])[0])
+    fmu.terminate()
+    fmu.freeInstance()
+
+
+def test_the_fmu_runs_at_the_scenarios_sample_time_bit_for_bit(tmp_path, capsys):
+    """export-fmu of a scenario with sample_time = 0.1 (rk4): Ts and the method are the
+    file's, and the FMU driven with the scenario's sampled run gives its commands exactly."""
+    path = sampled_scenario(tmp_path, 0.1)
+    out = tmp_path / "fmu"
+    assert main(["export-fmu", str(path), "--out", str(out), "--no-report"]) == 0
+    assert ("sample time Ts = 0.1 s, from the scenario file's sample_time; method rk4"
+            in capsys.readouterr().out)
+    fmu_path = out / "rabc.fmu"
+    assert validate_fmu(str(fmu_path)) == []
+    fmu, vr, md = open_fmu(fmu_path)
+    assert float(md.defaultExperiment.stepSize) == 0.1
+    assert float(next(v for v in md.modelVariables if v.name == "Ts").start) == 0.1
+    assert "Ts = 0.1 s from the scenario file's sample_time" in md.description
+    assert ("`Ts` = 0.1 s by default, from the scenario file's sample_time"
+            in (out / "README.md").read_text())
+    s = sampled_run(path)
+    v = []
+    for t, x in zip(s["t"], s["x_meas"], strict=True):
+        fmu.setReal([vr["x[1]"], vr["x[2]"]], list(x))
+        v.append(fmu.getReal([vr["v"]])[0])
+        fmu.doStep(currentCommunicationPoint=t, communicationStepSize=0.1)
+    fmu.terminate()
+    fmu.freeInstance()
+    assert len(v) == 200 and np.array_equal(v, s["v_cmd"])
+
+
+def test_fmi2reset_restarts_the_controller_and_t0_is_its_time_origin(loop2, tmp_path):
+    """fmi2Reset: the controller as freshly instantiated; the parameter t0: the controller's
+    time is the simulation time minus t0 (default 0, the simulation time)."""
+    from fmpy.fmi1 import FMICallException
+
+    Ts, N, T0 = 1e-3, 500, 1234.5678
+    path = export_fmu(loop2.law, tmp_path, reference=loop2.reference, report=False)
+    md = read_model_description(str(path))
+    vr = {v.name: v.valueReference for v in md.modelVariables}
+    fmu = FMU2Slave(guid=md.guid, unzipDirectory=extract(str(path)),
+                    modelIdentifier=md.coSimulation.modelIdentifier, instanceName="reset")
+    fmu.instantiate()
+    xs, outs = [vr["x[1]"], vr["x[2]"]], [vr["v"], vr["u_d"], vr["theta_hat[1]"]]
+    K = np.arange(N)
+    X = np.column_stack([0.5 * np.sin(K * Ts), 0.5 * np.cos(K * Ts)])
+
+    def run(start, t0=None):
+        fmu.setupExperiment(startTime=start)
+        fmu.enterInitializationMode()
+        if t0 is not None:
+            fmu.setReal([vr["t0"]], [t0])
+        fmu.exitInitializationMode()
+        got = []
+        for k in range(N):
+            fmu.setReal(xs, list(X[k]))
+            got.append(fmu.getReal(outs))
+            fmu.doStep(currentCommunicationPoint=start + k * Ts, communicationStepSize=Ts)
+        return np.array(got)
+
+    def fresh(times):  # the command of a controller started at 0, at the times it sees
+        ctrl = ControllerRuntime(loop2.law, Discretisation(Ts), reference=loop2.reference)
+        return np.array([ctrl.step(t, x) for t, x in zip(times, X, strict=True)])
+
+    first = run(0.0)
+    assert np.array_equal(first[:, 0], fresh(K * Ts))
+    fmu.reset()
+    assert np.array_equal(run(0.0), first)  # restarted: the same run again, every output
+    fmu.reset()
+    shifted = run(T0, t0=T0)  # started later, at its own t = 0: (T0 + k Ts) - T0
+    assert fmu.getReal([vr["t0"]]) == [T0]
+    with pytest.raises(FMICallException):
+        fmu.setReal([vr["t0"]], [0.0])  # fixed: not during the run
+    assert np.array_equal(shifted[:, 0], fresh((T0 + K * Ts) - T0))
+    fmu.reset()
+    clock = run(T0)  # t0 back to its start value 0: the controller sees the simulation time
+    assert np.array_equal(clock[:, 0], fresh(T0 + K * Ts))
+    assert np.abs(clock[:, 0] - shifted[:, 0]).max() > 1.0
     fmu.terminate()
     fmu.freeInstance()
