@@ -87,7 +87,8 @@ def test_the_fmu_passes_fmpys_validation_and_declares_its_variables(loop2, tmp_p
     assert f"| {t0.valueReference} | `t0` | parameter | fixed |" in readme
     assert "## Time origin and reset" in readme
     assert "from the discretisation given to the export" not in readme  # none was given
-    assert "Ts` = 0.001 s by default, from rabc's default: no discretisation given" in readme
+    assert ("`Ts` is a parameter fixed before the run, by default 0.001 s, from rabc's "
+            "default: no discretisation given") in " ".join(readme.split())
 
 
 def zipfile_names(path):
@@ -290,8 +291,8 @@ def test_the_fmu_runs_at_the_scenarios_sample_time_bit_for_bit(tmp_path, capsys)
     assert float(md.defaultExperiment.stepSize) == 0.1
     assert float(next(v for v in md.modelVariables if v.name == "Ts").start) == 0.1
     assert "Ts = 0.1 s from the scenario file's sample_time" in md.description
-    assert ("`Ts` = 0.1 s by default, from the scenario file's sample_time"
-            in (out / "README.md").read_text())
+    assert ("by default 0.1 s, from the scenario file's sample_time"
+            in " ".join((out / "README.md").read_text().split()))
     s = sampled_run(path)
     v = []
     for t, x in zip(s["t"], s["x_meas"], strict=True):
