@@ -1,4 +1,4 @@
-/* main.c: a control loop every ${PU}_TS s (${Ts_source}) around ${P}_sample().
+/* main.c: a control loop every ${PU}_TS s (from ${Ts_source}) around ${P}_sample().
  * Replace read_state(), apply_command() and wait_for_next_tick() with the rig's I/O and timer.
  * Build: make example   (or: cc -std=c99 -O2 main.c ${P}.c ${core}.c -lm) */
 #include <stdio.h>
