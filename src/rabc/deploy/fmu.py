@@ -111,8 +111,8 @@ def fmu_variables(law: ControllerLaw, reference_input: bool) -> list[FmuVariable
                   f"controller parameter {nm}, entry {j + 1}", param=(nm, j))
                 for j in range(law.params.sizes[nm])]
     out.append(V("t0", "parameter", "fixed",
-                 "time origin (s): the controller's time is the simulation time minus t0 "
-                 "(the reference and delta(t) are evaluated there)"))
+                 "time origin (s): the controller's own time, since its start, is the "
+                 "simulation time minus t0"))
     names = [v.name for v in out]
     if len(set(names)) != len(names):  # pragma: no cover - a law with clashing names
         raise InputError(f"FMU variable names are not unique: {names}")
