@@ -19,6 +19,7 @@ from ..model.values import ParamValues
 from .budget import Budget
 from .buffers import EvaluationError
 from .failures import check_states, cvodes_flag, describe_failure, largest_state
+from .health import health_inputs
 from .options import MIN_STEP_SIZE, T_FINAL, SimOptions
 from .result import IntegratorStats, Result, Status
 
@@ -89,7 +90,8 @@ def simulate(loop, t_final: float = T_FINAL, *, params: ParamValues | None = Non
         signals.setdefault(nm, X[j])
     return Result(time=time, signals=signals, status=status, message=message, stats=stats,
                   params=loop.values(P), controller=loop.law.name, state_labels=tuple(names),
-                  options=opts)
+                  options=opts,
+                  health=health_inputs(loop, time, signals, P, np.arange(time.size)))
 
 
 def _integrate(loop, grid: np.ndarray, s0: np.ndarray, P: np.ndarray, opts: SimOptions,

@@ -11,6 +11,34 @@ integrator's steps are counted: the fixed-step ``rk4`` one). Windowed maxima
 time, e.g. because the run stopped early) is left empty rather than given a made-up number.
 Given a certificate (:func:`rabc.certify`, e.g. through :class:`rabc.Outcome`), its columns
 are added. A row is a :class:`Metrics` record.
+
+**Actuator health and identifiability** (the last columns; :data:`HEALTH_METRICS` and the
+per-estimate families :data:`PER_ESTIMATE_METRICS`) are measured at the controller's sample
+instants ``t_k = k Ts``, ``k = 0 … N−1`` (the rows of ``signals.csv`` at those times), on the
+command as applied, ``v`` (after the delay and the limit); a continuous run uses every point of
+its output grid:
+
+- ``saturation_share``: the share of samples with ``|v_k| >= v_max (1 − 1e-9)`` (0 without a
+  limit ``v_max``);
+- ``reversals_per_min``: the sign changes of ``v`` between consecutive nonzero samples, per
+  minute of the samples' span (``N Ts`` sampled, ``t_last − t_first`` on a continuous grid);
+- ``tv_per_sample``: ``Σ |v_k − v_{k−1}|`` over the number of differences;
+- ``max_rate``: ``max |v_k − v_{k−1}| / Ts`` (the grid step on a continuous grid);
+- ``adaptation_active_share[<estimate>]``: per adaptive law, named by the estimate it drives
+  (``theta_hat[0]``, ``Theta_hat[1]``, ``eta_hat[0]``), the share of samples its gate is open
+  (its dead-band factor ``adapt_gain`` is above 0; a law without a dead-band is always open);
+- ``at_bound_share[<estimate>]``: per projected estimate, the share of samples it sits on or
+  beyond its box ``[min, max]`` (within ``1e-9`` of the edge's size), where the projection holds
+  it;
+- ``excitation[<parameter>]``: per unknown parameter the controller estimates (the plant's
+  ``θ`` entries by their names, ``theta[0]`` when unnamed; the dead-zone's ``eta[j]``), the RMS
+  over the samples of the term it contributes, with its true value, against the RMS of the
+  channel it enters: ``θ_m φ_im(x)`` against ``ẋ_i`` (the largest over the rows ``i``), and
+  ``η_j ω_j(v)`` against the plant input ``u``. Below :data:`EXCITATION_MIN` the run carries too
+  little of the parameter to identify it.
+
+:func:`metric_values` gives every scalar metric of a run by name, over a window or the whole
+run; the per-estimate families are there for the estimates and parameters the run has.
 """
 
 from __future__ import annotations
@@ -29,12 +57,22 @@ from ..errors import InputTypeError, ParameterError
 
 __all__ = [
     "BASE_METRICS",
+    "EXCITATION_MIN",
+    "HEALTH_METRICS",
+    "METRIC_NAMES",
+    "PER_ESTIMATE_METRICS",
     "CertificateMetrics",
+    "EstimateTrace",
+    "ExcitationTrace",
+    "HealthInputs",
     "Metrics",
     "WindowError",
     "check_windows",
     "integral",
+    "is_health_metric",
+    "metric_values",
     "metrics",
+    "sample_points",
     "window_key",
     "write_metrics_csv",
 ]
@@ -42,6 +80,19 @@ __all__ = [
 #: The columns every run has, before the windows and the certificate's.
 BASE_METRICS = ("success", "status", "t_final", "max_abs_error", "rms_error", "iae", "ise",
                 "max_abs_v", "tv_v", "int_v2", "nsteps")
+#: The actuator-health metrics of the command (see the module docstring).
+HEALTH_METRICS = ("saturation_share", "reversals_per_min", "tv_per_sample", "max_rate")
+#: Every scalar metric every run has, by name (:func:`metric_values`).
+METRIC_NAMES = ("max_abs_error", "rms_error", "iae", "ise", "max_abs_v", "tv_v", "int_v2",
+                *HEALTH_METRICS)
+#: The families of metrics per estimate or parameter: ``<family>[<name>]``, e.g.
+#: ``at_bound_share[theta_hat[0]]``, ``excitation[sigma]``.
+PER_ESTIMATE_METRICS = ("adaptation_active_share", "at_bound_share", "excitation")
+#: ``|v| >= v_max (1 − SATURATION_TOL)`` is on the limit.
+SATURATION_TOL = 1e-9
+#: Below this excitation (the parameter's term against its channel) a parameter is not
+#: identifiable from the run.
+EXCITATION_MIN = 1e-3
 
 
 def window_key(t0: float, t1: float) -> str:
@@ -71,6 +122,195 @@ def check_windows(windows: Iterable) -> tuple[tuple[float, float], ...]:
 def integral(y: np.ndarray, x: np.ndarray) -> float:
     """``∫ y dx`` by the trapezoid rule on the grid ``x``."""
     return float(np.sum(0.5 * (y[1:] + y[:-1]) * np.diff(x))) if x.size > 1 else 0.0
+
+
+@dataclass(frozen=True)
+class EstimateTrace:
+    """What the health metrics read of one estimate beside the signals.
+
+    Attributes
+    ----------
+    name : str
+        The estimate's signal (``"theta_hat[0]"``).
+    gate : str or None
+        The signal of its law's gate (the dead-band factor ``"adapt_gain[0]"``); ``None``: the
+        law has no gate (always open).
+    box : tuple of two float, or None
+        Its projection box ``(min, max)``; ``None``: not projected.
+    """
+
+    name: str
+    gate: str | None = None
+    box: tuple[float, float] | None = None
+
+
+@dataclass(frozen=True)
+class ExcitationTrace:
+    """One unknown parameter's term in each channel it enters, at the sample instants.
+
+    Attributes
+    ----------
+    name : str
+        The parameter (``"sigma"``, ``"theta[0]"``, ``"eta[1]"``).
+    terms, channels : ndarray, shape (rows, K)
+        Its term (with its true value) and the channel it enters (``ẋ_i``, or the plant input
+        ``u``), one row per channel, at the :func:`sample_points` of the run.
+    """
+
+    name: str
+    terms: np.ndarray
+    channels: np.ndarray
+
+
+@dataclass(frozen=True)
+class HealthInputs:
+    """What a run's health metrics need beyond its signals and options: its estimates (gates,
+    boxes) and its unknown parameters' terms (see the module docstring)."""
+
+    estimates: tuple[EstimateTrace, ...] = ()
+    excitation: tuple[ExcitationTrace, ...] = ()
+
+
+def sample_points(result) -> np.ndarray:
+    """The indices of ``result.time`` at the controller's sample instants ``t_k = k Ts``
+    (every grid point of a continuous run)."""
+    n = result.time.size
+    Ts = getattr(result.options, "Ts", None)
+    if Ts is None or not result.stats.samples:
+        return np.arange(n)
+    m = result.options.substeps
+    return np.arange(int(result.stats.samples)) * m
+
+
+def _limit(result) -> float | None:
+    return getattr(result.options, "saturation", None)
+
+
+def _command_health(result, idx: np.ndarray) -> dict[str, float]:
+    """The metrics of :data:`HEALTH_METRICS` on the samples ``idx``."""
+    nan = float("nan")
+    v = np.asarray(result.signals["v"])[idx] if "v" in result.signals else np.zeros(0)
+    t = result.time[idx]
+    if v.size == 0:
+        return dict.fromkeys(HEALTH_METRICS, nan)
+    lim = _limit(result)
+    sat = float(np.mean(np.abs(v) >= lim * (1 - SATURATION_TOL))) if lim is not None else 0.0
+    nz = np.sign(v[v != 0])
+    reversals = int(np.count_nonzero(nz[1:] != nz[:-1]))
+    sampled = bool(result.stats.samples) and hasattr(result.options, "Ts")
+    span = v.size * result.options.Ts if sampled else float(t[-1] - t[0])
+    per_min = reversals / (span / 60.0) if span > 0 else (0.0 if reversals == 0 else nan)
+    dv = np.abs(np.diff(v))
+    if dv.size == 0:
+        tv_k, rate = nan, nan
+    else:
+        tv_k = float(np.sum(dv) / dv.size)
+        rate = float(np.max(dv / (result.options.Ts if sampled else np.diff(t))))
+    return {"saturation_share": sat, "reversals_per_min": float(per_min),
+            "tv_per_sample": tv_k, "max_rate": rate}
+
+
+def _estimate_health(result, idx: np.ndarray, sel: np.ndarray) -> dict[str, float]:
+    """``adaptation_active_share[…]``, ``at_bound_share[…]`` and ``excitation[…]`` on the samples
+    ``idx`` (``sel``: which of the run's :func:`sample_points` they are)."""
+    h = getattr(result, "health", None)
+    if h is None:
+        return {}
+    out: dict[str, float] = {}
+    for e in h.estimates:
+        if e.gate is not None:
+            g = np.asarray(result.signals[e.gate])[idx]
+            out[f"adaptation_active_share[{e.name}]"] = (float(np.mean(g > 0)) if g.size
+                                                         else float("nan"))
+        else:
+            out[f"adaptation_active_share[{e.name}]"] = 1.0 if idx.size else float("nan")
+    for e in h.estimates:
+        if e.box is not None:
+            lo, hi = e.box
+            est = np.asarray(result.signals[e.name])[idx]
+            tol = SATURATION_TOL * max(abs(lo), abs(hi))
+            on = (est >= hi - tol) | (est <= lo + tol)
+            out[f"at_bound_share[{e.name}]"] = float(np.mean(on)) if est.size else float("nan")
+    for x in h.excitation:
+        out[f"excitation[{x.name}]"] = _excitation(x.terms[:, sel], x.channels[:, sel])
+    return out
+
+
+def _excitation(terms: np.ndarray, channels: np.ndarray) -> float:
+    """The largest over the rows of ``RMS(term) / RMS(channel)`` (0 where the term is 0)."""
+    if terms.shape[1] == 0:
+        return float("nan")
+    best = 0.0
+    for a, b in zip(terms, channels, strict=True):
+        ra, rb = math.sqrt(float(np.mean(a**2))), math.sqrt(float(np.mean(b**2)))
+        if ra > 0:
+            best = max(best, ra / rb if rb > 0 else math.inf)
+    return best
+
+
+def _window_mask(time: np.ndarray, window: tuple[float, float] | None) -> np.ndarray:
+    if window is None:
+        return np.ones(time.size, dtype=bool)
+    t0, t1 = window
+    return (time >= t0 - 1e-12) & (time <= t1 + 1e-12)
+
+
+def metric_values(result, window: tuple[float, float] | None = None) -> dict[str, float]:
+    """Every scalar metric of ``result`` by name, over ``window = (t0, t1)`` (the whole run
+    when ``None``).
+
+    The names are :data:`METRIC_NAMES` and, for the estimates and parameters the run has,
+    ``<family>[<name>]`` of :data:`PER_ESTIMATE_METRICS` (see the module docstring). The
+    tracking and command metrics are computed on the grid points in the window, the health
+    metrics on the sample instants in it; over the whole run they equal :func:`metrics`'
+    columns. A window that holds no point, or that the run does not reach (it ends before
+    ``t1``), gives NaN for every metric; one that is not a pair ``0 <= t0 < t1`` raises
+    :class:`~rabc.errors.ParameterError`.
+
+    Examples
+    --------
+    >>> from rabc.study import example2
+    >>> res = example2.loop("rabc").simulate(2.0)
+    >>> vals = metric_values(res)
+    >>> vals["max_abs_error"] == res.max_abs_error(), vals["saturation_share"]
+    (True, 0.0)
+    >>> sorted(k for k in vals if k.startswith("excitation"))
+    ['excitation[eta[0]]', 'excitation[eta[1]]', 'excitation[sigma]']
+    >>> metric_values(res, (1.0, 2.0))["max_abs_error"] == res.max_abs_error(1.0, 2.0)
+    True
+    """
+    t = result.time
+    t_end = float(t[-1]) if t.size else 0.0
+    if window is not None:
+        ((_, t1),) = check_windows([window])
+        if t1 > t_end + 1e-9 * max(1.0, abs(t_end)):
+            return {k: float("nan") for k in _names(result)}
+    grid = _window_mask(t, window)
+    e = np.asarray(result.signals["z1"])[grid]
+    v = (np.asarray(result.signals["v"]) if "v" in result.signals else np.zeros(0))
+    tw = t[grid]
+    vw = v[grid] if v.size == t.size else v
+    span = float(tw[-1] - tw[0]) if tw.size > 1 else 1.0
+    nan = float("nan")
+    out = {
+        "max_abs_error": float(np.max(np.abs(e))) if e.size else nan,
+        "rms_error": math.sqrt(integral(e**2, tw) / span) if e.size else nan,
+        "iae": integral(np.abs(e), tw) if e.size else nan,
+        "ise": integral(e**2, tw) if e.size else nan,
+        "max_abs_v": float(np.max(np.abs(vw))) if vw.size else nan,
+        "tv_v": float(np.sum(np.abs(np.diff(vw)))) if vw.size else nan,
+        "int_v2": integral(vw**2, tw) if vw.size == tw.size and vw.size else nan,
+    }
+    pts = sample_points(result)
+    sel = _window_mask(t[pts], window)
+    idx = pts[sel]
+    out.update(_command_health(result, idx))
+    out.update(_estimate_health(result, idx, sel))
+    return out
+
+
+def _names(result) -> list[str]:
+    return list(metric_values(result))
 
 
 @dataclass(frozen=True)
@@ -156,6 +396,8 @@ class Metrics:
     samples: int | None = None
     windows: tuple[WindowError, ...] = ()
     certificate: CertificateMetrics | None = None
+    health: tuple[tuple[str, float], ...] = ()
+    """The actuator-health and identifiability metrics, ``(name, value)`` in order."""
 
     def window(self, t0: float, t1: float) -> float | None:
         """``max |e|`` over ``[t0, t1]`` (``None`` when the run does not cover it)."""
@@ -169,6 +411,7 @@ class Metrics:
         out += [(w.key, w.value) for w in self.windows]
         if self.certificate is not None:
             out += self.certificate.columns()
+        out += list(self.health)
         return out
 
     def column(self, name: str) -> object:
@@ -193,11 +436,24 @@ class Metrics:
                 windows.append(WindowError(float(m[1]), float(m[2]), v))
         cert = (_certificate_of(row) if "certificate_ok" in row or "gain_lambda_min" in row
                 else None)
+        health = tuple((k, v) for k, v in row.items() if is_health_metric(k))
         return cls(*(row[k] for k in BASE_METRICS), samples=row.get("samples"),
-                   windows=tuple(windows), certificate=cert)
+                   windows=tuple(windows), certificate=cert, health=health)
 
 
 _WINDOW = re.compile(r"max_abs_error_([^_]+)_([^_]+)")
+_FAMILY = re.compile(r"(" + "|".join(PER_ESTIMATE_METRICS) + r")\[(.+)\]")
+
+
+def is_health_metric(name: str) -> bool:
+    """``name`` is one of :data:`HEALTH_METRICS` or of a :data:`PER_ESTIMATE_METRICS` family.
+
+    >>> is_health_metric("saturation_share"), is_health_metric("excitation[sigma]")
+    (True, True)
+    >>> is_health_metric("excitation"), is_health_metric("tv_v")
+    (False, False)
+    """
+    return name in HEALTH_METRICS or _FAMILY.fullmatch(name) is not None
 
 
 def _certificate_of(row: Mapping[str, object]) -> CertificateMetrics:
@@ -249,7 +505,15 @@ def metrics(result, windows: Sequence[tuple[float, float]] = (),
         samples=int(result.stats.samples) if sampled else None,
         windows=tuple(wins),
         certificate=certificate,
+        health=tuple(_health(result).items()),
     )
+
+
+def _health(result) -> dict[str, float]:
+    """The whole run's health metrics (as :func:`metric_values` over no window)."""
+    idx = sample_points(result)
+    return {**_command_health(result, idx),
+            **_estimate_health(result, idx, np.ones(idx.size, dtype=bool))}
 
 
 def _cell(v: object) -> object:

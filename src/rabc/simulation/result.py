@@ -19,7 +19,7 @@ import numpy as np
 
 from .. import plots
 from .._io import atomic_write_text
-from .metrics import Metrics, integral
+from .metrics import HealthInputs, Metrics, integral
 from .metrics import metrics as _metrics
 from .options import SampledOptions, SimOptions
 
@@ -136,6 +136,10 @@ class Result:
         The settings of the run.
     extra : dict
         Anything else a run records (e.g. the sample sequence of a sampled-data run).
+    health : HealthInputs, optional
+        What the actuator-health and identifiability metrics read beside the signals: the
+        estimates' gates and boxes, the unknown parameters' terms
+        (:mod:`rabc.simulation.metrics`); ``None`` for a result built without a loop.
 
     A Result is frozen: what is computed from it afterwards (its certificate,
     :func:`rabc.certify`) is kept beside it, in an :class:`~rabc.analysis.outcome.Outcome`.
@@ -151,6 +155,7 @@ class Result:
     state_labels: tuple[str, ...] = ()
     options: SimOptions | SampledOptions = field(default_factory=SimOptions)
     extra: Mapping[str, Mapping[str, np.ndarray]] = field(default_factory=dict)
+    health: HealthInputs | None = None
 
     @property
     def success(self) -> bool:
