@@ -1,4 +1,5 @@
-"""What holds for one run: the integration, the gain condition (53), the certificate.
+"""What holds for one run: the integration, the gain condition (53), the certificate, and
+the health warnings (:mod:`rabc.analysis.health`; they never fail a run).
 
 The command line prints a run's verdict as one line and sets its exit status from it; a report
 or a campaign summary can list the same checks.
@@ -11,19 +12,24 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..design.law import ControllerLaw, design_label
+from ..simulation.metrics import metric_values
 from ..simulation.options import SampledOptions
 from ..simulation.result import Result
+from .health import HealthWarning, health_warnings
 from .outcome import Outcome
 
-__all__ = ["FAILS", "HOLDS", "NOT_APPLICABLE", "NOT_CHECKED", "RunCheck", "Verdict", "verdict"]
+__all__ = ["FAILS", "HOLDS", "NOT_APPLICABLE", "NOT_CHECKED", "WARNS", "RunCheck", "Verdict",
+           "verdict"]
 
 HOLDS, FAILS, NOT_APPLICABLE, NOT_CHECKED = "holds", "FAILS", "does not apply", "not checked"
+#: The outcome of the health check when it has warnings (a run with warnings is still ok).
+WARNS = "warns"
 
 
 @dataclass(frozen=True)
 class RunCheck:
     """One check of a run: its name, its outcome (:data:`HOLDS`, :data:`FAILS`,
-    :data:`NOT_APPLICABLE` or :data:`NOT_CHECKED`) and the numbers behind it."""
+    :data:`NOT_APPLICABLE`, :data:`NOT_CHECKED` or :data:`WARNS`) and the numbers behind it."""
 
     name: str
     outcome: str
@@ -38,9 +44,11 @@ class RunCheck:
 
 @dataclass(frozen=True)
 class Verdict:
-    """The checks of one run, in order: integration, gain condition (53), certificate."""
+    """The checks of one run, in order: integration, gain condition (53), certificate, and
+    the health warnings when there are any (:attr:`warnings`)."""
 
     checks: tuple[RunCheck, ...]
+    warnings: tuple[HealthWarning, ...] = ()
 
     @property
     def ok(self) -> bool:
@@ -106,6 +114,10 @@ def _certificate(outcome: Outcome, law: ControllerLaw) -> RunCheck:
     return RunCheck(name, FAILS, "; ".join(why))
 
 
+def _health(warnings: tuple[HealthWarning, ...]) -> RunCheck:
+    return RunCheck("health", WARNS, "; ".join(map(str, warnings)), word="WARNING")
+
+
 def verdict(outcome: Outcome, law: ControllerLaw) -> Verdict:
     """The verdict of ``outcome``: a run of a loop with controller ``law``, and its
     certificate (if it was checked).
@@ -117,10 +129,18 @@ def verdict(outcome: Outcome, law: ControllerLaw) -> Verdict:
     >>> loop = example2.loop("rabc")
     >>> res = rabc.simulate(loop, 2.0)
     >>> v = verdict(rabc.Outcome(res), loop.law)
-    >>> [c.outcome for c in v.checks]
+    >>> [c.outcome for c in v.checks][:3]
     ['holds', 'holds', 'not checked']
+    >>> [w.kind for w in v.warnings]  # in its first seconds θ̂ sits below its box [0, 10]
+    ['pinned_estimate']
     >>> verdict(rabc.Outcome(res, rabc.certify(loop, res)), loop.law).ok
     True
+    >>> sat = rabc.simulate_sampled(loop, 2.0, Ts=1e-2, saturation=1.0)
+    >>> v = verdict(rabc.Outcome(sat), loop.law)
+    >>> v.ok, [w.kind for w in v.warnings]
+    (True, ['saturation', 'pinned_estimate'])
     """
     res = outcome.result
-    return Verdict((_integration(res), _gains(res, law), _certificate(outcome, law)))
+    checks = (_integration(res), _gains(res, law), _certificate(outcome, law))
+    warnings = health_warnings(metric_values(res)) if res.time.size > 1 else ()
+    return Verdict(checks + ((_health(warnings),) if warnings else ()), warnings)

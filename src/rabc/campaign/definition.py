@@ -32,7 +32,7 @@ import numpy as np
 from ..errors import InputError
 from ..scenarios import Scenario
 from ..scenarios.locations import isnum, kind
-from ..simulation.metrics import BASE_METRICS, window_key
+from ..simulation.metrics import BASE_METRICS, HEALTH_METRICS, window_key
 
 __all__ = [
     "CAMPAIGN_KEYS",
@@ -177,10 +177,11 @@ class CampaignDef:
 
 
 def metric_names(scenario: Scenario) -> list[str]:
-    """The numeric metrics a run of ``scenario`` has: the base ones, its windows', and the
+    """The numeric metrics a run of ``scenario`` has: the base ones, its windows', the
+    actuator-health ones (:data:`~rabc.simulation.metrics.HEALTH_METRICS`) and the
     certificate's."""
     base = [k for k in BASE_METRICS if k not in ("success", "status")]
-    return base + [window_key(*w) for w in scenario.windows] + [
+    return base + [window_key(*w) for w in scenario.windows] + [*HEALTH_METRICS,
         "gain_lambda_min", "certificate_worst_margin", "certificate_worst_time",
         "certificate_growth_58"]
 

@@ -12,6 +12,7 @@ import numpy as np
 
 from .. import plots
 from .._io import atomic_write_text
+from ..analysis.health import WARNING_KINDS, count_warnings, health_warnings
 from .definition import CampaignDef
 from .record import RunStatus
 from .store import STORE_NAME, Store
@@ -73,6 +74,7 @@ def write_report(store: Store, out: Path) -> list[str]:
             md.append(f"| {k} | {_g(np.mean(v))} | " + " | ".join(_g(x) for x in pct) + " |")
     else:
         md.append("No run reached t_final.")
+    md += _warnings(ok)
     files = []
     if rank_by in M and ok:
         order = np.argsort(-np.nan_to_num(M[rank_by], nan=-np.inf))[:10]
@@ -107,6 +109,23 @@ def write_report(store: Store, out: Path) -> list[str]:
     md += ["", f"Rebuild with `rabc campaign-report {out}`; every run is in `{STORE_NAME}`.", ""]
     atomic_write_text(out / "summary.md", "\n".join(md))
     return ["summary.md", *files]
+
+
+def _warnings(ok: list) -> list[str]:
+    """The health warnings' section: the runs with each kind, and a few of each."""
+    warned = [(r, health_warnings(dict(r.metrics.columns()))) for r in ok]
+    counts = count_warnings(w for _, w in warned)
+    md = ["", "## Health warnings", ""]
+    if not counts["any"]:
+        return md + [f"None of the {len(ok)} runs that reached t_final has one."]
+    md += [f"{counts['any']} of the {len(ok)} runs that reached t_final have one.", "",
+           "| warning | runs | e.g. |", "|---|---|---|"]
+    for kind in WARNING_KINDS:
+        if counts[kind]:
+            first = next((r, w) for r, ws in warned for w in ws if w.kind == kind)
+            md.append(f"| {kind.replace('_', ' ')} | {counts[kind]} | run {first[0].idx}: "
+                      f"{first[1].message} |")
+    return md
 
 
 def _draw_one(name: str, fig: str, args: tuple, out: Path) -> None:

@@ -76,6 +76,8 @@ def run(args) -> int:
               "run the same command again to continue", file=sys.stderr)
         return EXIT_INTERRUPTED
     files = tuning.write_tune_report(result, scenario, args.file)
+    for k, why in result.skipped.items():
+        print(f"rabc tune: {k} {why}", file=sys.stderr)
     print(_line(result))
     for w in tuning.at_bounds(result.definition, result.best.values) if result.best else ():
         print(f"rabc tune: warning: {w}", file=sys.stderr)

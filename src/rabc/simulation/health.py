@@ -19,7 +19,7 @@ import numpy as np
 from ..model.deadzone import DeadZone
 from .metrics import EstimateTrace, ExcitationTrace, HealthInputs
 
-__all__ = ["health_inputs"]
+__all__ = ["health_inputs", "per_estimate_names"]
 
 #: per loop: ``(t, x, v, pp) -> (terms θ_m φ_im, ẋ)`` and the (parameter, row) of each term
 _TERMS: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()
@@ -46,6 +46,29 @@ def _terms_function(loop) -> tuple[ca.Function, list[tuple[int, int]]]:
                     [ca.vertcat(*terms) if terms else ca.SX(0, 1), xdot])
     got = _TERMS[loop] = (F, where)
     return got
+
+
+def per_estimate_names(loop) -> tuple[str, ...]:
+    """The names of the per-estimate metrics every run of ``loop`` has, in the order of
+    ``metrics.csv`` (before any run: e.g. to check a name a user wrote).
+
+    Examples
+    --------
+    >>> from rabc.study import example1
+    >>> per_estimate_names(example1.loop("rabc"))[-2:]
+    ('excitation[a]', 'excitation[eta[0]]')
+    """
+    law, system = loop.law, loop.plant.system
+    est = [(law.signals[b.estimate].names[j], b.box is not None)
+           for b in law.states if b.rate is not None and b.estimate is not None
+           for j in range(b.size)]
+    out = [f"adaptation_active_share[{nm}]" for nm, _ in est]
+    out += [f"at_bound_share[{nm}]" for nm, boxed in est if boxed]
+    if "theta_hat" in law.signals:
+        out += [f"excitation[{nm}]" for nm in system.theta_names]
+    if "omega_reg" in law.signals and "eta_hat" in law.signals:
+        out += [f"excitation[eta[{j}]]" for j in range(law.signals["omega_reg"].size)]
+    return tuple(out)
 
 
 def health_inputs(loop, time: np.ndarray, signals: Mapping[str, np.ndarray],

@@ -72,6 +72,7 @@ __all__ = [
     "is_health_metric",
     "metric_values",
     "metrics",
+    "per_estimate",
     "sample_points",
     "window_key",
     "write_metrics_csv",
@@ -443,6 +444,16 @@ class Metrics:
 
 _WINDOW = re.compile(r"max_abs_error_([^_]+)_([^_]+)")
 _FAMILY = re.compile(r"(" + "|".join(PER_ESTIMATE_METRICS) + r")\[(.+)\]")
+
+
+def per_estimate(name: str) -> tuple[str, str] | None:
+    """``(family, name)`` of a per-estimate metric (``None`` for any other name).
+
+    >>> per_estimate("at_bound_share[theta_hat[0]]"), per_estimate("tv_v")
+    (('at_bound_share', 'theta_hat[0]'), None)
+    """
+    m = _FAMILY.fullmatch(name)
+    return (m[1], m[2]) if m else None
 
 
 def is_health_metric(name: str) -> bool:

@@ -37,6 +37,7 @@ from ..campaign.backends import Backend
 from ..campaign.record import RunRecord, RunStatus
 from ..campaign.runner import execute
 from ..campaign.store import Store
+from ..errors import InputError
 from ..scenarios import Scenario, ScenarioRunner
 from ..simulation.metrics import Metrics
 from ..simulation.options import SimOptions
@@ -49,6 +50,7 @@ from .definition import (
     tune_def,
     values_of,
 )
+from .excitation import unexcited_gains
 
 __all__ = ["STORE_NAME", "Candidate", "ConstraintResult", "RunKind", "TuneResult", "run_tune"]
 
@@ -157,6 +159,10 @@ class TuneResult:
     ran: int
     wall_s: float
     files: list[str] = field(default_factory=list)
+    skipped: Mapping[str, str] = field(default_factory=dict)
+    """The fields of ``[tune.parameters]`` left at the file's values, each with why (the
+    adaptation rate of a parameter the nominal run does not excite,
+    :mod:`rabc.tuning.excitation`)."""
 
     @property
     def ok(self) -> bool:
@@ -171,14 +177,14 @@ class _Evaluator:
     """Runs candidates on a set of draws through the store (computing what is missing)."""
 
     def __init__(self, scenario: Scenario, td: TuneDef, options: SimOptions, store: Store,
-                 backend: Backend | None) -> None:
+                 backend: Backend | None, loop=None) -> None:
         self.scenario, self.td, self.options, self.store = scenario, td, options, store
         self.backend = backend
         # a damaged row (or one of an older version's) is run again, as a campaign does
         self.rows = {r.idx: r for r in store.rows(skip_damaged=True)}
         self.ran = 0
         self.draws = {w: td.plant_draws(w) for w in ("train", "holdout")}
-        self.nominal = ScenarioRunner(scenario, options=options, sampled=None)
+        self.nominal = ScenarioRunner(scenario, loop=loop, options=options, sampled=None)
         self.checks = {c.check for c in td.constraints if c.check}
 
     def _values(self, cand: Candidate, which: str, j: int) -> dict[str, float]:
@@ -295,11 +301,19 @@ def run_tune(scenario: Scenario, out: str | Path, *, backend: Backend | None = N
         td = _replace(td, generations=int(generations))
     options = scenario.options.replace(compiled=compiled) if compiled is not None \
         else scenario.options
+    nominal = ScenarioRunner(scenario, options=options, sampled=None, certificate=False)
+    skipped = unexcited_gains(td, nominal, baseline_of(td, scenario))
+    if skipped:
+        kept = tuple(p for p in td.parameters if p.path not in skipped)
+        if not kept:
+            raise InputError("[tune.parameters]: nothing is left to tune; "
+                             + "; ".join(f"{k}: {v}" for k, v in skipped.items()))
+        td = _replace(td, parameters=kept)
     out = ensure_writable_dir(out)
     store = Store(out, name=STORE_NAME, lock=True)
     try:
         store.claim(*_fingerprint(scenario, td))
-        ev = _Evaluator(scenario, td, options, store, backend)
+        ev = _Evaluator(scenario, td, options, store, backend, nominal.loop)
         D, n = td.train, len(td.parameters)
         popsize = td.popsize or 4 + int(3 * math.log(n))
         stride = popsize * D
@@ -378,7 +392,7 @@ def run_tune(scenario: Scenario, out: str | Path, *, backend: Backend | None = N
             _assess(td, ht, m, f, ev.gain_condition(ht), _cert_of(ev, best, k), href)
             holdout["tuned"] = ht
         return TuneResult(Path(out), td, base, history, best, holdout, ev.ran,
-                          time.perf_counter() - t0)
+                          time.perf_counter() - t0, skipped=skipped)
     finally:
         store.close()
 

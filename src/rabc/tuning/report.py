@@ -175,6 +175,7 @@ def write_tune_report(result: TuneResult, scenario: Scenario, source: str) -> li
         "generations": len(result.history),
         "evaluations": sum(len(g) for g in result.history),
         "runs_simulated_now": result.ran, "wall_s": result.wall_s, "ok": result.ok,
+        "not_tuned": dict(result.skipped),
     }
     atomic_write_text(out / "tune.json", json.dumps(summary, indent=1, default=str) + "\n")
     files.append("tune.json")
@@ -184,6 +185,8 @@ def write_tune_report(result: TuneResult, scenario: Scenario, source: str) -> li
           f"(`[campaign.parameters]`); validated on {td.holdout} held-out draws. CMA-ES, "
           f"{len(result.history)} generations of {len(result.history[0]) if result.history else 0}"
           f" candidates; {result.ran} runs simulated in this call ({result.wall_s:.0f} s).", ""]
+    md += [*(f"- **`{k}` {v}.**" for k, v in result.skipped.items()),
+           ""] if result.skipped else []
     if best is None:
         md += ["**No candidate met every constraint; no tuned controller is written.** How "
                "many of the candidates met each constraint:", ""]
