@@ -91,7 +91,8 @@ def simulate(loop, t_final: float = T_FINAL, *, params: ParamValues | None = Non
     return Result(time=time, signals=signals, status=status, message=message, stats=stats,
                   params=loop.values(P), controller=loop.law.name, state_labels=tuple(names),
                   options=opts,
-                  health=health_inputs(loop, time, signals, P, np.arange(time.size)))
+                  health=health_inputs(loop, time, signals, P, slice(0, time.size),
+                                       opts.compiled))
 
 
 def _integrate(loop, grid: np.ndarray, s0: np.ndarray, P: np.ndarray, opts: SimOptions,

@@ -17,35 +17,43 @@ import casadi as ca
 import numpy as np
 
 from ..model.deadzone import DeadZone
+from . import compiled as _compiled
+from .buffers import GridFunction, block
 from .metrics import EstimateTrace, ExcitationTrace, HealthInputs
 
 __all__ = ["health_inputs", "per_estimate_names"]
 
-#: per loop: ``(t, x, v, pp) -> (terms θ_m φ_im, ẋ)`` and the (parameter, row) of each term
+#: per loop and compile setting: the terms' grid function and the (parameter, row) of each
 _TERMS: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()
 
 
-def _terms_function(loop) -> tuple[ca.Function, list[tuple[int, int]]]:
-    got = _TERMS.get(loop)
-    if got is not None:
-        return got
+def _terms_function(loop, compiled: bool | None) -> tuple[GridFunction, list[tuple[int, int]]]:
+    """``(t, [x; v], pp) -> [θ_m φ_im …; ẋ]`` on a grid (compiled where it can be), and the
+    ``(m, i)`` of each term."""
+    kept = _TERMS.setdefault(loop, {})
+    key = compiled is not False
+    if key in kept:
+        return kept[key]
     plant, system = loop.plant, loop.plant.system
     n = system.n
-    t, x, v = ca.SX.sym("t"), ca.SX.sym("x", n), ca.SX.sym("v")
+    t, s = ca.SX.sym("t"), ca.SX.sym("s", n + 1)  # s = [x; v]
+    x = [s[i] for i in range(n)]
     P = ca.SX.sym("pp", plant.params.size)
     theta = plant.params.split(P)["theta"]
-    phi = system.regressors([x[i] for i in range(n)], t)
     where, terms = [], []
-    for i, row in enumerate(phi):
+    for i, row in enumerate(system.regressors(x, t)):
         for m, f in enumerate(row):
             if not ca.SX(f).is_zero():
                 where.append((m, i))
                 terms.append(theta[m] * f)
-    xdot = plant.function()(t, x, v, P)[0]
-    F = ca.Function("parameter_terms", [t, x, v, P],
-                    [ca.vertcat(*terms) if terms else ca.SX(0, 1), xdot])
-    got = _TERMS[loop] = (F, where)
-    return got
+    xdot = plant.function()(t, s[:n], s[n], P)[0]
+    F = ca.Function("parameter_terms", [t, s, P], [ca.vertcat(*terms, xdot)])
+    lib = (_compiled.build([F, block(F)], label=f"health-{loop.law.name}")
+           if key else None)
+    g = (GridFunction(lib.function(F.name()), lib.function(f"{F.name()}_block"))
+         if lib is not None else GridFunction(F))
+    kept[key] = (g, where)
+    return kept[key]
 
 
 def per_estimate_names(loop) -> tuple[str, ...]:
@@ -72,10 +80,12 @@ def per_estimate_names(loop) -> tuple[str, ...]:
 
 
 def health_inputs(loop, time: np.ndarray, signals: Mapping[str, np.ndarray],
-                  P: np.ndarray, points: np.ndarray) -> HealthInputs:
+                  P: np.ndarray, points: slice, compiled: bool | None = None
+                  ) -> HealthInputs:
     """The :class:`~rabc.simulation.metrics.HealthInputs` of a run of ``loop``: its
     ``signals`` on ``time``, its flat parameter vector ``P`` (:meth:`ClosedLoop.pack`) and
-    its sample ``points`` (indices of ``time``)."""
+    its sample ``points`` (a slice of ``time``); ``compiled`` as the run's (the plant's
+    terms are evaluated in compiled code where a compiler is found, unless ``False``)."""
     law = loop.law
     values = loop.values(P)
     estimates = []
@@ -91,23 +101,26 @@ def health_inputs(loop, time: np.ndarray, signals: Mapping[str, np.ndarray],
                 estimates.append(EstimateTrace(law.signals[b.estimate].names[j],
                                                gates[k] if gates is not None else None, box))
             k += 1
-    return HealthInputs(tuple(estimates), _excitation(loop, time, signals, P, values, points))
+    return HealthInputs(tuple(estimates),
+                        _excitation(loop, time, signals, P, values, points, compiled))
 
 
-def _excitation(loop, time, signals, P, values, points) -> tuple[ExcitationTrace, ...]:
+def _excitation(loop, time, signals, P, values, points, compiled) -> tuple[ExcitationTrace, ...]:
     law, system = loop.law, loop.plant.system
     out = []
-    if "theta_hat" in law.signals and points.size:
-        F, where = _terms_function(loop)
-        n, K = system.n, points.size
-        X = np.vstack([np.asarray(signals[nm])[points] for nm in loop.signals["x"].names])
-        pp = np.asarray(P[:loop.plant.params.size], dtype=float)
-        T, D = F.map(K)(time[points], X, np.asarray(signals["v"])[points], pp)
-        T, D = np.asarray(T).reshape(-1, K), np.asarray(D).reshape(n, K)
+    K = len(range(time.size)[points])
+    if "theta_hat" in law.signals and K:
+        F, where = _terms_function(loop, compiled)
+        n = system.n
+        S = np.empty((n + 1, K), order="F")
+        for i, nm in enumerate((*loop.signals["x"].names, "v")):
+            S[i] = signals[nm][points]
+        Y = F(time[points], S, np.asarray(P[:loop.plant.params.size], dtype=float))
+        T, D = Y[:len(where)], Y[len(where):len(where) + n]
         for m, name in enumerate(system.theta_names):
             rows = [r for r, (mm, _) in enumerate(where) if mm == m]
             out.append(ExcitationTrace(name, T[rows], D[[where[r][1] for r in rows]]))
-    if "omega_reg" in law.signals and "eta_hat" in law.signals and points.size:
+    if "omega_reg" in law.signals and "eta_hat" in law.signals and K:
         dzm = system.deadzone
         theta_d = DeadZone(mr=values["mr"][0], ml=values["ml"][0], br=values["br"][0],
                            bl=values["bl"][0]).theta_d

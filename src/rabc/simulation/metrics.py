@@ -172,22 +172,34 @@ class HealthInputs:
     excitation: tuple[ExcitationTrace, ...] = ()
 
 
-def sample_points(result) -> np.ndarray:
-    """The indices of ``result.time`` at the controller's sample instants ``t_k = k Ts``
-    (every grid point of a continuous run)."""
-    n = result.time.size
-    Ts = getattr(result.options, "Ts", None)
-    if Ts is None or not result.stats.samples:
-        return np.arange(n)
+def sample_points(result) -> slice:
+    """The points of ``result.time`` at the controller's sample instants ``t_k = k Ts``,
+    ``k = 0 … N−1`` (every grid point of a continuous run), as a slice of the grid."""
+    if getattr(result.options, "Ts", None) is None or not result.stats.samples:
+        return slice(0, result.time.size)
     m = result.options.substeps
-    return np.arange(int(result.stats.samples)) * m
+    return slice(0, int(result.stats.samples) * m, m)
+
+
+def _window_slice(times: np.ndarray, window: tuple[float, float] | None) -> slice:
+    """The points of the sorted ``times`` in ``window`` (all of them when ``None``)."""
+    if window is None:
+        return slice(0, times.size)
+    lo = int(np.searchsorted(times, window[0] - 1e-12, "left"))
+    return slice(lo, max(lo, int(np.searchsorted(times, window[1] + 1e-12, "right"))))
+
+
+def _compose(outer: slice, inner: slice, n: int) -> slice:
+    """The grid points ``outer[inner]`` as one slice of a grid of ``n`` points."""
+    r = range(n)[outer][inner]
+    return slice(r.start, r.stop, r.step)
 
 
 def _limit(result) -> float | None:
     return getattr(result.options, "saturation", None)
 
 
-def _command_health(result, idx: np.ndarray) -> dict[str, float]:
+def _command_health(result, idx: slice) -> dict[str, float]:
     """The metrics of :data:`HEALTH_METRICS` on the samples ``idx``."""
     nan = float("nan")
     v = np.asarray(result.signals["v"])[idx] if "v" in result.signals else np.zeros(0)
@@ -211,9 +223,9 @@ def _command_health(result, idx: np.ndarray) -> dict[str, float]:
             "tv_per_sample": tv_k, "max_rate": rate}
 
 
-def _estimate_health(result, idx: np.ndarray, sel: np.ndarray) -> dict[str, float]:
-    """``adaptation_active_share[…]``, ``at_bound_share[…]`` and ``excitation[…]`` on the samples
-    ``idx`` (``sel``: which of the run's :func:`sample_points` they are)."""
+def _estimate_health(result, idx: slice, sel: slice) -> dict[str, float]:
+    """``adaptation_active_share[…]``, ``at_bound_share[…]`` and ``excitation[…]`` on the grid
+    points ``idx`` (``sel``: which of the run's :func:`sample_points` they are)."""
     h = getattr(result, "health", None)
     if h is None:
         return {}
@@ -224,7 +236,8 @@ def _estimate_health(result, idx: np.ndarray, sel: np.ndarray) -> dict[str, floa
             out[f"adaptation_active_share[{e.name}]"] = (float(np.mean(g > 0)) if g.size
                                                          else float("nan"))
         else:
-            out[f"adaptation_active_share[{e.name}]"] = 1.0 if idx.size else float("nan")
+            out[f"adaptation_active_share[{e.name}]"] = (
+                1.0 if len(range(result.time.size)[idx]) else float("nan"))
     for e in h.estimates:
         if e.box is not None:
             lo, hi = e.box
@@ -247,13 +260,6 @@ def _excitation(terms: np.ndarray, channels: np.ndarray) -> float:
         if ra > 0:
             best = max(best, ra / rb if rb > 0 else math.inf)
     return best
-
-
-def _window_mask(time: np.ndarray, window: tuple[float, float] | None) -> np.ndarray:
-    if window is None:
-        return np.ones(time.size, dtype=bool)
-    t0, t1 = window
-    return (time >= t0 - 1e-12) & (time <= t1 + 1e-12)
 
 
 def metric_values(result, window: tuple[float, float] | None = None) -> dict[str, float]:
@@ -286,7 +292,7 @@ def metric_values(result, window: tuple[float, float] | None = None) -> dict[str
         ((_, t1),) = check_windows([window])
         if t1 > t_end + 1e-9 * max(1.0, abs(t_end)):
             return {k: float("nan") for k in _names(result)}
-    grid = _window_mask(t, window)
+    grid = _window_slice(t, window)
     e = np.asarray(result.signals["z1"])[grid]
     v = (np.asarray(result.signals["v"]) if "v" in result.signals else np.zeros(0))
     tw = t[grid]
@@ -303,8 +309,8 @@ def metric_values(result, window: tuple[float, float] | None = None) -> dict[str
         "int_v2": integral(vw**2, tw) if vw.size == tw.size and vw.size else nan,
     }
     pts = sample_points(result)
-    sel = _window_mask(t[pts], window)
-    idx = pts[sel]
+    sel = _window_slice(t[pts], window)
+    idx = _compose(pts, sel, t.size)
     out.update(_command_health(result, idx))
     out.update(_estimate_health(result, idx, sel))
     return out
@@ -523,8 +529,7 @@ def metrics(result, windows: Sequence[tuple[float, float]] = (),
 def _health(result) -> dict[str, float]:
     """The whole run's health metrics (as :func:`metric_values` over no window)."""
     idx = sample_points(result)
-    return {**_command_health(result, idx),
-            **_estimate_health(result, idx, np.ones(idx.size, dtype=bool))}
+    return {**_command_health(result, idx), **_estimate_health(result, idx, slice(None))}
 
 
 def _cell(v: object) -> object:

@@ -378,7 +378,7 @@ def _assemble(loop, eng: _Engine, N: int, o: SampledOptions, s0, S, Y, pp, P, n,
         state_labels=tuple(loop.state_names),
         extra={"samples": {"t": np.arange(N) * Ts, "x_meas": x_meas.T.copy(),
                            "v_cmd": np.asarray(v_cmd).copy(), "xi": xi_k.T.copy()}},
-        health=health_inputs(loop, time, signals, P, np.arange(N) * m),
+        health=health_inputs(loop, time, signals, P, slice(0, N * m, m), o.compiled),
     )
 
 
