@@ -43,7 +43,8 @@ if (ROOT / "src" / "rabc").is_dir() and str(ROOT / "src") not in sys.path:
 
 #: sibling modules whose sections are included when they exist
 OPTIONAL_SECTIONS = ("solver_settings", "campaign", "bench_step", "scenario_files",
-                     "refusals", "physical", "cf_rabc", "cf_tuned", "adaptation")
+                     "refusals", "physical", "cf_rabc", "cf_tuned", "adaptation",
+                     "health_metrics")
 
 RERUN = "python -m benchmarks"
 
