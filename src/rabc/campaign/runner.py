@@ -67,7 +67,7 @@ class CampaignSummary:
                   + ", ".join(f"{k.replace('_', ' ')} {v}" for k, v in w.items()
                               if v and k != "any") + ")" if w.get("any") else "")
         return (f"{c['ok']} ok, {c['failed']} failed, {c['error']} errors{how} of "
-                f"{self.total} runs{cert}{health} ({now})")
+                f"{self.total} runs{cert} ({now}){health}")
 
 
 def campaign_options(scenario: Scenario, compiled: bool | None = None) -> SimOptions:
