@@ -67,6 +67,7 @@ SECTIONS = {
     "cf_rabc": "designs.cf_rabc",
     "cf_tuned": "designs.cf_tuned",
     "adaptation": "designs.adaptation",
+    "health_metrics": "speed.health_metrics",
 }
 CORE = ("examples", "profile", "scaling", "memory")
 
