@@ -2,8 +2,9 @@
 
 Every option is checked before anything is computed or written, so a refusal leaves no
 folder behind. The summary line says what holds (:func:`rabc.analysis.verdict.verdict`): the
-integration, the gain condition (53) and the certificate; the exit status is 0 only when none
-of them fails (see :mod:`rabc.commands._exit`).
+integration, the gain condition (53) and the certificate, and the file's ``[acceptance]``
+criteria (:mod:`rabc.analysis.acceptance`); the exit status is 0 only when none of them fails
+(see :mod:`rabc.commands._exit`).
 """
 
 from __future__ import annotations
@@ -50,7 +51,7 @@ def add_parser(sub) -> argparse.ArgumentParser:
         "simulate", help="run a scenario file",
         epilog=exit_statuses(
             "the run reached t_final and every check that applies held (the gain condition "
-            "(53), the certificate)",
+            "(53), the certificate, the file's [acceptance] criteria)",
             "the run stopped early or a check did not hold; every output was still written"),
         description="Run a scenario file (or a shipped one: example1, example2) and write "
                     "metrics.csv, the signals (CSV, and Parquet when pyarrow is installed) "
@@ -174,11 +175,15 @@ def run(args) -> int:
         written.append("sampled_vs_continuous.png")
         print(f"continuous run: max|e| = {continuous.max_abs_error():.3e}")
     v = verdict(outcome, loop.law)
+    accepted = scenario.acceptance.evaluate(result) if scenario.acceptance else None
     print(f"{scenario.name} {result.controller}: max|e| = {result.max_abs_error():.3e}; "
-          f"{v.line()}")
+          f"{v.line()}" + (f"; {accepted.line()}" if accepted is not None else ""))
     print(f"wrote {', '.join(written)} to {out} in {time.perf_counter() - t0:.1f} s")
-    if not v.ok:
-        print(f"rabc simulate: {' and '.join(v.failed)}: not as required (exit status "
+    failed = list(v.failed)
+    if accepted is not None and not accepted.passed:
+        failed += [f"[acceptance] {r}" for r in accepted.failures()]
+    if failed:
+        print(f"rabc simulate: {' and '.join(failed)}: not as required (exit status "
               f"{EXIT_CHECK_FAILED}; every output was written)", file=sys.stderr)
         return EXIT_CHECK_FAILED
     return 0

@@ -39,6 +39,8 @@ The format (see ``docs/tutorial-scenario.md``)::
     t_final = 80.0                 # optional: dt, rtol, atol, max_steps, state_bound, timeout
     [metrics]
     windows = [[50.0, 80.0]]       # max |e| over these time windows, in metrics.csv
+    [acceptance]                   # optional: the user's limits on the metrics of a run
+    max_abs_error = { max = 2e-4, window = [50, 80] }
 """
 
 from __future__ import annotations
@@ -54,6 +56,7 @@ from pathlib import Path
 
 import numpy as np
 
+from ..analysis.acceptance import parse_acceptance
 from ..design.registry import CONTROLLER_TYPES
 from ..errors import InputTypeError, ParameterError
 from ..model.delta import Delta
@@ -85,7 +88,7 @@ from .strict import model_terms, stepwise
 __all__ = ["SIMULATION_KEYS", "TOP_KEYS", "Scenario"]
 
 TOP_KEYS = ("name", "description", "base", "plant", "reference", "controller", "simulation",
-            "metrics", "campaign", "tune")
+            "metrics", "acceptance", "campaign", "tune")
 PLANT_KEYS = ("order", "states", "x0", "disturbance", "constants", "known", "coupling",
               "theta", "deadzone")
 THETA_KEYS = ("true", "min", "max", "phi")
@@ -135,6 +138,9 @@ class Scenario:
         sets none).
     windows : tuple of (float, float)
         The time windows of ``[metrics]``: ``max |e|`` over each is a column of the metrics.
+    acceptance : Acceptance
+        The criteria of ``[acceptance]`` (:mod:`rabc.analysis.acceptance`; empty, and false,
+        when the file has none).
     data : dict
         The merged TOML data (read only).
     """
@@ -169,6 +175,7 @@ class Scenario:
         self._parse_simulation()
         met = C.table(d, ("metrics",), ("windows",))
         self.windows = self._windows(met.get("windows", []), ("metrics", "windows"))
+        self.acceptance = parse_acceptance(C, d.get("acceptance"), self.t_final)
         camp = d.get("campaign")
         if camp is not None and not isinstance(camp, dict):
             raise C.err(("campaign",), f"must be a table, got {kind(camp)}")

@@ -1,0 +1,337 @@
+"""The user's acceptance criteria: limits on a run's metrics, and the pass share of many runs.
+
+A scenario's ``[acceptance]`` table names metrics, each with an upper limit ``max``, a lower
+limit ``min`` (or both) and, optionally, the time window ``[t0, t1]`` it is measured over
+(default: the whole run)::
+
+    [acceptance]
+    max_abs_error = { max = 2e-4, window = [50, 80] }
+    saturation_share = { max = 0.05 }
+    reversals_per_min = { max = 30 }
+
+A metric may carry several criteria (an array of such tables, e.g. one over the whole run and
+one over a window). A run *passes* when it reached ``t_final`` and every criterion holds; a
+value that is not finite (NaN: a window the run does not cover) fails its criterion.
+``rabc simulate`` exits with status 1 when a criterion fails; a campaign counts the runs that
+pass, per criterion and overall, with a 95 % Wilson interval (:func:`wilson_interval`).
+
+Examples
+--------
+>>> import rabc
+>>> from rabc.study import example2
+>>> res = rabc.simulate(example2.loop("rabc"), 2.0)
+>>> acc = Acceptance((Criterion("max_abs_error", max=1.0),
+...                   Criterion("max_abs_error", max=1e-9, window=(1.0, 2.0))))
+>>> verdict = acc.evaluate(res)
+>>> verdict.passed, [r.passed for r in verdict.results]
+(False, [True, False])
+>>> print(verdict.failures()[0])  # doctest: +ELLIPSIS
+max_abs_error over [1, 2] s = ...e-0... (limit: <= 1e-09)
+"""
+
+from __future__ import annotations
+
+import math
+import statistics
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..errors import InputTypeError, ParameterError
+from ..simulation.metrics import integral
+
+__all__ = [
+    "ACCEPTANCE_METRICS",
+    "Acceptance",
+    "AcceptanceResult",
+    "Criterion",
+    "CriterionResult",
+    "acceptance_metric_values",
+    "parse_acceptance",
+    "wilson_interval",
+]
+
+#: The metrics a criterion can name (every scalar metric of a run).
+ACCEPTANCE_METRICS = ("max_abs_error", "rms_error", "iae", "ise", "max_abs_v", "tv_v",
+                      "int_v2")
+CRITERION_KEYS = ("max", "min", "window")
+#: ``z`` of a two-sided 95 % interval: the 97.5 % quantile of the standard normal.
+Z95 = statistics.NormalDist().inv_cdf(0.975)
+
+
+def acceptance_metric_values(result, window: tuple[float, float] | None = None
+                             ) -> dict[str, float]:
+    """Every metric a criterion can name, of ``result`` over ``window`` (the whole run when
+    ``None``); NaN where the window holds no point of the run."""
+    t = np.asarray(result.time, dtype=float)
+    m = result.window(*window) if window is not None else np.ones(t.shape, dtype=bool)
+    if window is not None and t.size and window[1] > t[-1] + 1e-9 * max(1.0, abs(t[-1])):
+        m = np.zeros(t.shape, dtype=bool)  # a window the run does not cover
+    if not m.any():
+        return dict.fromkeys(ACCEPTANCE_METRICS, float("nan"))
+    t = t[m]
+    e = np.asarray(result.signals["z1"], dtype=float)[m]
+    v = np.asarray(result.signals.get("v", np.zeros(m.size)), dtype=float)[m]
+    span = float(t[-1] - t[0]) if t.size > 1 else 1.0
+    return {"max_abs_error": float(np.max(np.abs(e))),
+            "rms_error": math.sqrt(integral(e**2, t) / span),
+            "iae": integral(np.abs(e), t), "ise": integral(e**2, t),
+            "max_abs_v": float(np.max(np.abs(v))),
+            "tv_v": float(np.sum(np.abs(np.diff(v)))), "int_v2": integral(v**2, t)}
+
+
+def _finite(name: str, x) -> float:
+    if isinstance(x, bool) or not isinstance(x, (int, float, np.number)):
+        raise InputTypeError(f"{name} must be a number, got {x!r}")
+    if not math.isfinite(float(x)):
+        raise ParameterError(name, f"{name} must be a finite number, got {x!r}")
+    return float(x)
+
+
+@dataclass(frozen=True)
+class Criterion:
+    """A limit on one metric of a run: ``min <= value <= max`` over ``window``.
+
+    Parameters
+    ----------
+    metric : str
+        One of :data:`ACCEPTANCE_METRICS`.
+    max, min : float, optional
+        The limits (at least one; finite; ``min <= max``).
+    window : (float, float), optional
+        ``[t0, t1]`` with ``0 <= t0 < t1``; default the whole run.
+
+    Examples
+    --------
+    >>> c = Criterion("max_abs_error", max=2e-4, window=(50, 80))
+    >>> c.label, c.limit, c.passes(1e-4), c.passes(float("nan"))
+    ('max_abs_error over [50, 80] s', '<= 0.0002', True, False)
+    >>> Criterion("max_abs_v", max=1.0, min=2.0)
+    Traceback (most recent call last):
+    ...
+    rabc.errors.ParameterError: max = 1 is below min = 2
+    """
+
+    metric: str
+    max: float | None = None
+    min: float | None = None
+    window: tuple[float, float] | None = None
+
+    def __post_init__(self) -> None:
+        if self.metric not in ACCEPTANCE_METRICS:
+            raise ParameterError("metric", f"{self.metric!r} is not a metric; the metrics "
+                                           f"are {', '.join(ACCEPTANCE_METRICS)}")
+        for k in ("max", "min"):
+            if getattr(self, k) is not None:
+                object.__setattr__(self, k, _finite(k, getattr(self, k)))
+        if self.max is None and self.min is None:
+            raise ParameterError("max", "a criterion needs max = (an upper limit) or min = "
+                                        "(a lower limit), or both")
+        if self.max is not None and self.min is not None and self.max < self.min:
+            raise ParameterError("max", f"max = {self.max:g} is below min = {self.min:g}")
+        if self.window is not None:
+            try:
+                t0, t1 = (_finite("window", x) for x in self.window)
+            except (TypeError, ValueError) as exc:
+                if isinstance(exc, ParameterError):
+                    raise
+                raise InputTypeError(f"window must be a pair [t0, t1], got "
+                                     f"{self.window!r}") from None
+            if not 0 <= t0 < t1:
+                raise ParameterError("window", f"window = [{t0:g}, {t1:g}] must satisfy "
+                                               "0 <= t0 < t1")
+            object.__setattr__(self, "window", (t0, t1))
+
+    @property
+    def label(self) -> str:
+        """The metric and its window, as reports name the criterion."""
+        if self.window is None:
+            return self.metric
+        return f"{self.metric} over [{self.window[0]:g}, {self.window[1]:g}] s"
+
+    @property
+    def limit(self) -> str:
+        """The limits in words: ``<= 0.05``, ``>= 1``, or ``in [1, 2]``."""
+        if self.min is None:
+            return f"<= {self.max:g}"
+        if self.max is None:
+            return f">= {self.min:g}"
+        return f"in [{self.min:g}, {self.max:g}]"
+
+    def passes(self, value: float | None) -> bool:
+        """``value`` is finite and within the limits."""
+        if value is None or not math.isfinite(value):
+            return False
+        return ((self.max is None or value <= self.max)
+                and (self.min is None or value >= self.min))
+
+    def to_json(self) -> dict[str, object]:
+        out: dict[str, object] = {"metric": self.metric}
+        for k in ("max", "min"):
+            if getattr(self, k) is not None:
+                out[k] = getattr(self, k)
+        if self.window is not None:
+            out["window"] = list(self.window)
+        return out
+
+    @classmethod
+    def from_json(cls, d: Mapping[str, object]) -> Criterion:
+        w = d.get("window")
+        return cls(str(d["metric"]), d.get("max"), d.get("min"),
+                   None if w is None else tuple(w))
+
+
+@dataclass(frozen=True)
+class CriterionResult:
+    """One criterion evaluated on one run: the metric's value and whether it holds."""
+
+    criterion: Criterion
+    value: float
+    passed: bool
+
+    def __str__(self) -> str:
+        return f"{self.criterion.label} = {self.value:.4g} (limit: {self.criterion.limit})"
+
+
+@dataclass(frozen=True)
+class AcceptanceResult:
+    """Every criterion of an :class:`Acceptance` evaluated on one run.
+
+    ``finished`` says the run reached ``t_final``; it passes when it did and every criterion
+    holds. It round-trips through JSON (:meth:`to_json`: the campaign stores keep it).
+    """
+
+    results: tuple[CriterionResult, ...]
+    finished: bool = True
+
+    @property
+    def passed(self) -> bool:
+        return self.finished and all(r.passed for r in self.results)
+
+    def failures(self) -> list[CriterionResult]:
+        """The criteria that do not hold."""
+        return [r for r in self.results if not r.passed]
+
+    def line(self) -> str:
+        """One line: how many criteria hold, and each one that does not."""
+        n, bad = len(self.results), self.failures()
+        head = (f"acceptance {'met' if self.passed else 'NOT MET'} "
+                f"({n - len(bad)} of {n} criteria hold")
+        tail = "" if self.finished else "; the run did not reach t_final"
+        return head + "".join(f"; FAILS {r}" for r in bad) + tail + ")"
+
+    def to_json(self) -> dict[str, object]:
+        return {"finished": self.finished,
+                "criteria": [{**r.criterion.to_json(),
+                              "value": r.value if math.isfinite(r.value) else None,
+                              "passed": r.passed} for r in self.results]}
+
+    @classmethod
+    def from_json(cls, d: Mapping[str, object]) -> AcceptanceResult:
+        out = []
+        for c in d["criteria"]:
+            crit = Criterion.from_json(c)
+            v = c.get("value")
+            out.append(CriterionResult(crit, float("nan") if v is None else float(v),
+                                       bool(c["passed"])))
+        return cls(tuple(out), bool(d.get("finished", True)))
+
+
+@dataclass(frozen=True)
+class Acceptance:
+    """The criteria of a scenario's ``[acceptance]`` table, in the file's order."""
+
+    criteria: tuple[Criterion, ...]
+
+    def __bool__(self) -> bool:
+        return bool(self.criteria)
+
+    @property
+    def labels(self) -> list[str]:
+        return [c.label for c in self.criteria]
+
+    def evaluate(self, result) -> AcceptanceResult:
+        """Every criterion on ``result`` (a :class:`~rabc.simulation.result.Result`)."""
+        cache: dict = {}
+        out = []
+        for c in self.criteria:
+            if c.window not in cache:
+                cache[c.window] = acceptance_metric_values(result, c.window)
+            v = float(cache[c.window][c.metric])
+            out.append(CriterionResult(c, v, c.passes(v)))
+        return AcceptanceResult(tuple(out), bool(result.success))
+
+    def to_json(self) -> list[dict[str, object]]:
+        return [c.to_json() for c in self.criteria]
+
+    @classmethod
+    def from_json(cls, d: Sequence[Mapping[str, object]]) -> Acceptance:
+        return cls(tuple(Criterion.from_json(c) for c in d))
+
+
+def parse_acceptance(check, raw, t_final: float) -> Acceptance:
+    """The ``[acceptance]`` table ``raw`` of a scenario, checked by ``check`` (the scenario's
+    :class:`~rabc.scenarios.locations.Checker`): every error names ``file:line`` and the key.
+    A window must lie within the run, ``[0, t_final]``."""
+    path = ("acceptance",)
+    if raw is None:
+        return Acceptance(())
+    if not isinstance(raw, dict):
+        raise check.err(path, "must be a table of metric = { max = ..., min = ..., window = "
+                              "[t0, t1] }")
+    out = []
+    for name, spec in raw.items():
+        p = path + (name,)
+        if name not in ACCEPTANCE_METRICS:
+            raise check.err(p, f"{name!r} is not a metric; the metrics are "
+                               f"{', '.join(ACCEPTANCE_METRICS)}")
+        specs = spec if isinstance(spec, list) and spec else [spec]
+        for i, s in enumerate(specs):
+            q = p + (i,) if isinstance(spec, list) else p
+            if not isinstance(s, dict):
+                raise check.err(q, "must be a table { max = ..., min = ..., window = [t0, t1] }"
+                                   " (or an array of them)")
+            check.keys(s, q, CRITERION_KEYS)
+            lim = {k: check.number(s[k], q + (k,)) for k in ("max", "min") if k in s}
+            window = None
+            if "window" in s:
+                t0, t1 = check.numbers(s["window"], q + ("window",), 2, scalar_ok=False)
+                if not 0 <= t0 < t1 or t1 > t_final * (1 + 1e-12):
+                    raise check.err(q + ("window",),
+                                    f"window = [{t0:g}, {t1:g}] lies outside the run [0, "
+                                    f"{t_final:g}] s; it must satisfy 0 <= t0 < t1 <= "
+                                    "t_final")
+                window = (t0, t1)
+            try:
+                out.append(Criterion(name, lim.get("max"), lim.get("min"), window))
+            except ParameterError as exc:
+                raise check.err(q + ((exc.name,) if exc.name in s else ()), str(exc)) \
+                    from None
+    return Acceptance(tuple(out))
+
+
+def wilson_interval(passed: int, n: int, z: float = Z95) -> tuple[float, float]:
+    """The Wilson score interval of a pass share ``passed / n`` (95 % by default).
+
+    It is the set of shares ``p`` with ``|passed/n - p| <= z sqrt(p (1 - p) / n)``; unlike
+    ``p̂ ± z sqrt(p̂ (1 - p̂) / n)`` it stays in ``[0, 1]`` and is not empty when every run (or
+    none) passes. ``n = 0`` gives ``(0, 1)``.
+
+    Examples
+    --------
+    >>> lo, hi = wilson_interval(10, 10)
+    >>> round(lo, 4), hi
+    (0.7225, 1.0)
+    >>> [round(x, 4) for x in wilson_interval(81, 263)]
+    [0.2553, 0.3662]
+    """
+    if isinstance(passed, bool) or isinstance(n, bool) or not 0 <= passed <= n:
+        raise ParameterError("passed", f"passed must satisfy 0 <= passed <= n, got "
+                                       f"passed = {passed!r}, n = {n!r}")
+    if n == 0:
+        return 0.0, 1.0
+    p, z2 = passed / n, z * z
+    centre = (p + z2 / (2 * n)) / (1 + z2 / n)
+    half = z / (1 + z2 / n) * math.sqrt(p * (1 - p) / n + z2 / (4 * n * n))
+    return max(0.0, centre - half), min(1.0, centre + half)
