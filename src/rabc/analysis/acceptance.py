@@ -26,7 +26,7 @@ Examples
 >>> verdict.passed, [r.passed for r in verdict.results]
 (False, [True, False])
 >>> print(verdict.failures()[0])  # doctest: +ELLIPSIS
-max_abs_error over [1, 2] s = ...e-0... (limit: <= 1e-09)
+max_abs_error over [1, 2] s = 0.0001... (limit: <= 1e-09)
 """
 
 from __future__ import annotations
@@ -47,8 +47,11 @@ __all__ = [
     "AcceptanceResult",
     "Criterion",
     "CriterionResult",
+    "PassShare",
     "acceptance_metric_values",
+    "excess",
     "parse_acceptance",
+    "pass_shares",
     "wilson_interval",
 ]
 
@@ -335,3 +338,75 @@ def wilson_interval(passed: int, n: int, z: float = Z95) -> tuple[float, float]:
     centre = (p + z2 / (2 * n)) / (1 + z2 / n)
     half = z / (1 + z2 / n) * math.sqrt(p * (1 - p) / n + z2 / (4 * n * n))
     return max(0.0, centre - half), min(1.0, centre + half)
+
+
+@dataclass(frozen=True)
+class PassShare:
+    """How many of ``n`` runs pass (one criterion, or all of them: ``label`` says which)."""
+
+    label: str
+    passed: int
+    n: int
+
+    @property
+    def share(self) -> float:
+        return self.passed / self.n if self.n else float("nan")
+
+    @property
+    def interval(self) -> tuple[float, float]:
+        """The 95 % Wilson interval of the share (:func:`wilson_interval`)."""
+        return wilson_interval(self.passed, self.n)
+
+    def line(self) -> str:
+        """``180 of 200 runs pass (90 %; 95 % interval 85.1 – 93.5 %)``."""
+        lo, hi = self.interval
+        return (f"{self.passed} of {self.n} runs pass ({100 * self.share:.3g} %; 95 % "
+                f"interval {100 * lo:.3g} – {100 * hi:.3g} %)")
+
+
+def pass_shares(criteria: Acceptance, results: Sequence[AcceptanceResult | None]
+                ) -> tuple[PassShare, list[PassShare]]:
+    """The runs that pass every criterion, and those that pass each one.
+
+    ``results`` holds one entry per run: ``None`` for a run that could not be made (it
+    passes nothing); a run that stopped early passes no criterion's count either, since its
+    metrics are not those of the whole run.
+
+    Examples
+    --------
+    >>> acc = Acceptance((Criterion("iae", max=1.0), Criterion("max_abs_v", max=5.0)))
+    >>> r = [AcceptanceResult((CriterionResult(acc.criteria[0], a, a <= 1.0),
+    ...                        CriterionResult(acc.criteria[1], b, b <= 5.0)))
+    ...      for a, b in [(0.5, 1.0), (2.0, 1.0), (0.1, 9.0)]] + [None]
+    >>> total, each = pass_shares(acc, r)
+    >>> total.passed, total.n, [x.passed for x in each]
+    (1, 4, [2, 2])
+    """
+    n = len(results)
+    done = [r for r in results if r is not None and r.finished]
+    each = [PassShare(c.label, sum(r.results[k].passed for r in done), n)
+            for k, c in enumerate(criteria.criteria)]
+    return PassShare("every criterion", sum(r.passed for r in done), n), each
+
+
+def excess(result: AcceptanceResult | None) -> float:
+    """How far a run is from passing: the largest excess of a value over its limit, relative
+    to the limit (``0.5``: 50 % over; negative: the smallest margin of a run that passes);
+    ``inf`` for a run that could not be made, stopped early or has a value that is not
+    finite. The worst runs of a campaign are those with the largest excess.
+
+    >>> c = Criterion("iae", max=2.0)
+    >>> excess(AcceptanceResult((CriterionResult(c, 3.0, False),))), excess(None)
+    (0.5, inf)
+    """
+    if result is None or not result.finished or not result.results:
+        return math.inf
+    worst = -math.inf
+    for r in result.results:
+        c, v = r.criterion, r.value
+        if not math.isfinite(v):
+            return math.inf
+        for lim, sign in ((c.max, 1.0), (c.min, -1.0)):
+            if lim is not None:
+                worst = max(worst, sign * (v - lim) / (abs(lim) or 1.0))
+    return worst

@@ -6,6 +6,7 @@ import enum
 from collections.abc import Mapping
 from dataclasses import dataclass, field
 
+from ..analysis.acceptance import AcceptanceResult
 from ..simulation.metrics import Metrics
 
 __all__ = ["RunRecord", "RunStatus"]
@@ -44,6 +45,9 @@ class RunRecord:
         Wall time of the run.
     worker : str
         ``host:pid`` of the process that ran it, with ``/native`` or ``/compiled``.
+    acceptance : AcceptanceResult or None
+        The scenario's ``[acceptance]`` criteria on the run (``None`` when it has none, or the
+        run could not be made).
     attempts, finished_at
         Set by the store: how often the run was made, and when (Unix time) it was last
         recorded.
@@ -65,6 +69,7 @@ class RunRecord:
     worker: str = ""
     attempts: int = 1
     finished_at: float | None = field(default=None, compare=False)
+    acceptance: AcceptanceResult | None = None
 
     @property
     def ok(self) -> bool:
@@ -75,12 +80,14 @@ class RunRecord:
                 "metrics": None if self.metrics is None else self.metrics.to_json(),
                 "message": self.message, "kind": self.kind, "wall_s": self.wall_s,
                 "worker": self.worker, "attempts": self.attempts,
-                "finished_at": self.finished_at}
+                "finished_at": self.finished_at,
+                "acceptance": None if self.acceptance is None else self.acceptance.to_json()}
 
     @classmethod
     def from_json(cls, d: Mapping[str, object]) -> RunRecord:
-        me = d.get("metrics")
+        me, acc = d.get("metrics"), d.get("acceptance")
         return cls(int(d["idx"]), RunStatus(d["status"]), dict(d["drawn"]),
                    None if me is None else Metrics.from_json(me), d.get("message") or "",
                    d.get("kind") or "", d.get("wall_s"), d.get("worker") or "",
-                   int(d.get("attempts") or 1), d.get("finished_at"))
+                   int(d.get("attempts") or 1), d.get("finished_at"),
+                   None if acc is None else AcceptanceResult.from_json(acc))

@@ -12,6 +12,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from .._io import ensure_writable_dir
+from ..analysis.acceptance import PassShare, pass_shares
 from ..scenarios import Scenario
 from ..simulation.options import SimOptions
 from .backends import Backend, Record, run_dask, run_local
@@ -32,7 +33,9 @@ class CampaignSummary:
     values of :class:`~rabc.campaign.record.RunStatus`);
     ``kinds`` the failed and refused runs by how they ended (``state_bound``, ``error``, …);
     ``certificate_failed`` the runs that reached ``t_final`` but whose certificate (Theorem 1)
-    does not hold (runs to which none applies do not count).
+    does not hold (runs to which none applies do not count); ``accepted`` the runs that pass
+    the scenario's ``[acceptance]`` criteria, with its Wilson interval (``None`` without
+    criteria).
     """
 
     out: Path
@@ -43,6 +46,7 @@ class CampaignSummary:
     files: list[str] = field(default_factory=list)
     kinds: Mapping[str, int] = field(default_factory=dict)
     certificate_failed: int = 0
+    accepted: PassShare | None = None
 
     @property
     def complete(self) -> bool:
@@ -58,8 +62,9 @@ class CampaignSummary:
                if bad and self.kinds else "")
         cert = (f"; the certificate fails in {self.certificate_failed} of the {c['ok']} runs "
                 "that finished" if self.certificate_failed else "")
+        acc = f"; acceptance: {self.accepted.line()}" if self.accepted is not None else ""
         return (f"{c['ok']} ok, {c['failed']} failed, {c['error']} errors{how} of "
-                f"{self.total} runs{cert} ({now})")
+                f"{self.total} runs{cert}{acc} ({now})")
 
 
 def campaign_options(scenario: Scenario, compiled: bool | None = None) -> SimOptions:
@@ -154,17 +159,20 @@ def run_campaign(scenario: Scenario, out: str | Path, *, backend: Backend | None
             finally:
                 bar.close()
         wall = time.perf_counter() - t0
-        files = write_report(store, out)
+        files = write_report(store, out, scenario, options)
         kinds: dict[str, int] = {}
         cert_failed = 0
-        for run in store.rows():
+        rows = store.rows()
+        accepted = (pass_shares(scenario.acceptance, [r.acceptance for r in rows])[0]
+                    if scenario.acceptance else None)
+        for run in rows:
             if not run.ok:
                 how = run.kind or run.status.value
                 kinds[how] = kinds.get(how, 0) + 1
             elif run.metrics.certificate is not None and run.metrics.certificate.ok is False:
                 cert_failed += 1
         return CampaignSummary(out, len(design), counts, len(pending), wall, files, kinds,
-                               cert_failed)
+                               cert_failed, accepted)
     finally:
         store.close()
 

@@ -25,8 +25,10 @@ class Store:
     ``failed``: the simulation stopped early; ``error``: the run could not be made), ``kind``
     (how a failed run ended: a :class:`~rabc.simulation.result.Status` label such as
     ``state_bound``, or ``error``), ``drawn`` and ``metrics`` (JSON), ``message``, ``wall_s``,
-    ``worker``, ``attempts``, ``finished_at`` and ``digest``, the SHA-256 of the row's results
-    (``idx`` … ``message``), checked whenever the row is read. The ``meta`` table holds the
+    ``worker``, ``attempts``, ``finished_at``, ``digest``, the SHA-256 of the row's results
+    (``idx`` … ``message``, and ``acceptance``), checked whenever the row is read, and
+    ``acceptance`` (JSON: the ``[acceptance]`` criteria on the run; a store of an older
+    version gets the column, empty, when it is opened for writing). The ``meta`` table holds the
     campaign's fingerprint and definition.
 
     A row that does not match its digest (or is not UTF-8 JSON) is *damaged*: :meth:`statuses`
@@ -53,8 +55,10 @@ class Store:
                 self.db.execute("PRAGMA synchronous=NORMAL")  # WAL: safe against crashes
                 self.db.executescript(_SCHEMA)
             cols = {r[1].decode() for r in self.db.execute("PRAGMA table_info(runs)")}
-            for col in ("kind", "digest"):  # a store written before failures had kinds, or
-                if col not in cols and not readonly:  # before rows had digests
+            # a store written before failures had kinds, before rows had digests, or before
+            # runs were checked against [acceptance]
+            for col in ("kind", "digest", "acceptance"):
+                if col not in cols and not readonly:
                     self.db.execute(f"ALTER TABLE runs ADD COLUMN {col} TEXT")
                     cols.add(col)
             self._select = ", ".join(c if c in cols else "NULL" for c in _COLUMNS)
@@ -138,14 +142,17 @@ class Store:
         vals = (int(run.idx), run.status.value, run.kind, json.dumps(dict(run.drawn)),
                 None if run.metrics is None else json.dumps(run.metrics.to_json()),
                 run.message)
+        acc = None if run.acceptance is None else json.dumps(run.acceptance.to_json())
         self._write(
             "INSERT INTO runs (idx, status, kind, drawn, metrics, message, wall_s, worker, "
-            "attempts, finished_at, digest) VALUES (?, ?, ?, ?, ?, ?, ?, ?, 1, ?, ?) "
+            "attempts, finished_at, digest, acceptance) "
+            "VALUES (?, ?, ?, ?, ?, ?, ?, ?, 1, ?, ?, ?) "
             "ON CONFLICT(idx) DO UPDATE SET status=excluded.status, kind=excluded.kind, "
             "drawn=excluded.drawn, metrics=excluded.metrics, message=excluded.message, "
             "wall_s=excluded.wall_s, worker=excluded.worker, attempts=attempts+1, "
-            "finished_at=excluded.finished_at, digest=excluded.digest",
-            vals + (run.wall_s, run.worker, time.time(), _digest(vals)))
+            "finished_at=excluded.finished_at, digest=excluded.digest, "
+            "acceptance=excluded.acceptance",
+            vals + (run.wall_s, run.worker, time.time(), _digest(vals, acc), acc))
 
     def rows(self, skip_damaged: bool = False) -> list[RunRecord]:
         """Every row, checked; a damaged row is a :class:`~rabc.errors.ParameterError` naming
@@ -170,41 +177,46 @@ class Store:
 
 
 _COLUMNS = ("idx", "status", "kind", "drawn", "metrics", "message", "wall_s", "worker",
-            "attempts", "finished_at", "digest")
+            "attempts", "finished_at", "digest", "acceptance")
 
 
 class _Damaged(Exception):
     pass
 
 
-def _digest(vals: tuple) -> str:
+def _digest(vals: tuple, acceptance: str | None = None) -> str:
     """SHA-256 of a row's results: ``(idx, status, kind, drawn, metrics, message)``, the JSON
-    columns as stored."""
+    columns as stored, and its ``acceptance`` column where it has one (so that the rows of
+    stores written before it keep their digests)."""
+    vals = tuple(vals) + (() if acceptance is None else (acceptance,))
     return hashlib.sha256(json.dumps(list(vals)).encode()).hexdigest()
 
 
 def _decode(raw: tuple) -> RunRecord:
-    idx, *text, wall, worker, attempts, finished, digest = raw
+    idx, st, kd, dr, me, msg, wall, worker, attempts, finished, digest, acc = raw
     vals = []
-    for nm, b in zip(("status", "kind", "drawn", "metrics", "message"), text, strict=True):
+    for nm, b in zip(("status", "kind", "drawn", "metrics", "message", "acceptance"),
+                     (st, kd, dr, me, msg, acc), strict=True):
         try:
             vals.append(b.decode("utf-8") if isinstance(b, bytes) else b)
         except UnicodeDecodeError as exc:
             raise _Damaged(f"its {nm} column is not UTF-8 text (byte {exc.start})") from None
-    st, kd, dr, me, msg = vals
-    if digest is not None and _digest((idx, st, kd or "", dr, me, msg or "")) != digest.decode():
+    st, kd, dr, me, msg, acc = vals
+    if digest is not None and (_digest((idx, st, kd or "", dr, me, msg or ""), acc)
+                               != digest.decode()):
         raise _Damaged("it does not match its digest: it was changed after it was written")
     try:
         drawn, metrics = json.loads(dr), json.loads(me) if me else None
+        acceptance = json.loads(acc) if acc else None
     except (TypeError, ValueError) as exc:
-        raise _Damaged(f"its drawn or metrics column is not JSON: {exc}") from None
+        raise _Damaged(f"its drawn, metrics or acceptance column is not JSON: {exc}") from None
     if isinstance(worker, bytes):
         worker = worker.decode("utf-8", "replace")
     try:
         return RunRecord.from_json({
             "idx": idx, "status": st, "kind": kd, "drawn": drawn, "metrics": metrics,
             "message": msg, "wall_s": wall, "worker": worker, "attempts": attempts,
-            "finished_at": finished})
+            "finished_at": finished, "acceptance": acceptance})
     except (KeyError, TypeError, ValueError) as exc:  # (e.g. a store of an older version)
         raise _Damaged(f"it is not a run record ({type(exc).__name__}: {exc})") from None
 
@@ -251,7 +263,8 @@ CREATE TABLE IF NOT EXISTS runs (
     worker TEXT,
     attempts INTEGER NOT NULL DEFAULT 1,
     finished_at REAL,
-    digest TEXT
+    digest TEXT,
+    acceptance TEXT
 );
 """
 

@@ -65,7 +65,7 @@ def run_one(run: ScenarioRunner, idx: int, values: Mapping[str, float],
     fast = compiled and run.loop.native(run.options.integrator, run.options.compiled)
     worker = (f"{socket.gethostname()}:{os.getpid()}"
               + ("/native" if fast else "/compiled" if compiled else ""))
-    metrics, status, kind, message = None, RunStatus.ERROR, "error", ""
+    metrics, status, kind, message, accepted = None, RunStatus.ERROR, "error", "", None
     try:
         with warnings.catch_warnings():  # e.g. the gain condition (53) of drawn gains:
             warnings.simplefilter("ignore")  # not repeated on the console for every run
@@ -75,6 +75,8 @@ def run_one(run: ScenarioRunner, idx: int, values: Mapping[str, float],
             else:
                 out = run.run(values)
         metrics = out.metrics(run.scenario.windows)
+        if run.scenario.acceptance:
+            accepted = run.scenario.acceptance.evaluate(out.result)
         status = RunStatus.OK if out.success else RunStatus.FAILED
         kind = "" if out.success else out.result.status.label
         message = "" if out.success else out.result.message
@@ -83,7 +85,7 @@ def run_one(run: ScenarioRunner, idx: int, values: Mapping[str, float],
     except Exception as exc:  # anything else is recorded; the campaign goes on
         message = f"{type(exc).__name__}: {' '.join(str(exc).split())[:500]}"
     return RunRecord(int(idx), status, dict(values), metrics, message, kind,
-                     time.perf_counter() - t0, worker)
+                     time.perf_counter() - t0, worker, acceptance=accepted)
 
 
 def run_items(scenario: Scenario, options: SimOptions, items: list) -> list[RunRecord]:

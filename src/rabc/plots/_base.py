@@ -6,6 +6,7 @@ selects or starts a GUI backend; saving uses Agg through :meth:`Figure.savefig`.
 
 from __future__ import annotations
 
+import io
 import math
 from collections.abc import Mapping
 from typing import Protocol
@@ -16,7 +17,7 @@ from matplotlib.ticker import FuncFormatter
 
 from .._io import atomic_write
 
-__all__ = ["Run", "estimate_label", "figure", "save", "scaled_yaxis", "time_axis"]
+__all__ = ["Run", "estimate_label", "figure", "png_bytes", "save", "scaled_yaxis", "time_axis"]
 
 
 class Run(Protocol):
@@ -82,3 +83,10 @@ def save(fig: Figure, path, dpi: int = 120, tight: bool = True) -> None:
     draws the figure twice: figures laid out to fit their canvas can skip it)."""
     atomic_write(path, lambda tmp: fig.savefig(tmp, dpi=dpi, format="png",
                                                bbox_inches="tight" if tight else None))
+
+
+def png_bytes(fig: Figure, dpi: int = 100) -> bytes:
+    """``fig`` as PNG bytes (to embed in a page), its margins trimmed to what is drawn."""
+    buf = io.BytesIO()
+    fig.savefig(buf, dpi=dpi, format="png", bbox_inches="tight")
+    return buf.getvalue()

@@ -21,6 +21,7 @@ __all__ = [
     "fig_estimates",
     "fig_reference",
     "fig_result",
+    "fig_runs_error_command",
     "fig_tracking_error",
 ]
 
@@ -243,5 +244,44 @@ def fig_result(result, title: str | None = None) -> Figure:
     time_axis(ax2, result.time)
     status = "" if result.success else f" (stopped: {result.status.label})"
     ax0.set_title(title or f"{result.controller.upper()}{status}")
+    fig.tight_layout()
+    return fig
+
+
+def fig_runs_error_command(results, labels: Sequence[str],
+                           title: str = "Tracking error and command") -> Figure:
+    """Several runs, one row each: the tracking error (left) and the command ``v`` (right).
+
+    ``labels`` name the runs (e.g. ``"run 17: max_abs_error 3.1e-4 (limit <= 2e-4)"``), above
+    each row; each panel has its own scale, so that a run with a large error does not flatten
+    the others.
+
+    Examples
+    --------
+    >>> from rabc.study import example1
+    >>> r = example1.loop("rabc").simulate(1.0)
+    >>> fig = fig_runs_error_command([r, r], ["run 0", "run 1"])
+    >>> len(fig.axes), fig.axes[1].get_ylabel()
+    (4, 'command v')
+    """
+    results = _runs(results)
+    if not results or len(labels) != len(results):
+        raise InputError("fig_runs_error_command needs one label per run, and a run")
+    fig, axes = figure(len(results), 2, height=2.3, width=10.0)
+    for k, (r, label) in enumerate(zip(results, labels, strict=True)):
+        ae, av = axes[k]
+        ae.plot(r.time, r.error, color="C3", lw=0.9)
+        scaled_yaxis(ae, r.error, "e = y − y_d")
+        av.plot(r.time, r.signals["v"], color="C0", lw=0.8)
+        av.set_ylabel("command v")
+        status = "" if r.success else f" (stopped: {r.status.label})"
+        ae.set_title(f"{label}{status}", fontsize="small", loc="left")
+        for ax in (ae, av):
+            ax.grid(alpha=0.3)
+            ax.tick_params(labelsize="small")
+            time_axis(ax, r.time)
+            if k < len(results) - 1:
+                ax.set_xlabel("")
+    fig.suptitle(title)
     fig.tight_layout()
     return fig

@@ -197,3 +197,9 @@ def _from_data(data: dict, sources: list[Source], folder: Path) -> Scenario:
         sources = sources + [bsrc]
         folder = p.parent
     return Scenario(data, Locator(sources))
+
+
+def from_merged(data: dict, name: str) -> Scenario:
+    """A scenario from merged data (its ``base`` files already read in: as a campaign store
+    keeps it); ``name`` is where its messages say it comes from."""
+    return Scenario(data, Locator([Source(name, "", Positions(""))]))
