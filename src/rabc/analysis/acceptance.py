@@ -32,6 +32,7 @@ max_abs_error over [1, 2] s = 0.0001... (limit: <= 1e-09)
 from __future__ import annotations
 
 import math
+import re
 import statistics
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
@@ -39,49 +40,49 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..errors import InputTypeError, ParameterError
-from ..simulation.metrics import integral
+from ..simulation.metrics import METRIC_NAMES, PER_ESTIMATE_METRICS, metric_values
 
 __all__ = [
-    "ACCEPTANCE_METRICS",
     "Acceptance",
     "AcceptanceResult",
     "Criterion",
     "CriterionResult",
     "PassShare",
-    "acceptance_metric_values",
     "excess",
+    "is_metric",
+    "metric_choices",
     "parse_acceptance",
     "pass_shares",
     "wilson_interval",
 ]
 
-#: The metrics a criterion can name (every scalar metric of a run).
-ACCEPTANCE_METRICS = ("max_abs_error", "rms_error", "iae", "ise", "max_abs_v", "tv_v",
-                      "int_v2")
 CRITERION_KEYS = ("max", "min", "window")
 #: ``z`` of a two-sided 95 % interval: the 97.5 % quantile of the standard normal.
 Z95 = statistics.NormalDist().inv_cdf(0.975)
+_FAMILY = re.compile(r"(" + "|".join(PER_ESTIMATE_METRICS) + r")\[(.+)\]")
 
 
-def acceptance_metric_values(result, window: tuple[float, float] | None = None
-                             ) -> dict[str, float]:
-    """Every metric a criterion can name, of ``result`` over ``window`` (the whole run when
-    ``None``); NaN where the window holds no point of the run."""
-    t = np.asarray(result.time, dtype=float)
-    m = result.window(*window) if window is not None else np.ones(t.shape, dtype=bool)
-    if window is not None and t.size and window[1] > t[-1] + 1e-9 * max(1.0, abs(t[-1])):
-        m = np.zeros(t.shape, dtype=bool)  # a window the run does not cover
-    if not m.any():
-        return dict.fromkeys(ACCEPTANCE_METRICS, float("nan"))
-    t = t[m]
-    e = np.asarray(result.signals["z1"], dtype=float)[m]
-    v = np.asarray(result.signals.get("v", np.zeros(m.size)), dtype=float)[m]
-    span = float(t[-1] - t[0]) if t.size > 1 else 1.0
-    return {"max_abs_error": float(np.max(np.abs(e))),
-            "rms_error": math.sqrt(integral(e**2, t) / span),
-            "iae": integral(np.abs(e), t), "ise": integral(e**2, t),
-            "max_abs_v": float(np.max(np.abs(v))),
-            "tv_v": float(np.sum(np.abs(np.diff(v)))), "int_v2": integral(v**2, t)}
+def metric_choices() -> str:
+    """The metrics a criterion can name, in words (for error messages).
+
+    >>> print(metric_choices()[:40])
+    max_abs_error, rms_error, iae, ise, max_a
+    """
+    return (", ".join(METRIC_NAMES) + "; per estimate or parameter: "
+            + ", ".join(f"{f}[<name>]" for f in PER_ESTIMATE_METRICS))
+
+
+def is_metric(name: str) -> bool:
+    """``name`` is a metric a criterion can name: one of :data:`METRIC_NAMES`, or
+    ``<family>[<name>]`` of :data:`PER_ESTIMATE_METRICS` (its estimate or parameter is checked
+    against a run: :meth:`Acceptance.unknown`).
+
+    >>> is_metric("saturation_share"), is_metric("at_bound_share[theta_hat[0]]")
+    (True, True)
+    >>> is_metric("max_abs_error_50_80"), is_metric("at_bound_share")
+    (False, False)
+    """
+    return name in METRIC_NAMES or _FAMILY.fullmatch(name) is not None
 
 
 def _finite(name: str, x) -> float:
@@ -99,7 +100,7 @@ class Criterion:
     Parameters
     ----------
     metric : str
-        One of :data:`ACCEPTANCE_METRICS`.
+        A metric of :func:`~rabc.simulation.metrics.metric_values` (:func:`is_metric`).
     max, min : float, optional
         The limits (at least one; finite; ``min <= max``).
     window : (float, float), optional
@@ -122,9 +123,9 @@ class Criterion:
     window: tuple[float, float] | None = None
 
     def __post_init__(self) -> None:
-        if self.metric not in ACCEPTANCE_METRICS:
+        if not is_metric(self.metric):
             raise ParameterError("metric", f"{self.metric!r} is not a metric; the metrics "
-                                           f"are {', '.join(ACCEPTANCE_METRICS)}")
+                                           f"are {metric_choices()}")
         for k in ("max", "min"):
             if getattr(self, k) is not None:
                 object.__setattr__(self, k, _finite(k, getattr(self, k)))
@@ -260,10 +261,16 @@ class Acceptance:
         out = []
         for c in self.criteria:
             if c.window not in cache:
-                cache[c.window] = acceptance_metric_values(result, c.window)
-            v = float(cache[c.window][c.metric])
+                cache[c.window] = metric_values(result, c.window)
+            v = float(cache[c.window].get(c.metric, math.nan))
             out.append(CriterionResult(c, v, c.passes(v)))
         return AcceptanceResult(tuple(out), bool(result.success))
+
+    def unknown(self, names) -> list[Criterion]:
+        """The criteria whose metric is not among ``names`` (those of a run of the loop: a
+        criterion may name an estimate or a parameter the controller does not have)."""
+        names = set(names)
+        return [c for c in self.criteria if c.metric not in names]
 
     def to_json(self) -> list[dict[str, object]]:
         return [c.to_json() for c in self.criteria]
@@ -286,9 +293,9 @@ def parse_acceptance(check, raw, t_final: float) -> Acceptance:
     out = []
     for name, spec in raw.items():
         p = path + (name,)
-        if name not in ACCEPTANCE_METRICS:
+        if not is_metric(name):
             raise check.err(p, f"{name!r} is not a metric; the metrics are "
-                               f"{', '.join(ACCEPTANCE_METRICS)}")
+                               f"{metric_choices()}")
         specs = spec if isinstance(spec, list) and spec else [spec]
         for i, s in enumerate(specs):
             q = p + (i,) if isinstance(spec, list) else p

@@ -10,6 +10,7 @@ from pathlib import Path
 from .._io import ensure_writable_dir
 from ..campaign import STORE_NAME, Store, campaign_def, campaign_options, run_campaign
 from ..campaign.worker import runner
+from ..scenarios.runner import check_acceptance_metrics
 from ._backend import add_backend_arguments, backend_of
 from ._exit import EXIT_CHECK_FAILED, EXIT_INTERRUPTED, exit_statuses
 from ._limits import add_t_final_argument, add_timeout_argument, with_t_final
@@ -55,7 +56,7 @@ def run(args) -> int:
     with one_line_warnings("campaign"):
         # built (and its code compiled) once here: a scenario that cannot be built fails
         # now, and local workers started by fork begin with this runner
-        runner(scenario, options).prepare()
+        check_acceptance_metrics(scenario, runner(scenario, options).prepare().loop)
     out = ensure_writable_dir(args.out or Path("rabc-out") / scenario.name)
     try:
         with one_line_warnings("campaign"):

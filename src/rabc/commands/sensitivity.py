@@ -31,7 +31,9 @@ def add_parser(sub) -> argparse.ArgumentParser:
     p.add_argument("--out", metavar="DIR", default=None,
                    help="output folder (default: rabc-out/<scenario name>-sensitivity)")
     p.add_argument("--metrics", metavar="M,M", default=None,
-                   help="comma-separated metrics (default: iae,max_abs_error_50_80)")
+                   help="comma-separated metrics (default: iae,max_abs_error_50_80); "
+                        "'acceptance' is a run's pass (1) or fail (0) of the file's "
+                        "[acceptance] criteria")
     p.add_argument("--samples", metavar="N", type=int, default=512,
                    help="N of Saltelli's scheme, a power of 2 (N (d + 2) runs; default 512)")
     p.add_argument("--of", choices=("campaign", "tune"), default="campaign",

@@ -23,6 +23,7 @@ from ..analysis.verdict import verdict
 from ..campaign import campaign_def
 from ..design.law import design_label
 from ..scenarios import load
+from ..scenarios.runner import check_acceptance_metrics
 from ..simulation.metrics import write_metrics_csv
 from ..simulation.options import SampledOptions
 from ..simulation.sampled import simulate_sampled
@@ -159,6 +160,7 @@ def run(args) -> int:
     if args.timeout is not None:
         sampled = sampled and sampled.replace(timeout=args.timeout)
     loop = build_loop(scenario)
+    check_acceptance_metrics(scenario, loop)
     with terminal_progress("simulate"):
         if sampled is None:
             outcome = scenario.simulate(loop)

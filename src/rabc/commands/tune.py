@@ -8,6 +8,7 @@ from pathlib import Path
 
 from .._io import ensure_writable_dir
 from ..errors import InputError
+from ..scenarios.runner import check_acceptance_metrics
 from ._backend import add_backend_arguments, backend_of
 from ._exit import EXIT_CHECK_FAILED, EXIT_INTERRUPTED, exit_statuses
 from ._limits import add_timeout_argument
@@ -64,6 +65,7 @@ def run(args) -> int:
     tuning = _tuning()
     scenario = load_scenario(args.file).with_timeout(args.timeout)
     tuning.tune_def(scenario)  # every key checked before anything runs or is written
+    check_acceptance_metrics(scenario)
     out = ensure_writable_dir(args.out or Path("rabc-out") / f"{scenario.name}-tune")
     try:
         with one_line_warnings("tune"):

@@ -10,10 +10,11 @@ import numpy as np
 from ..analysis.certificate import prepare
 from ..analysis.outcome import Outcome, certified
 from ..errors import InputTypeError, ParameterError
+from ..simulation.metrics import METRIC_NAMES, metric_values
 from ..simulation.sampled import prepare_sampled, simulate_sampled
 from .locations import parse_path
 
-__all__ = ["ScenarioRunner", "is_truth_field"]
+__all__ = ["ScenarioRunner", "check_acceptance_metrics", "is_truth_field"]
 
 _TRUTH = re.compile(r"plant\.(x0\[\d+\]|theta\.[A-Za-z_][A-Za-z0-9_]*\.true|"
                     r"deadzone\.(mr|ml|br|bl)|constants\.[A-Za-z_][A-Za-z0-9_]*)\Z")
@@ -152,3 +153,23 @@ class ScenarioRunner:
             return Outcome(simulate_sampled(self.loop, t_final, options=o, **inp))
         res = self.loop.simulate(t_final, options=self.options.replace(**overrides), **inp)
         return certified(self.loop, res, self.certificate)
+
+
+def check_acceptance_metrics(scenario, loop=None) -> None:
+    """Refuse an ``[acceptance]`` criterion on an estimate or a parameter the scenario's
+    controller does not have (``at_bound_share[theta_hat[3]]`` of a law with one estimate), at
+    its key, naming the metrics there are. Which estimates a law has shows in a run: where a
+    criterion names one, a run of two output steps of ``loop`` (built here when not given)
+    tells (nothing is written)."""
+    acc = scenario.acceptance
+    if not acc or all(c.metric in METRIC_NAMES for c in acc.criteria):
+        return
+    dt = scenario.options.dt
+    res = ScenarioRunner(scenario, loop=loop, certificate=False, sampled=None).run(
+        t_final=min(scenario.t_final, 2 * dt))
+    names = list(metric_values(res.result))
+    bad = acc.unknown(names)
+    if bad:
+        raise scenario.error(("acceptance", bad[0].metric),
+                             f"{bad[0].metric!r} is not a metric of this controller's runs; "
+                             f"they have {', '.join(names)}")

@@ -20,6 +20,9 @@ A scenario file with a ``[campaign]`` table (the plant draws) and a ``[tune]`` t
     max_ratio = 0.5               # ≤ 0.5 × the file's own gains' value on the same draws
     [[tune.constraints]]
     check = "gain_condition"      # or "no_failed_runs", or "certificate" (nominal plant)
+    [[tune.constraints]]
+    check = "acceptance"          # the share of draws that pass [acceptance] ...
+    min_share = 0.95              # ... at least this (default 1: every draw)
 
 Every error names the file, the line and the key.
 """
@@ -58,10 +61,11 @@ CHECKS = {
     "gain_condition": "gain condition (53): λ_min(Λ) > 0",
     "no_failed_runs": "runs stopped before t_final (none allowed)",
     "certificate": "certificate of Theorem 1 on the nominal plant, in continuous time",
+    "acceptance": "share of the draws that pass [acceptance]",
 }
 #: metrics a tune may weigh in its objective (besides windowed maxima)
 OBJECTIVE_METRICS = ("iae", "ise", "rms_error", "max_abs_error", "int_v2", "tv_v", "max_abs_v")
-CONSTRAINT_KEYS = ("metric", "check", "aggregate", "quantile", "max", "max_ratio")
+CONSTRAINT_KEYS = ("metric", "check", "aggregate", "quantile", "max", "max_ratio", "min_share")
 
 
 @dataclass(frozen=True)
@@ -107,8 +111,11 @@ class Constraint:
     quantile: float = 0.9
     max: float | None = None
     max_ratio: float | None = None
+    min_share: float | None = None  # check = "acceptance": the least share of passing draws
 
     def describe(self) -> str:
+        if self.check == "acceptance":
+            return f"{CHECKS[self.check]} ≥ {self.min_share:g}"
         if self.check:
             return CHECKS[self.check]
         agg = _agg_name(self.aggregate, self.quantile)
@@ -155,7 +162,9 @@ class TuneDef:
                 "sigma0": self.sigma0, "objective": self.objective,
                 "aggregate": self.aggregate, "quantile": self.quantile,
                 "parameters": [dataclasses.asdict(p) for p in self.parameters],
-                "constraints": [dataclasses.asdict(c) for c in self.constraints],
+                "constraints": [{k: v for k, v in dataclasses.asdict(c).items()
+                                 if k != "min_share" or v is not None}
+                                for c in self.constraints],
                 "draws": self.draws.to_json()}
 
 
@@ -263,11 +272,20 @@ def tune_def(scenario: Scenario) -> TuneDef:
             raise C.err(path, "needs either metric = \"...\" (a limit on an aggregated metric) "
                               f"or check = \"...\" (one of {', '.join(CHECKS)})")
         if "check" in c:
-            extra = [k for k in c if k != "check"]
+            check = C.string(c["check"], path + ("check",), tuple(CHECKS))
+            extra = [k for k in c if k not in ("check", "min_share")
+                     or (k == "min_share" and check != "acceptance")]
             if extra:
-                raise C.err(path + (extra[0],), "a check takes no other key")
-            constraints.append(Constraint(check=C.string(c["check"], path + ("check",),
-                                                         tuple(CHECKS))))
+                raise C.err(path + (extra[0],), "a check takes no other key" if check !=
+                            "acceptance" else "check = \"acceptance\" takes only min_share")
+            share = None
+            if check == "acceptance":
+                if not scenario.acceptance:
+                    raise C.err(path + ("check",), "needs the criteria of an [acceptance] "
+                                                   "table in the scenario")
+                share = C.number(c.get("min_share", 1.0), path + ("min_share",), lo=0,
+                                 lo_open=True, hi=1)
+            constraints.append(Constraint(check=check, min_share=share))
             continue
         metric = C.string(c["metric"], path + ("metric",), names)
         if ("max" in c) == ("max_ratio" in c):

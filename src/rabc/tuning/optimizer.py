@@ -97,13 +97,17 @@ class ConstraintResult:
         The metric's aggregate, the count of failed runs, ``λ_min`` of (53) or the
         certificate's verdict.
     limit : float or None
-        The limit on a metric (``None`` for a check such as the gain condition).
+        The limit on a metric, or the least share of draws that pass ``[acceptance]``
+        (``None`` for a check such as the gain condition).
+    lower : bool
+        ``limit`` is a lower limit (the share of passing draws), not an upper one.
     """
 
     constraint: str
     ok: bool
     value: float | int | bool | None
     limit: float | None = None
+    lower: bool = False
 
     @property
     def is_limit(self) -> bool:
@@ -114,12 +118,15 @@ class ConstraintResult:
         out: dict[str, object] = {"constraint": self.constraint, "value": self.value}
         if self.is_limit:
             out["limit"] = self.limit
+        if self.lower:
+            out["lower"] = True
         out["ok"] = self.ok
         return out
 
     @classmethod
     def from_json(cls, d: Mapping[str, object]) -> ConstraintResult:
-        return cls(d["constraint"], bool(d["ok"]), d.get("value"), d.get("limit"))
+        return cls(d["constraint"], bool(d["ok"]), d.get("value"), d.get("limit"),
+                   bool(d.get("lower", False)))
 
 
 @dataclass
@@ -211,6 +218,11 @@ class _Evaluator:
         rows = [self.rows[base + j] for j in range(len(self.draws[which]))]
         return [r.metrics if r.ok else None for r in rows], sum(not r.ok for r in rows)
 
+    def accepted(self, which: str, base: int) -> list[bool]:
+        """Whether each draw's run passes the scenario's ``[acceptance]`` criteria."""
+        rows = [self.rows[base + j] for j in range(len(self.draws[which]))]
+        return [r.acceptance is not None and r.acceptance.passed for r in rows]
+
     def gain_condition(self, cand: Candidate) -> float | None:
         """``λ_min(Λ)`` of (53) with the candidate's gains (``None`` if the design has none)."""
         gc = self.nominal.loop.law.gain_condition(self.nominal.inputs(cand.values)["params"])
@@ -232,8 +244,10 @@ class _Evaluator:
 
 def _assess(td: TuneDef, cand: Candidate, metrics: list[Metrics | None], failed: int,
             lam: float | None, cert: bool | None,
-            reference: Mapping[Constraint, float] | None) -> None:
-    """Fill in the candidate's objective and its constraints."""
+            reference: Mapping[Constraint, float] | None,
+            accepted: list[bool] | None = None) -> None:
+    """Fill in the candidate's objective and its constraints (``accepted``: whether each
+    run passes ``[acceptance]``)."""
     cand.metrics, cand.failed = metrics, failed
     cand.objective = objective_value(td, metrics) if metrics else float("nan")
     out = []
@@ -245,6 +259,10 @@ def _assess(td: TuneDef, cand: Candidate, metrics: list[Metrics | None], failed:
             out.append(ConstraintResult(what, metrics != [] and failed == 0, failed))
         elif c.check == "certificate":
             out.append(ConstraintResult(what, bool(cert), cert))
+        elif c.check == "acceptance":
+            share = (sum(accepted) / len(accepted)) if accepted else float("nan")
+            out.append(ConstraintResult(what, bool(accepted) and share >= c.min_share, share,
+                                        c.min_share, lower=True))
         else:
             value = metric_value(c, metrics) if metrics else float("nan")
             limit = c.max if c.max is not None else c.max_ratio * (reference or {}).get(c, np.nan)
@@ -314,14 +332,15 @@ def run_tune(scenario: Scenario, out: str | Path, *, backend: Backend | None = N
                 ran = lam is None or lam > 0 or "gain_condition" not in ev.checks
                 metrics, failed = ev.metrics("train", b) if ran else ([], 0)
                 cert = ev.certificate(c, k) if "certificate" in ev.checks and ran else None
-                _assess(td, c, metrics, failed, lam, cert, reference)
+                _assess(td, c, metrics, failed, lam, cert, reference,
+                        ev.accepted("train", b) if ran else [])
 
         base = Candidate(-1, 0, baseline_of(td, scenario))
         evaluate([base], [RunKind.TRAIN.idx(0)], [RunKind.NOMINAL.idx(0)], None)
         reference = {c: metric_value(c, base.metrics) for c in td.constraints if c.metric}
         _assess(td, base, base.metrics, base.failed, ev.gain_condition(base),
                 _cert_of(ev, base, RunKind.NOMINAL.idx(0)),
-                reference)
+                reference, ev.accepted("train", RunKind.TRAIN.idx(0)))
 
         x0 = [min(max(p.to_unit(base.values[p.path]), 0.0), 1.0) for p in td.parameters]
         es = cma.CMAEvolutionStrategy(x0, td.sigma0, {
@@ -366,7 +385,7 @@ def run_tune(scenario: Scenario, out: str | Path, *, backend: Backend | None = N
         m, f = ev.metrics("holdout", RunKind.HOLDOUT.idx(0))
         href = {c: metric_value(c, m) for c in td.constraints if c.metric}
         _assess(td, hb, m, f, ev.gain_condition(hb), _cert_of(ev, base, RunKind.NOMINAL.idx(0)),
-                href)
+                href, ev.accepted("holdout", RunKind.HOLDOUT.idx(0)))
         holdout["baseline"] = hb
         if best is not None:
             hbase = RunKind.TUNED_HOLDOUT.idx((best.generation * popsize + best.index)
@@ -375,7 +394,8 @@ def run_tune(scenario: Scenario, out: str | Path, *, backend: Backend | None = N
             ev.runs([(ht, "holdout", hbase)])
             m, f = ev.metrics("holdout", hbase)
             k = RunKind.NOMINAL.idx(1 + best.generation * popsize + best.index)
-            _assess(td, ht, m, f, ev.gain_condition(ht), _cert_of(ev, best, k), href)
+            _assess(td, ht, m, f, ev.gain_condition(ht), _cert_of(ev, best, k), href,
+                    ev.accepted("holdout", hbase))
             holdout["tuned"] = ht
         return TuneResult(Path(out), td, base, history, best, holdout, ev.ran,
                           time.perf_counter() - t0)
@@ -389,7 +409,9 @@ def _scores(c: Candidate, base: Candidate) -> tuple[float, list[float]]:
     g = []
     for e in c.constraints:
         v = e.value
-        if e.is_limit:  # a limit on a metric: its relative excess
+        if e.lower:  # the least share of passing draws: the share missing
+            g.append(e.limit - v if isinstance(v, float) and math.isfinite(v) else 1.0)
+        elif e.is_limit:  # a limit on a metric: its relative excess
             lim = e.limit
             ok_num = isinstance(v, float) and math.isfinite(v) and math.isfinite(lim) and lim > 0
             g.append(v / lim - 1.0 if ok_num else 1.0)

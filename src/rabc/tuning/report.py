@@ -123,7 +123,8 @@ READING = ("Each row is the objective or one constraint, evaluated on the same d
            "constraint whether the tuned controller meets it. A limit on a metric is given in "
            "its row. A check shows its value: λ_min(Λ) of the gain condition (53), met when "
            "positive; the number of runs that stopped before t_final, met when none did; "
-           "whether the certificate holds.")
+           "whether the certificate holds; the share of the draws that pass [acceptance], met "
+           "when it is at least its limit.")
 
 
 def _compare(td, before: Candidate, after: Candidate | None) -> list[tuple]:
@@ -134,7 +135,8 @@ def _compare(td, before: Candidate, after: Candidate | None) -> list[tuple]:
         b = before.constraints[k]
         a = after.constraints[k] if after else None
         lim = a.limit if a is not None and a.is_limit else b.limit
-        rows.append((c.describe() + (f" (limit {lim:.4g})" if isinstance(lim, float) else ""),
+        rows.append((c.describe() + (f" (limit {lim:.4g})" if isinstance(lim, float)
+                                     and not c.check else ""),
                      b.value, a.value if a else None, "met" if a and a.ok else
                      ("not met" if after else "")))
     return rows

@@ -7,7 +7,9 @@ column is mapped through its distribution's inverse CDF, so the indices are thos
 file's own distributions. A sampled-data scenario's runs all get the same measurement noise
 (the file's ``noise_seed``). Every run goes through the campaign backends into
 ``sensitivity.sqlite`` (resumable); SALib computes the first-order and total indices with
-bootstrap confidence intervals.
+bootstrap confidence intervals. With an ``[acceptance]`` table, the output ``acceptance``
+is pass or fail (1 or 0) of each run: its indices say which parameters decide whether a run
+passes (a run that stops early fails; with that output alone, such runs are kept).
 """
 
 from __future__ import annotations
@@ -37,6 +39,7 @@ from .definition import tune_def
 
 __all__ = [
     "DEFAULT_METRICS",
+    "PASS_FAIL",
     "STORE_NAME",
     "SensitivityResult",
     "run_sensitivity",
@@ -45,6 +48,8 @@ __all__ = [
 
 STORE_NAME = "sensitivity.sqlite"
 DEFAULT_METRICS = ("iae", "max_abs_error_50_80")
+#: The output that is a run's pass (1) or fail (0) of the scenario's ``[acceptance]``.
+PASS_FAIL = "acceptance"
 
 
 @dataclass
@@ -107,7 +112,8 @@ def run_sensitivity(scenario: Scenario, out: str | Path, *,
         Output folder (the store ``sensitivity.sqlite``; the report).
     metrics : tuple of str
         Per-run metrics (default: IAE and max |e| over [50, 80] s, where the scenario has
-        that window).
+        that window), or :data:`PASS_FAIL`, the run's pass (1) or fail (0) of the scenario's
+        ``[acceptance]``.
     samples : int
         ``N`` of Saltelli's scheme, a power of 2 (``N (d + 2)`` runs for ``d`` parameters).
     of : {"campaign", "tune"}
@@ -131,12 +137,14 @@ def run_sensitivity(scenario: Scenario, out: str | Path, *,
         raise ParameterError("samples", f"samples must be a power of 2, at least 8, got "
                                         f"{samples}")
     cols = _columns(scenario, of)
-    names = metric_names(scenario)
+    names = metric_names(scenario) + ([PASS_FAIL] if scenario.acceptance else [])
     metrics = tuple(metrics or [m for m in DEFAULT_METRICS if m in names])
     bad = [m for m in metrics if m not in names]
     if bad:
+        hint = (f"; the output {PASS_FAIL!r} needs an [acceptance] table in the scenario"
+                if bad[0] == PASS_FAIL else "")
         raise ParameterError("metrics", f"unknown metric {bad[0]!r}; the metrics are "
-                                        f"{', '.join(names)}")
+                                        f"{', '.join(names)}{hint}")
     seed = campaign_def(scenario).seed if seed is None else int(seed)
     params = list(cols)
     problem = {"num_vars": len(params), "names": params, "bounds": [[0.0, 1.0]] * len(params)}
@@ -182,14 +190,14 @@ def run_sensitivity(scenario: Scenario, out: str | Path, *,
 
     rows = [have[i] for i in range(len(design))]
     failed = [r for r in rows if not r.ok]
-    if failed:
+    if failed and set(metrics) != {PASS_FAIL}:
         raise ParameterError("parameters", f"{len(failed)} of {len(rows)} runs did not reach "
                                            f"t_final (e.g. run {failed[0].idx}: "
                                            f"{failed[0].message}); Sobol indices need "
                                            "every run")
     indices, ranking, spread = {}, {}, {}
     for m in metrics:
-        Y = np.array([float(r.metrics.column(m)) for r in rows])
+        Y = np.array([_output(r, m) for r in rows])
         Si = analyze.analyze(problem, Y, calc_second_order=False, seed=seed)
         indices[m] = {p: {k: float(Si[k][j]) for k in ("S1", "S1_conf", "ST", "ST_conf")}
                       for j, p in enumerate(params)}
@@ -199,6 +207,12 @@ def run_sensitivity(scenario: Scenario, out: str | Path, *,
                             indices, ranking, spread)
     res.wall_s = time.perf_counter() - t0
     return res
+
+
+def _output(r: RunRecord, m: str) -> float:
+    if m == PASS_FAIL:
+        return float(r.acceptance is not None and r.acceptance.passed)
+    return float(r.metrics.column(m))
 
 
 def write_sensitivity_report(res: SensitivityResult, scenario: Scenario) -> list[str]:
