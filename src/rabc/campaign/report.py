@@ -114,23 +114,29 @@ def write_report(store: Store, out: Path, scenario=None, options=None) -> list[s
                       + " | ".join(_g(r.drawn.get(p, float("nan"))) for p in params) + " |")
         if len(bad) > 20:
             md.append(f"| … | | {len(bad) - 20} more in {STORE_NAME} | |")
+    jobs: list[tuple] = []
     if M:
         varying = {k: v for k, v in M.items() if np.nanmax(v) > np.nanmin(v)}
-        jobs = [("histograms.png", "fig_campaign_histograms", (varying or M,))]
+        jobs.append(("histograms.png", "fig_campaign_histograms", (varying or M,)))
         md += ["", "## Figures", "", "![Histograms of the metrics](histograms.png)"]
         for k in dict.fromkeys([rank_by, "rms_error", "max_abs_v"]):
             if k in M and params:
                 fname = f"scatter_{k}.png"
                 jobs.append((fname, "fig_campaign_scatter", (X, M[k], k)))
                 md.append(f"![{k} against each drawn parameter]({fname})")
-        _draw(jobs, out)
-        files += [name for name, _, _ in jobs]
+    page, page_jobs = _page(md[0][2:], scen, rows, criteria, camp, M, scenario, options,
+                            definition)
+    jobs += page_jobs
+    _draw(jobs, out)
+    files += [name for name, _, _ in jobs]
     md += ["", "The same as one page, with the acceptance figures and the worst runs' time "
            "histories: [report.html](report.html).",
            "", f"Rebuild with `rabc campaign-report {out}`; every run is in `{STORE_NAME}`.", ""]
     atomic_write_text(out / "summary.md", "\n".join(md))
-    page = _page(md[0][2:], scen, rows, criteria, camp, M, X if ok else {}, scenario, options,
-                 definition)
+    for _, parts in page.sections:  # the page's figures, drawn with the others, go inside it
+        for k, part in enumerate(parts):
+            if part[0] == "figure":
+                parts[k] = ("figure", (out / part[1]).read_bytes(), part[2])
     write_html(page, out / "report.html")
     return ["summary.md", *files, "report.html"]
 
@@ -183,6 +189,8 @@ def _acceptance_md(criteria: Acceptance, rows: list[RunRecord], params: list[str
         lo, hi = sh.interval
         md.append(f"| {c.label} | {c.limit} | {sh.passed} of {sh.n} | {100 * sh.share:.3g} % "
                   f"| {100 * lo:.3g} – {100 * hi:.3g} % |")
+    md += ["", "![Each criterion over the runs](acceptance.png)", "",
+           "![The drawn parameters, by pass or fail](draws.png)"]
     worst = _worst(criteria, rows, "")
     md += ["", f"### The {len(worst)} runs furthest from passing", "",
            "| run | passes | " + " | ".join(criteria.labels) + " | "
@@ -217,7 +225,11 @@ def _rerun(rows: list[RunRecord], camp: CampaignDef, scenario, options, definiti
 
 
 def _page(title: str, scen: dict, rows: list[RunRecord], criteria: Acceptance | None,
-          camp: CampaignDef, M: dict, X: dict, scenario, options, definition) -> HtmlPage:
+          camp: CampaignDef, M: dict, scenario, options, definition
+          ) -> tuple[HtmlPage, list[tuple]]:
+    """The page, its figures named by their files, and the jobs that draw them
+    (:func:`_draw`)."""
+    jobs: list[tuple] = []
     params = list(camp.parameters)
     ok = [r for r in rows if r.ok]
     page = HtmlPage(title, [scen["description"]] if scen.get("description") else [])
@@ -242,7 +254,8 @@ def _page(title: str, scen: dict, rows: list[RunRecord], criteria: Acceptance | 
         values = {c.label: np.array([r.results[k].value if r is not None else np.nan
                                      for r in results]) for k, c in enumerate(criteria.criteria)}
         limits = {c.label: (c.min, c.max) for c in criteria.criteria}
-        sec.append(("figure", plots.png_bytes(plots.fig_acceptance_histograms(values, limits)),
+        jobs.append(("acceptance.png", "fig_acceptance_histograms", (values, limits)))
+        sec.append(("figure", "acceptance.png",
                     "Each criterion's values over the runs; the red line is its limit."))
         passed = [r.acceptance is not None and r.acceptance.passed for r in rows]
         what = "every criterion"
@@ -252,7 +265,7 @@ def _page(title: str, scen: dict, rows: list[RunRecord], criteria: Acceptance | 
         sec.append(("p", "The scenario has no [acceptance] table: a run passes when it "
                          "reaches t_final."))
         if M:
-            sec.append(("figure", plots.png_bytes(plots.fig_campaign_histograms(M)),
+            sec.append(("figure", "histograms.png",
                         "The distribution of each metric over the runs that reached t_final."))
         passed = [r.ok for r in rows]
         what = "(reached t_final)"
@@ -275,17 +288,19 @@ def _page(title: str, scen: dict, rows: list[RunRecord], criteria: Acceptance | 
     if shown:
         results = _rerun(shown, camp, scenario, options, definition)
         labels = [f"run {r.idx}: " + _failures(r, criteria) for r in shown]
-        sec.append(("figure", plots.png_bytes(plots.fig_runs_error_command(
-            results, labels, title=f"The {len(shown)} worst runs")),
-            "Tracking error and command of the worst runs, simulated again from their drawn "
-            "values."))
+        jobs.append(("worst_runs.png", "fig_runs_error_command",
+                     (results, labels, f"The {len(shown)} worst runs")))
+        sec.append(("figure", "worst_runs.png",
+                    "Tracking error and command of the worst runs, simulated again from their "
+                    "drawn values."))
     if params and rows:
         drawn = {p: np.array([r.drawn.get(p, np.nan) for r in rows], dtype=float)
                  for p in params}
         sec = page.section("The drawn parameters")
-        sec.append(("figure", plots.png_bytes(plots.fig_draws_pass_fail(drawn, passed, what)),
+        jobs.append(("draws.png", "fig_draws_pass_fail", (drawn, passed, what)))
+        sec.append(("figure", "draws.png",
                     "Each run's drawn parameters, green where it passes, red where it fails."))
-    return page
+    return page, jobs
 
 
 def _draw_one(name: str, fig: str, args: tuple, out: Path) -> None:

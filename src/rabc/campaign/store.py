@@ -207,9 +207,12 @@ def _decode(raw: tuple) -> RunRecord:
         raise _Damaged("it does not match its digest: it was changed after it was written")
     try:
         drawn, metrics = json.loads(dr), json.loads(me) if me else None
-        acceptance = json.loads(acc) if acc else None
     except (TypeError, ValueError) as exc:
-        raise _Damaged(f"its drawn, metrics or acceptance column is not JSON: {exc}") from None
+        raise _Damaged(f"its drawn or metrics column is not JSON: {exc}") from None
+    try:
+        acceptance = json.loads(acc) if acc else None
+    except ValueError as exc:
+        raise _Damaged(f"its acceptance column is not JSON: {exc}") from None
     if isinstance(worker, bytes):
         worker = worker.decode("utf-8", "replace")
     try:
