@@ -67,6 +67,7 @@ def test_the_issue_form_is_read_as_three_criteria():
     ("iae = { max = 1.0, below = 2 }", r"acceptance\.iae\.below: unknown key 'below'"),
     ('iae = "small"', r"acceptance\.iae: must be a table \{ max = \.\.\."),
     ('"at_bound_share[theta_hat[7]]" = { max = 0.5 }',
+     r'acceptance."at_bound_share\[theta_hat\[7\]\]": '
      r"'at_bound_share\[theta_hat\[7\]\]' is not a metric of this controller's runs; they have "
      r".*at_bound_share\[theta_hat\[0\]\]"),
 ])
@@ -155,11 +156,12 @@ name = "accept-campaign"
 t_final = 5.0
 [campaign]
 runs = 10
+rank_by = "max_abs_error_3_5"
 [metrics]
 windows = [[3.0, 5.0]]
 [acceptance]
-max_abs_error = { max = 6e-4, window = [3, 5] }
-max_abs_v = { max = 9.0 }
+max_abs_error = { max = 9e-4, window = [3, 5] }
+max_abs_v = { max = 6.0 }
 """
 
 
@@ -172,6 +174,9 @@ class _Page(HTMLParser):
         self._tag = tag
         if tag == "img":
             self.images.append(dict(attrs)["src"])
+
+    def handle_endtag(self, tag):
+        self._tag = None
 
     def handle_data(self, data):
         if self._tag == "h2":
@@ -197,10 +202,10 @@ def test_a_campaign_counts_passes_as_a_direct_count_does(campaign, capsys):
     assert len(rows) == 10 and all(r.ok for r in rows)
     # the direct count: the stored metrics (the [metrics] window's column and max |v|),
     # computed by the metrics row, not by the criteria
-    win = [r.metrics.column("max_abs_error_3_5") <= 6e-4 for r in rows]
-    vmax = [r.metrics.max_abs_v <= 9.0 for r in rows]
+    win = [r.metrics.column("max_abs_error_3_5") <= 9e-4 for r in rows]
+    vmax = [r.metrics.max_abs_v <= 6.0 for r in rows]
     both = sum(a and b for a, b in zip(win, vmax, strict=True))
-    assert 0 < sum(win) < 10 and 0 < both < 10  # the criteria split the draws
+    assert 0 < both < min(sum(win), sum(vmax)) < 10  # each criterion fails some draws
     for r in rows:
         assert r.acceptance.results[0].value == pytest.approx(
             r.metrics.column("max_abs_error_3_5"), rel=1e-12)
@@ -208,12 +213,12 @@ def test_a_campaign_counts_passes_as_a_direct_count_does(campaign, capsys):
     md = (out / "summary.md").read_text()
     assert (f"**{both} of 10 runs pass ({100 * both / 10:.3g} %; 95 % interval "
             f"{100 * lo:.3g} – {100 * hi:.3g} %)**") in md
-    assert f"| max_abs_error over [3, 5] s | <= 0.0006 | {sum(win)} of 10 |" in md
-    assert f"| max_abs_v | <= 9 | {sum(vmax)} of 10 |" in md
+    assert f"| max_abs_error over [3, 5] s | <= 0.0009 | {sum(win)} of 10 |" in md
+    assert f"| max_abs_v | <= 6 | {sum(vmax)} of 10 |" in md
     # the worst runs first: the largest excess over a limit
     worst = re.findall(r"^\| (\d+) \| (yes|no) \|", md.split("furthest from passing")[1], re.M)
-    excess = {r.idx: max((r.acceptance.results[0].value - 6e-4) / 6e-4,
-                         (r.metrics.max_abs_v - 9.0) / 9.0) for r in rows}
+    excess = {r.idx: max((r.acceptance.results[0].value - 9e-4) / 9e-4,
+                         (r.metrics.max_abs_v - 6.0) / 6.0) for r in rows}
     assert [int(i) for i, _ in worst] == sorted(excess, key=lambda i: -excess[i])
     assert [ok for _, ok in worst].count("yes") == both
 

@@ -344,7 +344,10 @@ def wilson_interval(passed: int, n: int, z: float = Z95) -> tuple[float, float]:
     p, z2 = passed / n, z * z
     centre = (p + z2 / (2 * n)) / (1 + z2 / n)
     half = z / (1 + z2 / n) * math.sqrt(p * (1 - p) / n + z2 / (4 * n * n))
-    return max(0.0, centre - half), min(1.0, centre + half)
+    # an end at 0 or 1 exactly where every run fails or passes (not a rounding error from it)
+    lo = 0.0 if passed == 0 else max(0.0, centre - half)
+    hi = 1.0 if passed == n else min(1.0, centre + half)
+    return lo, hi
 
 
 @dataclass(frozen=True)
