@@ -260,3 +260,79 @@ def test_sensitivity_refuses_what_sobol_indices_cannot_take(tmp_path, capsys):
     assert "a choice parameter takes discrete values" in capsys.readouterr().err
     assert main(["sensitivity", str(f), "--samples", "100"]) == 2
     assert "samples must be a power of 2" in capsys.readouterr().err
+
+
+#: A limit on the command's largest rate of change that the file's gains meet (max_rate 40)
+#: and high gains, which the objective (IAE) favours, do not (up to 89).
+ACCEPTANCE = """[[tune.constraints]]
+check = "acceptance"
+min_share = 1.0
+[acceptance]
+max_rate = { max = 45.0 }
+"""
+
+
+def test_a_tune_keeps_only_candidates_whose_training_draws_pass_acceptance(tmp_path, capsys):
+    f = small(tmp_path)
+    f.write_text(f.read_text() + ACCEPTANCE)
+    out = tmp_path / "o"
+    code = main(["tune", str(f), "--out", str(out), "--workers", "1", "--no-progress"])
+    cap = capsys.readouterr()
+    assert code in (0, 1), cap.err
+    store = sqlite3.connect(out / "tune.sqlite")
+    n_acc = store.execute("SELECT count(*) FROM runs WHERE acceptance IS NOT NULL").fetchone()
+    store.close()
+    assert n_acc[0] > 0
+    from rabc.tuning import run_tune
+
+    res = run_tune(load(f), out, backend=Backend(workers=1), progress=False)  # from the store
+    assert res.ran == 0
+    cands = [c for gen in res.history for c in gen]
+    for c in cands:  # the constraint against the runs' own max_rate (the metrics row)
+        passing = [m is not None and m.column("max_rate") <= 45.0 for m in c.metrics]
+        share = c.constraints[3]
+        if c.metrics:
+            assert share.value == pytest.approx(sum(passing) / len(passing))
+        assert share.ok == (bool(passing) and all(passing))
+        if c.feasible:
+            assert all(passing)
+    assert any(not c.constraints[3].ok for c in cands)  # the check refused some candidates
+    assert res.best is not None and res.best.feasible
+    md = (out / "tune.md").read_text()
+    held = md.split("## Held-out draws")[1].split("## Training draws")[0]
+    row = next(ln for ln in held.splitlines()
+               if ln.startswith("| share of the draws that pass [acceptance] ≥ 1 |"))
+    b, t = res.holdout["baseline"].constraints[3], res.holdout["tuned"].constraints[3]
+    assert row.split(" | ")[1:3] == [f"{b.value:.4g}", f"{t.value:.4g}"]
+    # without an [acceptance] table the check is refused at its key
+    bare = f.read_text().split("[acceptance]")[0]
+    f.write_text(bare)
+    assert main(["tune", str(f), "--out", str(tmp_path / "o2")]) == 2
+    err = capsys.readouterr().err
+    assert re.search(r"tune\.constraints\[3\]\.check: needs the criteria of an \[acceptance\]",
+                     err), err
+    assert not (tmp_path / "o2").exists()
+
+
+def test_sobol_indices_of_pass_or_fail_find_the_parameter_that_decides_it(tmp_path, capsys):
+    f = tmp_path / "s.toml"
+    text = ('base = "example2.toml"\nname = "sens"\n[simulation]\nt_final = 5.0\n'
+            "[plant]\nconstants = { d_amp = 0.5, unused = 1.0 }\n"
+            "[campaign]\nruns = 1\nseed = 3\n[campaign.parameters]\n"
+            '"plant.deadzone.br" = { dist = "uniform", low = 3.0, high = 7.0 }\n'
+            '"plant.constants.unused" = { dist = "uniform", low = 0.0, high = 2.0 }\n')
+    f.write_text(text + "[acceptance]\nmax_abs_error = { max = 9e-4, window = [3, 5] }\n")
+    res = run_sensitivity(load(f), tmp_path / "o", metrics=("acceptance",), samples=16,
+                          backend=Backend(workers=1), progress=False)
+    store = sqlite3.connect(tmp_path / "o" / "sensitivity.sqlite")
+    passed = [json.loads(a)["criteria"][0]["passed"] for (a,) in store.execute(
+        "SELECT acceptance FROM runs ORDER BY idx")]
+    store.close()
+    assert 0 < sum(passed) < len(passed) == 16 * 4  # b_r decides: some pass, some fail
+    s = res.indices["acceptance"]
+    assert res.ranking["acceptance"][0] == "plant.deadzone.br"
+    assert s["plant.deadzone.br"]["ST"] > 0.6 and abs(s["plant.constants.unused"]["ST"]) < 0.05
+    f.write_text(text)  # no [acceptance]: the output is refused, and says why
+    assert main(["sensitivity", str(f), "--out", str(tmp_path / "o2"), "--samples", "16",
+                 "--metrics", "acceptance"]) == 2
+    assert "the output 'acceptance' needs an [acceptance] table" in capsys.readouterr().err
