@@ -20,9 +20,10 @@ _STYLE = """
 body { font-family: system-ui, sans-serif; max-width: 1100px; margin: 2em auto; padding: 0 1em;
        color: #222; line-height: 1.4; }
 h1 { font-size: 1.6em; } h2 { font-size: 1.25em; margin-top: 1.8em; border-bottom: 1px solid #ccc; }
-table { border-collapse: collapse; margin: 0.6em 0; font-size: 0.92em; }
-th, td { border: 1px solid #ccc; padding: 0.25em 0.6em; text-align: right; }
-th:first-child, td:first-child { text-align: left; }
+table { border-collapse: collapse; margin: 0.6em 0; font-size: 0.85em; }
+th, td { border: 1px solid #ccc; padding: 0.25em 0.5em; text-align: right;
+         max-width: 9em; overflow-wrap: anywhere; }
+th:first-child, td:first-child { text-align: left; max-width: 16em; }
 th { background: #f2f2f2; }
 .share { font-size: 1.5em; margin: 0.4em 0; }
 .pass { color: #1a7f37; } .fail { color: #c62828; }
