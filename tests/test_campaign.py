@@ -285,6 +285,10 @@ def test_report_is_rebuilt_from_the_store(tmp_path, capsys):
     vals = np.array([r.metrics.column("max_abs_error") for r in rows(out)])
     line = next(ln for ln in md.splitlines() if ln.startswith("| max_abs_error |"))
     assert float(line.split("|")[6]) == pytest.approx(np.percentile(vals, 50), rel=1e-3)
+    # without [acceptance], the page counts the runs that reached t_final
+    page = (out / "report.html").read_text()
+    assert "<h2>Runs that reached t_final</h2>" in page and "5 of 5 runs reached t_final" in page
+    assert page.count('<img src="data:image/png;base64,') == 3 and "Acceptance" not in page
     capsys.readouterr()
     assert main(["campaign-report", str(tmp_path / "nothing")]) == 2
     assert "no campaign store" in capsys.readouterr().err

@@ -24,7 +24,7 @@ try:
 except PackageNotFoundError:  # a source tree that is not installed
     __version__ = "0+unknown"
 
-from .analysis import Certificate, Outcome, certify
+from .analysis import Acceptance, Certificate, Criterion, Outcome, certify, wilson_interval
 from .campaign import run_campaign
 from .deploy import ControllerRuntime, export_c, export_fmu, to_nlsys
 from .design import (
@@ -80,11 +80,13 @@ __all__ = [
     "RABC",
     "RABC1",
     "RAC",
+    "Acceptance",
     "Certificate",
     "ClosedLoop",
     "CompiledCodeWarning",
     "ControllerLaw",
     "ControllerRuntime",
+    "Criterion",
     "DeadZone",
     "DeadZoneModel",
     "Delta",
@@ -125,5 +127,6 @@ __all__ = [
     "step_function",
     "to_nlsys",
     "ts_sweep",
+    "wilson_interval",
     "write_metrics_csv",
 ]

@@ -258,7 +258,7 @@ def _page(title: str, scen: dict, rows: list[RunRecord], criteria: Acceptance | 
         sec.append(("figure", "acceptance.png",
                     "Each criterion's values over the runs; the red line is its limit."))
         passed = [r.acceptance is not None and r.acceptance.passed for r in rows]
-        what = "every criterion"
+        legend = ("passes every criterion", "fails")
     else:
         sec.append(("share", f"{len(ok)} of {len(rows)} runs reached t_final",
                     len(ok) == len(rows)))
@@ -268,7 +268,7 @@ def _page(title: str, scen: dict, rows: list[RunRecord], criteria: Acceptance | 
             sec.append(("figure", "histograms.png",
                         "The distribution of each metric over the runs that reached t_final."))
         passed = [r.ok for r in rows]
-        what = "(reached t_final)"
+        legend = ("reached t_final", "stopped early or not made")
     worst = _worst(criteria, rows, camp.rank_by)
     sec = page.section("The worst runs")
     how = ("furthest from passing: the largest excess of a value over its limit, relative to "
@@ -285,8 +285,12 @@ def _page(title: str, scen: dict, rows: list[RunRecord], criteria: Acceptance | 
         table.append([r.idx, status, *vals, *(_g(r.drawn.get(p, np.nan)) for p in params)])
     sec.append(("table", head, table))
     shown = [r for r in worst if r.status is not RunStatus.ERROR][:WORST_PLOTTED]
+    try:
+        results = _rerun(shown, camp, scenario, options, definition) if shown else []
+    except (ValueError, TypeError) as exc:  # a store whose scenario this rabc refuses
+        sec.append(("p", f"The worst runs could not be simulated again: {exc}"))
+        shown = []
     if shown:
-        results = _rerun(shown, camp, scenario, options, definition)
         labels = [f"run {r.idx}: " + _failures(r, criteria) for r in shown]
         jobs.append(("worst_runs.png", "fig_runs_error_command",
                      (results, labels, f"The {len(shown)} worst runs")))
@@ -297,7 +301,7 @@ def _page(title: str, scen: dict, rows: list[RunRecord], criteria: Acceptance | 
         drawn = {p: np.array([r.drawn.get(p, np.nan) for r in rows], dtype=float)
                  for p in params}
         sec = page.section("The drawn parameters")
-        jobs.append(("draws.png", "fig_draws_pass_fail", (drawn, passed, what)))
+        jobs.append(("draws.png", "fig_draws_pass_fail", (drawn, passed, legend)))
         sec.append(("figure", "draws.png",
                     "Each run's drawn parameters, green where it passes, red where it fails."))
     return page, jobs

@@ -69,9 +69,11 @@ def fig_acceptance_histograms(values: Mapping[str, np.ndarray],
 
 
 def fig_draws_pass_fail(drawn: Mapping[str, np.ndarray], passed: Sequence[bool],
-                        what: str = "acceptance") -> Figure:
+                        labels: tuple[str, str] = ("passes every criterion", "fails")
+                        ) -> Figure:
     """The drawn parameters of a campaign, each pair of them in a panel, every run coloured by
-    whether it passes (green) or not (red); one parameter is drawn against the run index.
+    whether it passes (green) or not (red), as ``labels`` name the two in the legend; one
+    parameter alone is drawn against the run index.
 
     Examples
     --------
@@ -105,9 +107,9 @@ def fig_draws_pass_fail(drawn: Mapping[str, np.ndarray], passed: Sequence[bool],
         ax.tick_params(labelsize="small")
         ax.grid(alpha=0.3)
     handles = [Line2D([], [], ls="", marker="o", color=_PASS,
-                      label=f"passes {what} ({int(ok.sum())})"),
+                      label=f"{labels[0]} ({int(ok.sum())})"),
                Line2D([], [], ls="", marker="o", color=_FAIL,
-                      label=f"fails ({int((~ok).sum())})")]
+                      label=f"{labels[1]} ({int((~ok).sum())})")]
     fig.legend(handles=handles, loc="upper right", fontsize="small", ncol=2, frameon=False)
     fig.suptitle("The drawn parameters of each run", fontsize="medium", x=0.3,
                  y=1 - 0.25 / fig.get_figheight())
