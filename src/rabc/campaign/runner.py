@@ -13,6 +13,7 @@ from pathlib import Path
 
 from .._io import ensure_writable_dir
 from ..analysis.acceptance import PassShare, pass_shares
+from ..analysis.health import count_warnings, health_warnings
 from ..scenarios import Scenario
 from ..simulation.options import SimOptions
 from .backends import Backend, Record, run_dask, run_local
@@ -33,9 +34,10 @@ class CampaignSummary:
     values of :class:`~rabc.campaign.record.RunStatus`);
     ``kinds`` the failed and refused runs by how they ended (``state_bound``, ``error``, …);
     ``certificate_failed`` the runs that reached ``t_final`` but whose certificate (Theorem 1)
-    does not hold (runs to which none applies do not count); ``accepted`` the runs that pass
-    the scenario's ``[acceptance]`` criteria, with its Wilson interval (``None`` without
-    criteria).
+    does not hold (runs to which none applies do not count); ``warnings`` the runs that
+    reached ``t_final`` with a health warning, by kind (:func:`rabc.analysis.health.
+    count_warnings`; ``"any"``: with at least one); ``accepted`` the runs that pass the
+    scenario's ``[acceptance]`` criteria, with its Wilson interval (``None`` without criteria).
     """
 
     out: Path
@@ -46,6 +48,7 @@ class CampaignSummary:
     files: list[str] = field(default_factory=list)
     kinds: Mapping[str, int] = field(default_factory=dict)
     certificate_failed: int = 0
+    warnings: Mapping[str, int] = field(default_factory=dict)
     accepted: PassShare | None = None
 
     @property
@@ -62,9 +65,13 @@ class CampaignSummary:
                if bad and self.kinds else "")
         cert = (f"; the certificate fails in {self.certificate_failed} of the {c['ok']} runs "
                 "that finished" if self.certificate_failed else "")
+        w = self.warnings
+        health = (f"; health warnings in {w['any']} of the {c['ok']} runs that finished ("
+                  + ", ".join(f"{k.replace('_', ' ')} {v}" for k, v in w.items()
+                              if v and k != "any") + ")" if w.get("any") else "")
         acc = f"; acceptance: {self.accepted.line()}" if self.accepted is not None else ""
         return (f"{c['ok']} ok, {c['failed']} failed, {c['error']} errors{how} of "
-                f"{self.total} runs{cert}{acc} ({now})")
+                f"{self.total} runs{cert}{acc} ({now}){health}")
 
 
 def campaign_options(scenario: Scenario, compiled: bool | None = None) -> SimOptions:
@@ -171,8 +178,9 @@ def run_campaign(scenario: Scenario, out: str | Path, *, backend: Backend | None
                 kinds[how] = kinds.get(how, 0) + 1
             elif run.metrics.certificate is not None and run.metrics.certificate.ok is False:
                 cert_failed += 1
+        warned = count_warnings(health_warnings(dict(r.metrics.columns())) for r in rows if r.ok)
         return CampaignSummary(out, len(design), counts, len(pending), wall, files, kinds,
-                               cert_failed, accepted)
+                               cert_failed, warnings=warned, accepted=accepted)
     finally:
         store.close()
 
