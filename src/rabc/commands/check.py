@@ -2,8 +2,9 @@
 
 The file is read and checked as ``rabc simulate`` reads it (every table: ``[campaign]`` and
 ``[tune]`` too), its controller is synthesised (so that an expression that cannot be built is
-found now) and the gain condition (53) is evaluated; nothing is simulated and nothing is
-written.
+found now) and the gain condition (53) is evaluated; nothing is simulated (but two output
+steps, where an ``[acceptance]`` criterion names an estimate or a parameter: they tell which
+the controller has) and nothing is written.
 """
 
 from __future__ import annotations
@@ -11,6 +12,7 @@ from __future__ import annotations
 import argparse
 
 from ..campaign import campaign_def
+from ..scenarios.runner import check_acceptance_metrics
 from ..tuning.definition import tune_def
 from ._exit import exit_statuses
 from ._limits import add_t_final_argument, with_t_final
@@ -60,6 +62,9 @@ def describe(scenario, law) -> list[str]:
                                ("saturation |v| <=", s.saturation)) if v is not None]
         run += "".join(f", {e}" for e in extras) + (", one-sample delay" if s.delay else "")
     lines.append(f"rabc simulate: {run}; writes to {default_out(scenario, s)}")
+    if scenario.acceptance:
+        lines.append("acceptance: " + "; ".join(f"{c.label} {c.limit}"
+                                                for c in scenario.acceptance.criteria))
     if scenario.campaign is not None:
         cd = campaign_def(scenario)
         lines.append(f"rabc campaign: {cd.total} runs drawing {', '.join(cd.parameters)} "
@@ -76,5 +81,7 @@ def describe(scenario, law) -> list[str]:
 
 def run(args) -> int:
     scenario = with_t_final(load_scenario(args.file), args.t_final)
-    print("\n".join(describe(scenario, build_loop(scenario, "check").law)))
+    loop = build_loop(scenario, "check")
+    check_acceptance_metrics(scenario, loop)
+    print("\n".join(describe(scenario, loop.law)))
     return 0
