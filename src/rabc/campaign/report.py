@@ -166,10 +166,11 @@ def _worst(criteria: Acceptance | None, rows: list[RunRecord], rank_by: str) -> 
     return sorted(rows, key=key)[:WORST]
 
 
-def _failures(r: RunRecord, criteria: Acceptance | None) -> str:
-    """How a run fails its criteria, in words (or its status, without criteria)."""
+def _failures(r: RunRecord, criteria: Acceptance | None, rank_by: str) -> str:
+    """How a run fails its criteria, in words (without criteria: its status and ``rank_by``)."""
     if not criteria or r.acceptance is None:
-        return r.status.value
+        v = r.metrics.column(rank_by) if r.metrics is not None else None
+        return r.status.value + (f", {rank_by} = {v:.3g}" if isinstance(v, float) else "")
     return ", ".join(f"{c.criterion.label} = {c.value:.3g} ({c.criterion.limit})"
                      for c in r.acceptance.failures()) or "passes"
 
@@ -293,7 +294,7 @@ def _page(title: str, scen: dict, rows: list[RunRecord], criteria: Acceptance | 
         sec.append(("p", f"The worst runs could not be simulated again: {exc}"))
         shown = []
     if shown:
-        labels = [f"run {r.idx}: " + _failures(r, criteria) for r in shown]
+        labels = [f"run {r.idx}: " + _failures(r, criteria, camp.rank_by) for r in shown]
         jobs.append(("worst_runs.png", "fig_runs_error_command",
                      (results, labels, f"The {len(shown)} worst runs")))
         sec.append(("figure", "worst_runs.png",

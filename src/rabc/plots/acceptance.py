@@ -8,6 +8,7 @@ from collections.abc import Mapping, Sequence
 import numpy as np
 from matplotlib.figure import Figure
 from matplotlib.lines import Line2D
+from matplotlib.ticker import MaxNLocator
 
 from ._base import figure
 from .campaign import _campaign_grid
@@ -94,6 +95,8 @@ def fig_draws_pass_fail(drawn: Mapping[str, np.ndarray], passed: Sequence[bool],
         ax.scatter(idx[~ok], x[~ok], s=10, color=_FAIL, edgecolors="none")
         ax.set_xlabel("run", fontsize="small")
         ax.set_ylabel(params[0] if params else "", fontsize="small")
+        ax.xaxis.set_major_locator(MaxNLocator(integer=True))
+        fig.subplots_adjust(left=0.1, right=0.97, bottom=0.16, top=0.8)
         axes = [ax]
     else:
         fig, axes = _campaign_grid(len(pairs), panel_h=2.9)
