@@ -12,6 +12,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from .._io import ensure_writable_dir
+from ..analysis.acceptance import PassShare, pass_shares
 from ..analysis.health import count_warnings, health_warnings
 from ..scenarios import Scenario
 from ..simulation.options import SimOptions
@@ -35,7 +36,8 @@ class CampaignSummary:
     ``certificate_failed`` the runs that reached ``t_final`` but whose certificate (Theorem 1)
     does not hold (runs to which none applies do not count); ``warnings`` the runs that
     reached ``t_final`` with a health warning, by kind (:func:`rabc.analysis.health.
-    count_warnings`; ``"any"``: with at least one).
+    count_warnings`; ``"any"``: with at least one); ``accepted`` the runs that pass the
+    scenario's ``[acceptance]`` criteria, with its Wilson interval (``None`` without criteria).
     """
 
     out: Path
@@ -47,6 +49,7 @@ class CampaignSummary:
     kinds: Mapping[str, int] = field(default_factory=dict)
     certificate_failed: int = 0
     warnings: Mapping[str, int] = field(default_factory=dict)
+    accepted: PassShare | None = None
 
     @property
     def complete(self) -> bool:
@@ -66,8 +69,9 @@ class CampaignSummary:
         health = (f"; health warnings in {w['any']} of the {c['ok']} runs that finished ("
                   + ", ".join(f"{k.replace('_', ' ')} {v}" for k, v in w.items()
                               if v and k != "any") + ")" if w.get("any") else "")
+        acc = f"; acceptance: {self.accepted.line()}" if self.accepted is not None else ""
         return (f"{c['ok']} ok, {c['failed']} failed, {c['error']} errors{how} of "
-                f"{self.total} runs{cert} ({now}){health}")
+                f"{self.total} runs{cert}{acc} ({now}){health}")
 
 
 def campaign_options(scenario: Scenario, compiled: bool | None = None) -> SimOptions:
@@ -162,10 +166,12 @@ def run_campaign(scenario: Scenario, out: str | Path, *, backend: Backend | None
             finally:
                 bar.close()
         wall = time.perf_counter() - t0
-        files = write_report(store, out)
+        files = write_report(store, out, scenario, options)
         kinds: dict[str, int] = {}
         cert_failed = 0
         rows = store.rows()
+        accepted = (pass_shares(scenario.acceptance, [r.acceptance for r in rows])[0]
+                    if scenario.acceptance else None)
         for run in rows:
             if not run.ok:
                 how = run.kind or run.status.value
@@ -174,7 +180,7 @@ def run_campaign(scenario: Scenario, out: str | Path, *, backend: Backend | None
                 cert_failed += 1
         warned = count_warnings(health_warnings(dict(r.metrics.columns())) for r in rows if r.ok)
         return CampaignSummary(out, len(design), counts, len(pending), wall, files, kinds,
-                               cert_failed, warned)
+                               cert_failed, warnings=warned, accepted=accepted)
     finally:
         store.close()
 

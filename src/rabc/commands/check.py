@@ -2,8 +2,9 @@
 
 The file is read and checked as ``rabc simulate`` reads it (every table: ``[campaign]`` and
 ``[tune]`` too), its controller is synthesised (so that an expression that cannot be built is
-found now) and the gain condition (53) is evaluated; nothing is simulated and nothing is
-written.
+found now) and the gain condition (53) is evaluated; nothing is simulated (but two output
+steps, where an ``[acceptance]`` criterion names an estimate or a parameter: they tell which
+the controller has) and nothing is written.
 """
 
 from __future__ import annotations
@@ -13,6 +14,7 @@ import argparse
 from ..campaign import campaign_def
 from ..design.law import design_label
 from ..scenarios.defaults import describe_sizes
+from ..scenarios.runner import check_acceptance_metrics
 from ..tuning.definition import tune_def
 from ._exit import exit_statuses
 from ._limits import add_t_final_argument, with_t_final
@@ -66,6 +68,9 @@ def describe(scenario, law, reference=None) -> list[str]:
     lines.append(f"rabc simulate: {run}; writes to {default_out(scenario, s)}")
     lines += ["sizes the controller uses (unit; where each comes from):",
               *(f"  {ln}" for ln in describe_sizes(scenario, law))]
+    if scenario.acceptance:
+        lines.append("acceptance: " + "; ".join(f"{c.label} {c.limit}"
+                                                for c in scenario.acceptance.criteria))
     if scenario.campaign is not None:
         cd = campaign_def(scenario)
         lines.append(f"rabc campaign: {cd.total} runs drawing {', '.join(cd.parameters)} "
@@ -83,5 +88,6 @@ def describe(scenario, law, reference=None) -> list[str]:
 def run(args) -> int:
     scenario = with_t_final(load_scenario(args.file), args.t_final)
     loop = build_loop(scenario, "check")
+    check_acceptance_metrics(scenario, loop)
     print("\n".join(describe(scenario, loop.law, loop.reference)))
     return 0
