@@ -71,7 +71,7 @@ def test_a_second_process_does_not_compile_again(tmp_path):
         outs[-1].append(len(log.read_text().splitlines()) if log.exists() else 0)
     (ok1, lib1, n1), (ok2, lib2, n2) = outs
     assert ok1 == ok2 == "True" and lib1 == lib2
-    assert n1 == 2  # the loop's library and the certificate's
+    assert n1 == 3  # the loop's library, the certificate's and the health metrics' terms
     assert n2 == n1  # nothing compiled by the second process
 
 

@@ -73,11 +73,16 @@ def test_shipped_examples_match_the_python_definitions(name, python, window, exp
     new = sc.simulate().result
     old = python().simulate(80.0, **SIM)
     assert new.success and old.success
-    m_new, m_old = dict(new.metrics().columns()), old.metrics().columns()
-    for k, v in m_old:
+    m_new, m_old = new.metrics().columns(), old.metrics().columns()
+    # the same columns, in order; θ's excitation is named by the file's name for θ ("a")
+    names = dict(zip(sc.loop().plant.system.theta_names,
+                     python().plant.system.theta_names, strict=True))
+    rename = {f"excitation[{a}]": f"excitation[{b}]" for a, b in names.items()}
+    assert [rename.get(k, k) for k, _ in m_new] == [k for k, _ in m_old]
+    for (k, v), (_, w) in zip(m_old, m_new, strict=True):
         if isinstance(v, float):
             # the same expression graph: equal far below the integrator tolerance
-            assert m_new[k] == pytest.approx(v, rel=1e-9, abs=1e-15), k
+            assert w == pytest.approx(v, rel=1e-9, abs=1e-15), k
     assert new.max_abs_error(*window) == pytest.approx(expected, rel=5e-3)
 
 

@@ -60,7 +60,7 @@ class HealthWarning:
         return self.message
 
 
-def health_warnings(values: Mapping[str, object]) -> tuple[HealthWarning, ...]:
+def health_warnings(values: Mapping[str, float]) -> tuple[HealthWarning, ...]:
     """The warnings of a run from its metrics by name (:func:`~rabc.simulation.metrics.
     metric_values`, or a metrics row's columns); metrics that are missing or not finite
     give none."""
@@ -95,7 +95,7 @@ def health_warnings(values: Mapping[str, object]) -> tuple[HealthWarning, ...]:
     return tuple(out)
 
 
-def count_warnings(runs: Iterable[Iterable[HealthWarning]]) -> dict[str, int]:
+def count_warnings(runs: Iterable[Iterable[HealthWarning]]) -> Mapping[str, int]:
     """How many runs carry each kind of warning (every kind of :data:`WARNING_KINDS`, and
     ``"any"``: the runs with at least one).
 

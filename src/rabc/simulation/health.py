@@ -48,8 +48,9 @@ def _terms_function(loop, compiled: bool | None) -> tuple[GridFunction, list[tup
                 terms.append(theta[m] * f)
     xdot = plant.function()(t, s[:n], s[n], P)[0]
     F = ca.Function("parameter_terms", [t, s, P], [ca.vertcat(*terms, xdot)])
-    lib = (_compiled.build([F, block(F)], label=f"health-{loop.law.name}")
-           if key else None)
+    # compiled where a compiler is found (without one, the loop's own notice says so)
+    can = key and _compiled.enabled() and _compiled.compiler() is not None
+    lib = _compiled.build([F, block(F)], label=f"health-{loop.law.name}") if can else None
     g = (GridFunction(lib.function(F.name()), lib.function(f"{F.name()}_block"))
          if lib is not None else GridFunction(F))
     kept[key] = (g, where)

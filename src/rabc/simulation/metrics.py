@@ -262,7 +262,7 @@ def _excitation(terms: np.ndarray, channels: np.ndarray) -> float:
     return best
 
 
-def metric_values(result, window: tuple[float, float] | None = None) -> dict[str, float]:
+def metric_values(result, window: tuple[float, float] | None = None) -> Mapping[str, float]:
     """Every scalar metric of ``result`` by name, over ``window = (t0, t1)`` (the whole run
     when ``None``).
 

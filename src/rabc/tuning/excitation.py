@@ -18,7 +18,7 @@ from .definition import TuneDef
 __all__ = ["rate_parameters", "unexcited_gains"]
 
 
-def rate_parameters(law, theta_names) -> dict[str, list[str]]:
+def rate_parameters(law, theta_names) -> Mapping[str, list[str]]:
     """The controller fields that are adaptation rates of unknown parameters, each with the
     parameters it drives: ``controller.<rate>`` (every entry) and ``controller.<rate>[j]``.
 
@@ -42,7 +42,7 @@ def rate_parameters(law, theta_names) -> dict[str, list[str]]:
 
 
 def unexcited_gains(td: TuneDef, runner: ScenarioRunner,
-                    values: Mapping[str, float]) -> dict[str, str]:
+                    values: Mapping[str, float]) -> Mapping[str, str]:
     """The tuned fields of ``td`` whose every parameter the nominal run with ``values`` (the
     baseline) does not excite, each with the reason in the user's terms.
 
