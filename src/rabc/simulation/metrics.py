@@ -498,38 +498,22 @@ def metrics(result, windows: Sequence[tuple[float, float]] = (),
     """The metrics of ``result`` (see the module docstring), with the columns of its
     ``certificate`` (:meth:`rabc.Certificate.metrics`) when one is given."""
     t = result.time
-    e = result.signals["z1"]
-    v = result.signals.get("v", np.zeros(1))
     t_end = float(t[-1]) if t.size else 0.0
-    span = float(t[-1] - t[0]) if t.size > 1 else 1.0
     sampled = bool(result.stats.samples)  # the controller's samples; plant steps if counted
     wins = []
     for t0, t1 in check_windows(windows):
         covered = t.size > 0 and t1 <= t_end + 1e-9 * max(1.0, abs(t_end))
         wins.append(WindowError(t0, t1, result.max_abs_error(t0, t1) if covered else None))
+    vals = metric_values(result)
+    tracking = METRIC_NAMES[:-len(HEALTH_METRICS)]
     return Metrics(
-        success=bool(result.success),
-        status=result.status.label,
-        t_final=t_end,
-        max_abs_error=float(np.max(np.abs(e))) if e.size else float("nan"),
-        rms_error=math.sqrt(integral(e**2, t) / span),
-        iae=integral(np.abs(e), t),
-        ise=integral(e**2, t),
-        max_abs_v=float(np.max(np.abs(v))) if v.size else float("nan"),
-        tv_v=float(np.sum(np.abs(np.diff(v)))),
-        int_v2=integral(v**2, t) if v.size == t.size else float("nan"),
+        bool(result.success), result.status.label, t_end, *(vals[k] for k in tracking),
         nsteps=(int(result.stats.nsteps) or None) if sampled else int(result.stats.nsteps),
         samples=int(result.stats.samples) if sampled else None,
         windows=tuple(wins),
         certificate=certificate,
-        health=tuple(_health(result).items()),
+        health=tuple((k, x) for k, x in vals.items() if k not in tracking),
     )
-
-
-def _health(result) -> dict[str, float]:
-    """The whole run's health metrics (as :func:`metric_values` over no window)."""
-    idx = sample_points(result)
-    return {**_command_health(result, idx), **_estimate_health(result, idx, slice(None))}
 
 
 def _cell(v: object) -> object:

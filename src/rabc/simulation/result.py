@@ -253,7 +253,7 @@ class Result:
             w.writerow([repr(float(x)) for x in row])
         atomic_write_text(path, buf.getvalue())
 
-    def plant_headers(self, state_names: Sequence[str]) -> dict[str, str]:
+    def plant_headers(self, state_names: Sequence[str]) -> Mapping[str, str]:
         """Column names with the plant's own state names: ``x1 … xn`` (and ``x1_meas …`` of a
         sampled run) become ``state_names``' entries; a state whose name another signal
         already has keeps its positional columns.
