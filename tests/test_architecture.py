@@ -20,6 +20,7 @@ LAYERS = [
     {"plots"},
     {"model"},
     {"design"},
+    {"estimation"},
     {"simulation"},
     {"analysis"},
     {"scenarios"},

@@ -42,6 +42,7 @@ from .design import (
     step_function,
 )
 from .errors import InputError, InputTypeError, ParameterError, RabcError
+from .estimation import Estimator, EstimatorOptions, Measurement, build_estimator
 from .model import (
     DeadZone,
     DeadZoneModel,
@@ -91,11 +92,14 @@ __all__ = [
     "DeadZoneModel",
     "Delta",
     "Discretisation",
+    "Estimator",
+    "EstimatorOptions",
     "GainCondition",
     "GainConditionWarning",
     "InputError",
     "InputTypeError",
     "IntegratorStats",
+    "Measurement",
     "Metrics",
     "NativeIntegratorWarning",
     "Outcome",
@@ -110,6 +114,7 @@ __all__ = [
     "SimOptions",
     "Status",
     "StrictFeedbackSystem",
+    "build_estimator",
     "certify",
     "export_c",
     "export_fmu",
