@@ -265,7 +265,8 @@ class Result:
         out: dict[str, str] = {}
         for i, nm in enumerate(state_names):
             old = f"x{i + 1}"
-            pairs = [(old + sfx, nm + sfx) for sfx in ("", "_meas") if old + sfx in self.signals]
+            pairs = [(old + sfx, nm + sfx) for sfx in ("", "_meas", "_hat", "_sd")
+                     if old + sfx in self.signals]
             if nm != old and not any(new in self.signals or new in out.values()
                                      for _, new in pairs):
                 out.update(pairs)
