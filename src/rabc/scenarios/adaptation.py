@@ -23,6 +23,7 @@ breakpoints, ``br_max = -bl_min = 2 max(br, -bl)`` (``symmetric``: ``b <= min(br
 from __future__ import annotations
 
 from ..design.adaptation import THETA_LAWS, Adaptation
+from . import measurement as _measurement
 from .locations import isnum
 
 __all__ = ["ADAPTATION_KEYS", "deadzone_box", "parse", "spec"]
@@ -65,8 +66,8 @@ def spec(sc) -> Adaptation:
     """The :class:`~rabc.design.adaptation.Adaptation` of a scenario (``"auto"`` resolved)."""
     a = sc.adaptation
     if a["deadband"] == "auto":
-        noise = sc.sampled.noise if sc.sampled is not None else 0.0
-        return Adaptation(noise=noise, leakage=a["leakage"], Theta_law=a["Theta_law"])
+        return Adaptation(noise=_measurement.deadband_noise(sc), leakage=a["leakage"],
+                          Theta_law=a["Theta_law"])
     return Adaptation(deadband=a["deadband"], leakage=a["leakage"], Theta_law=a["Theta_law"])
 
 

@@ -12,6 +12,7 @@ from ..analysis.outcome import Outcome, certified
 from ..errors import InputTypeError, ParameterError
 from ..simulation.metrics import METRIC_NAMES, metric_values
 from ..simulation.sampled import prepare_sampled, simulate_sampled
+from . import measurement as _measurement
 from .locations import parse_path
 
 __all__ = ["ScenarioRunner", "check_acceptance_metrics", "is_truth_field"]
@@ -68,13 +69,16 @@ class ScenarioRunner:
         self.sampled = scenario.sampled if isinstance(sampled, str) else sampled
         if self.sampled is not None and options is not None:
             self.sampled = self.sampled.replace(compiled=self.options.compiled)
+        self._sensors = ({} if self.sampled is None else
+                         dict(zip(("measurement", "estimator"),
+                                  _measurement.run_settings(scenario), strict=True)))
         law = self.loop.law
         self._layout = (list(law.params.names), dict(law.params.sizes), law.n_states)
 
     def prepare(self) -> ScenarioRunner:
         """Compile (or load) the loop's and the certificate's code now, before the first run."""
         if self.sampled is not None:
-            prepare_sampled(self.loop, self.sampled)
+            prepare_sampled(self.loop, self.sampled, **self._sensors)
             return self
         self.loop.library(self.options.compiled)
         if self.certificate:
@@ -150,7 +154,8 @@ class ScenarioRunner:
         t_final = self.scenario.t_final if t_final is None else t_final
         if self.sampled is not None:
             o = self.sampled.replace(**overrides, **({} if seed is None else {"seed": seed}))
-            return Outcome(simulate_sampled(self.loop, t_final, options=o, **inp))
+            return Outcome(simulate_sampled(self.loop, t_final, options=o, **self._sensors,
+                                            **inp))
         res = self.loop.simulate(t_final, options=self.options.replace(**overrides), **inp)
         return certified(self.loop, res, self.certificate)
 

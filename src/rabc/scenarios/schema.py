@@ -66,6 +66,7 @@ from ..simulation.options import PLANT_INTEGRATORS, SampledOptions, SimOptions
 from . import adaptation as _adaptation
 from . import builder
 from . import expr as _expr
+from . import measurement as _measurement
 from . import reference as _reference
 from .deadzone import parse_deadzone
 from .initial import check_initial_values
@@ -90,7 +91,7 @@ from .strict import model_terms, stepwise
 __all__ = ["SIMULATION_KEYS", "TOP_KEYS", "Scenario"]
 
 TOP_KEYS = ("name", "description", "base", "plant", "reference", "controller", "simulation",
-            "metrics", "acceptance", "campaign", "tune")
+            "metrics", "acceptance", "campaign", "tune", "measurement", "estimator")
 PLANT_KEYS = ("order", "states", "x0", "disturbance", "constants", "known", "coupling",
               "theta", "deadzone")
 THETA_KEYS = ("true", "min", "max", "phi")
@@ -174,6 +175,7 @@ class Scenario:
         check_initial_values(self)
         self._parse_controller()
         self._parse_simulation()
+        _measurement.parse(C, d, self)  # .measurement, .estimator
         met = C.table(d, ("metrics",), ("windows",))
         self.windows = self._windows(met.get("windows", []), ("metrics", "windows"))
         self.acceptance = parse_acceptance(C, d.get("acceptance"), self.t_final)

@@ -301,9 +301,12 @@ def _samples(Ts: float, t_final: float, truncate: bool) -> int:
     return int(N)
 
 
-def prepare_sampled(loop, options: SampledOptions) -> None:
+def prepare_sampled(loop, options: SampledOptions, *, measurement: Measurement | None = None,
+                    estimator: EstimatorOptions | str | None = None) -> None:
     """Build (and compile, where it applies) the one-period Function of ``loop`` now."""
-    _engine(loop).period(options)
+    o, meas, eopts = _sensors(loop, options, measurement, estimator)
+    eng = _engine(loop)
+    eng.period(o, None if eopts is None else eng.estimator(meas, o, eopts))
 
 
 def simulate_sampled(loop, t_final: float = T_FINAL, *, params: ParamValues | None = None,
@@ -451,9 +454,12 @@ def _sensors(loop, o: SampledOptions, measurement: Measurement | None,
     if measurement is not None and not isinstance(measurement, Measurement):
         raise ParameterError("measurement", f"measurement must be a Measurement, got "
                                             f"{type(measurement).__name__}")
-    if measurement is not None and (o.noise is not None or o.quantisation is not None):
+    if measurement is not None and (np.any(np.asarray(o.noise or 0.0) > 0)
+                                    or o.quantisation is not None):
         raise ParameterError("measurement", "give the sensors' noise either as a measurement "
                                             "or as noise/quantisation (every state), not both")
+    if measurement is not None:
+        o = o.replace(noise=None)
     if not eopts.active:
         if measurement is None:
             return o, None, None
