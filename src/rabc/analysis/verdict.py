@@ -91,6 +91,13 @@ def _certificate(outcome: Outcome, law: ControllerLaw) -> RunCheck:
     spec = law.certificate
     name = f"certificate ({spec.theorem if spec is not None else 'Theorem 1'})"
     result, cert = outcome.result, outcome.certificate
+    est = (result.extra or {}).get("estimation")
+    if est:
+        kind = "an EKF" if est["kind"] == "ekf" else "a high-gain observer"
+        return RunCheck(name, NOT_APPLICABLE, f"Theorem 1 assumes the controller reads the "
+                        f"exact state; this law reads {kind}'s estimate from "
+                        f"{', '.join(est['outputs'])}, and the certificate does not cover such a "
+                        f"loop (see the estimation error and the mean NIS instead)")
     if isinstance(result.options, SampledOptions) and cert is None:
         return RunCheck(name, NOT_APPLICABLE, "Theorem 1 is about the continuous-time loop; this "
                                            "is a sampled-data run")

@@ -24,6 +24,7 @@ from ..analysis.verdict import verdict
 from ..campaign import campaign_def
 from ..design.law import design_label
 from ..scenarios import load
+from ..scenarios.measurement import run_settings
 from ..scenarios.runner import check_acceptance_metrics
 from ..simulation.metrics import write_metrics_csv
 from ..simulation.options import SampledOptions
@@ -171,7 +172,9 @@ def run(args) -> int:
         if sampled is None:
             outcome = scenario.simulate(loop)
         else:
-            outcome = Outcome(simulate_sampled(loop, scenario.t_final, options=sampled))
+            meas, est = run_settings(scenario)
+            outcome = Outcome(simulate_sampled(loop, scenario.t_final, options=sampled,
+                                               measurement=meas, estimator=est))
     result = outcome.result
     ensure_writable_dir(out)
     written = write_outputs(outcome, scenario, out)

@@ -35,7 +35,12 @@ its output grid:
   over the samples of the term it contributes, with its true value, against the RMS of the
   channel it enters: ``θ_m φ_im(x)`` against ``ẋ_i`` (the largest over the rows ``i``), and
   ``η_j ω_j(v)`` against the plant input ``u``. Below :data:`EXCITATION_MIN` the run carries too
-  little of the parameter to identify it.
+  little of the parameter to identify it;
+- ``estimation_max_error[<state>]``, ``estimation_rms_error[<state>]`` (a run whose law reads
+  an estimator's ``x̂``): ``max |x̂_i − x_i|`` and its RMS over the samples, the estimate the
+  law read at ``t_k`` against the true state there;
+- ``mean_nis`` (a run with an EKF): the mean over the samples of the normalised innovation
+  squared ``ν_kᵀ S_k⁻¹ ν_k``; a consistent filter's is near the number of outputs.
 
 :func:`metric_values` gives every scalar metric of a run by name, over a window or the whole
 run; the per-estimate families are there for the estimates and parameters the run has.
@@ -57,6 +62,7 @@ from ..errors import InputTypeError, ParameterError
 
 __all__ = [
     "BASE_METRICS",
+    "ESTIMATION_METRICS",
     "EXCITATION_MIN",
     "HEALTH_METRICS",
     "METRIC_NAMES",
@@ -88,7 +94,10 @@ METRIC_NAMES = ("max_abs_error", "rms_error", "iae", "ise", "max_abs_v", "tv_v",
                 *HEALTH_METRICS)
 #: The families of metrics per estimate or parameter: ``<family>[<name>]``, e.g.
 #: ``at_bound_share[theta_hat[0]]``, ``excitation[sigma]``.
-PER_ESTIMATE_METRICS = ("adaptation_active_share", "at_bound_share", "excitation")
+PER_ESTIMATE_METRICS = ("adaptation_active_share", "at_bound_share", "excitation",
+                        "estimation_max_error", "estimation_rms_error")
+#: The metrics of a state estimator's consistency (a run with an EKF).
+ESTIMATION_METRICS = ("mean_nis",)
 #: ``|v| >= v_max (1 − SATURATION_TOL)`` is on the limit.
 SATURATION_TOL = 1e-9
 #: Below this excitation (the parameter's term against its channel) a parameter is not
@@ -313,6 +322,26 @@ def metric_values(result, window: tuple[float, float] | None = None) -> dict[str
     idx = _compose(pts, sel, t.size)
     out.update(_command_health(result, idx))
     out.update(_estimate_health(result, idx, sel))
+    out.update(_state_estimation(result, idx, sel))
+    return out
+
+
+def _state_estimation(result, idx: slice, sel: slice) -> dict[str, float]:
+    """The estimator's metrics on the samples ``idx`` (none for a run without one)."""
+    est = result.extra.get("estimation") if result.extra else None
+    if not est:
+        return {}
+    out: dict[str, float] = {}
+    nan = float("nan")
+    for i, nm in enumerate(est["states"]):
+        err = (np.asarray(result.signals[f"x{i + 1}_hat"])[idx]
+               - np.asarray(result.signals[f"x{i + 1}"])[idx])
+        out[f"estimation_max_error[{nm}]"] = float(np.max(np.abs(err))) if err.size else nan
+        out[f"estimation_rms_error[{nm}]"] = (math.sqrt(float(np.mean(err ** 2))) if err.size
+                                              else nan)
+    if est["kind"] == "ekf":
+        nis = np.asarray(est["nis"])[sel]
+        out["mean_nis"] = float(np.mean(nis)) if nis.size else nan
     return out
 
 
@@ -470,7 +499,8 @@ def is_health_metric(name: str) -> bool:
     >>> is_health_metric("excitation"), is_health_metric("tv_v")
     (False, False)
     """
-    return name in HEALTH_METRICS or _FAMILY.fullmatch(name) is not None
+    return (name in HEALTH_METRICS or name in ESTIMATION_METRICS
+            or _FAMILY.fullmatch(name) is not None)
 
 
 def _certificate_of(row: Mapping[str, object]) -> CertificateMetrics:
@@ -529,7 +559,8 @@ def metrics(result, windows: Sequence[tuple[float, float]] = (),
 def _health(result) -> dict[str, float]:
     """The whole run's health metrics (as :func:`metric_values` over no window)."""
     idx = sample_points(result)
-    return {**_command_health(result, idx), **_estimate_health(result, idx, slice(None))}
+    return {**_command_health(result, idx), **_estimate_health(result, idx, slice(None)),
+            **_state_estimation(result, idx, slice(None))}
 
 
 def _cell(v: object) -> object:

@@ -531,7 +531,8 @@ def _with_estimates(res: Result, loop, est: Estimator, Y: np.ndarray, N: int) ->
     if est.kind == "ekf":
         sig["nis"] = held(nis)
     extra = dict(res.extra)
-    extra["estimation"] = {"kind": est.kind, "outputs": [est.state_names[i] for i in est.outputs],
+    extra["estimation"] = {"kind": est.kind, "states": list(est.state_names),
+                           "outputs": [est.state_names[i] for i in est.outputs],
                            "x_hat": Y[:n, :N].T.copy(), "y": y[:, :N].T.copy(),
                            "nu": nu[:, :N].T.copy(), "nis": nis}
     return dataclasses.replace(res, signals=sig, extra=extra)
