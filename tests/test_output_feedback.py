@@ -1,0 +1,143 @@
+"""Sampled runs whose law reads an estimate: sensors on some states, EKF, high-gain observer."""
+
+import numpy as np
+import pytest
+
+from rabc import EstimatorOptions, Measurement, simulate_sampled
+from rabc.analysis.outcome import Outcome
+from rabc.analysis.verdict import NOT_APPLICABLE, verdict
+from rabc.errors import ParameterError
+from rabc.scenarios import ScenarioError, load, loads
+from rabc.simulation.metrics import metric_values
+from rabc.study import example2
+
+KW = {"Ts": 1e-3, "saturation": 20.0, "plant_integrator": "rk4", "seed": 3}
+T = 2.0
+
+
+@pytest.fixture(scope="module")
+def loop():
+    return example2.loop("rabc")
+
+
+def _same(a, b):
+    assert a.signals.keys() == b.signals.keys()
+    for k in a.signals:
+        assert np.array_equal(a.signals[k], b.signals[k], equal_nan=True), k
+
+
+def test_no_estimator_is_bit_identical(loop):
+    plain = simulate_sampled(loop, T, noise=1e-4, **KW)
+    _same(plain, simulate_sampled(loop, T, noise=1e-4, estimator="none", **KW))
+    _same(plain, simulate_sampled(loop, T, noise=1e-4, estimator=EstimatorOptions(), **KW))
+    # a measurement of every state is [simulation] noise
+    _same(plain, simulate_sampled(loop, T, measurement=Measurement(("x1", "x2"), 1e-4), **KW))
+
+
+def test_scenario_with_explicit_none_is_bit_identical():
+    base = ('base = "tune-example2.toml"\nname = "t"\n[simulation]\nt_final = 1.0\n'
+            'sample_time = 1e-3\n')
+    a = loads(base).simulate(certificate=False).result
+    b = loads(base + '[estimator]\ntype = "none"\n').simulate(certificate=False).result
+    _same(a, b)
+
+
+@pytest.fixture(scope="module")
+def ekf_x1(loop):
+    return simulate_sampled(loop, T, measurement=Measurement(("x1",), 1e-4),
+                            estimator=EstimatorOptions("ekf", disturbance=[0.0, 0.5]), **KW)
+
+
+def test_ekf_run_logs_estimates_truth_and_readings(ekf_x1):
+    r = ekf_x1
+    assert r.success
+    for nm in ("x1", "x2", "x1_hat", "x2_hat", "x1_sd", "x2_sd", "x1_meas", "nis"):
+        assert r[nm].shape == r.time.shape
+    assert "x2_meas" not in r.signals  # x2 is not measured
+    # the readings are the true x1 plus noise of the declared size
+    k = slice(0, None, r.options.substeps)
+    y, x1 = r.extra["estimation"]["y"][:, 0], r["x1"][k][:-1]
+    assert np.std(y - x1) == pytest.approx(1e-4, rel=0.1)
+    # the law read the estimate: its own z1 is x̂1 − y_d at the samples
+    np.testing.assert_allclose(r["z1_meas"][k][:-1], (r["x1_hat"] - r["yd"])[k][:-1],
+                               atol=1e-12)
+
+
+def test_estimation_metrics_from_the_signals(ekf_x1):
+    r = ekf_x1
+    vals = metric_values(r)
+    k = slice(0, r.extra["samples"]["t"].size * r.options.substeps, r.options.substeps)
+    err2 = r["x2_hat"][k] - r["x2"][k]
+    assert vals["estimation_max_error[x2]"] == pytest.approx(np.max(np.abs(err2)))
+    assert vals["estimation_rms_error[x2]"] == pytest.approx(np.sqrt(np.mean(err2 ** 2)))
+    assert vals["mean_nis"] == pytest.approx(np.mean(r.extra["estimation"]["nis"]))
+    w = metric_values(r, (1.0, 2.0))
+    assert w["estimation_max_error[x2]"] <= vals["estimation_max_error[x2]"]
+    assert "mean_nis" not in metric_values(simulate_sampled(example2.loop("rabc"), 0.1, **KW))
+
+
+def test_noise_draws_are_seeded(loop, ekf_x1):
+    again = simulate_sampled(loop, T, measurement=Measurement(("x1",), 1e-4),
+                             estimator=EstimatorOptions("ekf", disturbance=[0.0, 0.5]), **KW)
+    _same(ekf_x1, again)
+    other = simulate_sampled(loop, T, measurement=Measurement(("x1",), 1e-4),
+                             estimator=EstimatorOptions("ekf", disturbance=[0.0, 0.5]),
+                             **{**KW, "seed": 4})
+    assert not np.array_equal(other["x1_meas"], ekf_x1["x1_meas"])
+
+
+def test_verdict_never_says_the_certificate_holds(loop, ekf_x1):
+    checks = {c.name: c for c in verdict(Outcome(ekf_x1), loop.law).checks}
+    cert = next(c for n, c in checks.items() if n.startswith("certificate"))
+    assert cert.outcome == NOT_APPLICABLE and "does not cover" in cert.detail
+    assert "holds" not in str(cert)
+
+
+def test_high_gain_run(loop):
+    r = simulate_sampled(loop, T, measurement=Measurement(("x1",), 1e-5),
+                         estimator=EstimatorOptions("high-gain", epsilon=0.02), **KW)
+    assert r.success and "nis" not in r.signals
+    vals = metric_values(r, (1.0, 2.0))
+    assert vals["estimation_max_error[x1]"] < 1e-3
+
+
+def test_without_an_estimator_every_state_is_measured(loop):
+    with pytest.raises(ParameterError, match="x2 is not measured"):
+        simulate_sampled(loop, T, measurement=Measurement(("x1",), 1e-4), **KW)
+    with pytest.raises(ParameterError, match="needs the sensors' noise"):
+        simulate_sampled(loop, T, estimator="ekf", **KW)
+
+
+SAMPLED = ('base = "example2.toml"\nname = "t"\n[simulation]\nt_final = 1.0\n'
+           'sample_time = 1e-3\n')
+
+
+@pytest.mark.parametrize("text, match", [
+    (SAMPLED + '[measurement]\noutputs = ["x3"]\nnoise = [1e-4]\n[estimator]\ntype = "ekf"\n',
+     r"measurement\.outputs\[0\]: 'x3' names no state; the states are x1, x2"),
+    (SAMPLED + '[measurement]\noutputs = ["x1"]\nnoise = [0.0]\n[estimator]\ntype = "ekf"\n',
+     r"measurement\.noise\[0\]: must be > 0"),
+    (SAMPLED + '[measurement]\noutputs = ["x1"]\nnoise = [1e-4]\nquantisation = [-1e-3]\n'
+     '[estimator]\ntype = "ekf"\n', r"measurement\.quantisation\[0\]: must be >= 0"),
+    (SAMPLED + '[measurement]\noutputs = ["x2"]\nnoise = [1e-4]\n[estimator]\ntype = "ekf"\n',
+     r"measurement\.outputs: .*x1 cannot be reconstructed"),
+    (SAMPLED + '[measurement]\noutputs = ["x1"]\nnoise = [1e-4]\n',
+     r"x2 is not measured"),
+    ('base = "example2.toml"\nname = "t"\n[estimator]\ntype = "ekf"\n',
+     r"estimator\.type: .*sample_time"),
+    (SAMPLED + '[estimator]\ntype = "kalman"\n', r"estimator\.type"),
+    (SAMPLED + '[estimator]\ntype = "ekf"\n', r"needs the sensors' noise"),
+])
+def test_scenario_refuses_bad_tables(text, match):
+    with pytest.raises(ScenarioError, match=match):
+        loads(text)
+
+
+def test_scenario_ekf_takes_q_from_the_declared_disturbance():
+    from rabc.scenarios.measurement import run_settings
+    sc = loads(SAMPLED + '[measurement]\noutputs = ["x1"]\nnoise = [1e-4]\n'
+               '[estimator]\ntype = "ekf"\n')
+    _, est = run_settings(sc)
+    # example 2 declares d = [0, 0.5 sin t]: its largest |d_2| over the run's [0, 1] s
+    assert est.disturbance == pytest.approx((0.0, 0.5 * np.sin(1.0)), abs=1e-6)
+    assert load("tune-example2").estimator.type == "none"
