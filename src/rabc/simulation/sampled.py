@@ -41,13 +41,13 @@ from ..estimation import (
     EstimatorOptions,
     Measurement,
     build_estimator,
-    nominal_theta_d,
 )
 from ..model.values import ParamValues
 from . import compiled as _compiled
 from .budget import Budget
 from .buffers import Evaluator
 from .closedloop import PLANT_SIGNALS, ClosedLoop
+from .estimated import estimator_start, period_estimated, sensors, with_estimates
 from .failures import TRY, cvodes_flag, largest_state, quiet, user_names
 from .health import health_inputs
 from .options import T_FINAL, SampledOptions
@@ -141,7 +141,7 @@ class _Engine:
         """``(s_k, w_k, c) -> (s_{k+1}, y_k)`` for one sample period."""
         if est is not None:
             return self._cached(("period", _key(o), _est_key(est)),
-                                lambda: self._period_estimated(o, est))
+                                lambda: period_estimated(self, o, est))
         return self._cached(("period", _key(o)), lambda: self._period(o))
 
     def estimator(self, measurement: Measurement, o: SampledOptions,
@@ -151,7 +151,8 @@ class _Engine:
                             lambda: build_estimator(self.law.system, measurement, o.Ts,
                                                     options))
 
-    def _integrate(self, o: SampledOptions, x, t, v_app, pp):
+    def integrate(self, o: SampledOptions, x, t, v_app, pp):
+        """The plant over one period with the command held: ``(n, substeps)``."""
         F = self.plant_integrator(o)
         if o.plant_integrator == "cvodes":
             return F(x0=x, p=ca.vertcat(t, v_app, pp))["xf"]  # (n, substeps)
@@ -160,57 +161,6 @@ class _Engine:
             xj = F(x0=xj, p=ca.vertcat(t + j * h, v_app, pp))["xf"]
             cols.append(xj)
         return ca.horzcat(*cols)
-
-    def _period_estimated(self, o: SampledOptions, est: Estimator) -> ca.Function:
-        """The period with sensors and an estimator: the law reads ``x̂``.
-
-        ``s = [x; ξ; v_wait; x̂_{k−1}; vec P_{k−1}; v_{k−1}; θ̂_{k−1}; θ̂_d,{k−1}; started]``,
-        ``w = [t_k; w_k (m)]``, ``y = [x̂_k; v_cmd; v_app; x(t); signals; y_k; ν_k;
-        vec S_k; diag P_k]``."""
-        n, nxi, m, p = self.n, self.law.n_states, est.m, est.p
-        npp, npc = self.pp.size, self.law.params.size
-        step = self.step(o.discretisation)
-        ne = n + n * n + 1 + p + 4
-        s = ca.MX.sym("s", n + nxi + 1 + ne + 1)
-        w = ca.MX.sym("w", 1 + m)
-        c = ca.MX.sym("c", npp + npc + n + 1)
-        x, xi, v_wait = s[:n], s[n:n + nxi], s[n + nxi]
-        e0 = n + nxi + 1
-        xh_prev, P_prev = s[e0:e0 + n], s[e0 + n:e0 + n + n * n]
-        j = e0 + n + n * n
-        v_prev, th_prev, thd_prev = s[j], s[j + 1:j + 1 + p], s[j + 1 + p:j + 5 + p]
-        started = s[j + 5 + p]
-        t = w[0]
-        pp, pc, v_max = c[:npp], c[npp:npp + npc], c[npp + npc + n]
-        y = ca.vertcat(*[x[i] for i in est.outputs]) + w[1:]         # y = H x + w
-        qs = est.measurement.quantisation
-        if any(qs):
-            y = ca.vertcat(*[qj * ca.floor(y[k] / qj + 0.5) if qj > 0 else y[k]
-                             for k, qj in enumerate(qs)])
-        stepped = est.step(xh_prev, P_prev, y, t - o.Ts, v_prev, th_prev, thd_prev)
-        first = est.update(xh_prev, P_prev, y)
-        xh, Pk, nu, S = (ca.if_else(started, a, b) for a, b in zip(stepped, first, strict=True))
-        v_cmd, xi_next, sig = step(t, xh, xi, pc, o.Ts)
-        v_app = v_wait if o.delay else v_cmd
-        if o.saturation is not None:
-            v_app = ca.fmin(ca.fmax(v_app, -v_max), v_max)
-        lay = self.law.signals
-        th = sig[lay["theta_hat"].slice]
-        thd = (sig[lay["theta_d_hat"].slice] if "theta_d_hat" in lay
-               else ca.DM(nominal_theta_d(self.law.system)))
-        xs = self._integrate(o, x, t, v_app, pp)
-        s_next = ca.vertcat(xs[:, -1], xi_next, v_cmd, xh, Pk, v_app, th, thd, 1.0)
-        out = ca.vertcat(xh, v_cmd, v_app, ca.vec(xs), sig, y, nu, S,
-                         ca.diag(ca.reshape(Pk, n, n)))
-        G = ca.Function("sampled_period", [s, w, c], [s_next, out])
-        if o.plant_integrator == "rk4":
-            G = G.expand()
-            lib = (_compiled.build([G], label=f"sampled-{self.law.name}-{est.kind}",
-                                   required=bool(o.compiled))
-                   if o.compiled is not False else None)
-            if lib is not None:
-                G = lib.function("sampled_period")
-        return G
 
     def _period(self, o: SampledOptions) -> ca.Function:
         n, nxi = self.n, self.law.n_states
@@ -304,7 +254,7 @@ def _samples(Ts: float, t_final: float, truncate: bool) -> int:
 def prepare_sampled(loop, options: SampledOptions, *, measurement: Measurement | None = None,
                     estimator: EstimatorOptions | str | None = None) -> None:
     """Build (and compile, where it applies) the one-period Function of ``loop`` now."""
-    o, meas, eopts = _sensors(loop, options, measurement, estimator)
+    o, meas, eopts = sensors(loop, options, measurement, estimator)
     eng = _engine(loop)
     eng.period(o, None if eopts is None else eng.estimator(meas, o, eopts))
 
@@ -359,7 +309,7 @@ def simulate_sampled(loop, t_final: float = T_FINAL, *, params: ParamValues | No
     o = SampledOptions.of(options, **kwargs)
     t_final = V.positive("t_final", t_final)
     n = loop.plant.system.n
-    o, meas, eopts = _sensors(loop, o, measurement, estimator)
+    o, meas, eopts = sensors(loop, o, measurement, estimator)
     std = np.zeros(n) if o.noise is None else V.vector("noise", o.noise, n)
     q = np.ones(n) if o.quantisation is None else V.vector("quantisation", o.quantisation, n)
     v_max = 1.0 if o.saturation is None else o.saturation
@@ -377,7 +327,7 @@ def simulate_sampled(loop, t_final: float = T_FINAL, *, params: ParamValues | No
     est = None
     if eopts is not None:  # output feedback: m readings, the estimator's state in s
         est = eng.estimator(meas, o, eopts)
-        s0 = np.concatenate([s0, _estimator_start(loop, est)])
+        s0 = np.concatenate([s0, estimator_start(loop, est)])
         noise_k = rng.standard_normal((est.m, N)) * np.asarray(meas.noise)[:, None]
 
     nxi = loop.law.n_states
@@ -437,105 +387,7 @@ def simulate_sampled(loop, t_final: float = T_FINAL, *, params: ParamValues | No
     stats = IntegratorStats(nsteps=done * o.rk_steps if o.plant_integrator == "rk4" else 0,
                             samples=done, wall_s=wall)
     res = _assemble(loop, eng, done, o, s0, S, Y, pp, P, n, nxi, status, message, stats)
-    return res if est is None else _with_estimates(res, loop, est, Y, done)
-
-
-def _sensors(loop, o: SampledOptions, measurement: Measurement | None,
-             estimator: EstimatorOptions | str | None
-             ) -> tuple[SampledOptions, Measurement | None, EstimatorOptions | None]:
-    """The run's options, sensors and estimator (``None``: the law reads the measurement).
-
-    Without an estimator a ``measurement`` must list every state; it becomes the options'
-    ``noise`` and ``quantisation``. With one, the options' ``noise`` and ``quantisation``
-    (when no ``measurement`` is given) become a measurement of every state."""
-    eopts = (estimator if isinstance(estimator, EstimatorOptions)
-             else EstimatorOptions("none" if estimator is None else estimator))
-    names = list(loop.law.system.state_names)
-    if measurement is not None and not isinstance(measurement, Measurement):
-        raise ParameterError("measurement", f"measurement must be a Measurement, got "
-                                            f"{type(measurement).__name__}")
-    if measurement is not None and (np.any(np.asarray(o.noise or 0.0) > 0)
-                                    or o.quantisation is not None):
-        raise ParameterError("measurement", "give the sensors' noise either as a measurement "
-                                            "or as noise/quantisation (every state), not both")
-    if measurement is not None:
-        o = o.replace(noise=None)
-    if not eopts.active:
-        if measurement is None:
-            return o, None, None
-        if not measurement.every_state(names):
-            missing = [nm for nm in names if nm not in measurement.outputs]
-            raise ParameterError("outputs", f"without an estimator the law reads every state, "
-                                            f"but {', '.join(missing)} is not measured; add "
-                                            f"it to the outputs or choose an estimator (ekf, "
-                                            f"high-gain)")
-        idx = measurement.indices(names)
-        std, q = np.zeros(len(names)), np.zeros(len(names))
-        std[idx], q[idx] = measurement.noise, measurement.quantisation
-        if np.any(q > 0) and not np.all(q > 0):
-            raise ParameterError("quantisation", "without an estimator the quantisation must "
-                                                 "be given for every state or for none")
-        return (o.replace(noise=tuple(std.tolist()),
-                          quantisation=tuple(q.tolist()) if np.all(q > 0) else None),
-                None, None)
-    if measurement is None:
-        if o.noise is None:
-            raise ParameterError("measurement", "an estimator needs the sensors' noise: give a "
-                                                "measurement (outputs, noise) or noise")
-        std = V.vector("noise", o.noise, len(names))
-        q = (np.zeros(len(names)) if o.quantisation is None
-             else V.vector("quantisation", o.quantisation, len(names)))
-        measurement = Measurement(tuple(names), tuple(std.tolist()), tuple(q.tolist()))
-    return o.replace(noise=None, quantisation=None), measurement, eopts
-
-
-def _estimator_start(loop, est: Estimator) -> np.ndarray:
-    """The estimator's part of the period state: ``x̂_{-1}``, ``P_{-1}`` (the prior of the
-    first update), the previous command, estimates (unused before the first sample) and the
-    started flag 0."""
-    system = loop.law.system
-    theta = (np.asarray(system.theta_min) + np.asarray(system.theta_max)) / 2
-    return np.concatenate([est.x0, est.P0.ravel(order="F"), [0.0], theta,
-                           nominal_theta_d(system), [0.0]])
-
-
-def _with_estimates(res: Result, loop, est: Estimator, Y: np.ndarray, N: int) -> Result:
-    """Add the estimator's signals to ``res``: ``x1_hat …``, ``x1_sd …`` (EKF), ``nis``
-    (EKF), the readings ``<output>_meas`` of the measured states only."""
-    n, m = est.n, est.m
-    nsig = len(loop.law.signal_names)
-    msub = res.options.substeps
-    j = n + 2 + n * msub + nsig
-    y, nu = Y[j:j + m], Y[j + m:j + 2 * m]
-    S = Y[j + 2 * m:j + 2 * m + m * m]
-    pdiag = Y[j + 2 * m + m * m:j + 2 * m + m * m + n]
-    nis = np.full(N, np.nan)
-    if est.kind == "ekf":  # NIS_k = ν_kᵀ S_k⁻¹ ν_k
-        Sk = S[:, :N].T.reshape(N, m, m).transpose(0, 2, 1)
-        nis = np.einsum("ki,ki->k", nu[:, :N].T,
-                        np.linalg.solve(Sk, nu[:, :N].T[..., None])[..., 0])
-
-    def held(a: np.ndarray) -> np.ndarray:
-        if N == 0:
-            return np.full(1, np.nan)
-        return np.concatenate([np.repeat(a, msub), a[-1:]])
-
-    sig = dict(res.signals)
-    for i in range(n):
-        sig.pop(f"x{i + 1}_meas", None)
-        sig[f"x{i + 1}_hat"] = held(Y[i, :N])
-        if est.kind == "ekf":
-            sig[f"x{i + 1}_sd"] = held(np.sqrt(np.maximum(pdiag[i, :N], 0.0)))
-    for k, i in enumerate(est.outputs):
-        sig[f"x{i + 1}_meas"] = held(y[k, :N])
-    if est.kind == "ekf":
-        sig["nis"] = held(nis)
-    extra = dict(res.extra)
-    extra["estimation"] = {"kind": est.kind, "states": list(est.state_names),
-                           "outputs": [est.state_names[i] for i in est.outputs],
-                           "x_hat": Y[:n, :N].T.copy(), "y": y[:, :N].T.copy(),
-                           "nu": nu[:, :N].T.copy(), "nis": nis}
-    return dataclasses.replace(res, signals=sig, extra=extra)
+    return res if est is None else with_estimates(res, loop, est, Y, done)
 
 
 def _failed_period(loop, G: ca.Function, s: np.ndarray, W: np.ndarray, c: np.ndarray, k0: int,
