@@ -63,8 +63,16 @@ def describe(scenario, law, reference=None) -> list[str]:
                f"{s.plant_integrator}")
         extras = [f"{k} {v:g}" if isinstance(v, float) else f"{k} {v}"
                   for k, v in (("noise", s.noise), ("quantisation", s.quantisation),
-                               ("saturation |v| <=", s.saturation)) if v is not None]
+                               ("saturation |v| <=", s.saturation)) if v not in (None, 0.0)]
         run += "".join(f", {e}" for e in extras) + (", one-sample delay" if s.delay else "")
+        m, est = scenario.measurement, scenario.estimator
+        if m is not None:
+            run += (", sensors on " + ", ".join(
+                f"{nm} (σ = {sd:g}" + (f", resolution {q:g})" if q else ")")
+                for nm, sd, q in zip(m.outputs, m.noise, m.quantisation, strict=True)))
+        if est.active:
+            run += (f", the law reads the {'EKF' if est.type == 'ekf' else 'high-gain observer'}"
+                    f"'s estimate (no certificate applies)")
     lines.append(f"rabc simulate: {run}; writes to {default_out(scenario, s)}")
     lines += ["sizes the controller uses (unit; where each comes from):",
               *(f"  {ln}" for ln in describe_sizes(scenario, law))]
