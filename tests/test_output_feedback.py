@@ -141,3 +141,24 @@ def test_scenario_ekf_takes_q_from_the_declared_disturbance():
     # example 2 declares d = [0, 0.5 sin t]: its largest |d_2| over the run's [0, 1] s
     assert est.disturbance == pytest.approx((0.0, 0.5 * np.sin(1.0)), abs=1e-6)
     assert load("tune-example2").estimator.type == "none"
+
+
+def test_auto_deadband_takes_the_ekf_settled_covariance():
+    """The band's noise is the EKF's settled standard deviation, checked against the discrete
+    Riccati equation of Example 2's linear model (an independent solution)."""
+    from scipy.linalg import expm, solve_discrete_are
+
+    from rabc.scenarios.measurement import deadband_noise
+    sc = loads(SAMPLED + '[measurement]\noutputs = ["x1"]\nnoise = [1e-4]\n'
+               '[estimator]\ntype = "ekf"\ndisturbance = [0.0, 0.5]\n'
+               '[controller.adaptation]\ndeadband = "auto"\n')
+    sd = np.asarray(deadband_noise(sc))
+    Ts, sigma = 1e-3, 5.0  # θ at the middle of its box [0, 10]
+    A = expm(np.array([[0.0, 1.0], [0.0, -sigma]]) * Ts)
+    H, R, Q = np.array([[1.0, 0.0]]), np.array([[1e-8]]), np.diag([0.0, (0.5 * Ts) ** 2])
+    Pm = solve_discrete_are(A.T, H.T, Q, R)                   # the prior's fixed point
+    P = Pm - Pm @ H.T @ np.linalg.solve(H @ Pm @ H.T + R, H @ Pm)
+    np.testing.assert_allclose(sd, np.sqrt(np.diag(P)), rtol=1e-3)
+    assert sd[1] > 10 * 1e-4  # the velocity estimate is far noisier than the sensor
+    # and the law is built with it
+    assert np.allclose(sc.controller().adaptation.noise, sd)
