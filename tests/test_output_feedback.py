@@ -162,3 +162,20 @@ def test_auto_deadband_takes_the_ekf_settled_covariance():
     assert sd[1] > 10 * 1e-4  # the velocity estimate is far noisier than the sensor
     # and the law is built with it
     assert np.allclose(sc.controller().adaptation.noise, sd)
+
+
+def test_cli_check_describes_the_sensors_and_refuses_unobservable_outputs(tmp_path, capsys,
+                                                                          monkeypatch):
+    from rabc.cli import main
+    monkeypatch.chdir(tmp_path)
+    good = SAMPLED + '[measurement]\noutputs = ["x1"]\nnoise = [1e-4]\n[estimator]\ntype = "ekf"\n'
+    (tmp_path / "good.toml").write_text(good)
+    assert main(["check", "good.toml"]) == 0
+    out = capsys.readouterr().out
+    assert "sensors on x1 (σ = 0.0001), the law reads the EKF's estimate" in out
+    (tmp_path / "bad.toml").write_text(good.replace('["x1"]', '["x2"]'))
+    assert main(["check", "bad.toml"]) == 2
+    err = capsys.readouterr().err
+    assert "measurement.outputs" in err and "x1 cannot be reconstructed" in err
+    assert "Traceback" not in err
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["bad.toml", "good.toml"]
