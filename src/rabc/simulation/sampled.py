@@ -11,7 +11,10 @@ seeded:
 - quantisation of the measured ``x`` (round to the nearest multiple of a step),
 - actuator saturation ``|v| ≤ v_max``,
 - a one-sample computation delay (``v_k`` is applied over ``[t_{k+1}, t_{k+2})``; the command
-  before the first one arrives is 0).
+  before the first one arrives is 0),
+- output feedback: sensors on some states only (a :class:`~rabc.estimation.Measurement`) and
+  an estimator (:class:`~rabc.estimation.EstimatorOptions`: an EKF or a high-gain observer)
+  whose estimate ``x̂`` the law reads in place of the state.
 
 One period (measure → step → hold → integrate) is one CasADi Function; it is built once per
 setting, wrapped in ``mapaccum`` and called on pieces of the run, so no integrator is created
@@ -33,11 +36,18 @@ import numpy as np
 from .. import _validate as V
 from ..design.discrete import Discretisation, step_function
 from ..errors import ParameterError
+from ..estimation import (
+    Estimator,
+    EstimatorOptions,
+    Measurement,
+    build_estimator,
+)
 from ..model.values import ParamValues
 from . import compiled as _compiled
 from .budget import Budget
 from .buffers import Evaluator
 from .closedloop import PLANT_SIGNALS, ClosedLoop
+from .estimated import estimator_start, period_estimated, sensors, with_estimates
 from .failures import TRY, cvodes_flag, largest_state, quiet, user_names
 from .health import health_inputs
 from .options import T_FINAL, SampledOptions
@@ -127,9 +137,30 @@ class _Engine:
         opts = {"number_of_finite_elements": o.rk_steps, "simplify": True}
         return ca.integrator("plant", "rk", dae, 0.0, [o.Ts / o.substeps], opts)
 
-    def period(self, o: SampledOptions) -> ca.Function:
+    def period(self, o: SampledOptions, est: Estimator | None = None) -> ca.Function:
         """``(s_k, w_k, c) -> (s_{k+1}, y_k)`` for one sample period."""
+        if est is not None:
+            return self._cached(("period", _key(o), _est_key(est)),
+                                lambda: period_estimated(self, o, est))
         return self._cached(("period", _key(o)), lambda: self._period(o))
+
+    def estimator(self, measurement: Measurement, o: SampledOptions,
+                  options: EstimatorOptions) -> Estimator:
+        """The estimator of this loop's system (built once per setting)."""
+        return self._cached(("estimator", measurement, o.Ts, options),
+                            lambda: build_estimator(self.law.system, measurement, o.Ts,
+                                                    options))
+
+    def integrate(self, o: SampledOptions, x, t, v_app, pp):
+        """The plant over one period with the command held: ``(n, substeps)``."""
+        F = self.plant_integrator(o)
+        if o.plant_integrator == "cvodes":
+            return F(x0=x, p=ca.vertcat(t, v_app, pp))["xf"]  # (n, substeps)
+        h, cols, xj = o.Ts / o.substeps, [], x
+        for j in range(o.substeps):
+            xj = F(x0=xj, p=ca.vertcat(t + j * h, v_app, pp))["xf"]
+            cols.append(xj)
+        return ca.horzcat(*cols)
 
     def _period(self, o: SampledOptions) -> ca.Function:
         n, nxi = self.n, self.law.n_states
@@ -170,16 +201,22 @@ class _Engine:
                 G = lib.function("sampled_period")
         return G
 
-    def accumulated(self, o: SampledOptions, K: int) -> Evaluator:
+    def accumulated(self, o: SampledOptions, K: int, est: Estimator | None = None
+                    ) -> Evaluator:
         """``K`` periods in one call: ``(s_k, [w_k … w_{k+K-1}], c) -> (states, outputs)``."""
         def build() -> Evaluator:
-            G = self.period(o)
+            G = self.period(o, est)
             acc = G.mapaccum("sampled_periods", K)
             s, w, c = (ca.MX.sym(nm, G.size1_in(i), 1 if i != 1 else K)
                        for i, nm in enumerate(("s", "w", "c")))
             return Evaluator(ca.Function("sampled_chunk", [s, w, c],
                                          acc(s, w, ca.repmat(c, 1, K))))
-        return self._cached(("accumulated", _key(o), K), build)
+        key = ("accumulated", _key(o), K) + ((_est_key(est),) if est is not None else ())
+        return self._cached(key, build)
+
+
+def _est_key(est: Estimator) -> tuple:
+    return (est.kind, est.measurement, est.options, est.Ts)
 
 
 def _key(o: SampledOptions) -> tuple:
@@ -214,14 +251,18 @@ def _samples(Ts: float, t_final: float, truncate: bool) -> int:
     return int(N)
 
 
-def prepare_sampled(loop, options: SampledOptions) -> None:
+def prepare_sampled(loop, options: SampledOptions, *, measurement: Measurement | None = None,
+                    estimator: EstimatorOptions | str | None = None) -> None:
     """Build (and compile, where it applies) the one-period Function of ``loop`` now."""
-    _engine(loop).period(options)
+    o, meas, eopts = sensors(loop, options, measurement, estimator)
+    eng = _engine(loop)
+    eng.period(o, None if eopts is None else eng.estimator(meas, o, eopts))
 
 
 def simulate_sampled(loop, t_final: float = T_FINAL, *, params: ParamValues | None = None,
                      x0=None, xi0=None, options: SampledOptions | None = None,
-                     **kwargs) -> Result:
+                     measurement: Measurement | None = None,
+                     estimator: EstimatorOptions | str | None = None, **kwargs) -> Result:
     """Simulate ``loop`` with its controller sampled every ``Ts`` and a zero-order hold.
 
     Parameters
@@ -234,6 +275,14 @@ def simulate_sampled(loop, t_final: float = T_FINAL, *, params: ParamValues | No
     options : SampledOptions, optional
         Settings of the run; keyword arguments (``Ts``, ``method``, ``noise``,
         ``quantisation``, ``saturation``, ``delay``, ``seed``, …) override them one by one.
+    measurement : Measurement, optional
+        The sensors: which states are measured, their noise and resolution (in place of
+        ``noise`` and ``quantisation``, which measure every state). Without an estimator every
+        state must be measured.
+    estimator : EstimatorOptions or {"none", "ekf", "high-gain"}, optional
+        The estimator whose ``x̂`` the law reads (default ``"none"``: the law reads the
+        measurement). With an estimator and no ``measurement``, every state is measured with
+        ``noise`` (and ``quantisation``).
 
     Returns
     -------
@@ -245,6 +294,10 @@ def simulate_sampled(loop, t_final: float = T_FINAL, *, params: ParamValues | No
         from the measurement), and ``x1_meas …``, ``v_cmd`` (the controller's output),
         ``z1_meas`` (the controller's own ``z1``). ``extra["samples"]`` holds the sequence at
         the sample instants: ``t``, ``x_meas`` (N, n), ``v_cmd`` (N), ``xi`` (N + 1, n_xi).
+        With an estimator: ``x1_hat …`` (the estimate the law reads), ``x1_sd …`` (its standard
+        deviation, EKF), ``nis`` (the normalised innovation squared, EKF) and ``<output>_meas``
+        (the readings) for the measured states only; ``extra["estimation"]`` holds the
+        samples' ``x_hat`` (N, n), ``y`` (N, m), ``nu`` (N, m), ``nis`` (N).
 
     Examples
     --------
@@ -256,6 +309,7 @@ def simulate_sampled(loop, t_final: float = T_FINAL, *, params: ParamValues | No
     o = SampledOptions.of(options, **kwargs)
     t_final = V.positive("t_final", t_final)
     n = loop.plant.system.n
+    o, meas, eopts = sensors(loop, o, measurement, estimator)
     std = np.zeros(n) if o.noise is None else V.vector("noise", o.noise, n)
     q = np.ones(n) if o.quantisation is None else V.vector("quantisation", o.quantisation, n)
     v_max = 1.0 if o.saturation is None else o.saturation
@@ -270,6 +324,11 @@ def simulate_sampled(loop, t_final: float = T_FINAL, *, params: ParamValues | No
     rng = np.random.default_rng(o.seed)
     noise_k = (rng.standard_normal((n, N)) * std[:, None] if o.noise is not None
                else np.zeros((n, N)))
+    est = None
+    if eopts is not None:  # output feedback: m readings, the estimator's state in s
+        est = eng.estimator(meas, o, eopts)
+        s0 = np.concatenate([s0, estimator_start(loop, est)])
+        noise_k = rng.standard_normal((est.m, N)) * np.asarray(meas.noise)[:, None]
 
     nxi = loop.law.n_states
     per = max(1, math.ceil(N / PIECES))
@@ -284,7 +343,7 @@ def simulate_sampled(loop, t_final: float = T_FINAL, *, params: ParamValues | No
             status, message = Status.TIMEOUT, clock.timeout_message(k0 * o.Ts)
             break
         K = min(per, N - k0)
-        Fk = eng.accumulated(o, K)
+        Fk = eng.accumulated(o, K, est)
         W = np.vstack([(k0 + np.arange(K)) * o.Ts, noise_k[:, k0:k0 + K]])
         Sk = np.empty((s0.size, K), order="F")
         Yk = np.empty((Fk.function.size1_out(1), K), order="F")
@@ -294,7 +353,7 @@ def simulate_sampled(loop, t_final: float = T_FINAL, *, params: ParamValues | No
                    [Sk.reshape(-1, order="F"), Yk.reshape(-1, order="F")])
         except RuntimeError as exc:
             status = Status.INTEGRATOR_FAILURE
-            message, Sj, Yj = _failed_period(loop, eng.period(o), s, W, c, k0, o, n + nxi,
+            message, Sj, Yj = _failed_period(loop, eng.period(o, est), s, W, c, k0, o, n + nxi,
                                              cvodes_flag(str(exc)))
             S_cols.append(Sj)  # the periods before it are kept
             Y_cols.append(Yj)
@@ -327,7 +386,8 @@ def simulate_sampled(loop, t_final: float = T_FINAL, *, params: ParamValues | No
     Y = np.hstack(Y_cols) if Y_cols else np.zeros((0, 0))
     stats = IntegratorStats(nsteps=done * o.rk_steps if o.plant_integrator == "rk4" else 0,
                             samples=done, wall_s=wall)
-    return _assemble(loop, eng, done, o, s0, S, Y, pp, P, n, nxi, status, message, stats)
+    res = _assemble(loop, eng, done, o, s0, S, Y, pp, P, n, nxi, status, message, stats)
+    return res if est is None else with_estimates(res, loop, est, Y, done)
 
 
 def _failed_period(loop, G: ca.Function, s: np.ndarray, W: np.ndarray, c: np.ndarray, k0: int,
