@@ -28,10 +28,11 @@ from .. import _validate as V
 from .._io import atomic_write_text
 from ..design.discrete import Discretisation, step_function
 from ..design.law import ControllerLaw
-from ..errors import ParameterError
+from ..errors import InputTypeError, ParameterError
 from ..model.reference import Reference
 from ..model.values import ParamValues
-from .context import CFLAGS, REALS, ExportContext, FunctionSizes, core_name
+from .context import CFLAGS, REALS, ExportContext, FunctionSizes, core_name, estimator_name
+from .observer import DeployedEstimator
 from .resources import NOT_MEASURED, measure
 from .runtime import check_discretisation, check_law_and_reference
 
@@ -185,6 +186,7 @@ def export_c(
     force: bool = False,
     title: str = "",
     report: bool = True,
+    estimator: DeployedEstimator | None = None,
 ) -> list[Path]:
     """Write C99 source for one controller step into the folder ``out``.
 
@@ -224,6 +226,10 @@ def export_c(
         Compile the export (when a C compiler is found) and add its resources to the README:
         code size, stack use, static and work memory, the time to compile and one step's
         time (see :mod:`rabc.deploy.resources`).
+    estimator : DeployedEstimator, optional
+        Run inside ``<prefix>_sample()``, which then takes the measured outputs ``y`` in
+        place of the state (see :mod:`rabc.deploy.observer`); its state lives in the
+        controller record beside ``xi`` and ``<prefix>_reset()`` restarts it.
 
     Returns
     -------
@@ -243,7 +249,7 @@ def export_c(
     out = check_folder(out, force)
     files, ctx = c_sources(law, reference=reference, discretisation=discretisation,
                            ts_source=ts_source, params=params, xi0=xi0, real=real,
-                           prefix=prefix, title=title)
+                           prefix=prefix, title=title, estimator=estimator)
     resources = measure(files, ctx).markdown() if report else NOT_MEASURED
     files = {**files, "README.md": render_template("README.md", {**ctx.template_values(),
                                                                  "resources": resources})}
@@ -270,7 +276,9 @@ def check_folder(out, force: bool) -> Path:
 def c_sources(law: ControllerLaw, *, reference: Reference | None = None,
               discretisation: Discretisation | None = None, ts_source: str | None = None,
               params: ParamValues | None = None, xi0=None, real: str = "double",
-              prefix: str = "rabc", title: str = "") -> tuple[Mapping[str, str], ExportContext]:
+              prefix: str = "rabc", title: str = "",
+              estimator: DeployedEstimator | None = None,
+              ) -> tuple[Mapping[str, str], ExportContext]:
     """The files of a C export, ``{name: text}``, and the context they were rendered with.
 
     The README is rendered by the caller (it reports the resources of the other files).
@@ -286,15 +294,27 @@ def c_sources(law: ControllerLaw, *, reference: Reference | None = None,
     xi_init = law.xi0 if xi0 is None else V.vector("xi0", xi0, law.n_states)
     fn = step_function(law, d.method, reference, guard=d.guard, signals=False)
     fn = ca.Function(core, fn.sx_in(), fn.call(fn.sx_in()), fn.name_in(), fn.name_out())
+    if estimator is not None and not isinstance(estimator, DeployedEstimator):
+        raise InputTypeError("estimator must be a DeployedEstimator or None")
+    efn = None
+    if estimator is not None:
+        e = estimator.function
+        efn = ca.Function(estimator_name(prefix), e.sx_in(), e.call(e.sx_in()), e.name_in(),
+                          e.name_out())
     ctx = ExportContext(law=law, discretisation=d, reference=reference,  # validated here,
                         p=tuple(float(v) for v in p),                 # before generating
                         xi0=tuple(float(v) for v in xi_init),
                         real=real, prefix=prefix, title=title, sizes=FunctionSizes.of(fn),
-                        ts_source=str(ts_source))
+                        ts_source=str(ts_source), estimator=estimator,
+                        estimator_sizes=None if efn is None else FunctionSizes.of(efn))
     src, hdr = generate(fn, real)
     values = ctx.template_values()
     files = {f"{core}.c": src, f"{core}.h": hdr}
+    if efn is not None:
+        files[f"{ctx.estimator_core}.c"], files[f"{ctx.estimator_core}.h"] = generate(efn, real)
     for template, name in _TEMPLATES:
+        if efn is not None and template in _ESTIMATOR_TEMPLATES:
+            template = _ESTIMATOR_TEMPLATES[template]
         files[name.format(P=prefix)] = render_template(template, values)
     return files, ctx
 
@@ -303,6 +323,9 @@ def c_sources(law: ControllerLaw, *, reference: Reference | None = None,
 #: template in rabc/deploy/templates -> the file it becomes
 _TEMPLATES = (("prefix.h", "{P}.h"), ("prefix.c", "{P}.c"), ("main.c", "main.c"),
               ("replay.c", "replay.c"), ("bench.c", "bench.c"), ("Makefile", "Makefile"))
+#: the templates an export with an estimator takes instead (measured outputs in)
+_ESTIMATOR_TEMPLATES = {"main.c": "main_estimator.c", "replay.c": "replay_estimator.c",
+                        "bench.c": "bench_estimator.c"}
 
 
 def render_template(template: str, values: Mapping[str, str]) -> str:

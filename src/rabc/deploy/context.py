@@ -21,6 +21,7 @@ from ..design.discrete import Discretisation
 from ..design.law import ControllerLaw
 from ..errors import InputError, ParameterError
 from ..model.reference import Reference
+from .observer import DeployedEstimator
 
 __all__ = ["CFLAGS", "REALS", "ExportContext", "FunctionSizes", "c_literal", "check_prefix",
            "check_real", "core_name"]
@@ -59,6 +60,11 @@ def check_prefix(prefix: str) -> str:
 def core_name(prefix: str) -> str:
     """The generated step Function's name for an export ``prefix``."""
     return f"{check_prefix(prefix)}_step_casadi"
+
+
+def estimator_name(prefix: str) -> str:
+    """The generated estimator Function's name for an export ``prefix``."""
+    return f"{check_prefix(prefix)}_estimate_casadi"
 
 
 def _c_array(values: tuple[float, ...], real: str) -> str:
@@ -119,6 +125,11 @@ class ExportContext:
     ts_source : str
         Where ``discretisation.Ts`` came from, in words for the header and the README (e.g.
         ``"the scenario file's sample_time"``).
+    estimator : DeployedEstimator or None
+        Run inside ``<prefix>_sample()``, which then takes the measured outputs ``y``; ``None``
+        when the controller reads the state.
+    estimator_sizes : FunctionSizes or None
+        Of the generated estimator ``<prefix>_estimate_casadi``.
     """
 
     law: ControllerLaw
@@ -131,12 +142,20 @@ class ExportContext:
     title: str
     sizes: FunctionSizes
     ts_source: str = "the discretisation given to the export"
+    estimator: DeployedEstimator | None = None
+    estimator_sizes: FunctionSizes | None = None
 
     def __post_init__(self) -> None:
         check_real(self.real)
         check_prefix(self.prefix)
         for v in (*self.p, *self.xi0):
             c_literal(v)  # finite, before any work
+        if (self.estimator is None) != (self.estimator_sizes is None):
+            raise InputError("an export with an estimator needs its sizes, and only then")
+        if self.estimator is not None:
+            self.estimator.check_for(self.law)
+            for v in self.estimator.s0:
+                c_literal(v)
         if not self.title:
             object.__setattr__(self, "title", f"order n = {self.law.system.n}")
 
@@ -144,6 +163,17 @@ class ExportContext:
     def core(self) -> str:
         """The name of the generated step Function (and of its C files)."""
         return core_name(self.prefix)
+
+    @property
+    def estimator_core(self) -> str:
+        """The name of the generated estimator Function (and of its C files)."""
+        return estimator_name(self.prefix)
+
+    @property
+    def sources(self) -> tuple[str, ...]:
+        """The C files of the controller (without the example, replay and benchmark)."""
+        extra = (f"{self.estimator_core}.c",) if self.estimator is not None else ()
+        return (f"{self.prefix}.c", f"{self.core}.c", *extra)
 
     @property
     def n(self) -> int:
@@ -244,6 +274,60 @@ static void read_reference({R} t, {R} r[{PU}_NR]) {{
             "x_rows": "\n".join(f"| {i} | `{nm}` |"
                                 for i, nm in enumerate(law.system.state_names)),
             "param_rows": "\n".join(rows),
+            "sample_def": sample_sig,
         }
+        values.update(self._estimator_values(r))
         return {k: str(v) for k, v in values.items()}
+
+    def _estimator_values(self, r: str) -> Mapping[str, str]:
+        """The substitutions that add the estimator to the templates (all empty without one:
+        the files are then those of a state-feedback export, to the byte)."""
+        est, es = self.estimator, self.estimator_sizes
+        keys = ("est_comment", "est_include", "est_defines", "est_work", "est_extern",
+                "est_controller", "est_const", "est_reset", "est_sample")
+        if est is None or es is None:
+            return dict.fromkeys(keys, "")
+        P, PU, R, E = self.prefix, self.prefix.upper(), self.real, self.estimator_core
+        tail = f"\n    {r}const {R} p[{PU}_NP], {R} Ts, {R} *v, {P}_work *work)"
+        sample_sig = f"int {P}_sample({P}_controller *ctl, {R} t, const {R} y[{PU}_NY],{tail}"
+        args = ("&te", "ctl->s", "y", "&ctl->u", "ctl->xi", "p", "&Ts")
+        values = {
+            "sample_signature": sample_sig,
+            "sample_signature_comment": sample_sig.replace("\n", "\n *   "),
+            "sample_def": (f"static int {P}_sample_state({P}_controller *ctl, {R} t, "
+                           f"const {R} x[{PU}_N],{tail}"),
+            "est_comment": (
+                f"\n *\n * Estimator ({est.kind}): {P}_sample takes the measured outputs y, "
+                "not the state:\n"
+                + "\n".join(f" *   y[{i}] = {nm}" for i, nm in enumerate(est.output_names))
+                + f"\n * Each sample it advances the estimator's state ctl->s with y and the "
+                "command of the\n * last sample ctl->u (both over Ts), then runs "
+                f"{P}_step on the estimate x_hat;\n * {P}_reset also sets ctl->s = {P}_s0 "
+                "and ctl->u = 0. Estimator state:\n"
+                + "\n".join(f" *   s[{i}] = {nm}" for i, nm in enumerate(est.state_names))),
+            "est_include": f'\n#include "{E}.h"',
+            "est_defines": (f"\n#define {PU}_NY   {est.ny}   /* measured outputs: entries of y */"
+                            f"\n#define {PU}_NS   {est.ns}   /* estimator state: entries of "
+                            "ctl->s */"
+                            f"\n#define {PU}_ESZ_ARG {es.sz_arg}\n#define {PU}_ESZ_RES {es.sz_res}"
+                            f"\n#define {PU}_ESZ_IW  {es.sz_iw}\n#define {PU}_ESZ_W   {es.sz_w}"),
+            "est_work": (f"\n  casadi_int est_iw[{PU}_ESZ_IW];\n  casadi_real est_w[{PU}_ESZ_W];"
+                         f"\n  casadi_real s_next[{PU}_NS], x_hat[{PU}_N];  /* the estimator's "
+                         "result */"),
+            "est_extern": f"\nextern const {R} {P}_s0[{PU}_NS];",
+            "est_controller": (f"\n  /* the estimator's state at the next sample (see above) */"
+                               f"\n  {R} s[{PU}_NS];\n  /* the command of the last sample, "
+                               f"the estimator's input */\n  {R} u;"),
+            "est_const": f"\nconst {R} {P}_s0[{PU}_NS] = {_c_array(est.s0, R)};",
+            "objs": " ".join(self.sources),
+            "r_arg_y": "" if self.reference is not None else f"rin + 1 + {PU}_NY, ",
+            "est_reset": (f"\n  for (i = 0; i < {PU}_NS; ++i) ctl->s[i] = {P}_s0[i];"
+                          "\n  ctl->u = 0;"),
+        }
+        from .codegen import render_template  # the templates' reader (imports this module)
+        values["est_sample"] = "\n\n" + render_template("sample_estimator.c", {
+            "P": P, "PU": PU, "real": R, "est_core": E, "sample_signature": sample_sig,
+            "ref_arg": "" if not r else "r, ",
+            "set_args": "\n".join(f"  arg[{i}] = {a};" for i, a in enumerate(args))}).rstrip("\n")
+        return values
 

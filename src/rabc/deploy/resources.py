@@ -121,9 +121,8 @@ def measure(files: Mapping[str, str], ctx: ExportContext) -> Resources:
     step's two sources are compiled with the export's flags and ``-fstack-usage``;
     ``bench.c`` is linked against them and run.
     """
-    core, P = ctx.core, ctx.prefix
     res = Resources(
-        source_bytes=sum(len(files[f].encode()) for f in (f"{core}.c", f"{P}.c")),
+        source_bytes=sum(len(files[f].encode()) for f in ctx.sources),
         instructions=ctx.sizes.instructions,
         work_bytes=ctx.sizes.sz_w * ctx.real_bytes + ctx.sizes.sz_iw * 4,
         real=ctx.real)
@@ -135,7 +134,7 @@ def measure(files: Mapping[str, str], ctx: ExportContext) -> Resources:
     found: dict = {"compiler": Path(cc[0]).name, "frames": {}}
     with tempfile.TemporaryDirectory(prefix="rabc-export-") as tmp:
         try:
-            _measure_in(Path(tmp), cc[0], files, core, P, found)
+            _measure_in(Path(tmp), cc[0], files, ctx.sources, found)
         except (RuntimeError, OSError, ValueError, subprocess.SubprocessError) as exc:
             first = str(exc).strip().splitlines()[0] if str(exc).strip() else type(exc).__name__
             found.setdefault("notes", []).append(
@@ -145,7 +144,7 @@ def measure(files: Mapping[str, str], ctx: ExportContext) -> Resources:
     return dataclasses.replace(res, **found)
 
 
-def _measure_in(d: Path, cc: str, files: Mapping[str, str], core: str, P: str,
+def _measure_in(d: Path, cc: str, files: Mapping[str, str], sources: tuple[str, ...],
                 found: dict) -> None:
     """Compile, inspect and time the export in the scratch folder ``d``; the figures measured
     go into ``found`` (by :class:`Resources` field), so that a failure keeps the earlier ones."""
@@ -153,7 +152,8 @@ def _measure_in(d: Path, cc: str, files: Mapping[str, str], core: str, P: str,
         (d / name).write_text(text)
     flags = CFLAGS.split()
     total, peak = 0.0, 0.0
-    for src in (f"{core}.c", f"{P}.c"):
+    objs = [src[:-2] + ".o" for src in sources]
+    for src in sources:
         s, mb, _ = _run([cc, *flags, "-fstack-usage", "-c", src], d)
         total += s
         peak = max(peak, mb or 0.0)
@@ -163,7 +163,7 @@ def _measure_in(d: Path, cc: str, files: Mapping[str, str], core: str, P: str,
             found["frames"][m["fn"]] = int(m["bytes"])
     size = shutil.which("size")
     if size:
-        out = subprocess.run([size, "-A", f"{core}.o", f"{P}.o"], cwd=d, text=True,
+        out = subprocess.run([size, "-A", *objs], cwd=d, text=True,
                              capture_output=True, check=False).stdout
         sec: dict[str, int] = {}
         for m in re.finditer(r"^(\.text|\.rodata\S*|\.data|\.bss)\s+(\d+)", out, re.M):
@@ -173,7 +173,7 @@ def _measure_in(d: Path, cc: str, files: Mapping[str, str], core: str, P: str,
     else:
         found.setdefault("notes", []).append(
             "Static memory not measured: binutils' `size` was not found.")
-    _run([cc, *flags, "-o", "bench", "bench.c", f"{core}.o", f"{P}.o", "-lm"], d)
+    _run([cc, *flags, "-o", "bench", "bench.c", *objs, "-lm"], d)
     out = subprocess.run([str(d / "bench")], cwd=d, text=True, capture_output=True,
                          timeout=TIMEOUT_S, check=True).stdout
     found["step_us"] = float(out.split()[0])

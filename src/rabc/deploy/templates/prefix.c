@@ -4,7 +4,7 @@
 #include "${P}.h"
 
 const ${real} ${P}_p_default[${PU}_NP] = ${p_default};
-const ${real} ${P}_xi0[${PU}_NXI] = ${xi0};
+const ${real} ${P}_xi0[${PU}_NXI] = ${xi0};${est_const}
 
 static int all_finite(const ${real} *a, int n) {
   int i;
@@ -43,13 +43,13 @@ ${set_args}
 void ${P}_reset(${P}_controller *ctl, ${real} t0) {
   int i;
   for (i = 0; i < ${PU}_NXI; ++i) ctl->xi[i] = ${P}_xi0[i];
-  ctl->t0 = t0;
+  ctl->t0 = t0;${est_reset}
 }
 
-${sample_signature} {
+${sample_def} {
   ${real} xi_next[${PU}_NXI];
   int i, code = ${P}_step(t - ctl->t0, x, ctl->xi, ${ref_arg}p, Ts, v, xi_next, work);
   if (code != ${PU}_OK) return code;
   for (i = 0; i < ${PU}_NXI; ++i) ctl->xi[i] = xi_next[i];
   return ${PU}_OK;
-}
+}${est_sample}

@@ -38,12 +38,12 @@ ${ref_comment}
 ${x_comment}
  *
  * Controller state:
-${state_comment}
+${state_comment}${est_comment}
  */
 #ifndef ${PU}_H
 #define ${PU}_H
 
-#include "${core}.h"
+#include "${core}.h"${est_include}
 
 #define ${PU}_N    ${n}   /* plant order: entries of x */
 #define ${PU}_NXI  ${nxi}   /* controller states */
@@ -54,7 +54,7 @@ ${state_comment}
 #define ${PU}_SZ_RES ${sz_res}
 #define ${PU}_SZ_IW  ${sz_iw}
 #define ${PU}_SZ_W   ${sz_w}
-#define ${PU}_REFERENCE_INSIDE ${ref_inside}
+#define ${PU}_REFERENCE_INSIDE ${ref_inside}${est_defines}
 /* Arithmetic of the export: every value is a ${real} (casadi_real). */
 
 /* Offsets of the named parameters in p (see README.md). */
@@ -76,12 +76,12 @@ ${offsets}
 typedef struct {
   casadi_int iw[${PU}_SZ_IW];
   casadi_real w[${PU}_SZ_W];
-  casadi_real v, xi_next[${PU}_NXI];  /* the result, checked before it is written */
+  casadi_real v, xi_next[${PU}_NXI];  /* the result, checked before it is written */${est_work}
 } ${P}_work;
 
 /* The parameters and the initial controller state the export was made with. */
 extern const ${real} ${P}_p_default[${PU}_NP];
-extern const ${real} ${P}_xi0[${PU}_NXI];
+extern const ${real} ${P}_xi0[${PU}_NXI];${est_extern}
 
 ${signature};
 
@@ -91,7 +91,7 @@ typedef struct {
   /* the controller state at the next sample (see above) */
   ${real} xi[${PU}_NXI];
   /* the time origin: the step sees the time t - t0 */
-  ${real} t0;
+  ${real} t0;${est_controller}
 } ${P}_controller;
 
 /* Start, or restart, the controller at time t0 of the caller's clock (see above). */
