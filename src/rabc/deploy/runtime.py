@@ -20,6 +20,7 @@ from ..design.law import ControllerLaw
 from ..errors import InputTypeError, ParameterError
 from ..model.reference import Reference
 from ..model.values import ParamValues
+from .observer import DeployedEstimator
 
 __all__ = ["ControllerRuntime", "check_discretisation", "check_law_and_reference"]
 
@@ -62,6 +63,10 @@ class ControllerRuntime:
         Overrides of the controller's parameters by name (gains, rates, boxes, …).
     xi0 : array_like, optional
         Initial controller state (default: the law's initial estimates).
+    estimator : DeployedEstimator, optional
+        Run inside: :meth:`step` then takes the measured outputs ``y`` in place of the state,
+        advances the estimator with them and with the command of the last sample, and runs
+        the law on the estimate (see :mod:`rabc.deploy.observer`).
 
     Attributes
     ----------
@@ -100,8 +105,13 @@ class ControllerRuntime:
 
     def __init__(self, law: ControllerLaw, discretisation: Discretisation | None = None, *,
                  reference: Reference | None = None, params: ParamValues | None = None,
-                 xi0=None) -> None:
+                 xi0=None, estimator: DeployedEstimator | None = None) -> None:
         check_law_and_reference(law, reference)
+        if estimator is not None:
+            if not isinstance(estimator, DeployedEstimator):
+                raise InputTypeError("estimator must be a DeployedEstimator or None")
+            estimator.check_for(law)
+        self.estimator = estimator
         self.law = law
         self.discretisation = d = check_discretisation(discretisation)
         self.reference = reference
@@ -132,6 +142,17 @@ class ControllerRuntime:
                 lo[i] = pr[lo_nm][j] - pr[w_nm][j]
                 hi[i] = pr[hi_nm][j] + pr[w_nm][j]
         self.lower, self.upper = lo, hi
+        if estimator is not None:  # (t, s, y, u, xi, p, Ts) -> (s_next, x_hat), on buffers
+            self._s = np.array(estimator.s0, dtype=float)
+            self._y, self._u = np.zeros(estimator.ny), np.zeros(1)
+            self._s_next, self._x_hat = np.zeros(estimator.ns), np.zeros(n)
+            buf, self._est = estimator.function.buffer()
+            for k, a in enumerate((self._t, self._s, self._y, self._u, self._xi, self.p,
+                                   self._Ts)):
+                buf.set_arg(k, memoryview(a))
+            for k, a in enumerate((self._s_next, self._x_hat)):
+                buf.set_res(k, memoryview(a))
+            self._keep.append(buf)
 
     @classmethod
     def from_loop(cls, loop, discretisation: Discretisation | None = None,
@@ -159,6 +180,11 @@ class ControllerRuntime:
         return self._eval[with_r]
 
     def _load(self, t: float, x, yd_derivs) -> object:
+        if self.estimator is not None:  # x holds the measured outputs: estimate first
+            return self._load_estimate(t, x, yd_derivs)
+        return self._load_state(t, x, yd_derivs)
+
+    def _load_state(self, t: float, x, yd_derivs) -> object:
         self._t[0] = t - self.t0  # the time since the start (t when t0 = 0, to the bit)
         if self._n > 1 and len(x) != self._n:
             raise ParameterError("x", f"x must have length n = {self._n}, got {len(x)}")
@@ -179,6 +205,26 @@ class ControllerRuntime:
         self._r[:] = yd_derivs
         return self._evaluator(True)
 
+    def _load_estimate(self, t: float, y, yd_derivs) -> object:
+        m = self._y.size
+        try:
+            if len(y) != m:
+                raise ParameterError("y", f"y must have the estimator's {m} measured "
+                                          f"output(s) {list(self.estimator.output_names)}, "
+                                          f"got {len(y)}")
+            self._y[:] = y
+        except (ValueError, TypeError):
+            raise InputTypeError(f"y must be {m} real number(s), got {y!r}") from None
+        self._t[0] = t - self.t0
+        self._est()
+        return self._load_state(t, self._x_hat, yd_derivs)  # the law sees the estimate
+
+    def _advance(self) -> None:
+        self._xi[:] = self._xi_next
+        if self.estimator is not None:
+            self._s[:] = self._s_next
+            self._u[0] = self._v[0]
+
     # -- public API -------------------------------------------------------------------
     def step(self, t: float, x: Sequence[float] | np.ndarray,
              yd_derivs: Sequence[float] | np.ndarray | None = None) -> float:
@@ -190,7 +236,8 @@ class ControllerRuntime:
             The sample time; the reference and ``δ(t)`` are evaluated at ``t − t0``, the time
             since the controller started (``t0`` = 0 unless :meth:`reset` set another).
         x : array_like, shape (n,)
-            The measured state.
+            The measured state; with an estimator, the measured outputs ``y``
+            (:attr:`DeployedEstimator.output_names`).
         yd_derivs : array_like, shape (n + 1,), optional
             ``[y_d, y_d', …, y_d^(n)]`` at ``t``; held over the sample. Default: from the
             reference.
@@ -202,7 +249,7 @@ class ControllerRuntime:
         """
         ev = self._load(t, x, yd_derivs)
         ev()
-        self._xi[:] = self._xi_next
+        self._advance()
         return float(self._v[0])
 
     def output(self, t: float, x, yd_derivs=None) -> float:
@@ -228,6 +275,23 @@ class ControllerRuntime:
     def state_names(self) -> list[str]:
         return list(self.law.state_names)
 
+    @property
+    def estimator_state(self) -> np.ndarray | None:
+        """A copy of the estimator's state ``s`` (``None`` without an estimator); assignable."""
+        return None if self.estimator is None else self._s.copy()
+
+    @estimator_state.setter
+    def estimator_state(self, value) -> None:
+        if self.estimator is None:
+            raise ParameterError("estimator_state", "this controller has no estimator")
+        self._s[:] = V.vector("estimator_state", value, self._s.size)
+
+    @property
+    def estimate(self) -> np.ndarray | None:
+        """The state estimate the law saw at the last evaluation (``None`` without an
+        estimator)."""
+        return None if self.estimator is None else self._x_hat.copy()
+
     def reset(self, xi0=None, *, t0: float = 0.0) -> None:
         """Restart: the initial state (or ``xi0``), and the time origin ``t0``.
 
@@ -237,6 +301,9 @@ class ControllerRuntime:
         t0 = V.real("t0", t0)
         self._xi[:] = self.xi0 if xi0 is None else V.vector("xi0", xi0, self.law.n_states)
         self.t0 = t0
+        if self.estimator is not None:  # the estimator's initial state, no command yet
+            self._s[:] = self.estimator.s0
+            self._u[0] = 0.0
 
     def __repr__(self) -> str:
         src = "reference" if self.reference is not None else "yd_derivs"
