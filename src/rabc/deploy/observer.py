@@ -22,7 +22,7 @@ import numpy as np
 
 from ..errors import InputError, InputTypeError
 
-__all__ = ["ESTIMATE_INPUTS", "ESTIMATE_OUTPUTS", "DeployedEstimator"]
+__all__ = ["ESTIMATE_INPUTS", "ESTIMATE_OUTPUTS", "DeployedEstimator", "deploy_estimator"]
 
 #: The inputs of :attr:`DeployedEstimator.function`, in order.
 ESTIMATE_INPUTS = ("t", "s", "y", "u", "xi", "p", "Ts")
@@ -94,3 +94,84 @@ class DeployedEstimator:
             if got != n:
                 raise InputError(f"the estimator's {nm} has {got} entries, the law's {n}: "
                                  "the estimator was built for another controller")
+
+
+def _law_estimates(law, theta_d_default) -> ca.Function:
+    """``(xi, p) -> (θ̂, θ̂_d)``: the law's projected estimates at its state ``xi``.
+
+    From the law's signals ``theta_hat`` and ``theta_d_hat``; a law without one gives the
+    middle of the parameter box (``θ̂``) or ``theta_d_default`` (``θ̂_d``), as constants.
+    """
+    sysm, n = law.system, law.system.n
+    t, x = ca.SX.sym("t"), ca.SX.sym("x", n)
+    xi, p, r = ca.SX.sym("xi", law.n_states), ca.SX.sym("p", law.params.size), \
+        ca.SX.sym("r", n + 1)
+    sig = law.function.expand()(t, x, xi, r, p)[2]
+
+    def block(name, default):
+        if name in law.signals:
+            return ca.vertcat(*[sig[i] for i in law.signals[name].indices])
+        return ca.SX(ca.DM(np.asarray(default, dtype=float)))
+
+    mid = (np.asarray(sysm.theta_min) + np.asarray(sysm.theta_max)) / 2
+    th, thd = block("theta_hat", mid), block("theta_d_hat", theta_d_default)
+    if ca.depends_on(ca.vertcat(th, thd), ca.vertcat(t, x, r)):  # pragma: no cover
+        raise InputError(f"the {law.name} law's estimates depend on the state or the time; "
+                         "an estimator cannot be exported with it")
+    return ca.Function("law_estimates", [xi, p], [th, thd], ["xi", "p"],
+                       ["theta_hat", "theta_d_hat"])
+
+
+def deploy_estimator(estimator, law, x0=None, P0=None) -> DeployedEstimator:
+    """An estimator of :func:`rabc.estimation.build_estimator`, in the deployed form.
+
+    The deployed state packs what the estimator's step needs from the last sample::
+
+        s = [x̂ (n); vec P (n², column-major); t_prev; θ̂_prev (p); θ̂_d,prev (4); started]
+
+    At the first sample (``started = 0``) the estimate is the estimator's ``update`` of
+    ``(x0, P0)`` with ``y``; at the next ones its ``step`` from the last sample's estimate,
+    time, command ``u`` and law estimates (those at the last sample's ``xi``). ``x0`` and
+    ``P0`` default to the estimator's.
+
+    Examples
+    --------
+    >>> from rabc.estimation import Measurement, build_estimator
+    >>> from rabc.study import example2
+    >>> law = example2.rabc().synthesize(example2.system())
+    >>> ekf = build_estimator(law.system, Measurement(("x1",), 1e-4), 1e-3)
+    >>> dep = deploy_estimator(ekf, law)
+    >>> dep.ns, dep.ny, dep.state_names[:3]
+    (13, 1, ('x_hat[0]', 'x_hat[1]', 'P[0,0]'))
+    """
+    n, pz = law.system.n, law.system.p
+    if estimator.n != n or estimator.p != pz:
+        raise InputError(f"the estimator is for a plant of order {estimator.n} with "
+                         f"{estimator.p} parameter(s), the law's has {n} and {pz}")
+    from ..estimation import nominal_theta_d  # the estimator's own default dead-zone
+    est = _law_estimates(law, nominal_theta_d(law.system))
+    m = estimator.m
+    ns = n + n * n + 1 + pz + 4 + 1
+    t, s, y, u = ca.SX.sym("t"), ca.SX.sym("s", ns), ca.SX.sym("y", m), ca.SX.sym("u")
+    xi, p, Ts = ca.SX.sym("xi", law.n_states), ca.SX.sym("p", law.params.size), ca.SX.sym("Ts")
+    xh, Pv = s[:n], s[n:n + n * n]
+    t_prev, th_prev = s[n + n * n], s[n + n * n + 1:n + n * n + 1 + pz]
+    thd_prev, started = s[ns - 5:ns - 1], s[ns - 1]
+    x_step, P_step = estimator.step(xh, Pv, y, t_prev, u, th_prev, thd_prev)[:2]
+    x_first, P_first = estimator.update(xh, Pv, y)[:2]
+    x_new = ca.if_else(started, x_step, x_first)
+    P_new = ca.if_else(started, P_step, P_first)
+    th, thd = est(xi, p)
+    s_next = ca.vertcat(x_new, P_new, t, th, thd, ca.SX(1.0))
+    fn = ca.Function("estimate", [t, s, y, u, xi, p, Ts], [s_next, x_new],
+                     list(ESTIMATE_INPUTS), list(ESTIMATE_OUTPUTS))
+    x0 = np.asarray(estimator.x0 if x0 is None else x0, dtype=float).ravel()
+    P0 = np.asarray(estimator.P0 if P0 is None else P0, dtype=float).reshape(n, n)
+    s0 = np.concatenate([x0, P0.ravel(order="F"), np.zeros(1 + pz), nominal_theta_d(
+        law.system), np.zeros(1)])
+    names = ([f"x_hat[{i}]" for i in range(n)]
+             + [f"P[{i},{j}]" for j in range(n) for i in range(n)]
+             + ["t_prev"] + [f"theta_hat_prev[{j}]" for j in range(pz)]
+             + [f"theta_d_hat_prev[{j}]" for j in range(4)] + ["started"])
+    outputs = tuple(estimator.state_names[i] for i in estimator.outputs)
+    return DeployedEstimator(fn, tuple(s0), outputs, tuple(names), estimator.kind)
