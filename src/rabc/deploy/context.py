@@ -153,7 +153,7 @@ class ExportContext:
         if (self.estimator is None) != (self.estimator_sizes is None):
             raise InputError("an export with an estimator needs its sizes, and only then")
         if self.estimator is not None:
-            self.estimator.check_for(self.law)
+            self.estimator.check_for(self.law, self.discretisation.Ts)
             for v in self.estimator.s0:
                 c_literal(v)
         if not self.title:

@@ -46,6 +46,8 @@ class DeployedEstimator:
         A name per entry of ``s`` (``x_hat[0]``, ``P[0,0]``, …), for headers and READMEs.
     kind : str
         The estimator's type in words (``"ekf"``, ``"high-gain"``).
+    Ts : float or None
+        The sample period the estimator is discretised at (``None``: any).
     """
 
     function: ca.Function
@@ -53,6 +55,7 @@ class DeployedEstimator:
     output_names: tuple[str, ...]
     state_names: tuple[str, ...]
     kind: str = "estimator"
+    Ts: float | None = None
 
     def __post_init__(self) -> None:
         fn = self.function
@@ -85,9 +88,13 @@ class DeployedEstimator:
         """Measured outputs: entries of ``y``."""
         return self.function.numel_in(2)
 
-    def check_for(self, law) -> None:
-        """The sizes of ``x_hat``, ``xi`` and ``p`` are those of ``law``'s step."""
+    def check_for(self, law, Ts: float | None = None) -> None:
+        """The sizes of ``x_hat``, ``xi`` and ``p`` are those of ``law``'s step, and the
+        estimator is discretised at the sample period ``Ts``."""
         fn = self.function
+        if Ts is not None and self.Ts is not None and Ts != self.Ts:
+            raise InputError(f"the estimator is discretised at the sample time {self.Ts:g} s, "
+                             f"the controller runs at {Ts:g} s: build it at the controller's")
         want = {"x_hat": (fn.numel_out(1), law.system.n), "xi": (fn.numel_in(4), law.n_states),
                 "p": (fn.numel_in(5), law.params.size)}
         for nm, (got, n) in want.items():
@@ -174,4 +181,5 @@ def deploy_estimator(estimator, law, x0=None, P0=None) -> DeployedEstimator:
              + ["t_prev"] + [f"theta_hat_prev[{j}]" for j in range(pz)]
              + [f"theta_d_hat_prev[{j}]" for j in range(4)] + ["started"])
     outputs = tuple(estimator.state_names[i] for i in estimator.outputs)
-    return DeployedEstimator(fn, tuple(s0), outputs, tuple(names), estimator.kind)
+    return DeployedEstimator(fn, tuple(s0), outputs, tuple(names), estimator.kind,
+                             float(estimator.Ts))

@@ -110,10 +110,11 @@ class ControllerRuntime:
         if estimator is not None:
             if not isinstance(estimator, DeployedEstimator):
                 raise InputTypeError("estimator must be a DeployedEstimator or None")
-            estimator.check_for(law)
         self.estimator = estimator
         self.law = law
         self.discretisation = d = check_discretisation(discretisation)
+        if estimator is not None:
+            estimator.check_for(law, d.Ts)
         self.reference = reference
         self.t0 = 0.0
         self.p = law.params.pack(params)

@@ -1,0 +1,178 @@
+"""C export with an estimator inside: measured outputs in, command out, bit for bit with the
+stepping controller (the same estimator and step Functions), state in the controller record."""
+
+import re
+import shutil
+import subprocess
+
+import casadi as ca
+import numpy as np
+import pytest
+
+from rabc import (
+    RABC,
+    ControllerRuntime,
+    DeadZoneModel,
+    Delta,
+    Discretisation,
+    Reference,
+    StrictFeedbackSystem,
+    export_c,
+)
+from rabc.deploy import CFLAGS
+from rabc.deploy.observer import deploy_estimator
+from rabc.errors import InputError
+from rabc.estimation import Measurement, build_estimator
+from rabc.study import example2
+
+gcc = shutil.which("gcc")
+needs_gcc = pytest.mark.skipif(gcc is None, reason="gcc is not installed")
+SOURCES = ["rabc.c", "rabc_step_casadi.c", "rabc_estimate_casadi.c"]
+
+
+def build(folder, target):
+    cmd = [gcc, *CFLAGS.split(), "-o", str(folder / target), f"{target}.c", *SOURCES, "-lm"]
+    out = subprocess.run(cmd, cwd=folder, capture_output=True, text=True)
+    assert out.returncode == 0, out.stderr
+    return folder / target
+
+
+def replay(exe, rows, args=()) -> np.ndarray:
+    text = "\n".join(" ".join(repr(float(v)) for v in row) for row in rows) + "\n"
+    out = subprocess.run([str(exe), *args], input=text, capture_output=True, text=True,
+                         check=True)
+    return np.array([[float(v) for v in line.split()] for line in out.stdout.splitlines()])
+
+
+def assert_bitwise_equal(a, b, what):
+    assert a.shape == b.shape, (what, a.shape, b.shape)
+    diff = a != b
+    assert not diff.any(), (f"{what}: {int(diff.sum())} of {diff.size} entries differ, worst "
+                            f"by {float(np.max(np.abs(a - b))):.3g}")
+
+
+def chain3():
+    """A third-order chain, one unknown parameter, a dead-zone with known slopes."""
+    system = StrictFeedbackSystem(
+        n=3, phi=lambda x, t: [[0.0 * x[0]], [0.0 * x[0]], [ca.sin(x[0])]],
+        theta_min=[-1.0], theta_max=[1.0], deadzone=DeadZoneModel.known_slopes(1, 1))
+    spec = RABC(k=[3.0, 3.0, 3.0], c=1.0, k_s=1.0, Gamma=0.1, gamma=1.0, M=10.0, eps=0.1,
+                delta=Delta(5000.0, 1.0, 1.0), Theta_min=0.0, Theta_max=5.0)
+    return spec.synthesize(system), Reference(lambda t: 0.2 * ca.sin(0.5 * t))
+
+
+CASES = {
+    "n2-x1": lambda: (example2.rabc().synthesize(example2.system()), example2.reference(),
+                      Measurement(("x1",), 1e-4)),
+    "n3-x1": lambda: (*chain3(), Measurement(("x1",), 1e-4)),
+}
+
+
+def runtime_rows(ctrl, T, Y, R=None, shift=0.0):
+    rows = []
+    for k, (t, y) in enumerate(zip(T, Y, strict=True)):
+        v = ctrl.step(t + shift, y, None if R is None else R[k])
+        rows.append([v, *ctrl.state, *ctrl.estimator_state])
+    return np.array(rows)
+
+
+@needs_gcc
+@pytest.mark.parametrize("case", sorted(CASES))
+@pytest.mark.parametrize("inside", [True, False], ids=["reference-inside", "reference-input"])
+def test_an_ekf_export_equals_the_stepping_controller_bit_for_bit(tmp_path, case, inside):
+    law, ref, meas = CASES[case]()
+    n = law.system.n
+    Ts = 1e-3
+    dep = deploy_estimator(build_estimator(law.system, meas, Ts), law)
+    d = Discretisation(Ts, "euler")
+    export_c(law, tmp_path, reference=ref if inside else None, discretisation=d,
+             report=False, estimator=dep)
+    header = (tmp_path / "rabc.h").read_text()
+    assert "int rabc_sample(rabc_controller *ctl, double t, const double y[RABC_NY]," in header
+    assert f"#define RABC_NS   {dep.ns}" in header and "#define RABC_NY   1" in header
+    assert "  double s[RABC_NS];" in header and "  double u;" in header
+    assert " *   y[0] = x1" in header
+    exe = build(tmp_path, "replay")
+    build(tmp_path, "main")
+    assert subprocess.run([str(tmp_path / "main")], capture_output=True).returncode == 0
+    rng = np.random.default_rng(7)
+    T = np.arange(4000) * Ts
+    Y = (0.2 * np.sin(0.5 * T) + 1e-4 * rng.standard_normal(T.size))[:, None]
+    R = None
+    if not inside:  # the reference's derivatives, as the caller would pass them
+        ts = ca.SX.sym("t")
+        fn = ca.Function("r", [ts], [ca.vertcat(*ref.expressions(n, ts))])
+        R = np.array(fn.map(T.size)(T[None, :])).T
+    rows = np.column_stack([T, Y] + ([] if R is None else [R]))
+    c_out = replay(exe, rows)
+    ctrl = ControllerRuntime(law, d, reference=ref if inside else None, estimator=dep)
+    py = runtime_rows(ctrl, T, Y, R)
+    assert c_out.shape == (T.size, 1 + law.n_states + dep.ns)
+    assert_bitwise_equal(c_out, py, f"C with the EKF ({case}) vs the stepping controller")
+    # the estimate follows the measured output: the EKF runs (not a copy of s0)
+    x_hat = py[:, 1 + law.n_states:1 + law.n_states + n]
+    assert np.abs(x_hat[-1000:, 0] - Y[-1000:, 0]).max() < 1e-2
+    assert np.all(py[1:, -1] == 1.0)  # started after the first sample
+    # restarted at a board's clock t0: the same samples as a fresh start
+    T0 = 1234.5678
+    shifted = replay(exe, np.column_stack([T + T0, Y] + ([] if R is None else [R])),
+                     [repr(T0)])
+    ctrl.reset(t0=T0)
+    assert_bitwise_equal(shifted, runtime_rows(ctrl, T, Y, R, T0),
+                         "C after rabc_reset(&ctl, t0) vs the stepping controller")
+
+
+@needs_gcc
+def test_the_estimator_state_is_reset_and_a_failed_sample_changes_nothing(tmp_path):
+    law, ref, meas = CASES["n2-x1"]()
+    dep = deploy_estimator(build_estimator(law.system, meas, 1e-3), law)
+    export_c(law, tmp_path, reference=ref, report=False, estimator=dep)
+    (tmp_path / "check.c").write_text(r"""
+#include <math.h>
+#include <stdio.h>
+#include <string.h>
+#include "rabc.h"
+int main(void) {
+  rabc_controller ctl, before;
+  rabc_work work;
+  double v = 0, y[RABC_NY] = {0.1}, bad[RABC_NY] = {NAN};
+  int k, i;
+  rabc_reset(&ctl, 0.0);
+  for (i = 0; i < RABC_NS; ++i) if (ctl.s[i] != rabc_s0[i]) return 10;
+  if (ctl.u != 0.0) return 11;
+  for (k = 0; k < 5; ++k)
+    if (rabc_sample(&ctl, k * RABC_TS, y, rabc_p_default, RABC_TS, &v, &work)) return 12;
+  if (ctl.u != v || ctl.s[RABC_NS - 1] != 1.0) return 13;
+  memcpy(&before, &ctl, sizeof ctl);
+  if (rabc_sample(&ctl, 5 * RABC_TS, bad, rabc_p_default, RABC_TS, &v, &work)
+      != RABC_BAD_INPUT) return 14;
+  if (memcmp(&before, &ctl, sizeof ctl) != 0) return 15;
+  rabc_reset(&ctl, 0.0);
+  for (i = 0; i < RABC_NS; ++i) if (ctl.s[i] != rabc_s0[i]) return 16;
+  for (i = 0; i < RABC_NXI; ++i) if (ctl.xi[i] != rabc_xi0[i]) return 17;
+  return 0;
+}
+""")
+    exe = build(tmp_path, "check")
+    assert subprocess.run([str(exe)]).returncode == 0
+
+
+def test_a_state_feedback_export_has_no_estimator(tmp_path):
+    law = example2.rabc().synthesize(example2.system())
+    files = {f.name for f in export_c(law, tmp_path, reference=example2.reference(),
+                                      report=False)}
+    assert not any("estimate" in f for f in files)
+    text = (tmp_path / "rabc.h").read_text() + (tmp_path / "rabc.c").read_text()
+    assert not re.search(r"RABC_NY|RABC_NS|_s0|sample_state|estimator|_estimate", text)
+
+
+def test_an_estimator_for_another_law_or_sample_time_is_refused(tmp_path):
+    law, ref, meas = CASES["n2-x1"]()
+    law3, _, _ = CASES["n3-x1"]()
+    ekf3 = build_estimator(law3.system, meas, 1e-3)
+    with pytest.raises(InputError, match="order 3"):
+        deploy_estimator(ekf3, law)
+    dep = deploy_estimator(build_estimator(law.system, meas, 1e-3), law)
+    with pytest.raises(InputError, match="sample time"):
+        export_c(law, tmp_path, reference=ref, report=False, estimator=dep,
+                 discretisation=Discretisation(2e-3))
