@@ -107,9 +107,8 @@ class ControllerRuntime:
                  reference: Reference | None = None, params: ParamValues | None = None,
                  xi0=None, estimator: DeployedEstimator | None = None) -> None:
         check_law_and_reference(law, reference)
-        if estimator is not None:
-            if not isinstance(estimator, DeployedEstimator):
-                raise InputTypeError("estimator must be a DeployedEstimator or None")
+        if estimator is not None and not isinstance(estimator, DeployedEstimator):
+            raise InputTypeError("estimator must be a DeployedEstimator or None")
         self.estimator = estimator
         self.law = law
         self.discretisation = d = check_discretisation(discretisation)
