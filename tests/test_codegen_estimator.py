@@ -11,18 +11,22 @@ import pytest
 
 from rabc import (
     RABC,
+    ClosedLoop,
     ControllerRuntime,
+    DeadZone,
     DeadZoneModel,
     Delta,
     Discretisation,
     Reference,
     StrictFeedbackSystem,
     export_c,
+    simulate_sampled,
 )
 from rabc.deploy import CFLAGS
 from rabc.deploy.observer import deploy_estimator
 from rabc.errors import InputError
 from rabc.estimation import Measurement, build_estimator
+from rabc.model.plant import Plant
 from rabc.study import example2
 
 gcc = shutil.which("gcc")
@@ -66,6 +70,39 @@ CASES = {
                       Measurement(("x1",), 1e-4)),
     "n3-x1": lambda: (*chain3(), Measurement(("x1",), 1e-4)),
 }
+
+
+def loop_of(case):
+    """The closed loop of a case: Example 2's, or the chain with a plant near its model."""
+    law, ref, meas = CASES[case]()
+    if case == "n2-x1":
+        return example2.loop("rabc"), meas
+    plant = Plant(law.system, theta=[0.5], deadzone=DeadZone(1.0, 1.0, 0.2, -0.1),
+                  x0=[0.1, 0.0, 0.0], constants={})
+    return ClosedLoop(plant, law, ref), meas
+
+
+@needs_gcc
+@pytest.mark.parametrize("case", sorted(CASES))
+def test_the_c_step_with_the_ekf_equals_the_python_sampled_loop_bit_for_bit(tmp_path, case):
+    """The sampled-data simulation with sensors on x1 and the EKF: its readings replayed
+    through the C export give its commands, controller states and estimates to the bit."""
+    loop, meas = loop_of(case)
+    Ts, n = 1e-3, loop.law.system.n
+    res = simulate_sampled(loop, 10.0, Ts=Ts, plant_integrator="rk4", measurement=meas,
+                           estimator="ekf", seed=11)
+    assert res.success, res.message
+    smp, est = res.extra["samples"], res.extra["estimation"]
+    dep = deploy_estimator(build_estimator(loop.law.system, meas, Ts), loop.law)
+    export_c(loop.law, tmp_path, reference=loop.reference, discretisation=Discretisation(Ts),
+             report=False, estimator=dep)
+    c_out = replay(build(tmp_path, "replay"), np.column_stack([smp["t"], est["y"]]))
+    nxi = loop.law.n_states
+    assert c_out.shape == (10_000, 1 + nxi + dep.ns)
+    assert_bitwise_equal(c_out[:, 0], smp["v_cmd"], "C command vs the sampled run")
+    assert_bitwise_equal(c_out[:, 1:1 + nxi], smp["xi"][1:], "C xi vs the sampled run")
+    assert_bitwise_equal(c_out[:, 1 + nxi:1 + nxi + n], est["x_hat"],
+                         "C estimate vs the sampled run")
 
 
 def runtime_rows(ctrl, T, Y, R=None, shift=0.0):

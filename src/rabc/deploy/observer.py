@@ -20,6 +20,7 @@ from dataclasses import dataclass
 import casadi as ca
 import numpy as np
 
+from .. import _validate as V
 from ..errors import InputError, InputTypeError
 
 __all__ = ["ESTIMATE_INPUTS", "ESTIMATE_OUTPUTS", "DeployedEstimator", "deploy_estimator"]
@@ -129,17 +130,29 @@ def _law_estimates(law, theta_d_default) -> ca.Function:
                        ["theta_hat", "theta_d_hat"])
 
 
-def deploy_estimator(estimator, law, x0=None, P0=None) -> DeployedEstimator:
+def deploy_estimator(estimator, law, *, saturation: float | None = None, x0=None,
+                     P0=None) -> DeployedEstimator:
     """An estimator of :func:`rabc.estimation.build_estimator`, in the deployed form.
 
     The deployed state packs what the estimator's step needs from the last sample::
 
-        s = [x̂ (n); vec P (n², column-major); t_prev; θ̂_prev (p); θ̂_d,prev (4); started]
+        s = [x̂ (n); vec P (n², column-major); θ̂_prev (p); θ̂_d,prev (4); started]
 
     At the first sample (``started = 0``) the estimate is the estimator's ``update`` of
-    ``(x0, P0)`` with ``y``; at the next ones its ``step`` from the last sample's estimate,
-    time, command ``u`` and law estimates (those at the last sample's ``xi``). ``x0`` and
-    ``P0`` default to the estimator's.
+    ``(x0, P0)`` with ``y``; at the next ones its ``step`` from the last sample (at
+    ``t − Ts``) with the command ``u`` sent then and the law's estimates at the last sample's
+    ``xi``, as the sampled-data simulation runs it.
+
+    Parameters
+    ----------
+    estimator : rabc.estimation.Estimator
+    law : ControllerLaw
+        The law the estimate feeds (its estimates ``θ̂``, ``θ̂_d`` drive the estimator's model).
+    saturation : float, optional
+        The actuator's limit ``|v| ≤ v_max``: the estimator's model then receives the command
+        clipped to it, as the plant does.
+    x0, P0 : array_like, optional
+        The estimate and covariance before the first sample (default: the estimator's).
 
     Examples
     --------
@@ -149,7 +162,7 @@ def deploy_estimator(estimator, law, x0=None, P0=None) -> DeployedEstimator:
     >>> ekf = build_estimator(law.system, Measurement(("x1",), 1e-4), 1e-3)
     >>> dep = deploy_estimator(ekf, law)
     >>> dep.ns, dep.ny, dep.state_names[:3]
-    (13, 1, ('x_hat[0]', 'x_hat[1]', 'P[0,0]'))
+    (12, 1, ('x_hat[0]', 'x_hat[1]', 'P[0,0]'))
     """
     n, pz = law.system.n, law.system.p
     if estimator.n != n or estimator.p != pz:
@@ -158,27 +171,31 @@ def deploy_estimator(estimator, law, x0=None, P0=None) -> DeployedEstimator:
     from ..estimation import nominal_theta_d  # the estimator's own default dead-zone
     est = _law_estimates(law, nominal_theta_d(law.system))
     m = estimator.m
-    ns = n + n * n + 1 + pz + 4 + 1
+    ns = n + n * n + pz + 4 + 1
     t, s, y, u = ca.SX.sym("t"), ca.SX.sym("s", ns), ca.SX.sym("y", m), ca.SX.sym("u")
     xi, p, Ts = ca.SX.sym("xi", law.n_states), ca.SX.sym("p", law.params.size), ca.SX.sym("Ts")
     xh, Pv = s[:n], s[n:n + n * n]
-    t_prev, th_prev = s[n + n * n], s[n + n * n + 1:n + n * n + 1 + pz]
-    thd_prev, started = s[ns - 5:ns - 1], s[ns - 1]
-    x_step, P_step = estimator.step(xh, Pv, y, t_prev, u, th_prev, thd_prev)[:2]
+    th_prev, thd_prev = s[n + n * n:n + n * n + pz], s[ns - 5:ns - 1]
+    started = s[ns - 1]
+    u_app = u
+    if saturation is not None:  # the command the plant received
+        v_max = V.positive("saturation", saturation)
+        u_app = ca.fmin(ca.fmax(u, -v_max), v_max)
+    x_step, P_step = estimator.step(xh, Pv, y, t - Ts, u_app, th_prev, thd_prev)[:2]
     x_first, P_first = estimator.update(xh, Pv, y)[:2]
     x_new = ca.if_else(started, x_step, x_first)
     P_new = ca.if_else(started, P_step, P_first)
     th, thd = est(xi, p)
-    s_next = ca.vertcat(x_new, P_new, t, th, thd, ca.SX(1.0))
+    s_next = ca.vertcat(x_new, P_new, th, thd, ca.SX(1.0))
     fn = ca.Function("estimate", [t, s, y, u, xi, p, Ts], [s_next, x_new],
                      list(ESTIMATE_INPUTS), list(ESTIMATE_OUTPUTS))
     x0 = np.asarray(estimator.x0 if x0 is None else x0, dtype=float).ravel()
     P0 = np.asarray(estimator.P0 if P0 is None else P0, dtype=float).reshape(n, n)
-    s0 = np.concatenate([x0, P0.ravel(order="F"), np.zeros(1 + pz), nominal_theta_d(
-        law.system), np.zeros(1)])
+    mid = (np.asarray(law.system.theta_min) + np.asarray(law.system.theta_max)) / 2
+    s0 = np.concatenate([x0, P0.ravel(order="F"), mid, nominal_theta_d(law.system), [0.0]])
     names = ([f"x_hat[{i}]" for i in range(n)]
              + [f"P[{i},{j}]" for j in range(n) for i in range(n)]
-             + ["t_prev"] + [f"theta_hat_prev[{j}]" for j in range(pz)]
+             + [f"theta_hat_prev[{j}]" for j in range(pz)]
              + [f"theta_d_hat_prev[{j}]" for j in range(4)] + ["started"])
     outputs = tuple(estimator.state_names[i] for i in estimator.outputs)
     return DeployedEstimator(fn, tuple(s0), outputs, tuple(names), estimator.kind,
