@@ -290,7 +290,10 @@ static void read_reference({R} t, {R} r[{PU}_NR]) {{
         P, PU, R, E = self.prefix, self.prefix.upper(), self.real, self.estimator_core
         tail = f"\n    {r}const {R} p[{PU}_NP], {R} Ts, {R} *v, {P}_work *work)"
         sample_sig = f"int {P}_sample({P}_controller *ctl, {R} t, const {R} y[{PU}_NY],{tail}"
-        args = ("&te", "ctl->s", "y", "&ctl->u", "ctl->xi", "p", "&Ts")
+        args = ("&t", "s", "y", "&u", "xi", "p", "&Ts")
+        est_sig = (f"int {P}_estimate({R} t, const {R} s[{PU}_NS], const {R} y[{PU}_NY], "
+                   f"{R} u,\n    const {R} xi[{PU}_NXI], const {R} p[{PU}_NP], {R} Ts, "
+                   f"{P}_work *work)")
         values = {
             "sample_signature": sample_sig,
             "sample_signature_comment": sample_sig.replace("\n", "\n *   "),
@@ -314,7 +317,11 @@ static void read_reference({R} t, {R} r[{PU}_NR]) {{
             "est_work": (f"\n  casadi_int est_iw[{PU}_ESZ_IW];\n  casadi_real est_w[{PU}_ESZ_W];"
                          f"\n  casadi_real s_next[{PU}_NS], x_hat[{PU}_N];  /* the estimator's "
                          "result */"),
-            "est_extern": f"\nextern const {R} {P}_s0[{PU}_NS];",
+            "est_extern": (f"\nextern const {R} {P}_s0[{PU}_NS];\n\n/* The estimator's sample "
+                           f"alone (see above): work->s_next and work->x_hat from the\n * "
+                           f"estimator's state s, the outputs y, the last command u and the "
+                           f"law's state xi;\n * the return value as {P}_step's. */\n"
+                           f"{est_sig};"),
             "est_controller": (f"\n  /* the estimator's state at the next sample (see above) */"
                                f"\n  {R} s[{PU}_NS];\n  /* the command of the last sample, "
                                f"the estimator's input */\n  {R} u;"),
@@ -327,6 +334,7 @@ static void read_reference({R} t, {R} r[{PU}_NR]) {{
         from .codegen import render_template  # the templates' reader (imports this module)
         values["est_sample"] = "\n\n" + render_template("sample_estimator.c", {
             "P": P, "PU": PU, "real": R, "est_core": E, "sample_signature": sample_sig,
+            "estimate_signature": est_sig,
             "ref_arg": "" if not r else "r, ",
             "set_args": "\n".join(f"  arg[{i}] = {a};" for i, a in enumerate(args))}).rstrip("\n")
         return values
