@@ -38,6 +38,7 @@ from ..model.values import ParamValues
 from ..simulation.compiled import compiler
 from .codegen import c_sources, check_folder, generate, render_template
 from .context import CFLAGS, ExportContext, FunctionSizes
+from .observer import DeployedEstimator
 from .resources import NOT_MEASURED, measure
 
 __all__ = ["FMI_HEADERS", "FmuVariable", "export_fmu", "fmu_variables"]
@@ -82,8 +83,10 @@ class FmuVariable:
     param: tuple[str, int] | None = None
 
 
-def fmu_variables(law: ControllerLaw, reference_input: bool) -> list[FmuVariable]:
-    """The FMU's variables in value-reference order.
+def fmu_variables(law: ControllerLaw, reference_input: bool,
+                  estimator: DeployedEstimator | None = None) -> list[FmuVariable]:
+    """The FMU's variables in value-reference order (with an estimator, the inputs are the
+    measured outputs ``y[1] … y[m]`` in place of the state).
 
     Examples
     --------
@@ -94,8 +97,13 @@ def fmu_variables(law: ControllerLaw, reference_input: bool) -> list[FmuVariable
     """
     n, V = law.system.n, FmuVariable
     out = [V("Ts", "parameter", "fixed", "sample period (s)")]
-    out += [V(f"x[{i + 1}]", "input", "continuous", f"measured state x{i + 1}")
-            for i in range(n)]
+    if estimator is None:
+        out += [V(f"x[{i + 1}]", "input", "continuous", f"measured state x{i + 1}")
+                for i in range(n)]
+    else:
+        out += [V(f"y[{j + 1}]", "input", "continuous",
+                  f"measured output {nm} (the {estimator.kind} estimates the state from it)")
+                for j, nm in enumerate(estimator.output_names)]
     if reference_input:
         out += [V(f"r[{i + 1}]", "input", "continuous",
                   "y_d" if i == 0 else f"y_d derivative {i}") for i in range(n + 1)]
@@ -133,6 +141,29 @@ def _outputs_function(law: ControllerLaw, reference: Reference | None, name: str
     ins = [t, x, xi] + ([r_in] if r_in is not None else []) + [p]
     names = ["t", "x", "xi"] + (["r"] if r_in is not None else []) + ["p"]
     return ca.Function(name, ins, [ca.vertcat(*[sig[i] for i in idx])], names, ["y"])
+
+
+def _estimator_values(ctx: ExportContext, x_in: str) -> dict[str, str]:
+    """The substitutions that add the estimator to ``fmu.c`` (empty without one)."""
+    PU, R = ctx.prefix.upper(), ctx.real
+    values = {"fmu_nx": f"{PU}_N", "fmu_x": x_in}
+    keys = ("fmu_est_fields", "fmu_est_start", "fmu_est_eval", "fmu_est_decl",
+            "fmu_est_backup", "fmu_est_restore", "fmu_est_commit")
+    if ctx.estimator is None:
+        return {**values, **dict.fromkeys(keys, "")}
+    return {
+        "fmu_nx": f"{PU}_NY", "fmu_x": x_in,
+        "fmu_est_fields": (f"\n  {R} s[{PU}_NS], u; /* the estimator's state, the last "
+                           "command */"),
+        "fmu_est_start": f"\n  memcpy(m->s, {ctx.prefix}_s0, sizeof m->s);\n  m->u = 0;",
+        "fmu_est_eval": (f"  code = {ctx.prefix}_estimate(t, m->s, m->x, m->u, m->xi, m->p, "
+                         f"Ts, &m->work);\n  if (code != {PU}_OK) return code;\n"),
+        "fmu_est_decl": f"\n  {R} s[{PU}_NS], u = m->u;",
+        "fmu_est_backup": "\n  memcpy(s, m->s, sizeof s);",
+        "fmu_est_restore": "\n      memcpy(m->s, s, sizeof s);\n      m->u = u;",
+        "fmu_est_commit": ("\n    memcpy(m->s, m->work.s_next, sizeof m->s);"
+                           "\n    m->u = m->v;"),
+    }
 
 
 def _model_description(variables: list[FmuVariable], ctx: ExportContext, sources: list[str],
@@ -208,6 +239,7 @@ def export_fmu(
     force: bool = False,
     title: str = "",
     report: bool = True,
+    estimator: DeployedEstimator | None = None,
 ) -> Path:
     """Write an FMI 2.0 co-simulation FMU of the controller step into the folder ``out``.
 
@@ -238,7 +270,7 @@ def export_fmu(
                                          "export-c writes the C sources without one)")
     files, ctx = c_sources(law, reference=reference, discretisation=discretisation,
                            ts_source=ts_source, params=params, xi0=xi0, real=real,
-                           prefix=prefix, title=title)
+                           prefix=prefix, title=title, estimator=estimator)
     resources = measure(files, ctx).markdown() if report else NOT_MEASURED
     files = {k: v for k, v in files.items()  # the FMU has its own
              if k not in ("main.c", "replay.c", "bench.c", "Makefile")}
@@ -246,10 +278,11 @@ def export_fmu(
     outputs = f"{P}_outputs_casadi"
     ofn = _outputs_function(law, reference, outputs)
     files[f"{outputs}.c"], files[f"{outputs}.h"] = generate(ofn, ctx.real)
-    variables = fmu_variables(law, reference is None)
-    args = ["&t", "m->x", "m->xi"] + ([] if reference is not None else ["m->r"]) + ["m->p"]
+    variables = fmu_variables(law, reference is None, estimator)
+    x_in = "m->x" if estimator is None else "m->work.x_hat"  # the law's state, or its estimate
+    args = ["&t", x_in, "m->xi"] + ([] if reference is not None else ["m->r"]) + ["m->p"]
     osz = FunctionSizes.of(ofn)
-    sources = [f"{P}.c", f"{ctx.core}.c", f"{outputs}.c", "fmu.c"]
+    sources = [*ctx.sources, f"{outputs}.c", "fmu.c"]
     h = hashlib.sha256(repr((sorted(files.items()), variables, Ts)).encode()).hexdigest()
     guid = "{" + f"{h[:8]}-{h[8:12]}-{h[12:16]}-{h[16:20]}-{h[20:32]}" + "}"
     values = {
@@ -260,6 +293,7 @@ def export_fmu(
         "osz_w": str(osz.sz_w), "Ts_double": repr(Ts), "guid": guid,
         "set_outputs_args": "\n".join(f"  arg[{i}] = {a};" for i, a in enumerate(args)),
         "max_samples": str(MAX_SAMPLES),
+        **_estimator_values(ctx, x_in),
     }
     files["fmu.c"] = render_template("fmu.c", values)
     for hdr in FMI_HEADERS:

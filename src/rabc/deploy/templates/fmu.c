@@ -25,7 +25,7 @@
 
 #define VR_TS 0
 #define VR_X 1
-#define VR_R (VR_X + ${PU}_N)
+#define VR_R (VR_X + ${fmu_nx})
 #define NR_IN ${nr_in}
 #define VR_V (VR_R + NR_IN)
 #define NY ${ny}
@@ -48,9 +48,9 @@ typedef struct {
   int mode, fresh;
   double t_start, time, Ts, t0; /* t0: the controller's time origin */
   long k;                        /* samples taken */
-  ${real} x[${PU}_N], r[NR_IN > 0 ? NR_IN : 1];
+  ${real} x[${fmu_nx}], r[NR_IN > 0 ? NR_IN : 1];
   ${real} xi[${PU}_NXI], xi_next[${PU}_NXI], p[${PU}_NP];
-  ${real} v, y[NY];
+  ${real} v, y[NY];${fmu_est_fields}
   ${P}_work work;
   casadi_int oiw[OSZ_IW];
   casadi_real ow[OSZ_W];
@@ -75,7 +75,7 @@ static void start(Instance *m) {
   memcpy(m->xi_next, ${P}_xi0, sizeof m->xi_next);
   memcpy(m->p, ${P}_p_default, sizeof m->p);
   m->v = 0;
-  memset(m->y, 0, sizeof m->y);
+  memset(m->y, 0, sizeof m->y);${fmu_est_start}
 }
 
 static double sample_time(const Instance *m) { return m->t_start + (double)m->k * m->Ts; }
@@ -87,7 +87,7 @@ static int evaluate(Instance *m) {
   const casadi_real *arg[OSZ_ARG];
   casadi_real *res[OSZ_RES];
   int i, code;
-  code = ${P}_step(t, m->x, m->xi, ${fmu_r_arg}m->p, Ts, &m->v, m->xi_next, &m->work);
+${fmu_est_eval}  code = ${P}_step(t, ${fmu_x}, m->xi, ${fmu_r_arg}m->p, Ts, &m->v, m->xi_next, &m->work);
   if (code != ${PU}_OK) return code;
   for (i = 0; i < OSZ_ARG; ++i) arg[i] = 0;
   for (i = 0; i < OSZ_RES; ++i) res[i] = 0;
@@ -247,7 +247,7 @@ fmi2Status fmi2DoStep(fmi2Component c, fmi2Real currentCommunicationPoint,
                       fmi2Boolean noSetFMUStatePriorToCurrentPoint) {
   Instance *m = (Instance *)c;
   double end = currentCommunicationPoint + communicationStepSize;
-  ${real} xi[${PU}_NXI], v = m->v, y[NY];
+  ${real} xi[${PU}_NXI], v = m->v, y[NY];${fmu_est_decl}
   long k = m->k, n = 0;
   int code;
   (void)noSetFMUStatePriorToCurrentPoint;
@@ -268,18 +268,18 @@ fmi2Status fmi2DoStep(fmi2Component c, fmi2Real currentCommunicationPoint,
     return fmi2Error;
   }
   memcpy(xi, m->xi, sizeof xi);
-  memcpy(y, m->y, sizeof y);
+  memcpy(y, m->y, sizeof y);${fmu_est_backup}
   while (sample_time(m) < end - 1e-9 * m->Ts && n++ <= MAX_SAMPLES) { /* [t, t + h) */
     if (!m->fresh && (code = evaluate(m)) != ${PU}_OK) {
       memcpy(m->xi, xi, sizeof xi); /* all or nothing: as before the call */
-      memcpy(m->y, y, sizeof y);
+      memcpy(m->y, y, sizeof y);${fmu_est_restore}
       m->k = k;
       m->v = v;
       m->fresh = 0;
       say(m, fmi2Discard, failure(code));
       return fmi2Discard;
     }
-    memcpy(m->xi, m->xi_next, sizeof m->xi);
+    memcpy(m->xi, m->xi_next, sizeof m->xi);${fmu_est_commit}
     m->k += 1;
     m->fresh = 0;
   }
