@@ -4,6 +4,7 @@ stepping controller (the same estimator and step Functions), state in the contro
 import re
 import shutil
 import subprocess
+from importlib.resources import files as package_files
 
 import casadi as ca
 import numpy as np
@@ -213,3 +214,42 @@ def test_an_estimator_for_another_law_or_sample_time_is_refused(tmp_path):
     with pytest.raises(InputError, match="sample time"):
         export_c(law, tmp_path, reference=ref, report=False, estimator=dep,
                  discretisation=Discretisation(2e-3))
+
+
+EKF_SCENARIO = ('base = "example2.toml"\nname = "encoder-rig"\n[simulation]\nt_final = 5.0\n'
+                'sample_time = 1e-3\n[measurement]\noutputs = ["x1"]\nnoise = [1e-4]\n'
+                '[estimator]\ntype = "ekf"\n')
+
+
+@needs_gcc
+def test_export_c_of_a_scenario_with_an_ekf_replays_its_sampled_run_bit_for_bit(tmp_path,
+                                                                                capsys):
+    """`rabc export-c` of a file with [measurement] and [estimator]: the export reads y = x1
+    and its replay of the run's readings gives the run's commands, states and estimates."""
+    from rabc.cli import main
+    from rabc.scenarios import load
+
+    (tmp_path / "example2.toml").write_text(
+        (package_files("rabc.scenarios") / "example2.toml").read_text())
+    path = tmp_path / "rig.toml"
+    path.write_text(EKF_SCENARIO)
+    out = tmp_path / "export"
+    assert main(["export-c", str(path), "--out", str(out), "--no-report"]) == 0
+    capsys.readouterr()
+    assert "const double y[RABC_NY]" in (out / "rabc.h").read_text()
+    res = load(str(path)).simulate().result
+    assert res.success, res.message
+    smp, est = res.extra["samples"], res.extra["estimation"]
+    c_out = replay(build(out, "replay"), np.column_stack([smp["t"], est["y"]]))
+    nxi = smp["xi"].shape[1]
+    assert_bitwise_equal(c_out[:, 0], smp["v_cmd"], "C command vs the scenario's run")
+    assert_bitwise_equal(c_out[:, 1:1 + nxi], smp["xi"][1:], "C xi vs the scenario's run")
+    assert_bitwise_equal(c_out[:, 1 + nxi:3 + nxi], est["x_hat"],
+                         "C estimate vs the scenario's run")
+    # a one-sample delay is not in the export: refused, named, nothing written
+    path.write_text(EKF_SCENARIO.replace("sample_time = 1e-3\n", "sample_time = 1e-3\n"
+                                                                 "delay = true\n"))
+    assert main(["export-c", str(path), "--out", str(tmp_path / "delayed"),
+                 "--no-report"]) == 2
+    assert "delay" in capsys.readouterr().err
+    assert not (tmp_path / "delayed").exists()

@@ -6,9 +6,13 @@ import argparse
 
 from .. import _validate as V
 from ..deploy.codegen import REALS, export_c
+from ..deploy.observer import deploy_estimator
 from ..design.discrete import METHODS, Discretisation
 from ..errors import InputError, ParameterError
+from ..estimation import build_estimator
 from ..scenarios import load
+from ..scenarios.measurement import _every_state as every_state
+from ..scenarios.measurement import run_settings
 from ..study import EXAMPLES
 from ._exit import exit_statuses
 
@@ -41,6 +45,26 @@ def load_loop(source: str, controller: str | None = None):
         return EXAMPLES[PAPER[source]].loop(controller), source, None
     sc = load(source)
     return sc.loop(), sc.name, sc.sampled
+
+
+def scenario_estimator(source: str, controller: str | None, law, Ts: float):
+    """The estimator of a scenario file's ``[estimator]`` table in the deployed form, built at
+    the export's sample time ``Ts`` (``None`` when the scenario has none)."""
+    if controller is not None:
+        return None
+    sc = load(source)
+    if sc.estimator is None or not sc.estimator.active:
+        return None
+    if sc.sampled.delay:
+        raise ParameterError("delay", "the scenario's [simulation] delay and its estimator "
+                                      "cannot be exported together: the exported estimator "
+                                      "takes the command of the last sample as the one "
+                                      "applied at once (remove delay = true to export "
+                                      "it)")
+    meas, opts = run_settings(sc)
+    meas = meas or every_state(sc)
+    est = build_estimator(law.system, meas, Ts, opts)
+    return deploy_estimator(est, law, saturation=sc.sampled.saturation)
 
 
 def export_discretisation(args, sampled) -> tuple[Discretisation, str]:
@@ -114,6 +138,9 @@ def export_kwargs(args) -> tuple[object, dict]:
               title=label, report=not args.no_report)
     if loop.law.init is not None:  # the controller's start from the scenario's x(0)
         kw["xi0"] = loop.initial_state()[loop.plant.system.n:]
+    est = scenario_estimator(args.file, args.controller, loop.law, d.Ts)
+    if est is not None:
+        kw["estimator"] = est
     return loop.law, kw
 
 
