@@ -62,6 +62,7 @@ SECTIONS = {
     "physical": "speed.physical",
     "campaign": "campaigns.campaign",
     "bench_step": "export.c_step",
+    "estimator_cost": "export.estimator",
     "scenario_files": "robustness.scenario_files",
     "refusals": "robustness.refusals",
     "cf_rabc": "designs.cf_rabc",

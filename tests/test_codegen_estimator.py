@@ -193,6 +193,11 @@ int main(void) {
 """)
     exe = build(tmp_path, "check")
     assert subprocess.run([str(exe)]).returncode == 0
+    for f in tmp_path.iterdir():  # every template rendered completely
+        if f.suffix in (".c", ".h", ".md") and f.name != "check.c":
+            assert "${" not in f.read_text(), f.name
+    readme = (tmp_path / "README.md").read_text()
+    assert "## The estimator inside" in readme and "`y[0]` = `x1`" in readme
 
 
 def test_a_state_feedback_export_has_no_estimator(tmp_path):

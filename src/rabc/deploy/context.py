@@ -283,7 +283,7 @@ static void read_reference({R} t, {R} r[{PU}_NR]) {{
         """The substitutions that add the estimator to the templates (all empty without one:
         the files are then those of a state-feedback export, to the byte)."""
         est, es = self.estimator, self.estimator_sizes
-        keys = ("est_comment", "est_include", "est_defines", "est_work", "est_extern",
+        keys = ("est_readme", "est_comment", "est_include", "est_defines", "est_work", "est_extern",
                 "est_controller", "est_const", "est_reset", "est_sample")
         if est is None or es is None:
             return dict.fromkeys(keys, "")
@@ -308,6 +308,17 @@ static void read_reference({R} t, {R} r[{PU}_NR]) {{
                 f"{P}_step on the estimate x_hat;\n * {P}_reset also sets ctl->s = {P}_s0 "
                 "and ctl->u = 0. Estimator state:\n"
                 + "\n".join(f" *   s[{i}] = {nm}" for i, nm in enumerate(est.state_names))),
+            "est_readme": (
+                f"\n\n## The estimator inside\n\nThis export runs an estimator ({est.kind}): "
+                f"`{P}_sample()` takes the measured outputs `y[{PU}_NY]` in place of `x` "
+                "(" + ", ".join(f"`y[{i}]` = `{nm}`" for i, nm in enumerate(est.output_names))
+                + f"). Each sample it advances the estimator with `y` and the command of the "
+                f"last sample (`ctl.u`), from its state `ctl.s[{PU}_NS]`, then runs "
+                f"`{P}_step()` on the estimate `work.x_hat`; `ctl.s` and `ctl.u` advance with "
+                f"`ctl.xi`, only on success. `{P}_reset()` also sets `ctl.s = {P}_s0` (the "
+                f"initial estimate and covariance) and `ctl.u = 0`. `{P}_estimate()` is the "
+                f"estimator's sample alone. `replay` reads lines `t y_1 … y_m` and prints "
+                f"`v`, `ctl.xi` and `ctl.s` after each sample; `bench` times `{P}_sample()`."),
             "est_include": f'\n#include "{E}.h"',
             "est_defines": (f"\n#define {PU}_NY   {est.ny}   /* measured outputs: entries of y */"
                             f"\n#define {PU}_NS   {est.ns}   /* estimator state: entries of "
