@@ -11,7 +11,9 @@ Variables (value references in this order): the parameter ``Ts``; the inputs ``x
 ``v``, ``u_d`` and the estimates (``theta_hat[j]``, ``Theta_hat[i]``, ``eta_hat[j]``,
 1-based); the controller's parameters, tunable, one scalar per entry (``k[1]``,
 ``Gamma[1]``, …) with the export's values as start values; the parameter ``t0``, the
-controller's time origin (the step sees the simulation time minus ``t0``).
+controller's time origin (the step sees the simulation time minus ``t0``). With an estimator
+(:mod:`rabc.deploy.observer`) the inputs are the measured outputs ``y[1] … y[m]`` in place
+of ``x``, and the estimator runs inside, its state beside the controller's.
 """
 
 from __future__ import annotations
