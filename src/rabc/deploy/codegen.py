@@ -16,10 +16,8 @@ functions that a compiler handles in linear time.
 from __future__ import annotations
 
 import re
-import string
 import tempfile
 from collections.abc import Mapping
-from importlib.resources import files as package_files
 from pathlib import Path
 
 import casadi as ca
@@ -31,7 +29,15 @@ from ..design.law import ControllerLaw
 from ..errors import InputTypeError, ParameterError
 from ..model.reference import Reference
 from ..model.values import ParamValues
-from .context import CFLAGS, REALS, ExportContext, FunctionSizes, core_name, estimator_name
+from .context import (
+    CFLAGS,
+    REALS,
+    ExportContext,
+    FunctionSizes,
+    core_name,
+    estimator_name,
+    render_template,
+)
 from .observer import DeployedEstimator
 from .resources import NOT_MEASURED, measure
 from .runtime import check_discretisation, check_law_and_reference
@@ -327,8 +333,3 @@ _TEMPLATES = (("prefix.h", "{P}.h"), ("prefix.c", "{P}.c"), ("main.c", "main.c")
 _ESTIMATOR_TEMPLATES = {"main.c": "main_estimator.c", "replay.c": "replay_estimator.c",
                         "bench.c": "bench_estimator.c"}
 
-
-def render_template(template: str, values: Mapping[str, str]) -> str:
-    """The text of ``rabc/deploy/templates/<template>`` with ``values`` substituted."""
-    text = (package_files("rabc.deploy") / "templates" / template).read_text()
-    return string.Template(text).substitute(values)

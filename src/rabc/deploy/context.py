@@ -10,9 +10,11 @@ report (:mod:`rabc.deploy.resources`) and the FMU (:mod:`rabc.deploy.fmu`) read 
 from __future__ import annotations
 
 import re
+import string
 import textwrap
 from collections.abc import Mapping
 from dataclasses import dataclass
+from importlib.resources import files as package_files
 
 import casadi as ca
 import numpy as np
@@ -65,6 +67,12 @@ def core_name(prefix: str) -> str:
 def estimator_name(prefix: str) -> str:
     """The generated estimator Function's name for an export ``prefix``."""
     return f"{check_prefix(prefix)}_estimate_casadi"
+
+
+def render_template(template: str, values: Mapping[str, str]) -> str:
+    """The text of ``rabc/deploy/templates/<template>`` with ``values`` substituted."""
+    text = (package_files("rabc.deploy") / "templates" / template).read_text()
+    return string.Template(text).substitute(values)
 
 
 def _c_array(values: tuple[float, ...], real: str) -> str:
@@ -342,7 +350,6 @@ static void read_reference({R} t, {R} r[{PU}_NR]) {{
             "est_reset": (f"\n  for (i = 0; i < {PU}_NS; ++i) ctl->s[i] = {P}_s0[i];"
                           "\n  ctl->u = 0;"),
         }
-        from .codegen import render_template  # the templates' reader (imports this module)
         values["est_sample"] = "\n\n" + render_template("sample_estimator.c", {
             "P": P, "PU": PU, "real": R, "est_core": E, "sample_signature": sample_sig,
             "estimate_signature": est_sig,
