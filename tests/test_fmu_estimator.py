@@ -65,3 +65,27 @@ def test_an_fmu_with_the_ekf_validates_and_runs_as_the_stepping_controller(tmp_p
     assert np.array_equal(np.array(again), V[:50])
     fmu.terminate()
     fmu.freeInstance()
+
+
+def test_export_fmu_of_a_scenario_with_an_ekf(tmp_path, capsys):
+    """`rabc export-fmu` of a file with [measurement] and [estimator]: y[1] is the input, the
+    FMU validates, and its README (with the resources measured) says so."""
+    from importlib.resources import files as package_files
+
+    from rabc.cli import main
+
+    (tmp_path / "example2.toml").write_text(
+        (package_files("rabc.scenarios") / "example2.toml").read_text())
+    path = tmp_path / "rig.toml"
+    path.write_text('base = "example2.toml"\nname = "encoder-rig"\n[simulation]\n'
+                    't_final = 5.0\nsample_time = 1e-3\n[measurement]\noutputs = ["x1"]\n'
+                    'noise = [1e-4]\n[estimator]\ntype = "ekf"\n')
+    out = tmp_path / "fmu"
+    assert main(["export-fmu", str(path), "--out", str(out)]) == 0
+    capsys.readouterr()
+    assert validate_fmu(str(out / "rabc.fmu")) == []
+    md = read_model_description(str(out / "rabc.fmu"))
+    assert [v.name for v in md.modelVariables if v.causality == "input"] == ["y[1]"]
+    readme = (out / "README.md").read_text()
+    assert "| 1 | `y[1]` | input | continuous | measured output x1" in readme
+    assert "| one step |" in readme  # measured with the estimator inside

@@ -166,7 +166,9 @@ def add_parser(sub) -> argparse.ArgumentParser:
         "export-c", help="write the controller step as C99 source",
         epilog=exit_statuses("the export was written"),
         description="Write C99 source and a header for one sample of the controller "
-                    "(inputs t, x and the controller state; outputs v and the next state), "
+                    "(inputs t, x and the controller state; outputs v and the next state; "
+                    "with the scenario's [estimator], the measured outputs in place of x and "
+                    "the estimator inside), "
                     "and a reset that restarts it at a time origin, with an example loop at "
                     "the sample rate, a replay check, a step benchmark, a Makefile and a "
                     "README with the export's measured resources. The sample time is the "

@@ -114,6 +114,16 @@ def _run(cmd: list[str], cwd: Path) -> tuple[float, float | None, str]:
 _SU = re.compile(r"^[^\t]*:(?P<fn>\w+)\t(?P<bytes>\d+)\t", re.M)
 
 
+def _work_bytes(ctx: ExportContext) -> int:
+    """The work arrays of the step (and of the estimator, with its results, when there is
+    one)."""
+    out = ctx.sizes.sz_w * ctx.real_bytes + ctx.sizes.sz_iw * 4
+    es = ctx.estimator_sizes
+    if ctx.estimator is not None and es is not None:
+        out += (es.sz_w + ctx.estimator.ns + ctx.n) * ctx.real_bytes + es.sz_iw * 4
+    return out
+
+
 def measure(files: Mapping[str, str], ctx: ExportContext) -> Resources:
     """Compile the export ``files`` (``{name: text}``) in a scratch folder and measure it.
 
@@ -124,7 +134,7 @@ def measure(files: Mapping[str, str], ctx: ExportContext) -> Resources:
     res = Resources(
         source_bytes=sum(len(files[f].encode()) for f in ctx.sources),
         instructions=ctx.sizes.instructions,
-        work_bytes=ctx.sizes.sz_w * ctx.real_bytes + ctx.sizes.sz_iw * 4,
+        work_bytes=_work_bytes(ctx),
         real=ctx.real)
     cc = compiler()
     if cc is None:
