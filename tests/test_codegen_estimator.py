@@ -258,3 +258,22 @@ def test_export_c_of_a_scenario_with_an_ekf_replays_its_sampled_run_bit_for_bit(
                  "--no-report"]) == 2
     assert "delay" in capsys.readouterr().err
     assert not (tmp_path / "delayed").exists()
+
+
+@needs_gcc
+def test_a_float_export_with_the_ekf_is_single_precision_and_stays_close(tmp_path):
+    law, ref, meas = CASES["n2-x1"]()
+    dep = deploy_estimator(build_estimator(law.system, meas, 1e-3), law)
+    export_c(law, tmp_path, reference=ref, report=False, real="float", estimator=dep)
+    assert "float" in (tmp_path / "rabc_estimate_casadi.c").read_text()
+    strict = [*CFLAGS.split(), "-Wdouble-promotion", "-Wfloat-conversion"]
+    out = subprocess.run([gcc, *strict, "-o", "replay", "replay.c", *SOURCES, "-lm"],
+                         cwd=tmp_path, capture_output=True, text=True)
+    assert out.returncode == 0, out.stderr
+    T = np.arange(2000) * 1e-3
+    Y = (0.2 * np.sin(0.5 * T))[:, None]
+    c_out = replay(tmp_path / "replay", np.column_stack([T, Y]))
+    py = runtime_rows(ControllerRuntime(law, reference=ref, estimator=dep), T, Y)
+    v_c, v_py = c_out[:, 0], py[:, 0]
+    assert not np.array_equal(v_c, v_py)  # single precision: not the double run ...
+    assert np.abs(v_c - v_py).max() <= 1e-3 * np.abs(v_py).max()  # ... but close to it
