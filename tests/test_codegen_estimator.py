@@ -25,7 +25,7 @@ from rabc import (
 )
 from rabc.deploy import CFLAGS
 from rabc.deploy.observer import deploy_estimator
-from rabc.errors import InputError
+from rabc.errors import InputError, InputTypeError, ParameterError
 from rabc.estimation import Measurement, build_estimator
 from rabc.model.plant import Plant
 from rabc.study import example2
@@ -277,3 +277,21 @@ def test_a_float_export_with_the_ekf_is_single_precision_and_stays_close(tmp_pat
     v_c, v_py = c_out[:, 0], py[:, 0]
     assert not np.array_equal(v_c, v_py)  # single precision: not the double run ...
     assert np.abs(v_c - v_py).max() <= 1e-3 * np.abs(v_py).max()  # ... but close to it
+
+
+def test_the_stepping_controller_with_an_estimator_refuses_bad_input_in_the_users_terms():
+    law, ref, meas = CASES["n2-x1"]()
+    dep = deploy_estimator(build_estimator(law.system, meas, 1e-3), law)
+    with pytest.raises(InputError, match=r"discretised at the sample time 0\.001 s"):
+        ControllerRuntime(law, Discretisation(2e-3), reference=ref, estimator=dep)
+    ctrl = ControllerRuntime(law, reference=ref, estimator=dep)
+    assert "ekf on x1" in repr(ctrl)
+    with pytest.raises(ParameterError, match=r"1 measured output\(s\) \['x1'\], got 2"):
+        ctrl.step(0.0, [0.0, 1.0])
+    with pytest.raises(InputTypeError, match="y must be 1 real number"):
+        ctrl.step(0.0, ["a"])
+    assert np.array_equal(ctrl.estimator_state, dep.s0)  # nothing advanced
+    with pytest.raises(InputTypeError, match="DeployedEstimator"):
+        ControllerRuntime(law, reference=ref, estimator="ekf")
+    with pytest.raises(ParameterError, match="no estimator"):
+        ControllerRuntime(law, reference=ref).estimator_state = [0.0]

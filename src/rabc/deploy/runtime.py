@@ -207,11 +207,10 @@ class ControllerRuntime:
 
     def _load_estimate(self, t: float, y, yd_derivs) -> object:
         m = self._y.size
+        if hasattr(y, "__len__") and len(y) != m:
+            raise ParameterError("y", f"y must have the estimator's {m} measured output(s) "
+                                      f"{list(self.estimator.output_names)}, got {len(y)}")
         try:
-            if len(y) != m:
-                raise ParameterError("y", f"y must have the estimator's {m} measured "
-                                          f"output(s) {list(self.estimator.output_names)}, "
-                                          f"got {len(y)}")
             self._y[:] = y
         except (ValueError, TypeError):
             raise InputTypeError(f"y must be {m} real number(s), got {y!r}") from None
@@ -309,4 +308,6 @@ class ControllerRuntime:
         src = "reference" if self.reference is not None else "yd_derivs"
         d = self.discretisation
         return (f"ControllerRuntime({self.law.name}, Ts={d.Ts:g}, method={d.method!r}, "
-                f"guard={d.guard}, r from {src})")
+                f"guard={d.guard}, r from {src}"
+                + (f", {self.estimator.kind} on {', '.join(self.estimator.output_names)}"
+                   if self.estimator is not None else "") + ")")
