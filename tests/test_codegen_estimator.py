@@ -295,3 +295,22 @@ def test_the_stepping_controller_with_an_estimator_refuses_bad_input_in_the_user
         ControllerRuntime(law, reference=ref, estimator="ekf")
     with pytest.raises(ParameterError, match="no estimator"):
         ControllerRuntime(law, reference=ref).estimator_state = [0.0]
+
+
+@needs_gcc
+def test_the_c_step_with_the_high_gain_observer_equals_the_sampled_loop(tmp_path):
+    loop, meas = loop_of("n2-x1")
+    Ts = 1e-3
+    res = simulate_sampled(loop, 5.0, Ts=Ts, plant_integrator="rk4", measurement=meas,
+                           estimator="high-gain", seed=2)
+    assert res.success, res.message
+    smp, est = res.extra["samples"], res.extra["estimation"]
+    dep = deploy_estimator(build_estimator(loop.law.system, meas, Ts, "high-gain"), loop.law)
+    assert dep.kind == "high-gain"
+    export_c(loop.law, tmp_path, reference=loop.reference, discretisation=Discretisation(Ts),
+             report=False, estimator=dep)
+    c_out = replay(build(tmp_path, "replay"), np.column_stack([smp["t"], est["y"]]))
+    nxi = loop.law.n_states
+    assert_bitwise_equal(c_out[:, 0], smp["v_cmd"], "C command (high-gain) vs the sampled run")
+    assert_bitwise_equal(c_out[:, 1 + nxi:3 + nxi], est["x_hat"],
+                         "C estimate (high-gain) vs the sampled run")
