@@ -10,9 +10,11 @@ report (:mod:`rabc.deploy.resources`) and the FMU (:mod:`rabc.deploy.fmu`) read 
 from __future__ import annotations
 
 import re
+import string
 import textwrap
 from collections.abc import Mapping
 from dataclasses import dataclass
+from importlib.resources import files as package_files
 
 import casadi as ca
 import numpy as np
@@ -21,6 +23,7 @@ from ..design.discrete import Discretisation
 from ..design.law import ControllerLaw
 from ..errors import InputError, ParameterError
 from ..model.reference import Reference
+from .observer import DeployedEstimator
 
 __all__ = ["CFLAGS", "REALS", "ExportContext", "FunctionSizes", "c_literal", "check_prefix",
            "check_real", "core_name"]
@@ -59,6 +62,17 @@ def check_prefix(prefix: str) -> str:
 def core_name(prefix: str) -> str:
     """The generated step Function's name for an export ``prefix``."""
     return f"{check_prefix(prefix)}_step_casadi"
+
+
+def estimator_name(prefix: str) -> str:
+    """The generated estimator Function's name for an export ``prefix``."""
+    return f"{check_prefix(prefix)}_estimate_casadi"
+
+
+def render_template(template: str, values: Mapping[str, str]) -> str:
+    """The text of ``rabc/deploy/templates/<template>`` with ``values`` substituted."""
+    text = (package_files("rabc.deploy") / "templates" / template).read_text()
+    return string.Template(text).substitute(values)
 
 
 def _c_array(values: tuple[float, ...], real: str) -> str:
@@ -119,6 +133,11 @@ class ExportContext:
     ts_source : str
         Where ``discretisation.Ts`` came from, in words for the header and the README (e.g.
         ``"the scenario file's sample_time"``).
+    estimator : DeployedEstimator or None
+        Run inside ``<prefix>_sample()``, which then takes the measured outputs ``y``; ``None``
+        when the controller reads the state.
+    estimator_sizes : FunctionSizes or None
+        Of the generated estimator ``<prefix>_estimate_casadi``.
     """
 
     law: ControllerLaw
@@ -131,12 +150,20 @@ class ExportContext:
     title: str
     sizes: FunctionSizes
     ts_source: str = "the discretisation given to the export"
+    estimator: DeployedEstimator | None = None
+    estimator_sizes: FunctionSizes | None = None
 
     def __post_init__(self) -> None:
         check_real(self.real)
         check_prefix(self.prefix)
         for v in (*self.p, *self.xi0):
             c_literal(v)  # finite, before any work
+        if (self.estimator is None) != (self.estimator_sizes is None):
+            raise InputError("an export with an estimator needs its sizes, and only then")
+        if self.estimator is not None:
+            self.estimator.check_for(self.law, self.discretisation.Ts)
+            for v in self.estimator.s0:
+                c_literal(v)
         if not self.title:
             object.__setattr__(self, "title", f"order n = {self.law.system.n}")
 
@@ -144,6 +171,17 @@ class ExportContext:
     def core(self) -> str:
         """The name of the generated step Function (and of its C files)."""
         return core_name(self.prefix)
+
+    @property
+    def estimator_core(self) -> str:
+        """The name of the generated estimator Function (and of its C files)."""
+        return estimator_name(self.prefix)
+
+    @property
+    def sources(self) -> tuple[str, ...]:
+        """The C files of the controller (without the example, replay and benchmark)."""
+        extra = (f"{self.estimator_core}.c",) if self.estimator is not None else ()
+        return (f"{self.prefix}.c", f"{self.core}.c", *extra)
 
     @property
     def n(self) -> int:
@@ -244,6 +282,78 @@ static void read_reference({R} t, {R} r[{PU}_NR]) {{
             "x_rows": "\n".join(f"| {i} | `{nm}` |"
                                 for i, nm in enumerate(law.system.state_names)),
             "param_rows": "\n".join(rows),
+            "sample_def": sample_sig,
         }
+        values.update(self._estimator_values(r))
         return {k: str(v) for k, v in values.items()}
+
+    def _estimator_values(self, r: str) -> Mapping[str, str]:
+        """The substitutions that add the estimator to the templates (all empty without one:
+        the files are then those of a state-feedback export, to the byte)."""
+        est, es = self.estimator, self.estimator_sizes
+        keys = ("est_readme", "est_comment", "est_include", "est_defines", "est_work", "est_extern",
+                "est_controller", "est_const", "est_reset", "est_sample")
+        if est is None or es is None:
+            return dict.fromkeys(keys, "")
+        P, PU, R, E = self.prefix, self.prefix.upper(), self.real, self.estimator_core
+        tail = f"\n    {r}const {R} p[{PU}_NP], {R} Ts, {R} *v, {P}_work *work)"
+        sample_sig = f"int {P}_sample({P}_controller *ctl, {R} t, const {R} y[{PU}_NY],{tail}"
+        args = ("&t", "s", "y", "&u", "xi", "p", "&Ts")
+        est_sig = (f"int {P}_estimate({R} t, const {R} s[{PU}_NS], const {R} y[{PU}_NY], "
+                   f"{R} u,\n    const {R} xi[{PU}_NXI], const {R} p[{PU}_NP], {R} Ts, "
+                   f"{P}_work *work)")
+        values = {
+            "sample_signature": sample_sig,
+            "sample_signature_comment": sample_sig.replace("\n", "\n *   "),
+            "sample_def": (f"static int {P}_sample_state({P}_controller *ctl, {R} t, "
+                           f"const {R} x[{PU}_N],{tail}"),
+            "est_comment": (
+                f"\n *\n * Estimator ({est.kind}): {P}_sample takes the measured outputs y, "
+                "not the state:\n"
+                + "\n".join(f" *   y[{i}] = {nm}" for i, nm in enumerate(est.output_names))
+                + f"\n * Each sample it advances the estimator's state ctl->s with y and the "
+                "command of the\n * last sample ctl->u (both over Ts), then runs "
+                f"{P}_step on the estimate x_hat;\n * {P}_reset also sets ctl->s = {P}_s0 "
+                "and ctl->u = 0. Estimator state:\n"
+                + "\n".join(f" *   s[{i}] = {nm}" for i, nm in enumerate(est.state_names))),
+            "est_readme": (
+                f"\n\n## The estimator inside\n\nThis export runs an estimator ({est.kind}): "
+                f"`{P}_sample()` takes the measured outputs `y[{PU}_NY]` in place of `x` "
+                "(" + ", ".join(f"`y[{i}]` = `{nm}`" for i, nm in enumerate(est.output_names))
+                + f"). Each sample it advances the estimator with `y` and the command of the "
+                f"last sample (`ctl.u`), from its state `ctl.s[{PU}_NS]`, then runs "
+                f"`{P}_step()` on the estimate `work.x_hat`; `ctl.s` and `ctl.u` advance with "
+                f"`ctl.xi`, only on success. `{P}_reset()` also sets `ctl.s = {P}_s0` (the "
+                f"initial estimate and covariance) and `ctl.u = 0`. `{P}_estimate()` is the "
+                f"estimator's sample alone. `replay` reads lines `t y_1 … y_m` and prints "
+                f"`v`, `ctl.xi` and `ctl.s` after each sample; `bench` times `{P}_sample()`."),
+            "est_include": f'\n#include "{E}.h"',
+            "est_defines": (f"\n#define {PU}_NY   {est.ny}   /* measured outputs: entries of y */"
+                            f"\n#define {PU}_NS   {est.ns}   /* estimator state: entries of "
+                            "ctl->s */"
+                            f"\n#define {PU}_ESZ_ARG {es.sz_arg}\n#define {PU}_ESZ_RES {es.sz_res}"
+                            f"\n#define {PU}_ESZ_IW  {es.sz_iw}\n#define {PU}_ESZ_W   {es.sz_w}"),
+            "est_work": (f"\n  casadi_int est_iw[{PU}_ESZ_IW];\n  casadi_real est_w[{PU}_ESZ_W];"
+                         f"\n  casadi_real s_next[{PU}_NS], x_hat[{PU}_N];  /* the estimator's "
+                         "result */"),
+            "est_extern": (f"\nextern const {R} {P}_s0[{PU}_NS];\n\n/* The estimator's sample "
+                           f"alone (see above): work->s_next and work->x_hat from the\n * "
+                           f"estimator's state s, the outputs y, the last command u and the "
+                           f"law's state xi;\n * the return value as {P}_step's. */\n"
+                           f"{est_sig};"),
+            "est_controller": (f"\n  /* the estimator's state at the next sample (see above) */"
+                               f"\n  {R} s[{PU}_NS];\n  /* the command of the last sample, "
+                               f"the estimator's input */\n  {R} u;"),
+            "est_const": f"\nconst {R} {P}_s0[{PU}_NS] = {_c_array(est.s0, R)};",
+            "objs": " ".join(self.sources),
+            "r_arg_y": "" if self.reference is not None else f"rin + 1 + {PU}_NY, ",
+            "est_reset": (f"\n  for (i = 0; i < {PU}_NS; ++i) ctl->s[i] = {P}_s0[i];"
+                          "\n  ctl->u = 0;"),
+        }
+        values["est_sample"] = "\n\n" + render_template("sample_estimator.c", {
+            "P": P, "PU": PU, "real": R, "est_core": E, "sample_signature": sample_sig,
+            "estimate_signature": est_sig,
+            "ref_arg": "" if not r else "r, ",
+            "set_args": "\n".join(f"  arg[{i}] = {a};" for i, a in enumerate(args))}).rstrip("\n")
+        return values
 
