@@ -42,6 +42,7 @@ from ..model.projection import project, smoothness_order
 from ..model.system import StrictFeedbackSystem
 from . import adaptation as _ad
 from .adaptation import Adaptation
+from .contract import FilterSpec
 from .law import Block, ControllerLaw, Layout
 from .rabc import AdaptiveSpec, certificate_spec, deltas, estimate_params
 
@@ -182,9 +183,19 @@ eta_hat0, width_theta, width_Theta, width_eta
             certificate=certificate_spec(
                 "the CF-RABC bound", n, blocks, smooth_steps=0, cross=False, mixing=None,
                 actuator="u_hat" if sat else "u_d", modified=self.adaptation is not None,
-                delta_floor=self.delta_min is not None, assumptions=ASSUMPTIONS),
+                delta_floor=self.delta_min is not None, assumptions=ASSUMPTIONS,
+                filters=self._filters(n, sat)),
             init=init,
         )
+
+    def _filters(self, n: int, sat: bool) -> FilterSpec | None:
+        """The filters' description for the certificate (``None`` with limited filters, whose
+        law is not the linear one, or without filters)."""
+        if n < 2 or self.xc_max is not None or self.xc_dot_max is not None:
+            return None
+        return FilterSpec(output="xc", rate="xc_dot", command="alpha", frequency="omega_n",
+                          damping="zeta", compensation="xi", gain="k",
+                          last=("u_hat", "u_d") if sat else None)
 
 
 def _sat(u, pr, name: str, i: int):

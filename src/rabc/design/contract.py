@@ -29,11 +29,49 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-__all__ = ["TRUTHS", "CertificateSpec"]
+__all__ = ["TRUTHS", "CertificateSpec", "FilterSpec"]
 
 #: What an estimate may estimate: the plant's ``θ``, the bound ``Θ_i`` of the lumped
 #: uncertainty (taken as its supremum along the run), the unknown dead-zone entries ``η``.
 TRUTHS = ("theta", "bound", "deadzone")
+
+
+@dataclass(frozen=True)
+class FilterSpec:
+    """The command filters and compensating signals of a command-filtered design, as its proof
+    states them (Farrell et al. 2009): for each filtered step ``i``
+
+    .. code-block:: text
+
+        ẍ_{i+1,c} = −2ζ_i ω_i ẋ_{i+1,c} − ω_i² (x_{i+1,c} − α_i⁰)
+        ξ̇_i = −k_i ξ_i + g_i ξ_{i+1} + g_i (x_{i+1,c} − α_i⁰)       (ξ_{m+1} = 0)
+
+    and, with a last compensating signal (an actuator limit), ``ξ̇_n = −k_n ξ_n + g_n (û − u_d)``.
+
+    Attributes
+    ----------
+    output, rate : str
+        State blocks of ``x_{i+1,c}`` and ``ẋ_{i+1,c}`` (``n − 1`` entries).
+    command : str
+        Signal block of the filters' inputs ``α_i⁰`` (``n − 1`` entries).
+    frequency, damping : str
+        Parameters ``ω`` and ``ζ``.
+    compensation : str
+        State block of ``ξ`` (``n − 1`` entries, or ``n`` with a last one).
+    gain : str
+        Parameter of the compensating signals' gains ``k``.
+    last : tuple of two str or None
+        Signal blocks ``(û, u_d)`` driving ``ξ_n`` when there is one.
+    """
+
+    output: str
+    rate: str
+    command: str
+    frequency: str
+    damping: str
+    compensation: str
+    gain: str
+    last: tuple[str, str] | None = None
 
 
 @dataclass(frozen=True)
@@ -86,6 +124,9 @@ class CertificateSpec:
         with the parameters ``leakage`` and ``adapt_nominal``.
     assumptions : tuple of str
         The assumptions of the inequality, in words (for reports).
+    filters : FilterSpec or None
+        The command filters and compensating signals, for their own identities (``None``: the
+        design has none, or they are limited and obey no linear law).
     """
 
     theorem: str
@@ -109,6 +150,7 @@ class CertificateSpec:
     mixing: str | None = None
     modification: tuple[str, str, str] | None = None
     assumptions: tuple[str, ...] = ()
+    filters: FilterSpec | None = None
 
     def __post_init__(self) -> None:
         bad = [kind for _, kind in self.truths if kind not in TRUTHS]

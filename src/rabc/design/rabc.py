@@ -26,7 +26,7 @@ from ..model.system import StrictFeedbackSystem
 from ..model.values import Expr
 from . import adaptation as _ad
 from .adaptation import Adaptation
-from .contract import CertificateSpec
+from .contract import CertificateSpec, FilterSpec
 from .gains import GainConditionWarning, gain_condition
 from .law import Block, ControllerLaw, Layout
 
@@ -291,7 +291,8 @@ def deltas(t: Expr, pr: Mapping[str, Sequence[Expr]], n: int) -> list[Expr]:
 
 def certificate_spec(theorem: str, n: int, blocks: list, *, smooth_steps: int, cross: bool,
                      mixing: str | None, actuator: str, modified: bool,
-                     delta_floor: bool, assumptions: tuple[str, ...]) -> CertificateSpec:
+                     delta_floor: bool, assumptions: tuple[str, ...],
+                     filters: FilterSpec | None = None) -> CertificateSpec:
     """The :class:`~rabc.design.contract.CertificateSpec` of RABC and CF-RABC (the same
     parameter and signal names; they differ in the errors, cross terms and mixing)."""
     kinds = {"theta_hat": "theta", "Theta_hat": "bound", "eta_hat": "deadzone"}
@@ -307,7 +308,7 @@ def certificate_spec(theorem: str, n: int, blocks: list, *, smooth_steps: int, c
         actuator=actuator, deadzone_estimate="eta_hat", deadzone_regressor="omega_reg",
         mixing=mixing,
         modification=("adapt_law", "adapt_gain", "adapt_bias") if modified else None,
-        assumptions=assumptions)
+        assumptions=assumptions, filters=filters)
 
 
 def _inside(name: str, value: np.ndarray, lo: np.ndarray, hi: np.ndarray) -> None:
