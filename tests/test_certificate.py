@@ -204,15 +204,19 @@ def test_flipped_adaptation_sign_is_caught():
     print(cert.message)
 
 
-def test_paper_delta_leaves_room_for_a_flipped_sign():
-    # A limitation worth knowing: with the paper's δ = 5000/(t²+1) the bound (57) has a slack of
-    # Σ c_i δ_i/k_si >= 49 over the first 10 s, and a flipped θ̂ law stays inside it. The
-    # certificate proves the theorem's inequality; it is not a test of optimality.
+def test_paper_delta_leaves_room_for_a_flipped_sign_the_identity_does_not():
+    # With the paper's δ = 5000/(t²+1) the bound (57) has a slack of Σ c_i δ_i/k_si >= 49 over
+    # the first 10 s, and a flipped θ̂ law stays inside it: the inequality alone holds, and the
+    # whole worst margin is δ's allowance. The identity of the θ̂ law catches it.
     broken = flip_adaptation(example2.loop("rabc"), "vartheta[0]")
     res = broken.simulate(10.0, options=example2.scenario().options)
     cert = certify(broken, res)
-    assert res.success and cert.ok
-    assert cert.worst_margin > 40
+    assert res.success and cert.bounds_hold and cert.worst_margin > 40
+    assert cert.allowance_share == 1.0
+    assert not cert.ok and not cert.identities_hold
+    assert len(cert.identity_failures) == 1
+    assert cert.identity_failures[0].startswith("the θ̂ law [0] (vartheta[0]) differs")
+    assert "the law does not implement the design" in cert.message
 
 
 # -- what the certificate assumes -------------------------------------------------------
