@@ -340,3 +340,67 @@ def test_a_controller_can_say_why_no_certificate_applies():
     other = ClosedLoop(loop.plant, law, loop.reference)
     cert = certify(other, other.simulate(0.1))
     assert cert.message == "no certificate applies to controller 'abc': it is a test double."
+
+
+# -- the certification cases: every term of the proof can show ----------------------------
+@pytest.fixture(scope="module")
+def certification_runs():
+    from rabc.study import certification
+
+    out = {}
+    for name in certification.CONTROLLERS:
+        loop = certification.loop_for(name)
+        out[name] = (loop, certify(loop, loop.simulate(certification.T_FINAL)))
+    return out
+
+
+@pytest.mark.parametrize("name", ["rabc", "cf_rabc"])
+def test_certification_cases_hold_with_every_identity(certification_runs, name):
+    loop, cert = certification_runs[name]
+    assert cert.ok and cert.identities_hold, cert.message
+    expected = 1 + 2 + 3 + 2 + (2 + 2 if name == "cf_rabc" else 0)  # errors, θ̂, Θ̂, η̂, filters, ξ
+    assert cert.identity_residual.shape == (expected, cert.time.size)
+    assert np.all(np.abs(cert.identity_residual) <= cert.identity_tol)
+    # the slack is reported in its two parts, and the loop decreases V_n by itself mostly
+    assert cert.allowance_57.shape == cert.decrease_57.shape == cert.time.shape
+    assert 0.0 <= cert.allowance_needed < 0.7
+    assert "δ's allowance" in cert.message
+
+
+def test_identity_names_the_part_that_fails():
+    # a halved gain inside the law, the parameters unchanged: (57) reads k from the parameters,
+    # the identity of the errors sees the gain the law used
+    loop = chain_loop(2)
+    law = loop.law
+    f = law.function
+    args = [ca.MX.sym(nm, f.size1_in(i)) for i, nm in enumerate(f.name_in())]
+    P = law.params.split(args[4])
+    halved = ca.vertcat(*[0.5 * e if nm == "k" else e for nm in law.params.names
+                          for e in P[nm]])
+    g = ca.Function(f.name(), args, f(*args[:4], halved), f.name_in(), f.name_out())
+    broken = ClosedLoop(loop.plant, dataclasses.replace(law, function=g), loop.reference)
+    cert = certify(broken, broken.simulate(3.0))
+    assert not cert.ok and not cert.identities_hold
+    assert [m.split(" differs")[0] for m in cert.identity_failures] == [
+        "the errors' part of V̇ (Σ c_i z_i dz_i/dt)"]
+
+
+def _faults():
+    from benchmarks.designs.mutations import FAULTS
+
+    return FAULTS
+
+
+@pytest.mark.parametrize("fault", _faults(), ids=lambda f: f"{f.design}: {f.name}")
+def test_certificate_catches_fault(fault):
+    # each fault of the mutation benchmark, in a copy of the design's module: the certificate
+    # alone fails on the certification case
+    from benchmarks.designs.mutations import mutant_spec
+    from rabc.simulation.options import SimOptions
+    from rabc.study import certification
+
+    base = certification.controllers()[fault.design]
+    spec = mutant_spec(fault, **{k: getattr(base, k) for k in base.__dataclass_fields__})
+    loop = certification.loop_for(fault.design, spec)
+    res = loop.simulate(certification.T_FINAL, options=SimOptions(compiled=False))
+    assert not certify(loop, res).ok
