@@ -24,7 +24,7 @@ The benchmarks are grouped by the question each answers:
 - ``robustness/``: refusals of bad input (``refusals``, over ``catalogue``) and large or
   hostile scenario files (``scenario_files``);
 - ``designs/``: the designs' behaviour: ``adaptation`` under noise, ``cf_rabc`` against RABC,
-  ``cf_tuned`` (both tuned).
+  ``cf_tuned`` (both tuned), ``mutations`` (faults of both, judged by the certificate alone).
 
 Sections ``examples``, ``profile``, ``scaling`` and ``memory`` are the core; every module of
 :data:`SECTIONS` is a further section (``--sections optional`` runs them all, or name them):
@@ -67,6 +67,7 @@ SECTIONS = {
     "cf_rabc": "designs.cf_rabc",
     "cf_tuned": "designs.cf_tuned",
     "adaptation": "designs.adaptation",
+    "mutations": "designs.mutations",
 }
 CORE = ("examples", "profile", "scaling", "memory")
 

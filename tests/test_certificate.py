@@ -356,7 +356,7 @@ def certification_runs():
 
 @pytest.mark.parametrize("name", ["rabc", "cf_rabc"])
 def test_certification_cases_hold_with_every_identity(certification_runs, name):
-    loop, cert = certification_runs[name]
+    _, cert = certification_runs[name]
     assert cert.ok and cert.identities_hold, cert.message
     expected = 1 + 2 + 3 + 2 + (2 + 2 if name == "cf_rabc" else 0)  # errors, θ̂, Θ̂, η̂, filters, ξ
     assert cert.identity_residual.shape == (expected, cert.time.size)

@@ -14,8 +14,17 @@ import casadi as ca
 import numpy as np
 import pytest
 
-from rabc import CFRABC, ClosedLoop, DeadZone, DeadZoneModel, Delta, Plant, Reference
-from rabc import StrictFeedbackSystem
+from rabc import (
+    CFRABC,
+    ClosedLoop,
+    DeadZone,
+    DeadZoneModel,
+    Delta,
+    Plant,
+    Reference,
+    StrictFeedbackSystem,
+)
+from rabc.model.deadzone import omega_hat, smooth_inverse
 from rabc.model.projection import project, smoothness_order
 from rabc.study import certification
 
@@ -26,7 +35,7 @@ def coupled_system(n):
     return StrictFeedbackSystem(
         n, lambda x, t: [[ca.sin(x[i] + x[0]), 0.3 * x[i] * ca.cos(t)] for i in range(n)],
         theta_min=[-1.0, 0.0], theta_max=[1.0, 2.0],
-        deadzone=DeadZoneModel.known_slopes(1.5, 0.8),
+        deadzone=DeadZoneModel.known_slopes(1.5, 0.8, br_max=1.0, bl_min=-1.0),
         f=lambda x, t: [0.5 * ca.sin(x[i]) - 0.2 * x[0] * ca.cos(t) for i in range(n)],
         g=lambda x, t: [sign[i] * (1.5 + 0.5 * ca.cos(x[i] + 0.3 * t)) for i in range(n)])
 
@@ -41,7 +50,7 @@ def spec(rng, n):
                   Gamma=rng.uniform(0.5, 2, 2), gamma=rng.uniform(0.5, 2, n), M=1.0, eps=0.1,
                   delta=Delta(0.5, 1.0, 1.0), Theta_max=5.0, theta_hat0=[0.0, 1.0],
                   Theta_hat0=0.5, zeta=rng.uniform(0.8, 2.0, max(n - 1, 1)),
-                  omega_n=rng.uniform(10, 40, max(n - 1, 1)))
+                  omega_n=rng.uniform(10, 40, max(n - 1, 1)), eta_hat0=[0.3, -0.3])
 
 
 def fnum(expr_list):
@@ -78,7 +87,15 @@ def reference_law(law, t, x, xi, r):
     e = xc[1:] - alpha[:-1]
     xcd_dot = -2 * ze * om * xcd[1:] - om**2 * e
     xi_dot = -k[:-1] * comp[:-1] + g[:-1] * comp[1:] + g[:-1] * e
-    return alpha, xcd[1:], xcd_dot, xi_dot
+    # the adaptation laws, driven by z̄: ϑ̇ = Γ Σ c_i φ_i z̄_i, κ̇ = γ c |z̄|, η̇ = c_n M Aᵀω̂ g_n z̄_n
+    eta_hat = np.array([project(v, lo, hi, w, K) for v, lo, hi, w in zip(
+        st["eta"], sysk.deadzone.eta_min, sysk.deadzone.eta_max, pr["width_eta"], strict=True)])
+    v = float(smooth_inverse(alpha[-1], sysk.deadzone.A @ eta_hat + sysk.deadzone.a,
+                             pr["eps"][0]))
+    reg = sysk.deadzone.A.T @ fnum(omega_hat(v, pr["eps"][0]))
+    rates = {"vartheta": pr["Gamma"] * (phi.T @ (c * zb)), "kappa": pr["gamma"] * c * np.abs(zb),
+             "eta": c[-1] * pr["M"] * reg * g[-1] * zb[-1]}
+    return alpha, xcd[1:], xcd_dot, xi_dot, rates, v
 
 
 @pytest.mark.parametrize("which", list(SYSTEMS))
@@ -91,12 +108,13 @@ def test_filters_and_compensating_signals_match_the_design(which):
         t = rng.uniform(0, 3)
         x, r = rng.uniform(-1, 1, n), rng.uniform(-1, 1, n + 1)
         xi = law.xi0 + rng.uniform(-0.5, 0.5, law.n_states)
-        alpha, xc_dot, xcd_dot, xi_dot = reference_law(law, t, x, xi, r)
+        alpha, xc_dot, xcd_dot, xi_dot, rates, v = reference_law(law, t, x, xi, r)
         out = law.evaluate(t, x, xi, r)
         got = np.array([out[f"alpha{i + 1}"] for i in range(n - 1)] + [out["u_d"]])
         np.testing.assert_allclose(got, alpha, rtol=1e-12, atol=1e-12)
+        np.testing.assert_allclose(out["v"], v, rtol=1e-12)
         xd = out["xi_dot"]
-        for block, want in (("xc", xc_dot), ("xc_dot", xcd_dot), ("xi", xi_dot)):
+        for block, want in (("xc", xc_dot), ("xc_dot", xcd_dot), ("xi", xi_dot), *rates.items()):
             np.testing.assert_allclose(xd[law.states[block].slice], want, rtol=1e-12,
                                        atol=1e-11, err_msg=block)
 

@@ -258,3 +258,20 @@ def test_estimates_carry_1_based_paper_names(figures):
                       r"$\hat\theta_1$ = $\hat\sigma$", r"$\hat\Theta_1$", r"$\hat\Theta_2$"]
     assert [ax.get_ylabel() for ax in figures["fig4.png"].axes] == [
         r"$\hat\eta_1$ = $\hat b_r$", r"$\hat\theta_1$ = $\hat a$", r"$\hat\Theta_1$"]
+
+
+def test_cli_reproduce_certify_adds_the_certification_cases(tmp_path, capsys):
+    # --certify runs the certification cases after the study and writes certification.csv;
+    # the study's metrics.csv is the same as without it
+    plain = tmp_path / "plain"
+    assert main(["reproduce", "--example", "2", "--out", str(plain)]) == 0
+    out = tmp_path / "certify"
+    assert main(["reproduce", "--example", "2", "--certify", "--out", str(out)]) == 0
+    text = capsys.readouterr().out
+    assert text.count("certification ") == 2 and "wrote " + str(out / "certification.csv") in text
+    assert (out / "metrics.csv").read_bytes() == (plain / "metrics.csv").read_bytes()
+    assert not (plain / "certification.csv").exists()
+    with open(out / "certification.csv", newline="") as fh:
+        rows = list(csv.DictReader(fh))
+    assert [r["controller"] for r in rows] == ["rabc", "cf_rabc"]
+    assert all(r["certificate_ok"] == "True" for r in rows)

@@ -12,7 +12,8 @@ import numpy as np
 import pytest
 
 from rabc import RABC, DeadZoneModel, Delta, StrictFeedbackSystem
-from rabc.model.projection import smoothness_order  # noqa: F401  (documents what π uses)
+from rabc.model.deadzone import smooth_inverse
+from rabc.model.projection import project, smoothness_order
 
 VT_LO, VT_HI = [-1.2, -0.05], [1.2, 2.05]
 
@@ -204,3 +205,31 @@ def test_graph_grows_by_a_bounded_factor_per_order():
         counts.append(law.function.expand().n_instructions())
     ratios = np.array(counts[1:]) / np.array(counts[:-1])
     assert np.all(ratios[2:] < 4.0), counts
+
+
+@pytest.mark.parametrize("n", [2, 3])
+def test_inverse_and_projections_match_the_design(n):
+    # v = DI(u_d) (9) with θ̂_d = A η̂ + a, and each estimate the projection π of its raw state
+    # into its own box (min, max in that order), at random points, some outside the boxes
+    rng = np.random.default_rng(n)
+    system = StrictFeedbackSystem(
+        n, lambda x, t: [[ca.tanh(x[i]), 0.0] for i in range(n)], theta_min=[-1.0, 0.0],
+        theta_max=[1.0, 2.0], deadzone=DeadZoneModel.known_slopes(1.5, 0.8, br_max=1.0,
+                                                                    bl_min=-1.0))
+    law = RABC(k=3.0, eps=0.1, theta_hat0=[0.0, 1.0], eta_hat0=[0.3, -0.3]).synthesize(system)
+    pr, dzm, K = law.params.defaults, system.deadzone, smoothness_order(n)
+    for _ in range(5):
+        xi = law.xi0 + rng.uniform(-2.0, 2.0, law.n_states)
+        out = law.evaluate(rng.uniform(0, 2), rng.uniform(-1, 1, n), xi,
+                           rng.uniform(-1, 1, n + 1))
+        for raw, est, box in (("vartheta", "theta_hat", "theta"), ("kappa", "Theta_hat", "Theta"),
+                              ("eta", "eta_hat", "eta")):
+            lo, hi = (dzm.eta_min, dzm.eta_max) if box == "eta" else (pr[f"{box}_min"],
+                                                                      pr[f"{box}_max"])
+            want = [project(s_, lo[j], hi[j], pr[f"width_{box}"][j], K)
+                    for j, s_ in enumerate(xi[law.states[raw].slice])]
+            got = [out[nm] for nm in law.signals[est].names]
+            np.testing.assert_allclose(got, want, rtol=1e-13, atol=1e-14, err_msg=est)
+        eta_hat = np.array([out[nm] for nm in law.signals["eta_hat"].names])
+        v = smooth_inverse(out["u_d"], dzm.A @ eta_hat + dzm.a, pr["eps"][0])
+        np.testing.assert_allclose(out["v"], float(v), rtol=1e-13)

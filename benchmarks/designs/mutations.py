@@ -11,8 +11,11 @@ third-order plant and run for :data:`~rabc.study.certification.T_FINAL` s; the c
 (:func:`rabc.certify`) alone judges it: a fault is caught when the certificate fails. The
 table says how (an identity of the proof, a bound, an assumption, the run stopping), the
 tracking error against the unmutated run's, and the test of the suite that catches the fault.
-The unmutated designs are run first and must hold; their certificate's cost is measured
-against their run's in the same process.
+Every fault also fails ``tests/test_certificate.py::test_certificate_catches_fault`` (the
+certificate on the same case) and the independent re-derivation test named in its row (the
+law's formulas against NumPy and finite differences, without the certificate). The unmutated
+designs are run first and must hold; their certificate's cost is measured against their run's
+in the same process.
 """
 
 from __future__ import annotations
@@ -37,7 +40,11 @@ class Fault:
     name: str
     old: str
     new: str
-    test: str = "tests/test_certificate.py::test_certificate_catches_fault"
+
+    @property
+    def test(self) -> str:
+        """The re-derivation test that catches it (besides the certificate's)."""
+        return TESTS[(self.design, self.name)]
 
 
 _R, _C = "rabc", "cf_rabc"
@@ -101,6 +108,67 @@ FAULTS = (
     Fault(_C, "regressor: wrong index", "a = xcd[i] - dot(theta_hat, phi[i])",
           "a = xcd[i] - dot(theta_hat, phi[max(i - 1, 0)])"),
 )
+
+
+#: For each fault, an independent test of the suite that fails with it (the law's formulas
+#: re-derived in NumPy and by finite differences; measured by running those tests on each
+#: mutant).
+TESTS = {
+    ('rabc', 'θ̂ law: sign flipped'):
+        "tests/test_synthesis.py::test_virtual_controls_match_finite_difference_recursion",
+    ('rabc', 'Θ̂ law (|z| steps): sign flipped'):
+        "tests/test_synthesis.py::test_virtual_controls_match_finite_difference_recursion",
+    ('rabc', 'η̂ law: sign flipped'):
+        "tests/test_synthesis.py::test_virtual_controls_match_finite_difference_recursion",
+    ('rabc', 'η̂ law: rate halved'):
+        "tests/test_synthesis.py::test_virtual_controls_match_finite_difference_recursion",
+    ('rabc', 'tuning correction ρ_i: z index off by one'):
+        "tests/test_synthesis.py::test_virtual_controls_match_finite_difference_recursion",
+    ('rabc', 'tuning correction ρ_i: left out'):
+        "tests/test_synthesis.py::test_virtual_controls_match_finite_difference_recursion",
+    ('rabc', 'robust term α_is2 dropped'):
+        "tests/test_synthesis.py::test_virtual_controls_match_finite_difference_recursion",
+    ('rabc', 'gain k_i halved'):
+        "tests/test_synthesis.py::test_virtual_controls_match_finite_difference_recursion",
+    ('rabc', 'regressor w_i: wrong index in the mixing'):
+        "tests/test_synthesis.py::test_virtual_controls_match_finite_difference_recursion",
+    ('rabc', 'smooth Θ̂ law on the wrong steps'):
+        "tests/test_synthesis.py::test_virtual_controls_match_finite_difference_recursion",
+    ('rabc', 'dead-zone inverse: slopes swapped'):
+        "tests/test_synthesis.py::test_inverse_and_projections_match_the_design",
+    ('rabc', 'θ̂ projection: box reversed'):
+        "tests/test_synthesis.py::test_inverse_and_projections_match_the_design",
+    ('rabc', 'α̇_{i−1}: ∂α/∂t left out'):
+        "tests/test_synthesis.py::test_virtual_controls_match_finite_difference_recursion",
+    ('rabc', 'α̇_{i−1}: the Θ̂ rates left out'):
+        "tests/test_synthesis.py::test_virtual_controls_match_finite_difference_recursion",
+    ('cf_rabc', 'command filter: ω in place of ω²'):
+        "tests/test_cfrabc_derivation.py::test_filters_and_compensating_signals_match_the_design",
+    ('cf_rabc', 'command filter: damping halved'):
+        "tests/test_cfrabc_derivation.py::test_filters_and_compensating_signals_match_the_design",
+    ('cf_rabc', 'compensating signal: filter error left out'):
+        "tests/test_cfrabc_derivation.py::test_filters_and_compensating_signals_match_the_design",
+    ('cf_rabc', 'compensating signal: sign of ξ_{i+1}'):
+        "tests/test_cfrabc_derivation.py::test_filters_and_compensating_signals_match_the_design",
+    ('cf_rabc', 'compensating signal: gain halved'):
+        "tests/test_cfrabc_derivation.py::test_filters_and_compensating_signals_match_the_design",
+    ('cf_rabc', 'θ̂ law: sign flipped'):
+        "tests/test_cfrabc_derivation.py::test_filters_and_compensating_signals_match_the_design",
+    ('cf_rabc', 'θ̂ law: driven by z̃ instead of z̄'):
+        "tests/test_cfrabc_derivation.py::test_filters_and_compensating_signals_match_the_design",
+    ('cf_rabc', 'Θ̂ law: driven by z̃ instead of z̄'):
+        "tests/test_cfrabc_derivation.py::test_filters_and_compensating_signals_match_the_design",
+    ('cf_rabc', 'η̂ law: sign flipped'):
+        "tests/test_cfrabc_derivation.py::test_filters_and_compensating_signals_match_the_design",
+    ('cf_rabc', 'cross-term cancellation left out'):
+        "tests/test_cfrabc_derivation.py::test_filters_and_compensating_signals_match_the_design",
+    ('cf_rabc', 'gain k_i halved'):
+        "tests/test_cfrabc_derivation.py::test_filters_and_compensating_signals_match_the_design",
+    ('cf_rabc', 'robust term on z̃ instead of z̄'):
+        "tests/test_cfrabc_derivation.py::test_filters_and_compensating_signals_match_the_design",
+    ('cf_rabc', 'regressor: wrong index'):
+        "tests/test_cfrabc_derivation.py::test_filters_and_compensating_signals_match_the_design",
+}
 
 #: the faults of the smoke run
 QUICK = (0, 7, 14)
@@ -182,10 +250,34 @@ def run(options: dict | None = None) -> dict:
         print(f"{f.design:8s} {f.name:50s} caught={r['caught']} ({r['how']})", file=sys.stderr)
     caught = sum(r["caught"] for r in rows)
     cost = {nm: base[nm]["cert_s"] / base[nm]["run_s"] for nm in base}
-    return {"t_final": t_final, "baseline": base, "faults": rows,
+    paper = {} if quick else _paper_cost()
+    cost.update({f"example{ex}_rabc": v["cert_s"] / v["run_s"] for ex, v in paper.items()})
+    return {"t_final": t_final, "baseline": base, "faults": rows, "paper": paper,
             "summary": {"mutation_faults": len(rows), "mutation_caught": caught,
                         "mutation_caught_share": caught / len(rows),
                         "certificate_cost_ratio": cost}}
+
+
+def _paper_cost(repeats: int = 5) -> dict:
+    """The certificate's cost against the run's on the paper's Examples 1 and 2 (RABC, 80 s,
+    their scenario's settings, compiled as by default; the smallest of ``repeats``)."""
+    from rabc.analysis.certificate import certify
+    from rabc.study import example1, example2
+
+    out = {}
+    for ex, mod in ((1, example1), (2, example2)):
+        loop, opts = mod.loop("rabc"), mod.scenario().options
+        certify(loop, loop.simulate(0.5, options=opts))  # build and compile once
+        runs, certs, ok = [], [], True
+        for _ in range(repeats):
+            t0 = time.perf_counter()
+            res = loop.simulate(mod.T_FINAL, options=opts)
+            runs.append(time.perf_counter() - t0)
+            t0 = time.perf_counter()
+            ok = ok and bool(certify(loop, res).ok)
+            certs.append(time.perf_counter() - t0)
+        out[ex] = {"run_s": min(runs), "cert_s": min(certs), "ok": ok}
+    return out
 
 
 def markdown(r: dict) -> str:
@@ -200,13 +292,24 @@ def markdown(r: dict) -> str:
                  f"{nm}: certificate {'fails' if b['caught'] else 'holds'}, its cost "
                  f"{s['certificate_cost_ratio'][nm]:.2f}× the run's ({b['cert_s']:.3f} s "
                  f"against {b['run_s']:.3f} s, interpreted)"
-                 for nm, b in r["baseline"].items()), "",
+                 for nm, b in r["baseline"].items())
+             + "".join(f"; the paper's Example {ex} (RABC, 80 s, compiled): its cost "
+                       f"{v['cert_s'] / v['run_s']:.2f}× the run's ({v['cert_s']:.3f} s against "
+                       f"{v['run_s']:.3f} s), certificate {'holds' if v['ok'] else 'fails'}"
+                       for ex, v in r.get("paper", {}).items()), "",
              "| design | fault | certificate | how | max \\|e\\| (second half) / unmutated "
-             "| test that catches it |", "|---|---|---|---|---|---|"]
+             "| re-derivation test that catches it |", "|---|---|---|---|---|---|"]
     for x in r["faults"]:
-        lines.append(f"| {x['design']} | {x['fault']} | {'fails' if x['caught'] else 'holds'} "
-                     f"| {x['how']} | {x['error_ratio']:.3g} | `{x['test']}` |")
+        ratio = "run stopped" if x["error_ratio"] != x["error_ratio"] else f"{x['error_ratio']:.3g}"
+        lines.append(f"| {x['design']} | {_cell(x['fault'])} | "
+                     f"{'fails' if x['caught'] else 'holds'} | {_cell(x['how'])} | {ratio} | "
+                     f"`{x['test']}` |")
     return "\n".join(lines) + "\n"
+
+
+def _cell(text: str) -> str:
+    """``text`` for a Markdown table cell (its bars escaped)."""
+    return text.replace("|", "\\|")
 
 
 def main(argv=None) -> int:

@@ -7,7 +7,7 @@ import sys
 import time
 
 from ..analysis.verdict import verdict
-from ..study.reproduce import reproduce
+from ..study.reproduce import certify_cases, reproduce
 from ._exit import EXIT_CHECK_FAILED, exit_statuses
 
 __all__ = ["add_parser", "run"]
@@ -29,6 +29,10 @@ def add_parser(sub) -> argparse.ArgumentParser:
     p.add_argument("--out", default="rabc-out", help="output folder (default: rabc-out)")
     p.add_argument("--example", type=int, choices=(1, 2), action="append",
                    help="run only this example (may be repeated)")
+    p.add_argument("--certify", action="store_true",
+                   help="also run the certification cases (a third-order plant with an "
+                        "asymmetric dead-zone, RABC and CF-RABC) and write certification.csv; "
+                        "the paper's study is unchanged")
     return p
 
 
@@ -51,6 +55,13 @@ def run(args) -> int:
     for claim in study.checks():
         print(f"{claim.verdict:15s} {claim.where}: {claim.statement}"
               + (f" ({'; '.join(claim.missing)})" if claim.missing else ""))
+    if args.certify:
+        for name, (loop, run) in certify_cases(args.out, progress).items():
+            v = verdict(run, loop.law)
+            if not v.ok:
+                failed.append(f"certification case {name}")
+            print(f"certification {name:7s} {run.certificate.message}")
+        print(f"wrote {args.out}/certification.csv")
     print(f"wrote figures, {args.out}/metrics.csv and {args.out}/report.md in "
           f"{time.perf_counter() - t0:.1f} s")
     if failed:

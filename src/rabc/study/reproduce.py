@@ -163,6 +163,28 @@ def write_metrics(path: Path, runs: Mapping[int, Mapping[str, Outcome]]) -> None
     write_metrics_csv(path, [m for _, m in pairs], [lab for lab, _ in pairs])
 
 
+def certify_cases(out: str | Path, progress: Callable[[str], None] | None = None
+                  ) -> Mapping[str, tuple[ClosedLoop, Outcome]]:
+    """Run the certification cases (:mod:`rabc.study.certification`), certify each run and
+    write ``certification.csv`` into ``out``: one row per design, its metrics (the
+    certificate's columns among them).
+
+    They are not part of the paper's study: ``metrics.csv`` and ``report.md`` do not change.
+    """
+    from . import certification
+
+    out = ensure_writable_dir(out)
+    runs = {}
+    for name in certification.CONTROLLERS:
+        if progress:
+            progress(f"certification case: {name}")
+        loop = certification.loop_for(name)
+        runs[name] = (loop, certified(loop, loop.simulate(certification.T_FINAL)))
+    write_metrics_csv(out / "certification.csv", [o.metrics() for _, o in runs.values()],
+                      [{"case": "certification", "controller": nm} for nm in runs])
+    return runs
+
+
 #: example → function drawing its figures from its runs
 FIGURES: dict[int, Callable[[Mapping[str, Outcome]], Mapping[str, Figure]]] = {
     1: figures_example1,
