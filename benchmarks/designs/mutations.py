@@ -115,59 +115,59 @@ FAULTS = (
 #: mutant).
 TESTS = {
     ('rabc', 'θ̂ law: sign flipped'):
-        "tests/test_synthesis.py::test_virtual_controls_match_finite_difference_recursion",
+        "test_synthesis.py::test_virtual_controls_match_finite_difference_recursion",
     ('rabc', 'Θ̂ law (|z| steps): sign flipped'):
-        "tests/test_synthesis.py::test_virtual_controls_match_finite_difference_recursion",
+        "test_synthesis.py::test_virtual_controls_match_finite_difference_recursion",
     ('rabc', 'η̂ law: sign flipped'):
-        "tests/test_synthesis.py::test_virtual_controls_match_finite_difference_recursion",
+        "test_synthesis.py::test_virtual_controls_match_finite_difference_recursion",
     ('rabc', 'η̂ law: rate halved'):
-        "tests/test_synthesis.py::test_virtual_controls_match_finite_difference_recursion",
+        "test_synthesis.py::test_virtual_controls_match_finite_difference_recursion",
     ('rabc', 'tuning correction ρ_i: z index off by one'):
-        "tests/test_synthesis.py::test_virtual_controls_match_finite_difference_recursion",
+        "test_synthesis.py::test_virtual_controls_match_finite_difference_recursion",
     ('rabc', 'tuning correction ρ_i: left out'):
-        "tests/test_synthesis.py::test_virtual_controls_match_finite_difference_recursion",
+        "test_synthesis.py::test_virtual_controls_match_finite_difference_recursion",
     ('rabc', 'robust term α_is2 dropped'):
-        "tests/test_synthesis.py::test_virtual_controls_match_finite_difference_recursion",
+        "test_synthesis.py::test_virtual_controls_match_finite_difference_recursion",
     ('rabc', 'gain k_i halved'):
-        "tests/test_synthesis.py::test_virtual_controls_match_finite_difference_recursion",
+        "test_synthesis.py::test_virtual_controls_match_finite_difference_recursion",
     ('rabc', 'regressor w_i: wrong index in the mixing'):
-        "tests/test_synthesis.py::test_virtual_controls_match_finite_difference_recursion",
+        "test_synthesis.py::test_virtual_controls_match_finite_difference_recursion",
     ('rabc', 'smooth Θ̂ law on the wrong steps'):
-        "tests/test_synthesis.py::test_virtual_controls_match_finite_difference_recursion",
+        "test_synthesis.py::test_virtual_controls_match_finite_difference_recursion",
     ('rabc', 'dead-zone inverse: slopes swapped'):
-        "tests/test_synthesis.py::test_inverse_and_projections_match_the_design",
+        "test_synthesis.py::test_inverse_and_projections_match_the_design",
     ('rabc', 'θ̂ projection: box reversed'):
-        "tests/test_synthesis.py::test_inverse_and_projections_match_the_design",
+        "test_synthesis.py::test_inverse_and_projections_match_the_design",
     ('rabc', 'α̇_{i−1}: ∂α/∂t left out'):
-        "tests/test_synthesis.py::test_virtual_controls_match_finite_difference_recursion",
+        "test_synthesis.py::test_virtual_controls_match_finite_difference_recursion",
     ('rabc', 'α̇_{i−1}: the Θ̂ rates left out'):
-        "tests/test_synthesis.py::test_virtual_controls_match_finite_difference_recursion",
+        "test_synthesis.py::test_virtual_controls_match_finite_difference_recursion",
     ('cf_rabc', 'command filter: ω in place of ω²'):
-        "tests/test_cfrabc_derivation.py::test_filters_and_compensating_signals_match_the_design",
+        "test_cfrabc_derivation.py::test_filters_and_compensating_signals_match_the_design",
     ('cf_rabc', 'command filter: damping halved'):
-        "tests/test_cfrabc_derivation.py::test_filters_and_compensating_signals_match_the_design",
+        "test_cfrabc_derivation.py::test_filters_and_compensating_signals_match_the_design",
     ('cf_rabc', 'compensating signal: filter error left out'):
-        "tests/test_cfrabc_derivation.py::test_filters_and_compensating_signals_match_the_design",
+        "test_cfrabc_derivation.py::test_filters_and_compensating_signals_match_the_design",
     ('cf_rabc', 'compensating signal: sign of ξ_{i+1}'):
-        "tests/test_cfrabc_derivation.py::test_filters_and_compensating_signals_match_the_design",
+        "test_cfrabc_derivation.py::test_filters_and_compensating_signals_match_the_design",
     ('cf_rabc', 'compensating signal: gain halved'):
-        "tests/test_cfrabc_derivation.py::test_filters_and_compensating_signals_match_the_design",
+        "test_cfrabc_derivation.py::test_filters_and_compensating_signals_match_the_design",
     ('cf_rabc', 'θ̂ law: sign flipped'):
-        "tests/test_cfrabc_derivation.py::test_filters_and_compensating_signals_match_the_design",
+        "test_cfrabc_derivation.py::test_filters_and_compensating_signals_match_the_design",
     ('cf_rabc', 'θ̂ law: driven by z̃ instead of z̄'):
-        "tests/test_cfrabc_derivation.py::test_filters_and_compensating_signals_match_the_design",
+        "test_cfrabc_derivation.py::test_filters_and_compensating_signals_match_the_design",
     ('cf_rabc', 'Θ̂ law: driven by z̃ instead of z̄'):
-        "tests/test_cfrabc_derivation.py::test_filters_and_compensating_signals_match_the_design",
+        "test_cfrabc_derivation.py::test_filters_and_compensating_signals_match_the_design",
     ('cf_rabc', 'η̂ law: sign flipped'):
-        "tests/test_cfrabc_derivation.py::test_filters_and_compensating_signals_match_the_design",
+        "test_cfrabc_derivation.py::test_filters_and_compensating_signals_match_the_design",
     ('cf_rabc', 'cross-term cancellation left out'):
-        "tests/test_cfrabc_derivation.py::test_filters_and_compensating_signals_match_the_design",
+        "test_cfrabc_derivation.py::test_filters_and_compensating_signals_match_the_design",
     ('cf_rabc', 'gain k_i halved'):
-        "tests/test_cfrabc_derivation.py::test_filters_and_compensating_signals_match_the_design",
+        "test_cfrabc_derivation.py::test_filters_and_compensating_signals_match_the_design",
     ('cf_rabc', 'robust term on z̃ instead of z̄'):
-        "tests/test_cfrabc_derivation.py::test_filters_and_compensating_signals_match_the_design",
+        "test_cfrabc_derivation.py::test_filters_and_compensating_signals_match_the_design",
     ('cf_rabc', 'regressor: wrong index'):
-        "tests/test_cfrabc_derivation.py::test_filters_and_compensating_signals_match_the_design",
+        "test_cfrabc_derivation.py::test_filters_and_compensating_signals_match_the_design",
 }
 
 #: the faults of the smoke run

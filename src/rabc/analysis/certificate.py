@@ -69,6 +69,8 @@ from ..simulation.buffers import GridFunction, block
 from ..simulation.closedloop import ClosedLoop
 from ..simulation.metrics import CertificateMetrics
 from ..simulation.result import Result
+from .identities import adapted as _adapted
+from .identities import identities, identity_names, judge
 
 __all__ = ["INTEGRATOR_SAFETY", "ROUNDING_TOLERANCE", "Certificate", "certify", "prepare"]
 
@@ -137,25 +139,18 @@ class Certificate:
     rounding_tolerance : float
         The relative tolerance of (57), :data:`ROUNDING_TOLERANCE`.
     identities_hold : bool
-        Along the run, each part of ``V̇`` from the loop that ran (AD through the closed loop)
-        equals the proof's expression before any bounding, built from the design's
-        description: the law implements the design (its gains, robust term, adaptation laws,
-        filters and compensating signals are those the inequality uses).
-    identity_failures : list of str
-        Which identity fails, where and by how much (empty when all hold).
-    identity_names : list of str
-        What each row of :attr:`identity_residual` checks.
+        Each part of ``V̇`` from the loop that ran equals the proof's expression before any
+        bounding (:mod:`rabc.analysis.identities`): the law implements the design.
+    identity_failures, identity_names : list of str
+        Which identity fails, where and by how much; what each row below checks.
     identity_residual, identity_tol : ndarray (m, N)
-        AD minus the proof's expression, and the rounding tolerance, per identity.
+        AD minus the proof's expression, and its rounding tolerance, per identity.
     allowance_57, decrease_57 : ndarray (N)
-        The two parts of the slack of (57): δ's allowance ``Σ c_i δ_i/k_si`` and the loop's own
+        The slack of (57) in two parts: δ's allowance ``Σ c_i δ_i/k_si``, the loop's own
         decrease ``ZᵀΛZ``.
-    allowance_share : float
-        The share of the worst margin of (57) that is δ's allowance (1: the bound held there
-        only by it).
-    allowance_needed : float
-        The fraction of the grid where ``V̇ > −ZᵀΛZ + residual``: the points where (57) holds
-        only by δ's allowance.
+    allowance_share, allowance_needed : float
+        The share of the worst margin of (57) that is the allowance; the fraction of the grid
+        where ``V̇ > −ZᵀΛZ + residual`` (where (57) holds only by the allowance).
     """
 
     applies: bool
@@ -302,153 +297,11 @@ def _symbolic(loop: ClosedLoop) -> ca.Function:
     # |∂V/∂s| for the integrator tolerance of (58)
     gVz = ca.gradient(Vz, s)
     gV = ca.vertcat(*[ca.fabs(gVz[m]) + gV_abs[m] for m in range(s.numel())])
-    ids = _identities(loop, Theta, eta, ca.jtimes(Vz, ts, tdot), terms,
+    ids = identities(loop, Theta, eta, ca.jtimes(Vz, ts, tdot), terms,
                       sum((c[i] * ca.fabs(z[i]) * zdot_mag[i] for i in range(n)), ca.SX(0)))
     main = ca.vertcat(Vz, V_dot, bound, residual, scale, ZLZ, robust, gV,
                       *[r for r, _ in ids], *[m for _, m in ids])
     return ca.Function("cert_main", [t, s, P, Theta, eta], [main])
-
-
-def _identity_names(loop: ClosedLoop) -> list[str]:
-    """What each identity of :func:`_identities` checks, in words, in their order."""
-    law, n = loop.law, loop.plant.system.n
-    spec = law.certificate
-    names = [f"the errors' part of V̇ (Σ c_i {spec.error}_i d{spec.error}_i/dt)"]
-    labels = {"theta": "the θ̂ law", "bound": "the Θ̂ law of step", "deadzone": "the η̂ law"}
-    for b, kind in _adapted(law):
-        for j in range(b.size):
-            names.append(f"{labels[kind]} {j + 1}" if kind == "bound"
-                         else f"{labels[kind]} [{j}] ({b.names[j]})")
-    f = spec.filters
-    if f is not None:
-        for i in range(n - 1):
-            names.append(f"the command filter of step {i + 1} (x{i + 2}c)")
-        for i in range(len(law.states[f.compensation].names)):
-            names.append(f"the compensating signal ξ_{i + 1}")
-    return names
-
-
-def _identities(loop: ClosedLoop, Theta, eta, err_dot, terms: list, err_scale) -> list[tuple]:
-    """The identities of the proof before any bounding, each as ``(AD − proof, scale)``.
-
-    The left-hand sides are derivatives along the loop that ran (``err_dot`` is ``Σ c_i e_i ė_i``
-    by forward AD, ``err_scale`` the magnitude of its terms, ``terms`` the adaptation terms
-    ``x̃_m ẋ_m / r_m`` of ``V̇``); the right-hand
-    sides are the proof's expressions, built from the design's description (its errors,
-    gains, robust term, regressors, laws) and the true plant, never from the law's code:
-
-    - errors: ``Σ c_i e_i ė_i = −Σ k_i c_i e_i² [+ Σ c_i g_i e_i e_{i+1}] + Σ c_i e_i (Δ_i +
-      α_si) − θ̃ᵀτ − c_n g_n e_n η̃ᵀ Aᵀω̂``, ``τ = Σ c_i e_i w_i``, ``w_i = φ_i − Σ_j
-      ∂α_{i−1}/∂x_j φ_j``, ``α_si = −k_si e_i Θ̂_i²/(k_si e_i tanh(e_i/δ_i) Θ̂_i + δ_i)``;
-    - each estimate: ``x̃_m ẋ_m / r_m = x̃_m (s_m L_m − b_m − ℓ_m (x̂_m − x̂⁰_m)) / r_m`` with
-      the design's law ``L``: ``Γ τ``, ``γ_i c_i |e_i|`` (``e_i tanh(e_i/δ_i)`` on the smooth
-      steps), ``c_n M Aᵀω̂ g_n e_n`` (``s = 1, b = ℓ = 0`` without modification);
-    - each command filter, on ``W_i = (ω_i² ẽ_i² + ẋ_{i+1,c}²)/2``, ``ẽ_i = x_{i+1,c} − α_i⁰``:
-      ``Ẇ_i = −2ζ_i ω_i ẋ_{i+1,c}² − ω_i² ẽ_i α̇_i⁰``;
-    - each compensating signal, on ``ξ_i²/2``: ``ξ_i ξ̇_i = ξ_i (−k_i ξ_i + g_i ξ_{i+1} +
-      g_i ẽ_i)`` (``ẽ_n = û − u_d``).
-    """
-    sym, law, sysk = loop.symbols, loop.law, loop.plant.system
-    spec = law.certificate
-    n, q = sysk.n, sysk.deadzone.q
-    t, s, ode = sym.t, sym.s, sym.ode
-    ts, tdot = ca.vertcat(t, s), ca.vertcat(1, ode)
-    c, k, k_s = sym.param(spec.weight), sym.param(spec.gain), sym.param(spec.robust_gain)
-    e, delta = sym.signal(spec.error), sym.signal(spec.delta)
-    Theta_hat = sym.signal(spec.bound_estimate)
-    x = [s[i] for i in range(n)]
-    g = [ca.SX(gi) for gi in sysk.couplings(x, t)]
-    phi = sysk.regressors(x, t)
-    th = sym.param("theta")
-    p = len(th)
-    mix = sym.signal(spec.mixing) if spec.mixing is not None else None
-
-    def mixed(rows: list, i: int, row0: int):  # rows_i − Σ_{j<i} ∂α_{i−1}/∂x_j rows_j
-        return rows[i] - (sum((mix[row0 + j] * rows[j] for j in range(i)), ca.SX(0))
-                          if mix is not None else 0)
-
-    d = sym.signal("d")
-    eta_hat, omega = sym.signal(spec.deadzone_estimate), sym.signal(spec.deadzone_regressor)
-    eta_err = sum(((eta_hat[j] - eta[j]) * omega[j] for j in range(q)), ca.SX(0))
-    d_omega = sym.signal("u")[0] - sym.signal(spec.actuator)[0] + eta_err
-    w, Delta, row0 = [], [], 0
-    for i in range(n):
-        w.append([ca.SX(0) + mixed([ca.SX(phi[j][m]) for j in range(n)], i, row0)
-                  for m in range(p)])
-        Delta.append(mixed(d, i, row0))
-        row0 += i
-    Delta[n - 1] = Delta[n - 1] + g[n - 1] * d_omega
-    tau = [sum((c[i] * e[i] * w[i][m] for i in range(n)), ca.SX(0)) for m in range(p)]
-    robust = [-k_s[i] * e[i] * Theta_hat[i] ** 2
-              / (k_s[i] * e[i] * ca.tanh(e[i] / delta[i]) * Theta_hat[i] + delta[i])
-              for i in range(n)]
-    th_hat = None
-    for b, kind in _adapted(law):
-        if kind == "theta":
-            th_hat = sym.signal(b.estimate)
-    err_terms = [-k[i] * c[i] * e[i] ** 2 for i in range(n)]
-    if spec.cross:
-        err_terms += [c[i] * g[i] * e[i] * e[i + 1] for i in range(n - 1)]
-    err_terms += [c[i] * e[i] * (Delta[i] + robust[i]) for i in range(n)]
-    err_terms += [-(th_hat[m] - th[m]) * tau[m] for m in range(p)]
-    err_terms.append(-c[n - 1] * g[n - 1] * e[n - 1] * eta_err)
-    out = [(err_dot - sum(err_terms, ca.SX(0)),
-            err_scale + sum((ca.fabs(tm) for tm in err_terms), ca.SX(0)))]
-
-    # the estimates: the design's unmodified laws L, the modification's s, b, ℓ
-    laws = {"theta": [sym.param(b.rate)[m] * tau[m] for b, kd in _adapted(law) if kd == "theta"
-                      for m in range(p)],
-            "bound": [sym.param(b.rate)[i] * c[i]
-                      * (e[i] * ca.tanh(e[i] / delta[i]) if i < spec.smooth_steps
-                         else ca.fabs(e[i]))
-                      for b, kd in _adapted(law) if kd == "bound" for i in range(n)],
-            "deadzone": [c[n - 1] * sym.param(b.rate)[j] * omega[j] * g[n - 1] * e[n - 1]
-                         for b, kd in _adapted(law) if kd == "deadzone" for j in range(q)]}
-    truth = {"theta": th, "bound": [Theta[i] for i in range(n)],
-             "deadzone": [eta[j] for j in range(q)]}
-    mod = spec.modification
-    if mod is not None:
-        _, gain, bias = (sym.signal(nm) for nm in mod)
-        ell, nominal = sym.param("leakage"), sym.param("adapt_nominal")
-    m = 0
-    for b, kind in _adapted(law):
-        est, rate = sym.signal(b.estimate), sym.param(b.rate)
-        for j in range(b.size):
-            err = est[j] - truth[kind][j]
-            rhs = laws[kind][j]
-            if mod is not None:
-                rhs = gain[m] * rhs - bias[m] - ell[m] * (est[j] - nominal[m])
-            proof = err * rhs / rate[j]
-            out.append((terms[m] - proof, ca.fabs(terms[m]) + ca.fabs(proof)))
-            m += 1
-
-    f = spec.filters
-    if f is not None:
-        om, ze, kf = sym.param(f.frequency), sym.param(f.damping), sym.param(f.gain)
-        xc, xcd = sym.state(f.output), sym.state(f.rate)
-        cmd = sym.signal(f.command)
-        filt_err = [s[xc[i]] - cmd[i] for i in range(n - 1)]
-        for i in range(n - 1):
-            W = (om[i] ** 2 * filt_err[i] ** 2 + s[xcd[i]] ** 2) / 2
-            W_dot = ca.jtimes(W, ts, tdot)
-            cmd_dot = ca.jtimes(cmd[i], ts, tdot)
-            cmd_mag = ca.mtimes(ca.fabs(ca.jacobian(cmd[i], ts)), ca.fabs(tdot))
-            proof = [-2 * ze[i] * om[i] * s[xcd[i]] ** 2, -om[i] ** 2 * filt_err[i] * cmd_dot]
-            mag = (om[i] ** 2 * ca.fabs(filt_err[i]) * (ca.fabs(ode[xc[i]]) + 2 * cmd_mag)
-                   + ca.fabs(s[xcd[i]] * ode[xcd[i]]))
-            out.append((W_dot - sum(proof, ca.SX(0)),
-                        mag + sum((ca.fabs(tm) for tm in proof), ca.SX(0))))
-        xi = sym.state(f.compensation)
-        drive = list(filt_err)
-        if f.last is not None:
-            drive.append(sym.signal(f.last[0])[0] - sym.signal(f.last[1])[0])
-        for i in range(len(xi)):
-            nxt = s[xi[i + 1]] if i + 1 < len(xi) else ca.SX(0)
-            proof = [-kf[i] * s[xi[i]] ** 2, g[i] * s[xi[i]] * nxt, g[i] * s[xi[i]] * drive[i]]
-            lhs = s[xi[i]] * ode[xi[i]]
-            out.append((lhs - sum(proof, ca.SX(0)),
-                        ca.fabs(lhs) + sum((ca.fabs(tm) for tm in proof), ca.SX(0))))
-    return out
 
 
 def _modification(sym, law, truth: dict) -> tuple:
@@ -473,11 +326,6 @@ def _modification(sym, law, truth: dict) -> tuple:
             m += 1
     total = sum(dead, ca.SX(0)) + sum(leak, ca.SX(0))
     return total, sum(dead, ca.SX(0)) + sum((ca.fabs(x) for x in leak), ca.SX(0))
-
-
-def _adapted(law) -> list:
-    """``(state block, what it estimates)`` of the adaptation states, in state order."""
-    return [(law.states[name], kind) for name, kind in law.certificate.truths]
 
 
 def prepare(loop: ClosedLoop, compiled: bool | None = None) -> None:
@@ -649,24 +497,11 @@ def _certify(loop: ClosedLoop, result: Result) -> Certificate:
     i58 = (1 + int(np.nanargmax(growth_58[1:]))) if np.isfinite(growth_58[1:]).any() else 0
     bounds_hold = ok57 and ok58
     # the identities: the loop that ran against the proof's V̇ before any bounding
-    identity_failures = []
-    with np.errstate(invalid="ignore"):
-        bad_id = ~(np.abs(id_res) <= id_tol)
-    names = _identity_names(loop)
-    for r in np.flatnonzero(bad_id.any(axis=1)):
-        cols = np.flatnonzero(bad_id[r])
-        jw = cols[np.argmax(np.abs(id_res[r, cols]) / np.maximum(id_tol[r, cols], 1e-300))]
-        identity_failures.append(
-            f"{names[r]} differs from the proof's by {id_res[r, jw]:.3g} (tolerance "
-            f"{id_tol[r, jw]:.3g}) at t = {time[jw]:.4g} s; first at t = {time[cols[0]]:.4g} s, "
-            f"at {cols.size} of {time.size} points")
+    identity_failures = judge(names := identity_names(loop), id_res, id_tol, time)
     identities_hold = not identity_failures
     # the slack of (57): δ's allowance Σ c δ/k_s against the loop's own decrease ZᵀΛZ
-    own = margin_57 - allowance
-    needs = own < -tol_57
-    with np.errstate(divide="ignore", invalid="ignore"):
-        share = float(np.clip(allowance[i57] / margin_57[i57], 0.0, 1.0)
-                      if margin_57[i57] > 0 else 1.0)
+    needs = margin_57 - allowance < -tol_57
+    share = float(min(allowance[i57] / margin_57[i57], 1.0) if margin_57[i57] > 0 else 1.0)
     ok = bounds_hold and identities_hold and not violations and result.success
     bound_failures = []
     if not finite:
