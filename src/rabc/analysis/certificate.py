@@ -298,7 +298,7 @@ def _symbolic(loop: ClosedLoop) -> ca.Function:
     gVz = ca.gradient(Vz, s)
     gV = ca.vertcat(*[ca.fabs(gVz[m]) + gV_abs[m] for m in range(s.numel())])
     ids = identities(loop, Theta, eta, ca.jtimes(Vz, ts, tdot), terms,
-                      sum((c[i] * ca.fabs(z[i]) * zdot_mag[i] for i in range(n)), ca.SX(0)))
+                      [c[i] * ca.fabs(z[i]) * zdot_mag[i] for i in range(n)])
     main = ca.vertcat(Vz, V_dot, bound, residual, scale, ZLZ, robust, gV,
                       *[r for r, _ in ids], *[m for _, m in ids])
     return ca.Function("cert_main", [t, s, P, Theta, eta], [main])

@@ -52,6 +52,8 @@ def identity_names(loop: ClosedLoop) -> list[str]:
     law, n = loop.law, loop.plant.system.n
     spec = law.certificate
     names = [f"the errors' part of V̇ (Σ c_i {spec.error}_i d{spec.error}_i/dt)"]
+    if not spec.cross:
+        names += [f"the error dynamics of step {i + 1} ({spec.error}{i + 1})" for i in range(n)]
     labels = {"theta": "the θ̂ law", "bound": "the Θ̂ law of step", "deadzone": "the η̂ law"}
     for b, kind in adapted(law):
         for j in range(b.size):
@@ -69,15 +71,18 @@ def identity_names(loop: ClosedLoop) -> list[str]:
 def identities(loop: ClosedLoop, Theta, eta, err_dot, terms: list, err_scale) -> list[tuple]:
     """The identities of the proof before any bounding, each as ``(AD − proof, scale)``.
 
-    The left-hand sides are derivatives along the loop that ran (``err_dot`` is ``Σ c_i e_i ė_i``
-    by forward AD, ``err_scale`` the magnitude of its terms, ``terms`` the adaptation terms
-    ``x̃_m ẋ_m / r_m`` of ``V̇``); the right-hand
-    sides are the proof's expressions, built from the design's description (its errors,
-    gains, robust term, regressors, laws) and the true plant, never from the law's code:
+    The left-hand sides are derivatives along the loop that ran (``err_dot`` is
+    ``Σ c_i e_i ė_i`` by forward AD, ``err_scale`` the magnitudes of its terms step by step,
+    ``terms`` the adaptation terms ``x̃_m ẋ_m / r_m`` of ``V̇``); the right-hand sides are the
+    proof's expressions, built from the design's description (its errors, gains, robust term,
+    regressors, laws) and the true plant, never from the law's code:
 
     - errors: ``Σ c_i e_i ė_i = −Σ k_i c_i e_i² [+ Σ c_i g_i e_i e_{i+1}] + Σ c_i e_i (Δ_i +
       α_si) − θ̃ᵀτ − c_n g_n e_n η̃ᵀ Aᵀω̂``, ``τ = Σ c_i e_i w_i``, ``w_i = φ_i − Σ_j
       ∂α_{i−1}/∂x_j φ_j``, ``α_si = −k_si e_i Θ̂_i²/(k_si e_i tanh(e_i/δ_i) Θ̂_i + δ_i)``;
+    - with cancelled cross terms, also each step's part: ``c_i e_i ė_i = c_i e_i (−k_i e_i
+      − (c_{i−1}/c_i) g_{i−1} e_{i−1} + g_i e_{i+1} + Δ_i + α_si − θ̃ᵀw_i)`` (at step n,
+      ``− g_n η̃ᵀAᵀω̂`` in place of ``g_n e_{n+1}``), so that a mismatch names its step;
     - each estimate: ``x̃_m ẋ_m / r_m = x̃_m (s_m L_m − b_m − ℓ_m (x̂_m − x̂⁰_m)) / r_m`` with
       the design's law ``L``: ``Γ τ``, ``γ_i c_i |e_i|`` (``e_i tanh(e_i/δ_i)`` on the smooth
       steps), ``c_n M Aᵀω̂ g_n e_n`` (``s = 1, b = ℓ = 0`` without modification);
@@ -131,7 +136,20 @@ def identities(loop: ClosedLoop, Theta, eta, err_dot, terms: list, err_scale) ->
     err_terms += [-(th_hat[m] - th[m]) * tau[m] for m in range(p)]
     err_terms.append(-c[n - 1] * g[n - 1] * e[n - 1] * eta_err)
     out = [(err_dot - sum(err_terms, ca.SX(0)),
-            err_scale + sum((ca.fabs(tm) for tm in err_terms), ca.SX(0)))]
+            sum(err_scale, ca.SX(0)) + sum((ca.fabs(tm) for tm in err_terms), ca.SX(0)))]
+    if not spec.cross:  # cancelled cross terms: the proof states each step's error dynamics
+        ts, tdot = ca.vertcat(t, s), ca.vertcat(1, ode)
+        for i in range(n):
+            step = [-k[i] * c[i] * e[i] ** 2, c[i] * e[i] * (Delta[i] + robust[i]),
+                    -c[i] * e[i] * sum(((th_hat[m] - th[m]) * w[i][m] for m in range(p)),
+                                       ca.SX(0))]
+            if i:
+                step.append(-c[i - 1] * g[i - 1] * e[i - 1] * e[i])
+            step.append(c[i] * g[i] * e[i] * e[i + 1] if i + 1 < n
+                        else -c[i] * g[i] * e[i] * eta_err)
+            lhs = ca.jtimes(c[i] * e[i] ** 2 / 2, ts, tdot)
+            out.append((lhs - sum(step, ca.SX(0)),
+                        err_scale[i] + sum((ca.fabs(tm) for tm in step), ca.SX(0))))
 
     # the estimates: the design's unmodified laws L, the modification's s, b, ℓ
     laws = {"theta": [sym.param(b.rate)[m] * tau[m] for b, kd in adapted(law) if kd == "theta"
