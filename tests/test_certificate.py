@@ -358,8 +358,8 @@ def certification_runs():
 def test_certification_cases_hold_with_every_identity(certification_runs, name):
     _, cert = certification_runs[name]
     assert cert.ok and cert.identities_hold, cert.message
-    # errors (and, for CF-RABC, each step's), θ̂, Θ̂, η̂, filters, ξ
-    expected = 1 + 2 + 3 + 2 + (3 + 2 + 2 if name == "cf_rabc" else 0)
+    # errors (and, for CF-RABC, each step's), θ̂, Θ̂, η̂, their projections, filters, ξ
+    expected = 1 + 2 + 3 + 2 + 7 + (3 + 2 + 2 if name == "cf_rabc" else 0)
     assert cert.identity_residual.shape == (expected, cert.time.size)
     assert np.all(np.abs(cert.identity_residual) <= cert.identity_tol)
     # the slack is reported in its two parts, and the loop decreases V_n by itself mostly

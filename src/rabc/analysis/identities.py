@@ -21,6 +21,7 @@ from __future__ import annotations
 import casadi as ca
 import numpy as np
 
+from ..model.projection import project
 from ..simulation.closedloop import ClosedLoop
 
 __all__ = ["adapted", "identities", "identity_names", "judge"]
@@ -59,6 +60,9 @@ def identity_names(loop: ClosedLoop) -> list[str]:
         for j in range(b.size):
             names.append(f"{labels[kind]} {j + 1}" if kind == "bound"
                          else f"{labels[kind]} [{j}] ({b.names[j]})")
+    for b, _ in adapted(law):
+        if b.box is not None:
+            names += [f"the projection of {b.estimate}[{j}] ({b.names[j]})" for j in range(b.size)]
     f = spec.filters
     if f is not None:
         for i in range(n - 1):
@@ -86,6 +90,7 @@ def identities(loop: ClosedLoop, Theta, eta, err_dot, terms: list, err_scale) ->
     - each estimate: ``x̃_m ẋ_m / r_m = x̃_m (s_m L_m − b_m − ℓ_m (x̂_m − x̂⁰_m)) / r_m`` with
       the design's law ``L``: ``Γ τ``, ``γ_i c_i |e_i|`` (``e_i tanh(e_i/δ_i)`` on the smooth
       steps), ``c_n M Aᵀω̂ g_n e_n`` (``s = 1, b = ℓ = 0`` without modification);
+    - each projected estimate: ``x̂_m = π_m(raw state)`` with its box (§4);
     - each command filter, on ``W_i = (ω_i² ẽ_i² + ẋ_{i+1,c}²)/2``, ``ẽ_i = x_{i+1,c} − α_i⁰``:
       ``Ẇ_i = −2ζ_i ω_i ẋ_{i+1,c}² − ω_i² ẽ_i α̇_i⁰``;
     - each compensating signal, on ``ξ_i²/2``: ``ξ_i ξ̇_i = ξ_i (−k_i ξ_i + g_i ξ_{i+1} +
@@ -177,6 +182,17 @@ def identities(loop: ClosedLoop, Theta, eta, err_dot, terms: list, err_scale) ->
             proof = err * rhs / rate[j]
             out.append((terms[m] - proof, ca.fabs(terms[m]) + ca.fabs(proof)))
             m += 1
+
+    # each projected estimate is the projection π of its raw state into its box (§4), which
+    # the projection integrals of V assume
+    for b, _ in adapted(law):
+        if b.box is None:
+            continue
+        est, (lo, hi, wd) = sym.signal(b.estimate), (sym.param(nm) for nm in b.box)
+        for j, idx in enumerate(sym.state(b.name)):
+            proj = project(s[idx], lo[j], hi[j], wd[j], spec.projection_order)
+            out.append((est[j] - proj, ca.fabs(est[j]) + ca.fabs(proj) + ca.fabs(lo[j])
+                        + ca.fabs(hi[j]) + wd[j]))  # the magnitudes π is computed from
 
     f = spec.filters
     if f is not None:
