@@ -69,6 +69,8 @@ from ..simulation.buffers import GridFunction, block
 from ..simulation.closedloop import ClosedLoop
 from ..simulation.metrics import CertificateMetrics
 from ..simulation.result import Result
+from .identities import adapted as _adapted
+from .identities import identities, identity_names, judge
 
 __all__ = ["INTEGRATOR_SAFETY", "ROUNDING_TOLERANCE", "Certificate", "certify", "prepare"]
 
@@ -136,6 +138,19 @@ class Certificate:
         without one.
     rounding_tolerance : float
         The relative tolerance of (57), :data:`ROUNDING_TOLERANCE`.
+    identities_hold : bool
+        Each part of ``V̇`` from the loop that ran equals the proof's expression before any
+        bounding (:mod:`rabc.analysis.identities`): the law implements the design.
+    identity_failures, identity_names : list of str
+        Which identity fails, where and by how much; what each row below checks.
+    identity_residual, identity_tol : ndarray (m, N)
+        AD minus the proof's expression, and its rounding tolerance, per identity.
+    allowance_57, decrease_57 : ndarray (N)
+        The slack of (57) in two parts: δ's allowance ``Σ c_i δ_i/k_si``, the loop's own
+        decrease ``ZᵀΛZ``.
+    allowance_share, allowance_needed : float
+        The share of the worst margin of (57) that is the allowance; the fraction of the grid
+        where ``V̇ > −ZᵀΛZ + residual`` (where (57) holds only by the allowance).
     """
 
     applies: bool
@@ -168,6 +183,15 @@ class Certificate:
     lambda_min: float = float("nan")
     ultimate_bound: float = float("nan")
     rounding_tolerance: float = ROUNDING_TOLERANCE
+    identities_hold: bool = False
+    identity_failures: list = field(default_factory=list)
+    identity_names: list = field(default_factory=list)
+    identity_residual: np.ndarray = field(default_factory=lambda: np.zeros((0, 0)))
+    identity_tol: np.ndarray = field(default_factory=lambda: np.zeros((0, 0)))
+    allowance_57: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    decrease_57: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    allowance_share: float = float("nan")
+    allowance_needed: float = float("nan")
 
     def metrics(self) -> CertificateMetrics:
         """The certificate's columns of ``metrics.csv`` (empty cells where none applies)."""
@@ -273,7 +297,10 @@ def _symbolic(loop: ClosedLoop) -> ca.Function:
     # |∂V/∂s| for the integrator tolerance of (58)
     gVz = ca.gradient(Vz, s)
     gV = ca.vertcat(*[ca.fabs(gVz[m]) + gV_abs[m] for m in range(s.numel())])
-    main = ca.vertcat(Vz, V_dot, bound, residual, scale, ZLZ, gV)
+    ids = identities(loop, Theta, eta, ca.jtimes(Vz, ts, tdot), terms,
+                      [c[i] * ca.fabs(z[i]) * zdot_mag[i] for i in range(n)])
+    main = ca.vertcat(Vz, V_dot, bound, residual, scale, ZLZ, robust, gV,
+                      *[r for r, _ in ids], *[m for _, m in ids])
     return ca.Function("cert_main", [t, s, P, Theta, eta], [main])
 
 
@@ -299,11 +326,6 @@ def _modification(sym, law, truth: dict) -> tuple:
             m += 1
     total = sum(dead, ca.SX(0)) + sum(leak, ca.SX(0))
     return total, sum(dead, ca.SX(0)) + sum((ca.fabs(x) for x in leak), ca.SX(0))
-
-
-def _adapted(law) -> list:
-    """``(state block, what it estimates)`` of the adaptation states, in state order."""
-    return [(law.states[name], kind) for name, kind in law.certificate.truths]
 
 
 def prepare(loop: ClosedLoop, compiled: bool | None = None) -> None:
@@ -422,8 +444,12 @@ def _certify(loop: ClosedLoop, result: Result) -> Certificate:
         violations.append(gc.message())
 
     out = fns.main(time, S, P, Theta, eta)
-    Vz, V_dot, bound, residual, scale, ZLZ = out[:6]
-    gV_abs = out[6:]
+    Vz, V_dot, bound, residual, scale, ZLZ, allowance = out[:7]
+    ns = S.shape[0]
+    gV_abs = out[7:7 + ns]
+    rest = out[7 + ns:]
+    nid = rest.shape[0] // 2
+    id_res, id_tol = rest[:nid], ROUNDING_TOLERANCE * rest[nid:]
 
     # V_n (54): the projection integrals (22), (26) and the dead-zone term, vectorised
     truths = {"theta": th, "bound": Theta, "deadzone": eta}
@@ -470,7 +496,13 @@ def _certify(loop: ClosedLoop, result: Result) -> Certificate:
     growth_58[:1] = np.nan
     i58 = (1 + int(np.nanargmax(growth_58[1:]))) if np.isfinite(growth_58[1:]).any() else 0
     bounds_hold = ok57 and ok58
-    ok = bounds_hold and not violations and result.success
+    # the identities: the loop that ran against the proof's V̇ before any bounding
+    identity_failures = judge(names := identity_names(loop), id_res, id_tol, time)
+    identities_hold = not identity_failures
+    # the slack of (57): δ's allowance Σ c δ/k_s against the loop's own decrease ZᵀΛZ
+    needs = margin_57 - allowance < -tol_57
+    share = float(min(allowance[i57] / margin_57[i57], 1.0) if margin_57[i57] > 0 else 1.0)
+    ok = bounds_hold and identities_hold and not violations and result.success
     bound_failures = []
     if not finite:
         bound_failures.append("V or V̇ is not finite")
@@ -486,10 +518,15 @@ def _certify(loop: ClosedLoop, result: Result) -> Certificate:
                               f"{time[bad[0]]:.4g} s")
     if ok:
         message = (f"{spec.theorem} holds along the run: worst margin of (57) {margin_57[i57]:.3g} "
-                   f"at t = {time[i57]:.4g} s; V_n used at most {growth_58[i58]:.3g} of the "
-                   f"growth (58) allows (at t = {time[i58]:.4g} s)")
+                   f"at t = {time[i57]:.4g} s ({share:.0%} of it δ's allowance; the loop "
+                   f"decreases V_n by itself at {1 - needs.mean():.0%} of the points); V_n used "
+                   f"at most {growth_58[i58]:.3g} of the growth (58) allows (at t = "
+                   f"{time[i58]:.4g} s)")
     else:
-        why = list(bound_failures)
+        why = []
+        if identity_failures:
+            why.append("the law does not implement the design: " + "; ".join(identity_failures))
+        why += bound_failures
         if not result.success:
             why.append(f"the run stopped early ({result.message})")
         if violations:
@@ -505,6 +542,10 @@ def _certify(loop: ClosedLoop, result: Result) -> Certificate:
         growth_58=growth_58, peak_growth_58=float(growth_58[i58]),
         peak_time_58=float(time[i58]),
         lambda_min=gc.lambda_min, ultimate_bound=ultimate,
+        identities_hold=identities_hold, identity_failures=identity_failures,
+        identity_names=names, identity_residual=id_res, identity_tol=id_tol,
+        allowance_57=allowance, decrease_57=ZLZ, allowance_share=share,
+        allowance_needed=float(needs.mean()),
     )
 
 
