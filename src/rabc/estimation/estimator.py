@@ -117,7 +117,7 @@ def nominal_rhs(system: StrictFeedbackSystem, x, t, v, theta_hat, theta_d_hat) -
     return ca.vertcat(*map(ca.SX, rows))
 
 
-def rk4(rhs, x, t, h: float, steps: int):
+def rk4(rhs, x: ca.SX, t: ca.SX, h: float, steps: int) -> ca.SX:
     """``steps`` classical Runge–Kutta steps of ``ẋ = rhs(x, t)`` over ``h`` (symbolic)."""
     dt = h / steps
     for k in range(steps):

@@ -137,10 +137,6 @@ class Measurement:
         """Whether every state is measured."""
         return sorted(self.indices(state_names)) == list(range(len(state_names)))
 
-    def as_dict(self) -> dict:
-        return {"outputs": list(self.outputs), "noise": list(self.noise),
-                "quantisation": list(self.quantisation)}
-
 
 @dataclass(frozen=True)
 class EstimatorOptions:
