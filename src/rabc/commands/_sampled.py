@@ -38,6 +38,8 @@ def add_sampled_arguments(parser: argparse.ArgumentParser) -> None:
                    help="quantisation step of the measured states")
     g.add_argument("--saturation", type=float, metavar="VMAX", default=None,
                    help="actuator limit |v| <= VMAX")
+    g.add_argument("--rate-limit", type=float, metavar="RATE", default=None,
+                   help="actuator slew limit |v_k - v_(k-1)| <= RATE Ts (RATE per second)")
     g.add_argument("--delay", action="store_true", help="one-sample computation delay")
     g.add_argument("--seed", type=int, default=None, help="seed of the noise (default 0)")
     g.add_argument("--truncate", action="store_true",
@@ -46,7 +48,8 @@ def add_sampled_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 _FLAGS = {"Ts": "--sample-time", "noise": "--noise", "quantisation": "--quantisation",
-          "saturation": "--saturation", "seed": "--seed", "method": "--method"}
+          "saturation": "--saturation", "rate_limit": "--rate-limit", "seed": "--seed",
+          "method": "--method"}
 
 
 def sampled_options(args: argparse.Namespace) -> SampledOptions | None:
@@ -57,7 +60,9 @@ def sampled_options(args: argparse.Namespace) -> SampledOptions | None:
     """
     Ts = getattr(args, "sample_time", None)
     given = [flag for flag, val in (("--noise", args.noise), ("--quantisation", args.quantisation),
-                                    ("--saturation", args.saturation), ("--method", args.method),
+                                    ("--saturation", args.saturation),
+                                    ("--rate-limit", getattr(args, "rate_limit", None)),
+                                    ("--method", args.method),
                                     ("--seed", args.seed))
              if val is not None]
     given += [flag for flag, val in (("--delay", args.delay), ("--truncate", args.truncate))
@@ -68,7 +73,8 @@ def sampled_options(args: argparse.Namespace) -> SampledOptions | None:
         return None
     values = {"Ts": Ts, "delay": bool(args.delay),
               "truncate": bool(args.truncate), "noise": args.noise,
-              "quantisation": args.quantisation, "saturation": args.saturation}
+              "quantisation": args.quantisation, "saturation": args.saturation,
+              "rate_limit": getattr(args, "rate_limit", None)}
     values.update({k: v for k, v in (("method", args.method), ("seed", args.seed))
                    if v is not None})
     try:

@@ -63,7 +63,8 @@ def describe(scenario, law, reference=None) -> list[str]:
                f"{s.plant_integrator}")
         extras = [f"{k} {v:g}" if isinstance(v, float) else f"{k} {v}"
                   for k, v in (("noise", s.noise), ("quantisation", s.quantisation),
-                               ("saturation |v| <=", s.saturation)) if v is not None]
+                               ("saturation |v| <=", s.saturation),
+                               ("rate limit |dv/dt| <=", s.rate_limit)) if v is not None]
         run += "".join(f", {e}" for e in extras) + (", one-sample delay" if s.delay else "")
     lines.append(f"rabc simulate: {run}; writes to {default_out(scenario, s)}")
     lines += ["sizes the controller uses (unit; where each comes from):",

@@ -18,6 +18,8 @@ estimates of ``known_slopes`` and ``symmetric`` are projected into the box of th
 bounds; without ``br_max`` and ``bl_min`` the bounds default to twice the wider of the file's
 breakpoints, ``br_max = -bl_min = 2 max(br, -bl)`` (``symmetric``: ``b <= min(br_max,
 -bl_min)``). ``all_unknown`` has its box from ``m_min``, ``m_max`` and ``b_max`` already.
+A sampled scenario (``sample_time`` set) boxes the dead-zone estimates even without the
+table, with the default bounds; a continuous one without it keeps the paper's law.
 """
 
 from __future__ import annotations
@@ -25,7 +27,7 @@ from __future__ import annotations
 from ..design.adaptation import THETA_LAWS, Adaptation
 from .locations import isnum
 
-__all__ = ["ADAPTATION_KEYS", "deadzone_box", "parse", "spec"]
+__all__ = ["ADAPTATION_KEYS", "deadzone_box", "default_bounds", "parse", "spec"]
 
 ADAPTATION_KEYS = ("deadband", "leakage", "Theta_law", "br_max", "bl_min")
 
@@ -55,7 +57,7 @@ def parse(C, ctl: dict, n: int, deadzone: dict) -> dict | None:
     if len(given) == 1:
         raise C.err(path, f"{given[0]} needs {'bl_min' if given[0] == 'br_max' else 'br_max'}"
                           " too (the declared bounds of the dead band)")
-    wide = 2.0 * max(deadzone["br"], -deadzone["bl"])
+    wide, _ = default_bounds(deadzone)
     out["br_max"] = (C.number(raw["br_max"], path + ("br_max",), lo=0) if given else wide)
     out["bl_min"] = (C.number(raw["bl_min"], path + ("bl_min",), hi=0) if given else -wide)
     return out
@@ -70,11 +72,22 @@ def spec(sc) -> Adaptation:
     return Adaptation(deadband=a["deadband"], leakage=a["leakage"], Theta_law=a["Theta_law"])
 
 
+def default_bounds(deadzone: dict) -> tuple[float, float]:
+    """The declared bounds of the dead band a file leaves unset: ``br_max = -bl_min =
+    2 max(br, -bl)``."""
+    wide = 2.0 * max(deadzone["br"], -deadzone["bl"])
+    return wide, -wide
+
+
 def deadzone_box(sc) -> dict:
-    """Keyword arguments of the dead-zone model's box (empty without the table)."""
+    """Keyword arguments of the dead-zone model's box: from the table, or, for a sampled
+    scenario without it, the default bounds (:func:`default_bounds`); empty for a continuous
+    scenario without the table (the paper's unprojected law)."""
     a, model = sc.adaptation, sc.deadzone["model"]
-    if a is None or model == "all_unknown":
+    if model == "all_unknown" or (a is None and sc.sampled is None):
         return {}
+    br_max, bl_min = (a["br_max"], a["bl_min"]) if a is not None else default_bounds(
+        sc.deadzone)
     if model == "symmetric":
-        return {"b_max": min(a["br_max"], -a["bl_min"])}
-    return {"br_max": a["br_max"], "bl_min": a["bl_min"]}
+        return {"b_max": min(br_max, -bl_min)}
+    return {"br_max": br_max, "bl_min": bl_min}

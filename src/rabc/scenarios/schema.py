@@ -67,6 +67,7 @@ from . import adaptation as _adaptation
 from . import builder
 from . import expr as _expr
 from . import reference as _reference
+from .boxes import check_boxes
 from .deadzone import parse_deadzone
 from .initial import check_initial_values
 from .locations import (
@@ -98,8 +99,8 @@ THETA_KEYS = ("true", "min", "max", "phi")
 SIMULATION_KEYS = ("t_final", "dt", "rtol", "atol", "max_steps", "state_bound",
                    "timeout")
 #: ``[simulation]`` keys of a sampled-data run (a digital controller on the continuous plant)
-SAMPLED_KEYS = ("sample_time", "method", "noise", "quantisation", "saturation", "delay",
-                "noise_seed", "plant_integrator")
+SAMPLED_KEYS = ("sample_time", "method", "noise", "quantisation", "saturation", "rate_limit",
+                "delay", "noise_seed", "plant_integrator")
 #: plant inputs of a built loop that a constant may not be named after
 _RESERVED = {"t", "theta", "mr", "ml", "br", "bl"}
 _FILE_NAME = re.compile(r"[A-Za-z0-9_-][A-Za-z0-9_.-]{0,99}\Z")
@@ -174,6 +175,7 @@ class Scenario:
         check_initial_values(self)
         self._parse_controller()
         self._parse_simulation()
+        check_boxes(self)
         met = C.table(d, ("metrics",), ("windows",))
         self.windows = self._windows(met.get("windows", []), ("metrics", "windows"))
         self.acceptance = parse_acceptance(C, d.get("acceptance"), self.t_final)
@@ -226,9 +228,9 @@ class Scenario:
             if k in sim:
                 vals = C.numbers(sim[k], path + (k,), n, lo=lo, lo_open=open_)
                 v[k] = vals[0] if len(set(vals)) == 1 else tuple(vals)
-        if "saturation" in sim:
-            v["saturation"] = C.number(sim["saturation"], path + ("saturation",), lo=0,
-                                       lo_open=True)
+        for k in ("saturation", "rate_limit"):
+            if k in sim:
+                v[k] = C.number(sim[k], path + (k,), lo=0, lo_open=True)
         if "delay" in sim:
             v["delay"] = C.boolean(sim["delay"], path + ("delay",))
         if "noise_seed" in sim:

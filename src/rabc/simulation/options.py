@@ -197,6 +197,11 @@ class SampledOptions(_Options):
         Quantisation step of each measured state (> 0), applied after the noise.
     saturation : float, optional
         Actuator limit ``v_max > 0``: the plant receives ``clip(v, −v_max, v_max)``.
+    rate_limit : float, optional
+        Actuator slew limit ``r > 0`` in units of ``v`` per second: the command the plant
+        receives moves by at most ``r Ts`` from one sample to the next,
+        ``|v_k − v_{k−1}| ≤ r Ts`` (``v_{−1} = 0``), applied before the saturation and, like
+        it, at the plant's input only (the controller's states see the command it computed).
     delay : bool
         One-sample computation delay.
     seed : int or None
@@ -231,6 +236,7 @@ class SampledOptions(_Options):
     noise: float | tuple[float, ...] | None = None
     quantisation: float | tuple[float, ...] | None = None
     saturation: float | None = None
+    rate_limit: float | None = None
     delay: bool = False
     seed: int | None = 0
     truncate: bool = False
@@ -268,6 +274,8 @@ class SampledOptions(_Options):
             set_(self, "quantisation", float(arr[0]) if arr.size == 1 else tuple(arr.tolist()))
         if self.saturation is not None:
             set_(self, "saturation", V.positive("saturation", self.saturation))
+        if self.rate_limit is not None:
+            set_(self, "rate_limit", V.positive("rate_limit", self.rate_limit))
         if self.seed is not None:
             set_(self, "seed", V.integer("seed", self.seed, lo=0))
         for nm in ("substeps", "rk_steps", "max_steps"):
@@ -305,6 +313,8 @@ class SampledOptions(_Options):
             parts.append(f"quantisation {_g(self.quantisation)}")
         if self.saturation is not None:
             parts.append(f"|v| ≤ {self.saturation:g}")
+        if self.rate_limit is not None:
+            parts.append(f"|dv/dt| ≤ {self.rate_limit:g}/s")
         if self.delay:
             parts.append("one-sample delay")
         if len(parts) == 2:

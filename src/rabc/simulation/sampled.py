@@ -10,6 +10,7 @@ seeded:
 - Gaussian measurement noise on ``x`` (standard deviation per state),
 - quantisation of the measured ``x`` (round to the nearest multiple of a step),
 - actuator saturation ``|v| ≤ v_max``,
+- an actuator rate limit ``|v_k − v_{k−1}| ≤ r Ts`` (slew ``r`` per second),
 - a one-sample computation delay (``v_k`` is applied over ``[t_{k+1}, t_{k+2})``; the command
   before the first one arrives is 0).
 
@@ -57,7 +58,7 @@ _ENGINES: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()
 #: part of the Function's cache key (:func:`_key`), a field added later included.
 NOT_IN_PERIOD = frozenset({"noise", "seed", "truncate", "state_bound", "timeout"})
 #: Settings whose values are inputs of the period Function but whose presence shapes it.
-PRESENCE_IN_PERIOD = frozenset({"quantisation", "saturation"})
+PRESENCE_IN_PERIOD = frozenset({"quantisation", "saturation", "rate_limit"})
 #: Mapped Functions over a grid size kept per loop (the last few sizes).
 _MAPS_KEPT = 4
 
@@ -136,18 +137,21 @@ class _Engine:
         npp, npc = self.pp.size, self.law.params.size
         F = self.plant_integrator(o)
         step = self.step(o.discretisation)
-        s = ca.MX.sym("s", n + nxi + 1)        # [x; ξ; command waiting to be applied]
+        # [x; ξ; command waiting to be applied; command applied over the last period]
+        s = ca.MX.sym("s", n + nxi + 2)
         w = ca.MX.sym("w", 1 + n)              # [t_k; noise_k]
-        c = ca.MX.sym("c", npp + npc + n + 1)  # [plant values; controller p; q; v_max]
-        x, xi, v_wait = s[:n], s[n:n + nxi], s[n + nxi]
+        c = ca.MX.sym("c", npp + npc + n + 2)  # [plant values; controller p; q; v_max; r]
+        x, xi, v_wait, v_last = s[:n], s[n:n + nxi], s[n + nxi], s[n + nxi + 1]
         t = w[0]
         pp, pc = c[:npp], c[npp:npp + npc]
-        q, v_max = c[npp + npc:npp + npc + n], c[npp + npc + n]
+        q, v_max, rate = c[npp + npc:npp + npc + n], c[npp + npc + n], c[npp + npc + n + 1]
         x_meas = x + w[1:]
         if o.quantisation is not None:
             x_meas = q * ca.floor(x_meas / q + 0.5)
         v_cmd, xi_next, sig = step(t, x_meas, xi, pc, o.Ts)
         v_app = v_wait if o.delay else v_cmd
+        if o.rate_limit is not None:  # the slew limit, then the magnitude limit
+            v_app = ca.fmin(ca.fmax(v_app, v_last - rate * o.Ts), v_last + rate * o.Ts)
         if o.saturation is not None:
             v_app = ca.fmin(ca.fmax(v_app, -v_max), v_max)
         if o.plant_integrator == "cvodes":
@@ -158,7 +162,7 @@ class _Engine:
                 xj = F(x0=xj, p=ca.vertcat(t + j * h, v_app, pp))["xf"]
                 cols.append(xj)
             xs = ca.horzcat(*cols)
-        s_next = ca.vertcat(xs[:, -1], xi_next, v_cmd)
+        s_next = ca.vertcat(xs[:, -1], xi_next, v_cmd, v_app)
         y = ca.vertcat(x_meas, v_cmd, v_app, ca.vec(xs), sig)
         G = ca.Function("sampled_period", [s, w, c], [s_next, y])
         if o.plant_integrator == "rk4":  # all SX: compiled where a compiler is found
@@ -233,18 +237,20 @@ def simulate_sampled(loop, t_final: float = T_FINAL, *, params: ParamValues | No
         Overrides by name, initial plant and controller states (as in :func:`rabc.simulate`).
     options : SampledOptions, optional
         Settings of the run; keyword arguments (``Ts``, ``method``, ``noise``,
-        ``quantisation``, ``saturation``, ``delay``, ``seed``, …) override them one by one.
+        ``quantisation``, ``saturation``, ``rate_limit``, ``delay``, ``seed``, …) override
+        them one by one.
 
     Returns
     -------
     Result
         Signals on the grid ``t_k + j Ts/substeps``, named as in the continuous run where the
         meaning is the same: ``x1 …`` (true plant state), ``yd …``, ``v`` (the command the plant
-        receives, after delay and saturation), ``u``, ``d1 …``, ``z1`` (true tracking error
-        ``x1 − y_d``), the controller's signals and states (held between samples; computed
-        from the measurement), and ``x1_meas …``, ``v_cmd`` (the controller's output),
-        ``z1_meas`` (the controller's own ``z1``). ``extra["samples"]`` holds the sequence at
-        the sample instants: ``t``, ``x_meas`` (N, n), ``v_cmd`` (N), ``xi`` (N + 1, n_xi).
+        receives, after delay, rate limit and saturation), ``u``, ``d1 …``, ``z1`` (true
+        tracking error ``x1 − y_d``), the controller's signals and states (held between
+        samples; computed from the measurement), and ``x1_meas …``, ``v_cmd`` (the
+        controller's output), ``z1_meas`` (the controller's own ``z1``). ``extra["samples"]``
+        holds the sequence at the sample instants: ``t``, ``x_meas`` (N, n), ``v_cmd`` (N),
+        ``xi`` (N + 1, n_xi).
 
     Examples
     --------
@@ -259,14 +265,15 @@ def simulate_sampled(loop, t_final: float = T_FINAL, *, params: ParamValues | No
     std = np.zeros(n) if o.noise is None else V.vector("noise", o.noise, n)
     q = np.ones(n) if o.quantisation is None else V.vector("quantisation", o.quantisation, n)
     v_max = 1.0 if o.saturation is None else o.saturation
+    rate = 1.0 if o.rate_limit is None else o.rate_limit
     N = _samples(o.Ts, t_final, o.truncate)
 
     eng = _engine(loop)
     P = loop.pack(params)
     npp = loop.plant.params.size
     pp, pc = P[:npp], P[npp:]
-    c = np.concatenate([pp, pc, q, [v_max]])
-    s0 = np.concatenate([loop.initial_state(x0, xi0, P), [0.0]])
+    c = np.concatenate([pp, pc, q, [v_max, rate]])
+    s0 = np.concatenate([loop.initial_state(x0, xi0, P), [0.0, 0.0]])
     rng = np.random.default_rng(o.seed)
     noise_k = (rng.standard_normal((n, N)) * std[:, None] if o.noise is not None
                else np.zeros((n, N)))

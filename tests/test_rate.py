@@ -1,0 +1,102 @@
+"""The sampled loop at a board's rate: boxed estimates, the rate limit, and their refusals."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from edits import edit
+
+import rabc
+from rabc.scenarios import ScenarioError, loads, packaged
+from rabc.study import example2
+
+
+def example2_text(t_final: float = 2.0) -> str:
+    return edit(packaged("example2").read_text(), "t_final = 80.0", f"t_final = {t_final}")
+
+
+SAMPLED = ("t_final = 2.0", "t_final = 2.0\nsample_time = 0.01")
+
+
+# -- every estimate boxed ------------------------------------------------------------------
+def test_a_sampled_file_boxes_the_deadzone_estimates_without_the_adaptation_table():
+    cont = loads(example2_text(), "c.toml").deadzone_model()
+    samp = loads(edit(example2_text(), *SAMPLED), "s.toml").deadzone_model()
+    assert cont.eta_min is None  # the paper's law, unprojected
+    # the default bounds br_max = -bl_min = 2 max(br, -bl) = 10, times the known slopes 1
+    assert samp.eta_min.tolist() == [0.0, -10.0] and samp.eta_max.tolist() == [10.0, 0.0]
+
+
+def test_unset_eta_widths_follow_the_default_box():
+    text = edit(edit(example2_text(), *SAMPLED), "width_eta = 0.1\n", "")
+    law = loads(text, "s.toml").law()
+    assert np.allclose(law.params.defaults["width_eta"], [0.1, 0.1])  # 1 % of 10
+
+
+def test_the_estimates_stay_in_their_default_box_in_a_sampled_run():
+    # noise drives the unboxed estimates to 65 and -62 over this run (true: 5 and -3)
+    text = edit(edit(example2_text(20.0), "t_final = 20.0",
+                     "t_final = 20.0\nsample_time = 0.001\nnoise = 1e-3"),
+                "width_eta = 0.1\n", "")
+    res = loads(text, "s.toml").simulate().result
+    assert res.success
+    for j, (lo, hi) in enumerate(((0.0, 10.0), (-10.0, 0.0))):
+        e = res[f"eta_hat[{j}]"]
+        assert lo - 0.1 <= e.min() and e.max() <= hi + 0.1  # the box and its 1 % width
+
+
+@pytest.mark.parametrize("old, new, where", [
+    ("true = 3.0", "true = 12.0", r"plant\.theta\.sigma\.true: .*outside the box"),
+    ("model = \"known_slopes\"                  # unknown eta = [m_r b_r, m_l b_l]",
+     "model = \"known_slopes\"\n[controller.adaptation]\nbr_max = 4.0\nbl_min = -6.0",
+     r"controller\.adaptation\.br_max: br_max = 4 is below br = 5"),
+    ("width_theta = 0.1 ", "width_theta = 10.0 ",
+     r"controller\.width_theta: width_theta\[0\] = 10 is not below the span 10"),
+    ("width_Theta = 0.1 ", "width_Theta = 70.0 ", r"controller\.width_Theta: "),
+])
+def test_a_box_that_excludes_the_value_or_a_width_as_wide_as_its_box_is_refused(old, new, where):
+    text = example2_text()
+    if "adaptation" in new:  # the table goes under [controller]
+        text = edit(text, old, "model = \"known_slopes\"")
+        text = edit(text, "width_eta = 0.1\n",
+                    "width_eta = 0.1\n[controller.adaptation]\nbr_max = 4.0\nbl_min = -6.0\n")
+    else:
+        text = edit(text, old, new)
+    with pytest.raises(ScenarioError, match=where):
+        loads(text, "bad.toml")
+
+
+def test_a_width_eta_as_wide_as_the_default_box_is_refused():
+    text = edit(edit(example2_text(), *SAMPLED), "width_eta = 0.1", "width_eta = 10.0")
+    with pytest.raises(ScenarioError, match=r"controller\.width_eta: width_eta\[0\] = 10"):
+        loads(text, "bad.toml")
+
+
+# -- the rate limit ------------------------------------------------------------------------
+def test_the_rate_limit_bounds_every_step_of_the_applied_command():
+    loop = example2.loop("rabc")
+    Ts, rate = 1e-2, 20.0
+    free = rabc.simulate_sampled(loop, 5.0, Ts=Ts)
+    lim = rabc.simulate_sampled(loop, 5.0, Ts=Ts, rate_limit=rate, saturation=8.0)
+    steps = lambda r: np.abs(np.diff(np.concatenate([[0.0], r["v"][:-1]])))  # noqa: E731
+    assert steps(free).max() > 5 * rate * Ts  # the premise: the free command steps further
+    assert lim.success and steps(lim).max() <= rate * Ts * (1 + 1e-12)
+    assert np.abs(lim["v"]).max() <= 8.0
+    # the controller's own output is not limited: the limit acts at the plant's input
+    assert np.abs(np.diff(lim["v_cmd"][:-1])).max() > rate * Ts
+
+
+@pytest.mark.parametrize("value", [0.0, -1.0])
+def test_a_rate_limit_not_above_zero_is_refused_by_name(value):
+    with pytest.raises(ValueError, match="rate_limit"):
+        rabc.SampledOptions(Ts=1e-2, rate_limit=value)
+    text = edit(example2_text(), *SAMPLED)
+    text = edit(text, "sample_time = 0.01", f"sample_time = 0.01\nrate_limit = {value}")
+    with pytest.raises(ScenarioError, match=r"simulation\.rate_limit: must be > 0"):
+        loads(text, "bad.toml")
+
+
+def test_rate_limit_needs_a_sample_time():
+    text = edit(example2_text(), "t_final = 2.0", "t_final = 2.0\nrate_limit = 5.0")
+    with pytest.raises(ScenarioError, match=r"simulation\.rate_limit: needs sample_time"):
+        loads(text, "bad.toml")
