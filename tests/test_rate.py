@@ -7,7 +7,10 @@ import pytest
 from edits import edit
 
 import rabc
+from rabc.analysis.health import health_warnings
+from rabc.model.deadzone import smooth_inverse
 from rabc.scenarios import ScenarioError, loads, packaged
+from rabc.simulation.metrics import metric_values
 from rabc.study import example2
 
 
@@ -100,3 +103,62 @@ def test_rate_limit_needs_a_sample_time():
     text = edit(example2_text(), "t_final = 2.0", "t_final = 2.0\nrate_limit = 5.0")
     with pytest.raises(ScenarioError, match=r"simulation\.rate_limit: needs sample_time"):
         loads(text, "bad.toml")
+
+
+# -- the dead-zone inverse under noise ----------------------------------------------------------
+def _reversals(v: np.ndarray) -> int:
+    nz = np.sign(v[v != 0])
+    return int(np.count_nonzero(nz[1:] != nz[:-1]))
+
+
+def _paper_inverse(res, eps: float) -> np.ndarray:
+    th = np.array([res[f"theta_d_hat[{k}]"][:-1] for k in range(4)])
+    return np.array([float(smooth_inverse(u, th[:, i], eps))
+                     for i, u in enumerate(res["u_d"][:-1])])
+
+
+def test_without_noise_the_sampled_command_is_the_papers_inverse():
+    loop = example2.loop("rabc")
+    res = rabc.simulate_sampled(loop, 2.0, Ts=1e-3)
+    eps = float(loop.law.params.defaults["eps"][0])
+    assert np.allclose(res["v_cmd"][:-1], _paper_inverse(res, eps), rtol=1e-12, atol=1e-12)
+
+
+def test_with_noise_the_inverse_widens_and_hunts_less():
+    loop = example2.loop("rabc")
+    kw = dict(Ts=1e-3, noise=1e-4, saturation=20.0, plant_integrator="rk4", seed=1)
+    paper = rabc.simulate_sampled(loop, 5.0, inverse_width=0.0, **kw)
+    wide = rabc.simulate_sampled(loop, 5.0, **kw)
+    eps = float(loop.law.params.defaults["eps"][0])
+    assert np.allclose(paper["v_cmd"][:-1], _paper_inverse(paper, eps), rtol=1e-12,
+                       atol=1e-12)
+    assert not np.allclose(wide["v_cmd"][:-1], _paper_inverse(wide, eps))
+    assert paper.success and wide.success
+    assert _reversals(wide.extra["samples"]["v_cmd"]) < 0.5 * _reversals(
+        paper.extra["samples"]["v_cmd"])
+
+
+def test_a_negative_inverse_width_is_refused_by_name():
+    with pytest.raises(ValueError, match="inverse_width"):
+        rabc.SampledOptions(Ts=1e-2, inverse_width=-1.0)
+
+
+# -- adaptation never silently frozen -------------------------------------------------------------
+def test_a_gate_that_never_opened_says_what_would_open_it():
+    text = edit(example2_text(), *SAMPLED)
+    text = edit(text, "width_eta = 0.1\n", "width_eta = 0.1\n[controller.adaptation]\n"
+                                           "deadband = 5.0\n")
+    sc = loads(edit(text, "sample_time = 0.01", "sample_time = 0.001"), "frozen.toml")
+    res = sc.simulate().result
+    vals = metric_values(res)
+    assert vals["adaptation_active_share[theta_hat[0]]"] == 0  # the premise: it never opened
+    ws = [w for w in health_warnings(vals) if w.kind == "gate_never_open"]
+    assert ws, "the frozen gate is reported"
+    msg = ws[0].message
+    assert f"max |e| = {vals['max_abs_error']:.3g}" in msg and "deadband below" in msg
+
+
+def test_an_estimate_pinned_on_its_box_says_how_to_free_it():
+    res = rabc.simulate(example2.loop("rabc"), 2.0)
+    ws = [w for w in health_warnings(metric_values(res)) if w.kind == "pinned_estimate"]
+    assert ws and "widen the box" in ws[0].message

@@ -9,9 +9,11 @@ campaign counts them over its runs. A warning is raised when
 - it reverses faster than :data:`REVERSALS_PER_MIN_MAX` times a minute, two a second on
   average (``reversals_per_min``);
 - an adaptive law's gate never opened (``adaptation_active_share[<estimate>]`` = 0: its
-  dead-band held the estimate still the whole run);
+  dead-band held the estimate still the whole run); the warning gives the error the loop
+  reached (``max_abs_error``) and the settings that would open the gate;
 - an estimate sits on its projection box in more than half the samples
-  (``at_bound_share[<estimate>]`` > :data:`AT_BOUND_SHARE_MAX`);
+  (``at_bound_share[<estimate>]`` > :data:`AT_BOUND_SHARE_MAX`), with the settings that
+  would free it;
 - an unknown parameter's term stays below :data:`~rabc.simulation.metrics.EXCITATION_MIN` of
   the channel it enters (``excitation[<parameter>]``): the run carries too little of it to
   identify it.
@@ -79,14 +81,24 @@ def health_warnings(values: Mapping[str, object]) -> tuple[HealthWarning, ...]:
         x = _num(v)
         if m and x is not None:
             fam.setdefault(m[0], []).append((m[1], x))
+    err = _num(values.get("max_abs_error"))
+    reached = f" (max |e| = {err:.3g})" if err is not None else ""
     for name, x in fam.get("adaptation_active_share", []):
         if x == 0:
-            out.append(HealthWarning("gate_never_open", name, f"the adaptation of {name} never "
-                                     "opened: its dead-band held it the whole run"))
+            out.append(HealthWarning(
+                "gate_never_open", name, f"the adaptation of {name} never opened: its "
+                f"dead-band held it the whole run, wider than the error the loop "
+                f"reached{reached}; to open it set [controller.adaptation] deadband below "
+                "that error (a number), or declare the true measurement noise for "
+                "deadband = \"auto\" ([simulation] noise), or remove the dead-band"))
     for name, x in fam.get("at_bound_share", []):
         if x > AT_BOUND_SHARE_MAX:
-            out.append(HealthWarning("pinned_estimate", name, f"{name} sits on its projection "
-                                     f"box in {100 * x:.0f} % of the samples"))
+            out.append(HealthWarning(
+                "pinned_estimate", name, f"{name} sits on its projection box in "
+                f"{100 * x:.0f} % of the samples: the box may exclude the value the loop "
+                f"needs, or noise drives the estimate against it; widen the box (the "
+                f"parameter's min and max, Theta_max, or br_max and bl_min of "
+                f"[controller.adaptation]) or add a dead-band (deadband = \"auto\")"))
     for name, x in fam.get("excitation", []):
         if x < EXCITATION_MIN:
             out.append(HealthWarning("unidentifiable", name, f"{name} is not identifiable from "

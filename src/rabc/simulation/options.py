@@ -202,6 +202,13 @@ class SampledOptions(_Options):
         receives moves by at most ``r Ts`` from one sample to the next,
         ``|v_k − v_{k−1}| ≤ r Ts`` (``v_{−1} = 0``), applied before the saturation and, like
         it, at the plant's input only (the controller's states see the command it computed).
+    inverse_width : float
+        With noise or quantisation, the switching width of the dead-zone inverse, ``ε`` of
+        ``Φ_r(u_d)`` in (9), is raised to this many standard deviations of the noise on
+        ``u_d`` (from ``∂u_d/∂x`` by AD) where that exceeds the controller's ``ε``, so the
+        command does not jump across the dead band with every sign change of the noise
+        (>= 0; 0: the paper's inverse). Without noise or quantisation the inverse is the
+        paper's, exactly.
     delay : bool
         One-sample computation delay.
     seed : int or None
@@ -237,6 +244,7 @@ class SampledOptions(_Options):
     quantisation: float | tuple[float, ...] | None = None
     saturation: float | None = None
     rate_limit: float | None = None
+    inverse_width: float = 3.0
     delay: bool = False
     seed: int | None = 0
     truncate: bool = False
@@ -276,6 +284,7 @@ class SampledOptions(_Options):
             set_(self, "saturation", V.positive("saturation", self.saturation))
         if self.rate_limit is not None:
             set_(self, "rate_limit", V.positive("rate_limit", self.rate_limit))
+        set_(self, "inverse_width", V.nonnegative("inverse_width", self.inverse_width))
         if self.seed is not None:
             set_(self, "seed", V.integer("seed", self.seed, lo=0))
         for nm in ("substeps", "rk_steps", "max_steps"):

@@ -10,6 +10,8 @@ seeded:
 - Gaussian measurement noise on ``x`` (standard deviation per state),
 - quantisation of the measured ``x`` (round to the nearest multiple of a step),
 - actuator saturation ``|v| ≤ v_max``,
+- with noise or quantisation, a dead-zone inverse whose switching width follows the noise
+  on ``u_d`` (:func:`_noise_aware_inverse`; ``inverse_width``),
 - an actuator rate limit ``|v_k − v_{k−1}| ≤ r Ts`` (slew ``r`` per second),
 - a one-sample computation delay (``v_k`` is applied over ``[t_{k+1}, t_{k+2})``; the command
   before the first one arrives is 0).
@@ -56,9 +58,9 @@ _ENGINES: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()
 #: Settings of a sampled run that do not shape its period Function: the noise draws are an
 #: input, and the rest is read between calls. Every other field of :class:`SampledOptions` is
 #: part of the Function's cache key (:func:`_key`), a field added later included.
-NOT_IN_PERIOD = frozenset({"noise", "seed", "truncate", "state_bound", "timeout"})
+NOT_IN_PERIOD = frozenset({"seed", "truncate", "state_bound", "timeout"})
 #: Settings whose values are inputs of the period Function but whose presence shapes it.
-PRESENCE_IN_PERIOD = frozenset({"quantisation", "saturation", "rate_limit"})
+PRESENCE_IN_PERIOD = frozenset({"noise", "quantisation", "saturation", "rate_limit"})
 #: Mapped Functions over a grid size kept per loop (the last few sizes).
 _MAPS_KEPT = 4
 
@@ -140,15 +142,29 @@ class _Engine:
         # [x; ξ; command waiting to be applied; command applied over the last period]
         s = ca.MX.sym("s", n + nxi + 2)
         w = ca.MX.sym("w", 1 + n)              # [t_k; noise_k]
-        c = ca.MX.sym("c", npp + npc + n + 2)  # [plant values; controller p; q; v_max; r]
+        # [plant values; controller p; q; v_max; r; σ]
+        c = ca.MX.sym("c", npp + npc + 2 * n + 2)
         x, xi, v_wait, v_last = s[:n], s[n:n + nxi], s[n + nxi], s[n + nxi + 1]
         t = w[0]
         pp, pc = c[:npp], c[npp:npp + npc]
         q, v_max, rate = c[npp + npc:npp + npc + n], c[npp + npc + n], c[npp + npc + n + 1]
+        sigma = c[npp + npc + n + 2:]
         x_meas = x + w[1:]
         if o.quantisation is not None:
             x_meas = q * ca.floor(x_meas / q + 0.5)
-        v_cmd, xi_next, sig = step(t, x_meas, xi, pc, o.Ts)
+        inv = _inverse_signals(self.law) if o.inverse_width > 0 and (
+            o.noise is not None or o.quantisation is not None) else None
+        if inv is None:
+            v_cmd, xi_next, sig = step(t, x_meas, xi, pc, o.Ts)
+        else:
+            a = [ca.MX.sym(nm, k) for nm, k in (("t", 1), ("x", n), ("xi", nxi), ("p", npc))]
+            out = step(a[0], a[1], a[2], a[3], o.Ts)
+            H = ca.Function("step_ud", a, [*out, ca.jacobian(out[2][inv[0]], a[1])])
+            v_cmd, xi_next, sig, J = H(t, x_meas, xi, pc)
+            var = ca.dot(J.T ** 2, sigma ** 2) + (
+                ca.dot(J.T ** 2, q ** 2) / 12 if o.quantisation is not None else 0)
+            eps = pc[self.law.params.offset("eps")]
+            v_cmd = _noise_aware_inverse(sig, inv, eps, o.inverse_width * ca.sqrt(var))
         v_app = v_wait if o.delay else v_cmd
         if o.rate_limit is not None:  # the slew limit, then the magnitude limit
             v_app = ca.fmin(ca.fmax(v_app, v_last - rate * o.Ts), v_last + rate * o.Ts)
@@ -184,6 +200,37 @@ class _Engine:
             return Evaluator(ca.Function("sampled_chunk", [s, w, c],
                                          acc(s, w, ca.repmat(c, 1, K))))
         return self._cached(("accumulated", _key(o), K), build)
+
+
+def _inverse_signals(law) -> tuple[int, ...] | None:
+    """Indices of ``u_d`` and ``θ̂_d`` among the law's signals, when its command is the smooth
+    inverse of ``u_d`` (``None`` otherwise: no dead-zone inverse, or CF-RABC with its own
+    limit, whose inverse acts on the limited ``û``)."""
+    names = list(law.signal_names)
+    want = ["u_d", *(f"theta_d_hat[{k}]" for k in range(4))]
+    if ("v_max" in law.params.defaults or "eps" not in law.params.defaults
+            or not all(nm in names for nm in want)):
+        return None
+    return tuple(names.index(nm) for nm in want)
+
+
+def _noise_aware_inverse(sig, idx, eps, width):
+    """The smooth dead-zone inverse (9) with its switching width ``ε`` raised to ``width``
+    where that is larger: ``v = (u_d + θ̂_d2)/θ̂_d1 Φ_r(u_d) + (u_d + θ̂_d4)/θ̂_d3 Φ_l(u_d)``
+    with ``Φ_r = (1 + tanh(u_d / max(ε, width)))/2``.
+
+    ``width`` is a multiple of the standard deviation of ``u_d`` that the measurement noise and
+    quantisation drive (through ``∂u_d/∂x``, by AD). With the paper's ``ε`` far below it, the
+    inverse jumps from one branch to the other at every sign change of the noise on ``u_d``
+    (a command hunting across the dead band); with ``ε`` at the noise's size it blends the
+    branches while ``u_d`` is inside what the measurement resolves, and is the paper's inverse
+    once ``|u_d|`` is well outside. Tao & Kokotović (IEEE TAC 39(1), 1994) switch their
+    adaptive inverse on the sign of ``u_d``; the paper's smooth inverse replaces that switch by
+    ``Φ_r`` of width ``ε``; here ``ε`` follows the noise.
+    """
+    ud, t1, t2, t3, t4 = (sig[k] for k in idx)
+    pr = 0.5 * (1 + ca.tanh(ud / ca.fmax(eps, width)))
+    return (ud + t2) / t1 * pr + (ud + t4) / t3 * (1 - pr)
 
 
 def _key(o: SampledOptions) -> tuple:
@@ -272,7 +319,7 @@ def simulate_sampled(loop, t_final: float = T_FINAL, *, params: ParamValues | No
     P = loop.pack(params)
     npp = loop.plant.params.size
     pp, pc = P[:npp], P[npp:]
-    c = np.concatenate([pp, pc, q, [v_max, rate]])
+    c = np.concatenate([pp, pc, q, [v_max, rate], std])
     s0 = np.concatenate([loop.initial_state(x0, xi0, P), [0.0, 0.0]])
     rng = np.random.default_rng(o.seed)
     noise_k = (rng.standard_normal((n, N)) * std[:, None] if o.noise is not None
