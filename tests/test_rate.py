@@ -8,6 +8,8 @@ from edits import edit
 
 import rabc
 from rabc.analysis.health import health_warnings
+from rabc.cli import main
+from rabc.design.rates import rate_check, robust_gain_crossing
 from rabc.model.deadzone import smooth_inverse
 from rabc.scenarios import ScenarioError, loads, packaged
 from rabc.simulation.metrics import metric_values
@@ -127,8 +129,8 @@ def test_without_noise_the_sampled_command_is_the_papers_inverse():
 def test_with_noise_the_inverse_widens_and_hunts_less():
     loop = example2.loop("rabc")
     kw = dict(Ts=1e-3, noise=1e-4, saturation=20.0, plant_integrator="rk4", seed=1)
-    paper = rabc.simulate_sampled(loop, 5.0, inverse_width=0.0, **kw)
-    wide = rabc.simulate_sampled(loop, 5.0, **kw)
+    paper = rabc.simulate_sampled(loop, 5.0, **kw)  # the default: the paper's inverse
+    wide = rabc.simulate_sampled(loop, 5.0, inverse_width=3.0, **kw)
     eps = float(loop.law.params.defaults["eps"][0])
     assert np.allclose(paper["v_cmd"][:-1], _paper_inverse(paper, eps), rtol=1e-12,
                        atol=1e-12)
@@ -162,3 +164,32 @@ def test_an_estimate_pinned_on_its_box_says_how_to_free_it():
     res = rabc.simulate(example2.loop("rabc"), 2.0)
     ws = [w for w in health_warnings(metric_values(res)) if w.kind == "pinned_estimate"]
     assert ws and "widen the box" in ws[0].message
+
+
+# -- the loop's rates against the sample rate ------------------------------------------------------
+def test_the_robust_gain_crossing_is_where_the_gain_meets_the_sample_rate():
+    ks, th, a3, a1, a2, Ts = 2.0, 7.0, 300.0, 0.5, 1.5, 0.05
+    t = robust_gain_crossing(ks, th, a3, a1, a2, 0.0, Ts)
+    delta = a3 / (a1 * t * t + a2)
+    assert ks * th ** 2 / delta == pytest.approx(1 / Ts, rel=1e-12)
+    assert robust_gain_crossing(ks, th, a3, a1, a2, ks * th ** 2 * Ts, Ts) is None
+
+
+def test_rate_check_names_what_does_not_fit_and_what_to_change():
+    text = edit(example2_text(80.0), "t_final = 80.0", "t_final = 80.0\nsample_time = 0.1")
+    lines = rate_check(loads(text, "s.toml").law(), 0.1, 80.0)
+    assert any(ln.startswith("gain k[1] = 200 /s") for ln in lines)
+    robust = [ln for ln in lines if "robust term" in ln]
+    assert robust and "delta_min >= 360" in robust[0]  # k_s Θ_max² Ts = 1 · 60² · 0.1
+    floored = edit(text, "M = 50.0", "M = 50.0\ndelta_min = 400.0")
+    assert not [ln for ln in rate_check(loads(floored, "s.toml").law(), 0.1, 80.0)
+                if "robust term" in ln]
+
+
+def test_check_prints_the_rates_of_a_sampled_scenario(tmp_path, capsys):
+    path = tmp_path / "s.toml"
+    path.write_text(edit(example2_text(80.0), "t_final = 80.0",
+                         "t_final = 80.0\nsample_time = 0.1"))
+    assert main(["check", str(path)]) == 0
+    out = capsys.readouterr().out
+    assert "rates against Ts = 0.1 s:" in out and "passes 1/Ts at t = 3.59 s" in out

@@ -13,6 +13,7 @@ import argparse
 
 from ..campaign import campaign_def
 from ..design.law import design_label
+from ..design.rates import rate_check
 from ..scenarios.defaults import describe_sizes
 from ..scenarios.runner import check_acceptance_metrics
 from ..tuning.definition import tune_def
@@ -67,6 +68,12 @@ def describe(scenario, law, reference=None) -> list[str]:
                                ("rate limit |dv/dt| <=", s.rate_limit)) if v is not None]
         run += "".join(f", {e}" for e in extras) + (", one-sample delay" if s.delay else "")
     lines.append(f"rabc simulate: {run}; writes to {default_out(scenario, s)}")
+    if s is not None:
+        fit = rate_check(law, s.Ts, scenario.t_final)
+        lines.append(f"rates against Ts = {s.Ts:g} s: "
+                     + ("every gain, robust gain and filter frequency fits" if not fit else
+                        f"{len(fit)} do not fit"))
+        lines += [f"  {ln}" for ln in fit]
     lines += ["sizes the controller uses (unit; where each comes from):",
               *(f"  {ln}" for ln in describe_sizes(scenario, law))]
     if scenario.acceptance:

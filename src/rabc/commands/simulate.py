@@ -23,6 +23,7 @@ from ..analysis.outcome import Outcome
 from ..analysis.verdict import verdict
 from ..campaign import campaign_def
 from ..design.law import design_label
+from ..design.rates import rate_check
 from ..scenarios import load
 from ..scenarios.runner import check_acceptance_metrics
 from ..simulation.metrics import write_metrics_csv
@@ -167,6 +168,9 @@ def run(args) -> int:
         sampled = sampled and sampled.replace(timeout=args.timeout)
     loop = build_loop(scenario)
     check_acceptance_metrics(scenario, loop)
+    if sampled is not None:
+        for ln in rate_check(loop.law, sampled.Ts, scenario.t_final):
+            print(f"rate: {ln}")
     with terminal_progress("simulate"):
         if sampled is None:
             outcome = scenario.simulate(loop)

@@ -100,7 +100,7 @@ SIMULATION_KEYS = ("t_final", "dt", "rtol", "atol", "max_steps", "state_bound",
                    "timeout")
 #: ``[simulation]`` keys of a sampled-data run (a digital controller on the continuous plant)
 SAMPLED_KEYS = ("sample_time", "method", "noise", "quantisation", "saturation", "rate_limit",
-                "delay", "noise_seed", "plant_integrator")
+                "inverse_width", "delay", "noise_seed", "plant_integrator")
 #: plant inputs of a built loop that a constant may not be named after
 _RESERVED = {"t", "theta", "mr", "ml", "br", "bl"}
 _FILE_NAME = re.compile(r"[A-Za-z0-9_-][A-Za-z0-9_.-]{0,99}\Z")
@@ -228,9 +228,9 @@ class Scenario:
             if k in sim:
                 vals = C.numbers(sim[k], path + (k,), n, lo=lo, lo_open=open_)
                 v[k] = vals[0] if len(set(vals)) == 1 else tuple(vals)
-        for k in ("saturation", "rate_limit"):
+        for k in ("saturation", "rate_limit", "inverse_width"):
             if k in sim:
-                v[k] = C.number(sim[k], path + (k,), lo=0, lo_open=True)
+                v[k] = C.number(sim[k], path + (k,), lo=0, lo_open=k != "inverse_width")
         if "delay" in sim:
             v["delay"] = C.boolean(sim["delay"], path + ("delay",))
         if "noise_seed" in sim:

@@ -207,8 +207,9 @@ class SampledOptions(_Options):
         ``Φ_r(u_d)`` in (9), is raised to this many standard deviations of the noise on
         ``u_d`` (from ``∂u_d/∂x`` by AD) where that exceeds the controller's ``ε``, so the
         command does not jump across the dead band with every sign change of the noise
-        (>= 0; 0: the paper's inverse). Without noise or quantisation the inverse is the
-        paper's, exactly.
+        (>= 0; 0, the default: the paper's inverse). Without noise or quantisation the
+        inverse is the paper's, exactly. The stepping controller and the C export run the
+        paper's inverse: with a width set the simulation is no longer the deployed step.
     delay : bool
         One-sample computation delay.
     seed : int or None
@@ -244,7 +245,7 @@ class SampledOptions(_Options):
     quantisation: float | tuple[float, ...] | None = None
     saturation: float | None = None
     rate_limit: float | None = None
-    inverse_width: float = 3.0
+    inverse_width: float = 0.0
     delay: bool = False
     seed: int | None = 0
     truncate: bool = False
