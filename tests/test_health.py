@@ -134,7 +134,9 @@ def test_the_health_metrics_of_metrics_csv_follow_their_definitions(tmp_path, ca
                  "eta[1]": (-3.0 * sig["omega_reg[1]"], u)}
         boxes = {"theta_hat[0]": (0.0, 10.0), "Theta_hat[0]": (0.0, 60.0),
                  "Theta_hat[1]": (0.0, 60.0)}
-        if case == "adapted":  # b_r <= 10, b_l >= -10: twice the wider breakpoint
+        # b_r <= 10, b_l >= -10: twice the wider breakpoint (a sampled file boxes η̂ without
+        # the table too)
+        if case in ("adapted", "tune-example2"):
             boxes |= {"eta_hat[0]": (0.0, 10.0), "eta_hat[1]": (-10.0, 0.0)}
     want = _expected(sig, Ts=Ts, limit=limit, t_final=2.0, boxes=boxes, terms=terms)
     got = _metrics_row(out / "metrics.csv")

@@ -193,3 +193,19 @@ def test_check_prints_the_rates_of_a_sampled_scenario(tmp_path, capsys):
     assert main(["check", str(path)]) == 0
     out = capsys.readouterr().out
     assert "rates against Ts = 0.1 s:" in out and "passes 1/Ts at t = 3.59 s" in out
+
+
+# -- the shipped 10 Hz example ------------------------------------------------------------------
+def test_the_shipped_heading_autopilot_fits_its_sample_rate_and_keeps_its_limits(capsys):
+    assert main(["check", "ship-heading"]) == 0
+    assert ("rates against Ts = 0.1 s: every gain, robust gain and filter frequency fits"
+            in capsys.readouterr().out)
+    sc = loads(edit(packaged("ship-heading").read_text(), "t_final = 300.0", "t_final = 60.0")
+               .replace("windows = [[150.0, 300.0]]", "windows = []"), "ship.toml")
+    res = sc.simulate().result
+    assert res.success and sc.sampled.Ts == 0.1
+    v = res.extra["samples"]["v_cmd"]
+    applied = res["v"][:-1]
+    assert np.abs(applied).max() <= 0.6 and np.abs(v).max() > 0  # the limit holds
+    steps = np.abs(np.diff(np.concatenate([[0.0], applied])))
+    assert steps.max() <= 0.1 * 0.1 * (1 + 1e-12)  # the slew limit holds

@@ -265,8 +265,9 @@ def test_the_period_cache_key_holds_every_setting_that_shapes_the_period():
     base = SampledOptions()
     shaping = {"Ts": 2e-3, "method": "rk4", "guard": False, "delay": True, "substeps": 2,
                "plant_integrator": "rk4", "rtol": 1e-9, "atol": 1e-11, "rk_steps": 8,
-               "max_steps": 10, "compiled": False, "quantisation": 1e-3, "saturation": 5.0}
-    inputs = {"noise": 1e-3, "seed": 3, "truncate": True, "state_bound": 10.0, "timeout": 5.0}
+               "max_steps": 10, "compiled": False, "quantisation": 1e-3, "saturation": 5.0,
+               "rate_limit": 2.0, "inverse_width": 3.0, "noise": 1e-3}
+    inputs = {"seed": 3, "truncate": True, "state_bound": 10.0, "timeout": 5.0}
     fields = {f.name for f in dataclasses.fields(SampledOptions)}
     assert set(shaping) | set(inputs) == fields and set(inputs) == NOT_IN_PERIOD
     for name, value in shaping.items():
@@ -276,3 +277,6 @@ def test_the_period_cache_key_holds_every_setting_that_shapes_the_period():
     # the quantisation step and the actuator limit are inputs: only whether they are set counts
     assert _key(base.replace(saturation=5.0)) == _key(base.replace(saturation=7.0))
     assert _key(base.replace(quantisation=1e-3)) == _key(base.replace(quantisation=1e-4))
+    # the slew limit and the noise's size too (the noise's presence shapes the inverse)
+    assert _key(base.replace(rate_limit=2.0)) == _key(base.replace(rate_limit=3.0))
+    assert _key(base.replace(noise=1e-3)) == _key(base.replace(noise=1e-4))
