@@ -60,6 +60,7 @@ def loop(adaptation: dict | None):
     """``tune-example2``'s loop with ``Adaptation(noise=σ, **adaptation)`` (None: unmodified;
     a key ``delta_min`` goes to the controller)."""
     from rabc.design.adaptation import Adaptation
+    from rabc.model.deadzone import DeadZoneModel
     from rabc.simulation.closedloop import ClosedLoop
 
     sc = scenario(None)
@@ -69,6 +70,11 @@ def loop(adaptation: dict | None):
         spec = dataclasses.replace(spec, delta_min=kw.pop("delta_min", None),
                                    adaptation=Adaptation(noise=sc.sampled.noise, **kw))
     system = sc.system()
+    if adaptation is None:  # the paper's law: its dead-zone estimates unprojected (a sampled
+        # file boxes them by default)
+        dz = sc.deadzone
+        system = dataclasses.replace(system, deadzone=DeadZoneModel.known_slopes(dz["mr"],
+                                                                                dz["ml"]))
     return sc, ClosedLoop(sc.plant(system), spec.synthesize(system), sc.reference())
 
 
