@@ -209,3 +209,10 @@ def test_the_shipped_heading_autopilot_fits_its_sample_rate_and_keeps_its_limits
     assert np.abs(applied).max() <= 0.6 and np.abs(v).max() > 0  # the limit holds
     steps = np.abs(np.diff(np.concatenate([[0.0], applied])))
     assert steps.max() <= 0.1 * 0.1 * (1 + 1e-12)  # the slew limit holds
+
+
+def test_the_command_line_refuses_a_rate_limit_not_above_zero(tmp_path, capsys):
+    out = tmp_path / "o"
+    assert main(["simulate", "example2", "--sample-time", "1e-3", "--rate-limit", "0",
+                 "--out", str(out)]) == 2
+    assert "--rate-limit" in capsys.readouterr().err and not out.exists()
