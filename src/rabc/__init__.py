@@ -72,7 +72,8 @@ from .simulation import (
     simulate,
     write_metrics_csv,
 )
-from .simulation.sampled import simulate_sampled, ts_sweep
+from .simulation.sampled import simulate_sampled
+from .simulation.sweep import ts_sweep
 
 __all__ = [
     "ABC",

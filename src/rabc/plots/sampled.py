@@ -66,7 +66,7 @@ def fig_ts_sweep(sweeps, title: str = "Tracking against the sample period") -> F
     """Three log–log panels against ``Ts``, over the sweep's window: ``max |e|``, the largest
     deviation of the error from the continuous run's, and ``max |v|``.
 
-    ``sweeps`` is one :class:`rabc.simulation.sampled.TsSweep` or a sequence of them (e.g.
+    ``sweeps`` is one :class:`rabc.simulation.sweep.TsSweep` or a sequence of them (e.g.
     with and without a computation delay), one line each. The continuous-time level is dashed;
     a run that
     diverged is marked with × at the top of each panel.

@@ -1,11 +1,9 @@
 """The scenario format: a checked :class:`Scenario` from merged TOML data.
 
-A scenario holds a plant (its order, states, unknown parameters with their true values,
-boxes and regressors, disturbances, dead-zone), a reference, a controller of any registered
-type, the simulation settings, optional metric windows and an optional campaign. Every key is
-checked when the scenario is made; a refusal is one :class:`~rabc.scenarios.locations.ScenarioError`
-line naming ``file:line:column``. The objects a Python user would build (system, plant,
-reference, controller, loop) come from :mod:`rabc.scenarios.builder`.
+A scenario holds a plant, a reference, a controller of any registered type, the simulation
+settings and optional metric windows, acceptance criteria, sensors and a campaign. Every key
+is checked when the scenario is made; a refusal is one ``ScenarioError`` line naming
+``file:line:column``. The Python objects come from :mod:`rabc.scenarios.builder`.
 
 The format (see ``docs/tutorial-scenario.md``)::
 
@@ -68,6 +66,7 @@ from . import builder
 from . import expr as _expr
 from . import measurement as _measurement
 from . import reference as _reference
+from .boxes import check_boxes
 from .deadzone import parse_deadzone
 from .initial import check_initial_values
 from .locations import (
@@ -99,8 +98,8 @@ THETA_KEYS = ("true", "min", "max", "phi")
 SIMULATION_KEYS = ("t_final", "dt", "rtol", "atol", "max_steps", "state_bound",
                    "timeout")
 #: ``[simulation]`` keys of a sampled-data run (a digital controller on the continuous plant)
-SAMPLED_KEYS = ("sample_time", "method", "noise", "quantisation", "saturation", "delay",
-                "noise_seed", "plant_integrator")
+SAMPLED_KEYS = ("sample_time", "method", "noise", "quantisation", "saturation", "rate_limit",
+                "inverse_width", "delay", "noise_seed", "plant_integrator")
 #: plant inputs of a built loop that a constant may not be named after
 _RESERVED = {"t", "theta", "mr", "ml", "br", "bl"}
 _FILE_NAME = re.compile(r"[A-Za-z0-9_-][A-Za-z0-9_.-]{0,99}\Z")
@@ -176,6 +175,7 @@ class Scenario:
         self._parse_controller()
         self._parse_simulation()
         _measurement.parse(C, d, self)  # .measurement, .estimator
+        check_boxes(self)
         met = C.table(d, ("metrics",), ("windows",))
         self.windows = self._windows(met.get("windows", []), ("metrics", "windows"))
         self.acceptance = parse_acceptance(C, d.get("acceptance"), self.t_final)
@@ -228,9 +228,9 @@ class Scenario:
             if k in sim:
                 vals = C.numbers(sim[k], path + (k,), n, lo=lo, lo_open=open_)
                 v[k] = vals[0] if len(set(vals)) == 1 else tuple(vals)
-        if "saturation" in sim:
-            v["saturation"] = C.number(sim["saturation"], path + ("saturation",), lo=0,
-                                       lo_open=True)
+        for k in ("saturation", "rate_limit", "inverse_width"):
+            if k in sim:
+                v[k] = C.number(sim[k], path + (k,), lo=0, lo_open=k != "inverse_width")
         if "delay" in sim:
             v["delay"] = C.boolean(sim["delay"], path + ("delay",))
         if "noise_seed" in sim:

@@ -10,6 +10,9 @@ seeded:
 - Gaussian measurement noise on ``x`` (standard deviation per state),
 - quantisation of the measured ``x`` (round to the nearest multiple of a step),
 - actuator saturation ``|v| ≤ v_max``,
+- with noise or quantisation, a dead-zone inverse whose switching width follows the noise
+  on ``u_d`` (:func:`_noise_aware_inverse`; ``inverse_width``),
+- an actuator rate limit ``|v_k − v_{k−1}| ≤ r Ts`` (slew ``r`` per second),
 - a one-sample computation delay (``v_k`` is applied over ``[t_{k+1}, t_{k+2})``; the command
   before the first one arrives is 0),
 - output feedback: sensors on some states only (a :class:`~rabc.estimation.Measurement`) and
@@ -27,8 +30,7 @@ import dataclasses
 import math
 import time as _time
 import weakref
-from collections.abc import Hashable, Sequence
-from dataclasses import dataclass, field
+from collections.abc import Hashable
 
 import casadi as ca
 import numpy as np
@@ -53,10 +55,8 @@ from .health import health_inputs
 from .options import T_FINAL, SampledOptions
 from .result import IntegratorStats, Result, Status
 
-__all__ = ["SWEEP_TS", "TsRow", "TsSweep", "prepare_sampled", "simulate_sampled", "ts_sweep"]
+__all__ = ["prepare_sampled", "simulate_sampled"]
 
-#: The default sweep of sample periods (each divides the paper's 80 s horizon, ``T_FINAL``).
-SWEEP_TS = (1e-4, 2e-4, 5e-4, 1e-3, 2e-3, 2.5e-3, 4e-3, 5e-3, 1e-2)
 #: Pieces of a sampled run (the run is checked between them).
 PIECES = 16
 
@@ -65,9 +65,9 @@ _ENGINES: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()
 #: Settings of a sampled run that do not shape its period Function: the noise draws are an
 #: input, and the rest is read between calls. Every other field of :class:`SampledOptions` is
 #: part of the Function's cache key (:func:`_key`), a field added later included.
-NOT_IN_PERIOD = frozenset({"noise", "seed", "truncate", "state_bound", "timeout"})
+NOT_IN_PERIOD = frozenset({"seed", "truncate", "state_bound", "timeout"})
 #: Settings whose values are inputs of the period Function but whose presence shapes it.
-PRESENCE_IN_PERIOD = frozenset({"quantisation", "saturation"})
+PRESENCE_IN_PERIOD = frozenset({"noise", "quantisation", "saturation", "rate_limit"})
 #: Mapped Functions over a grid size kept per loop (the last few sizes).
 _MAPS_KEPT = 4
 
@@ -167,18 +167,35 @@ class _Engine:
         npp, npc = self.pp.size, self.law.params.size
         F = self.plant_integrator(o)
         step = self.step(o.discretisation)
-        s = ca.MX.sym("s", n + nxi + 1)        # [x; ξ; command waiting to be applied]
+        # [x; ξ; command waiting to be applied; command applied over the last period]
+        s = ca.MX.sym("s", n + nxi + 2)
         w = ca.MX.sym("w", 1 + n)              # [t_k; noise_k]
-        c = ca.MX.sym("c", npp + npc + n + 1)  # [plant values; controller p; q; v_max]
-        x, xi, v_wait = s[:n], s[n:n + nxi], s[n + nxi]
+        # [plant values; controller p; q; v_max; r; σ]
+        c = ca.MX.sym("c", npp + npc + 2 * n + 2)
+        x, xi, v_wait, v_last = s[:n], s[n:n + nxi], s[n + nxi], s[n + nxi + 1]
         t = w[0]
         pp, pc = c[:npp], c[npp:npp + npc]
-        q, v_max = c[npp + npc:npp + npc + n], c[npp + npc + n]
+        q, v_max, rate = c[npp + npc:npp + npc + n], c[npp + npc + n], c[npp + npc + n + 1]
+        sigma = c[npp + npc + n + 2:]
         x_meas = x + w[1:]
         if o.quantisation is not None:
             x_meas = q * ca.floor(x_meas / q + 0.5)
-        v_cmd, xi_next, sig = step(t, x_meas, xi, pc, o.Ts)
+        inv = _inverse_signals(self.law) if o.inverse_width > 0 and (
+            o.noise is not None or o.quantisation is not None) else None
+        if inv is None:
+            v_cmd, xi_next, sig = step(t, x_meas, xi, pc, o.Ts)
+        else:
+            a = [ca.MX.sym(nm, k) for nm, k in (("t", 1), ("x", n), ("xi", nxi), ("p", npc))]
+            out = step(a[0], a[1], a[2], a[3], o.Ts)
+            H = ca.Function("step_ud", a, [*out, ca.jacobian(out[2][inv[0]], a[1])])
+            v_cmd, xi_next, sig, J = H(t, x_meas, xi, pc)
+            var = ca.dot(J.T ** 2, sigma ** 2) + (
+                ca.dot(J.T ** 2, q ** 2) / 12 if o.quantisation is not None else 0)
+            eps = pc[self.law.params.offset("eps")]
+            v_cmd = _noise_aware_inverse(sig, inv, eps, o.inverse_width * ca.sqrt(var))
         v_app = v_wait if o.delay else v_cmd
+        if o.rate_limit is not None:  # the slew limit, then the magnitude limit
+            v_app = ca.fmin(ca.fmax(v_app, v_last - rate * o.Ts), v_last + rate * o.Ts)
         if o.saturation is not None:
             v_app = ca.fmin(ca.fmax(v_app, -v_max), v_max)
         if o.plant_integrator == "cvodes":
@@ -189,7 +206,7 @@ class _Engine:
                 xj = F(x0=xj, p=ca.vertcat(t + j * h, v_app, pp))["xf"]
                 cols.append(xj)
             xs = ca.horzcat(*cols)
-        s_next = ca.vertcat(xs[:, -1], xi_next, v_cmd)
+        s_next = ca.vertcat(xs[:, -1], xi_next, v_cmd, v_app)
         y = ca.vertcat(x_meas, v_cmd, v_app, ca.vec(xs), sig)
         G = ca.Function("sampled_period", [s, w, c], [s_next, y])
         if o.plant_integrator == "rk4":  # all SX: compiled where a compiler is found
@@ -217,6 +234,37 @@ class _Engine:
 
 def _est_key(est: Estimator) -> tuple:
     return (est.kind, est.measurement, est.options, est.Ts)
+
+
+def _inverse_signals(law) -> tuple[int, ...] | None:
+    """Indices of ``u_d`` and ``θ̂_d`` among the law's signals, when its command is the smooth
+    inverse of ``u_d`` (``None`` otherwise: no dead-zone inverse, or CF-RABC with its own
+    limit, whose inverse acts on the limited ``û``)."""
+    names = list(law.signal_names)
+    want = ["u_d", *(f"theta_d_hat[{k}]" for k in range(4))]
+    if ("v_max" in law.params.defaults or "eps" not in law.params.defaults
+            or not all(nm in names for nm in want)):
+        return None
+    return tuple(names.index(nm) for nm in want)
+
+
+def _noise_aware_inverse(sig, idx, eps, width):
+    """The smooth dead-zone inverse (9) with its switching width ``ε`` raised to ``width``
+    where that is larger: ``v = (u_d + θ̂_d2)/θ̂_d1 Φ_r(u_d) + (u_d + θ̂_d4)/θ̂_d3 Φ_l(u_d)``
+    with ``Φ_r = (1 + tanh(u_d / max(ε, width)))/2``.
+
+    ``width`` is a multiple of the standard deviation of ``u_d`` that the measurement noise and
+    quantisation drive (through ``∂u_d/∂x``, by AD). With the paper's ``ε`` far below it, the
+    inverse jumps from one branch to the other at every sign change of the noise on ``u_d``
+    (a command hunting across the dead band); with ``ε`` at the noise's size it blends the
+    branches while ``u_d`` is inside what the measurement resolves, and is the paper's inverse
+    once ``|u_d|`` is well outside. Tao & Kokotović (IEEE TAC 39(1), 1994) switch their
+    adaptive inverse on the sign of ``u_d``; the paper's smooth inverse replaces that switch by
+    ``Φ_r`` of width ``ε``; here ``ε`` follows the noise.
+    """
+    ud, t1, t2, t3, t4 = (sig[k] for k in idx)
+    pr = 0.5 * (1 + ca.tanh(ud / ca.fmax(eps, width)))
+    return (ud + t2) / t1 * pr + (ud + t4) / t3 * (1 - pr)
 
 
 def _key(o: SampledOptions) -> tuple:
@@ -274,7 +322,8 @@ def simulate_sampled(loop, t_final: float = T_FINAL, *, params: ParamValues | No
         Overrides by name, initial plant and controller states (as in :func:`rabc.simulate`).
     options : SampledOptions, optional
         Settings of the run; keyword arguments (``Ts``, ``method``, ``noise``,
-        ``quantisation``, ``saturation``, ``delay``, ``seed``, …) override them one by one.
+        ``quantisation``, ``saturation``, ``rate_limit``, ``delay``, ``seed``, …) override
+        them one by one.
     measurement : Measurement, optional
         The sensors: which states are measured, their noise and resolution (in place of
         ``noise`` and ``quantisation``, which measure every state). Without an estimator every
@@ -289,11 +338,11 @@ def simulate_sampled(loop, t_final: float = T_FINAL, *, params: ParamValues | No
     Result
         Signals on the grid ``t_k + j Ts/substeps``, named as in the continuous run where the
         meaning is the same: ``x1 …`` (true plant state), ``yd …``, ``v`` (the command the plant
-        receives, after delay and saturation), ``u``, ``d1 …``, ``z1`` (true tracking error
-        ``x1 − y_d``), the controller's signals and states (held between samples; computed
-        from the measurement), and ``x1_meas …``, ``v_cmd`` (the controller's output),
-        ``z1_meas`` (the controller's own ``z1``). ``extra["samples"]`` holds the sequence at
-        the sample instants: ``t``, ``x_meas`` (N, n), ``v_cmd`` (N), ``xi`` (N + 1, n_xi).
+        receives, after delay, rate limit and saturation), ``u``, ``d1 …``, ``z1`` (true
+        tracking error ``x1 − y_d``), the controller's signals and states (held between
+        samples; computed from the measurement), and ``x1_meas …``, ``v_cmd`` (the
+        controller's output), ``z1_meas`` (the controller's own ``z1``). ``extra["samples"]``
+        holds the sequence at the sample instants: ``t``, ``x_meas`` (N, n), ``v_cmd`` (N), ``xi`` (N + 1, n_xi).
         With an estimator: ``x1_hat …`` (the estimate the law reads), ``x1_sd …`` (its standard
         deviation, EKF), ``nis`` (the normalised innovation squared, EKF) and ``<output>_meas``
         (the readings) for the measured states only; ``extra["estimation"]`` holds the
@@ -313,14 +362,15 @@ def simulate_sampled(loop, t_final: float = T_FINAL, *, params: ParamValues | No
     std = np.zeros(n) if o.noise is None else V.vector("noise", o.noise, n)
     q = np.ones(n) if o.quantisation is None else V.vector("quantisation", o.quantisation, n)
     v_max = 1.0 if o.saturation is None else o.saturation
+    rate = 1.0 if o.rate_limit is None else o.rate_limit
     N = _samples(o.Ts, t_final, o.truncate)
 
     eng = _engine(loop)
     P = loop.pack(params)
     npp = loop.plant.params.size
     pp, pc = P[:npp], P[npp:]
-    c = np.concatenate([pp, pc, q, [v_max]])
-    s0 = np.concatenate([loop.initial_state(x0, xi0, P), [0.0]])
+    c = np.concatenate([pp, pc, q, [v_max, rate], std])
+    s0 = np.concatenate([loop.initial_state(x0, xi0, P), [0.0, 0.0]])
     rng = np.random.default_rng(o.seed)
     noise_k = (rng.standard_normal((n, N)) * std[:, None] if o.noise is not None
                else np.zeros((n, N)))
@@ -471,113 +521,3 @@ def _assemble(loop, eng: _Engine, N: int, o: SampledOptions, s0, S, Y, pp, P, n,
                            "v_cmd": np.asarray(v_cmd).copy(), "xi": xi_k.T.copy()}},
         health=health_inputs(loop, time, signals, P, slice(0, N * m, m), o.compiled),
     )
-
-
-@dataclass(frozen=True)
-class TsSweep:
-    """Tracking of one loop against the sample period.
-
-    Attributes
-    ----------
-    Ts : ndarray
-        The sample periods.
-    max_abs_error, rms_error : ndarray
-        ``max |e|`` over :attr:`window` and the RMS error over the run, per ``Ts`` (NaN where
-        the run failed).
-    max_abs_v : ndarray
-        ``max |v|`` over :attr:`window` (NaN where the run failed).
-    max_abs_deviation : ndarray
-        ``max |e_sampled(t) − e_continuous(t)|`` over :attr:`window`, at the times the two
-        grids share (NaN where the run failed or no time is shared).
-    success : list of bool
-    messages : list of str
-    continuous : float
-        ``max |e|`` over the window of the continuous-time run.
-    window : tuple of float
-    results : list of Result
-        The runs (kept when ``keep_results``).
-    """
-
-    Ts: np.ndarray
-    max_abs_error: np.ndarray
-    rms_error: np.ndarray
-    max_abs_v: np.ndarray
-    max_abs_deviation: np.ndarray
-    success: list[bool]
-    messages: list[str]
-    continuous: float
-    window: tuple[float, float]
-    label: str = ""
-    results: list[Result] = field(default_factory=list)
-
-    def rows(self) -> list[TsRow]:
-        """One row per ``Ts`` (for tables and CSV: ``dataclasses.asdict(row)``)."""
-        return [TsRow(float(T), float(e), float(r), float(vm), float(dv),
-                      float(e / self.continuous), bool(ok))
-                for T, e, r, vm, dv, ok in zip(self.Ts, self.max_abs_error, self.rms_error,
-                                               self.max_abs_v, self.max_abs_deviation,
-                                               self.success, strict=True)]
-
-
-@dataclass(frozen=True)
-class TsRow:
-    """One sample period of a :class:`TsSweep` (NaN where the run failed)."""
-
-    Ts: float
-    max_abs_error: float
-    rms_error: float
-    max_abs_v: float
-    max_abs_deviation: float
-    ratio_to_continuous: float
-    success: bool
-
-
-def ts_sweep(loop, Ts: Sequence[float] = SWEEP_TS, t_final: float = T_FINAL, *,
-             window: tuple[float, float] = (50.0, T_FINAL), continuous: Result | None = None,
-             keep_results: bool = False, progress=None, label: str = "",
-             **kwargs) -> TsSweep:
-    """Run :func:`simulate_sampled` for each sample period and measure the tracking.
-
-    ``kwargs`` go to every sampled run (``method``, ``noise``, ``delay``, …). ``continuous``
-    is the continuous-time run to compare with (simulated when not given). ``progress`` is
-    called with a short message after each run.
-
-    Examples
-    --------
-    >>> from rabc.study import example2
-    >>> sw = ts_sweep(example2.loop("rabc"), [1e-2, 5e-3], t_final=1.0, window=(0.5, 1.0))
-    >>> sw.Ts.tolist(), all(sw.success)
-    ([0.01, 0.005], True)
-    """
-    Ts = [V.positive("Ts", T) for T in Ts]
-    if not Ts:
-        raise ParameterError("Ts", "Ts must hold at least one sample period")
-    cont = continuous if continuous is not None else loop.simulate(t_final)
-    e_c = cont.max_abs_error(*window)
-    errs, rms, vmax, dev, oks, msgs, kept = [], [], [], [], [], [], []
-    for T in Ts:
-        r = simulate_sampled(loop, t_final, Ts=T, **kwargs)
-        errs.append(r.max_abs_error(*window) if r.success else np.nan)
-        rms.append(r.rms_error() if r.success else np.nan)
-        vmax.append(float(np.max(np.abs(r["v"][r.window(*window)]))) if r.success else np.nan)
-        dev.append(_deviation(r, cont, window) if r.success else np.nan)
-        oks.append(r.success)
-        msgs.append(r.message)
-        if keep_results:
-            kept.append(r)
-        if progress:
-            progress(f"Ts = {T:g}: max|e|{list(window)} = {errs[-1]:.4g} "
-                     f"({r.stats.wall_s:.1f} s{'' if r.success else ', ' + r.message})")
-    return TsSweep(np.asarray(Ts), np.asarray(errs), np.asarray(rms), np.asarray(vmax),
-                   np.asarray(dev), oks, msgs, e_c,
-                   tuple(window), label or loop.law.name, kept)
-
-
-def _deviation(sampled: Result, continuous: Result, window: tuple[float, float]) -> float:
-    """``max |e_s − e_c|`` over ``window`` at the times both grids hold (no interpolation)."""
-    tc = continuous.time
-    j = np.clip(np.searchsorted(sampled.time, tc), 0, sampled.time.size - 1)
-    same = (np.abs(sampled.time[j] - tc) <= 1e-9 * max(1.0, tc[-1])) & continuous.window(*window)
-    if not same.any():
-        return float("nan")
-    return float(np.max(np.abs(sampled.error[j[same]] - continuous.error[same])))
