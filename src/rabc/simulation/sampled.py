@@ -342,7 +342,8 @@ def simulate_sampled(loop, t_final: float = T_FINAL, *, params: ParamValues | No
         tracking error ``x1 − y_d``), the controller's signals and states (held between
         samples; computed from the measurement), and ``x1_meas …``, ``v_cmd`` (the
         controller's output), ``z1_meas`` (the controller's own ``z1``). ``extra["samples"]``
-        holds the sequence at the sample instants: ``t``, ``x_meas`` (N, n), ``v_cmd`` (N), ``xi`` (N + 1, n_xi).
+        holds the sequence at the sample instants: ``t``, ``x_meas`` (N, n), ``v_cmd`` (N),
+        ``xi`` (N + 1, n_xi).
         With an estimator: ``x1_hat …`` (the estimate the law reads), ``x1_sd …`` (its standard
         deviation, EKF), ``nis`` (the normalised innovation squared, EKF) and ``<output>_meas``
         (the readings) for the measured states only; ``extra["estimation"]`` holds the
