@@ -65,8 +65,8 @@ _FAMILY = re.compile(r"(" + "|".join(PER_ESTIMATE_METRICS) + r")\[(.+)\]")
 def metric_choices() -> str:
     """The metrics a criterion can name, in words (for error messages).
 
-    >>> print(metric_choices()[:40])
-    max_abs_error, rms_error, iae, ise, max_a
+    >>> metric_choices().split(", ")[:4]
+    ['max_abs_error', 'rms_error', 'iae', 'ise']
     """
     return (", ".join(METRIC_NAMES) + "; per estimate or parameter: "
             + ", ".join(f"{f}[<name>]" for f in PER_ESTIMATE_METRICS))
