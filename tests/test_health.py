@@ -260,3 +260,21 @@ check = "no_failed_runs"
     kept = {"controller.Gamma[0]", "controller.k"}
     assert {p.path for p in result.definition.parameters} == kept
     assert all(set(c.values) == kept for g in result.history for c in g)
+
+
+def test_the_windowed_health_columns_follow_their_definitions(tmp_path):
+    # a window the file asks for gets the command's health metrics over it, as max |e| does
+    f = tmp_path / "windowed.toml"
+    f.write_text(f'base = "{packaged("tune-example2")}"\n'
+                 '[metrics]\nwindows = [[50.0, 80.0], [1.0, 2.0]]\n')
+    out = tmp_path / "o"
+    assert main(["simulate", str(f), "--out", str(out), "--t-final", "2"]) == 0
+    sig = _read(out / "signals.csv")
+    inside = (sig["time"] >= 1.0 - 1e-12) & (sig["time"] <= 2.0 + 1e-12)
+    want = _expected({k: c[inside] for k, c in sig.items()}, Ts=1e-3, limit=20.0, t_final=2.0,
+                     boxes={}, terms={})
+    with open(out / "metrics.csv", newline="") as fh:
+        row = next(csv.DictReader(fh))
+    got = {k: float(row[f"{k}_1_2"]) for k in HEALTH_METRICS}
+    _compare(got, {k: want[k] for k in HEALTH_METRICS})
+    assert got["tv_per_sample"] != float(row["tv_per_sample"])  # not the whole run's

@@ -178,10 +178,11 @@ class CampaignDef:
 
 def metric_names(scenario: Scenario) -> list[str]:
     """The numeric metrics a run of ``scenario`` has: the base ones, its windows', the
-    actuator-health ones (:data:`~rabc.simulation.metrics.HEALTH_METRICS`) and the
-    certificate's."""
+    actuator-health ones (:data:`~rabc.simulation.metrics.HEALTH_METRICS`, over the run and
+    over its windows) and the certificate's."""
     base = [k for k in BASE_METRICS if k not in ("success", "status")]
     return base + [window_key(*w) for w in scenario.windows] + [*HEALTH_METRICS,
+        *(f"{k}_{t0:g}_{t1:g}" for t0, t1 in scenario.windows for k in HEALTH_METRICS),
         "gain_lambda_min", "certificate_worst_margin", "certificate_worst_time",
         "certificate_growth_58"]
 

@@ -43,7 +43,9 @@ its output grid:
   squared ``ν_kᵀ S_k⁻¹ ν_k``; a consistent filter's is near the number of outputs.
 
 :func:`metric_values` gives every scalar metric of a run by name, over a window or the whole
-run; the per-estimate families are there for the estimates and parameters the run has.
+run; the per-estimate families are there for the estimates and parameters the run has. For
+each window ``[t0, t1]`` a caller asks for, the command's health metrics over it are columns
+too, as the windowed maxima are: ``<metric>_<t0>_<t1>`` (``tv_per_sample_50_80``).
 """
 
 from __future__ import annotations
@@ -478,6 +480,7 @@ class Metrics:
 
 
 _WINDOW = re.compile(r"max_abs_error_([^_]+)_([^_]+)")
+_HEALTH_WINDOW = re.compile(r"(" + "|".join(HEALTH_METRICS) + r")_([^_]+)_([^_]+)")
 _FAMILY = re.compile(r"(" + "|".join(PER_ESTIMATE_METRICS) + r")\[(.+)\]")
 
 
@@ -496,11 +499,13 @@ def is_health_metric(name: str) -> bool:
 
     >>> is_health_metric("saturation_share"), is_health_metric("excitation[sigma]")
     (True, True)
+    >>> is_health_metric("tv_per_sample_50_80"), is_health_metric("max_abs_error_50_80")
+    (True, False)
     >>> is_health_metric("excitation"), is_health_metric("tv_v")
     (False, False)
     """
     return (name in HEALTH_METRICS or name in ESTIMATION_METRICS
-            or _FAMILY.fullmatch(name) is not None)
+            or _FAMILY.fullmatch(name) is not None or _HEALTH_WINDOW.fullmatch(name) is not None)
 
 
 def _certificate_of(row: Mapping[str, object]) -> CertificateMetrics:
@@ -542,7 +547,10 @@ def metrics(result, windows: Sequence[tuple[float, float]] = (),
         samples=int(result.stats.samples) if sampled else None,
         windows=tuple(wins),
         certificate=certificate,
-        health=tuple((k, x) for k, x in vals.items() if k not in tracking),
+        health=tuple((k, x) for k, x in vals.items() if k not in tracking)
+        + tuple((f"{k}_{t0:g}_{t1:g}", metric_values(result, (t0, t1))[k] if w.value is not None
+                 else None) for (t0, t1), w in zip(check_windows(windows), wins, strict=True)
+                for k in HEALTH_METRICS),
     )
 
 
