@@ -28,24 +28,25 @@ __all__ = ["estimator_start", "period_estimated", "sensors", "with_estimates"]
 def period_estimated(eng, o: SampledOptions, est: Estimator) -> ca.Function:
     """The period with sensors and an estimator: the law reads ``x̂``.
 
-    ``s = [x; ξ; v_wait; x̂_{k−1}; vec P_{k−1}; v_{k−1}; θ̂_{k−1}; θ̂_d,{k−1}; started]``,
-    ``w = [t_k; w_k (m)]``, ``y = [x̂_k; v_cmd; v_app; x(t); signals; y_k; ν_k;
-    vec S_k; diag P_k]``."""
+    ``s = [x; ξ; v_wait; v_last; x̂_{k−1}; vec P_{k−1}; v_{k−1}; θ̂_{k−1}; θ̂_d,{k−1};
+    started]``, ``w = [t_k; w_k (m)]``, ``c`` as the state-feedback period's, ``y = [x̂_k;
+    v_cmd; v_app; x(t); signals; y_k; ν_k; vec S_k; diag P_k]``."""
     n, nxi, m, p = eng.n, eng.law.n_states, est.m, est.p
     npp, npc = eng.pp.size, eng.law.params.size
     step = eng.step(o.discretisation)
     ne = n + n * n + 1 + p + 4
-    s = ca.MX.sym("s", n + nxi + 1 + ne + 1)
+    s = ca.MX.sym("s", n + nxi + 2 + ne + 1)
     w = ca.MX.sym("w", 1 + m)
-    c = ca.MX.sym("c", npp + npc + n + 1)
-    x, xi, v_wait = s[:n], s[n:n + nxi], s[n + nxi]
-    e0 = n + nxi + 1
+    c = ca.MX.sym("c", npp + npc + 2 * n + 2)  # [plant values; p; q; v_max; rate; σ]
+    x, xi, v_wait, v_last = s[:n], s[n:n + nxi], s[n + nxi], s[n + nxi + 1]
+    e0 = n + nxi + 2
     xh_prev, P_prev = s[e0:e0 + n], s[e0 + n:e0 + n + n * n]
     j = e0 + n + n * n
     v_prev, th_prev, thd_prev = s[j], s[j + 1:j + 1 + p], s[j + 1 + p:j + 5 + p]
     started = s[j + 5 + p]
     t = w[0]
-    pp, pc, v_max = c[:npp], c[npp:npp + npc], c[npp + npc + n]
+    pp, pc = c[:npp], c[npp:npp + npc]
+    v_max, rate = c[npp + npc + n], c[npp + npc + n + 1]
     y = ca.vertcat(*[x[i] for i in est.outputs]) + w[1:]         # y = H x + w
     qs = est.measurement.quantisation
     if any(qs):
@@ -56,6 +57,8 @@ def period_estimated(eng, o: SampledOptions, est: Estimator) -> ca.Function:
     xh, Pk, nu, S = (ca.if_else(started, a, b) for a, b in zip(stepped, first, strict=True))
     v_cmd, xi_next, sig = step(t, xh, xi, pc, o.Ts)
     v_app = v_wait if o.delay else v_cmd
+    if o.rate_limit is not None:  # the slew limit, then the magnitude limit
+        v_app = ca.fmin(ca.fmax(v_app, v_last - rate * o.Ts), v_last + rate * o.Ts)
     if o.saturation is not None:
         v_app = ca.fmin(ca.fmax(v_app, -v_max), v_max)
     lay = eng.law.signals
@@ -63,7 +66,7 @@ def period_estimated(eng, o: SampledOptions, est: Estimator) -> ca.Function:
     thd = (sig[lay["theta_d_hat"].slice] if "theta_d_hat" in lay
            else ca.DM(nominal_theta_d(eng.law.system)))
     xs = eng.integrate(o, x, t, v_app, pp)
-    s_next = ca.vertcat(xs[:, -1], xi_next, v_cmd, xh, Pk, v_app, th, thd, 1.0)
+    s_next = ca.vertcat(xs[:, -1], xi_next, v_cmd, v_app, xh, Pk, v_app, th, thd, 1.0)
     out = ca.vertcat(xh, v_cmd, v_app, ca.vec(xs), sig, y, nu, S,
                      ca.diag(ca.reshape(Pk, n, n)))
     G = ca.Function("sampled_period", [s, w, c], [s_next, out])
