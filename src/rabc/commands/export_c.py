@@ -5,6 +5,7 @@ from __future__ import annotations
 import argparse
 
 from .. import _validate as V
+from ..deploy.checks import check_horizon
 from ..deploy.codegen import REALS, export_c
 from ..design.discrete import METHODS, Discretisation
 from ..errors import InputError, ParameterError
@@ -79,7 +80,8 @@ def add_export_options(p: argparse.ArgumentParser) -> None:
     p.add_argument("file", metavar="FILE", help="a scenario file, or example1 / example2")
     p.add_argument("--out", required=True, metavar="DIR", help="export folder")
     p.add_argument("--force", action="store_true",
-                   help="write into a folder that exists and is not empty")
+                   help="write into a folder that exists and is not empty (export-c: also "
+                        "write an export whose sampled loop diverges, with a warning)")
     p.add_argument("--controller", default=None,
                    help="which controller of the scenario (default: its RABC controller)")
     d = Discretisation()
@@ -103,8 +105,9 @@ def add_export_options(p: argparse.ArgumentParser) -> None:
     p.add_argument("--prefix", default="rabc", help="C name prefix (default rabc)")
 
 
-def export_kwargs(args) -> tuple[object, dict]:
-    """``(law, keyword arguments)`` of an export from the parsed options."""
+def export_kwargs(args, with_loop: bool = False) -> tuple[object, dict]:
+    """``(law, keyword arguments)`` of an export from the parsed options (with the closed loop
+    as ``loop`` when ``with_loop``: ``export_c`` checks the export against it)."""
     if args.sample_time is not None:  # a bad option before the scenario is read
         V.positive("--sample-time", args.sample_time)
     loop, label, sampled = load_loop(args.file, args.controller)
@@ -114,6 +117,8 @@ def export_kwargs(args) -> tuple[object, dict]:
               title=label, report=not args.no_report)
     if loop.law.init is not None:  # the controller's start from the scenario's x(0)
         kw["xi0"] = loop.initial_state()[loop.plant.system.n:]
+    if with_loop:
+        kw["loop"] = loop
     return loop.law, kw
 
 
@@ -149,8 +154,10 @@ def add_parser(sub) -> argparse.ArgumentParser:
 
 
 def run(args) -> int:
-    law, kw = export_kwargs(args)
+    law, kw = export_kwargs(args, with_loop=True)
     print(ts_line(kw), flush=True)
+    print(f"running the sampled loop over {check_horizon(kw['discretisation'].Ts):g} s to "
+          "check the export", flush=True)
     if not args.no_report:
         print("compiling the export to measure its resources (--no-report skips this)",
               flush=True)

@@ -31,12 +31,14 @@ from ..design.law import ControllerLaw
 from ..errors import ParameterError
 from ..model.reference import Reference
 from ..model.values import ParamValues
-from .context import CFLAGS, REALS, ExportContext, FunctionSizes, core_name
+from .checks import check_export
+from .context import CFLAGS, CHECKFLAGS, REALS, ExportContext, FunctionSizes, core_name
 from .resources import NOT_MEASURED, measure
 from .runtime import check_discretisation, check_law_and_reference
 
 __all__ = [
     "CFLAGS",
+    "CHECKFLAGS",
     "MAX_STATEMENTS",
     "REALS",
     "c_sources",
@@ -150,12 +152,77 @@ def _split_functions(src: str, max_statements: int = MAX_STATEMENTS) -> str:
     return "\n".join(out)
 
 
-def generate(fn: ca.Function, real: str = "double") -> tuple[str, str]:
+# CasADi's preprocessor blocks that the export replaces by prefixed names
+_PREFIX_BLOCK = re.compile(r"/\* How to prefix internal symbols \*/\n#ifdef CASADI_CODEGEN_PREFIX"
+                           r"\n.*?\n#endif\n", re.S)
+_EXPORT_BLOCK = re.compile(r"/\* Symbol visibility in DLLs \*/\n#ifndef CASADI_SYMBOL_EXPORT\n"
+                           r".*?\n#endif\n(?=\n)", re.S)
+_TYPE_BLOCK = re.compile(r"#ifndef casadi_(real|int)\n#define casadi_\1 \w+\n#endif\n\n?")
+_INTERNAL_DEFINES = re.compile(r"/\* Add prefix to internal symbols \*/\n"
+                               r"(?:#define casadi_\w+ CASADI_PREFIX\(\w+\)\n)*")
+# a function defined at file scope without ``static`` (after the renaming)
+_EXTERNAL_DEF = re.compile(r"^(?!static |typedef |#|\s)(?P<head>[A-Za-z_][\w \*]*?\b(?P<name>\w+)"
+                           r"\([^()]*\)\s*)\{", re.M)
+
+
+def _types(prefix: str, real: str) -> str:
+    """The typedefs of an export's generated code, ``<prefix>_real`` and ``<prefix>_int``.
+
+    Guarded, so that the step's header and the FMU's outputs header (the same prefix) may be
+    included together; two exports with different prefixes have different names.
+    """
+    PU = prefix.upper()
+    return (f"#ifndef {PU}_REAL_DEFINED\n#define {PU}_REAL_DEFINED\n"
+            f"typedef {real} {prefix}_real;  /* every value of this export */\n"
+            f"typedef int {prefix}_int;\n#endif\n")
+
+
+def _prefixed(src: str, hdr: str, core: str, prefix: str, real: str) -> tuple[str, str]:
+    """CasADi's source and header with every name prefixed, for two exports in one image.
+
+    CasADi's ``casadi_real``/``casadi_int`` macros become the typedefs ``<prefix>_real`` and
+    ``<prefix>_int`` (a header of another precision no longer changes them); its internal
+    functions and constants ``casadi_f0``, ``casadi_sq``, ``casadi_s0``… become ``static``
+    ``<core>_f0``… (no macro renames them); the source includes its own header, so that every
+    external function has its prototype; the header gets an include guard. Only names change:
+    the arithmetic is CasADi's, statement for statement.
+    """
+    guard = f"{core.upper()}_H"
+
+    def rename(text: str) -> str:
+        text = re.sub(r"\bcasadi_real\b", f"{prefix}_real", text)
+        text = re.sub(r"\bcasadi_int\b", f"{prefix}_int", text)
+        return re.sub(r"\bcasadi_(\w+)", rf"{core}_\1", text)
+
+    hdr = _TYPE_BLOCK.sub("", hdr)
+    hdr = hdr.replace('#ifdef __cplusplus\nextern "C" {',
+                      f'#ifndef {guard}\n#define {guard}\n\n{_types(prefix, real)}\n'
+                      '#ifdef __cplusplus\nextern "C" {', 1)
+    hdr = rename(hdr).rstrip("\n") + f"\n\n#endif /* {guard} */\n"
+    src = _TYPE_BLOCK.sub("", _INTERNAL_DEFINES.sub("", _EXPORT_BLOCK.sub(
+        "", _PREFIX_BLOCK.sub("", src))))
+    src = src.replace("CASADI_SYMBOL_EXPORT ", "")
+    src = src.replace("#include <math.h>\n", f'#include <math.h>\n#include "{core}.h"\n', 1)
+    src = rename(src)
+    declared = set(re.findall(r"\b(\w+)\(", hdr))
+
+    def local(m: re.Match) -> str:
+        return m.group(0) if m.group("name") in declared else "static " + m.group(0)
+
+    src = _EXTERNAL_DEF.sub(local, src)
+    if re.search(r"\bCASADI_", src + hdr):  # pragma: no cover - a CasADi change would show here
+        raise RuntimeError("the generated code has a CasADi macro rabc does not prefix")
+    return src, hdr
+
+
+def generate(fn: ca.Function, real: str = "double", prefix: str = "rabc") -> tuple[str, str]:
     """C source and header of ``fn`` as the export writes them: ``(source, header)``.
 
     CasADi's code generator with intermediate values in the caller's work array, long bodies
-    cut into parts (:data:`MAX_STATEMENTS`), every parameter marked used, and in ``float``
-    arithmetic throughout when ``real="float"``.
+    cut into parts (:data:`MAX_STATEMENTS`), every parameter marked used, in ``float``
+    arithmetic throughout when ``real="float"``, and every name prefixed: the types are
+    ``<prefix>_real`` and ``<prefix>_int``, the internal functions ``static``, the header
+    guarded and included by the source.
     """
     with tempfile.TemporaryDirectory() as tmp:
         cg = ca.CodeGenerator(f"{fn.name()}.c", {**_CG_OPTS, "casadi_real": real})
@@ -166,6 +233,7 @@ def generate(fn: ca.Function, real: str = "double") -> tuple[str, str]:
     src = _mark_parameters_used(_split_functions(src))
     if real == "float":
         src = _single_precision(src)
+    src, hdr = _prefixed(src, hdr, fn.name(), prefix, real)
     if "malloc" in src or "calloc" in src:  # pragma: no cover - a CasADi change would show here
         raise RuntimeError("the generated code allocates memory; refusing to export it")
     return src, hdr
@@ -185,6 +253,7 @@ def export_c(
     force: bool = False,
     title: str = "",
     report: bool = True,
+    loop=None,
 ) -> list[Path]:
     """Write C99 source for one controller step into the folder ``out``.
 
@@ -217,13 +286,21 @@ def export_c(
     prefix : str
         A C identifier; the interface is ``<prefix>_step()`` in ``<prefix>.h``.
     force : bool
-        Write into a folder that is not empty.
+        Write into a folder that is not empty, and write an export whose check run (``loop``)
+        diverges, with an :class:`~rabc.deploy.checks.ExportCheckWarning`.
     title : str
         A line for the README and the header comment (e.g. the scenario's name).
     report : bool
         Compile the export (when a C compiler is found) and add its resources to the README:
         code size, stack use, static and work memory, the time to compile and one step's
         time (see :mod:`rabc.deploy.resources`).
+    loop : ClosedLoop, optional
+        The closed loop the export is for (plant, reference, start). When given, the export
+        runs the sampled loop at its ``Ts`` over a short horizon before writing anything
+        (:mod:`rabc.deploy.checks`): a loop that diverges is refused with the state and the
+        time (:class:`~rabc.errors.InputError`) unless ``force``; a float export reports its
+        largest command difference from double and warns above
+        :data:`~rabc.deploy.checks.FLOAT_TOLERANCE`. The results go into the README.
 
     Returns
     -------
@@ -244,9 +321,12 @@ def export_c(
     files, ctx = c_sources(law, reference=reference, discretisation=discretisation,
                            ts_source=ts_source, params=params, xi0=xi0, real=real,
                            prefix=prefix, title=title)
+    checks = (check_export(files, ctx, loop, force=force).markdown() if loop is not None
+              else NOT_CHECKED)
     resources = measure(files, ctx).markdown() if report else NOT_MEASURED
     files = {**files, "README.md": render_template("README.md", {**ctx.template_values(),
-                                                                 "resources": resources})}
+                                                                 "resources": resources,
+                                                                 "checks": checks})}
     out.mkdir(parents=True, exist_ok=True)
     written = []
     for name, text in files.items():
@@ -291,12 +371,17 @@ def c_sources(law: ControllerLaw, *, reference: Reference | None = None,
                         xi0=tuple(float(v) for v in xi_init),
                         real=real, prefix=prefix, title=title, sizes=FunctionSizes.of(fn),
                         ts_source=str(ts_source))
-    src, hdr = generate(fn, real)
+    src, hdr = generate(fn, real, prefix)
     values = ctx.template_values()
     files = {f"{core}.c": src, f"{core}.h": hdr}
     for template, name in _TEMPLATES:
         files[name.format(P=prefix)] = render_template(template, values)
     return files, ctx
+
+
+#: The README's check section when the export was written without its closed loop.
+NOT_CHECKED = ("Not checked: the export was written without its closed loop (`rabc export-c` "
+               "checks it; from Python, pass `loop=` to `export_c`).")
 
 
 # -- the files ------------------------------------------------------------------------------

@@ -22,11 +22,16 @@ from ..design.law import ControllerLaw
 from ..errors import InputError, ParameterError
 from ..model.reference import Reference
 
-__all__ = ["CFLAGS", "REALS", "ExportContext", "FunctionSizes", "c_literal", "check_prefix",
-           "check_real", "core_name"]
+__all__ = ["CFLAGS", "CHECKFLAGS", "REALS", "ExportContext", "FunctionSizes", "c_literal",
+           "check_prefix", "check_real", "core_name"]
 
-#: The flags the exported code is checked with.
-CFLAGS = "-std=c99 -O2 -Wall -Wextra -Werror"
+#: The flags the exported code is checked with. ``-ffp-contract=off``: no multiply-add is fused
+#: into one rounding, whatever the compiler's default mode (GCC's GNU modes fuse them on targets
+#: with FMA), so that a build computes what rabc's Python run computes.
+CFLAGS = "-std=c99 -O2 -ffp-contract=off -Wall -Wextra -Werror"
+
+#: The warnings ``make check`` adds: every external function has a prototype in a header.
+CHECKFLAGS = "-Wmissing-prototypes -Wmissing-declarations -Werror"
 
 #: The arithmetic the export can be written in (``casadi_real``).
 REALS = ("double", "float")
@@ -234,6 +239,7 @@ static void read_reference({R} t, {R} r[{PU}_NR]) {{
             "r_arg": "" if ref else f"rin + 1 + {PU}_N, ",
             "r_arg_readme": "" if ref else ", r",
             "cflags": CFLAGS,
+            "checkflags": CHECKFLAGS,
             "objs": f"{P}.c {self.core}.c",
             "ref_line": (f"The reference `y_d(t) = {ref_text}` and its {n} derivatives "
                          "are compiled into the step: `t` is all it needs." if ref else

@@ -245,7 +245,7 @@ def export_fmu(
     P, Ts = ctx.prefix, ctx.discretisation.Ts
     outputs = f"{P}_outputs_casadi"
     ofn = _outputs_function(law, reference, outputs)
-    files[f"{outputs}.c"], files[f"{outputs}.h"] = generate(ofn, ctx.real)
+    files[f"{outputs}.c"], files[f"{outputs}.h"] = generate(ofn, ctx.real, P)
     variables = fmu_variables(law, reference is None)
     args = ["&t", "m->x", "m->xi"] + ([] if reference is not None else ["m->r"]) + ["m->p"]
     osz = FunctionSizes.of(ofn)

@@ -174,6 +174,14 @@ def _measure_in(d: Path, cc: str, files: Mapping[str, str], core: str, P: str,
         found.setdefault("notes", []).append(
             "Static memory not measured: binutils' `size` was not found.")
     _run([cc, *flags, "-o", "bench", "bench.c", f"{core}.o", f"{P}.o", "-lm"], d)
-    out = subprocess.run([str(d / "bench")], cwd=d, text=True, capture_output=True,
-                         timeout=TIMEOUT_S, check=True).stdout
-    found["step_us"] = float(out.split()[0])
+    run = subprocess.run([str(d / "bench")], cwd=d, text=True, capture_output=True,
+                         timeout=TIMEOUT_S, check=False)
+    fields = run.stdout.split()
+    if run.returncode == 1 and len(fields) == 4 and int(fields[3]) > 0:
+        found.setdefault("notes", []).append(
+            f"One step's time not reported: {run.stderr.strip().removeprefix('bench: ')} "
+            "(a refused step returns early, so its time is not the controller's).")
+        return
+    if run.returncode != 0:
+        raise RuntimeError(f"bench failed:\n{run.stderr[-2000:]}")
+    found["step_us"] = float(fields[0])

@@ -52,8 +52,8 @@ typedef struct {
   ${real} xi[${PU}_NXI], xi_next[${PU}_NXI], p[${PU}_NP];
   ${real} v, y[NY];
   ${P}_work work;
-  casadi_int oiw[OSZ_IW];
-  casadi_real ow[OSZ_W];
+  ${P}_int oiw[OSZ_IW];
+  ${P}_real ow[OSZ_W];
 } Instance;
 
 static void say(const Instance *m, fmi2Status status, const char *message) {
@@ -84,8 +84,8 @@ static double sample_time(const Instance *m) { return m->t_start + (double)m->k 
  * failure (the ${P}_step code, or ${PU}_NONFINITE for the outputs) nothing is written. */
 static int evaluate(Instance *m) {
   ${real} t = (${real})(sample_time(m) - m->t0), Ts = (${real})m->Ts, y[NY];
-  const casadi_real *arg[OSZ_ARG];
-  casadi_real *res[OSZ_RES];
+  const ${P}_real *arg[OSZ_ARG];
+  ${P}_real *res[OSZ_RES];
   int i, code;
   code = ${P}_step(t, m->x, m->xi, ${fmu_r_arg}m->p, Ts, &m->v, m->xi_next, &m->work);
   if (code != ${PU}_OK) return code;

@@ -21,8 +21,8 @@ static int all_within(const ${real} *a, int n, ${real} lim) {
 }
 
 ${signature} {
-  const casadi_real *arg[${PU}_SZ_ARG];
-  casadi_real *res[${PU}_SZ_RES];
+  const ${P}_real *arg[${PU}_SZ_ARG];
+  ${P}_real *res[${PU}_SZ_RES];
   int i;
   if (!isfinite(t) || !all_finite(x, ${PU}_N) || !all_finite(xi, ${PU}_NXI)${r_check})
     return ${PU}_BAD_INPUT;

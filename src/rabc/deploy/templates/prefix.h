@@ -55,7 +55,7 @@ ${state_comment}
 #define ${PU}_SZ_IW  ${sz_iw}
 #define ${PU}_SZ_W   ${sz_w}
 #define ${PU}_REFERENCE_INSIDE ${ref_inside}
-/* Arithmetic of the export: every value is a ${real} (casadi_real). */
+/* Arithmetic of the export: every value is a ${real} (${P}_real). */
 
 /* Offsets of the named parameters in p (see README.md). */
 ${offsets}
@@ -74,9 +74,9 @@ ${offsets}
 
 /* Scratch memory for one call; the caller owns it (stack, static or heap). */
 typedef struct {
-  casadi_int iw[${PU}_SZ_IW];
-  casadi_real w[${PU}_SZ_W];
-  casadi_real v, xi_next[${PU}_NXI];  /* the result, checked before it is written */
+  ${P}_int iw[${PU}_SZ_IW];
+  ${P}_real w[${PU}_SZ_W];
+  ${P}_real v, xi_next[${PU}_NXI];  /* the result, checked before it is written */
 } ${P}_work;
 
 /* The parameters and the initial controller state the export was made with. */
