@@ -136,6 +136,11 @@ def cli_errors(exc: ParameterError, out: str) -> ParameterError:
                                        "rabc's files in it (other files are left alone)")
     if exc.name == "prefix":
         return ParameterError("--prefix", f"--prefix: {exc}")
+    if exc.name == "reference_period":
+        return ParameterError("--reference-period", str(exc).replace(
+            "reference_period needs the reference compiled into the step (not the reference "
+            "as an input)", "--reference-period cannot be used with --reference-input")
+            .replace("reference_period", "--reference-period"))
     return exc
 
 
@@ -150,11 +155,17 @@ def add_parser(sub) -> argparse.ArgumentParser:
                     "README with the export's measured resources. The sample time is the "
                     "scenario's sample_time unless --sample-time is given.")
     add_export_options(p)
+    p.add_argument("--reference-period", type=float, default=None, metavar="P",
+                   help="a period of the scenario's reference (e.g. 6.283185307179586 for "
+                        "sin(t)): the step evaluates the reference at fmod(t, P), so that its "
+                        "sin/cos arguments stay within one period however long the board runs")
     return p
 
 
 def run(args) -> int:
     law, kw = export_kwargs(args, with_loop=True)
+    if args.reference_period is not None:
+        kw["reference_period"] = args.reference_period
     print(ts_line(kw), flush=True)
     print(f"running the sampled loop over {check_horizon(kw['discretisation'].Ts):g} s to "
           "check the export", flush=True)

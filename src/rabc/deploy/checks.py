@@ -147,9 +147,9 @@ def check_export(files: Mapping[str, str], ctx: ExportContext, loop, *, force: b
     checks = ExportChecks(Ts=d.Ts, horizon=horizon, diverged=diverged, samples=int(v.size),
                           max_v=max_v)
     if diverged and not force:
-        raise InputError(f"the sampled loop at Ts = {d.Ts:g} s diverges: {diverged}; the "
-                         "export was not written. Choose a shorter sample time, other gains or "
-                         "another start, or write it anyway with force (--force)")
+        raise InputError(f"the export's sampled loop at Ts = {d.Ts:g} s diverges (checked "
+                         f"over {horizon:g} s): {diverged}; nothing was written (force=True, "
+                         "or --force, writes it anyway)")
     if ctx.real == "float" and not diverged:
         checks = _float_fidelity(files, ctx, loop, s, checks)
     for message in checks.warnings():

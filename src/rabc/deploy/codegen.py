@@ -23,6 +23,7 @@ from importlib.resources import files as package_files
 from pathlib import Path
 
 import casadi as ca
+import numpy as np
 
 from .. import _validate as V
 from .._io import atomic_write_text
@@ -41,8 +42,10 @@ __all__ = [
     "CHECKFLAGS",
     "MAX_STATEMENTS",
     "REALS",
+    "PhaseReference",
     "c_sources",
     "check_folder",
+    "check_period",
     "export_c",
     "generate",
     "render_template",
@@ -254,6 +257,7 @@ def export_c(
     title: str = "",
     report: bool = True,
     loop=None,
+    reference_period: float | None = None,
 ) -> list[Path]:
     """Write C99 source for one controller step into the folder ``out``.
 
@@ -301,6 +305,15 @@ def export_c(
         time (:class:`~rabc.errors.InputError`) unless ``force``; a float export reports its
         largest command difference from double and warns above
         :data:`~rabc.deploy.checks.FLOAT_TOLERANCE`. The results go into the README.
+    reference_period : float, optional
+        A period ``P > 0`` of ``reference`` (checked on its derivatives): the step then
+        evaluates the reference at the phase ``fmod(t, P)`` instead of ``t``, so that the
+        arguments of its sin/cos stay within one period however long the controller has run
+        (the time of ``δ(t)`` stays ``t``). For ``t < P`` the step is the same to the last
+        bit; later the phase differs from ``t − kP`` by the rounding of ``P``. A reference
+        that repeats only after a start-up (``atan(sin t)(1 − exp(−0.01 t³))``) is evaluated at
+        ``t`` until the first whole period ``t_p`` from which it repeats, then at
+        ``t_p + fmod(t − t_p, P)``.
 
     Returns
     -------
@@ -320,7 +333,7 @@ def export_c(
     out = check_folder(out, force)
     files, ctx = c_sources(law, reference=reference, discretisation=discretisation,
                            ts_source=ts_source, params=params, xi0=xi0, real=real,
-                           prefix=prefix, title=title)
+                           prefix=prefix, title=title, reference_period=reference_period)
     checks = (check_export(files, ctx, loop, force=force).markdown() if loop is not None
               else NOT_CHECKED)
     resources = measure(files, ctx).markdown() if report else NOT_MEASURED
@@ -350,7 +363,8 @@ def check_folder(out, force: bool) -> Path:
 def c_sources(law: ControllerLaw, *, reference: Reference | None = None,
               discretisation: Discretisation | None = None, ts_source: str | None = None,
               params: ParamValues | None = None, xi0=None, real: str = "double",
-              prefix: str = "rabc", title: str = "") -> tuple[Mapping[str, str], ExportContext]:
+              prefix: str = "rabc", title: str = "", reference_period: float | None = None,
+              ) -> tuple[Mapping[str, str], ExportContext]:
     """The files of a C export, ``{name: text}``, and the context they were rendered with.
 
     The README is rendered by the caller (it reports the resources of the other files).
@@ -358,25 +372,85 @@ def c_sources(law: ControllerLaw, *, reference: Reference | None = None,
     """
     check_law_and_reference(law, reference)
     d = check_discretisation(discretisation)
+    step_reference = reference
+    if reference_period is not None:
+        reference_period, start = check_period(reference, reference_period, law.system.n)
+        step_reference = PhaseReference(reference, reference_period, start)
     if ts_source is None:
         ts_source = ("the discretisation given to the export" if discretisation is not None
                      else "rabc's default: no discretisation given")
     core = core_name(prefix)
     p = law.params.pack(params)
     xi_init = law.xi0 if xi0 is None else V.vector("xi0", xi0, law.n_states)
-    fn = step_function(law, d.method, reference, guard=d.guard, signals=False)
+    fn = step_function(law, d.method, step_reference, guard=d.guard, signals=False)
     fn = ca.Function(core, fn.sx_in(), fn.call(fn.sx_in()), fn.name_in(), fn.name_out())
     ctx = ExportContext(law=law, discretisation=d, reference=reference,  # validated here,
                         p=tuple(float(v) for v in p),                 # before generating
                         xi0=tuple(float(v) for v in xi_init),
                         real=real, prefix=prefix, title=title, sizes=FunctionSizes.of(fn),
-                        ts_source=str(ts_source))
+                        ts_source=str(ts_source), reference_period=reference_period,
+                        reference_start=start if reference_period is not None else 0.0)
     src, hdr = generate(fn, real, prefix)
     values = ctx.template_values()
     files = {f"{core}.c": src, f"{core}.h": hdr}
     for template, name in _TEMPLATES:
         files[name.format(P=prefix)] = render_template(template, values)
     return files, ctx
+
+
+class PhaseReference(Reference):
+    """``reference`` evaluated at a bounded phase: ``t`` before ``start``, then
+    ``start + fmod(t − start, period)``. Its derivatives are the reference's, taken before the
+    phase is substituted (``d fmod(t, P)/dt = 1``)."""
+
+    def __init__(self, reference: Reference, period: float, start: float = 0.0) -> None:
+        self.__dict__.update(reference.__dict__)
+        self._cache = {}
+        self.period, self.start = float(period), float(start)
+        self._base = reference
+
+    def phase(self, t: ca.SX) -> ca.SX:
+        """The time the reference is evaluated at."""
+        wrapped = ca.fmod(t - self.start, self.period) if self.start else ca.fmod(t, self.period)
+        if not self.start:
+            return wrapped
+        return ca.if_else(t < self.start, t, self.start + wrapped)
+
+    def expressions(self, order: int, t: ca.SX | None = None) -> list[ca.SX]:
+        t = self._t if t is None else t
+        return self._base.expressions(order, self.phase(t))
+
+
+#: Periods of start-up a reference may take before it repeats (``check_period``).
+MAX_START_PERIODS = 64
+
+
+def check_period(reference: Reference | None, period, order: int) -> tuple[float, float]:
+    """``(period, start)``: ``period`` if ``reference`` and its ``order`` derivatives repeat
+    with it (to 1e-12 of their largest value) from ``start``, the first whole number of periods
+    from which they do (a start-up such as ``1 − exp(−t³)`` ends)."""
+    if reference is None:
+        raise ParameterError("reference_period", "reference_period needs the reference compiled "
+                                                 "into the step (not the reference as an input)")
+    P = V.positive("reference_period", period)
+    f = reference.derivatives(order)
+    u = np.linspace(0.0, P, 97)
+    for k in range(MAX_START_PERIODS + 1):
+        t = k * P + u
+        a = np.asarray(f.map(t.size)(t[None, :]))
+        gaps = [np.abs(a - np.asarray(f.map(t.size)(t[None, :] + m * P))) for m in (1, 7)]
+        scale = max(1.0, float(np.max(np.abs(a))))
+        if all(np.all(np.isfinite(g)) and g.max() <= 1e-12 * scale for g in gaps):
+            return P, k * P
+        if k == 0:
+            first = gaps[0]
+    kk, j = np.unravel_index(int(np.nanargmax(np.where(np.isfinite(first), first, np.inf))),
+                             first.shape)
+    what = "y_d" if kk == 0 else f"y_d^({kk})"
+    raise ParameterError("reference_period", f"reference_period {P!r} is not a period of the "
+                         f"reference y_d(t) = {reference.text}: {what}(t + {P!r}) differs from "
+                         f"{what}(t) by {float(first[kk, j]):.3g} at t = {u[j]:.6g}, and it does "
+                         f"not repeat from any of the first {MAX_START_PERIODS} periods")
 
 
 #: The README's check section when the export was written without its closed loop.

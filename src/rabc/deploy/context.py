@@ -124,6 +124,14 @@ class ExportContext:
     ts_source : str
         Where ``discretisation.Ts`` came from, in words for the header and the README (e.g.
         ``"the scenario file's sample_time"``).
+    reference_period : float or None
+        A period ``P`` of the reference: the step evaluates ``y_d`` and its derivatives at the
+        phase ``fmod(t, P)``, so that their sin/cos arguments stay within one period however
+        long the controller runs. ``None``: at ``t``.
+    reference_start : float
+        With a period: the time from which the reference repeats (a whole number of periods);
+        before it the step evaluates the reference at ``t``, after it at
+        ``start + fmod(t − start, P)``.
     """
 
     law: ControllerLaw
@@ -136,6 +144,8 @@ class ExportContext:
     title: str
     sizes: FunctionSizes
     ts_source: str = "the discretisation given to the export"
+    reference_period: float | None = None
+    reference_start: float = 0.0
 
     def __post_init__(self) -> None:
         check_real(self.real)
@@ -163,7 +173,15 @@ class ExportContext:
         """What the step evaluates at its time argument ``t``, as a sentence in Markdown."""
         parts = []
         if self.reference is not None:
-            parts.append(f"the reference `y_d(t) = {self.reference.text}` and its derivatives")
+            ref = f"the reference `y_d(t) = {self.reference.text}` and its derivatives"
+            P, t_p = self.reference_period, self.reference_start
+            if P is not None:
+                ref += (f" at the phase `fmod(t, {P!r})`" if not t_p else
+                        f" at `t` until `t = {t_p!r}` s (where the reference starts to repeat) "
+                        f"and at the phase `{t_p!r} + fmod(t - {t_p!r}, {P!r})` after it")
+                ref += (f" (`{P!r}` is its period: the arguments of its sin/cos stay within "
+                        "one period however long the controller runs)")
+            parts.append(ref)
         if "delta_a3" in self.law.params.names:
             parts.append("`δ(t) = delta_a3 / (delta_a1 t² + delta_a2)` (plus `delta_min` when "
                          "set), largest at `t = 0` and decaying, so that the robust term's "
