@@ -314,7 +314,7 @@ def test_example1_exports_and_the_code_keeps_no_state(tmp_path):
 
 
 # what make itself expands in the Makefile; nothing else may start with "$" in any file
-MAKE_VARIABLES = {"$(CC)", "$(CFLAGS)", "$@"}
+MAKE_VARIABLES = {"$(CC)", "$(CFLAGS)", "$(CHECKFLAGS)", "$@"}
 
 
 @pytest.mark.parametrize("inside", [True, False], ids=["reference-inside", "reference-input"])
@@ -464,9 +464,9 @@ def test_long_generated_functions_are_cut_into_parts_with_the_same_result(tmp_pa
     ref = Reference(lambda t: 0.2 * ca.sin(0.5 * t))
     export_c(law, tmp_path, reference=ref, report=False)
     src = (tmp_path / "rabc_step_casadi.c").read_text()
-    parts = re.findall(r"^static void (casadi_f0_part\d+)\(", src, re.M)
+    parts = re.findall(r"^static void (rabc_step_casadi_f0_part\d+)\(", src, re.M)
     assert len(parts) >= 3
-    body = src.split("static int casadi_f0(")[1]
+    body = src.split("static int rabc_step_casadi_f0(")[1]
     assert all(f"  {p}(arg, res, w);" in body for p in parts)
     for chunk in src.split("static void ")[1:]:  # each part: at most MAX_STATEMENTS statements
         part = chunk.split("\n}")[0].split("\n")[1:]

@@ -26,7 +26,7 @@ needs_gcc = pytest.mark.skipif(gcc is None, reason="gcc is not installed")
 
 #: armhf (glibc's libm for 32-bit ARM) against x86-64: sin/cos/exp/atan may differ by one ulp,
 #: which the adaptation laws carry on; the replay is held to this relative tolerance
-#: (measured: 4e-14 of max(1, |value|) over Example 2's 20 s run).
+#: (measured: 2.3e-12 of max(1, |value|) over Example 2's 20 s run).
 ARMHF_RTOL = 1e-9
 
 
