@@ -40,7 +40,7 @@ static double now(void) {
 }
 
 int main(int argc, char **argv) {
-  long k, iters = argc > 1 ? atol(argv[1]) : 1000000;
+  long k, iters = argc > 1 ? atol(argv[1]) : 1000000, failed = 0;
   double xi[RABC_NXI], xi_next[RABC_NXI], x[RABC_N], v = 0.0, acc = 0.0, t0 = now(), t1;
   rabc_work work;
   memcpy(xi, rabc_xi0, sizeof xi);
@@ -48,13 +48,16 @@ int main(int argc, char **argv) {
     if (k == iters / 10) t0 = now();
     double t = k * RABC_TS;
     x[0] = 0.01 * (double)(k % 100); x[1] = -0.5 + 0.001 * (double)(k % 1000);
-    rabc_step(t, x, xi, rabc_p_default, RABC_TS, &v, xi_next, &work);
+    if (rabc_step(t, x, xi, rabc_p_default, RABC_TS, &v, xi_next, &work) != RABC_OK) {
+      ++failed;  /* a refused step: xi is kept, and its time is not the controller's */
+      continue;
+    }
     memcpy(xi, xi_next, sizeof xi);
     acc += v;
   }
   t1 = now();
-  printf("%.6e %.17g\n", (t1 - t0) / (double)(iters - iters / 10), acc);
-  return 0;
+  printf("%.6e %.17g %ld\n", (t1 - t0) / (double)(iters - iters / 10), acc, failed);
+  return failed ? 1 : 0;
 }
 """
 
@@ -75,8 +78,12 @@ def bench_c(method: str, iterations: int) -> dict:
                         "-lm"], cwd=d, check=True)
         best = np.inf
         for _ in range(3):
-            out = subprocess.run([str(d / "bench"), str(iterations)], capture_output=True,
-                                 text=True, check=True).stdout.split()
+            run = subprocess.run([str(d / "bench"), str(iterations)], capture_output=True,
+                                 text=True, check=False)
+            out = run.stdout.split()
+            if run.returncode != 0:
+                return {"error": f"{out[2] if len(out) > 2 else '?'} of {iterations} steps "
+                                 "failed (returned a nonzero code)"}
             best = min(best, float(out[0]))
     return {"step_us": best * 1e6, "compiler": Path(cc).name, "flags": CFLAGS,
             "iterations": iterations}

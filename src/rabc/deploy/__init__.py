@@ -5,9 +5,11 @@ templates as package data), the FMI 2.0 co-simulation FMU (:func:`export_fmu`) a
 python-control adapter (:func:`to_nlsys`).
 """
 
+from .checks import ExportCheckWarning
 from .codegen import CFLAGS, export_c
 from .fmu import export_fmu
 from .pycontrol import to_nlsys
 from .runtime import ControllerRuntime
 
-__all__ = ["CFLAGS", "ControllerRuntime", "export_c", "export_fmu", "to_nlsys"]
+__all__ = ["CFLAGS", "ControllerRuntime", "ExportCheckWarning", "export_c", "export_fmu",
+           "to_nlsys"]

@@ -10,7 +10,10 @@ a README with the export's measured resources (:mod:`rabc.deploy.resources`); th
 in ``rabc/deploy/templates``. The generated code allocates nothing and keeps no state of its
 own: everything that changes lives in the caller's arrays. It is written in ``double`` or,
 for single-precision FPUs, in ``float`` throughout, and long generated bodies are cut into
-functions that a compiler handles in linear time.
+functions that a compiler handles in linear time. Every name it declares carries the export's
+prefix (two exports link into one image), internal functions are ``static`` and every source
+includes its own header. Given the closed loop, the export first checks its sampled loop at
+``Ts`` and, in float, its command against double (:mod:`rabc.deploy.checks`).
 """
 
 from __future__ import annotations

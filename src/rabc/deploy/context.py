@@ -33,7 +33,7 @@ CFLAGS = "-std=c99 -O2 -ffp-contract=off -Wall -Wextra -Werror"
 #: The warnings ``make check`` adds: every external function has a prototype in a header.
 CHECKFLAGS = "-Wmissing-prototypes -Wmissing-declarations -Werror"
 
-#: The arithmetic the export can be written in (``casadi_real``).
+#: The arithmetic the export can be written in (``<prefix>_real``).
 REALS = ("double", "float")
 
 
