@@ -17,8 +17,9 @@ The benchmarks are grouped by the question each answers:
   plant class);
 - ``scaling/``: how the law and its simulation grow with the order (n = 1 … 8, the naive
   reference);
-- ``export/``: the exported C step (``c_step``), high-order C and the FMU in single precision
-  (``c_and_fmu``, run by ``designs.cf_rabc`` and on its own);
+- ``export/``: the exported C step (``c_step``), code size, stack and replay per target
+  (``targets``), high-order C and the FMU in single precision (``c_and_fmu``, run by
+  ``designs.cf_rabc`` and on its own);
 - ``campaigns/``: the shipped 1000-run campaign, parallel and serial, the native integrator
   against CasADi's;
 - ``robustness/``: refusals of bad input (``refusals``, over ``catalogue``) and large or
@@ -62,6 +63,7 @@ SECTIONS = {
     "physical": "speed.physical",
     "campaign": "campaigns.campaign",
     "bench_step": "export.c_step",
+    "targets": "export.targets",
     "scenario_files": "robustness.scenario_files",
     "refusals": "robustness.refusals",
     "cf_rabc": "designs.cf_rabc",

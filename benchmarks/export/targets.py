@@ -1,6 +1,6 @@
 """Example 2's C export on other targets: code size, stack, and the replay against x86-64.
 
-    python -m benchmarks.export.targets [--out DIR]
+    python -m benchmarks.export.targets [--out DIR] [--quick]
 
 For each installed compiler (gcc for x86-64, ``aarch64-linux-gnu-gcc``,
 ``arm-linux-gnueabihf-gcc``, ``arm-none-eabi-gcc`` for a Cortex-M4F with newlib), the Euler
@@ -13,9 +13,10 @@ read from the image's disassembly (``push``/``vpush``/``sub sp`` of each functio
 deepest ``bl`` callee): with the large-argument reduction of ``sinf``/``cosf``
 (``__kernel_rem_pio2f``), and without it (what is reached while the arguments stay below
 2⁷·π/2). Under ``qemu-aarch64``/``qemu-arm`` the double replay of Example 2's 20 s sampled run
-is compared with the x86-64 Python run.
+is compared with the x86-64 Python run (2 s with ``--quick``).
 
-Results go to ``DIR/targets.json`` (default ``benchmarks/out``); docs/c-export.md's table.
+Results go to ``DIR/targets.json`` (default ``benchmarks/out``); docs/c-export.md's table. Also
+the section ``targets`` of ``python -m benchmarks``.
 """
 
 from __future__ import annotations
@@ -112,14 +113,16 @@ def build(cc: str, extra: list, d: Path, P: str = "rabc") -> dict:
     return {"code_B": code, "data_bss_B": data, "our_stack_B": chain}
 
 
-def run(out: Path) -> dict:
+def run(options: dict | None = None) -> dict:
+    """Every installed target (see above); with ``quick`` the replay is 2 s long."""
     loop = example2.loop("rabc")
-    res = simulate_sampled(loop, 20.0, Ts=1e-3, plant_integrator="rk4")
+    seconds = 2.0 if (options or {}).get("quick") else 20.0
+    res = simulate_sampled(loop, seconds, Ts=1e-3, plant_integrator="rk4")
     s = res.extra["samples"]
     rows = np.column_stack([s["t"], s["x_meas"]])
     py = np.column_stack([s["v_cmd"], s["xi"][1:]])
     text = "\n".join(" ".join(repr(float(v)) for v in row) for row in rows) + "\n"
-    result: dict = {}
+    result: dict = {"replay_s": seconds}
     for name, (cc, extra, qemu) in TARGETS.items():
         if shutil.which(cc) is None:
             result[name] = {"skipped": f"{cc} not installed"}
@@ -153,15 +156,18 @@ def run(out: Path) -> dict:
                     entry["replay_max_rel"] = float(np.max(np.abs(c - py)
                                                            / np.maximum(1.0, np.abs(py))))
         result[name] = entry
-    out.mkdir(parents=True, exist_ok=True)
-    (out / "targets.json").write_text(json.dumps(result, indent=2))
     return result
 
 
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--out", type=Path, default=Path("benchmarks/out"))
-    print(json.dumps(run(ap.parse_args().out), indent=2))
+    ap.add_argument("--quick", action="store_true")
+    args = ap.parse_args()
+    result = run({"quick": args.quick})
+    args.out.mkdir(parents=True, exist_ok=True)
+    (args.out / "targets.json").write_text(json.dumps(result, indent=2))
+    print(json.dumps(result, indent=2))
     return 0
 
 
