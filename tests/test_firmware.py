@@ -224,6 +224,24 @@ def test_an_export_whose_sampled_loop_diverges_is_refused_with_the_state_and_tim
     assert "stability: **diverges**" in checks and res.message.split(";")[0] in checks
 
 
+def test_the_command_refuses_a_diverging_export_unless_forced(tmp_path, capsys):
+    """Example 2's paper gains (k = [200, 20], for 1 kHz) at Ts = 50 ms: exit 2, the state and
+    the time named, nothing written; with --force written, with a warning."""
+    out = tmp_path / "slow"
+    assert main(["export-c", "example2", "--sample-time", "0.05", "--out", str(out),
+                 "--no-report"]) == 2
+    err = capsys.readouterr().err
+    assert re.search(r"sampled loop at Ts = 0\.05 s diverges \(checked over 5 s\): state x2 "
+                     r"left the bound ±1e\+08 \(value \S+\) at t = 0\.7 s", err), err
+    assert "--force writes it anyway" in err and "=True" not in err
+    assert not out.exists()
+    assert main(["export-c", "example2", "--sample-time", "0.05", "--out", str(out),
+                 "--no-report", "--force"]) == 0
+    assert "rabc export-c: warning: the sampled loop at Ts = 0.05 s diverges: state x2" in \
+        capsys.readouterr().err
+    assert "stability: **diverges**" in (out / "README.md").read_text()
+
+
 def test_a_float_export_reports_its_command_difference_from_double(tmp_path):
     """CF-RABC at n = 8 with filter limits (stable at 1 ms): in float the command departs
     from double by more than the run's largest |v|; the export warns, says what to do, and the

@@ -5,7 +5,7 @@ from __future__ import annotations
 import argparse
 
 from .. import _validate as V
-from ..deploy.checks import check_horizon
+from ..deploy.checks import FORCE, check_horizon
 from ..deploy.codegen import REALS, export_c
 from ..design.discrete import METHODS, Discretisation
 from ..errors import InputError, ParameterError
@@ -176,6 +176,8 @@ def run(args) -> int:
         files = export_c(law, args.out, **kw)
     except ParameterError as exc:
         raise cli_errors(exc, args.out) from None
+    except InputError as exc:  # a diverging sampled loop: in the command line's spelling
+        raise InputError(str(exc).replace(FORCE, "--force")) from None
     print(f"wrote {len(files)} files to {args.out} ({', '.join(f.name for f in files)}); "
           f"build with: make -C {args.out}")
     return 0

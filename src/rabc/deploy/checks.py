@@ -39,6 +39,11 @@ __all__ = ["FLOAT_TOLERANCE", "ExportCheckWarning", "ExportChecks", "check_expor
 FLOAT_TOLERANCE = 1e-2
 
 
+#: How the refusal of a diverging export names the way to write it anyway (the command line
+#: says ``--force``).
+FORCE = "force=True"
+
+
 class ExportCheckWarning(UserWarning):
     """A C export was written although its sampled loop diverges or its float command departs
     from double."""
@@ -148,8 +153,8 @@ def check_export(files: Mapping[str, str], ctx: ExportContext, loop, *, force: b
                           max_v=max_v)
     if diverged and not force:
         raise InputError(f"the export's sampled loop at Ts = {d.Ts:g} s diverges (checked "
-                         f"over {horizon:g} s): {diverged}; nothing was written (force=True, "
-                         "or --force, writes it anyway)")
+                         f"over {horizon:g} s): {diverged}; nothing was written ({FORCE} "
+                         "writes it anyway)")
     if ctx.real == "float" and not diverged:
         checks = _float_fidelity(files, ctx, loop, s, checks)
     for message in checks.warnings():
