@@ -5,6 +5,7 @@ from __future__ import annotations
 import argparse
 
 from .. import _validate as V
+from ..deploy.checks import FORCE, check_horizon
 from ..deploy.codegen import REALS, export_c
 from ..deploy.observer import deploy_estimator
 from ..design.discrete import METHODS, Discretisation
@@ -103,7 +104,8 @@ def add_export_options(p: argparse.ArgumentParser) -> None:
     p.add_argument("file", metavar="FILE", help="a scenario file, or example1 / example2")
     p.add_argument("--out", required=True, metavar="DIR", help="export folder")
     p.add_argument("--force", action="store_true",
-                   help="write into a folder that exists and is not empty")
+                   help="write into a folder that exists and is not empty (export-c: also "
+                        "write an export whose sampled loop diverges, with a warning)")
     p.add_argument("--controller", default=None,
                    help="which controller of the scenario (default: its RABC controller)")
     d = Discretisation()
@@ -127,8 +129,9 @@ def add_export_options(p: argparse.ArgumentParser) -> None:
     p.add_argument("--prefix", default="rabc", help="C name prefix (default rabc)")
 
 
-def export_kwargs(args) -> tuple[object, dict]:
-    """``(law, keyword arguments)`` of an export from the parsed options."""
+def export_kwargs(args, with_loop: bool = False) -> tuple[object, dict]:
+    """``(law, keyword arguments)`` of an export from the parsed options (with the closed loop
+    as ``loop`` when ``with_loop``: ``export_c`` checks the export against it)."""
     if args.sample_time is not None:  # a bad option before the scenario is read
         V.positive("--sample-time", args.sample_time)
     loop, label, sampled = load_loop(args.file, args.controller)
@@ -141,6 +144,8 @@ def export_kwargs(args) -> tuple[object, dict]:
     est = scenario_estimator(args.file, args.controller, loop.law, d.Ts)
     if est is not None:
         kw["estimator"] = est
+    if with_loop:
+        kw["loop"] = loop
     return loop.law, kw
 
 
@@ -158,6 +163,11 @@ def cli_errors(exc: ParameterError, out: str) -> ParameterError:
                                        "rabc's files in it (other files are left alone)")
     if exc.name == "prefix":
         return ParameterError("--prefix", f"--prefix: {exc}")
+    if exc.name == "reference_period":
+        return ParameterError("--reference-period", str(exc).replace(
+            "reference_period needs the reference compiled into the step (not the reference "
+            "as an input)", "--reference-period cannot be used with --reference-input")
+            .replace("reference_period", "--reference-period"))
     return exc
 
 
@@ -174,12 +184,20 @@ def add_parser(sub) -> argparse.ArgumentParser:
                     "README with the export's measured resources. The sample time is the "
                     "scenario's sample_time unless --sample-time is given.")
     add_export_options(p)
+    p.add_argument("--reference-period", type=float, default=None, metavar="P",
+                   help="a period of the scenario's reference (e.g. 6.283185307179586 for "
+                        "sin(t)): the step evaluates the reference at fmod(t, P), so that its "
+                        "sin/cos arguments stay within one period however long the board runs")
     return p
 
 
 def run(args) -> int:
-    law, kw = export_kwargs(args)
+    law, kw = export_kwargs(args, with_loop=True)
+    if args.reference_period is not None:
+        kw["reference_period"] = args.reference_period
     print(ts_line(kw), flush=True)
+    print(f"running the sampled loop over {check_horizon(kw['discretisation'].Ts):g} s to "
+          "check the export", flush=True)
     if not args.no_report:
         print("compiling the export to measure its resources (--no-report skips this)",
               flush=True)
@@ -187,6 +205,8 @@ def run(args) -> int:
         files = export_c(law, args.out, **kw)
     except ParameterError as exc:
         raise cli_errors(exc, args.out) from None
+    except InputError as exc:  # a diverging sampled loop: in the command line's spelling
+        raise InputError(str(exc).replace(FORCE, "--force")) from None
     print(f"wrote {len(files)} files to {args.out} ({', '.join(f.name for f in files)}); "
           f"build with: make -C {args.out}")
     return 0

@@ -25,13 +25,18 @@ from ..errors import InputError, ParameterError
 from ..model.reference import Reference
 from .observer import DeployedEstimator
 
-__all__ = ["CFLAGS", "REALS", "ExportContext", "FunctionSizes", "c_literal", "check_prefix",
-           "check_real", "core_name"]
+__all__ = ["CFLAGS", "CHECKFLAGS", "REALS", "ExportContext", "FunctionSizes", "c_literal",
+           "check_prefix", "check_real", "core_name"]
 
-#: The flags the exported code is checked with.
-CFLAGS = "-std=c99 -O2 -Wall -Wextra -Werror"
+#: The flags the exported code is checked with. ``-ffp-contract=off``: no multiply-add is fused
+#: into one rounding, whatever the compiler's default mode (GCC's GNU modes fuse them on targets
+#: with FMA), so that a build computes what rabc's Python run computes.
+CFLAGS = "-std=c99 -O2 -ffp-contract=off -Wall -Wextra -Werror"
 
-#: The arithmetic the export can be written in (``casadi_real``).
+#: The warnings ``make check`` adds: every external function has a prototype in a header.
+CHECKFLAGS = "-Wmissing-prototypes -Wmissing-declarations -Werror"
+
+#: The arithmetic the export can be written in (``<prefix>_real``).
 REALS = ("double", "float")
 
 
@@ -138,6 +143,14 @@ class ExportContext:
         when the controller reads the state.
     estimator_sizes : FunctionSizes or None
         Of the generated estimator ``<prefix>_estimate_casadi``.
+    reference_period : float or None
+        A period ``P`` of the reference: the step evaluates ``y_d`` and its derivatives at the
+        phase ``fmod(t, P)``, so that their sin/cos arguments stay within one period however
+        long the controller runs. ``None``: at ``t``.
+    reference_start : float
+        With a period: the time from which the reference repeats (a whole number of periods);
+        before it the step evaluates the reference at ``t``, after it at
+        ``start + fmod(t − start, P)``.
     """
 
     law: ControllerLaw
@@ -152,6 +165,8 @@ class ExportContext:
     ts_source: str = "the discretisation given to the export"
     estimator: DeployedEstimator | None = None
     estimator_sizes: FunctionSizes | None = None
+    reference_period: float | None = None
+    reference_start: float = 0.0
 
     def __post_init__(self) -> None:
         check_real(self.real)
@@ -196,7 +211,15 @@ class ExportContext:
         """What the step evaluates at its time argument ``t``, as a sentence in Markdown."""
         parts = []
         if self.reference is not None:
-            parts.append(f"the reference `y_d(t) = {self.reference.text}` and its derivatives")
+            ref = f"the reference `y_d(t) = {self.reference.text}` and its derivatives"
+            P, t_p = self.reference_period, self.reference_start
+            if P is not None:
+                ref += (f" at the phase `fmod(t, {P!r})`" if not t_p else
+                        f" at `t` until `t = {t_p!r}` s (where the reference starts to repeat) "
+                        f"and at the phase `{t_p!r} + fmod(t - {t_p!r}, {P!r})` after it")
+                ref += (f" (`{P!r}` is its period: the arguments of its sin/cos stay within "
+                        "one period however long the controller runs)")
+            parts.append(ref)
         if "delta_a3" in self.law.params.names:
             parts.append("`δ(t) = delta_a3 / (delta_a1 t² + delta_a2)` (plus `delta_min` when "
                          "set), largest at `t = 0` and decaying, so that the robust term's "
@@ -272,6 +295,7 @@ static void read_reference({R} t, {R} r[{PU}_NR]) {{
             "r_arg": "" if ref else f"rin + 1 + {PU}_N, ",
             "r_arg_readme": "" if ref else ", r",
             "cflags": CFLAGS,
+            "checkflags": CHECKFLAGS,
             "objs": f"{P}.c {self.core}.c",
             "ref_line": (f"The reference `y_d(t) = {ref_text}` and its {n} derivatives "
                          "are compiled into the step: `t` is all it needs." if ref else
@@ -333,8 +357,8 @@ static void read_reference({R} t, {R} r[{PU}_NR]) {{
                             "ctl->s */"
                             f"\n#define {PU}_ESZ_ARG {es.sz_arg}\n#define {PU}_ESZ_RES {es.sz_res}"
                             f"\n#define {PU}_ESZ_IW  {es.sz_iw}\n#define {PU}_ESZ_W   {es.sz_w}"),
-            "est_work": (f"\n  casadi_int est_iw[{PU}_ESZ_IW];\n  casadi_real est_w[{PU}_ESZ_W];"
-                         f"\n  casadi_real s_next[{PU}_NS], x_hat[{PU}_N];  /* the estimator's "
+            "est_work": (f"\n  {P}_int est_iw[{PU}_ESZ_IW];\n  {P}_real est_w[{PU}_ESZ_W];"
+                         f"\n  {P}_real s_next[{PU}_NS], x_hat[{PU}_N];  /* the estimator's "
                          "result */"),
             "est_extern": (f"\nextern const {R} {P}_s0[{PU}_NS];\n\n/* The estimator's sample "
                            f"alone (see above): work->s_next and work->x_hat from the\n * "

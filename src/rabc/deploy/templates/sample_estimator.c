@@ -1,6 +1,6 @@
 ${estimate_signature} {
-  const casadi_real *arg[${PU}_ESZ_ARG];
-  casadi_real *res[${PU}_ESZ_RES];
+  const ${P}_real *arg[${PU}_ESZ_ARG];
+  ${P}_real *res[${PU}_ESZ_RES];
   int i;
   if (!isfinite(t) || !all_finite(s, ${PU}_NS) || !all_finite(y, ${PU}_NY) || !isfinite(u)
       || !all_finite(xi, ${PU}_NXI))
