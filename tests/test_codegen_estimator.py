@@ -265,7 +265,7 @@ def test_a_float_export_with_the_ekf_is_single_precision_and_stays_close(tmp_pat
     law, ref, meas = CASES["n2-x1"]()
     dep = deploy_estimator(build_estimator(law.system, meas, 1e-3), law)
     export_c(law, tmp_path, reference=ref, report=False, real="float", estimator=dep)
-    assert "float" in (tmp_path / "rabc_estimate_casadi.c").read_text()
+    assert "typedef float rabc_real;" in (tmp_path / "rabc_estimate_casadi.h").read_text()
     strict = [*CFLAGS.split(), "-Wdouble-promotion", "-Wfloat-conversion"]
     out = subprocess.run([gcc, *strict, "-o", "replay", "replay.c", *SOURCES, "-lm"],
                          cwd=tmp_path, capture_output=True, text=True)
