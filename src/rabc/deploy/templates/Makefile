@@ -19,11 +19,8 @@ bench: bench.c ${objs} ${P}.h ${core}.h
 
 # every source compiles with -Wmissing-prototypes -Wmissing-declarations -Werror
 check: main.c replay.c bench.c ${objs} ${P}.h ${core}.h
-	$$(CC) $$(CFLAGS) $$(CHECKFLAGS) -c -o /dev/null ${P}.c
-	$$(CC) $$(CFLAGS) $$(CHECKFLAGS) -c -o /dev/null ${core}.c
-	$$(CC) $$(CFLAGS) $$(CHECKFLAGS) -c -o /dev/null main.c
-	$$(CC) $$(CFLAGS) $$(CHECKFLAGS) -c -o /dev/null replay.c
-	$$(CC) $$(CFLAGS) $$(CHECKFLAGS) -c -o /dev/null bench.c
+	for f in ${objs} main.c replay.c bench.c; do \
+	  $$(CC) $$(CFLAGS) $$(CHECKFLAGS) -c -o /dev/null $$$$f || exit 1; done
 
 clean:
 	rm -f example replay bench
