@@ -19,8 +19,11 @@ bench: bench.c ${objs} ${P}.h ${core}.h
 
 # every source compiles with -Wmissing-prototypes -Wmissing-declarations -Werror
 check: main.c replay.c bench.c ${objs} ${P}.h ${core}.h
-	for f in ${objs} main.c replay.c bench.c; do \
-	  $$(CC) $$(CFLAGS) $$(CHECKFLAGS) -c -o /dev/null $$$$f || exit 1; done
+	$$(CC) $$(CFLAGS) $$(CHECKFLAGS) -c -o /dev/null ${P}.c
+	$$(CC) $$(CFLAGS) $$(CHECKFLAGS) -c -o /dev/null ${core}.c
+	$$(CC) $$(CFLAGS) $$(CHECKFLAGS) -c -o /dev/null main.c
+	$$(CC) $$(CFLAGS) $$(CHECKFLAGS) -c -o /dev/null replay.c
+	$$(CC) $$(CFLAGS) $$(CHECKFLAGS) -c -o /dev/null bench.c
 
 clean:
 	rm -f example replay bench
