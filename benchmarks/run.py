@@ -64,7 +64,7 @@ SECTIONS = {
     "campaign": "campaigns.campaign",
     "bench_step": "export.c_step",
     "estimator_cost": "export.estimator",
-    "targets": "export.targets",
+    "cross_targets": "export.targets",
     "scenario_files": "robustness.scenario_files",
     "refusals": "robustness.refusals",
     "cf_rabc": "designs.cf_rabc",

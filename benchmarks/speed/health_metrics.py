@@ -38,7 +38,7 @@ def measure(name: str, simulate, loop, P, repeats: int) -> dict:
     """The run's wall time and that of its health metrics (the inputs taken inside the run,
     and the metrics computed from them), medians over ``repeats``."""
     from rabc.simulation.health import health_inputs
-    from rabc.simulation.metrics import _health, metric_values, sample_points
+    from rabc.simulation.metrics import metric_values, sample_points
 
     simulate()  # warm: compiled code loaded, maps built
     t_run, res = _median_time(simulate, repeats)
@@ -46,13 +46,13 @@ def measure(name: str, simulate, loop, P, repeats: int) -> dict:
     compiled = res.options.compiled
     t_in, _ = _median_time(lambda: health_inputs(loop, res.time, res.signals, P, pts,
                                                  compiled), repeats)
+    # every metric of the row, the older ones included: an upper bound on the new columns' cost
     every, values = _median_time(lambda: metric_values(res), repeats)
-    t_health = _median_time(lambda: _health(res), repeats)[0]  # the new columns only
     without = t_run - t_in  # the run as it was before the metrics
     return {"case": name, "points": int(res.time.size),
             "samples": int(res.stats.samples) or int(res.time.size),
-            "run_s": t_run, "health_inputs_s": t_in, "health_metrics_s": t_health,
-            "metric_values_s": every, "share": (t_in + t_health) / without,
+            "run_s": t_run, "health_inputs_s": t_in, "health_metrics_s": every,
+            "metric_values_s": every, "share": (t_in + every) / without,
             "metrics": len(values)}
 
 

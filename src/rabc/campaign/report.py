@@ -246,7 +246,7 @@ def _page(title: str, scen: dict, rows: list[RunRecord], criteria: Acceptance | 
     counts = {st.value: sum(r.status is st for r in rows) for st in RunStatus}
     page.intro.append(f"{len(rows)} of {camp.total} runs in the store: {counts['ok']} reached "
                       f"t_final, {counts['failed']} stopped early, {counts['error']} could not "
-                      f"be made. Controller {scen.get('controller', {}).get('type', '?')}, "
+                      f"be made. Controller {_label(scen.get('controller', {}).get('type', '?'))}, "
                       f"t_final = {scen.get('simulation', {}).get('t_final')} s, seed "
                       f"{camp.seed}.")
     sec = page.section("Acceptance" if criteria else "Runs that reached t_final")
