@@ -402,8 +402,8 @@ CASES = [
              "simulation.chunks", "unknown key 'chunks' in [simulation]; valid keys: t_final, "
                                   "dt, rtol, atol, max_steps, state_bound, timeout, sample_time, "
                                   "method, "
-                                  "noise, quantisation, saturation, delay, noise_seed, "
-                                  "plant_integrator"),
+                                  "noise, quantisation, saturation, rate_limit, inverse_width, "
+                                  "delay, noise_seed, plant_integrator"),
     scenario("scenario-reference-abs",
              ScenarioEdit('expression = "atan(sin(t)) * (1 - exp(-0.01*t^3))"',
                           'expression = "abs(sin(t))"'),
