@@ -450,3 +450,16 @@ def test_certificate_catches_fault(fault):
     loop = certification.loop_for(fault.design, spec)
     res = loop.simulate(certification.T_FINAL, options=SimOptions(compiled=False))
     assert not certify(loop, res).ok
+
+
+def test_certificate_function_has_no_repeated_subexpression():
+    """The certificate's outputs share the loop's graph and the errors' derivatives: each
+    common subexpression is computed once (eliminating them again changes nothing)."""
+    from rabc.analysis.certificate import _symbolic
+    from rabc.study import certification
+
+    for name in certification.CONTROLLERS:
+        f = _symbolic(certification.loop_for(name))
+        x = f.sx_in()
+        again = ca.Function("again", x, f.call(x), {"cse": True})
+        assert again.n_instructions() == f.n_instructions()

@@ -115,3 +115,27 @@ def test_projection_integral_against_adaptive_quadrature(K, w):
         assert np.max(rel) <= 1e-10, (truth, s[far][np.argmax(rel)], np.max(rel))
         # and exactly zero at s = θ, wherever θ lies
         assert np.all(got[s == truth] == 0.0)
+
+
+def test_projection_integral_integrates_each_distinct_end_once(monkeypatch):
+    """A run's points beyond the box where g has saturated (r >= 4) share one piece of
+    quadrature, and so do repeated values: g is evaluated once per distinct end, and each
+    point's value is the one it has on its own."""
+    import rabc.model.projection as P
+
+    lo, hi, w, K, truth = 0.0, 2.0, 0.1, 2, 0.7
+    s = np.concatenate([np.full(500, hi + 9 * w), np.linspace(hi + 5 * w, hi + 50 * w, 300),
+                        np.full(200, lo - 0.5 * w), np.linspace(lo, hi, 100)])
+    alone = np.array([projection_integral(si, truth, lo, hi, w, K)[0] for si in s])
+    evaluated = []
+    g = P.g
+
+    def counting(r, K):
+        evaluated.append(np.size(r))
+        return g(r, K)
+
+    monkeypatch.setattr(P, "g", counting)
+    got = projection_integral(s, truth, lo, hi, w, K)
+    # above: every point ends at r = 4 (one end); below: one repeated end; two panels each
+    assert sum(evaluated) == 2 * 2 * P._NODES.size
+    np.testing.assert_allclose(got, alone, rtol=4 * np.finfo(float).eps, atol=0.0)

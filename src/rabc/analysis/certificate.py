@@ -301,7 +301,9 @@ def _symbolic(loop: ClosedLoop) -> ca.Function:
                       [c[i] * ca.fabs(z[i]) * zdot_mag[i] for i in range(n)])
     main = ca.vertcat(Vz, V_dot, bound, residual, scale, ZLZ, robust, gV,
                       *[r for r, _ in ids], *[m for _, m in ids])
-    return ca.Function("cert_main", [t, s, P, Theta, eta], [main])
+    # the outputs share most of their terms (the loop's graph, the errors' derivatives): one
+    # copy of each common subexpression, the same operations on the same values
+    return ca.Function("cert_main", [t, s, P, Theta, eta], [main], {"cse": True})
 
 
 def _modification(sym, law, truth: dict) -> tuple:

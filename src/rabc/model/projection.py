@@ -121,13 +121,15 @@ def _g_integral(ra: float, rb: np.ndarray, K: int) -> np.ndarray:
     out = np.maximum(rb, _G_CUT) - max(ra, _G_CUT)
     todo = np.flatnonzero(c1 != c0)
     if todo.size:
-        e1 = c1[todo]
-        part = np.zeros(todo.size)
+        # each distinct end once: a run's saturated points all end at 4, a frozen estimate
+        # repeats its value
+        e1, which = np.unique(c1[todo], return_inverse=True)
+        part = np.zeros(e1.size)
         for f0, f1 in ((0.0, 0.4), (0.4, 1.0)):  # panels at 0-40 % and 40-100 % of the piece
             p0, p1 = c0 + f0 * (e1 - c0), c0 + f1 * (e1 - c0)
             mid, half = 0.5 * (p0 + p1), 0.5 * (p1 - p0)
             part += half * (g(mid[:, None] + half[:, None] * _NODES[None, :], K) @ _WEIGHTS)
-        out[todo] += part
+        out[todo] += part[which]
     return out
 
 
