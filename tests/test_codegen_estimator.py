@@ -200,6 +200,34 @@ int main(void) {
     assert "## The estimator inside" in readme and "`y[0]` = `x1`" in readme
 
 
+@needs_gcc
+def test_the_estimator_bench_counts_failed_samples_and_make_check_compiles_every_source(
+        tmp_path):
+    """bench.c of an export with an estimator times rabc_sample and, as the state-feedback
+    bench does, counts the calls that failed and exits 1 then (a sample whose step fails on
+    every call: a state limit no state meets); ``make check`` compiles the estimator's source
+    too, with the prototype warnings, one command per source."""
+    law, ref, meas = CASES["n2-x1"]()
+    dep = deploy_estimator(build_estimator(law.system, meas, 1e-3), law)
+    export_c(law, tmp_path, reference=ref, report=False, estimator=dep)
+    subprocess.run([gcc, *CFLAGS.split(), "-DRABC_XI_MAX=1e-30", "-o", "bench", "bench.c",
+                    *SOURCES, "-lm"], cwd=tmp_path, check=True)
+    out = subprocess.run([str(tmp_path / "bench")], capture_output=True, text=True)
+    assert out.returncode == 1
+    calls, failed = int(out.stdout.split()[1]), int(out.stdout.split()[3])
+    assert 0.99 * 5 * calls < failed <= 5 * calls
+    assert f"bench: {failed} of {5 * calls} timed calls of rabc_sample failed" in out.stderr
+    ok = subprocess.run([str(build(tmp_path, "bench"))], capture_output=True, text=True)
+    assert ok.returncode == 0 and ok.stdout.split()[3] == "0"
+    if shutil.which("make"):
+        out = subprocess.run(["make", "check"], cwd=tmp_path, capture_output=True, text=True)
+        assert out.returncode == 0, out.stderr
+        lines = [ln for ln in out.stdout.splitlines()
+                 if "-Wmissing-prototypes -Wmissing-declarations -Werror" in ln]
+        assert sorted(ln.split()[-1] for ln in lines) == sorted(
+            [*SOURCES, "main.c", "replay.c", "bench.c"])
+
+
 def test_a_state_feedback_export_has_no_estimator(tmp_path):
     law = example2.rabc().synthesize(example2.system())
     files = {f.name for f in export_c(law, tmp_path, reference=example2.reference(),

@@ -424,8 +424,6 @@ def c_sources(law: ControllerLaw, *, reference: Reference | None = None,
         files[f"{ctx.estimator_core}.c"], files[f"{ctx.estimator_core}.h"] = generate(efn, real,
                                                                                prefix)
     for template, name in _TEMPLATES:
-        if efn is not None and template in _ESTIMATOR_TEMPLATES:
-            template = _ESTIMATOR_TEMPLATES[template]
         files[name.format(P=prefix)] = render_template(template, values)
     return files, ctx
 
@@ -494,7 +492,4 @@ NOT_CHECKED = ("Not checked: the export was written without its closed loop (`ra
 #: template in rabc/deploy/templates -> the file it becomes
 _TEMPLATES = (("prefix.h", "{P}.h"), ("prefix.c", "{P}.c"), ("main.c", "main.c"),
               ("replay.c", "replay.c"), ("bench.c", "bench.c"), ("Makefile", "Makefile"))
-#: the templates an export with an estimator takes instead (measured outputs in)
-_ESTIMATOR_TEMPLATES = {"main.c": "main_estimator.c", "replay.c": "replay_estimator.c",
-                        "bench.c": "bench_estimator.c"}
 

@@ -307,19 +307,39 @@ static void read_reference({R} t, {R} r[{PU}_NR]) {{
                                 for i, nm in enumerate(law.system.state_names)),
             "param_rows": "\n".join(rows),
             "sample_def": sample_sig,
+            # main.c, replay.c and bench.c: what the loop reads (the state here, the measured
+            # outputs with an estimator) and what bench calls
+            "in_name": "x", "in_size": f"{PU}_N", "in_read": "read_state", "in_what": "state",
+            "in_columns": "x_1 ... x_n", "replay_what": "input sequence",
+            "bench_call": "step", "bench_chain": "xi_next fed back, the state varied",
+            "bench_kept": "xi", "bench_vars": f", xi[{PU}_NXI], xi_next[{PU}_NXI]",
+            "bench_reset": f"memcpy(xi, {P}_xi0, sizeof xi);",
+            "bench_warm": self._bench_step(P, PU, R, "                  "),
+            "bench_timed": self._bench_step(P, PU, R, "                    ")
+            + "\n      else\n        ++failed;",
         }
         values.update(self._estimator_values(r))
         return {k: str(v) for k, v in values.items()}
+
+    def _bench_step(self, P: str, PU: str, R: str, indent: str) -> str:
+        """bench.c's call of the step, the state fed back on success."""
+        ref_arg = "" if self.reference is not None else "r, "
+        return (f"      if ({P}_step(({R})k * {PU}_TS, x, xi, {ref_arg}{P}_p_default, {PU}_TS, "
+                f"&v, xi_next,\n{indent}&work) == {PU}_OK)\n"
+                "        memcpy(xi, xi_next, sizeof xi);")
 
     def _estimator_values(self, r: str) -> Mapping[str, str]:
         """The substitutions that add the estimator to the templates (all empty without one:
         the files are then those of a state-feedback export, to the byte)."""
         est, es = self.estimator, self.estimator_sizes
         keys = ("est_readme", "est_comment", "est_include", "est_defines", "est_work", "est_extern",
-                "est_controller", "est_const", "est_reset", "est_sample")
+                "est_controller", "est_const", "est_reset", "est_sample", "est_main",
+                "est_replay_in", "est_replay_out", "est_replay_s0", "est_replay_print",
+                "est_bench", "est_bench_ctl", "est_check")
         if est is None or es is None:
             return dict.fromkeys(keys, "")
         P, PU, R, E = self.prefix, self.prefix.upper(), self.real, self.estimator_core
+        ref_arg = "" if self.reference is not None else "r, "
         tail = f"\n    {r}const {R} p[{PU}_NP], {R} Ts, {R} *v, {P}_work *work)"
         sample_sig = f"int {P}_sample({P}_controller *ctl, {R} t, const {R} y[{PU}_NY],{tail}"
         args = ("&t", "s", "y", "&u", "xi", "p", "&Ts")
@@ -370,7 +390,28 @@ static void read_reference({R} t, {R} r[{PU}_NR]) {{
                                f"the estimator's input */\n  {R} u;"),
             "est_const": f"\nconst {R} {P}_s0[{PU}_NS] = {_c_array(est.s0, R)};",
             "objs": " ".join(self.sources),
-            "r_arg_y": "" if self.reference is not None else f"rin + 1 + {PU}_NY, ",
+            # main.c, replay.c and bench.c read the measured outputs and call the sample
+            "in_name": "y", "in_size": f"{PU}_NY", "in_read": "read_outputs",
+            "in_what": "outputs", "in_columns": "y_1 ... y_m",
+            "replay_what": "sequence of measurements",
+            "r_arg": "" if self.reference is not None else f"rin + 1 + {PU}_NY, ",
+            "est_main": ", which\n * reads the measured outputs and runs the estimator inside",
+            "est_replay_in": " (the measured outputs)",
+            "est_replay_out": " s_1 ... s_k",
+            "est_replay_s0": f" and the\n * estimator's state s = {P}_s0",
+            "est_replay_print": (f"\n    for (i = 0; i < {PU}_NS; ++i) printf(\" %.17g\", "
+                                 "(double)ctl.s[i]);"),
+            # make check compiles the estimator's source too (make expands $(...) here)
+            "est_check": f"\n\t$(CC) $(CFLAGS) $(CHECKFLAGS) -c -o /dev/null {E}.c",
+            "est_bench": " (the estimator and the step)",
+            "est_bench_ctl": f"\n  {P}_controller ctl;",
+            "bench_call": "sample", "bench_chain": "the controller record carried, y varied",
+            "bench_kept": "ctl", "bench_vars": "", "bench_reset": f"{P}_reset(&ctl, 0);",
+            "bench_warm": f"      {P}_sample(&ctl, ({R})k * {PU}_TS, y, {ref_arg}{P}_p_default, "
+                          f"{PU}_TS, &v, &work);",
+            "bench_timed": (f"      if ({P}_sample(&ctl, ({R})k * {PU}_TS, y, {ref_arg}"
+                            f"{P}_p_default, {PU}_TS, &v,\n                      &work) != "
+                            f"{PU}_OK)\n        ++failed;"),
             "est_reset": (f"\n  for (i = 0; i < {PU}_NS; ++i) ctl->s[i] = {P}_s0[i];"
                           "\n  ctl->u = 0;"),
         }

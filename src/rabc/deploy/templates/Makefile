@@ -20,7 +20,7 @@ bench: bench.c ${objs} ${P}.h ${core}.h
 # every source compiles with -Wmissing-prototypes -Wmissing-declarations -Werror
 check: main.c replay.c bench.c ${objs} ${P}.h ${core}.h
 	$$(CC) $$(CFLAGS) $$(CHECKFLAGS) -c -o /dev/null ${P}.c
-	$$(CC) $$(CFLAGS) $$(CHECKFLAGS) -c -o /dev/null ${core}.c
+	$$(CC) $$(CFLAGS) $$(CHECKFLAGS) -c -o /dev/null ${core}.c${est_check}
 	$$(CC) $$(CFLAGS) $$(CHECKFLAGS) -c -o /dev/null main.c
 	$$(CC) $$(CFLAGS) $$(CHECKFLAGS) -c -o /dev/null replay.c
 	$$(CC) $$(CFLAGS) $$(CHECKFLAGS) -c -o /dev/null bench.c

@@ -1,14 +1,14 @@
-/* replay.c: run ${P}_sample() over a recorded input sequence, to check a build.
+/* replay.c: run ${P}_sample() over a recorded ${replay_what}, to check a build.
  * usage: replay [t0]   (the time origin of ${P}_reset, default 0)
- * stdin: one sample per line, "t x_1 ... x_n${ref_columns}".
- * stdout: one line per sample, "v xi_next_1 ... xi_next_m", printed with 17 digits.
- * The controller starts from ${P}_reset(&ctl, t0) (the state ${P}_xi0) with the parameters
+ * stdin: one sample per line, "t ${in_columns}${ref_columns}"${est_replay_in}.
+ * stdout: one line per sample, "v xi_next_1 ... xi_next_m${est_replay_out}", printed with 17 digits.
+ * The controller starts from ${P}_reset(&ctl, t0) (the state ${P}_xi0${est_replay_s0}) with the parameters
  * ${P}_p_default. */
 #include <stdio.h>
 #include <stdlib.h>
 #include "${P}.h"
 
-#define NIN (1 + ${PU}_N + ${nr_in})
+#define NIN (1 + ${in_size} + ${nr_in})
 
 int main(int argc, char **argv) {
   double in[NIN];
@@ -24,7 +24,7 @@ int main(int argc, char **argv) {
     if (${P}_sample(&ctl, rin[0], rin + 1, ${r_arg}${P}_p_default, ${PU}_TS, &v, &work) != 0)
       return 1;
     printf("%.17g", (double)v);
-    for (i = 0; i < ${PU}_NXI; ++i) printf(" %.17g", (double)ctl.xi[i]);
+    for (i = 0; i < ${PU}_NXI; ++i) printf(" %.17g", (double)ctl.xi[i]);${est_replay_print}
     printf("\n");
   }
 }
