@@ -128,14 +128,24 @@ def test_projection_integral_integrates_each_distinct_end_once(monkeypatch):
                         np.full(200, lo - 0.5 * w), np.linspace(lo, hi, 100)])
     alone = np.array([projection_integral(si, truth, lo, hi, w, K)[0] for si in s])
     evaluated = []
-    g = P.g
+    g = P._g_nodes
 
     def counting(r, K):
         evaluated.append(np.size(r))
         return g(r, K)
 
-    monkeypatch.setattr(P, "g", counting)
+    monkeypatch.setattr(P, "_g_nodes", counting)
     got = projection_integral(s, truth, lo, hi, w, K)
     # above: every point ends at r = 4 (one end); below: one repeated end; two panels each
     assert sum(evaluated) == 2 * 2 * P._NODES.size
     np.testing.assert_allclose(got, alone, rtol=4 * np.finfo(float).eps, atol=0.0)
+
+
+@pytest.mark.parametrize("K", [1, 2, 3, 4])
+def test_the_quadratures_integrand_is_g_to_rounding(K):
+    """The quadrature evaluates g's polynomial by Horner's rule: the same g, to a few ulps."""
+    import rabc.model.projection as P
+
+    r = np.linspace(0.0, P._G_CUT, 4001)
+    np.testing.assert_allclose(P._g_nodes(r, K), P.g(r, K), rtol=4 * np.finfo(float).eps,
+                               atol=0.0)

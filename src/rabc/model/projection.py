@@ -128,9 +128,21 @@ def _g_integral(ra: float, rb: np.ndarray, K: int) -> np.ndarray:
         for f0, f1 in ((0.0, 0.4), (0.4, 1.0)):  # panels at 0-40 % and 40-100 % of the piece
             p0, p1 = c0 + f0 * (e1 - c0), c0 + f1 * (e1 - c0)
             mid, half = 0.5 * (p0 + p1), 0.5 * (p1 - p0)
-            part += half * (g(mid[:, None] + half[:, None] * _NODES[None, :], K) @ _WEIGHTS)
+            part += half * (_g_nodes(mid[:, None] + half[:, None] * _NODES[None, :], K)
+                            @ _WEIGHTS)
         out[todo] += part[which]
     return out
+
+
+def _g_nodes(r: np.ndarray, K: int) -> np.ndarray:
+    """:func:`g` on the quadrature's nodes (``0 <= r <= 4``), its odd polynomial by Horner's
+    rule in ``r²``: the same function to rounding, without the powers' cost."""
+    r2 = r * r
+    acc = np.full_like(r, 1.0 / (2 * K + 1))
+    for k in range(K - 1, -1, -1):
+        acc *= r2
+        acc += 1.0 / (2 * k + 1)
+    return np.tanh(r * acc)
 
 
 def _check_box(lo, hi, width) -> None:
