@@ -60,6 +60,12 @@ def targets(res: dict) -> list[dict]:
     add("controller evaluation grows <= 4x per order up to n = 8",
         None if not g else measured,
         None if not g or rows[-1]["n"] < 8 else max(g) <= 4.0)
+    cc = _get(res, "certificate_cost", "rows")
+    if cc:
+        worst = max(cc, key=lambda k: cc[k]["ratio"]["median"])
+        med = cc[worst]["ratio"]["median"]
+        add("certify / simulate <= 0.25 on every case (median of interleaved pairs)",
+            f"{med:.2f} at most ({worst})", med <= 0.25)
     for key, label in (("ex2_fresh_process", "compiled"),
                        ("ex2_fresh_process_interpreted", "interpreted")):
         m = _get(res, key, "peak_rss_mb")

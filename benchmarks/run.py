@@ -14,7 +14,7 @@ The benchmarks are grouped by the question each answers:
   against SciPy and python-control, the certificate's cost, the steps of one CVODES session),
   ``profile`` (the integration's time, with ``perf``), ``memory`` (Example 2 alone in a fresh
   process), ``solver_settings`` (the CVODES settings), ``physical`` (the cost of the general
-  plant class);
+  plant class), ``certificate_cost`` (the certificate against its run, every case);
 - ``scaling/``: how the law and its simulation grow with the order (n = 1 … 8, the naive
   reference);
 - ``export/``: the exported C step (``c_step``), code size, stack and replay per target
@@ -71,6 +71,7 @@ SECTIONS = {
     "cf_tuned": "designs.cf_tuned",
     "adaptation": "designs.adaptation",
     "health_metrics": "speed.health_metrics",
+    "certificate_cost": "speed.certificate_cost",
     "mutations": "designs.mutations",
 }
 CORE = ("examples", "profile", "scaling", "memory")

@@ -229,6 +229,8 @@ def run(options: dict | None = None) -> dict:
     from rabc.simulation.options import SimOptions
     from rabc.study import certification as C
 
+    from ..speed.certificate_cost import measure
+
     quick = bool((options or {}).get("quick"))
     t_final = 2.0 if quick else C.T_FINAL
     opts = SimOptions(compiled=False)  # one compiled library per mutant would cost more
@@ -249,10 +251,15 @@ def run(options: dict | None = None) -> dict:
         rows.append(r)
         print(f"{f.design:8s} {f.name:50s} caught={r['caught']} ({r['how']})", file=sys.stderr)
     caught = sum(r["caught"] for r in rows)
-    cost = {nm: base[nm]["cert_s"] / base[nm]["run_s"] for nm in base}
-    paper = {} if quick else _paper_cost()
-    cost.update({f"example{ex}_rabc": v["cert_s"] / v["run_s"] for ex, v in paper.items()})
+    # the cost of the unmutated certificates: interleaved pairs, the median ratio (one pair
+    # per design above is too noisy to quote)
+    repeats = 3 if quick else 5
+    costs = {nm: measure(C.loop_for(nm), t_final, opts, repeats) for nm in C.CONTROLLERS}
+    paper = {} if quick else _paper_cost(repeats)
+    cost = {nm: v["ratio"]["median"] for nm, v in costs.items()}
+    cost.update({f"example{ex}_rabc": v["ratio"]["median"] for ex, v in paper.items()})
     return {"t_final": t_final, "baseline": base, "faults": rows, "paper": paper,
+            "cost": costs,
             "summary": {"mutation_faults": len(rows), "mutation_caught": caught,
                         "mutation_caught_share": caught / len(rows),
                         "certificate_cost_ratio": cost}}
@@ -260,24 +267,20 @@ def run(options: dict | None = None) -> dict:
 
 def _paper_cost(repeats: int = 5) -> dict:
     """The certificate's cost against the run's on the paper's Examples 1 and 2 (RABC, 80 s,
-    their scenario's settings, compiled as by default; the smallest of ``repeats``)."""
-    from rabc.analysis.certificate import certify
+    their scenario's settings, compiled as by default; interleaved pairs)."""
     from rabc.study import example1, example2
 
-    out = {}
-    for ex, mod in ((1, example1), (2, example2)):
-        loop, opts = mod.loop("rabc"), mod.scenario().options
-        certify(loop, loop.simulate(0.5, options=opts))  # build and compile once
-        runs, certs, ok = [], [], True
-        for _ in range(repeats):
-            t0 = time.perf_counter()
-            res = loop.simulate(mod.T_FINAL, options=opts)
-            runs.append(time.perf_counter() - t0)
-            t0 = time.perf_counter()
-            ok = ok and bool(certify(loop, res).ok)
-            certs.append(time.perf_counter() - t0)
-        out[ex] = {"run_s": min(runs), "cert_s": min(certs), "ok": ok}
-    return out
+    from ..speed.certificate_cost import measure
+
+    return {ex: measure(mod.loop("rabc"), mod.T_FINAL, mod.scenario().options, repeats)
+            for ex, mod in ((1, example1), (2, example2))}
+
+
+def _cost(v: dict) -> str:
+    q = v["ratio"]
+    return (f"{q['median']:.2f}× the run's (median of {q['n']} pairs, range {q['min']:.2f}–"
+            f"{q['max']:.2f}; {v['certificate_s']['median']:.3f} s against "
+            f"{v['run_s']['median']:.3f} s)")
 
 
 def markdown(r: dict) -> str:
@@ -290,12 +293,11 @@ def markdown(r: dict) -> str:
              f"{s['mutation_faults']}** ({s['mutation_caught_share']:.0%}).", "",
              "Unmutated: " + "; ".join(
                  f"{nm}: certificate {'fails' if b['caught'] else 'holds'}, its cost "
-                 f"{s['certificate_cost_ratio'][nm]:.2f}× the run's ({b['cert_s']:.3f} s "
-                 f"against {b['run_s']:.3f} s, interpreted)"
+                 f"{_cost(r['cost'][nm])}, interpreted"
                  for nm, b in r["baseline"].items())
              + "".join(f"; the paper's Example {ex} (RABC, 80 s, compiled): its cost "
-                       f"{v['cert_s'] / v['run_s']:.2f}× the run's ({v['cert_s']:.3f} s against "
-                       f"{v['run_s']:.3f} s), certificate {'holds' if v['ok'] else 'fails'}"
+                       f"{_cost(v)}, certificate "
+                       f"{'holds' if v['certificate_ok'] else 'fails'}"
                        for ex, v in r.get("paper", {}).items()), "",
              "| design | fault | certificate | how | max \\|e\\| (second half) / unmutated "
              "| re-derivation test that catches it |", "|---|---|---|---|---|---|"]
