@@ -301,8 +301,7 @@ def _symbolic(loop: ClosedLoop) -> ca.Function:
                       [c[i] * ca.fabs(z[i]) * zdot_mag[i] for i in range(n)])
     main = ca.vertcat(Vz, V_dot, bound, residual, scale, ZLZ, robust, gV,
                       *[r for r, _ in ids], *[m for _, m in ids])
-    # the outputs share most of their terms (the loop's graph, the errors' derivatives): one
-    # copy of each common subexpression, the same operations on the same values
+    # one copy of each subexpression the outputs share (the loop's graph): the same values
     return ca.Function("cert_main", [t, s, P, Theta, eta], [main], {"cse": True})
 
 
