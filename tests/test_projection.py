@@ -149,3 +149,18 @@ def test_the_quadratures_integrand_is_g_to_rounding(K):
     r = np.linspace(0.0, P._G_CUT, 4001)
     np.testing.assert_allclose(P._g_nodes(r, K), P.g(r, K), rtol=4 * np.finfo(float).eps,
                                atol=0.0)
+
+
+def test_a_path_inside_the_box_integrates_nothing_outside_it(monkeypatch):
+    """Points and truth in the box: the closed form alone, no quadrature of g."""
+    import rabc.model.projection as P
+
+    calls = []
+    integral = P._g_integral
+    monkeypatch.setattr(P, "_g_integral", lambda *a: calls.append(a) or integral(*a))
+    s = np.linspace(-1.0, 2.0, 301)
+    got = projection_integral(s, 0.25, -1.0, 2.0, 0.1, 2)
+    assert calls == []
+    np.testing.assert_array_equal(got, 0.5 * (s - 0.25) * (s - 0.25 + 0.0))
+    projection_integral(np.append(s, 2.05), 0.25, -1.0, 2.0, 0.1, 2)
+    assert len(calls) == 1  # above the box only

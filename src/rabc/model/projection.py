@@ -100,12 +100,18 @@ def projection_integral(s: Expr, truth: Expr, lo: Expr, hi: Expr, width: Expr,
     # the box: where the path [truth, s] meets [lo, hi], π(σ) = σ
     a, b = np.clip(th, lo, hi), np.clip(s, lo, hi)
     out = 0.5 * (b - a) * ((a - th) + (b - th))
-    # above: σ = hi + w ρ, ∫ (hi + w g(ρ) - truth) w dρ
-    ra, rb = max(th - hi, 0.0) / w, np.maximum(s - hi, 0.0) / w
-    out += w * ((hi - th) * (rb - ra) + w * _g_integral(ra, rb, K))
+    # above: σ = hi + w ρ, ∫ (hi + w g(ρ) - truth) w dρ (+0 where no path leaves the box)
+    if th > hi or np.any(s > hi):
+        ra, rb = max(th - hi, 0.0) / w, np.maximum(s - hi, 0.0) / w
+        out += w * ((hi - th) * (rb - ra) + w * _g_integral(ra, rb, K))
+    else:
+        out += 0.0
     # below: σ = lo - w ρ, ∫ (lo - w g(ρ) - truth) (-w dρ)
-    ra, rb = max(lo - th, 0.0) / w, np.maximum(lo - s, 0.0) / w
-    out += w * ((th - lo) * (rb - ra) + w * _g_integral(ra, rb, K))
+    if th < lo or np.any(s < lo):
+        ra, rb = max(lo - th, 0.0) / w, np.maximum(lo - s, 0.0) / w
+        out += w * ((th - lo) * (rb - ra) + w * _g_integral(ra, rb, K))
+    else:
+        out += 0.0
     return out
 
 
