@@ -8,7 +8,7 @@ import math
 import casadi as ca
 import numpy as np
 import pytest
-from hypothesis import HealthCheck, assume, given, settings
+from hypothesis import HealthCheck, assume, example, given, settings
 from hypothesis import strategies as st
 
 from rabc import (
@@ -282,6 +282,9 @@ def low_order_loop(n):
 @given(n=st.integers(1, 2), theta=st.lists(reals(0, 2), min_size=2, max_size=2),
        br=reals(0, 1), bl=reals(-1, 0), A=reals(0, 1), w=reals(0.2, 3), k=reals(2, 10),
        c=reals(0.5, 2), k_s=reals(0.5, 2), a3=reals(0.05, 5), rates=reals(0.5, 5))
+# a subnormal dead band: the η̂ law's identity then differs by the smallest subnormal
+@example(n=2, theta=[0.0, 0.0], br=5e-324, bl=0.0, A=0.0, w=1.0, k=2.0, c=1.0, k_s=1.0,
+         a3=1.0, rates=3.0)
 def test_certificate_holds_on_random_well_posed_systems(n, theta, br, bl, A, w, k, c, k_s, a3,
                                                         rates):
     loop = low_order_loop(n)

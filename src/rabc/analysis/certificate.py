@@ -78,6 +78,7 @@ __all__ = ["INTEGRATOR_SAFETY", "ROUNDING_TOLERANCE", "Certificate", "certify", 
 ROUNDING_TOLERANCE = math.sqrt(np.finfo(float).eps)
 #: Factor from the integrator's local tolerance to its global error, for (58).
 INTEGRATOR_SAFETY = 100.0
+_TINY = np.finfo(float).tiny
 
 
 @dataclass
@@ -446,11 +447,10 @@ def _certify(loop: ClosedLoop, result: Result) -> Certificate:
 
     out = fns.main(time, S, P, Theta, eta)
     Vz, V_dot, bound, residual, scale, ZLZ, allowance = out[:7]
-    ns = S.shape[0]
-    gV_abs = out[7:7 + ns]
-    rest = out[7 + ns:]
+    gV_abs, rest = out[7:7 + S.shape[0]], out[7 + S.shape[0]:]
     nid = rest.shape[0] // 2
-    id_res, id_tol = rest[:nid], ROUNDING_TOLERANCE * rest[nid:]
+    # below the smallest normal number rounding is absolute: the tolerance stays above it
+    id_res, id_tol = rest[:nid], np.maximum(ROUNDING_TOLERANCE * rest[nid:], _TINY)
 
     # V_n (54): the projection integrals (22), (26) and the dead-zone term, vectorised
     truths = {"theta": th, "bound": Theta, "deadzone": eta}
