@@ -336,3 +336,21 @@ def test_sobol_indices_of_pass_or_fail_find_the_parameter_that_decides_it(tmp_pa
     assert main(["sensitivity", str(f), "--out", str(tmp_path / "o2"), "--samples", "16",
                  "--metrics", "acceptance"]) == 2
     assert "the output 'acceptance' needs an [acceptance] table" in capsys.readouterr().err
+
+
+def test_the_ekf_tune_of_example2_validates_on_the_same_draws_and_noise():
+    """tune-example2-ekf: the base file's tuned fields, training and held-out draws and noise
+    seeds (so that both tunes compare on the same plants), the law reading an EKF, and an
+    absolute limit on the chatter."""
+    sc, base = load("tune-example2-ekf"), load("tune-example2")
+    td, tb = tune_def(sc), tune_def(base)
+    assert sc.estimator.type == "ekf" and base.estimator.type == "none"
+    assert td.parameters == tb.parameters and td.objective == tb.objective
+    for which, n in (("train", 24), ("holdout", 200)):
+        assert td.plant_draws(which) == tb.plant_draws(which) and len(td.plant_draws(which)) == n
+        assert [td.noise_seed(which, j) for j in range(n)] == \
+            [tb.noise_seed(which, j) for j in range(n)]
+    tv = [c for c in td.constraints if c.metric == "tv_v"]
+    assert len(tv) == 1 and tv[0].max == pytest.approx(0.2 * 6.43e5) and tv[0].max_ratio is None
+    assert {c.check for c in td.constraints} == {None, "gain_condition", "no_failed_runs",
+                                                 "certificate"}
