@@ -71,12 +71,15 @@ CASES = {
                       Measurement(("x1",), 1e-4)),
     "n3-x1": lambda: (*chain3(), Measurement(("x1",), 1e-4)),
 }
+#: every state measured: the EKF without the lumped input state (from x1 only it has one)
+FULL = {"n2-x1x2": lambda: (example2.rabc().synthesize(example2.system()),
+                            example2.reference(), Measurement(("x1", "x2"), 1e-4))}
 
 
 def loop_of(case):
     """The closed loop of a case: Example 2's, or the chain with a plant near its model."""
-    law, ref, meas = CASES[case]()
-    if case == "n2-x1":
+    law, ref, meas = (CASES | FULL)[case]()
+    if case.startswith("n2"):
         return example2.loop("rabc"), meas
     plant = Plant(law.system, theta=[0.5], deadzone=DeadZone(1.0, 1.0, 0.2, -0.1),
                   x0=[0.1, 0.0, 0.0], constants={})
@@ -84,7 +87,7 @@ def loop_of(case):
 
 
 @needs_gcc
-@pytest.mark.parametrize("case", sorted(CASES))
+@pytest.mark.parametrize("case", sorted(CASES | FULL))
 def test_the_c_step_with_the_ekf_equals_the_python_sampled_loop_bit_for_bit(tmp_path, case):
     """The sampled-data simulation with sensors on x1 and the EKF: its readings replayed
     through the C export give its commands, controller states and estimates to the bit."""

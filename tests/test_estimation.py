@@ -62,12 +62,12 @@ def _exact_zoh(sigma, Ts):
 def test_ekf_predicts_the_exact_discretisation():
     Ts, sigma = 1e-3, 3.0
     est = build_estimator(example2.system(), Measurement(("x1",), 1e-3), Ts,
-                          EstimatorOptions("ekf", q=[1e-4, 1e-3]))
+                          EstimatorOptions("ekf", q=[1e-4, 1e-3], lumped=False))
     Ad, Bd = _exact_zoh(sigma, Ts)
     x, P = np.array([0.3, -0.2]), np.diag([1e-2, 2e-2])
     # a huge measurement noise leaves the prediction almost untouched: compare with y far off
     est_big = build_estimator(example2.system(), Measurement(("x1",), 1e6), Ts,
-                              EstimatorOptions("ekf", q=[1e-4, 1e-3]))
+                              EstimatorOptions("ekf", q=[1e-4, 1e-3], lumped=False))
     xn, Pn, _, _ = est_big.step(x, P.ravel(order="F"), [0.0], 0.0, 0.7, [sigma], NO_DZ)
     np.testing.assert_allclose(np.asarray(xn).ravel(), Ad @ x + Bd * 0.7, rtol=1e-9,
                                atol=1e-12)
@@ -81,7 +81,7 @@ def test_matched_model_mean_nis_in_the_95_percent_chi2_band():
     Ts, sigma, N = 1e-3, 3.0, 10_000
     q, r = np.array([1e-4, 1e-3]), 1e-3
     est = build_estimator(example2.system(), Measurement(("x1",), r), Ts,
-                          EstimatorOptions("ekf", q=q))
+                          EstimatorOptions("ekf", q=q, lumped=False))
     Ad, Bd = _exact_zoh(sigma, Ts)
     rng = np.random.default_rng(5)
     F = est.step
@@ -104,7 +104,7 @@ def test_overconfident_filter_leaves_the_nis_band():
     Ts, sigma, N = 1e-3, 3.0, 2000
     q, r = np.array([1e-4, 1e-3]), 1e-3
     est = build_estimator(example2.system(), Measurement(("x1",), r), Ts,
-                          EstimatorOptions("ekf", q=q / 100))
+                          EstimatorOptions("ekf", q=q / 100, lumped=False))
     Ad, _ = _exact_zoh(sigma, Ts)
     rng = np.random.default_rng(5)
     x = np.array([0.1, 0.0])
@@ -159,3 +159,63 @@ def test_estimated_deadzone_drives_the_nominal_model():
     outside = est.step([0.0], [1.0], [0.0], 0.0, 1.5, [0.0], dz)[0]
     assert float(inside) == pytest.approx(0.0, abs=1e-9)
     assert float(outside) == pytest.approx(0.1, rel=1e-6)
+
+
+def _exact_zoh_lumped(sigma: float, Ts: float):
+    """[x1, x2, d] with x1' = x2, x2' = u − σ x2 + d, d' = 0, discretised exactly."""
+    M = np.zeros((4, 4))
+    M[0, 1], M[1, 1], M[1, 2], M[1, 3] = 1.0, -sigma, 1.0, 1.0
+    E = expm(M * Ts)
+    return E[:3, :3], E[:3, 3]
+
+
+def test_lumped_ekf_predicts_the_augmented_discretisation():
+    """From x1 only the EKF carries d̂ on ẋ_2 (by default); its prediction is the exact
+    discretisation of the augmented model and its walk is (rate Ts)² + (Δθ |dφ_2/dt| Ts)²
+    with dφ_2/dt = −ẋ_2 along the model (Δθ = 10, the box [0, 10])."""
+    Ts, sigma, rate = 1e-3, 3.0, 0.7
+    est = build_estimator(example2.system(), Measurement(("x1",), 1e6), Ts,
+                          EstimatorOptions("ekf", lumped_rate=rate))
+    assert (est.n, est.na, est.state_size) == (2, 3, 12)
+    Ad, Bd = _exact_zoh_lumped(sigma, Ts)
+    x = np.array([0.3, -0.2, 0.4])
+    xn, Pn, _, _ = est.step(x, np.zeros(9), [0.0], 0.0, 0.7, [sigma], NO_DZ)
+    np.testing.assert_allclose(np.asarray(xn).ravel(), Ad @ x + Bd * 0.7, rtol=1e-9,
+                               atol=1e-12)
+    xdot2 = 0.7 - sigma * x[1] + x[2]
+    walk = (rate * Ts) ** 2 + (10.0 * abs(xdot2) * Ts) ** 2
+    P = np.asarray(Pn).reshape(3, 3, order="F")
+    assert P[2, 2] == pytest.approx(walk, rel=1e-9)
+    assert P[1, 1] == 0.0  # what the model misses on ẋ_2 is the lumped state's
+    plain = build_estimator(example2.system(), Measurement(("x1",), 1e-4), Ts,
+                            EstimatorOptions("ekf", lumped=False))
+    assert plain.na == 2
+
+
+def test_lumped_ekf_is_unbiased_under_a_wrong_input_model():
+    """The plant's input is 2 below what the model applies (a dead-zone estimate off by 2):
+    the plain EKF's velocity estimate is biased, the lumped state takes the offset."""
+    Ts, sigma, N, r = 1e-3, 3.0, 6000, 1e-4
+    Ad, Bd = _exact_zoh(sigma, Ts)
+    rng = np.random.default_rng(2)
+    filters = {lumped: build_estimator(example2.system(), Measurement(("x1",), r), Ts,
+                                       EstimatorOptions("ekf", disturbance=[0.0, 0.5],
+                                                        lumped_rate=0.5, lumped=lumped))
+               for lumped in (False, True)}
+    state = {k: (np.zeros(f.na), f.P0.ravel(order="F")) for k, f in filters.items()}
+    x, err = np.zeros(2), {k: [] for k in filters}
+    for k in range(N):
+        v = 3.0 + np.sin(k * Ts * 2.0)
+        x = Ad @ x + Bd * (v - 2.0)                      # the true input: v − 2
+        y = x[0] + r * rng.standard_normal()
+        for lumped, f in filters.items():
+            xh, P = state[lumped]
+            xh, P, _, _ = (np.asarray(a).ravel() for a in
+                           f.step(xh, P, [y], k * Ts, v, [sigma], NO_DZ))
+            state[lumped] = (xh, P)
+            if k >= N // 2:
+                err[lumped].append(xh[1] - x[1])
+    bias_plain, bias_lumped = abs(np.mean(err[False])), abs(np.mean(err[True]))
+    assert bias_plain > 0.01
+    assert bias_lumped < bias_plain / 100
+    assert state[True][0][2] == pytest.approx(-2.0, rel=0.05)

@@ -150,7 +150,7 @@ def test_auto_deadband_takes_the_ekf_settled_covariance():
 
     from rabc.scenarios.measurement import deadband_noise
     sc = loads(SAMPLED + '[measurement]\noutputs = ["x1"]\nnoise = [1e-4]\n'
-               '[estimator]\ntype = "ekf"\ndisturbance = [0.0, 0.5]\n'
+               '[estimator]\ntype = "ekf"\ndisturbance = [0.0, 0.5]\nlumped = false\n'
                '[controller.adaptation]\ndeadband = "auto"\n')
     sd = np.asarray(deadband_noise(sc))
     Ts, sigma = 1e-3, 5.0  # θ at the middle of its box [0, 10]
@@ -162,6 +162,39 @@ def test_auto_deadband_takes_the_ekf_settled_covariance():
     assert sd[1] > 10 * 1e-4  # the velocity estimate is far noisier than the sensor
     # and the law is built with it
     assert np.allclose(sc.controller().adaptation.noise, sd)
+
+
+def test_partial_outputs_default_to_the_lumped_state_and_the_auto_deadband():
+    """From x1 only the EKF carries the lumped input d̂ (a random walk of the declared
+    disturbance's rate, 0.5 cos t at most 0.5) and the law the automatic dead-band: the band's
+    noise is the settled standard deviation of the augmented filter, checked against the
+    discrete Riccati equation of [x1, x2, d] (an independent solution)."""
+    from scipy.linalg import expm, solve_discrete_are
+
+    from rabc.scenarios.measurement import deadband_noise, run_settings
+    sc = loads(SAMPLED + '[measurement]\noutputs = ["x1"]\nnoise = [1e-4]\n'
+               '[estimator]\ntype = "ekf"\n')
+    _, est = run_settings(sc)
+    assert est.lumped_rate == pytest.approx(0.5, rel=1e-9)
+    Ts, sigma = 1e-3, 5.0
+    A = expm(np.array([[0.0, 1.0, 0.0], [0.0, -sigma, 1.0], [0.0, 0.0, 0.0]]) * Ts)
+    H, R = np.array([[1.0, 0.0, 0.0]]), np.array([[1e-8]])
+    Q = np.diag([0.0, 0.0, (0.5 * Ts) ** 2])
+    Pm = solve_discrete_are(A.T, H.T, Q, R)
+    P = Pm - Pm @ H.T @ np.linalg.solve(H @ Pm @ H.T + R, H @ Pm)
+    sd = np.asarray(deadband_noise(sc))
+    np.testing.assert_allclose(sd, np.sqrt(np.diag(P))[:2], rtol=1e-3)
+    assert np.allclose(sc.controller().adaptation.noise, sd)
+    # every state measured: no lumped state, and the file's dead-band (none) is kept
+    full = loads(SAMPLED + '[measurement]\noutputs = ["x1", "x2"]\nnoise = [1e-4, 1e-4]\n'
+                 '[estimator]\ntype = "ekf"\n')
+    assert not full.estimator.lumped_state(True)
+    assert full.controller().adaptation is None
+    # a file's deadband = 0 turns the default off
+    off = loads(SAMPLED + '[measurement]\noutputs = ["x1"]\nnoise = [1e-4]\n'
+                '[estimator]\ntype = "ekf"\n[controller.adaptation]\ndeadband = 0.0\n')
+    ad = off.controller().adaptation
+    assert np.all(np.asarray(ad.noise) == 0) and np.all(np.asarray(ad.deadband) == 0)
 
 
 def test_cli_check_describes_the_sensors_and_refuses_unobservable_outputs(tmp_path, capsys,
@@ -179,3 +212,47 @@ def test_cli_check_describes_the_sensors_and_refuses_unobservable_outputs(tmp_pa
     assert "measurement.outputs" in err and "x1 cannot be reconstructed" in err
     assert "Traceback" not in err
     assert sorted(p.name for p in tmp_path.iterdir()) == ["bad.toml", "good.toml"]
+
+
+#: Example 2 with the model the filter uses matched: σ and the dead-zone known to the law
+#: (its estimates start at the true values and adapt at a negligible rate), no disturbance,
+#: no process noise in the filter; 10⁴ samples of 1 ms.
+MATCHED = ('base = "example2.toml"\nname = "matched"\n'
+           '[plant]\nconstants = { d_amp = 0.0 }\n'
+           '[controller]\ntheta_hat0 = 3.0\neta_hat0 = [5.0, -3.0]\nGamma = 1e-12\n'
+           'M = 1e-12\n'
+           '[simulation]\nt_final = 10.0\nsample_time = 1e-3\nsaturation = 20.0\n'
+           'plant_integrator = "rk4"\nnoise_seed = 11\n'
+           '[estimator]\ntype = "ekf"\nq = [0.0, 0.0]\n')
+
+
+@pytest.mark.parametrize("sensors, extra, m", [
+    ('outputs = ["x1"]\nnoise = [1e-4]\n', "lumped_rate = 0.0\n", 1),     # + the lumped input
+    ('outputs = ["x1"]\nnoise = [1e-4]\n', "lumped = false\n", 1),
+    ('outputs = ["x1", "x2"]\nnoise = [1e-4, 3e-4]\nquantisation = [2e-4, 0.0]\n', "", 2),
+])
+def test_matched_model_mean_nis_in_the_chi2_band(sensors, extra, m):
+    """The closed loop's mean NIS against the 95 % band of the mean of N χ²(m) draws."""
+    from scipy.stats import chi2
+    sc = loads(MATCHED + extra + "[measurement]\n" + sensors)
+    r = sc.simulate(certificate=False).result
+    nis = r.extra["estimation"]["nis"]
+    N = nis.size
+    assert N == 10_000 and r.success
+    lo, hi = chi2.ppf([0.025, 0.975], N * m) / N
+    assert lo <= nis.mean() <= hi, (lo, nis.mean(), hi)
+
+
+def test_noise_aware_inverse_applies_when_the_law_reads_an_estimate(loop):
+    """inverse_width acts in the estimated period too (its σ_ud from the EKF's covariance):
+    with a huge width the command is the even blend of the inverse's two branches."""
+    meas = Measurement(("x1",), 1e-4)
+    wide = simulate_sampled(loop, 0.2, measurement=meas, estimator="ekf", inverse_width=1e9,
+                            **KW)
+    k = slice(0, None, wide.options.substeps)
+    ud, v = wide["u_d"][k][:-1], wide["v_cmd"][k][:-1]
+    t1, t2, t3, t4 = (wide[f"theta_d_hat[{j}]"][k][:-1] for j in range(4))
+    blend = 0.5 * ((ud + t2) / t1 + (ud + t4) / t3)
+    np.testing.assert_allclose(v, blend, rtol=1e-6, atol=1e-9)
+    paper = simulate_sampled(loop, 0.2, measurement=meas, estimator="ekf", **KW)
+    assert np.max(np.abs(paper["v_cmd"][k][:-1] - blend)) > 1.0  # the paper's inverse

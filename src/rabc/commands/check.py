@@ -74,8 +74,10 @@ def describe(scenario, law, reference=None) -> list[str]:
                 f"{nm} (σ = {sd:g}" + (f", resolution {q:g})" if q else ")")
                 for nm, sd, q in zip(m.outputs, m.noise, m.quantisation, strict=True)))
         if est.active:
+            lumped = est.lumped_state(m is None or m.every_state(scenario.states))
             run += (f", the law reads the {'EKF' if est.type == 'ekf' else 'high-gain observer'}"
-                    f"'s estimate (no certificate applies)")
+                    f"'s estimate" + (" (with the lumped input state)" if lumped else "")
+                    + " (no certificate applies)")
     lines.append(f"rabc simulate: {run}; writes to {default_out(scenario, s)}")
     if s is not None:
         fit = rate_check(law, s.Ts, scenario.t_final)

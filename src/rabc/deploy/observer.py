@@ -136,7 +136,10 @@ def deploy_estimator(estimator, law, *, saturation: float | None = None, x0=None
 
     The deployed state packs what the estimator's step needs from the last sample::
 
-        s = [x̂ (n); vec P (n², column-major); θ̂_prev (p); θ̂_d,prev (4); started]
+        s = [x̂ (na); vec P (na², column-major); θ̂_prev (p); θ̂_d,prev (4); started]
+
+    (``na`` = ``n``, or ``n + 1`` for an EKF with the lumped input state; the law reads
+    ``x̂[:n]``.)
 
     At the first sample (``started = 0``) the estimate is the estimator's ``update`` of
     ``(x0, P0)`` with ``y``; at the next ones its ``step`` from the last sample (at
@@ -170,12 +173,12 @@ def deploy_estimator(estimator, law, *, saturation: float | None = None, x0=None
                          f"{estimator.p} parameter(s), the law's has {n} and {pz}")
     from ..estimation import nominal_theta_d  # the estimator's own default dead-zone
     est = _law_estimates(law, nominal_theta_d(law.system))
-    m = estimator.m
-    ns = n + n * n + pz + 4 + 1
+    m, na = estimator.m, estimator.na
+    ns = na + na * na + pz + 4 + 1
     t, s, y, u = ca.SX.sym("t"), ca.SX.sym("s", ns), ca.SX.sym("y", m), ca.SX.sym("u")
     xi, p, Ts = ca.SX.sym("xi", law.n_states), ca.SX.sym("p", law.params.size), ca.SX.sym("Ts")
-    xh, Pv = s[:n], s[n:n + n * n]
-    th_prev, thd_prev = s[n + n * n:n + n * n + pz], s[ns - 5:ns - 1]
+    xh, Pv = s[:na], s[na:na + na * na]
+    th_prev, thd_prev = s[na + na * na:na + na * na + pz], s[ns - 5:ns - 1]
     started = s[ns - 1]
     u_app = u
     if saturation is not None:  # the command the plant received
@@ -187,14 +190,14 @@ def deploy_estimator(estimator, law, *, saturation: float | None = None, x0=None
     P_new = ca.if_else(started, P_step, P_first)
     th, thd = est(xi, p)
     s_next = ca.vertcat(x_new, P_new, th, thd, ca.SX(1.0))
-    fn = ca.Function("estimate", [t, s, y, u, xi, p, Ts], [s_next, x_new],
+    fn = ca.Function("estimate", [t, s, y, u, xi, p, Ts], [s_next, x_new[:n]],
                      list(ESTIMATE_INPUTS), list(ESTIMATE_OUTPUTS))
     x0 = np.asarray(estimator.x0 if x0 is None else x0, dtype=float).ravel()
-    P0 = np.asarray(estimator.P0 if P0 is None else P0, dtype=float).reshape(n, n)
+    P0 = np.asarray(estimator.P0 if P0 is None else P0, dtype=float).reshape(na, na)
     mid = (np.asarray(law.system.theta_min) + np.asarray(law.system.theta_max)) / 2
     s0 = np.concatenate([x0, P0.ravel(order="F"), mid, nominal_theta_d(law.system), [0.0]])
-    names = ([f"x_hat[{i}]" for i in range(n)]
-             + [f"P[{i},{j}]" for j in range(n) for i in range(n)]
+    names = ([f"x_hat[{i}]" for i in range(na)]
+             + [f"P[{i},{j}]" for j in range(na) for i in range(na)]
              + [f"theta_hat_prev[{j}]" for j in range(pz)]
              + [f"theta_d_hat_prev[{j}]" for j in range(4)] + ["started"])
     outputs = tuple(estimator.state_names[i] for i in estimator.outputs)

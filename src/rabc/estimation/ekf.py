@@ -39,42 +39,60 @@ def build_ekf(system: StrictFeedbackSystem, measurement: Measurement, Ts: float,
     """The EKF of ``system`` read through ``measurement`` at the sample time ``Ts``."""
     n, p, m = system.n, system.p, measurement.m
     names = list(system.state_names)
-    H = measurement.H(names)
+    lumped = options.lumped_state(measurement.every_state(names))
+    na = n + 1 if lumped else n
+    H = np.hstack([measurement.H(names), np.zeros((m, na - n))])
     R = measurement.R()
-    x, Pv, y, t, v, th, thd = _syms(n, m, p)
+    x, Pv, y, t, v, th, thd = _syms(na, m, p)
     xs = [x[i] for i in range(n)]
 
     def rhs(xx, tt):
-        return nominal_rhs(system, xx, tt, v, th, thd)
+        f = nominal_rhs(system, xx[:n], tt, v, th, thd)
+        if not lumped:
+            return f
+        # the lumped input d̂ (the ESO's total disturbance) acts on ẋ_n and is constant
+        return ca.vertcat(f[:n - 1], f[n - 1] + xx[n], ca.SX(0.0))
 
     phi = rk4(rhs, x, t, Ts, options.substeps)
     F = ca.jacobian(phi, x)  # ∂Φ/∂x̂ by AD
     q_user = options.per_state("q", n)
+    width = np.asarray(system.theta_max) - np.asarray(system.theta_min)
+    rows = system.regressors(xs, t)
     if q_user is not None:
-        Q = ca.SX(np.diag(q_user ** 2))
-        Q_const = np.diag(q_user ** 2)
+        diag, const = [ca.SX(qi ** 2) for qi in q_user], list(q_user ** 2)
     else:
         dbar = options.per_state("disturbance", n)
         dbar = np.zeros(n) if dbar is None else dbar
-        width = np.asarray(system.theta_max) - np.asarray(system.theta_min)
-        rows = system.regressors(xs, t)
         par = [sum(ca.fabs(rows[i][j]) * float(width[j]) for j in range(p)) * Ts
                for i in range(n)]
-        Q = ca.diag(ca.vertcat(*[(float(dbar[i]) * Ts) ** 2 + ca.SX(par[i]) ** 2
-                                 for i in range(n)]))
-        Q_const = np.diag((dbar * Ts) ** 2)
-    P = ca.reshape(Pv, n, n)
+        diag = [(float(dbar[i]) * Ts) ** 2 + ca.SX(par[i]) ** 2 for i in range(n)]
+        const = list((dbar * Ts) ** 2)
+        if lumped:  # what the model misses on ẋ_n is the lumped state's, not white noise
+            diag[n - 1], const[n - 1] = ca.SX(0.0), 0.0
+    if lumped:  # d̂ a random walk: its step over one sample from the lumped input's rate
+        walk = (float(options.lumped_rate or 0.0) * Ts) ** 2
+        const.append(walk)
+        if q_user is None:  # + Δθ_j |dφ_nj/dt| along the nominal model (the box's share)
+            xdot = rhs(x, t)[:n]
+            dphi = [ca.dot(ca.jacobian(ca.SX(rows[n - 1][j]), x)[:n].T, xdot)
+                    for j in range(p)]
+            walk = walk + (sum(ca.fabs(dphi[j]) * float(width[j]) for j in range(p))
+                           * Ts) ** 2
+        diag.append(ca.SX(walk))
+    Q = ca.diag(ca.vertcat(*diag))
+    Q_const = np.diag(const)
+    P = ca.reshape(Pv, na, na)
     P_pred = F @ P @ F.T + Q                                  # P⁻ = F P Fᵀ + Q
     predict = ca.Function("ekf_predict", [x, Pv, t, v, th, thd],
                           [phi, ca.vec((P_pred + P_pred.T) / 2)])
 
-    xm, Pm = ca.SX.sym("x_prior", n), ca.SX.sym("P_prior", n * n)
-    Pm_ = ca.reshape(Pm, n, n)
+    xm, Pm = ca.SX.sym("x_prior", na), ca.SX.sym("P_prior", na * na)
+    Pm_ = ca.reshape(Pm, na, na)
     Hs, Rs = ca.DM(H), ca.DM(R)
     nu = y - Hs @ xm                                          # innovation
     S = Hs @ Pm_ @ Hs.T + Rs
     K = ca.solve(S, Hs @ Pm_).T                               # K = P⁻ Hᵀ S⁻¹ (S, P⁻ symmetric)
-    IKH = ca.DM.eye(n) - K @ Hs
+    IKH = ca.DM.eye(na) - K @ Hs
     P_new = IKH @ Pm_ @ IKH.T + K @ Rs @ K.T                  # Joseph form
     update = ca.Function("ekf_update", [xm, Pm, y],
                          [xm + K @ nu, ca.vec(P_new), nu, ca.vec(S)],
@@ -84,17 +102,20 @@ def build_ekf(system: StrictFeedbackSystem, measurement: Measurement, Ts: float,
     step = ca.Function("ekf_step", [x, Pv, y, t, v, th, thd], update(xp, Pp, y),
                        list(Estimator.STEP_IN), list(Estimator.STEP_OUT))
     return Estimator("ekf", n, m, p, Ts, tuple(names), tuple(measurement.indices(names)),
-                     step, update, np.zeros(n), _P0(options, measurement, names, Q_const),
-                     Q_const, R, measurement, options)
+                     step, update, np.zeros(na), _P0(options, measurement, names, na),
+                     Q_const, R, measurement, options, na)
 
 
-def _P0(options: EstimatorOptions, measurement: Measurement, names, Q) -> np.ndarray:
-    """The initial covariance: ``options.P0`` (standard deviations), else ``10 σ`` (at least
-    the resolution) for a measured state and 1 for the others."""
+def _P0(options: EstimatorOptions, measurement: Measurement, names, na: int) -> np.ndarray:
+    """The initial covariance: ``options.P0`` (standard deviations of the states), else
+    ``10 σ`` (at least the resolution) for a measured state and 1 for the others; 1 for the
+    lumped input."""
     n = len(names)
-    sd = options.per_state("P0", n)
-    if sd is None:
-        sd = np.ones(n)
+    sd = np.ones(na)
+    given = options.per_state("P0", n)
+    if given is not None:
+        sd[:n] = given
+    else:
         for j, i in enumerate(measurement.indices(names)):
             sd[i] = max(10 * measurement.noise[j], measurement.quantisation[j])
     return np.diag(sd ** 2)

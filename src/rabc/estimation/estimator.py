@@ -54,8 +54,12 @@ class Estimator:
     x0, P0 : ndarray
         The default initial estimate (``(n,)``) and covariance (``(n, n)``).
     Q, R : ndarray
-        The EKF's constant process noise (``n × n``, without the state-dependent parameter
+        The EKF's constant process noise (``na × na``, without the state-dependent parameter
         term) and measurement noise (``m × m``); zeros for the high-gain observer.
+    na : int
+        The size of the estimator's own estimate ``x̂``: ``n``, or ``n + 1`` for an EKF with
+        the lumped input state (``x̂_{n+1} = d̂``, after the states); the law reads
+        ``x̂[:n]``. ``0`` when built: ``n``.
     """
 
     kind: str
@@ -73,6 +77,11 @@ class Estimator:
     R: np.ndarray
     measurement: Measurement
     options: EstimatorOptions
+    na: int = 0
+
+    def __post_init__(self) -> None:
+        if not self.na:
+            object.__setattr__(self, "na", self.n)
 
     #: the names of ``step``'s inputs and outputs, in order (the layout exported code follows)
     STEP_IN = ("x_hat", "P", "y", "t", "v", "theta_hat", "theta_d_hat")
@@ -81,7 +90,7 @@ class Estimator:
     @property
     def state_size(self) -> int:
         """Entries of the estimator's state ``[x̂; vec(P)]``."""
-        return self.n + self.n * self.n
+        return self.na + self.na * self.na
 
 
 def nominal_theta_d(system: StrictFeedbackSystem) -> np.ndarray:

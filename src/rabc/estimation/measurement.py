@@ -164,6 +164,15 @@ class EstimatorOptions:
         the system's operating region where it bounds the state, else none).
     substeps : int
         Fixed RK4 steps of the estimator's model over one sample (default 1).
+    lumped : bool, optional
+        EKF: add the lumped input state ``d̂`` to the filter (``ẋ_n = … + d̂``, ``d̂`` a random
+        walk): what the nominal model gets wrong on the last state (the dead-zone estimate's
+        error, the parameters', the disturbance) is estimated rather than trusted. Default
+        (``None``): on when not every state is measured.
+    lumped_rate : float, optional
+        EKF with the lumped state: a bound on the rate of the lumped input, per second; its
+        random walk has the standard deviation ``lumped_rate · Ts`` per sample (default 0;
+        a scenario file takes it from its declared disturbance).
 
     Examples
     --------
@@ -182,6 +191,8 @@ class EstimatorOptions:
     epsilon: float | None = None
     bound: tuple[float, ...] | None = None
     substeps: int = 1
+    lumped: bool | None = None
+    lumped_rate: float | None = None
 
     def __post_init__(self) -> None:
         if self.type not in ESTIMATORS:
@@ -197,6 +208,19 @@ class EstimatorOptions:
         if self.epsilon is not None:
             object.__setattr__(self, "epsilon", V.positive("epsilon", self.epsilon))
         object.__setattr__(self, "substeps", V.integer("substeps", self.substeps))
+        if self.lumped is not None and not isinstance(self.lumped, bool):
+            raise ParameterError("lumped", f"lumped must be true or false, got "
+                                           f"{self.lumped!r}")
+        if self.lumped_rate is not None:
+            object.__setattr__(self, "lumped_rate",
+                               V.nonnegative("lumped_rate", self.lumped_rate))
+
+    def lumped_state(self, every_state: bool) -> bool:
+        """Whether the EKF carries the lumped input state (``lumped``; by default when not
+        ``every_state`` is measured)."""
+        if self.type != "ekf":
+            return False
+        return (not every_state) if self.lumped is None else self.lumped
 
     @property
     def active(self) -> bool:

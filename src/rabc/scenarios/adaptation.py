@@ -19,7 +19,9 @@ bounds; without ``br_max`` and ``bl_min`` the bounds default to twice the wider 
 breakpoints, ``br_max = -bl_min = 2 max(br, -bl)`` (``symmetric``: ``b <= min(br_max,
 -bl_min)``). ``all_unknown`` has its box from ``m_min``, ``m_max`` and ``b_max`` already.
 A sampled scenario (``sample_time`` set) boxes the dead-zone estimates even without the
-table, with the default bounds; a continuous one without it keeps the paper's law.
+table, with the default bounds; a continuous one without it keeps the paper's law. A law that
+reads an EKF's estimate from some of the states only has ``deadband = "auto"`` unless the file
+sets it (``deadband = 0`` turns it off).
 """
 
 from __future__ import annotations
@@ -28,7 +30,8 @@ from ..design.adaptation import THETA_LAWS, Adaptation
 from . import measurement as _measurement
 from .locations import isnum
 
-__all__ = ["ADAPTATION_KEYS", "deadzone_box", "default_bounds", "parse", "spec"]
+__all__ = ["ADAPTATION_KEYS", "deadband_setting", "deadzone_box", "default_bounds", "parse",
+           "spec"]
 
 ADAPTATION_KEYS = ("deadband", "leakage", "Theta_law", "br_max", "bl_min")
 
@@ -39,9 +42,11 @@ def parse(C, ctl: dict, n: int, deadzone: dict) -> dict | None:
     if "adaptation" not in ctl:
         return None
     raw = C.table({"controller": ctl}, path, ADAPTATION_KEYS)
-    out: dict = {"deadband": 0.0, "leakage": 0.0, "Theta_law": "compensate"}
-    db = raw.get("deadband", 0.0)
-    if isinstance(db, str):
+    out: dict = {"deadband": None, "leakage": 0.0, "Theta_law": "compensate"}
+    db = raw.get("deadband")
+    if db is None:
+        pass  # unset: resolved by deadband_setting
+    elif isinstance(db, str):
         out["deadband"] = C.string(db, path + ("deadband",), ("auto",))
     elif isnum(db):
         out["deadband"] = C.number(db, path + ("deadband",), lo=0)
@@ -64,13 +69,31 @@ def parse(C, ctl: dict, n: int, deadzone: dict) -> dict | None:
     return out
 
 
-def spec(sc) -> Adaptation:
-    """The :class:`~rabc.design.adaptation.Adaptation` of a scenario (``"auto"`` resolved)."""
+def deadband_setting(sc):
+    """The dead-band of a scenario's adaptation laws: the file's ``deadband``, else ``"auto"``
+    when the law reads an EKF's estimate from some of the states only (the band then follows
+    the filter's covariance), else 0."""
     a = sc.adaptation
-    if a["deadband"] == "auto":
+    if a is not None and a["deadband"] is not None:
+        return a["deadband"]
+    est = sc.estimator
+    partial = sc.measurement is not None and not sc.measurement.every_state(sc.states)
+    return "auto" if est.type == "ekf" and partial else 0.0
+
+
+def spec(sc) -> Adaptation | None:
+    """The :class:`~rabc.design.adaptation.Adaptation` of a scenario (``"auto"`` resolved;
+    ``None``: neither the table nor a default from the estimator, the law's own)."""
+    a = sc.adaptation
+    db = deadband_setting(sc)
+    if a is None:
+        if db != "auto":
+            return None
+        a = {"leakage": 0.0, "Theta_law": "compensate"}
+    if db == "auto":
         return Adaptation(noise=_measurement.deadband_noise(sc), leakage=a["leakage"],
                           Theta_law=a["Theta_law"])
-    return Adaptation(deadband=a["deadband"], leakage=a["leakage"], Theta_law=a["Theta_law"])
+    return Adaptation(deadband=db, leakage=a["leakage"], Theta_law=a["Theta_law"])
 
 
 def default_bounds(deadzone: dict) -> tuple[float, float]:

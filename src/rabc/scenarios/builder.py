@@ -155,8 +155,10 @@ def controller(sc):
     hints, _, _ = spec_info(CONTROLLER_TYPES[sc.controller_type])
     fields = {k: v for k, (v, _) in derived_fields(sc, hints).items()}  # unset, sized
     fields.update(sc.controller_fields)
-    if sc.adaptation is not None:
-        fields["adaptation"] = _adaptation.spec(sc)
+    if sc.adaptation is not None or "adaptation" in hints:
+        adaptation = _adaptation.spec(sc)
+        if adaptation is not None:
+            fields["adaptation"] = adaptation
     try:
         return controller_spec(sc.controller_type, **fields)
     except TypeError as exc:  # e.g. a field the type fixes itself, or a value of a wrong type

@@ -32,6 +32,7 @@ import numpy as np
 from ..design.adaptation import NOISE_FACTOR
 from ..design.registry import CONTROLLER_TYPES
 from ..model.delta import Delta
+from . import adaptation as _adaptation
 from .specs import spec_info
 
 __all__ = ["FRACTION", "derived_fields", "describe_sizes"]
@@ -117,12 +118,13 @@ def describe_sizes(sc, law) -> list[str]:
     for nm, unit in units.items():
         if nm in d:
             out.append(f"{nm} ({unit}): {_vec(d[nm])} ({src(nm)})")
-    a = sc.adaptation
-    if a is not None and "deadband" in d:
-        if a["deadband"] == "auto":
+    db = _adaptation.deadband_setting(sc)
+    if (sc.adaptation is not None or db == "auto") and "deadband" in d:
+        if db == "auto":
             sigma = d["noise"]
             out.append(f"dead-band (auto): d_i = {NOISE_FACTOR:g} σ_(z_i) from the declared "
-                       f"noise σ = {_vec(sigma)} ([simulation] noise); d_1 = "
+                       f"noise σ = {_vec(sigma)} (the sensors', or the EKF's settled "
+                       f"standard deviation); d_1 = "
                        f"{NOISE_FACTOR * sigma[0]:.4g} (unit of x_1)" if np.any(sigma > 0) else
                        "dead-band (auto): none (no declared measurement noise)")
         else:

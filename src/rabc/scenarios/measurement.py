@@ -25,6 +25,7 @@ from __future__ import annotations
 
 import dataclasses
 
+import casadi as ca
 import numpy as np
 
 from ..estimation import (
@@ -42,13 +43,15 @@ __all__ = [
     "check",
     "deadband_noise",
     "disturbance_bound",
+    "disturbance_rate",
     "parse",
     "run_settings",
     "stationary_sd",
 ]
 
 MEASUREMENT_KEYS = ("outputs", "noise", "quantisation")
-ESTIMATOR_KEYS = ("type", "q", "disturbance", "P0", "epsilon", "bound", "substeps")
+ESTIMATOR_KEYS = ("type", "q", "disturbance", "P0", "epsilon", "bound", "substeps", "lumped",
+                  "lumped_rate")
 
 
 def parse(C, data: dict, sc) -> None:
@@ -90,6 +93,10 @@ def _parse(C, data: dict, states, n: int, sampled
                          ("bound", 0, True)):
         if k in est:
             kw[k] = tuple(C.numbers(est[k], epath + (k,), n, lo=lo, lo_open=open_))
+    if "lumped" in est:
+        kw["lumped"] = C.boolean(est["lumped"], epath + ("lumped",))
+    if "lumped_rate" in est:
+        kw["lumped_rate"] = C.number(est["lumped_rate"], epath + ("lumped_rate",), lo=0)
     if "epsilon" in est:
         kw["epsilon"] = C.number(est["epsilon"], epath + ("epsilon",), lo=0, lo_open=True)
     if "substeps" in est:
@@ -157,15 +164,30 @@ def stationary_sd(estimator, system, samples: int = 4000) -> np.ndarray:
     """The estimate's standard deviation per state once the EKF's covariance has settled:
     ``samples`` steps at the origin, the command 0, ``θ`` at the middle of its box, the
     readings at their prediction (the covariance does not depend on them)."""
-    n = estimator.n
+    n, na = estimator.n, estimator.na
     theta = (np.asarray(system.theta_min) + np.asarray(system.theta_max)) / 2
     F = estimator.step
-    x, P = np.zeros(n), estimator.P0.ravel(order="F")
+    x, P = np.zeros(na), estimator.P0.ravel(order="F")
     y = np.zeros(estimator.m)
     thd = nominal_theta_d(system)
     for k in range(samples):
         x, P, _, _ = F(x, P, y, k * estimator.Ts, 0.0, theta, thd)
-    return np.sqrt(np.maximum(np.diag(np.asarray(P).reshape(n, n, order="F")), 0.0))
+    return np.sqrt(np.maximum(np.diag(np.asarray(P).reshape(na, na, order="F"))[:n], 0.0))
+
+
+def disturbance_rate(plant, t_final: float, points: int = 2001) -> np.ndarray:
+    """The largest ``|∂d_i/∂t|`` of ``plant``'s disturbance at its initial state on
+    ``points`` times of ``[0, t_final]`` (CasADi AD; the default rate of the EKF's lumped
+    input)."""
+    F = plant.function()
+    n = plant.system.n
+    t, x, pp = ca.SX.sym("t"), ca.SX.sym("x", n), ca.SX.sym("pp", plant.params.size)
+    rate = ca.Function("d_rate", [t, x, pp], [ca.jacobian(F(t, x, 0.0, pp)[2], t)])
+    tt = np.linspace(0.0, t_final, points)
+    x0 = np.asarray(plant.x0, dtype=float)
+    r = np.asarray(rate.map(points)(tt, np.repeat(x0[:, None], points, axis=1),
+                                    plant.params.pack()))
+    return np.max(np.abs(r.reshape(n, points)), axis=1)
 
 
 def run_settings(sc) -> tuple[Measurement | None, EstimatorOptions]:
@@ -175,6 +197,9 @@ def run_settings(sc) -> tuple[Measurement | None, EstimatorOptions]:
     if est.type == "ekf" and est.disturbance is None and est.q is None:
         est = dataclasses.replace(est, disturbance=tuple(
             disturbance_bound(sc.plant(), sc.t_final).tolist()))
+    if est.type == "ekf" and est.lumped_rate is None:
+        est = dataclasses.replace(est, lumped_rate=float(
+            disturbance_rate(sc.plant(), sc.t_final)[-1]))
     return sc.measurement, est
 
 

@@ -19,6 +19,7 @@ from .. import _validate as V
 from ..errors import ParameterError
 from ..estimation import Estimator, EstimatorOptions, Measurement, nominal_theta_d
 from . import compiled as _compiled
+from .inverse import inverse_signals, noise_aware_inverse
 from .options import SampledOptions
 from .result import Result
 
@@ -30,18 +31,20 @@ def period_estimated(eng, o: SampledOptions, est: Estimator) -> ca.Function:
 
     ``s = [x; ξ; v_wait; v_last; x̂_{k−1}; vec P_{k−1}; v_{k−1}; θ̂_{k−1}; θ̂_d,{k−1};
     started]``, ``w = [t_k; w_k (m)]``, ``c`` as the state-feedback period's, ``y = [x̂_k;
-    v_cmd; v_app; x(t); signals; y_k; ν_k; vec S_k; diag P_k]``."""
-    n, nxi, m, p = eng.n, eng.law.n_states, est.m, est.p
+    v_cmd; v_app; x(t); signals; y_k; ν_k; vec S_k; diag P_k; d̂_k]`` (``x̂`` of the
+    estimator's ``na`` entries in ``s``, the law's ``n`` in ``y``; ``d̂`` the lumped input when
+    the EKF carries it)."""
+    n, nxi, m, p, na = eng.n, eng.law.n_states, est.m, est.p, est.na
     npp, npc = eng.pp.size, eng.law.params.size
     step = eng.step(o.discretisation)
-    ne = n + n * n + 1 + p + 4
+    ne = na + na * na + 1 + p + 4
     s = ca.MX.sym("s", n + nxi + 2 + ne + 1)
     w = ca.MX.sym("w", 1 + m)
     c = ca.MX.sym("c", npp + npc + 2 * n + 2)  # [plant values; p; q; v_max; rate; σ]
     x, xi, v_wait, v_last = s[:n], s[n:n + nxi], s[n + nxi], s[n + nxi + 1]
     e0 = n + nxi + 2
-    xh_prev, P_prev = s[e0:e0 + n], s[e0 + n:e0 + n + n * n]
-    j = e0 + n + n * n
+    xh_prev, P_prev = s[e0:e0 + na], s[e0 + na:e0 + na + na * na]
+    j = e0 + na + na * na
     v_prev, th_prev, thd_prev = s[j], s[j + 1:j + 1 + p], s[j + 1 + p:j + 5 + p]
     started = s[j + 5 + p]
     t = w[0]
@@ -54,8 +57,23 @@ def period_estimated(eng, o: SampledOptions, est: Estimator) -> ca.Function:
                          for k, qj in enumerate(qs)])
     stepped = est.step(xh_prev, P_prev, y, t - o.Ts, v_prev, th_prev, thd_prev)
     first = est.update(xh_prev, P_prev, y)
-    xh, Pk, nu, S = (ca.if_else(started, a, b) for a, b in zip(stepped, first, strict=True))
-    v_cmd, xi_next, sig = step(t, xh, xi, pc, o.Ts)
+    xa, Pk, nu, S = (ca.if_else(started, a, b) for a, b in zip(stepped, first, strict=True))
+    xh = xa[:n]  # the law reads the states (not the lumped input)
+    inv = inverse_signals(eng.law) if o.inverse_width > 0 else None
+    if inv is None:
+        v_cmd, xi_next, sig = step(t, xh, xi, pc, o.Ts)
+    else:  # the inverse's width from the uncertainty of x̂: σ_ud² = J P Jᵀ, J = ∂u_d/∂x̂
+        a = [ca.MX.sym(nm, k) for nm, k in (("t", 1), ("x", n), ("xi", nxi), ("p", npc))]
+        res = step(a[0], a[1], a[2], a[3], o.Ts)
+        Hud = ca.Function("step_ud", a, [*res, ca.jacobian(res[2][inv[0]], a[1])])
+        v_cmd, xi_next, sig, J = Hud(t, xh, xi, pc)
+        if est.kind == "ekf":
+            Px = ca.reshape(Pk, na, na)[:n, :n]
+        else:  # no covariance: the sensors' noise on the states they read
+            Hm = est.measurement.H(list(est.state_names))
+            Px = ca.DM(Hm.T @ est.measurement.R() @ Hm)
+        eps = pc[eng.law.params.offset("eps")]
+        v_cmd = noise_aware_inverse(sig, inv, eps, o.inverse_width * ca.sqrt(J @ Px @ J.T))
     v_app = v_wait if o.delay else v_cmd
     if o.rate_limit is not None:  # the slew limit, then the magnitude limit
         v_app = ca.fmin(ca.fmax(v_app, v_last - rate * o.Ts), v_last + rate * o.Ts)
@@ -66,9 +84,9 @@ def period_estimated(eng, o: SampledOptions, est: Estimator) -> ca.Function:
     thd = (sig[lay["theta_d_hat"].slice] if "theta_d_hat" in lay
            else ca.DM(nominal_theta_d(eng.law.system)))
     xs = eng.integrate(o, x, t, v_app, pp)
-    s_next = ca.vertcat(xs[:, -1], xi_next, v_cmd, v_app, xh, Pk, v_app, th, thd, 1.0)
+    s_next = ca.vertcat(xs[:, -1], xi_next, v_cmd, v_app, xa, Pk, v_app, th, thd, 1.0)
     out = ca.vertcat(xh, v_cmd, v_app, ca.vec(xs), sig, y, nu, S,
-                     ca.diag(ca.reshape(Pk, n, n)))
+                     ca.diag(ca.reshape(Pk, na, na))[:n], xa[n:])
     G = ca.Function("sampled_period", [s, w, c], [s_next, out])
     if o.plant_integrator == "rk4":
         G = G.expand()
@@ -141,7 +159,8 @@ def estimator_start(loop, est: Estimator) -> np.ndarray:
 
 def with_estimates(res: Result, loop, est: Estimator, Y: np.ndarray, N: int) -> Result:
     """Add the estimator's signals to ``res``: ``x1_hat …``, ``x1_sd …`` (EKF), ``nis``
-    (EKF), the readings ``<output>_meas`` of the measured states only."""
+    (EKF), the readings ``<output>_meas`` of the measured states only, ``d<n>_hat`` (the
+    EKF's lumped input, when it carries one)."""
     n, m = est.n, est.m
     nsig = len(loop.law.signal_names)
     msub = res.options.substeps
@@ -170,6 +189,8 @@ def with_estimates(res: Result, loop, est: Estimator, Y: np.ndarray, N: int) -> 
         sig[f"x{i + 1}_meas"] = held(y[k, :N])
     if est.kind == "ekf":
         sig["nis"] = held(nis)
+    if est.na > n:  # the lumped input acting on ẋ_n
+        sig[f"d{n}_hat"] = held(Y[j + 2 * m + m * m + n, :N])
     extra = dict(res.extra)
     extra["estimation"] = {"kind": est.kind, "states": list(est.state_names),
                            "outputs": [est.state_names[i] for i in est.outputs],

@@ -11,7 +11,7 @@ seeded:
 - quantisation of the measured ``x`` (round to the nearest multiple of a step),
 - actuator saturation ``|v| ≤ v_max``,
 - with noise or quantisation, a dead-zone inverse whose switching width follows the noise
-  on ``u_d`` (:func:`_noise_aware_inverse`; ``inverse_width``),
+  on ``u_d`` (:func:`~rabc.simulation.inverse.noise_aware_inverse`; ``inverse_width``),
 - an actuator rate limit ``|v_k − v_{k−1}| ≤ r Ts`` (slew ``r`` per second),
 - a one-sample computation delay (``v_k`` is applied over ``[t_{k+1}, t_{k+2})``; the command
   before the first one arrives is 0),
@@ -52,6 +52,8 @@ from .closedloop import PLANT_SIGNALS, ClosedLoop
 from .estimated import estimator_start, period_estimated, sensors, with_estimates
 from .failures import TRY, cvodes_flag, largest_state, quiet, user_names
 from .health import health_inputs
+from .inverse import inverse_signals as _inverse_signals
+from .inverse import noise_aware_inverse as _noise_aware_inverse
 from .options import T_FINAL, SampledOptions
 from .result import IntegratorStats, Result, Status
 
@@ -234,37 +236,6 @@ class _Engine:
 
 def _est_key(est: Estimator) -> tuple:
     return (est.kind, est.measurement, est.options, est.Ts)
-
-
-def _inverse_signals(law) -> tuple[int, ...] | None:
-    """Indices of ``u_d`` and ``θ̂_d`` among the law's signals, when its command is the smooth
-    inverse of ``u_d`` (``None`` otherwise: no dead-zone inverse, or CF-RABC with its own
-    limit, whose inverse acts on the limited ``û``)."""
-    names = list(law.signal_names)
-    want = ["u_d", *(f"theta_d_hat[{k}]" for k in range(4))]
-    if ("v_max" in law.params.defaults or "eps" not in law.params.defaults
-            or not all(nm in names for nm in want)):
-        return None
-    return tuple(names.index(nm) for nm in want)
-
-
-def _noise_aware_inverse(sig, idx, eps, width):
-    """The smooth dead-zone inverse (9) with its switching width ``ε`` raised to ``width``
-    where that is larger: ``v = (u_d + θ̂_d2)/θ̂_d1 Φ_r(u_d) + (u_d + θ̂_d4)/θ̂_d3 Φ_l(u_d)``
-    with ``Φ_r = (1 + tanh(u_d / max(ε, width)))/2``.
-
-    ``width`` is a multiple of the standard deviation of ``u_d`` that the measurement noise and
-    quantisation drive (through ``∂u_d/∂x``, by AD). With the paper's ``ε`` far below it, the
-    inverse jumps from one branch to the other at every sign change of the noise on ``u_d``
-    (a command hunting across the dead band); with ``ε`` at the noise's size it blends the
-    branches while ``u_d`` is inside what the measurement resolves, and is the paper's inverse
-    once ``|u_d|`` is well outside. Tao & Kokotović (IEEE TAC 39(1), 1994) switch their
-    adaptive inverse on the sign of ``u_d``; the paper's smooth inverse replaces that switch by
-    ``Φ_r`` of width ``ε``; here ``ε`` follows the noise.
-    """
-    ud, t1, t2, t3, t4 = (sig[k] for k in idx)
-    pr = 0.5 * (1 + ca.tanh(ud / ca.fmax(eps, width)))
-    return (ud + t2) / t1 * pr + (ud + t4) / t3 * (1 - pr)
 
 
 def _key(o: SampledOptions) -> tuple:
