@@ -243,16 +243,18 @@ def test_matched_model_mean_nis_in_the_chi2_band(sensors, extra, m):
     assert lo <= nis.mean() <= hi, (lo, nis.mean(), hi)
 
 
-def test_noise_aware_inverse_applies_when_the_law_reads_an_estimate(loop):
+def test_noise_aware_inverse_applies_when_the_law_reads_an_estimate():
     """inverse_width acts in the estimated period too (its σ_ud from the EKF's covariance):
-    with a huge width the command is the even blend of the inverse's two branches."""
-    meas = Measurement(("x1",), 1e-4)
-    wide = simulate_sampled(loop, 0.2, measurement=meas, estimator="ekf", inverse_width=1e9,
-                            **KW)
+    with a huge width the command is the even blend of the inverse's two branches, which the
+    paper's inverse (ε = 0.1) is not on the same signals."""
+    loop = example2.loop("rabc", eta_hat0=[5.0, -3.0])  # two branches 8 apart
+    wide = simulate_sampled(loop, 0.2, measurement=Measurement(("x1",), 1e-4),
+                            estimator="ekf", inverse_width=1e9, **KW)
     k = slice(0, None, wide.options.substeps)
     ud, v = wide["u_d"][k][:-1], wide["v_cmd"][k][:-1]
     t1, t2, t3, t4 = (wide[f"theta_d_hat[{j}]"][k][:-1] for j in range(4))
     blend = 0.5 * ((ud + t2) / t1 + (ud + t4) / t3)
     np.testing.assert_allclose(v, blend, rtol=1e-6, atol=1e-9)
-    paper = simulate_sampled(loop, 0.2, measurement=meas, estimator="ekf", **KW)
-    assert np.max(np.abs(paper["v_cmd"][k][:-1] - blend)) > 1.0  # the paper's inverse
+    pr = 0.5 * (1 + np.tanh(ud / 0.1))
+    paper = (ud + t2) / t1 * pr + (ud + t4) / t3 * (1 - pr)
+    assert np.max(np.abs(paper - blend)) > 1.0

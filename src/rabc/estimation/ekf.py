@@ -15,6 +15,15 @@ user declares: a bound ``d̄_i`` on each state's disturbance and the parameter b
 ``Δθ = θ_max − θ_min``, each over one sample,
 ``Q_ii = (d̄_i Ts)² + (Σ_j |φ_ij(x̂)| Δθ_j Ts)²``; ``EstimatorOptions.q`` replaces it by
 ``diag(q²)``.
+
+**The lumped input state** (``EstimatorOptions.lumped``; by default when not every state is
+measured). The filter's state is ``[x̂; d̂]`` with ``ẋ_n = … + d̂`` and ``d̂`` a random walk:
+the bias state of an augmented Kalman filter for an unknown input (Friedland, IEEE TAC 14(4),
+1969) and the extended state of an extended-state observer (Han, IEEE TIE 56(3), 2009;
+Gao, ACC 2003). What the nominal model misses on ``ẋ_n`` (the dead-zone estimate's error,
+the parameters', the disturbance) is estimated rather than trusted: ``Q_nn = 0`` and the
+walk's variance over one sample is ``(ḋ̄ Ts)² + (Σ_j Δθ_j |dφ_nj/dt| Ts)²``, ``ḋ̄`` a bound on
+the disturbance's rate (``lumped_rate``) and ``dφ_nj/dt = ∂φ_nj/∂x · ẋ̂`` along the model (AD).
 """
 
 from __future__ import annotations
