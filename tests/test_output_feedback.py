@@ -258,3 +258,13 @@ def test_noise_aware_inverse_applies_when_the_law_reads_an_estimate():
     pr = 0.5 * (1 + np.tanh(ud / 0.1))
     paper = (ud + t2) / t1 * pr + (ud + t4) / t3 * (1 - pr)
     assert np.max(np.abs(paper - blend)) > 1.0
+
+
+def test_a_filter_blind_to_the_disturbance_leaves_the_chi2_band():
+    """The same loop with its disturbance 0.5 sin t back and a filter told of none: the mean
+    NIS is above the band (the check can fail)."""
+    from scipy.stats import chi2
+    sc = loads(MATCHED.replace("d_amp = 0.0", "d_amp = 0.5") + "lumped = false\n"
+               '[measurement]\noutputs = ["x1"]\nnoise = [1e-4]\n')
+    nis = sc.simulate(certificate=False).result.extra["estimation"]["nis"]
+    assert nis.mean() > chi2.ppf(0.975, nis.size) / nis.size
