@@ -164,8 +164,8 @@ def deploy_estimator(estimator, law, *, saturation: float | None = None, x0=None
     >>> law = example2.rabc().synthesize(example2.system())
     >>> ekf = build_estimator(law.system, Measurement(("x1",), 1e-4), 1e-3)
     >>> dep = deploy_estimator(ekf, law)
-    >>> dep.ns, dep.ny, dep.state_names[:3]
-    (12, 1, ('x_hat[0]', 'x_hat[1]', 'P[0,0]'))
+    >>> dep.ns, dep.ny, dep.state_names[:4]  # x̂ = [x1, x2, d̂]: from x1, the lumped input
+    (18, 1, ('x_hat[0]', 'x_hat[1]', 'x_hat[2]', 'P[0,0]'))
     """
     n, pz = law.system.n, law.system.p
     if estimator.n != n or estimator.p != pz:

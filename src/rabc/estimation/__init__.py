@@ -37,7 +37,8 @@ def build_estimator(system: StrictFeedbackSystem, measurement: Measurement, Ts: 
     -------
     Estimator
         Its ``step(x̂, P, y, t, v, θ̂, θ̂_d) -> (x̂⁺, P⁺, ν, S)`` and ``update(x̂⁻, P⁻, y)``
-        Functions (the layout: :mod:`rabc.estimation.estimator`).
+        Functions (the layout: :mod:`rabc.estimation.estimator`); ``x̂`` has ``na`` entries
+        (``n``, or ``n + 1`` for an EKF with the lumped input state).
 
     Examples
     --------
@@ -47,10 +48,12 @@ def build_estimator(system: StrictFeedbackSystem, measurement: Measurement, Ts: 
     >>> est = build_estimator(sys2, Measurement(("x1",), 1e-4), 1e-3)
     >>> est.step.name_in()
     ['x_hat', 'P', 'y', 't', 'v', 'theta_hat', 'theta_d_hat']
-    >>> x, P, nu, S = est.step(np.zeros(2), est.P0.ravel(), [1e-4], 0.0, 0.0, [0.5],
+    >>> est.na  # from x1 alone: x1, x2 and the lumped input d̂
+    3
+    >>> x, P, nu, S = est.step(np.zeros(est.na), est.P0.ravel(), [1e-4], 0.0, 0.0, [0.5],
     ...                        [1.0, 0.0, 1.0, 0.0])
     >>> x.shape, P.shape, nu.shape, S.shape
-    ((2, 1), (4, 1), (1, 1), (1, 1))
+    ((3, 1), (9, 1), (1, 1), (1, 1))
     """
     opts = options if isinstance(options, EstimatorOptions) else EstimatorOptions(options)
     if not opts.active:

@@ -12,13 +12,16 @@
     q = [1e-6, 1e-4]          # EKF: process noise per state over one sample (optional)
     disturbance = [0, 0.5]    # EKF: bound on each state's disturbance (optional)
     P0 = [1e-3, 1.0]          # EKF: initial standard deviation per state (optional)
+    lumped = true             # EKF: the lumped input state (default: a state unmeasured)
+    lumped_rate = 0.5         # EKF: the rate of its random walk (optional)
     epsilon = 0.02            # high-gain: ε (optional, default 20 sample times)
     bound = [2.0, 10.0]       # high-gain: |x̂_i| saturation against peaking (optional)
 
 Both need a sampled run (``sample_time`` in ``[simulation]``). Without ``[measurement]``, an
 estimator reads every state with ``[simulation] noise``. Without ``disturbance`` the EKF's
 default ``Q`` takes the largest ``|d_i|`` of the scenario's ``[plant] disturbance`` at the
-initial state over the run (on 2001 points of ``[0, t_final]``).
+initial state over the run (on 2001 points of ``[0, t_final]``); without ``lumped_rate``,
+the largest ``|∂d_n/∂t|`` of it alike (by AD).
 """
 
 from __future__ import annotations
