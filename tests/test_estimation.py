@@ -219,3 +219,11 @@ def test_lumped_ekf_is_unbiased_under_a_wrong_input_model():
     assert bias_plain > 0.01
     assert bias_lumped < bias_plain / 100
     assert state[True][0][2] == pytest.approx(-2.0, rel=0.05)
+
+
+def test_lumped_options_refuse_bad_input():
+    with pytest.raises(ParameterError, match="lumped must be true or false"):
+        EstimatorOptions("ekf", lumped="yes")
+    with pytest.raises(ParameterError, match="lumped_rate"):
+        EstimatorOptions("ekf", lumped_rate=-1.0)
+    assert not EstimatorOptions("high-gain").lumped_state(False)  # the EKF's only

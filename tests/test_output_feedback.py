@@ -127,6 +127,10 @@ SAMPLED = ('base = "example2.toml"\nname = "t"\n[simulation]\nt_final = 1.0\n'
      r"estimator\.type: .*sample_time"),
     (SAMPLED + '[estimator]\ntype = "kalman"\n', r"estimator\.type"),
     (SAMPLED + '[estimator]\ntype = "ekf"\n', r"needs the sensors' noise"),
+    (SAMPLED + '[measurement]\noutputs = ["x1"]\nnoise = [1e-4]\n[estimator]\ntype = "ekf"\n'
+     'lumped = "yes"\n', r"estimator\.lumped: must be true or false"),
+    (SAMPLED + '[measurement]\noutputs = ["x1"]\nnoise = [1e-4]\n[estimator]\ntype = "ekf"\n'
+     'lumped_rate = -1.0\n', r"estimator\.lumped_rate: must be >= 0"),
 ])
 def test_scenario_refuses_bad_tables(text, match):
     with pytest.raises(ScenarioError, match=match):
