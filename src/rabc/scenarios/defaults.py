@@ -122,9 +122,11 @@ def describe_sizes(sc, law) -> list[str]:
     if (sc.adaptation is not None or db == "auto") and "deadband" in d:
         if db == "auto":
             sigma = d["noise"]
+            where = {"ekf": "the EKF's settled standard deviation",
+                     "high-gain": "the sensor's on the first state"}.get(sc.estimator.type,
+                                                              "[simulation] noise")
             out.append(f"dead-band (auto): d_i = {NOISE_FACTOR:g} σ_(z_i) from the declared "
-                       f"noise σ = {_vec(sigma)} (the sensors', or the EKF's settled "
-                       f"standard deviation); d_1 = "
+                       f"noise σ = {_vec(sigma)} ({where}); d_1 = "
                        f"{NOISE_FACTOR * sigma[0]:.4g} (unit of x_1)" if np.any(sigma > 0) else
                        "dead-band (auto): none (no declared measurement noise)")
         else:
