@@ -170,9 +170,10 @@ class EstimatorOptions:
         error, the parameters', the disturbance) is estimated rather than trusted. Default
         (``None``): on when not every state is measured.
     lumped_rate : float, optional
-        EKF with the lumped state: a bound on the rate of the lumped input, per second; its
-        random walk has the standard deviation ``lumped_rate · Ts`` per sample (default 0;
-        a scenario file takes it from its declared disturbance).
+        EKF with the lumped state: a bound ``ḋ̄`` on the rate of the disturbance, per second;
+        the walk's variance over one sample is ``(ḋ̄ Ts)²`` plus the parameter box's share
+        (:mod:`~rabc.estimation.ekf`; with ``q`` given, ``(ḋ̄ Ts)²`` alone). Default 0; a
+        scenario file takes it from its declared disturbance.
 
     Examples
     --------
