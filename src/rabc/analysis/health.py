@@ -16,7 +16,14 @@ campaign counts them over its runs. A warning is raised when
   would free it;
 - an unknown parameter's term stays below :data:`~rabc.simulation.metrics.EXCITATION_MIN` of
   the channel it enters (``excitation[<parameter>]``): the run carries too little of it to
-  identify it.
+  identify it;
+
+and, read from the run's signals (:func:`motion_warnings`), when
+
+- the tracking error grows beyond what an output that never moved would give:
+  ``max |e| > |e(0)| + 2 max |y_d|`` (a runaway: the loop drives the output away);
+- the plant never receives an input: the actuator output ``u`` is 0 at every point (the
+  command never left the dead-zone), or the command ``v`` never changes.
 
 Examples
 --------
@@ -33,10 +40,13 @@ import math
 from collections.abc import Iterable, Mapping
 from dataclasses import dataclass
 
+import numpy as np
+
 from ..simulation.metrics import EXCITATION_MIN, per_estimate
 
 __all__ = ["AT_BOUND_SHARE_MAX", "REVERSALS_PER_MIN_MAX", "SATURATION_SHARE_MAX",
-           "WARNING_KINDS", "HealthWarning", "count_warnings", "health_warnings"]
+           "WARNING_KINDS", "HealthWarning", "count_warnings", "health_warnings",
+           "motion_warnings"]
 
 #: The command on its limit in more than this share of the samples is warned about.
 SATURATION_SHARE_MAX = 0.5
@@ -46,7 +56,7 @@ REVERSALS_PER_MIN_MAX = 120.0
 AT_BOUND_SHARE_MAX = 0.5
 #: The kinds of warning, in the order they are listed.
 WARNING_KINDS = ("saturation", "reversals", "gate_never_open", "pinned_estimate",
-                 "unidentifiable")
+                 "unidentifiable", "runaway", "no_input")
 
 
 @dataclass(frozen=True)
@@ -107,13 +117,50 @@ def health_warnings(values: Mapping[str, float]) -> tuple[HealthWarning, ...]:
     return tuple(out)
 
 
+def motion_warnings(signals: Mapping[str, np.ndarray], time: np.ndarray
+                    ) -> tuple[HealthWarning, ...]:
+    """The warnings read from a run's signals (``z1``, ``yd``, ``u``, ``v``: a
+    :class:`~rabc.simulation.result.Result`'s ``signals``, on its ``time``): a runaway of the
+    tracking error, and a plant that never received an input (see the module docstring).
+
+    >>> t = np.linspace(0.0, 2.0, 5)
+    >>> yd = 0.5 * np.sin(t)
+    >>> [w.kind for w in motion_warnings({"z1": 100 * t - yd, "yd": yd, "u": 0 * t,
+    ...                                   "v": 0.1 + 0 * t}, t)]
+    ['runaway', 'no_input']
+    >>> motion_warnings({"z1": 0.1 * yd, "yd": yd, "u": yd, "v": yd}, t)
+    ()
+    """
+    out: list[HealthWarning] = []
+    e, yd = (np.asarray(signals.get(k, ()), dtype=float) for k in ("z1", "yd"))
+    if e.size > 1 and yd.size == e.size and np.all(np.isfinite(yd)):
+        scale = abs(e[0]) + 2.0 * float(np.max(np.abs(yd)))
+        big = np.abs(e) > scale
+        if big.any():  # NaN compares False: a run with a NaN error stopped early, and says so
+            k = int(np.flatnonzero(big)[0])
+            out.append(HealthWarning(
+                "runaway", "z1", f"the tracking error grows to {np.nanmax(np.abs(e)):.3g}, "
+                f"beyond what an output that never moved would give ({scale:.3g} = |e(0)| + "
+                f"2 max |y_d|), from t = {float(time[k]):.4g} s on: the output runs away from the "
+                "reference"))
+    u, v = (np.asarray(signals.get(k, ()), dtype=float) for k in ("u", "v"))
+    if u.size > 1 and np.all(u == 0):
+        out.append(HealthWarning("no_input", "u", "the actuator output u is 0 all run: the "
+                                 f"command (max |v| = {np.max(np.abs(v)) if v.size else 0:.3g}) "
+                                 "never left the dead-zone, so the plant received no input"))
+    elif v.size > 1 and np.ptp(v) == 0:
+        out.append(HealthWarning("no_input", "v", f"the command v stays at {v[0]:.3g} all run: "
+                                 "the controller never acted"))
+    return tuple(out)
+
+
 def count_warnings(runs: Iterable[Iterable[HealthWarning]]) -> Mapping[str, int]:
     """How many runs carry each kind of warning (every kind of :data:`WARNING_KINDS`, and
     ``"any"``: the runs with at least one).
 
     >>> count_warnings([health_warnings({"saturation_share": 0.9}), ()])
     {'saturation': 1, 'reversals': 0, 'gate_never_open': 0, 'pinned_estimate': 0, \
-'unidentifiable': 0, 'any': 1}
+'unidentifiable': 0, 'runaway': 0, 'no_input': 0, 'any': 1}
     """
     out = dict.fromkeys(WARNING_KINDS, 0)
     out["any"] = 0

@@ -1,5 +1,6 @@
-"""What holds for one run: the integration, the gain condition (53), the certificate, and
-the health warnings (:mod:`rabc.analysis.health`; they never fail a run).
+"""What holds for one run: the integration, the couplings' signs along it (a check shown only
+when one crosses zero, :mod:`rabc.analysis.couplings`), the gain condition (53), the
+certificate, and the health warnings (:mod:`rabc.analysis.health`; they never fail a run).
 
 The command line prints a run's verdict as one line and sets its exit status from it; a report
 or a campaign summary can list the same checks.
@@ -15,7 +16,8 @@ from ..design.law import ControllerLaw, design_label
 from ..simulation.metrics import metric_values
 from ..simulation.options import SampledOptions
 from ..simulation.result import Result
-from .health import HealthWarning, health_warnings
+from .couplings import CouplingCrossing, coupling_crossing
+from .health import HealthWarning, health_warnings, motion_warnings
 from .outcome import Outcome
 
 __all__ = ["FAILS", "HOLDS", "NOT_APPLICABLE", "NOT_CHECKED", "WARNS", "RunCheck", "Verdict",
@@ -64,7 +66,7 @@ class Verdict:
         return "; ".join(map(str, self.checks))
 
 
-def _integration(result: Result) -> RunCheck:
+def _integration(result: Result, crossing: CouplingCrossing | None = None) -> RunCheck:
     st = result.stats
     if st.samples:
         count = f"{st.samples} samples of Ts = {result.options.Ts:g} s"
@@ -74,7 +76,13 @@ def _integration(result: Result) -> RunCheck:
         count = f"{st.nsteps} steps"
     if result.success:
         return RunCheck("integration", HOLDS, count, word="ok")
-    return RunCheck("integration", FAILS, f"{result.message}; {count}", word="STOPPED EARLY")
+    why = result.message if crossing is None else (
+        f"at t = {result.time[-1]:.4g} s, where the coupling g{crossing.index + 1} crosses zero")
+    return RunCheck("integration", FAILS, f"{why}; {count}", word="STOPPED EARLY")
+
+
+def _couplings(crossing: CouplingCrossing) -> RunCheck:
+    return RunCheck("couplings", FAILS, str(crossing))
 
 
 def _gains(result: Result, law: ControllerLaw) -> RunCheck:
@@ -87,7 +95,8 @@ def _gains(result: Result, law: ControllerLaw) -> RunCheck:
     return RunCheck(name, FAILS, gc.message().split(": ", 1)[1])
 
 
-def _certificate(outcome: Outcome, law: ControllerLaw) -> RunCheck:
+def _certificate(outcome: Outcome, law: ControllerLaw,
+                 crossing: CouplingCrossing | None = None) -> RunCheck:
     spec = law.certificate
     name = f"certificate ({spec.theorem if spec is not None else 'Theorem 1'})"
     result, cert = outcome.result, outcome.certificate
@@ -114,7 +123,10 @@ def _certificate(outcome: Outcome, law: ControllerLaw) -> RunCheck:
     why = list(cert.bound_failures)
     if not result.success:
         why.append("the run did not finish")
-    if cert.violations:  # the gain condition has a check of its own
+    if crossing is not None:  # every bound divides by the couplings
+        why.append(f"assumption violated: the coupling g{crossing.index + 1} crosses zero "
+                   f"(t = {crossing.time:.4g} s)")
+    elif cert.violations:  # the gain condition has a check of its own
         why.append("assumptions violated: " + "; ".join(
             "the gain condition (53)" if v.startswith("gain condition (53)") else v
             for v in cert.violations))
@@ -144,10 +156,13 @@ def verdict(outcome: Outcome, law: ControllerLaw) -> Verdict:
     True
     >>> sat = rabc.simulate_sampled(loop, 2.0, Ts=1e-2, saturation=1.0)
     >>> v = verdict(rabc.Outcome(sat), loop.law)
-    >>> v.ok, [w.kind for w in v.warnings]
-    (True, ['saturation', 'pinned_estimate'])
+    >>> v.ok, [w.kind for w in v.warnings]  # |v| <= 1 inside the dead-zone [-3, 5]: no input
+    (True, ['saturation', 'pinned_estimate', 'runaway', 'no_input'])
     """
     res = outcome.result
-    checks = (_integration(res), _gains(res, law), _certificate(outcome, law))
-    warnings = health_warnings(metric_values(res)) if res.time.size > 1 else ()
+    crossing = coupling_crossing(res, law.system)
+    checks = ((_integration(res, crossing),) + ((_couplings(crossing),) if crossing else ())
+              + (_gains(res, law), _certificate(outcome, law, crossing)))
+    warnings = (health_warnings(metric_values(res)) + motion_warnings(res.signals, res.time)
+                if res.time.size > 1 else ())
     return Verdict(checks + ((_health(warnings),) if warnings else ()), warnings)

@@ -46,7 +46,10 @@ from .contract import FilterSpec
 from .law import Block, ControllerLaw, Layout
 from .rabc import AdaptiveSpec, certificate_spec, deltas, estimate_params
 
-__all__ = ["CFRABC", "FILTER_STARTS", "default_omega"]
+__all__ = ["CFRABC", "FILTER_STARTS", "OMEGA_SCALE_MIN", "default_omega"]
+
+#: ``omega_scale`` must exceed this: the default frequency is twice the slowest stable one.
+OMEGA_SCALE_MIN = 0.5
 
 #: How the command filters and the compensating signals start (``CFRABC.filter_start``).
 FILTER_STARTS = ("consistent", "rest")
@@ -85,7 +88,8 @@ eta_hat0, width_theta, width_Theta, width_eta
         loop stable (``ω_1 = k_1/ζ_1`` at n = 2).
     omega_scale : float
         When ``omega_n`` is not given, the filters' frequencies are ``omega_scale`` times
-        :func:`default_omega` (``> 0``; the nominal loop is stable for ``omega_scale > 0.5``).
+        :func:`default_omega` (``> 0.5``: the nominal loop is stable above it; a smaller value
+        is refused).
         The default frequency follows ``k`` and ``ζ``, so a tuning of ``omega_scale``
         together with the gains keeps every candidate on the stable side, which a box on
         ``omega_n`` cannot.
@@ -151,7 +155,13 @@ eta_hat0, width_theta, width_Theta, width_eta
         xi0, blocks = estimate_params(self, system, params)
         m = max(n - 1, 1)
         zeta = V.positive_vector("zeta", self.zeta, m)
-        scale = V.positive("omega_scale", self.omega_scale)
+        scale = V.real("omega_scale", self.omega_scale)
+        if not scale > OMEGA_SCALE_MIN:
+            raise ParameterError("omega_scale", f"omega_scale must be > {OMEGA_SCALE_MIN:g}, got "
+                                 f"{scale:g}: the default filter frequency is twice the slowest "
+                                 "at which the loop is stable, so a smaller scale may leave the "
+                                 "filters too slow and the loop unstable (give omega_n to set "
+                                 "the frequencies by hand)")
         if self.omega_n is None:
             omega = scale * default_omega(params.defaults["k"][:m], zeta)
         elif scale != 1.0:
