@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import contextlib
 import json
 import os
 import sys
@@ -14,13 +15,14 @@ from pathlib import Path
 from .._io import ensure_writable_dir
 from ..analysis.acceptance import PassShare, pass_shares
 from ..analysis.health import count_warnings, health_warnings
+from ..errors import RabcError
 from ..scenarios import Scenario
 from ..simulation.options import SimOptions
 from .backends import Backend, Record, run_dask, run_local
 from .definition import campaign_def
 from .record import RunRecord, RunStatus
 from .report import write_report
-from .store import Store
+from .store import STORE_NAME, Store
 from .worker import run_one, runner
 
 __all__ = ["CampaignSummary", "campaign_options", "execute", "run_campaign"]
@@ -131,13 +133,24 @@ def run_campaign(scenario: Scenario, out: str | Path, *, backend: Backend | None
     """
     cd = campaign_def(scenario)
     options = campaign_options(scenario, compiled)
+    created = not Path(out).exists()
     out = ensure_writable_dir(out)
-    store = Store(out, lock=True)
+    before = {p.name for p in out.iterdir()}
+    try:  # a refusal leaves the folder as it found it
+        store = Store(out, lock=True)
+        try:
+            definition = {"scenario": scenario.data, "campaign": cd.to_json(),
+                          "sources": scenario.sources}
+            store.claim(scenario.fingerprint(), json.loads(json.dumps(definition,
+                                                                      default=str)))
+            design = cd.design()
+        except BaseException:
+            store.close()
+            raise
+    except RabcError:
+        _restore(out, before, created)
+        raise
     try:
-        definition = {"scenario": scenario.data, "campaign": cd.to_json(),
-                      "sources": scenario.sources}
-        store.claim(scenario.fingerprint(), json.loads(json.dumps(definition, default=str)))
-        design = cd.design()
         have = store.statuses()
         for idx, why in sorted(store.damaged.items()):
             warnings.warn(f"{store.path}: the row of run {idx} is damaged ({why}); it is run "
@@ -183,6 +196,17 @@ def run_campaign(scenario: Scenario, out: str | Path, *, backend: Backend | None
                                cert_failed, warnings=warned, accepted=accepted)
     finally:
         store.close()
+
+
+def _restore(out: Path, before: set[str], created: bool) -> None:
+    """Remove what a refused campaign added to ``out`` (the store and its journal files),
+    and ``out`` itself when this call created it."""
+    for p in out.iterdir():
+        if p.name not in before and p.name.startswith(STORE_NAME):
+            p.unlink(missing_ok=True)
+    if created:
+        with contextlib.suppress(OSError):
+            out.rmdir()
 
 
 def execute(scenario: Scenario, options: SimOptions, pending: list, record: Record,

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import contextlib
 import hashlib
 import json
 import os
@@ -75,6 +76,9 @@ class Store:
 
     def _release(self) -> None:
         if self._lock is not None:
+            # removed while held: a process that opened it before checks its inode
+            with contextlib.suppress(OSError):
+                os.unlink(self._lock.name)
             self._lock.close()  # (closing the file releases the lock)
             self._lock = None
 
@@ -246,6 +250,13 @@ def _lock(path: Path):
         raise ParameterError("out", f"another campaign is running on {path}{who}: it holds "
                                     f"{lock_path}. Wait for it to end (then run this command "
                                     "again to resume), or use another --out folder") from None
+    try:
+        same = os.fstat(fh.fileno()).st_ino == os.stat(lock_path).st_ino
+    except OSError:
+        same = False
+    if not same:  # the holder removed it as it ended: lock the file that is there now
+        fh.close()
+        return _lock(path)
     fh.seek(0)
     fh.truncate()
     fh.write(str(os.getpid()))

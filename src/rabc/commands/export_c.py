@@ -6,7 +6,8 @@ import argparse
 
 from .. import _validate as V
 from ..deploy.checks import FORCE, check_horizon
-from ..deploy.codegen import REALS, export_c
+from ..deploy.codegen import REALS, check_folder, export_c
+from ..deploy.context import check_prefix
 from ..deploy.observer import deploy_estimator
 from ..design.discrete import METHODS, Discretisation
 from ..errors import InputError, ParameterError
@@ -134,6 +135,13 @@ def export_kwargs(args, with_loop: bool = False) -> tuple[object, dict]:
     as ``loop`` when ``with_loop``: ``export_c`` checks the export against it)."""
     if args.sample_time is not None:  # a bad option before the scenario is read
         V.positive("--sample-time", args.sample_time)
+    try:  # and every argument of the export before anything is synthesised or compiled
+        check_prefix(args.prefix)
+        check_folder(args.out, args.force)
+    except ParameterError as exc:
+        raise cli_errors(exc, args.out) from None
+    if getattr(args, "reference_period", None) is not None:
+        V.positive("--reference-period", args.reference_period)
     loop, label, sampled = load_loop(args.file, args.controller)
     d, ts_source = export_discretisation(args, sampled)
     kw = dict(reference=None if args.reference_input else loop.reference, discretisation=d,

@@ -6,8 +6,10 @@ data in this folder; :func:`load` finds them by name (``"example2"``) as well as
 
 from __future__ import annotations
 
+import errno
 import os
 import re
+import stat
 import tomllib
 from importlib import resources
 from pathlib import Path
@@ -24,6 +26,8 @@ __all__ = ["MAX_BYTES", "load", "loads", "packaged", "packaged_names", "relocate
 MAX_BYTES = 256 << 10
 #: Deepest nesting of tables and arrays a scenario file may use.
 MAX_NESTING = 32
+#: Most ``base`` files a scenario's chain may read (the file itself not counted).
+MAX_BASES = 9
 
 
 def _too_large(shown: str, size: int) -> ScenarioError:
@@ -59,6 +63,11 @@ def _resolve_file(spec: str | Path, relative_to: Path | None = None) -> Path:
             return q
     if p.is_file():
         return p
+    what = _not_a_file(p) or (_not_a_file(relative_to / p) if relative_to is not None
+                              and not p.is_absolute() else None)
+    if what is not None:
+        raise ParameterError("scenario", f"scenario file {str(spec)!r} is {what}, not a "
+                                         "regular file")
     if p.suffix in ("", ".toml") and p.parent == Path("."):
         try:
             return packaged(p.name)
@@ -66,6 +75,26 @@ def _resolve_file(spec: str | Path, relative_to: Path | None = None) -> Path:
             pass
     raise ParameterError("scenario", f"scenario file {str(spec)!r} not found (shipped "
                                      f"scenarios: {', '.join(packaged_names())})")
+
+
+def _not_a_file(p: Path) -> str | None:
+    """What ``p`` is when it exists and is not a regular file (``None`` otherwise)."""
+    try:
+        mode = p.stat().st_mode
+    except OSError as exc:
+        if exc.errno == errno.ELOOP:
+            return "a loop of symbolic links"
+        if exc.errno in (errno.EACCES, errno.ENOTDIR, errno.ENAMETOOLONG):
+            return {errno.EACCES: "not accessible (permission denied)",
+                    errno.ENOTDIR: "under something that is not a folder",
+                    errno.ENAMETOOLONG: "a name too long for the system"}[exc.errno]
+        return None
+    for test, what in ((stat.S_ISDIR, "a directory"), (stat.S_ISCHR, "a device"),
+                       (stat.S_ISBLK, "a device"), (stat.S_ISFIFO, "a FIFO (named pipe)"),
+                       (stat.S_ISSOCK, "a socket")):
+        if test(mode):
+            return what
+    return None if stat.S_ISREG(mode) else "not a regular file"
 
 
 def relocated_base(source: str | Path, spec: str, to: str | Path) -> str:
@@ -188,8 +217,11 @@ def _from_data(data: dict, sources: list[Source], folder: Path) -> Scenario:
         except ValueError as exc:
             raise where.error(("base",), str(exc)) from None
         key = p.resolve()
-        if key in seen or len(seen) > 8:
+        if key in seen:
             raise where.error(("base",), f"{spec!r} includes itself")
+        if len(seen) >= MAX_BASES:
+            raise where.error(("base",), f"chain of base files too long: {spec!r} would be "
+                                         f"base number {len(seen) + 1}; the cap is {MAX_BASES}")
         seen.add(key)
         bdata, bsrc = _read(p, p.name)
         data = {k: v for k, v in data.items() if k != "base"}

@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import difflib
 import json
+import keyword
 import math
 import re
 import reprlib
@@ -261,6 +262,10 @@ class Checker:
                                  "no '__')")
         if v in _expr.FUNCTIONS or v in _expr.CONSTANTS or v == "t":
             raise self.err(path, f"{what} {v!r} clashes with a built-in name of expressions")
+        if keyword.iskeyword(v):
+            raise self.err(path, f"{what} {v!r} is a reserved word of expressions (as are "
+                                 "lambda, if, and, or, not, in, is, None, True, False, …); "
+                                 "choose another name")
         return v
 
     def expression(self, v, path, names: Sequence[str], what: str) -> _expr.Expression:
