@@ -67,6 +67,7 @@ SECTIONS = {
     "cross_targets": "export.targets",
     "scenario_files": "robustness.scenario_files",
     "refusals": "robustness.refusals",
+    "hostile": "robustness.hostile",
     "cf_rabc": "designs.cf_rabc",
     "cf_tuned": "designs.cf_tuned",
     "adaptation": "designs.adaptation",
