@@ -22,8 +22,9 @@ The benchmarks are grouped by the question each answers:
   ``designs.cf_rabc`` and on its own);
 - ``campaigns/``: the shipped 1000-run campaign, parallel and serial, the native integrator
   against CasADi's;
-- ``robustness/``: refusals of bad input (``refusals``, over ``catalogue``) and large or
-  hostile scenario files (``scenario_files``);
+- ``robustness/``: refusals of bad input (``refusals``, over ``catalogue``), large or
+  hostile scenario files (``scenario_files``) and hostile command lines run as a user would,
+  each classified (``hostile``);
 - ``designs/``: the designs' behaviour: ``adaptation`` under noise, ``cf_rabc`` against RABC,
   ``cf_tuned`` (both tuned), ``mutations`` (faults of both, judged by the certificate alone).
 

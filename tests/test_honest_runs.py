@@ -47,8 +47,11 @@ def test_a_runaway_and_a_plant_without_input_are_warned_about():
     assert motion_warnings(still, t) == ()
     run = {"z1": 0.3 - yd + np.where(t > 2.0, 50 * (t - 2.0), 0.0), "yd": yd, "u": yd, "v": yd}
     (w,) = motion_warnings(run, t)
-    assert w.kind == "runaway" and "1.3 = |e(0)| + 2 max |y_d|" in w.message
-    assert "from t = 2.03 s on" in w.message
+    assert w.kind == "runaway" and "(|e(0)| + 2 max |y_d| = 1.3)" in w.message
+    assert "from t = 2.27 s on" in w.message  # 0.3 - yd + 50 (t - 2) > 13 from t = 2.27 on
+    # an error of a few times a small reference's size (a short run's transient) is not one
+    short = {"z1": 5 * (0.3 + 2 * 0.5) * np.sin(t) ** 2, "yd": yd, "u": yd, "v": yd}
+    assert motion_warnings(short, t) == ()
     dead = {"z1": -yd, "yd": yd, "u": 0 * t, "v": 0.1 * yd}
     (w,) = motion_warnings(dead, t)
     assert w.kind == "no_input" and "never left the dead-zone" in w.message

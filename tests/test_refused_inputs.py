@@ -122,3 +122,55 @@ def test_an_export_checks_its_arguments_before_it_synthesises(tmp_path, capsys, 
     # refused before the loop is built: the scenario's synthesis alone takes longer
     assert time.perf_counter() - t0 < 2.0
     assert not (tmp_path / "a").exists() and [p.name for p in full.iterdir()] == ["keep.txt"]
+
+
+@pytest.mark.parametrize("address", ["nothing://x", "tcp://host", "tcp://" + "a;b" + ":1",
+                                     "tcp://__import__('os'):1"])
+def test_a_scheduler_address_of_the_wrong_form_is_refused_before_anything(tmp_path, capsys,
+                                                                          address):
+    f = tmp_path / "c.toml"
+    f.write_text(EXAMPLE2 + CAMPAIGN)
+    err = _refused(capsys, ["campaign", str(f), "--out", str(tmp_path / "o"), "--scheduler",
+                            address, "--no-progress"])
+    assert "--scheduler must be the address of a Dask scheduler" in err
+    assert not (tmp_path / "o").exists()
+
+
+def test_a_scheduler_out_of_reach_leaves_no_store(tmp_path, capsys, monkeypatch):
+    pytest.importorskip("dask.distributed")
+    import rabc.campaign.backends as backends
+    monkeypatch.setattr(backends, "DASK_CONNECT_TIMEOUT", 1)
+    f = tmp_path / "c.toml"
+    f.write_text(EXAMPLE2 + CAMPAIGN)
+    err = _refused(capsys, ["campaign", str(f), "--out", str(tmp_path / "o"), "--scheduler",
+                            "tcp://127.0.0.1:1", "--no-progress"])
+    assert "cannot reach the Dask scheduler" in err
+    assert not (tmp_path / "o").exists()
+
+
+def test_sensitivity_names_its_options(tmp_path, capsys):
+    pytest.importorskip("SALib")
+    err = _refused(capsys, ["sensitivity", "campaign-example2", "--samples", "3", "--out",
+                            str(tmp_path / "o")])
+    assert "--samples: samples must be a power of 2" in err
+    err = _refused(capsys, ["sensitivity", "campaign-example2", "--metrics", "nothing",
+                            "--out", str(tmp_path / "o")])
+    assert "--metrics: unknown metric 'nothing'" in err
+    assert not (tmp_path / "o").exists()
+
+
+def test_a_report_of_a_damaged_store_leaves_no_journal_files(tmp_path, capsys):
+    import sqlite3
+    f = tmp_path / "c.toml"
+    f.write_text(EXAMPLE2 + CAMPAIGN)
+    out = tmp_path / "out"
+    assert main(["campaign", str(f), "--out", str(out), "--workers", "1",
+                 "--no-progress"]) == 0
+    con = sqlite3.connect(out / "campaign.sqlite")
+    con.execute("UPDATE runs SET metrics = '{}' WHERE idx = 0")
+    con.commit()
+    con.close()
+    before = sorted(p.name for p in out.iterdir())
+    capsys.readouterr()
+    assert "the row of run 0 is damaged" in _refused(capsys, ["campaign-report", str(out)])
+    assert sorted(p.name for p in out.iterdir()) == before

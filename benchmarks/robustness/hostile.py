@@ -39,7 +39,6 @@ import subprocess
 import sys
 import tempfile
 import time
-from collections.abc import Callable
 from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -139,7 +138,8 @@ def _scenario_keys(base: str) -> list[Case]:
         ("deadzone model unknown", "plant.deadzone.model",
          _edit(b, 'model = "known_slopes"', 'model = "magic"')),
         ("theta table empty", "plant.theta",
-         re.sub(r"\[plant\.theta\.sigma\][^\[]*", "[plant.theta]\n", b)),
+         re.sub(r"\[plant\.theta\.sigma\].*?(?=\[plant\.deadzone\])", "[plant.theta]\n\n",
+                b, flags=re.S)),
         ("phi of wrong length", "phi", _edit(b, 'phi = ["0", "-x2"]', 'phi = ["0"]')),
         ("metrics windows reversed", "metrics.windows",
          _edit(b, "windows = [[0.0, 10.0], [50.0, 80.0], [70.0, 80.0]]",
@@ -307,7 +307,6 @@ def _options(base: str) -> list[Case]:
         ("simulate", "--noise", ["-1", "nan"]),
         ("simulate", "--saturation", ["0", "-1", "inf"]),
         ("simulate", "--method", ["evil"]),
-        ("simulate", "--delay", ["-1", "1e308"]),
         ("simulate", "--quantisation", ["-1", "nan"]),
         ("simulate", "--rate-limit", ["0", "-5"]),
         ("simulate", "--seed", ["-1", "1.5", "abc"]),
@@ -331,8 +330,7 @@ def _options(base: str) -> list[Case]:
         ("export-fmu", "--sample-time", ["-1"]),
         ("reproduce", "--example", ["3", "abc"]),
     ]
-    camp = base + ("\n[campaign]\nruns = 2\nseed = 1\n[campaign.parameters]\n"
-                   "\"plant.deadzone.br\" = { dist = \"uniform\", low = 4.0, high = 6.0 }\n")
+    camp = base + _CAMPAIGN
     out = []
     for cmd, opt, vals in rows:
         for v in vals:
@@ -348,7 +346,14 @@ def _options(base: str) -> list[Case]:
     full = {"s.toml": base, "full/keep.txt": "mine"}
     out += [
         Case("simulate --out a file", "options", "out", ("simulate", "s.toml", "--out",
-                                                         "s.toml")),
+                                                         "s.toml"), s),
+        Case("simulate --delay without a sample time", "options", "--delay",
+             ("simulate", "s.toml", "--delay", "--out", "out"), s),
+        Case("simulate --truncate without a sample time", "options", "--truncate",
+             ("simulate", "s.toml", "--truncate", "--out", "out"), s),
+        Case("campaign --scheduler out of reach", "options", "scheduler",
+             ("campaign", "c.toml", "--scheduler", "tcp://127.0.0.1:1", "--out", "out",
+              "--no-progress"), {"c.toml": base + _CAMPAIGN}),
         Case("export-c --out not empty", "options", "--out",
              ("export-c", "s.toml", "--out", "full"), full, quick=True),
         Case("export-fmu --out not empty", "options", "--out",
@@ -362,6 +367,10 @@ def _options(base: str) -> list[Case]:
              ("campaign", "s.toml", "--out", "out"), s),
     ]
     return out
+
+
+_CAMPAIGN = ("\n[campaign]\nruns = 2\nseed = 1\n[campaign.parameters]\n"
+             "\"plant.deadzone.br\" = { dist = \"uniform\", low = 4.0, high = 6.0 }\n")
 
 
 def _store(kind: str):

@@ -20,8 +20,8 @@ campaign counts them over its runs. A warning is raised when
 
 and, read from the run's signals (:func:`motion_warnings`), when
 
-- the tracking error grows beyond what an output that never moved would give:
-  ``max |e| > |e(0)| + 2 max |y_d|`` (a runaway: the loop drives the output away);
+- the tracking error grows an order of magnitude beyond what an output that never moved
+  would give: ``max |e| >`` :data:`RUNAWAY_FACTOR` ``(|e(0)| + 2 max |y_d|)`` (a runaway);
 - the plant never receives an input: the actuator output ``u`` is 0 at every point (the
   command never left the dead-zone), or the command ``v`` never changes.
 
@@ -44,7 +44,7 @@ import numpy as np
 
 from ..simulation.metrics import EXCITATION_MIN, per_estimate
 
-__all__ = ["AT_BOUND_SHARE_MAX", "REVERSALS_PER_MIN_MAX", "SATURATION_SHARE_MAX",
+__all__ = ["AT_BOUND_SHARE_MAX", "REVERSALS_PER_MIN_MAX", "RUNAWAY_FACTOR", "SATURATION_SHARE_MAX",
            "WARNING_KINDS", "HealthWarning", "count_warnings", "health_warnings",
            "motion_warnings"]
 
@@ -54,6 +54,9 @@ SATURATION_SHARE_MAX = 0.5
 REVERSALS_PER_MIN_MAX = 120.0
 #: An estimate on its projection box in more than this share of the samples is pinned there.
 AT_BOUND_SHARE_MAX = 0.5
+#: A tracking error this many times ``|e(0)| + 2 max |y_d|`` (what an output that never moved
+#: gives) is a runaway.
+RUNAWAY_FACTOR = 10.0
 #: The kinds of warning, in the order they are listed.
 WARNING_KINDS = ("saturation", "reversals", "gate_never_open", "pinned_estimate",
                  "unidentifiable", "runaway", "no_input")
@@ -134,15 +137,15 @@ def motion_warnings(signals: Mapping[str, np.ndarray], time: np.ndarray
     out: list[HealthWarning] = []
     e, yd = (np.asarray(signals.get(k, ()), dtype=float) for k in ("z1", "yd"))
     if e.size > 1 and yd.size == e.size and np.all(np.isfinite(yd)):
-        scale = abs(e[0]) + 2.0 * float(np.max(np.abs(yd)))
-        big = np.abs(e) > scale
+        still = abs(e[0]) + 2.0 * float(np.max(np.abs(yd)))
+        big = np.abs(e) > RUNAWAY_FACTOR * still
         if big.any():  # NaN compares False: a run with a NaN error stopped early, and says so
             k = int(np.flatnonzero(big)[0])
             out.append(HealthWarning(
-                "runaway", "z1", f"the tracking error grows to {np.nanmax(np.abs(e)):.3g}, "
-                f"beyond what an output that never moved would give ({scale:.3g} = |e(0)| + "
-                f"2 max |y_d|), from t = {float(time[k]):.4g} s on: the output runs away from the "
-                "reference"))
+                "runaway", "z1", f"the tracking error grows to {np.nanmax(np.abs(e)):.3g}, more "
+                f"than {RUNAWAY_FACTOR:g} times what an output that never moved would give "
+                f"(|e(0)| + 2 max |y_d| = {still:.3g}), from t = {float(time[k]):.4g} s on: the "
+                "output runs away from the reference"))
     u, v = (np.asarray(signals.get(k, ()), dtype=float) for k in ("u", "v"))
     if u.size > 1 and np.all(u == 0):
         out.append(HealthWarning("no_input", "u", "the actuator output u is 0 all run: the "

@@ -157,7 +157,7 @@ def verdict(outcome: Outcome, law: ControllerLaw) -> Verdict:
     >>> sat = rabc.simulate_sampled(loop, 2.0, Ts=1e-2, saturation=1.0)
     >>> v = verdict(rabc.Outcome(sat), loop.law)
     >>> v.ok, [w.kind for w in v.warnings]  # |v| <= 1 inside the dead-zone [-3, 5]: no input
-    (True, ['saturation', 'pinned_estimate', 'runaway', 'no_input'])
+    (True, ['saturation', 'pinned_estimate', 'no_input'])
     """
     res = outcome.result
     crossing = coupling_crossing(res, law.system)

@@ -176,6 +176,11 @@ def run_campaign(scenario: Scenario, out: str | Path, *, backend: Backend | None
 
             try:
                 execute(scenario, options, pending, record, backend)
+            except RabcError:  # refused before any run (a scheduler out of reach)
+                if sum(counts.values()) == len(have):
+                    store.close()
+                    _restore(out, before, created)
+                raise
             finally:
                 bar.close()
         wall = time.perf_counter() - t0

@@ -44,6 +44,9 @@ class Store:
         self.path = Path(folder) / name
         self.damaged: dict[int, str] = {}
         self._lock = _lock(self.path) if lock and not readonly else None
+        # a reader leaves no journal files it made behind (see close)
+        self._journals = [j for j in (self.path.with_name(self.path.name + x)
+                                      for x in ("-wal", "-shm")) if readonly and not j.exists()]
         if readonly and not self.path.is_file():
             raise ParameterError("out", f"no campaign store {str(self.path)!r}; run "
                                         "`rabc campaign` first")
@@ -65,6 +68,8 @@ class Store:
             self._select = ", ".join(c if c in cols else "NULL" for c in _COLUMNS)
             self.db.execute("SELECT count(*) FROM runs").fetchone()
         except sqlite3.DatabaseError as exc:
+            if hasattr(self, "db"):
+                self.db.close()
             self._release()
             if _full(exc):
                 raise self._full_error(exc) from None
@@ -75,6 +80,10 @@ class Store:
         self._release()
 
     def _release(self) -> None:
+        if not self.path.with_name(self.path.name + ".lock").exists():  # no campaign writes
+            for j in self._journals:
+                j.unlink(missing_ok=True)
+        self._journals = []
         if self._lock is not None:
             # removed while held: a process that opened it before checks its inode
             with contextlib.suppress(OSError):

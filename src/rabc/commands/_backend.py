@@ -4,6 +4,7 @@ run many simulations: campaign, tune and sensitivity."""
 from __future__ import annotations
 
 import argparse
+import re
 
 from ..campaign.backends import Backend
 from ..errors import InputError
@@ -27,4 +28,13 @@ def backend_of(args: argparse.Namespace) -> Backend:
     for flag, v in (("--workers", args.workers), ("--chunk-size", args.chunk_size)):
         if v is not None and v < 1:
             raise InputError(f"{flag} must be >= 1, got {v}")
+    if args.scheduler is not None and not _ADDRESS.fullmatch(args.scheduler):
+        raise InputError(f"--scheduler must be the address of a Dask scheduler, "
+                         f"[PROTOCOL://]HOST:PORT with PROTOCOL one of {', '.join(_PROTOCOLS)} "
+                         f"(e.g. tcp://host:8786), got {args.scheduler!r}")
     return Backend(workers=args.workers, scheduler=args.scheduler, chunk_size=args.chunk_size)
+
+
+_PROTOCOLS = ("tcp", "tls", "ws", "wss", "ucx")
+_ADDRESS = re.compile(r"(?:(?:" + "|".join(_PROTOCOLS) + r")://)?(?:[A-Za-z0-9_.-]+|"
+                      r"\[[0-9A-Fa-f:.]+\]):\d{1,5}")

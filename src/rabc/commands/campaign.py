@@ -7,7 +7,7 @@ import sqlite3
 import sys
 from pathlib import Path
 
-from .._io import ensure_writable_dir
+from .._io import check_writable_dir
 from ..campaign import STORE_NAME, Store, campaign_def, campaign_options, run_campaign
 from ..campaign.worker import runner
 from ..scenarios.runner import check_acceptance_metrics
@@ -57,7 +57,7 @@ def run(args) -> int:
         # built (and its code compiled) once here: a scenario that cannot be built fails
         # now, and local workers started by fork begin with this runner
         check_acceptance_metrics(scenario, runner(scenario, options).prepare().loop)
-    out = ensure_writable_dir(args.out or Path("rabc-out") / scenario.name)
+    out = check_writable_dir(args.out or Path("rabc-out") / scenario.name)  # made by the run
     try:
         with one_line_warnings("campaign"):
             summary = run_campaign(scenario, out, backend=backend,

@@ -7,7 +7,7 @@ import sys
 from pathlib import Path
 
 from .._io import check_writable_dir
-from ..errors import InputError
+from ..errors import InputError, ParameterError
 from ._backend import add_backend_arguments, backend_of
 from ._exit import EXIT_INTERRUPTED, exit_statuses
 from .simulate import load_scenario, one_line_warnings
@@ -61,6 +61,10 @@ def run(args) -> int:
                 scenario, out, metrics=metrics, samples=args.samples, of=args.of,
                 backend=backend, compiled=False if args.no_compile else None,
                 progress=not args.no_progress)
+    except ParameterError as exc:  # an option, in the command line's spelling
+        if exc.name in ("samples", "metrics", "of"):
+            raise ParameterError(f"--{exc.name}", f"--{exc.name}: {exc}") from None
+        raise
     except KeyboardInterrupt:
         print(f"rabc sensitivity: interrupted; every finished run is saved in "
               f"{out / sensitivity.STORE_NAME}; run the same command again to continue",
