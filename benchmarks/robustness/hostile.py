@@ -596,7 +596,9 @@ def markdown(res: dict) -> str:
          "exit 2 otherwise; honest run: exit 0/1 whose verdict warns or fails wherever the "
          "written signals are not finite, run away (10 x the reference and the start) or "
          "carry no input; the last four classes must be 0. The group `sizes` holds the cases "
-         "of sizes and time limits.", "",
+         "of sizes and time limits; a case marked (sizes) in another group is one too. "
+         f"Outside them: {res['summary']['hostile_bad_outside_sizes']} in the last four "
+         "classes.", "",
          "| group | " + " | ".join(CLASSES) + " | raw warnings |",
          "|---|" + "---|" * (len(CLASSES) + 1)]
     for g in groups + ["all"]:
@@ -609,8 +611,10 @@ def markdown(res: dict) -> str:
     if odd:
         L += ["", "Every case not a clean refusal or an honest run:", "",
               "| case | class | what the user saw |", "|---|---|---|"]
-        L += [f"| {r['id']} | {r['class']}{' (raw warning)' if r['raw_warning'] else ''} | "
-              f"{r['detail'].replace('|', '/')[:240]} |" for r in odd]
+        L += [f"| {r['id']}{' (sizes)' if r['sizes'] else ''} | {r['class']}"
+              f"{' (raw warning)' if r['raw_warning'] else ''} | "
+              f"{re.sub(r'/tmp/rabc-internal-error-[^ )]+', 'a file', r['detail'])[:240]} |"
+              .replace("\n", " ") for r in odd]
     return "\n".join(L + [""])
 
 
