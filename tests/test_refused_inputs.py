@@ -6,7 +6,6 @@ from __future__ import annotations
 
 import os
 import re
-import time
 
 import pytest
 
@@ -113,14 +112,16 @@ def test_an_export_checks_its_arguments_before_it_synthesises(tmp_path, capsys, 
     full = tmp_path / "full"
     full.mkdir()
     (full / "keep.txt").write_text("mine")
-    t0 = time.perf_counter()
-    err = _refused(capsys, [command, "example2", "--prefix", "1bad", "--out",
-                            str(tmp_path / "a")])
-    assert "--prefix: prefix must be a C identifier" in err
-    err = _refused(capsys, [command, "example2", "--out", str(full)])
-    assert "the folder exists and is not empty" in err
-    # refused before the loop is built: the scenario's synthesis alone takes longer
-    assert time.perf_counter() - t0 < 2.0
+    for argv, why in (([command, "example2", "--prefix", "1bad", "--out", str(tmp_path / "a")],
+                       "--prefix: prefix must be a C identifier"),
+                      ([command, "example2", "--out", str(full)],
+                       "the folder exists and is not empty")):
+        assert main(argv) == 2
+        out, err = capsys.readouterr()
+        assert why in err and "Traceback" not in err
+        # refused before the loop is built: nothing of the export's work was announced
+        # (its sample time, its check run, its compilation)
+        assert out == "", out
     assert not (tmp_path / "a").exists() and [p.name for p in full.iterdir()] == ["keep.txt"]
 
 
