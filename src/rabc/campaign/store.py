@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import contextlib
 import hashlib
 import json
 import os
@@ -43,6 +44,9 @@ class Store:
         self.path = Path(folder) / name
         self.damaged: dict[int, str] = {}
         self._lock = _lock(self.path) if lock and not readonly else None
+        # a reader leaves no journal files it made behind (see close)
+        self._journals = [j for j in (self.path.with_name(self.path.name + x)
+                                      for x in ("-wal", "-shm")) if readonly and not j.exists()]
         if readonly and not self.path.is_file():
             raise ParameterError("out", f"no campaign store {str(self.path)!r}; run "
                                         "`rabc campaign` first")
@@ -64,6 +68,8 @@ class Store:
             self._select = ", ".join(c if c in cols else "NULL" for c in _COLUMNS)
             self.db.execute("SELECT count(*) FROM runs").fetchone()
         except sqlite3.DatabaseError as exc:
+            if hasattr(self, "db"):
+                self.db.close()
             self._release()
             if _full(exc):
                 raise self._full_error(exc) from None
@@ -74,7 +80,14 @@ class Store:
         self._release()
 
     def _release(self) -> None:
+        if not self.path.with_name(self.path.name + ".lock").exists():  # no campaign writes
+            for j in self._journals:
+                j.unlink(missing_ok=True)
+        self._journals = []
         if self._lock is not None:
+            # removed while held: a process that opened it before checks its inode
+            with contextlib.suppress(OSError):
+                os.unlink(self._lock.name)
             self._lock.close()  # (closing the file releases the lock)
             self._lock = None
 
@@ -246,6 +259,13 @@ def _lock(path: Path):
         raise ParameterError("out", f"another campaign is running on {path}{who}: it holds "
                                     f"{lock_path}. Wait for it to end (then run this command "
                                     "again to resume), or use another --out folder") from None
+    try:
+        same = os.fstat(fh.fileno()).st_ino == os.stat(lock_path).st_ino
+    except OSError:
+        same = False
+    if not same:  # the holder removed it as it ended: lock the file that is there now
+        fh.close()
+        return _lock(path)
     fh.seek(0)
     fh.truncate()
     fh.write(str(os.getpid()))
