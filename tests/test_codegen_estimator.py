@@ -70,6 +70,9 @@ CASES = {
     "n2-x1": lambda: (example2.rabc().synthesize(example2.system()), example2.reference(),
                       Measurement(("x1",), 1e-4)),
     "n3-x1": lambda: (*chain3(), Measurement(("x1",), 1e-4)),
+    # a second output that is a nonlinear expression of the states: H = ∂h/∂x at x̂⁻
+    "n3-expr": lambda: (*chain3(), Measurement(("x1", "y2"), [1e-4, 1e-3], expressions={
+        "y2": lambda x: x[1] + 0.2 * ca.sin(x[2])})),
 }
 
 
@@ -127,7 +130,7 @@ def test_an_ekf_export_equals_the_stepping_controller_bit_for_bit(tmp_path, case
              report=False, estimator=dep)
     header = (tmp_path / "rabc.h").read_text()
     assert "int rabc_sample(rabc_controller *ctl, double t, const double y[RABC_NY]," in header
-    assert f"#define RABC_NS   {dep.ns}" in header and "#define RABC_NY   1" in header
+    assert f"#define RABC_NS   {dep.ns}" in header and f"#define RABC_NY   {meas.m}" in header
     assert "  double s[RABC_NS];" in header and "  double u;" in header
     assert " *   y[0] = x1" in header
     exe = build(tmp_path, "replay")
@@ -136,6 +139,9 @@ def test_an_ekf_export_equals_the_stepping_controller_bit_for_bit(tmp_path, case
     rng = np.random.default_rng(7)
     T = np.arange(4000) * Ts
     Y = (0.2 * np.sin(0.5 * T) + 1e-4 * rng.standard_normal(T.size))[:, None]
+    if meas.m > 1:  # the second output: the chain's x2 + 0.2 sin x3, near 0.1 cos(0.5 t)
+        assert " *   y[1] = y2" in header
+        Y = np.column_stack([Y, 0.1 * np.cos(0.5 * T) + 1e-3 * rng.standard_normal(T.size)])
     R = None
     if not inside:  # the reference's derivatives, as the caller would pass them
         ts = ca.SX.sym("t")

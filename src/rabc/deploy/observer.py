@@ -197,6 +197,6 @@ def deploy_estimator(estimator, law, *, saturation: float | None = None, x0=None
              + [f"P[{i},{j}]" for j in range(n) for i in range(n)]
              + [f"theta_hat_prev[{j}]" for j in range(pz)]
              + [f"theta_d_hat_prev[{j}]" for j in range(4)] + ["started"])
-    outputs = tuple(estimator.state_names[i] for i in estimator.outputs)
+    outputs = tuple(estimator.measurement.outputs)
     return DeployedEstimator(fn, tuple(s0), outputs, tuple(names), estimator.kind,
                              float(estimator.Ts))

@@ -4,10 +4,10 @@ Predict over one sample (RK4 of the nominal model, :mod:`~rabc.estimation.estima
 
     x̂⁻ = Φ(x̂, v),   F = ∂Φ/∂x̂ (CasADi AD),   P⁻ = F P Fᵀ + Q(x̂)
 
-and update with the readings ``y`` (Joseph form, which keeps ``P`` symmetric positive
-definite in floating point)::
+and update with the readings ``y = h(x) + w`` (Joseph form, which keeps ``P`` symmetric
+positive definite in floating point)::
 
-    ν = y − H x̂⁻,   S = H P⁻ Hᵀ + R,   K = P⁻ Hᵀ S⁻¹
+    ν = y − h(x̂⁻),   H = ∂h/∂x̂⁻ (CasADi AD),   S = H P⁻ Hᵀ + R,   K = P⁻ Hᵀ S⁻¹
     x̂ = x̂⁻ + K ν,   P = (I − K H) P⁻ (I − K H)ᵀ + K R Kᵀ
 
 ``R = diag(σ_j² + q_j²/12)`` from the sensors. The default ``Q`` is diagonal, from what the
@@ -39,7 +39,7 @@ def build_ekf(system: StrictFeedbackSystem, measurement: Measurement, Ts: float,
     """The EKF of ``system`` read through ``measurement`` at the sample time ``Ts``."""
     n, p, m = system.n, system.p, measurement.m
     names = list(system.state_names)
-    H = measurement.H(names)
+    h = measurement.function(names)
     R = measurement.R()
     x, Pv, y, t, v, th, thd = _syms(n, m, p)
     xs = [x[i] for i in range(n)]
@@ -70,8 +70,14 @@ def build_ekf(system: StrictFeedbackSystem, measurement: Measurement, Ts: float,
 
     xm, Pm = ca.SX.sym("x_prior", n), ca.SX.sym("P_prior", n * n)
     Pm_ = ca.reshape(Pm, n, n)
-    Hs, Rs = ca.DM(H), ca.DM(R)
-    nu = y - Hs @ xm                                          # innovation
+    Rs = ca.DM(R)
+    hx = h(xm)
+    Hs = ca.jacobian(hx, xm)                                  # H = ∂h/∂x̂⁻ by AD
+    if ca.depends_on(Hs, xm):                                 # a nonlinear output
+        nu = y - hx                                           # innovation
+    else:                                                     # y = H x: H a constant matrix
+        Hs = ca.DM(np.array(ca.evalf(Hs), dtype=float))
+        nu = y - Hs @ xm
     S = Hs @ Pm_ @ Hs.T + Rs
     K = ca.solve(S, Hs @ Pm_).T                               # K = P⁻ Hᵀ S⁻¹ (S, P⁻ symmetric)
     IKH = ca.DM.eye(n) - K @ Hs
@@ -83,7 +89,7 @@ def build_ekf(system: StrictFeedbackSystem, measurement: Measurement, Ts: float,
     xp, Pp = predict(x, Pv, t, v, th, thd)
     step = ca.Function("ekf_step", [x, Pv, y, t, v, th, thd], update(xp, Pp, y),
                        list(Estimator.STEP_IN), list(Estimator.STEP_OUT))
-    return Estimator("ekf", n, m, p, Ts, tuple(names), tuple(measurement.indices(names)),
+    return Estimator("ekf", n, m, p, Ts, tuple(names), tuple(measurement.state_indices(names)),
                      step, update, np.zeros(n), _P0(options, measurement, names, Q_const),
                      Q_const, R, measurement, options)
 
@@ -95,6 +101,7 @@ def _P0(options: EstimatorOptions, measurement: Measurement, names, Q) -> np.nda
     sd = options.per_state("P0", n)
     if sd is None:
         sd = np.ones(n)
-        for j, i in enumerate(measurement.indices(names)):
-            sd[i] = max(10 * measurement.noise[j], measurement.quantisation[j])
+        for j, i in enumerate(measurement.state_indices(names)):
+            if i is not None:
+                sd[i] = max(10 * measurement.noise[j], measurement.quantisation[j])
     return np.diag(sd ** 2)

@@ -47,8 +47,9 @@ class Estimator:
         The sample period the Functions are discretised at.
     state_names : tuple of str
         The states ``x̂`` estimates, in order.
-    outputs : tuple of int
-        The state each output measures (``y = H x``).
+    outputs : tuple of int or None
+        The state each output measures (``None`` for an output that is an expression of the
+        states: ``measurement.function`` gives every output, ``y = h(x)``).
     step, update : casadi.Function
         The per-sample step and the first sample's update (module docstring).
     x0, P0 : ndarray
@@ -64,7 +65,7 @@ class Estimator:
     p: int
     Ts: float
     state_names: tuple[str, ...]
-    outputs: tuple[int, ...]
+    outputs: tuple[int | None, ...]
     step: ca.Function
     update: ca.Function
     x0: np.ndarray

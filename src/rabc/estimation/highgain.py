@@ -42,7 +42,7 @@ def build_high_gain(system: StrictFeedbackSystem, measurement: Measurement, Ts: 
     """The high-gain observer of ``system`` from its first state."""
     n, p = system.n, system.p
     names = list(system.state_names)
-    if measurement.indices(names) != [0]:
+    if measurement.outputs != (names[0],) or measurement.expressions:
         raise ParameterError("outputs", f"the high-gain observer reads the first state only: "
                                         f"outputs must be [{names[0]!r}], got "
                                         f"{list(measurement.outputs)}; use the EKF for other "

@@ -1,18 +1,21 @@
-"""What the controller board measures: which states, with what noise and resolution.
+"""What the controller board measures: which states, or functions of them, with what noise and
+resolution.
 
-A sensor reads ``y_k = H x(t_k) + w_k`` at every sample, ``w_k`` Gaussian with standard
-deviation ``σ_j`` per output, then rounded to the sensor's resolution ``q_j`` (0: none). The
+A sensor reads ``y_k = h(x(t_k)) + w_k`` at every sample, ``w_k`` Gaussian with standard
+deviation ``σ_j`` per output, then rounded to the sensor's resolution ``q_j`` (0: none). An
+output is a state (``h_j(x) = x_i``, by its name) or an expression of the states (a Python
+function of the state vector; in a scenario file, an expression such as ``"q + 0.1*w"``). The
 filter treats the rounding as a uniform error, so its measurement covariance is
-``R = diag(σ_j² + q_j²/12)``.
+``R = diag(σ_j² + q_j²/12)``, and linearises ``h`` by CasADi's AD: ``H = ∂h/∂x``.
 
-:class:`Measurement` holds the outputs (state names), their noise and resolution;
+:class:`Measurement` holds the outputs, their noise and resolution;
 :class:`EstimatorOptions` says which estimator turns the outputs into the state the law reads
 (``"none"``: the law reads the measured states themselves, every state must be measured).
 """
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
 
 import casadi as ca
@@ -63,13 +66,18 @@ class Measurement:
     Parameters
     ----------
     outputs : sequence of str
-        The measured states, by the plant's state names (e.g. ``("x1",)``).
+        The outputs: the measured states by the plant's state names (e.g. ``("x1",)``), and
+        the names of the ``expressions`` (outputs that are functions of the states).
     noise : float or sequence of float
         Standard deviation of the Gaussian noise of each output, > 0 and finite (one number:
         the same for every output).
     quantisation : float or sequence of float, optional
         The sensor's resolution per output, >= 0 (0 or ``None``: none); the reading is
         rounded to the nearest multiple after the noise.
+    expressions : mapping of str to callable, optional
+        For each output that is not a state, its function ``h_j(x)`` of the state vector
+        ``x`` (a list of CasADi symbols, as the system's ``f`` and ``g`` receive it), built
+        from CasADi operations and returning one value. The estimator linearises it by AD.
 
     Examples
     --------
@@ -80,11 +88,18 @@ class Measurement:
     Traceback (most recent call last):
     ...
     rabc.errors.ParameterError: noise[0] (a measurement-noise standard deviation) must be > 0, got 0
+
+    An output that mixes the states: its ``H`` row is its gradient.
+
+    >>> lead = Measurement(("lead",), 1e-4, expressions={"lead": lambda x: x[0] + 0.1 * x[1]})
+    >>> lead.H(["x1", "x2"]).tolist()
+    [[1.0, 0.1]]
     """
 
     outputs: tuple[str, ...]
     noise: float | tuple[float, ...]
     quantisation: float | tuple[float, ...] | None = None
+    expressions: Mapping[str, Callable] | tuple[tuple[str, Callable], ...] | None = None
 
     def __post_init__(self) -> None:
         outs = (self.outputs,) if isinstance(self.outputs, str) else self.outputs
@@ -103,30 +118,86 @@ class Measurement:
         object.__setattr__(self, "noise", _per_output("noise", self.noise, m, _sigma))
         object.__setattr__(self, "quantisation",
                            _per_output("quantisation", self.quantisation, m, _step))
+        object.__setattr__(self, "expressions", _expressions(self.expressions, outs))
 
     @property
     def m(self) -> int:
         """The number of outputs."""
         return len(self.outputs)
 
-    def indices(self, state_names: Sequence[str]) -> list[int]:
-        """The position of each output among ``state_names`` (an unknown name is refused,
-        the states listed)."""
-        names = list(state_names)
-        out = []
+    def _functions(self) -> dict[str, Callable]:
+        return dict(self.expressions or ())
+
+    def state_indices(self, state_names: Sequence[str]) -> list[int | None]:
+        """The position among ``state_names`` of each output that is a state (``None`` for an
+        expression); an output that is neither is refused, the states listed."""
+        names, fns = list(state_names), self._functions()
+        out: list[int | None] = []
         for o in self.outputs:
-            if o not in names:
+            if o in fns:
+                if o in names:
+                    raise ParameterError("expressions", f"output {o!r} is a state: it cannot "
+                                                        f"also be an expression")
+                out.append(None)
+            elif o in names:
+                out.append(names.index(o))
+            else:
                 raise ParameterError("outputs", f"output {o!r} names no state; the states are "
-                                                f"{', '.join(names)}")
-            out.append(names.index(o))
+                                                f"{', '.join(names)} (an expression of them "
+                                                f"goes in expressions)")
         return out
 
-    def H(self, state_names: Sequence[str]) -> np.ndarray:
-        """The output matrix ``H`` (m × n): ``y = H x``."""
-        idx = self.indices(state_names)
-        H = np.zeros((self.m, len(state_names)))
-        H[np.arange(self.m), idx] = 1.0
-        return H
+    def indices(self, state_names: Sequence[str]) -> list[int]:
+        """The position of each output among ``state_names``: every output must be a state
+        (an unknown name or an expression is refused, the states listed)."""
+        idx = self.state_indices(state_names)
+        for o, i in zip(self.outputs, idx, strict=True):
+            if i is None:
+                raise ParameterError("outputs", f"output {o!r} is an expression of the "
+                                                f"states; this needs each output to be a state "
+                                                f"({', '.join(state_names)})")
+        return idx  # type: ignore[return-value]
+
+    def function(self, state_names: Sequence[str]) -> ca.Function:
+        """``h``: the outputs as a CasADi Function of the state, ``y = h(x)`` (no noise).
+
+        An expression that does not return one value, or that depends on no state, is
+        refused, naming the output."""
+        names = list(state_names)
+        idx, fns = self.state_indices(names), self._functions()
+        x = ca.SX.sym("x", len(names))
+        xs = [x[i] for i in range(len(names))]
+        rows = []
+        for o, i in zip(self.outputs, idx, strict=True):
+            if i is not None:
+                rows.append(x[i])
+                continue
+            try:
+                val = fns[o](xs)
+                val = (ca.vertcat(*map(ca.SX, val)) if isinstance(val, (list, tuple))
+                       else ca.SX(val))
+            except Exception as exc:  # the user's function: say which output failed
+                first = str(exc).strip().splitlines()[0] if str(exc).strip() else ""
+                raise ParameterError("expressions", f"output {o!r}: its expression could not "
+                                                    f"be evaluated on the states "
+                                                    f"({type(exc).__name__}: {first})") from None
+            if val.numel() != 1:
+                raise ParameterError("expressions", f"output {o!r}: its expression must return "
+                                                    f"one value, got {val.numel()}")
+            if not ca.depends_on(val, x):
+                raise ParameterError("expressions", f"output {o!r} depends on no state; the "
+                                                    f"states are {', '.join(names)}")
+            rows.append(val)
+        return ca.Function("h", [x], [ca.vertcat(*rows)], ["x"], ["y"])
+
+    def H(self, state_names: Sequence[str], x: Sequence[float] | None = None) -> np.ndarray:
+        """The output matrix ``H = ∂h/∂x`` (m × n, by CasADi's AD) at the state ``x`` (default
+        the origin); ``y = H x`` when every output is a state or a linear expression."""
+        h = self.function(state_names)
+        xs = ca.SX.sym("x", len(state_names))
+        J = ca.Function("H", [xs], [ca.jacobian(h(xs), xs)])
+        pt = np.zeros(len(state_names)) if x is None else np.asarray(x, dtype=float)
+        return np.array(J(pt), dtype=float)
 
     def R(self) -> np.ndarray:
         """The measurement covariance ``diag(σ_j² + q_j²/12)`` (uniform rounding error)."""
@@ -134,8 +205,28 @@ class Measurement:
         return np.diag(s ** 2 + q ** 2 / 12.0)
 
     def every_state(self, state_names: Sequence[str]) -> bool:
-        """Whether every state is measured."""
-        return sorted(self.indices(state_names)) == list(range(len(state_names)))
+        """Whether every state is measured (as a state, not through an expression)."""
+        idx = self.state_indices(state_names)
+        return sorted(i for i in idx if i is not None) == list(range(len(state_names)))
+
+
+def _expressions(value, outputs: tuple[str, ...]) -> tuple[tuple[str, Callable], ...] | None:
+    """``Measurement.expressions`` as ``(name, h)`` pairs in the outputs' order (hashable)."""
+    if value is None:
+        return None
+    try:
+        pairs = dict(value)
+    except (TypeError, ValueError):
+        raise InputTypeError(f"expressions must map output names to functions of the state, "
+                             f"got {value!r}") from None
+    for nm, fn in pairs.items():
+        if nm not in outputs:
+            raise ParameterError("expressions", f"expression {nm!r} is not one of the outputs "
+                                                f"{', '.join(outputs)}")
+        if not callable(fn):
+            raise ParameterError("expressions", f"expression {nm!r} must be a function of the "
+                                                f"state vector, got {type(fn).__name__}")
+    return tuple((o, pairs[o]) for o in outputs if o in pairs) or None
 
 
 @dataclass(frozen=True)
@@ -222,9 +313,9 @@ def check_observable(system: StrictFeedbackSystem, measurement: Measurement,
     """Refuse outputs from which the states are not observable.
 
     The rank test on the nominal linearisation ``A = ∂(f + g x_next + θᵀφ)/∂x`` (θ at the
-    middle of its box, the input held) with ``O = [H; HA; …; HA^{n−1}]``, at the operating
-    region's sample points: a state whose direction is outside ``O``'s row space at every point
-    is named.
+    middle of its box, the input held) and ``H = ∂h/∂x`` (both by CasADi's AD) with
+    ``O = [H; HA; …; HA^{n−1}]``, at the operating region's sample points: a state whose
+    direction is outside ``O``'s row space at every point is named.
 
     Examples
     --------
@@ -233,8 +324,8 @@ def check_observable(system: StrictFeedbackSystem, measurement: Measurement,
     """
     n = system.n
     names = list(system.state_names)
-    H = measurement.H(names)
     x, t = ca.SX.sym("x", n), ca.SX.sym("t")
+    Hf = ca.Function("H", [x], [ca.jacobian(measurement.function(names)(x), x)])
     xs = [x[i] for i in range(n)]
     theta = (np.asarray(system.theta_min) + np.asarray(system.theta_max)) / 2
     f = system.known(xs, t) or [0.0] * n
@@ -247,7 +338,7 @@ def check_observable(system: StrictFeedbackSystem, measurement: Measurement,
     best, best_O = -1, None
     for p in pts:
         Ak = np.asarray(A(p, 0.0))
-        rows, M = [], H.copy()
+        rows, M = [], np.array(Hf(p), dtype=float)
         for _ in range(n):
             rows.append(M)
             M = M @ Ak

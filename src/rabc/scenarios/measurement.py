@@ -3,7 +3,7 @@
 ::
 
     [measurement]
-    outputs = ["x1"]          # the measured states, by the plant's state names
+    outputs = ["x1"]          # the measured states by name, or expressions of the states
     noise = [1e-4]            # standard deviation per output (> 0)
     quantisation = [0.0]      # optional: the sensor's resolution per output (0: none)
 
@@ -35,6 +35,7 @@ from ..estimation import (
     check_observable,
     nominal_theta_d,
 )
+from .locations import NAME
 
 __all__ = [
     "ESTIMATOR_KEYS",
@@ -69,20 +70,19 @@ def _parse(C, data: dict, states, n: int, sampled
                 raise C.err(mpath, f"missing key {k!r} in [measurement]")
         raw = meas["outputs"]
         if not isinstance(raw, list) or not raw or not all(isinstance(o, str) for o in raw):
-            raise C.err(mpath + ("outputs",), "must be a non-empty array of state names, e.g. "
+            raise C.err(mpath + ("outputs",), "must be a non-empty array of state names or "
+                                              f"expressions of the states, e.g. "
                                               f"[{states[0]!r}]")
-        for j, o in enumerate(raw):
-            if o not in states:
-                raise C.err(mpath + ("outputs", j), f"{o!r} names no state; the states are "
-                                                    f"{', '.join(states)}")
+        exprs = {o: _output(C, o, mpath + ("outputs", j), states)
+                 for j, o in enumerate(raw) if o not in states}
         if len(set(raw)) != len(raw):
-            raise C.err(mpath + ("outputs",), "lists a state twice")
+            raise C.err(mpath + ("outputs",), "lists an output twice")
         m = len(raw)
         noise = C.numbers(meas["noise"], mpath + ("noise",), m, lo=0, lo_open=True)
         quant = (C.numbers(meas["quantisation"], mpath + ("quantisation",), m, lo=0)
                  if "quantisation" in meas else None)
         measurement = Measurement(tuple(raw), tuple(noise), None if quant is None
-                                  else tuple(quant))
+                                  else tuple(quant), exprs or None)
     kw: dict = {}
     if "type" in est:
         kw["type"] = C.string(est["type"], epath + ("type",), ESTIMATORS)
@@ -110,12 +110,34 @@ def _parse(C, data: dict, states, n: int, sampled
         raise C.err(mpath, "[measurement] and [simulation] noise/quantisation both describe "
                            "the sensors: keep one (noise = 0 in [simulation] turns off a base "
                            "file's)")
+    if measurement is not None and not options.active and measurement.expressions:
+        j = measurement.outputs.index(measurement.expressions[0][0])
+        raise C.err(mpath + ("outputs", j), "without an estimator the law reads the states "
+                                            "themselves: an output that is an expression of "
+                                            "them needs [estimator] type = \"ekf\"")
     if measurement is not None and not options.active and len(measurement.outputs) != n:
         missing = [s for s in states if s not in measurement.outputs]
         raise C.err(mpath + ("outputs",), f"without an estimator the law reads every state, "
                                           f"but {', '.join(missing)} is not measured; add it "
                                           f"or set [estimator] type = \"ekf\"")
     return measurement, options
+
+
+def _output(C, text: str, path: tuple, states):
+    """An output that is not a state name: an expression of the states (numbers, ``pi`` and
+    the functions of expressions allowed), as a function of the state vector."""
+    if NAME.match(text.strip()):
+        raise C.err(path, f"{text!r} names no state; the states are {', '.join(states)} (or "
+                          f"an expression of them, e.g. {states[0] + ' + ' + states[-1]!r})")
+    expr = C.expression(text, path, tuple(states), "output")
+    if not expr.names:
+        raise C.err(path, f"{text!r} names no state and is no expression of the states; the "
+                          f"states are {', '.join(states)}")
+
+    def h(x, expr=expr):
+        return expr(dict(zip(states, x, strict=True)))
+
+    return h
 
 
 def check(sc) -> None:

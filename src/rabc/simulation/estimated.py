@@ -1,7 +1,7 @@
 """The sampled-data period when the law reads an estimate: sensors, then the estimator.
 
 The period of :mod:`rabc.simulation.sampled` with a :class:`~rabc.estimation.Measurement` and
-an estimator (:func:`~rabc.estimation.build_estimator`): the readings ``y_k = H x(t_k) + w_k``
+an estimator (:func:`~rabc.estimation.build_estimator`): the readings ``y_k = h(x(t_k)) + w_k``
 (rounded to the sensors' resolution), the estimator's step (its update alone at the first
 sample), the law on ``x̂_k``, the hold and the plant. The settings of a run
 (:func:`sensors`), the estimator's part of the period state (:func:`estimator_start`) and the
@@ -47,7 +47,9 @@ def period_estimated(eng, o: SampledOptions, est: Estimator) -> ca.Function:
     t = w[0]
     pp, pc = c[:npp], c[npp:npp + npc]
     v_max, rate = c[npp + npc + n], c[npp + npc + n + 1]
-    y = ca.vertcat(*[x[i] for i in est.outputs]) + w[1:]         # y = H x + w
+    hx = est.measurement.function(est.state_names)(x) if None in est.outputs else None
+    y = ca.vertcat(*[x[i] if i is not None else hx[k]
+                     for k, i in enumerate(est.outputs)]) + w[1:]   # y = h(x) + w
     qs = est.measurement.quantisation
     if any(qs):
         y = ca.vertcat(*[qj * ca.floor(y[k] / qj + 0.5) if qj > 0 else y[k]
@@ -103,6 +105,11 @@ def sensors(loop, o: SampledOptions, measurement: Measurement | None,
     if not eopts.active:
         if measurement is None:
             return o, None, None
+        if measurement.expressions:
+            raise ParameterError("outputs", f"without an estimator the law reads the states "
+                                            f"themselves, but {measurement.expressions[0][0]!r} "
+                                            f"is an expression of them; measure the states or "
+                                            f"choose an estimator (ekf)")
         if not measurement.every_state(names):
             missing = [nm for nm in names if nm not in measurement.outputs]
             raise ParameterError("outputs", f"without an estimator the law reads every state, "
@@ -141,7 +148,8 @@ def estimator_start(loop, est: Estimator) -> np.ndarray:
 
 def with_estimates(res: Result, loop, est: Estimator, Y: np.ndarray, N: int) -> Result:
     """Add the estimator's signals to ``res``: ``x1_hat …``, ``x1_sd …`` (EKF), ``nis``
-    (EKF), the readings ``<output>_meas`` of the measured states only."""
+    (EKF), the readings ``<output>_meas`` of the measured states only (``y<k>_meas`` for the
+    ``k``-th output when it is an expression of the states)."""
     n, m = est.n, est.m
     nsig = len(loop.law.signal_names)
     msub = res.options.substeps
@@ -166,13 +174,13 @@ def with_estimates(res: Result, loop, est: Estimator, Y: np.ndarray, N: int) -> 
         sig[f"x{i + 1}_hat"] = held(Y[i, :N])
         if est.kind == "ekf":
             sig[f"x{i + 1}_sd"] = held(np.sqrt(np.maximum(pdiag[i, :N], 0.0)))
-    for k, i in enumerate(est.outputs):
-        sig[f"x{i + 1}_meas"] = held(y[k, :N])
+    for k, i in enumerate(est.outputs):  # a state's reading; y<k+1>: an expression's
+        sig[f"x{i + 1}_meas" if i is not None else f"y{k + 1}_meas"] = held(y[k, :N])
     if est.kind == "ekf":
         sig["nis"] = held(nis)
     extra = dict(res.extra)
     extra["estimation"] = {"kind": est.kind, "states": list(est.state_names),
-                           "outputs": [est.state_names[i] for i in est.outputs],
+                           "outputs": list(est.measurement.outputs),
                            "x_hat": Y[:n, :N].T.copy(), "y": y[:, :N].T.copy(),
                            "nu": nu[:, :N].T.copy(), "nis": nis}
     return dataclasses.replace(res, signals=sig, extra=extra)
