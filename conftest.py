@@ -29,7 +29,8 @@ from sybil.parsers.markdown import CodeBlockParser, PythonCodeBlockParser, SkipP
 from sybil.parsers.markdown.lexers import RawFencedCodeBlockLexer
 
 ROOT = Path(__file__).resolve().parent
-collect_ignore = ["src/rabc/__main__.py", "docs/sampled_figures.py", "docs/cf_figures.py"]
+collect_ignore = ["src/rabc/__main__.py", "docs/sampled_figures.py", "docs/cf_figures.py",
+                  "docs/estimation_figures.py"]
 
 if "PYTEST_XDIST_WORKER" in os.environ:  # a worker of ``-n``: the session's folder, shared
     os.environ["RABC_CACHE_DIR"] = os.environ["RABC_TEST_CACHE_DIR"]

@@ -1,13 +1,15 @@
-"""Sampled-data runs against continuous ones, and tracking against the sample period."""
+"""Sampled-data runs against continuous ones, tracking against the sample period, and runs of
+one loop read through different sensors and estimators."""
 
 from __future__ import annotations
 
 import numpy as np
 from matplotlib.figure import Figure
 
+from ..errors import InputError
 from ._base import figure, scaled_yaxis, time_axis
 
-__all__ = ["fig_sampled_vs_continuous", "fig_ts_sweep"]
+__all__ = ["fig_output_feedback", "fig_sampled_vs_continuous", "fig_ts_sweep"]
 
 
 def fig_sampled_vs_continuous(sampled, continuous,
@@ -99,3 +101,57 @@ def fig_ts_sweep(sweeps, title: str = "Tracking against the sample period") -> F
     return fig
 
 
+
+
+def fig_output_feedback(results, labels, windows=((0.0, 0.3), (10.0, 11.0)),
+                        title: str = "The command and the error with each estimator") -> Figure:
+    """Sampled runs of one loop, each read through other sensors or another estimator: one
+    row per run, the command ``v`` over each of ``windows`` (as held, the limit dashed), then
+    ``|e|`` over the run on a log scale (four decades below the largest).
+
+    The panels of a column share their scale, so that the rows compare directly: the start
+    (an estimator's peaking), the steady noise of the command, the tracking error.
+    ``labels`` name the runs, above each row.
+
+    Examples
+    --------
+    >>> from rabc import simulate_sampled
+    >>> from rabc.study import example2
+    >>> r = simulate_sampled(example2.loop("rabc"), 0.2, Ts=1e-3, saturation=20.0)
+    >>> fig = fig_output_feedback([r, r], ["a", "b"], windows=((0, 0.05), (0.1, 0.2)))
+    >>> len(fig.axes), fig.axes[2].get_yscale()
+    (6, 'log')
+    """
+    results = list(results)
+    if not results or len(labels) != len(results):
+        raise InputError("fig_output_feedback needs one label per run, and a run")
+    nw = len(windows)
+    fig, axes = figure(len(results), nw + 1, height=1.75, width=11.0,
+                       sharey="col")
+    for k, (r, label) in enumerate(zip(results, labels, strict=True)):
+        v_max = getattr(r.options, "saturation", None)
+        for j, (a, b) in enumerate(windows):
+            ax = axes[k, j]
+            m = (r.time >= a - 1e-12) & (r.time <= b + 1e-12)
+            ax.step(r.time[m], np.asarray(r.signals["v"])[m], where="post", color="C0",
+                    lw=0.7)
+            if v_max:
+                for sgn in (-1, 1):
+                    ax.axhline(sgn * v_max, color="k", ls="--", lw=0.7)
+            ax.set_xlim(a, b)
+            ax.set_ylabel("command v")
+        ae = axes[k, nw]
+        ae.semilogy(r.time, np.maximum(np.abs(r.error), 1e-12), color="C3", lw=0.6)
+        ae.set_ylabel("|e|")
+        time_axis(ae, r.time)
+        axes[k, 0].set_title(label, fontsize="small", loc="left")
+        for ax in axes[k]:
+            ax.grid(alpha=0.3, which="both")
+            ax.tick_params(labelsize="small")
+            ax.set_xlabel("time (s)" if k == len(results) - 1 else "")
+    top = max(float(np.max(np.abs(r.error))) for r in results)
+    if top > 0:  # four decades below the largest error: the zero crossings do not set it
+        axes[0, nw].set_ylim(top * 1e-4, top * 2)
+    fig.suptitle(title)
+    fig.tight_layout()
+    return fig
