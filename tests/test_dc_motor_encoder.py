@@ -2,6 +2,9 @@
 current sensor, its speed from the EKF. The tutorial's numbers come from the full 20 s run
 (its snippet checks them); this runs the first 3 s."""
 
+import shutil
+import subprocess
+from importlib.resources import files as package_files
 from math import pi
 
 import numpy as np
@@ -36,3 +39,35 @@ def test_its_start_tracks_near_the_exact_state_loop(sc):
     assert enc.max_abs_error(2.0, T) <= 2 * exact.max_abs_error(2.0, T)
     # the speed is reconstructed, not read: no reading of w, an estimate and its deviation
     assert "x2_meas" not in enc.signals and np.all(np.isfinite(enc["x2_sd"]))
+
+
+@pytest.mark.skipif(shutil.which("gcc") is None, reason="gcc is not installed")
+@pytest.mark.parametrize("outputs", ['["q", "i"]', '["sin(q)", "i"]'],
+                         ids=["encoder", "inclinometer"])
+def test_its_c_export_replays_the_sampled_run_bit_for_bit(tmp_path, capsys, outputs):
+    """`rabc export-c` of the rig (and of the rig with an output that is an expression of
+    the states): its replay of the run's readings gives the run's commands and estimates."""
+    from rabc.cli import main
+    from rabc.deploy import CFLAGS
+
+    text = (package_files("rabc.scenarios") / "dc-motor-encoder.toml").read_text()
+    text = text.replace("t_final = 20.0", "t_final = 1.0").replace(
+        'outputs = ["q", "i"]', f"outputs = {outputs}")
+    path = tmp_path / "rig.toml"
+    path.write_text(text)
+    out = tmp_path / "export"
+    assert main(["export-c", str(path), "--out", str(out), "--no-report"]) == 0
+    capsys.readouterr()
+    res = load_scenario(str(path)).simulate(certificate=False).result
+    assert res.success, res.message
+    smp, est = res.extra["samples"], res.extra["estimation"]
+    srcs = ["replay.c", "rabc.c", "rabc_step_casadi.c", "rabc_estimate_casadi.c"]
+    subprocess.run(["gcc", *CFLAGS.split(), "-o", "replay", *srcs, "-lm"], cwd=out, check=True)
+    rows = np.column_stack([smp["t"], est["y"]])
+    text_in = "\n".join(" ".join(repr(float(v)) for v in row) for row in rows) + "\n"
+    proc = subprocess.run([str(out / "replay")], input=text_in, capture_output=True, text=True,
+                          check=True)
+    c_out = np.array([[float(v) for v in ln.split()] for ln in proc.stdout.splitlines()])
+    nxi = smp["xi"].shape[1]
+    assert np.array_equal(c_out[:, 0], smp["v_cmd"])
+    assert np.array_equal(c_out[:, 1 + nxi:4 + nxi], est["x_hat"])
