@@ -3,9 +3,10 @@
     PYTHONPATH=src python docs/estimation_figures.py [OUTDIR]
 
 The shipped ``dc-motor-encoder`` loop, the arm released moving at 1 rad/s (which no estimator
-knows: every estimate starts at rest), read five ways: every state by a sensor and no
-estimator; the file's EKF from the encoder and the current; the high-gain observer from the
-encoder alone with ε = 50, 20 and 5 ms.
+knows: every estimate starts at rest), read five ways: every state by a sensor (a tachometer
+added) and no estimator; the file's EKF from the encoder and the current; the high-gain
+observer from the encoder alone with ε = 50, 20 and 5 ms. Then, for the text, the raw loop
+with a quieter and a noisier tachometer.
 """
 
 import json
@@ -29,11 +30,18 @@ sc = loads(text.replace("x0 = [0.0, 0.0, 0.0]", "x0 = [0.0, 1.0, 0.0]"), "dc-mot
 loop, opts = sc.loop(), sc.sampled
 count = 2 * pi / 4096                     # one encoder count (rad)
 encoder = Measurement(("q",), 1e-5, count)
+
+
+def raw(tacho: float) -> Measurement:
+    """Every state read directly: the encoder, a tachometer of noise ``tacho`` (rad/s; its
+    resolution far below it: the law's path without an estimator rounds every state or
+    none), the current sensor."""
+    return Measurement(("q", "w", "i"), [1e-5, tacho, 5e-3], [count, 1e-6, 0.01])
+
+
 runs = {
-    # the speed read at the resolution a difference of the encoder over one sample has
-    "every state read directly, no estimator (speed to one count per sample, 1.53 rad/s)":
-        (Measurement(("q", "w", "i"), [1e-5, 1e-5, 5e-3], [count, count / opts.Ts, 0.01]),
-         None),
+    "every state read directly (a tachometer added, σ = 0.02 rad/s), no estimator":
+        (raw(0.02), None),
     "EKF from the encoder and the current (the file)": (sc.measurement, sc.estimator),
     "high-gain observer from the encoder, ε = 50 ms": (encoder, EstimatorOptions(
         "high-gain", epsilon=0.05)),
@@ -50,6 +58,7 @@ for label, (meas, est) in runs.items():
     peak = (float(np.max(np.abs(r["x3_hat"][start] - r["x3"][start])))
             if "x3_hat" in r.signals else None)
     row = {"max_abs_error_10_20": w["max_abs_error"], "tv_per_sample_10_20": w["tv_per_sample"],
+           "reversals_per_min_10_20": w["reversals_per_min"],
            "saturation_share": metric_values(r)["saturation_share"],
            "peak_current_error_0_0.3": peak}
     table[label] = row
@@ -59,7 +68,13 @@ for label, (meas, est) in runs.items():
                   f"TV(v)/sample {row['tv_per_sample_10_20']:.2g} V{peak_txt}")
     print(f"[{time.perf_counter() - t0:5.1f} s] {label}: {row}", flush=True)
 fig = plots.fig_output_feedback(
-    results, labels, title="DC-motor arm, 1 ms, released at 1 rad/s: the command and the "
-                           "error with each estimator")
+    results, labels, windows=((0.0, 0.3), (10.0, 10.5)),
+    title="DC-motor arm, 1 ms, released at 1 rad/s: the command and the error with each "
+          "estimator")
 plots.save(fig, out / "estimators_dc_motor.png")
+for tacho in (0.005, 0.05):
+    w = metric_values(simulate_sampled(loop, 20.0, options=opts, measurement=raw(tacho)),
+                      (10.0, 20.0))
+    table[f"no estimator, tachometer σ = {tacho:g} rad/s"] = {
+        k: w[k] for k in ("max_abs_error", "tv_per_sample", "reversals_per_min")}
 print(json.dumps(table, indent=1))

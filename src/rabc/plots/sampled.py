@@ -106,12 +106,14 @@ def fig_ts_sweep(sweeps, title: str = "Tracking against the sample period") -> F
 def fig_output_feedback(results, labels, windows=((0.0, 0.3), (10.0, 11.0)),
                         title: str = "The command and the error with each estimator") -> Figure:
     """Sampled runs of one loop, each read through other sensors or another estimator: one
-    row per run, the command ``v`` over each of ``windows`` (as held, the limit dashed), then
+    row per run, the command ``v`` over each of ``windows`` (as held; the limit dashed in the
+    first, and in the others where the command reaches it), then
     ``|e|`` over the run on a log scale (four decades below the largest).
 
-    The panels of a column share their scale, so that the rows compare directly: the start
-    (an estimator's peaking), the steady noise of the command, the tracking error.
-    ``labels`` name the runs, above each row.
+    The first window's panels (the start: an estimator's peaking, up to the limit) and the
+    error's share their scale across the rows, so that the rows compare directly; the other
+    windows' panels each have their own, so that the command's noise in the steady motion
+    shows at its size. ``labels`` name the runs, above each row.
 
     Examples
     --------
@@ -126,8 +128,10 @@ def fig_output_feedback(results, labels, windows=((0.0, 0.3), (10.0, 11.0)),
     if not results or len(labels) != len(results):
         raise InputError("fig_output_feedback needs one label per run, and a run")
     nw = len(windows)
-    fig, axes = figure(len(results), nw + 1, height=1.75, width=11.0,
-                       sharey="col")
+    fig, axes = figure(len(results), nw + 1, height=1.75, width=11.0)
+    for k in range(1, len(results)):
+        for j in (0, nw):
+            axes[k, j].sharey(axes[0, j])
     for k, (r, label) in enumerate(zip(results, labels, strict=True)):
         v_max = getattr(r.options, "saturation", None)
         for j, (a, b) in enumerate(windows):
@@ -135,7 +139,8 @@ def fig_output_feedback(results, labels, windows=((0.0, 0.3), (10.0, 11.0)),
             m = (r.time >= a - 1e-12) & (r.time <= b + 1e-12)
             ax.step(r.time[m], np.asarray(r.signals["v"])[m], where="post", color="C0",
                     lw=0.7)
-            if v_max:
+            if v_max and (j == 0 or np.max(np.abs(np.asarray(r.signals["v"])[m]),
+                                           initial=0.0) >= v_max * (1 - 1e-9)):
                 for sgn in (-1, 1):
                     ax.axhline(sgn * v_max, color="k", ls="--", lw=0.7)
             ax.set_xlim(a, b)
