@@ -71,3 +71,23 @@ def test_its_c_export_replays_the_sampled_run_bit_for_bit(tmp_path, capsys, outp
     nxi = smp["xi"].shape[1]
     assert np.array_equal(c_out[:, 0], smp["v_cmd"])
     assert np.array_equal(c_out[:, 1 + nxi:4 + nxi], est["x_hat"])
+
+
+def test_its_fmu_with_an_expression_output_validates(tmp_path, capsys):
+    """`rabc export-fmu` of the rig read through an inclinometer (``sin(q)``) and the current:
+    the two readings are the FMU's inputs and it passes FMPy's validation."""
+    fmpy = pytest.importorskip("fmpy")
+    from fmpy.validation import validate_fmu
+
+    from rabc.cli import main
+
+    text = (package_files("rabc.scenarios") / "dc-motor-encoder.toml").read_text()
+    path = tmp_path / "rig.toml"
+    path.write_text(text.replace('outputs = ["q", "i"]', 'outputs = ["sin(q)", "i"]'))
+    out = tmp_path / "fmu"
+    assert main(["export-fmu", str(path), "--out", str(out), "--no-report"]) == 0
+    capsys.readouterr()
+    assert validate_fmu(str(out / "rabc.fmu")) == []
+    md = fmpy.read_model_description(str(out / "rabc.fmu"))
+    assert [v.name for v in md.modelVariables if v.causality == "input"] == ["y[1]", "y[2]"]
+    assert "measured output sin(q)" in (out / "README.md").read_text()
