@@ -4,10 +4,10 @@ Predict over one sample (RK4 of the nominal model, :mod:`~rabc.estimation.estima
 
     x̂⁻ = Φ(x̂, v),   F = ∂Φ/∂x̂ (CasADi AD),   P⁻ = F P Fᵀ + Q(x̂)
 
-and update with the readings ``y`` (Joseph form, which keeps ``P`` symmetric positive
-definite in floating point)::
+and update with the readings ``y = h(x) + w`` (Joseph form, which keeps ``P`` symmetric
+positive definite in floating point)::
 
-    ν = y − H x̂⁻,   S = H P⁻ Hᵀ + R,   K = P⁻ Hᵀ S⁻¹
+    ν = y − h(x̂⁻),   H = ∂h/∂x̂⁻ (CasADi AD),   S = H P⁻ Hᵀ + R,   K = P⁻ Hᵀ S⁻¹
     x̂ = x̂⁻ + K ν,   P = (I − K H) P⁻ (I − K H)ᵀ + K R Kᵀ
 
 ``R = diag(σ_j² + q_j²/12)`` from the sensors. The default ``Q`` is diagonal, from what the
@@ -50,7 +50,7 @@ def build_ekf(system: StrictFeedbackSystem, measurement: Measurement, Ts: float,
     names = list(system.state_names)
     lumped = options.lumped_state(measurement.every_state(names))
     na = n + 1 if lumped else n
-    H = np.hstack([measurement.H(names), np.zeros((m, na - n))])
+    h = measurement.function(names)
     R = measurement.R()
     x, Pv, y, t, v, th, thd = _syms(na, m, p)
     xs = [x[i] for i in range(n)]
@@ -97,8 +97,14 @@ def build_ekf(system: StrictFeedbackSystem, measurement: Measurement, Ts: float,
 
     xm, Pm = ca.SX.sym("x_prior", na), ca.SX.sym("P_prior", na * na)
     Pm_ = ca.reshape(Pm, na, na)
-    Hs, Rs = ca.DM(H), ca.DM(R)
-    nu = y - Hs @ xm                                          # innovation
+    Rs = ca.DM(R)
+    hx = h(xm[:n])
+    Hs = ca.jacobian(hx, xm)                                  # H = ∂h/∂x̂⁻ by AD
+    if ca.depends_on(Hs, xm):                                 # a nonlinear output
+        nu = y - hx                                           # innovation
+    else:                                                     # y = H x: H a constant matrix
+        Hs = ca.DM(np.array(ca.evalf(Hs), dtype=float))
+        nu = y - Hs @ xm
     S = Hs @ Pm_ @ Hs.T + Rs
     K = ca.solve(S, Hs @ Pm_).T                               # K = P⁻ Hᵀ S⁻¹ (S, P⁻ symmetric)
     IKH = ca.DM.eye(na) - K @ Hs
@@ -110,7 +116,7 @@ def build_ekf(system: StrictFeedbackSystem, measurement: Measurement, Ts: float,
     xp, Pp = predict(x, Pv, t, v, th, thd)
     step = ca.Function("ekf_step", [x, Pv, y, t, v, th, thd], update(xp, Pp, y),
                        list(Estimator.STEP_IN), list(Estimator.STEP_OUT))
-    return Estimator("ekf", n, m, p, Ts, tuple(names), tuple(measurement.indices(names)),
+    return Estimator("ekf", n, m, p, Ts, tuple(names), tuple(measurement.state_indices(names)),
                      step, update, np.zeros(na), _P0(options, measurement, names, na),
                      Q_const, R, measurement, options, na)
 
@@ -125,6 +131,7 @@ def _P0(options: EstimatorOptions, measurement: Measurement, names, na: int) -> 
     if given is not None:
         sd[:n] = given
     else:
-        for j, i in enumerate(measurement.indices(names)):
-            sd[i] = max(10 * measurement.noise[j], measurement.quantisation[j])
+        for j, i in enumerate(measurement.state_indices(names)):
+            if i is not None:
+                sd[i] = max(10 * measurement.noise[j], measurement.quantisation[j])
     return np.diag(sd ** 2)
