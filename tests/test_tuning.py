@@ -25,7 +25,7 @@ pytest.importorskip("SALib")
 import contextlib
 
 from rabc.campaign import Backend
-from rabc.tuning import Parameter, tune_def
+from rabc.tuning import Parameter, run_tune, tune_def
 from rabc.tuning.sensitivity import run_sensitivity
 
 #: A short continuous-time Example 2 with one uncertain plant value and a small tune.
@@ -336,3 +336,35 @@ def test_sobol_indices_of_pass_or_fail_find_the_parameter_that_decides_it(tmp_pa
     assert main(["sensitivity", str(f), "--out", str(tmp_path / "o2"), "--samples", "16",
                  "--metrics", "acceptance"]) == 2
     assert "the output 'acceptance' needs an [acceptance] table" in capsys.readouterr().err
+
+
+def _without(text: str, start: str) -> str:
+    """``text`` up to the line that starts with ``start``."""
+    return text[:text.index(start)]
+
+
+def test_a_tune_without_constraints_minimises_the_objective_alone(tmp_path, capsys):
+    f = small(tmp_path, train=2, generations=2)
+    f.write_text(_without(f.read_text(), "[[tune.constraints]]"))
+    out = tmp_path / "o"
+    assert main(["tune", str(f), "--out", str(out), "--workers", "1", "--no-progress"]) == 0
+    data = json.loads((out / "tune.json").read_text())
+    assert data["tuned"]["train"]["objective"] <= data["baseline"]["train"]["objective"]
+    assert "internal error" not in capsys.readouterr().err
+
+
+def test_a_tune_of_one_field_searches_that_field_alone(tmp_path, capsys):
+    f = small(tmp_path, train=2, generations=3)
+    f.write_text(f.read_text().replace(
+        '"controller.k[1]" = { low = 5.0, high = 80.0, scale = "log" }\n', ""))
+    out = tmp_path / "o"
+    assert main(["tune", str(f), "--out", str(out), "--workers", "1", "--no-progress"]) == 0
+    data = json.loads((out / "tune.json").read_text())
+    assert set(data["tuned"]["values"]) == {"controller.k[0]"}
+    assert 50.0 <= data["tuned"]["values"]["controller.k[0]"] <= 800.0
+    assert "internal error" not in capsys.readouterr().err
+    # the candidates differ in the one field: the search moves along it
+    result = run_tune(load(f), tmp_path / "again", backend=Backend(workers=1), progress=False)
+    tried = {c.values["controller.k[0]"] for gen in result.history for c in gen}
+    assert len(tried) == 3 * 4
+    assert all(50.0 <= k <= 800.0 for k in tried)

@@ -55,6 +55,8 @@ from .excitation import unexcited_gains
 __all__ = ["STORE_NAME", "Candidate", "ConstraintResult", "RunKind", "TuneResult", "run_tune"]
 
 STORE_NAME = "tune.sqlite"
+#: The fewest dimensions CMA-ES searches in (pycma does not support one).
+INERT_DIMENSIONS = 2
 
 
 class RunKind(enum.IntEnum):
@@ -357,23 +359,21 @@ def run_tune(scenario: Scenario, out: str | Path, *, backend: Backend | None = N
                 reference, ev.accepted("train", RunKind.TRAIN.idx(0)))
 
         x0 = [min(max(p.to_unit(base.values[p.path]), 0.0), 1.0) for p in td.parameters]
+        # CMA-ES does not run in one dimension: one field is searched in two, the second
+        # coordinate changing nothing (its value is never read)
+        x0 += [0.5] * (INERT_DIMENSIONS - len(x0))
         es = cma.CMAEvolutionStrategy(x0, td.sigma0, {
             "seed": td.seed + 1, "bounds": [0.0, 1.0], "popsize": popsize, "verbose": -9,
             "maxiter": td.generations})
         scores: dict[tuple, tuple[float, list[float]]] = {}
-        with warnings.catch_warnings():  # cma's notices of its own setup, not the user's
-            warnings.simplefilter("ignore")
-            fitness = cma.ConstrainedFitnessAL(lambda x: scores[tuple(x)][0],
-                                               lambda x: scores[tuple(x)][1], archives=False,
-                                               dimension=len(x0), logging=0)
-            _quiet_al(fitness)
+        fitness = _fitness(cma, scores, len(x0), bool(td.constraints))
         bar = _bar(td.generations, progress)
         history: list[list[Candidate]] = []
         best: Candidate | None = None
         try:
             for g in range(td.generations):
                 X = es.ask()
-                cands = [Candidate(g, c, values_of(td, x)) for c, x in enumerate(X)]
+                cands = [Candidate(g, c, values_of(td, x[:n])) for c, x in enumerate(X)]
                 bases = [RunKind.TRAIN.idx(D + g * stride + c * D) for c in range(popsize)]
                 nominal = [RunKind.NOMINAL.idx(1 + g * popsize + c) for c in range(popsize)]
                 evaluate(cands, bases, nominal, reference)
@@ -382,7 +382,8 @@ def run_tune(scenario: Scenario, out: str | Path, *, backend: Backend | None = N
                 with warnings.catch_warnings():
                     warnings.simplefilter("ignore")
                     es.tell(X, [fitness(x) for x in X])
-                    fitness.update(es)
+                    if td.constraints:
+                        fitness.update(es)
                 scores.clear()
                 history.append(cands)
                 for c in cands:
@@ -415,6 +416,20 @@ def run_tune(scenario: Scenario, out: str | Path, *, backend: Backend | None = N
                           time.perf_counter() - t0, skipped=skipped)
     finally:
         store.close()
+
+
+def _fitness(cma, scores: dict, dimension: int, constrained: bool) -> Callable:
+    """What CMA-ES minimises: the objective under cma's augmented Lagrangian of the
+    constraints, or the objective alone for a tune without constraints."""
+    if not constrained:
+        return lambda x: scores[tuple(x)][0]
+    with warnings.catch_warnings():  # cma's notices of its own setup, not the user's
+        warnings.simplefilter("ignore")
+        fitness = cma.ConstrainedFitnessAL(lambda x: scores[tuple(x)][0],
+                                           lambda x: scores[tuple(x)][1], archives=False,
+                                           dimension=dimension, logging=0)
+        _quiet_al(fitness)
+    return fitness
 
 
 def _scores(c: Candidate, base: Candidate) -> tuple[float, list[float]]:
