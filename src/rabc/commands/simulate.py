@@ -27,9 +27,11 @@ from ..design.rates import rate_check
 from ..scenarios import load
 from ..scenarios.measurement import run_settings
 from ..scenarios.runner import check_acceptance_metrics
+from ..scenarios.sizes import least_columns
 from ..simulation.metrics import write_metrics_csv
 from ..simulation.options import SampledOptions
 from ..simulation.sampled import simulate_sampled
+from ..simulation.sizes import check_points
 from ..tuning.definition import tune_def
 from ._exit import EXIT_CHECK_FAILED, exit_statuses
 from ._limits import add_t_final_argument, add_timeout_argument, terminal_progress, with_t_final
@@ -164,6 +166,9 @@ def run(args) -> int:
     # every option is checked before anything is written; the command line's sampled-data
     # options replace the file's
     sampled = sampled_options(args) or scenario.sampled
+    if args.sample_time is not None:  # the file's own sample time was checked when read
+        check_points(scenario.t_final, sampled.Ts, columns=least_columns(scenario.order),
+                     name="--sample-time", sampled=True, subject=f"--sample-time {sampled.Ts:g}")
     out = check_writable_dir(args.out or default_out(scenario, sampled))
     if args.timeout is not None:
         sampled = sampled and sampled.replace(timeout=args.timeout)

@@ -84,6 +84,7 @@ from .locations import (
 )
 from .positions import Positions
 from .runner import ScenarioRunner
+from .sizes import check_run_size
 from .specs import accepts, expect, spec_info
 from .strict import model_terms, stepwise
 
@@ -203,10 +204,8 @@ class Scenario:
             values["max_steps"] = int(C.number(sim["max_steps"], ("simulation", "max_steps"),
                                                lo=1, integer=True))
         self.options = SimOptions(**values)
-        if self.options.dt > self.t_final:
-            raise C.err(("simulation", "dt"), f"must be <= t_final = {self.t_final:g}, "
-                                              f"got {self.options.dt:g}")
         self.sampled = self._sampled(sim)
+        check_run_size(self)  # the grid, its memory, x0 within state_bound
 
     def _sampled(self, sim: dict) -> SampledOptions | None:
         """The sampled-data settings of ``[simulation]`` (``None`` for a continuous run)."""

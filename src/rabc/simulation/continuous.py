@@ -22,6 +22,7 @@ from .failures import check_states, cvodes_flag, describe_failure, largest_state
 from .health import health_inputs
 from .options import MIN_STEP_SIZE, T_FINAL, SimOptions
 from .result import IntegratorStats, Result, Status
+from .sizes import check_points
 
 __all__ = ["simulate"]
 
@@ -67,6 +68,7 @@ def simulate(loop, t_final: float = T_FINAL, *, params: ParamValues | None = Non
     """
     opts = SimOptions.of(options, **kwargs)
     t_final = V.positive("t_final", t_final)
+    check_points(t_final, opts.dt, columns=len(loop.signal_names) + len(loop.state_names))
     N = max(1, math.ceil(t_final / opts.dt - 1e-9))
     grid = np.linspace(0.0, t_final, N + 1)
     P = loop.pack(params)

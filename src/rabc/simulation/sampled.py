@@ -54,6 +54,7 @@ from .failures import TRY, cvodes_flag, largest_state, quiet, user_names
 from .health import health_inputs
 from .options import T_FINAL, SampledOptions
 from .result import IntegratorStats, Result, Status
+from .sizes import check_points
 
 __all__ = ["prepare_sampled", "simulate_sampled"]
 
@@ -364,6 +365,8 @@ def simulate_sampled(loop, t_final: float = T_FINAL, *, params: ParamValues | No
     q = np.ones(n) if o.quantisation is None else V.vector("quantisation", o.quantisation, n)
     v_max = 1.0 if o.saturation is None else o.saturation
     rate = 1.0 if o.rate_limit is None else o.rate_limit
+    check_points(t_final, o.Ts, columns=len(loop.signal_names) + len(loop.state_names) + n + 2,
+                 name="Ts", substeps=o.substeps, sampled=True)  # before any allocation
     N = _samples(o.Ts, t_final, o.truncate)
 
     eng = _engine(loop)
