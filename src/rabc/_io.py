@@ -3,13 +3,14 @@
 from __future__ import annotations
 
 import os
+import shutil
 import tempfile
 from collections.abc import Callable
 from pathlib import Path
 
 from .errors import ParameterError
 
-__all__ = ["atomic_write", "atomic_write_text", "ensure_writable_dir"]
+__all__ = ["atomic_folder", "atomic_write", "atomic_write_text", "ensure_writable_dir"]
 
 
 def atomic_write(path, write: Callable[[str], None]) -> None:
@@ -83,3 +84,25 @@ def check_writable_dir(path, name: str = "output folder", param: str = "out") ->
         raise ParameterError(param, f"{name} {str(p)!r} is not writable: permission denied "
                                     f"in {str(q)!r}")
     return p
+
+
+def atomic_folder(path, write: Callable[[Path], list[str]]) -> list[str]:
+    """Call ``write(staging)``, which writes files into an empty folder beside ``path`` and
+    returns their names, then move them into ``path`` (created if needed): when ``write``
+    fails, ``path`` is as it was (a folder it created is removed), with no file of this call
+    in it."""
+    existed = Path(path).exists()
+    path = ensure_writable_dir(path)
+    staging = Path(tempfile.mkdtemp(prefix=".staging.", dir=path))
+    try:
+        names = write(staging)
+        for name in names:
+            os.replace(staging / name, path / name)
+        return names
+    except BaseException:
+        shutil.rmtree(staging, ignore_errors=True)
+        if not existed:
+            shutil.rmtree(path, ignore_errors=True)
+        raise
+    finally:
+        shutil.rmtree(staging, ignore_errors=True)

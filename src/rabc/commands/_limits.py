@@ -1,18 +1,35 @@
 """``--timeout`` (a wall-clock limit per run), ``--t-final`` (the horizon) and the progress of
-a long run on a terminal."""
+a long run on a terminal.
+
+``rabc simulate`` spends its timeout on everything it does (:func:`command_deadline`):
+building the controller, compiling it, the run (which gets what is left and keeps what it
+reached) and writing the outputs (bounded, see :mod:`rabc.commands.simulate`). CasADi builds a
+controller without returning to Python, so a watchdog ends the command
+:data:`WATCHDOG_GRACE` seconds after its timeout if it is still building (or running): one line
+says what it was doing, and nothing is written.
+"""
 
 from __future__ import annotations
 
 import argparse
 import contextlib
 import math
+import os
 import sys
+import threading
 
+from ..design.cost import build_seconds, describe_build
 from ..errors import InputError
 from ..scenarios import ScenarioError
-from ..simulation.budget import progress_to
+from ..simulation.budget import deadline, progress_to
+from ._exit import EXIT_CHECK_FAILED
 
-__all__ = ["add_t_final_argument", "add_timeout_argument", "terminal_progress", "with_t_final"]
+__all__ = ["WATCHDOG_GRACE", "Deadline", "add_t_final_argument", "add_timeout_argument",
+           "check_build_time", "command_deadline", "terminal_progress", "with_t_final"]
+
+#: Seconds past the timeout at which the watchdog ends a command still building or running (a
+#: run checks its clock between sessions of at most two seconds and stops by itself).
+WATCHDOG_GRACE = 3.0
 
 
 def _seconds(text: str) -> float:
@@ -50,6 +67,15 @@ def with_t_final(scenario, t_final: float | None):
         raise InputError(f"--t-final {t_final:g} does not fit the file: {exc}") from None
 
 
+def check_build_time(scenario, timeout: float | None, option: str) -> None:
+    """Refuse a ``timeout`` (given by ``option``) shorter than the predicted time of building
+    the scenario's controller (:func:`rabc.design.cost.build_seconds`)."""
+    if timeout is not None and build_seconds(scenario.order) > timeout:
+        raise InputError(f"{option} {timeout:g} s is shorter than the controller takes to "
+                         f"build: {describe_build(scenario.order)}; raise {option} above "
+                         f"{build_seconds(scenario.order):.2g} s")
+
+
 @contextlib.contextmanager
 def terminal_progress(command: str, stream=None):
     """Inside the block, a run that lasts more than two seconds shows its simulated time on
@@ -72,3 +98,42 @@ def terminal_progress(command: str, stream=None):
         if shown:
             stream.write("\n")
             stream.flush()
+
+
+class Deadline:
+    """What a command is doing under its timeout (:func:`command_deadline`)."""
+
+    def __init__(self, command: str, timeout: float | None) -> None:
+        self.command, self.timeout, self.doing = command, timeout, "starting"
+        self._timer: threading.Timer | None = None
+
+    def stop_watchdog(self) -> None:
+        """From here on (writing the outputs, in bounded time) the watchdog does not fire."""
+        if self._timer is not None:
+            self._timer.cancel()
+
+    def _expired(self) -> None:
+        sys.stderr.write(f"rabc {self.command}: timeout: {self.doing} was not done "
+                         f"{WATCHDOG_GRACE:g} s after the timeout of {self.timeout:g} s; "
+                         "stopped, nothing was written\n")
+        sys.stderr.flush()
+        os._exit(EXIT_CHECK_FAILED)  # CasADi does not return to Python: end the process
+
+
+@contextlib.contextmanager
+def command_deadline(command: str, timeout: float | None):
+    """Inside the block, the command's runs share ``timeout`` (``None``: no limit), and a
+    watchdog ends the process if the block is still busy :data:`WATCHDOG_GRACE` seconds after
+    it. Yields the :class:`Deadline` (set ``doing`` to what is under way)."""
+    d = Deadline(command, timeout)
+    if timeout is None:
+        yield d
+        return
+    d._timer = threading.Timer(timeout + WATCHDOG_GRACE, d._expired)
+    d._timer.daemon = True
+    with deadline(timeout):
+        d._timer.start()
+        try:
+            yield d
+        finally:
+            d.stop_watchdog()

@@ -10,6 +10,7 @@ criteria (:mod:`rabc.analysis.acceptance`); the exit status is 0 only when none 
 from __future__ import annotations
 
 import argparse
+import math
 import re
 import sys
 import time
@@ -18,7 +19,7 @@ from contextlib import contextmanager
 from pathlib import Path
 
 from .. import plots
-from .._io import atomic_write, check_writable_dir, ensure_writable_dir
+from .._io import atomic_folder, atomic_write, check_writable_dir
 from ..analysis.outcome import Outcome
 from ..analysis.verdict import verdict
 from ..campaign import campaign_def
@@ -34,7 +35,14 @@ from ..simulation.sampled import simulate_sampled
 from ..simulation.sizes import check_points
 from ..tuning.definition import tune_def
 from ._exit import EXIT_CHECK_FAILED, exit_statuses
-from ._limits import add_t_final_argument, add_timeout_argument, terminal_progress, with_t_final
+from ._limits import (
+    add_t_final_argument,
+    add_timeout_argument,
+    check_build_time,
+    command_deadline,
+    terminal_progress,
+    with_t_final,
+)
 from ._sampled import add_sampled_arguments, sampled_options
 
 __all__ = [
@@ -46,6 +54,10 @@ __all__ = [
     "run",
     "write_outputs",
 ]
+
+#: With a timeout, signals.csv holds at most this many values (about 2 s of writing; the
+#: full series is in signals.parquet, where pyarrow is installed).
+BOUNDED_CSV_CELLS = 1_000_000
 
 _GREEK = {"alpha", "beta", "gamma", "delta", "epsilon", "zeta", "eta", "theta", "iota",
           "kappa", "lambda", "mu", "nu", "xi", "pi", "rho", "sigma", "tau", "phi", "chi",
@@ -109,16 +121,26 @@ def _label(name: str) -> str:
     return rf"$\hat\{name}$" if name in _GREEK else rf"$\hat{{{name}}}$"
 
 
-def write_outputs(outcome, scenario, out: Path) -> list[str]:
-    """Write ``metrics.csv``, ``signals.csv`` (and ``.parquet``) and the figures into ``out``."""
+def write_outputs(outcome, scenario, out: Path, continuous=None,
+                  bounded: bool = False) -> list[str]:
+    """Write ``metrics.csv``, ``signals.csv`` (and ``.parquet``) and the figures into ``out``
+    (and a sampled run's figure beside its ``continuous`` result). ``bounded`` (a command
+    with a timeout): ``signals.csv`` holds at most :data:`BOUNDED_CSV_CELLS` values, one
+    output point in so many, and a line says so."""
     written = []
     result = outcome.result
     write_metrics_csv(out / "metrics.csv", [outcome.metrics(scenario.windows)],
                       [{"scenario": scenario.name, "controller": result.controller}])
     written.append("metrics.csv")
     headers = result.plant_headers(scenario.states)  # the plant's own state names
-    result.to_csv(out / "signals.csv", headers=headers)
+    cells = result.time.size * (len(result.signals) + 1)
+    every = math.ceil(cells / BOUNDED_CSV_CELLS) if bounded else 1
+    result.to_csv(out / "signals.csv", headers=headers, every=every)
     written.append("signals.csv")
+    if every > 1:
+        print(f"signals.csv: one output point in {every} ({math.ceil(result.time.size / every)} "
+              f"of {result.time.size}; with a timeout, writing is bounded to "
+              f"{BOUNDED_CSV_CELLS:,} values)".replace(",", " "))
     try:
         import pyarrow as pa
         import pyarrow.parquet as pq
@@ -142,6 +164,8 @@ def write_outputs(outcome, scenario, out: Path) -> list[str]:
         figs["estimates.png"] = plots.fig_estimates(
             result, aliases=aliases, truth=scenario.truth(),
             title=f"{scenario.name}: parameter estimates of {ctl}")
+    if continuous is not None:
+        figs["sampled_vs_continuous.png"] = plots.fig_sampled_vs_continuous(result, continuous)
     for name, fig in figs.items():
         plots.save(fig, out / name)
         written.append(name)
@@ -172,27 +196,31 @@ def run(args) -> int:
     out = check_writable_dir(args.out or default_out(scenario, sampled))
     if args.timeout is not None:
         sampled = sampled and sampled.replace(timeout=args.timeout)
-    loop = build_loop(scenario)
-    check_acceptance_metrics(scenario, loop)
-    if sampled is not None:
-        for ln in rate_check(loop.law, sampled.Ts, scenario.t_final):
-            print(f"rate: {ln}")
-    with terminal_progress("simulate"):
-        if sampled is None:
-            outcome = scenario.simulate(loop)
-        else:
-            meas, est = run_settings(scenario)
-            outcome = Outcome(simulate_sampled(loop, scenario.t_final, options=sampled,
-                                               measurement=meas, estimator=est))
-    result = outcome.result
-    ensure_writable_dir(out)
-    written = write_outputs(outcome, scenario, out)
-    if sampled is not None:  # beside the continuous run
+    timeout = scenario.options.timeout  # --timeout, or the file's: it covers every phase
+    check_build_time(scenario, timeout, "--timeout" if args.timeout else "simulation.timeout")
+    with command_deadline("simulate", timeout) as limit:
+        limit.doing = f"building the controller of the order-{scenario.order} plant"
+        loop = build_loop(scenario)
+        check_acceptance_metrics(scenario, loop)
+        if sampled is not None:
+            for ln in rate_check(loop.law, sampled.Ts, scenario.t_final):
+                print(f"rate: {ln}")
+        limit.doing = "compiling and running the loop"
         with terminal_progress("simulate"):
-            continuous = scenario.simulate(loop, continuous=True).result
-        plots.save(plots.fig_sampled_vs_continuous(result, continuous),
-                   out / "sampled_vs_continuous.png")
-        written.append("sampled_vs_continuous.png")
+            if sampled is None:
+                outcome = scenario.simulate(loop)
+            else:
+                meas, est = run_settings(scenario)
+                outcome = Outcome(simulate_sampled(loop, scenario.t_final, options=sampled,
+                                                   measurement=meas, estimator=est))
+            # a sampled run is drawn beside the continuous one
+            continuous = None if sampled is None else \
+                scenario.simulate(loop, continuous=True).result
+        limit.stop_watchdog()
+        result = outcome.result
+        written = atomic_folder(out, lambda staging: write_outputs(
+            outcome, scenario, staging, continuous, bounded=timeout is not None))
+    if continuous is not None:
         print(f"continuous run: max|e| = {continuous.max_abs_error():.3e}")
     v = verdict(outcome, loop.law)
     accepted = scenario.acceptance.evaluate(result) if scenario.acceptance else None

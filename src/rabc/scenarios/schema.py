@@ -56,6 +56,7 @@ from pathlib import Path
 import numpy as np
 
 from ..analysis.acceptance import parse_acceptance
+from ..design.cost import order_problem
 from ..design.registry import CONTROLLER_TYPES, controller_type
 from ..errors import InputTypeError, ParameterError
 from ..model.delta import Delta
@@ -268,8 +269,8 @@ class Scenario:
         C, d = self._check, self.data
         pl = C.table(d, ("plant",), PLANT_KEYS, ("order", "theta", "deadzone"))
         n = int(C.number(pl["order"], ("plant", "order"), lo=1, integer=True))
-        if n > 12:
-            raise C.err(("plant", "order"), f"must be <= 12, got {n}")
+        if (why := order_problem(n)) is not None:
+            raise C.err(("plant", "order"), why)
         self.order = n
         if "states" in pl:
             st = pl["states"]

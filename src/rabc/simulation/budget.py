@@ -10,7 +10,9 @@ larger, up to what is left. The plan depends on step counts only, so a run repea
 only a run with a ``timeout`` also sizes its sessions by the time left.
 
 A command that runs on a terminal shows the simulated time of a run that lasts longer than
-:data:`PROGRESS_AFTER` seconds (:func:`progress_to`).
+:data:`PROGRESS_AFTER` seconds (:func:`progress_to`). A command whose timeout covers more than
+the integration (building the controller, compiling, writing) sets a deadline
+(:func:`deadline`): the runs inside it get only the wall time left of it (:func:`time_left`).
 """
 
 from __future__ import annotations
@@ -21,7 +23,8 @@ import math
 import time
 from collections.abc import Callable, Iterator
 
-__all__ = ["CAP_FLOOR", "PROGRESS_AFTER", "SLICE", "STIFF_ADVICE", "Budget", "progress_to"]
+__all__ = ["CAP_FLOOR", "PROGRESS_AFTER", "SLICE", "STIFF_ADVICE", "Budget", "deadline",
+           "progress_to", "time_left"]
 
 #: Worst-case steps of one integration session (between two checks of the budget and clock).
 SLICE = 1_000_000
@@ -40,6 +43,34 @@ STIFF_ADVICE = ("the loop is unstable there or too stiff for these gains: make i
 
 _progress: contextvars.ContextVar[Callable | None] = contextvars.ContextVar("rabc_progress",
                                                                             default=None)
+
+
+_deadline: contextvars.ContextVar[float | None] = contextvars.ContextVar("rabc_deadline",
+                                                                         default=None)
+
+
+@contextlib.contextmanager
+def deadline(timeout: float | None) -> Iterator[None]:
+    """Inside the block, everything must end within ``timeout`` seconds of its start
+    (``None``: no deadline).
+
+    >>> with deadline(60.0):
+    ...     0 < time_left() <= 60.0
+    True
+    >>> time_left() is None
+    True
+    """
+    token = _deadline.set(None if timeout is None else time.perf_counter() + timeout)
+    try:
+        yield
+    finally:
+        _deadline.reset(token)
+
+
+def time_left() -> float | None:
+    """Seconds left before the deadline (negative once it has passed; ``None``: none)."""
+    end = _deadline.get()
+    return None if end is None else end - time.perf_counter()
 
 
 @contextlib.contextmanager
@@ -65,6 +96,11 @@ class Budget:
     """
 
     def __init__(self, max_steps: int, timeout: float | None, t_final: float) -> None:
+        left = time_left()
+        #: inside a :func:`deadline`, the timeout is what is left of it
+        self.shared = left is not None and (timeout is None or left < timeout)
+        if self.shared:
+            timeout = max(left, 0.0)
         self.max_steps, self.timeout, self.t_final = int(max_steps), timeout, float(t_final)
         self.used = 0
         self.start = time.perf_counter()
@@ -144,8 +180,10 @@ class Budget:
 
     def timeout_message(self, t: float) -> str:
         steps = f", {self.used} integrator steps" if self.used else ""
+        of = " left of the command's timeout" if self.shared else ""
         return (f"timeout: the run reached t = {t:.6g} s of t_final = {self.t_final:g} s in "
-                f"{self.elapsed():.3g} s of wall time (timeout = {self.timeout:g} s{steps}); "
+                f"{self.elapsed():.3g} s of wall time (timeout = {self.timeout:.3g} s"
+                f"{of}{steps}); "
                 f"{STIFF_ADVICE}; raise timeout only for a run that is otherwise as wanted")
 
     def budget_message(self, t: float, largest: str) -> str:

@@ -38,6 +38,8 @@ from pathlib import Path
 
 import casadi as ca
 
+from .budget import time_left
+
 __all__ = [
     "FLAGS",
     "MAX_SOURCE_BYTES",
@@ -224,8 +226,14 @@ def _compile(code: str, cc: str, folder: Path, path: Path, extra: Extra | None =
             sources.append(str(tmp / extra.name))
             cflags, libs = list(extra.cflags), list(extra.libs)
         out = tmp / f"lib{_suffix()}"
-        proc = subprocess.run([cc, *FLAGS, *cflags, *sources, "-o", str(out), *libs, "-lm"],
-                              capture_output=True, text=True)
+        left = time_left()  # a command's timeout covers the compiler too
+        try:
+            proc = subprocess.run([cc, *FLAGS, *cflags, *sources, "-o", str(out), *libs,
+                                   "-lm"], capture_output=True, text=True,
+                                  timeout=None if left is None else max(left, 0.1))
+        except subprocess.TimeoutExpired:
+            raise RuntimeError(f"{cc} did not finish within the time left of the timeout "
+                               f"({left:.3g} s)") from None
         if proc.returncode != 0:
             raise RuntimeError((proc.stderr or proc.stdout).strip() or
                                f"{cc} exited with status {proc.returncode}")

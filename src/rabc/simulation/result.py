@@ -240,15 +240,17 @@ class Result:
 
     # -- export ----------------------------------------------------------------------------
     def to_csv(self, path, names: Sequence[str] | None = None,
-               headers: Mapping[str, str] | None = None) -> None:
+               headers: Mapping[str, str] | None = None, every: int = 1) -> None:
         """Write ``time`` and the signals (all, or ``names``) as CSV, atomically; ``headers``
-        renames columns (e.g. :meth:`plant_headers`)."""
+        renames columns (e.g. :meth:`plant_headers`); ``every``: one output point in so many
+        (the first and every ``every``-th after it)."""
         names = list(names or self.signals)
         headers = headers or {}
         buf = io.StringIO()
         w = csv.writer(buf)
         w.writerow(["time", *(headers.get(nm, nm) for nm in names)])
-        cols = np.column_stack([self.time, *[self.signals[nm] for nm in names]])
+        cols = np.column_stack([self.time[::every],
+                                *[self.signals[nm][::every] for nm in names]])
         for row in cols:
             w.writerow([repr(float(x)) for x in row])
         atomic_write_text(path, buf.getvalue())
