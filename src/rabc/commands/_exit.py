@@ -6,8 +6,9 @@
        succeeded (failed runs are results of a robustness study, counted in its summary).
 1      A run stopped early or a check did not hold; every output was still written.
        ``rabc campaign``: no run succeeded. ``rabc export-fmu``: the compiler did not build
-       the FMU's library (nothing was written). An internal error of rabc (a bug): one line
-       names the file that holds the traceback.
+       the FMU's library (nothing was written). ``rabc simulate``: its timeout ended it while
+       it was still building the controller (nothing was written). An internal error of rabc
+       (a bug): one line names the file that holds the traceback.
 2      Bad input (a file, an option, a value): nothing was run and nothing was written.
 130    Interrupted (Ctrl-C); a campaign keeps every finished run and resumes.
 =====  ========================================================================================
