@@ -56,6 +56,7 @@ from pathlib import Path
 import numpy as np
 
 from ..analysis.acceptance import parse_acceptance
+from ..design.cost import order_problem
 from ..design.registry import CONTROLLER_TYPES, controller_type
 from ..errors import InputTypeError, ParameterError
 from ..model.delta import Delta
@@ -84,6 +85,7 @@ from .locations import (
 )
 from .positions import Positions
 from .runner import ScenarioRunner
+from .sizes import check_run_size
 from .specs import accepts, expect, spec_info
 from .strict import model_terms, stepwise
 
@@ -203,10 +205,8 @@ class Scenario:
             values["max_steps"] = int(C.number(sim["max_steps"], ("simulation", "max_steps"),
                                                lo=1, integer=True))
         self.options = SimOptions(**values)
-        if self.options.dt > self.t_final:
-            raise C.err(("simulation", "dt"), f"must be <= t_final = {self.t_final:g}, "
-                                              f"got {self.options.dt:g}")
         self.sampled = self._sampled(sim)
+        check_run_size(self)  # the grid, its memory, x0 within state_bound
 
     def _sampled(self, sim: dict) -> SampledOptions | None:
         """The sampled-data settings of ``[simulation]`` (``None`` for a continuous run)."""
@@ -269,8 +269,8 @@ class Scenario:
         C, d = self._check, self.data
         pl = C.table(d, ("plant",), PLANT_KEYS, ("order", "theta", "deadzone"))
         n = int(C.number(pl["order"], ("plant", "order"), lo=1, integer=True))
-        if n > 12:
-            raise C.err(("plant", "order"), f"must be <= 12, got {n}")
+        if (why := order_problem(n)) is not None:
+            raise C.err(("plant", "order"), why)
         self.order = n
         if "states" in pl:
             st = pl["states"]

@@ -56,6 +56,7 @@ from .inverse import inverse_signals as _inverse_signals
 from .inverse import noise_aware_inverse as _noise_aware_inverse
 from .options import T_FINAL, SampledOptions
 from .result import IntegratorStats, Result, Status
+from .sizes import check_points
 
 __all__ = ["prepare_sampled", "simulate_sampled"]
 
@@ -335,6 +336,8 @@ def simulate_sampled(loop, t_final: float = T_FINAL, *, params: ParamValues | No
     q = np.ones(n) if o.quantisation is None else V.vector("quantisation", o.quantisation, n)
     v_max = 1.0 if o.saturation is None else o.saturation
     rate = 1.0 if o.rate_limit is None else o.rate_limit
+    check_points(t_final, o.Ts, columns=len(loop.signal_names) + len(loop.state_names) + n + 2,
+                 name="Ts", substeps=o.substeps, sampled=True)  # before any allocation
     N = _samples(o.Ts, t_final, o.truncate)
 
     eng = _engine(loop)
