@@ -6,6 +6,7 @@ from __future__ import annotations
 import contextlib
 import json
 import os
+import re
 import shutil
 import signal
 import sqlite3
@@ -314,7 +315,7 @@ def test_run_one_records_instead_of_raising():
 def test_store_rows_have_kinds_and_window_metrics(tmp_path):
     """A run stopped by its state bound is "failed" with the Status label as its kind; the
     scenario's [metrics] windows are stored (None where a run does not cover them)."""
-    grid = ('[campaign.parameters]\n"plant.x0[1]" = { dist = "grid", values = [0.0, 2000.0] }\n'
+    grid = ('[campaign.parameters]\n"plant.x0[1]" = { dist = "grid", values = [0.0, 999.0] }\n'
             '"plant.deadzone.br" = { dist = "uniform", low = 4.0, high = 6.0 }\n')
     f = campaign_file(tmp_path, runs=2, t_final=1.0, params=grid)
     text = edit(f.read_text(), "[campaign]", "state_bound = 1000.0\n[metrics]\n"
@@ -336,10 +337,11 @@ def test_store_rows_have_kinds_and_window_metrics(tmp_path):
         m = r.metrics
         assert m.column("max_abs_error_0.2_0.8") > 0 and m.column("max_abs_error_0.5_3") is None
     for r in failed:
-        assert r.drawn["plant.x0[1]"] == 2000.0 and r.kind == "state_bound"
+        assert r.drawn["plant.x0[1]"] == 999.0 and r.kind == "state_bound"
         assert r.metrics.status == "state_bound" and r.metrics.success is False
-        assert r.metrics.column("max_abs_error_0.2_0.8") is None  # stopped at t = 0
-        assert "t = 0 s" in r.message
+        assert r.metrics.column("max_abs_error_0.2_0.8") is None  # stopped before 0.2 s
+        stop = re.search(r"at t = ([0-9.e+-]+) s", r.message)
+        assert stop and float(stop.group(1)) < 0.2            # before the first window
     md = (tmp_path / "o" / "summary.md").read_text()
     assert "## The 2 worst runs by max_abs_error_0.2_0.8" in md
     assert "Runs that failed (2)" in md

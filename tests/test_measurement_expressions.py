@@ -41,18 +41,20 @@ def test_ekf_update_with_a_nonlinear_output_matches_a_numpy_reference():
     est = build_estimator(example2.system(),
                           Measurement(("s",), 1e-2, expressions={
                               "s": lambda x: ca.sin(x[0]) + 0.5 * x[1]}), 1e-3)
-    xm, Pm, y = np.array([0.4, 0.3]), np.array([[2e-2, 5e-3], [5e-3, 4e-2]]), 0.62
+    assert est.na == 3                       # x2 unmeasured: the lumped input d̂ is carried
+    xm, y = np.array([0.4, 0.3, 0.1]), 0.62
+    Pm = np.array([[2e-2, 5e-3, 1e-3], [5e-3, 4e-2, 2e-3], [1e-3, 2e-3, 1e-1]])
     x, P, nu, S = (np.asarray(v) for v in est.update(xm, Pm.ravel(order="F"), [y]))
-    H = np.array([[np.cos(0.4), 0.5]])
+    H = np.array([[np.cos(0.4), 0.5, 0.0]])
     R = np.array([[1e-4]])
     S_ref = H @ Pm @ H.T + R
     K = Pm @ H.T @ np.linalg.inv(S_ref)
     nu_ref = y - (np.sin(0.4) + 0.15)
-    IKH = np.eye(2) - K @ H
+    IKH = np.eye(3) - K @ H
     np.testing.assert_allclose(nu.ravel(), [nu_ref], rtol=1e-12)
     np.testing.assert_allclose(S.ravel(), S_ref.ravel(), rtol=1e-12)
     np.testing.assert_allclose(x.ravel(), xm + K.ravel() * nu_ref, rtol=1e-12)
-    np.testing.assert_allclose(P.reshape(2, 2, order="F"),
+    np.testing.assert_allclose(P.reshape(3, 3, order="F"),
                                IKH @ Pm @ IKH.T + K @ R @ K.T, rtol=1e-12)
 
 

@@ -113,8 +113,8 @@ def to_nlsys(law: ControllerLaw, reference: Reference | None = None, *,
     ...                        law)
     >>> dctrl = to_nlsys(law, example2.reference(), discretisation=Discretisation(1e-3),
     ...                  estimator=ekf)
-    >>> dctrl.dt, dctrl.input_labels, dctrl.nstates      # 5 law states, 12 EKF, v_prev
-    (0.001, ['x1'], 18)
+    >>> dctrl.dt, dctrl.input_labels, dctrl.nstates      # 5 law states, 18 EKF, v_prev
+    (0.001, ['x1'], 24)
     """
     control = _control()
     check_law_and_reference(law, reference)

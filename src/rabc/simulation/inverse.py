@@ -26,7 +26,8 @@ def inverse_signals(law) -> tuple[int, ...] | None:
     return tuple(names.index(nm) for nm in want)
 
 
-def noise_aware_inverse(sig, idx, eps, width):
+def noise_aware_inverse(sig: ca.SX, idx: tuple[int, ...], eps: ca.SX | float,
+                        width: ca.SX | float) -> ca.SX:
     """The smooth dead-zone inverse (9) with its switching width ``ε`` raised to ``width``
     where that is larger: ``v = (u_d + θ̂_d2)/θ̂_d1 Φ_r(u_d) + (u_d + θ̂_d4)/θ̂_d3 Φ_l(u_d)``
     with ``Φ_r = (1 + tanh(u_d / max(ε, width)))/2``.
