@@ -18,18 +18,23 @@ campaign counts them over its runs. A warning is raised when
   the channel it enters (``excitation[<parameter>]``): the run carries too little of it to
   identify it;
 
-and, read from the run's signals (:func:`motion_warnings`), when
-
 - the tracking error grows an order of magnitude beyond what an output that never moved
-  would give: ``max |e| >`` :data:`RUNAWAY_FACTOR` ``(|e(0)| + 2 max |y_d|)`` (a runaway);
+  would give: ``max |e| >`` :data:`RUNAWAY_FACTOR` ``(|e(0)| + 2 max |y_d|)`` (a runaway;
+  ``runaway_ratio`` > :data:`RUNAWAY_FACTOR`);
 - the plant never receives an input: the actuator output ``u`` is 0 at every point (the
-  command never left the dead-zone), or the command ``v`` never changes.
+  command never left the dead-zone: ``max_abs_u`` = 0), or the command ``v`` never changes
+  (``tv_v`` = 0).
+
+The last two are also read from the run's signals (:func:`motion_warnings`), which tell when
+the runaway starts; the verdict of ``rabc simulate`` gives those in place of the metrics'.
 
 Examples
 --------
 >>> [w.kind for w in health_warnings({"saturation_share": 0.9, "reversals_per_min": 300.0,
 ...                                    "excitation[alpha]": 1e-6})]
 ['saturation', 'reversals', 'unidentifiable']
+>>> [w.kind for w in health_warnings({"runaway_ratio": 40.0, "max_abs_u": 0.0})]
+['runaway', 'no_input']
 >>> health_warnings({"saturation_share": 0.2, "excitation[alpha]": 0.4})
 ()
 """
@@ -117,6 +122,30 @@ def health_warnings(values: Mapping[str, float]) -> tuple[HealthWarning, ...]:
             out.append(HealthWarning("unidentifiable", name, f"{name} is not identifiable from "
                                      f"this run: its term is {x:.2g} of the channel it enters, "
                                      f"below {EXCITATION_MIN:g}"))
+    return tuple(out) + _motion(values)
+
+
+def _motion(values: Mapping[str, float]) -> tuple[HealthWarning, ...]:
+    """The runaway and no-input warnings of the motion metrics (the module docstring)."""
+    out: list[HealthWarning] = []
+    ratio = values.get("runaway_ratio")
+    if (_num(ratio) is not None or ratio == math.inf) and ratio > RUNAWAY_FACTOR:
+        err = _num(values.get("max_abs_error"))
+        out.append(HealthWarning(
+            "runaway", "z1", "the tracking error grows"
+            f"{f' to {err:.3g}' if err is not None else ''}, {ratio:.3g} times what an output "
+            "that never moved would give "
+            f"(|e(0)| + 2 max |y_d|), more than {RUNAWAY_FACTOR:g}: the output runs away from "
+            "the reference"))
+    v = _num(values.get("max_abs_v"))
+    if _num(values.get("max_abs_u")) == 0:
+        out.append(HealthWarning("no_input", "u", "the actuator output u is 0 all run: the "
+                                 f"command{f' (max |v| = {v:.3g})' if v is not None else ''} "
+                                 "never left the dead-zone, so the plant received no input"))
+    elif _num(values.get("tv_v")) == 0:
+        out.append(HealthWarning("no_input", "v", "the command v never changes"
+                                 f"{f' (|v| = {v:.3g})' if v is not None else ''}: the "
+                                 "controller never acted"))
     return tuple(out)
 
 

@@ -163,6 +163,10 @@ def verdict(outcome: Outcome, law: ControllerLaw) -> Verdict:
     crossing = coupling_crossing(res, law.system)
     checks = ((_integration(res, crossing),) + ((_couplings(crossing),) if crossing else ())
               + (_gains(res, law), _certificate(outcome, law, crossing)))
-    warnings = (health_warnings(metric_values(res)) + motion_warnings(res.signals, res.time)
-                if res.time.size > 1 else ())
+    warnings: tuple[HealthWarning, ...] = ()
+    if res.time.size > 1:  # the signals' runaway and no-input warnings, with their onset
+        motion = motion_warnings(res.signals, res.time)
+        kinds = {w.kind for w in motion}
+        warnings = tuple(w for w in health_warnings(metric_values(res))
+                         if w.kind not in kinds) + motion
     return Verdict(checks + ((_health(warnings),) if warnings else ()), warnings)

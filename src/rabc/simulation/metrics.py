@@ -42,6 +42,9 @@ its output grid:
 - ``mean_nis`` (a run with an EKF): the mean over the samples of the normalised innovation
   squared ``ν_kᵀ S_k⁻¹ ν_k``; a consistent filter's is near the number of outputs.
 
+The **motion** metrics ``runaway_ratio`` and ``max_abs_u`` (:mod:`rabc.simulation.motion`)
+follow, on the output grid.
+
 :func:`metric_values` gives every scalar metric of a run by name, over a window or the whole
 run; the per-estimate families are there for the estimates and parameters the run has. For
 each window ``[t0, t1]`` a caller asks for, the command's health metrics over it are columns
@@ -61,6 +64,7 @@ import numpy as np
 
 from .._io import atomic_write_text
 from ..errors import InputTypeError, ParameterError
+from .motion import MOTION_METRICS, motion_values
 
 __all__ = [
     "BASE_METRICS",
@@ -68,6 +72,7 @@ __all__ = [
     "EXCITATION_MIN",
     "HEALTH_METRICS",
     "METRIC_NAMES",
+    "MOTION_METRICS",
     "PER_ESTIMATE_METRICS",
     "CertificateMetrics",
     "EstimateTrace",
@@ -93,7 +98,7 @@ BASE_METRICS = ("success", "status", "t_final", "max_abs_error", "rms_error", "i
 HEALTH_METRICS = ("saturation_share", "reversals_per_min", "tv_per_sample", "max_rate")
 #: Every scalar metric every run has, by name (:func:`metric_values`).
 METRIC_NAMES = ("max_abs_error", "rms_error", "iae", "ise", "max_abs_v", "tv_v", "int_v2",
-                *HEALTH_METRICS)
+                *HEALTH_METRICS, *MOTION_METRICS)
 #: The families of metrics per estimate or parameter: ``<family>[<name>]``, e.g.
 #: ``at_bound_share[theta_hat[0]]``, ``excitation[sigma]``.
 PER_ESTIMATE_METRICS = ("adaptation_active_share", "at_bound_share", "excitation",
@@ -325,6 +330,7 @@ def metric_values(result, window: tuple[float, float] | None = None) -> Mapping[
     out.update(_command_health(result, idx))
     out.update(_estimate_health(result, idx, sel))
     out.update(_state_estimation(result, idx, sel))
+    out.update(motion_values(result.signals, grid))
     return out
 
 
@@ -495,7 +501,8 @@ def per_estimate(name: str) -> tuple[str, str] | None:
 
 
 def is_health_metric(name: str) -> bool:
-    """``name`` is one of :data:`HEALTH_METRICS` or of a :data:`PER_ESTIMATE_METRICS` family.
+    """``name`` is one of :data:`HEALTH_METRICS`, :data:`MOTION_METRICS` or of a
+    :data:`PER_ESTIMATE_METRICS` family.
 
     >>> is_health_metric("saturation_share"), is_health_metric("excitation[sigma]")
     (True, True)
@@ -504,7 +511,7 @@ def is_health_metric(name: str) -> bool:
     >>> is_health_metric("excitation"), is_health_metric("tv_v")
     (False, False)
     """
-    return (name in HEALTH_METRICS or name in ESTIMATION_METRICS
+    return (name in HEALTH_METRICS or name in ESTIMATION_METRICS or name in MOTION_METRICS
             or _FAMILY.fullmatch(name) is not None or _HEALTH_WINDOW.fullmatch(name) is not None)
 
 
@@ -540,7 +547,7 @@ def metrics(result, windows: Sequence[tuple[float, float]] = (),
         covered = t.size > 0 and t1 <= t_end + 1e-9 * max(1.0, abs(t_end))
         wins.append(WindowError(t0, t1, result.max_abs_error(t0, t1) if covered else None))
     vals = metric_values(result)
-    tracking = METRIC_NAMES[:-len(HEALTH_METRICS)]
+    tracking = BASE_METRICS[3:-1]  # max_abs_error … int_v2
     return Metrics(
         bool(result.success), result.status.label, t_end, *(vals[k] for k in tracking),
         nsteps=(int(result.stats.nsteps) or None) if sampled else int(result.stats.nsteps),
