@@ -12,8 +12,9 @@ import pytest
 
 from rabc import RABC, Outcome, StrictFeedbackSystem
 from rabc.analysis.couplings import coupling_crossing
-from rabc.analysis.health import motion_warnings
+from rabc.analysis.health import RUNAWAY_FACTOR, health_warnings, motion_warnings
 from rabc.analysis.verdict import FAILS, verdict
+from rabc.campaign import Backend, Store, run_campaign
 from rabc.design.cfrabc import CFRABC
 from rabc.errors import ParameterError
 from rabc.scenarios import ScenarioError, loads
@@ -70,6 +71,64 @@ def test_a_filter_limited_to_nothing_is_warned_about_in_the_verdict():
     assert res.success and np.all(res.signals["u"] == 0)
     v = verdict(Outcome(res), loop.law)
     assert v.ok and [w.kind for w in v.warnings if w.kind == "no_input"] == ["no_input"]
+
+
+#: CF-RABC on Example 2 with omega_n = 30, below the stable line 0.5 k1 = 100: over 3 s the
+#: error grows a hundred times past what a still output gives, and the run still reaches t_final.
+RUNAWAY = """base = "example2.toml"
+name = "slow-filter"
+[controller]
+type = "cf-rabc"
+omega_n = 30.0
+[simulation]
+t_final = 3.0
+[campaign]
+runs = 2
+seed = 3
+[campaign.parameters]
+"plant.deadzone.br" = { dist = "uniform", low = 4.9, high = 5.1 }
+"""
+#: The filters limited to nothing: the command never leaves the motor's dead-zone.
+NO_INPUT = MOTOR.replace('type = "rabc"', 'type = "cf-rabc"\nxc_max = 1e-300').replace(
+    "t_final = 2.0", "t_final = 0.5") + """[campaign]
+runs = 2
+seed = 3
+[campaign.parameters]
+"plant.deadzone.br" = { dist = "uniform", low = 0.55, high = 0.65 }
+"""
+
+
+def test_the_simulate_verdict_gives_a_runaway_once_with_its_onset():
+    res = loads(RUNAWAY, "slow.toml").loop().simulate(3.0)
+    assert res.success
+    e, yd = np.abs(res.signals["z1"]), np.abs(res.signals["yd"])
+    assert e.max() > RUNAWAY_FACTOR * (e[0] + 2 * yd.max())  # the run does run away
+    v = verdict(Outcome(res), loads(RUNAWAY, "slow.toml").loop().law)
+    (w,) = [w for w in v.warnings if w.kind == "runaway"]
+    assert "from t = " in w.message  # the signals' warning, with the time it starts
+
+
+@pytest.mark.parametrize(("text", "kind"), [(RUNAWAY, "runaway"), (NO_INPUT, "no_input")])
+def test_a_campaign_counts_runaways_and_runs_without_input(tmp_path, text, kind):
+    """A campaign reads its warnings from the stored metrics rows: those carry what the
+    runaway and no-input warnings need, and the counts agree with the runs' own signals."""
+    summary = run_campaign(loads(text, "c.toml"), tmp_path, backend=Backend(workers=1),
+                           progress=False)
+    store = Store(tmp_path, readonly=True)
+    try:
+        rows = [r for r in store.rows() if r.ok]
+    finally:
+        store.close()
+    assert len(rows) == 2
+    for r in rows:  # the stored row warns as the run's signals do
+        assert kind in [w.kind for w in health_warnings(dict(r.metrics.columns()))]
+    sc = loads(text, "c.toml")
+    res = sc.loop().simulate(sc.t_final)
+    assert kind in [w.kind for w in motion_warnings(res.signals, res.time)]
+    assert summary.warnings[kind] == 2
+    assert "health warnings in 2 of the 2 runs" in summary.line()
+    md = (tmp_path / "summary.md").read_text()
+    assert f"| {kind.replace('_', ' ')} | 2 |" in md
 
 
 def _crossing_system():
