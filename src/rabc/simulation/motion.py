@@ -36,7 +36,7 @@ __all__ = ["MOTION_METRICS", "motion_values"]
 MOTION_METRICS = ("runaway_ratio", "max_abs_u")
 
 
-def motion_values(signals: Mapping[str, np.ndarray], grid: slice) -> dict[str, float]:
+def motion_values(signals: Mapping[str, np.ndarray], grid: slice) -> Mapping[str, float]:
     """:data:`MOTION_METRICS` of ``signals`` (``z1``, ``yd``, ``u``) on the grid points
     ``grid``."""
     nan = float("nan")
