@@ -244,3 +244,12 @@ def test_a_failure_while_writing_leaves_no_half_written_folder(tmp_path, capsys,
     assert main(["simulate", str(f), "--out", str(out)]) == 1
     assert sorted(p.name for p in out.iterdir()) == ["metrics.csv"]
     assert (out / "metrics.csv").read_text() == "an earlier run\n"
+
+
+def test_an_order_in_the_thousands_is_refused_without_overflowing(tmp_path, capsys):
+    """The predicted cost of order 1000 overflows a float: still a refusal naming the order."""
+    f = tmp_path / "c.toml"
+    f.write_text(chain(1000))
+    assert main(["check", str(f)]) == 2
+    err = capsys.readouterr().err
+    assert "plant.order: must be <= 10, got 1000" in err and "internal error" not in err

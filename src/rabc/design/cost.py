@@ -19,6 +19,8 @@ True
 
 from __future__ import annotations
 
+import math
+
 __all__ = ["BUILD_SECONDS", "MAX_ORDER", "build_seconds", "describe_build", "order_problem"]
 
 #: Processor seconds to synthesise the controller and build the closed loop, by order
@@ -36,7 +38,10 @@ def build_seconds(order: int) -> float:
     if order <= top:
         return BUILD_SECONDS[max(order, min(BUILD_SECONDS))]
     rate = BUILD_SECONDS[top] / BUILD_SECONDS[top - 1]
-    return BUILD_SECONDS[top] * rate ** (order - top)
+    try:
+        return BUILD_SECONDS[top] * rate ** (order - top)
+    except OverflowError:  # an order in the hundreds: more seconds than a float holds
+        return math.inf
 
 
 def describe_build(order: int) -> str:
@@ -44,12 +49,18 @@ def describe_build(order: int) -> str:
 
     >>> describe_build(8)
     'building the controller of an order-8 plant takes about 3.4 s (about 3.3× more per order)'
+    >>> describe_build(1000).split(" (")[0]
+    'building the controller of an order-1000 plant takes longer than a float can count'
     """
     top = max(BUILD_SECONDS)
     rate = BUILD_SECONDS[top] / BUILD_SECONDS[top - 1]
     need = build_seconds(order)
-    shown = f"{need:.2g}" if need < 100 else f"{round(need, -1):.0f}"
-    return (f"building the controller of an order-{order} plant takes about {shown} s "
+    if not math.isfinite(need):
+        took = "longer than a float can count"
+    else:
+        took = f"about {need:.2g} s" if need < 100 or need >= 1e6 else \
+            f"about {round(need, -1):.0f} s"
+    return (f"building the controller of an order-{order} plant takes {took} "
             f"(about {rate:.1f}× more per order)")
 
 
